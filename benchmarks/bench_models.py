@@ -10,7 +10,9 @@ the numpy path (:class:`phri.models.NumpyLSTM`, LSTMs only) and ONNX Runtime
 the same run; then the training time of the paper's schedule (2,000 iterations
 of batch 256) on 14,300 windows x 7 features x 1 frame split 3:1, and the
 per-iteration cost of the full-batch reading, LSTM-FCN and the raw-signal LSTM
-(extrapolated to 2,000, ratio against the LSTM's iteration).
+(per sample, and 1 ms = 7 samples a step; extrapolated to 2,000, ratio against
+the LSTM's iteration); and the raw LSTM's training step at 40 ms with subnormal
+floats flushed to zero (what ``fit`` does) against the CPU's default, same run.
 The data are synthetic Gaussian classes: timing does not depend on what is learnt.
 """
 
@@ -107,6 +109,26 @@ def bench_prediction(name: str, clf, X: np.ndarray, folder: Path, n_calls: int) 
         print("  (onnxruntime not installed: pip install 'phri[onnx]')")
 
 
+def bench_subnormals(X: np.ndarray, y: np.ndarray, n_steps: int) -> None:
+    """One raw-LSTM training step (batch 256, one sample a step) with subnormals flushed vs kept, same network."""
+    from phri.models.training import flush_denormals
+
+    clf = RawLSTMClassifier(n_iterations=1, device="cpu").fit(X, y)
+    net = clf.network_.train()
+    opt = torch.optim.Adam(net.parameters(), lr=1e-2)
+    xb, yb = torch.from_numpy(X[:256]), torch.from_numpy(y[:256])
+
+    def step():
+        opt.zero_grad()
+        torch.nn.functional.cross_entropy(net(xb), yb).backward()
+        opt.step()
+    kept = per_call_s(step, n_steps)
+    with flush_denormals():
+        flushed = per_call_s(step, n_steps)
+    print(f"\nraw LSTM training step, {X.shape[2]} steps of one sample, batch 256: subnormals kept "
+          f"{kept * 1e3:.0f} ms, flushed to zero (fit's default) {flushed * 1e3:.0f} ms: {kept / flushed:.1f}x faster")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer calls and iterations (smoke test)")
@@ -149,11 +171,14 @@ def main() -> None:
          y[:n_train], k_fcn),
         ("raw LSTM 5 ms = 35 steps (batch 256)", RawLSTMClassifier(n_iterations=20, device="cpu"), X_raw5, y_raw5, 20),
         ("raw LSTM 40 ms = 280 steps (batch 256)", RawLSTMClassifier(n_iterations=5, device="cpu"), X_raw40, y_raw40, 5),
+        ("raw LSTM 40 ms = 40 steps of 7 samples (batch 256)",
+         RawLSTMClassifier(n_iterations=20, samples_per_step=7, device="cpu"), X_raw40, y_raw40, 20),
     ]:
         est.fit(Xb, yb)
         t = est.fit_time_s_ / k
         print(f"{label}: {t * 1e3:.1f} ms/iteration over {k} -> {t * 2000:.0f} s for 2,000 "
               f"({t / per_it:.1f}x the LSTM's iteration)")
+    bench_subnormals(X_raw40, y_raw40, 3 if args.quick else 10)
     print(f"load average at the end: {os.getloadavg()[0]:.2f} (other work on the machine inflates every figure)")
 
 

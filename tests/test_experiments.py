@@ -49,13 +49,20 @@ def test_cached_feature_columns_equal_the_transformer_on_that_subset(windows, le
     np.testing.assert_allclose(cached, direct, rtol=1e-12, atol=1e-12)
 
 
-def test_a_cell_trains_the_network_a_state_model_would(windows, length_file):
-    cell = {"cache": str(length_file), "protocol": "episode", "model": "lstm", "features": list(PAPER_SELECTION),
-            "n_frames": 1, "model_params": dict(TINY), "seed": 3, "table": 5, "length_ms": 5.0, "column": "lstm"}
+@pytest.mark.parametrize("model", ["lstm", "raw-lstm"])
+def test_a_cell_trains_the_network_a_state_model_would(windows, length_file, model):
+    table_params = ReproduceConfig().model_params(model)          # the raw LSTM's samples_per_step comes from here
+    params = dict(TINY, **{k: v for k, v in table_params.items() if k == "samples_per_step"})
+    cell = {"cache": str(length_file), "protocol": "episode", "model": model, "n_frames": 1, "model_params": params,
+            "features": list(PAPER_SELECTION) if model == "lstm" else None, "seed": 3, "table": 5, "length_ms": 5.0,
+            "column": model}
     result = train_cell(cell)
     arrays, _ = load_length(length_file)
     train, test = arrays["train_episode"], arrays["test_episode"]
-    sm = StateModel(model_params=dict(TINY, device="cpu"), random_state=3).fit_windows(windows.subset(train))
+    sm = StateModel(model=model, model_params=dict(TINY, device="cpu"), random_state=3).fit_windows(
+        windows.subset(train))
+    if model == "raw-lstm":
+        assert sm.classifier_.samples_per_step == 7                 # StateModel's default: 1 ms a step at 7 kHz
     expected = 100 * np.mean(sm.predict(windows.X[test]) == windows.y[test])
     assert result["accuracy"] == pytest.approx(expected)
     confusion = np.array(result["confusion"])
@@ -108,7 +115,8 @@ def test_table_cells_layout():
     assert cells[0]["features"] == ["mean", "slope"] and cells[1]["features"] is None
     assert cells[2]["features"] == list(PAPER_SELECTION)          # no selection for episode: the paper's
     assert cells[0]["model_params"] == {"n_iterations": 2000, "batch_size": 256}
-    assert cells[3]["model_params"] == {"n_iterations": 2000, "batch_size": 256, "hidden_size": 64}
+    assert cells[3]["model_params"] == {"n_iterations": 2000, "batch_size": 256, "hidden_size": 64,
+                                        "samples_per_step": 7}      # raw LSTM: 1 ms a step at 7 kHz
 
 
 @pytest.mark.parametrize("kwargs, field", [({"table": 6}, "table"), ({"protocols": ("random",)}, "protocol"),

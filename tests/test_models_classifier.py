@@ -114,6 +114,53 @@ def test_fit_leaves_global_torch_state_alone():
     assert torch.equal(torch.rand(3), expected)
     assert torch.get_num_threads() == threads
     assert not torch.are_deterministic_algorithms_enabled()
+    assert float(torch.tensor([1e-39]) * 1.0) != 0.0          # subnormals flushed only inside fit
+
+
+def test_flush_denormals_restores_the_callers_mode():
+    import torch
+
+    from phri.models.training import flush_denormals
+
+    subnormal = torch.tensor([1e-39])
+    with flush_denormals():
+        assert float(subnormal * 1.0) == 0.0
+    assert float(subnormal * 1.0) != 0.0
+    torch.set_flush_denormal(True)
+    try:
+        with flush_denormals():
+            pass
+        assert float(subnormal * 1.0) == 0.0                  # a caller that flushes keeps flushing
+    finally:
+        torch.set_flush_denormal(False)
+
+
+@pytest.mark.parametrize("k", [1, 2, 7])
+def test_group_steps_keeps_every_sample_once_newest_last(k):
+    import torch
+
+    from phri.models import group_steps
+
+    x = np.arange(2 * 3 * 23).reshape(2, 3, 23)
+    steps = group_steps(x, k)
+    drop = 23 % k
+    assert steps.shape == (2, 23 // k, 3 * k)
+    for c in range(3):        # input c * k + j of step s is channel c's sample drop + s * k + j
+        np.testing.assert_array_equal(steps[:, :, c * k:(c + 1) * k].reshape(2, -1), x[:, c, drop:])
+    assert steps[0, -1, -1] == x[0, 2, -1]                    # the last step ends at the newest sample
+    np.testing.assert_array_equal(group_steps(torch.from_numpy(x), k).numpy(), steps)
+
+
+def test_raw_lstm_steps_of_several_samples_read_all_but_the_dropped_oldest():
+    X, y = sine_vs_noise(30, n_timesteps=23)
+    clf = small(RawLSTMClassifier, samples_per_step=7, n_iterations=30).fit(X, y)
+    assert clf.network_.network.lstm.input_size == 7
+    p = clf.predict_proba(X[:5])
+    oldest, kept = X[:5].copy(), X[:5].copy()
+    oldest[:, :, :2] += 10.0                                  # 23 mod 7 = 2 oldest samples: not read
+    kept[:, :, 2] += 10.0                                     # the oldest sample that is read
+    np.testing.assert_array_equal(clf.predict_proba(oldest), p)
+    assert np.abs(clf.predict_proba(kept) - p).max() > 1e-4
 
 
 @pytest.mark.parametrize("cls", ESTIMATORS)
@@ -162,7 +209,8 @@ def test_raw_window_normalisation_removes_level():
 
 @pytest.mark.parametrize("bad,field", [(dict(window_normalization="l2"), "window_normalization"),
                                        (dict(batch_size=0), "batch_size"), (dict(device="tpu"), "device"),
-                                       (dict(n_threads=0), "n_threads")])
+                                       (dict(n_threads=0), "n_threads"), (dict(samples_per_step=0), "samples_per_step"),
+                                       (dict(samples_per_step=500), "samples_per_step")])
 def test_bad_parameters_name_the_field(bad, field):
     X, y = blobs(5, n_classes=2)
     with pytest.raises(PhriInputError) as err:

@@ -13,7 +13,8 @@ from phri.models.export import FORMAT
 
 SMALL = {
     LSTMClassifier: dict(hidden_size=6, dense_size=5, n_iterations=15),
-    RawLSTMClassifier: dict(hidden_size=6, dense_size=5, n_iterations=15, window_normalization="zscore"),
+    RawLSTMClassifier: dict(hidden_size=6, dense_size=5, n_iterations=15, window_normalization="zscore",
+                            samples_per_step=2),     # 9 samples: 4 steps of 2, the oldest sample dropped
     LSTMFCNClassifier: dict(hidden_size=4, filters=(6, 8, 6), n_iterations=15),
 }
 

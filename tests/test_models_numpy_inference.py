@@ -11,14 +11,15 @@ from phri.models import LSTMClassifier, LSTMFCNClassifier, NumpyLSTM, RawLSTMCla
 
 
 
-@pytest.mark.parametrize("cls,norm,shape", [(LSTMClassifier, "none", (7, 1)), (LSTMClassifier, "none", (5, 6)),
-                                            (RawLSTMClassifier, "center", (3, 25)),
-                                            (RawLSTMClassifier, "zscore", (2, 12))])
-def test_numpy_equals_torch(cls, norm, shape):
+@pytest.mark.parametrize("cls,norm,shape,k", [(LSTMClassifier, "none", (7, 1), 1), (LSTMClassifier, "none", (5, 6), 1),
+                                              (RawLSTMClassifier, "center", (3, 25), 1),
+                                              (RawLSTMClassifier, "zscore", (2, 12), 1),
+                                              (RawLSTMClassifier, "zscore", (2, 23), 7)])
+def test_numpy_equals_torch(cls, norm, shape, k):
     rng = np.random.default_rng(0)
     X = (rng.normal(0, 1, (40, *shape)) * np.logspace(-1, 1, shape[0])[None, :, None] + 3).astype(np.float32)
     y = rng.integers(0, 3, 40)
-    kwargs = dict(window_normalization=norm) if cls is RawLSTMClassifier else {}
+    kwargs = dict(window_normalization=norm, samples_per_step=k) if cls is RawLSTMClassifier else {}
     clf = cls(hidden_size=12, dense_size=7, n_iterations=30, device="cpu", n_threads=1, **kwargs).fit(X, y)
     fast = NumpyLSTM.from_estimator(clf)
     X_new = (rng.normal(0, 1, (25, *shape)) * np.logspace(-1, 1, shape[0])[None, :, None] + 3).astype(np.float32)
@@ -27,6 +28,12 @@ def test_numpy_equals_torch(cls, norm, shape):
     for i in range(3):
         np.testing.assert_allclose(fast.predict_proba_one(X_new[i]), torch_p[i], atol=2e-6)
         assert fast.predict_one(X_new[i]) == clf.predict(X_new[i:i + 1])[0]
+    from phri.online._lstm_kernel import CompiledLSTM
+
+    compiled = CompiledLSTM(fast)
+    for i in range(3):
+        np.testing.assert_allclose(compiled.predict_proba_one(X_new[i]), fast.predict_proba_one(X_new[i]),
+                                   rtol=0, atol=1e-12)
 
 
 def test_feature_vector_is_one_step():

@@ -41,6 +41,7 @@ def reproduce_cmd(
     iterations: int = typer.Option(2000, "--iterations", help="Optimiser steps per training."),
     batch_size: int = typer.Option(256, "--batch-size", help="Mini-batch size; 0 = full batch (step = epoch)."),
     n_frames: int = typer.Option(1, "--n-frames", help="Frames per window fed to the LSTM as steps (1: one vector)."),
+    raw_step_ms: float = typer.Option(1.0, "--raw-step-ms", help="Raw LSTM: ms of signal a step (0: one sample)."),
     selection: str = typer.Option("ours", help="Table 5 features: ours (selected on the training windows) or paper."),
     models: str | None = typer.Option(None, "--models", help="Table 5 models (default lstm,lstm-fcn,raw-lstm,minirocket)."),
     prefixes: str | None = typer.Option(None, "--prefixes", help="Tables 3-4: k of features 1..k (default 2..13)."),
@@ -67,7 +68,8 @@ def reproduce_cmd(
         raise PhriInputError("--n-workers", n_workers, "a positive whole number")
     cfg = ReproduceConfig(table=table, protocols=_protocols(protocol), n_episodes=episodes, seed=seed,
                           n_windows=n_windows, n_iterations=iterations, batch_size=batch_size or None,
-                          n_frames=n_frames, selection=selection, figure8=figure8, **kwargs).validate()
+                          n_frames=n_frames, raw_step_ms=raw_step_ms, selection=selection, figure8=figure8,
+                          **kwargs).validate()
     results = run_table(cfg, cache_dir=cache_dir or out_dir.parent / "cache", backend="ray" if ray else "local",
                         n_workers=n_workers, ray_address=ray, progress=progress_bar)
     written = write_outputs(results, out_dir)

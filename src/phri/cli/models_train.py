@@ -70,6 +70,7 @@ def train_cmd(
     features: str | None = typer.Option(None, help="Comma-separated features (default the paper's selection)."),
     channels: str = typer.Option("fz_n", help="Comma-separated channel(s) the features (or raw-lstm) read."),
     n_frames: int = typer.Option(1, "--n-frames", help="Frames per window, each an LSTM step."),
+    raw_step_ms: float = typer.Option(1.0, "--raw-step-ms", help="raw-lstm: ms of signal a step (0: one sample)."),
     iterations: int = typer.Option(2000, "--iterations", help="Optimiser steps."),
     batch_size: int = typer.Option(256, "--batch-size", help="Mini-batch size; 0 = full batch."),
     n_windows: int = typer.Option(14_300, "--n-windows", help="Balanced windows drawn from the recordings."),
@@ -105,6 +106,7 @@ def train_cmd(
     train, test = (np.arange(ws.n_windows), np.array([], dtype=int)) if protocol == "none" else \
         split_indices(ws, protocol, seed=seed)
     sm = StateModel(model=model, features=names, channels=chans[0] if len(chans) == 1 else chans, n_frames=n_frames,
+                    raw_step_ms=raw_step_ms,
                     model_params={"n_iterations": iterations, "batch_size": batch_size or None, "verbose": True},
                     random_state=seed)
     sm.fit_windows(ws.subset(train))

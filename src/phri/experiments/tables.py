@@ -31,6 +31,7 @@ from phri.experiments.paper import LENGTHS_MS, PREFIXES, TABLE3, TABLE4, TABLE5
 from phri.experiments.peer import aeon_available, aeon_version
 from phri.experiments.sweep import run_sweep
 from phri.features import CONTACT_FEATURES, PAPER_SELECTION, TIME_DOMAIN_FEATURES
+from phri.models._steps import samples_per_step
 
 __all__ = ["ReproduceConfig", "TABLE5_MODELS", "table_cells", "run_table", "paper_table"]
 
@@ -60,6 +61,7 @@ class ReproduceConfig:
     batch_size: int | None = 256
     n_frames: int = 1
     hidden_size: int = 64
+    raw_step_ms: float = 1.0                          # raw LSTM: signal per step (0: one sample; see docs/experiments.md)
     channels: tuple[str, ...] = ("fz_n",)
     prefixes: tuple[int, ...] = PREFIXES             # Tables 3-4: k of "features 1..k"
     selection: str = "ours"                           # Table 5: "ours" (select on the training windows) or "paper"
@@ -86,6 +88,7 @@ class ReproduceConfig:
             raise PhriInputError("models", bad, f"some of {TABLE5_MODELS}")
         if bad := [k for k in self.prefixes if not 1 <= k <= len(TIME_DOMAIN_FEATURES)]:
             raise PhriInputError("prefixes", bad, f"k from 1 to {len(TIME_DOMAIN_FEATURES)}")
+        samples_per_step(self.raw_step_ms, 1000.0)       # PhriInputError("raw_step_ms", ...) when negative or NaN
         return self
 
     def model_params(self, model: str) -> dict[str, Any]:
@@ -94,6 +97,10 @@ class ReproduceConfig:
         params: dict[str, Any] = {"n_iterations": self.n_iterations, "batch_size": self.batch_size}
         if model != "lstm-fcn":     # the LSTM-FCN keeps Karim et al.'s 8 cells
             params["hidden_size"] = self.hidden_size
+        if model == "raw-lstm":     # the simulator's rate: the windows come from GrindingConfig()
+            from phri.grinding import GrindingConfig
+
+            params["samples_per_step"] = samples_per_step(self.raw_step_ms, GrindingConfig().sample_rate_hz)
         return params
 
 

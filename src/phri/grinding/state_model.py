@@ -22,7 +22,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from phri.errors import PhriInputError
 from phri.features import PAPER_SELECTION, FrameFeatures
-from phri.models import LSTMClassifier, LSTMFCNClassifier, RawLSTMClassifier, load_model, save_model
+from phri.models import LSTMClassifier, LSTMFCNClassifier, RawLSTMClassifier, load_model, samples_per_step, save_model
 from phri.windows import WindowSet, window_length
 
 __all__ = ["StateModel", "load_state_model", "MODEL_KINDS"]
@@ -42,6 +42,9 @@ class StateModel(ClassifierMixin, BaseEstimator):
     channels : the channel(s) the features are computed on (default the normal force ``fz_n``);
         ``"raw-lstm"`` reads these channels' raw samples.
     n_frames : frames per window, each a step of the LSTM (1: one step holding the whole vector).
+    raw_step_ms : ``"raw-lstm"`` only: signal per LSTM step (default 1 ms, 7 samples at 7 kHz;
+        0: one sample a step). Every sample is read either way (:func:`phri.models.group_steps`);
+        ``model_params["samples_per_step"]`` overrides it.
     window_ms, sample_rate_hz, channel_names : the windows' geometry, recorded for online use.
     model_params : keyword arguments of the classifier (e.g. ``{"n_iterations": 500}``).
     random_state : seed of the network's initialisation and training.
@@ -56,13 +59,15 @@ class StateModel(ClassifierMixin, BaseEstimator):
     """
 
     def __init__(self, *, model: str = "lstm", features: Sequence[str] | None = PAPER_SELECTION,
-                 channels: str | Sequence[str] = "fz_n", n_frames: int = 1, window_ms: float | None = None,
+                 channels: str | Sequence[str] = "fz_n", n_frames: int = 1, raw_step_ms: float = 1.0,
+                 window_ms: float | None = None,
                  sample_rate_hz: float = 7000.0, channel_names: Sequence[str] | None = None,
                  model_params: dict[str, Any] | None = None, random_state: int | None = 0):
         self.model = model
         self.features = features
         self.channels = channels
         self.n_frames = n_frames
+        self.raw_step_ms = raw_step_ms
         self.window_ms = window_ms
         self.sample_rate_hz = sample_rate_hz
         self.channel_names = channel_names
@@ -75,6 +80,8 @@ class StateModel(ClassifierMixin, BaseEstimator):
             raise PhriInputError("model", self.model, f"one of {sorted(MODEL_KINDS)}")
         params = dict(self.model_params or {})
         params.setdefault("random_state", self.random_state)
+        if self.model == "raw-lstm":
+            params.setdefault("samples_per_step", samples_per_step(self.raw_step_ms, self.sample_rate_hz))
         return MODEL_KINDS[self.model](**params)
 
     def _channel_index(self, n_channels: int) -> list[int]:

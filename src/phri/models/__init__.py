@@ -5,6 +5,7 @@ n_timesteps)``; see ``docs/models.md`` for the architectures, the training
 schedule, the model file and ONNX export.
 """
 
+from phri.models._steps import group_steps, samples_per_step
 from phri.models.classifier import LSTMClassifier, LSTMFCNClassifier, RawLSTMClassifier
 from phri.models.export import ModelFile, export_onnx, load_model, onnx_max_abs_diff, save_model
 from phri.models.lstm import LSTMNetwork
@@ -14,4 +15,4 @@ from phri.models.training import TrainingConfig, TrainingResult, learning_rate_a
 
 __all__ = ["LSTMClassifier", "LSTMFCNClassifier", "RawLSTMClassifier", "LSTMNetwork", "LSTMFCNNetwork",
            "AttentionLSTM", "NumpyLSTM", "TrainingConfig", "TrainingResult", "learning_rate_at", "train_network",
-           "save_model", "load_model", "ModelFile", "export_onnx", "onnx_max_abs_diff"]
+           "save_model", "load_model", "ModelFile", "export_onnx", "onnx_max_abs_diff", "group_steps", "samples_per_step"]

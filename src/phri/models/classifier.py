@@ -29,7 +29,7 @@ from torch import nn
 from phri.errors import PhriInputError
 from phri.models.lstm import LSTMNetwork
 from phri.models.lstm_fcn import LSTMFCNNetwork
-from phri.models.training import TrainingConfig, resolve_device, seeded_torch, train_network
+from phri.models.training import TrainingConfig, flush_denormals, resolve_device, seeded_torch, train_network
 
 __all__ = ["LSTMClassifier", "LSTMFCNClassifier", "RawLSTMClassifier", "Preprocess", "ClassifierNetwork"]
 
@@ -157,7 +157,7 @@ class _NeuralClassifier(ClassifierMixin, BaseEstimator):
         X = self._check_predict_input(X)
         device = next(self.network_.parameters()).device
         out = []
-        with torch.inference_mode():
+        with torch.inference_mode(), flush_denormals():
             for start in range(0, X.shape[0], batch_size):
                 out.append(self.network_(torch.from_numpy(X[start:start + batch_size]).to(device)).cpu().numpy())
         return np.concatenate(out).astype(np.float64)
@@ -260,8 +260,11 @@ class LSTMClassifier(_NeuralClassifier):
 class RawLSTMClassifier(LSTMClassifier):
     """The Table 5 baseline: the same LSTM on raw force windows, no feature extraction.
 
-    ``X`` is raw windows ``(n_windows, n_channels, n_timesteps)``, read as
-    ``n_timesteps`` steps of ``n_channels`` inputs. The one addition to
+    ``X`` is raw windows ``(n_windows, n_channels, n_timesteps)``. Each LSTM step
+    reads ``samples_per_step`` consecutive samples of every channel (default 1:
+    ``n_timesteps`` steps of ``n_channels`` inputs; ``k`` > 1: ``n_timesteps // k``
+    steps of ``n_channels * k`` inputs, every sample still seen, see
+    :func:`phri.models.lstm.group_steps`). The other addition to
     :class:`LSTMClassifier` is an optional per-window normalisation
     (``window_normalization``), off by default so that the force level, which
     carries much of the information, stays in; the per-channel standardisation
@@ -279,7 +282,7 @@ class RawLSTMClassifier(LSTMClassifier):
     [1, 1, 1]
     """
 
-    def __init__(self, *, hidden_size: int = 64, dense_size: int = 32, dropout: float = 0.0,
+    def __init__(self, *, hidden_size: int = 64, dense_size: int = 32, dropout: float = 0.0, samples_per_step: int = 1,
                  window_normalization: str = "none", n_iterations: int = 2000, learning_rate: float = 1e-2,
                  lr_decay: float = 1e-4, batch_size: int | None = 256, optimizer: str = "adam",
                  clip_grad_norm: float | None = 1.0, early_stopping: bool = False, validation_fraction: float = 0.1,
@@ -292,7 +295,16 @@ class RawLSTMClassifier(LSTMClassifier):
                          validation_fraction=validation_fraction,
                          n_iter_no_change=n_iter_no_change, random_state=random_state, device=device,
                          n_threads=n_threads, verbose=verbose)
+        self.samples_per_step = samples_per_step
         self.window_normalization = window_normalization
+
+    def _build_network(self, n_channels: int, n_timesteps: int, n_classes: int) -> tuple[nn.Module, dict[str, Any]]:
+        k = self.samples_per_step
+        if isinstance(k, bool) or not isinstance(k, numbers.Integral) or not 1 <= k <= n_timesteps:
+            raise PhriInputError("samples_per_step", k, f"a whole number from 1 to the window's {n_timesteps} samples")
+        kwargs = {"n_inputs": n_channels * int(k), "n_classes": n_classes, "hidden_size": int(self.hidden_size),
+                  "dense_size": int(self.dense_size), "dropout": float(self.dropout), "samples_per_step": int(k)}
+        return self._network_from_kwargs(kwargs), kwargs
 
 
 class LSTMFCNClassifier(_NeuralClassifier):

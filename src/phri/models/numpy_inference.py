@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from phri.errors import PhriInputError
+from phri.models._steps import group_steps
 
 __all__ = ["NumpyLSTM"]
 
@@ -38,7 +39,7 @@ class NumpyLSTM:
 
     def __init__(self, *, mean: np.ndarray, scale: np.ndarray, window_normalization: str, w_ih: np.ndarray,
                  w_hh: np.ndarray, b: np.ndarray, w_dense: np.ndarray, b_dense: np.ndarray, w_out: np.ndarray,
-                 b_out: np.ndarray, classes: np.ndarray):
+                 b_out: np.ndarray, classes: np.ndarray, samples_per_step: int = 1):
         self.mean = mean            # (channels, 1)
         self.scale = scale          # (channels, 1)
         self.window_normalization = window_normalization
@@ -48,8 +49,10 @@ class NumpyLSTM:
         self.w_dense, self.b_dense = w_dense, b_dense  # (hidden, dense), (dense,)
         self.w_out, self.b_out = w_out, b_out          # (dense, n_classes), (n_classes,)
         self.classes = classes
+        self.samples_per_step = int(samples_per_step)  # consecutive samples per LSTM step (phri.models.lstm.group_steps)
         self.hidden_size = w_hh.shape[0]
-        self.n_channels = w_ih.shape[0]
+        self.n_inputs = w_ih.shape[0]                  # inputs per step = channels * samples_per_step
+        self.n_channels = self.n_inputs // self.samples_per_step
         self.w_cat = np.ascontiguousarray(np.vstack([w_ih, w_hh]))  # (channels + hidden, 4 * hidden)
 
     @classmethod
@@ -67,7 +70,7 @@ class NumpyLSTM:
                    b=sd["network.lstm.bias_ih_l0"] + sd["network.lstm.bias_hh_l0"],
                    w_dense=sd["network.dense.weight"].T.copy(), b_dense=sd["network.dense.bias"],
                    w_out=sd["network.out.weight"].T.copy(), b_out=sd["network.out.bias"],
-                   classes=np.asarray(estimator.classes_))
+                   classes=np.asarray(estimator.classes_), samples_per_step=net.network.samples_per_step)
 
     def _preprocess(self, X: np.ndarray) -> np.ndarray:
         if self.window_normalization != "none":
@@ -78,14 +81,14 @@ class NumpyLSTM:
 
     def _logits(self, X: np.ndarray) -> np.ndarray:
         """Logits of windows ``X`` (batch, channels, timesteps), float64."""
-        X = self._preprocess(np.asarray(X, dtype=np.float64))
-        n, hsz = X.shape[0], self.hidden_size
+        steps = group_steps(self._preprocess(np.asarray(X, dtype=np.float64)), self.samples_per_step)
+        n, hsz, m = X.shape[0], self.hidden_size, self.n_inputs
         h = np.zeros((n, hsz))
         c = np.zeros((n, hsz))
-        xh = np.empty((n, self.n_channels + hsz))               # [x_t, h_{t-1}]: one matmul per step
-        for t in range(X.shape[2]):
-            xh[:, :self.n_channels] = X[:, :, t]
-            xh[:, self.n_channels:] = h
+        xh = np.empty((n, m + hsz))                             # [x_t, h_{t-1}]: one matmul per step
+        for t in range(steps.shape[1]):
+            xh[:, :m] = steps[:, t, :]
+            xh[:, m:] = h
             z = xh @ self.w_cat + self.b                        # (batch, 4*hidden), gates i, f, g, o
             s = 0.5 * np.tanh(0.5 * z) + 0.5                    # sigmoid of every gate (g's is unused)
             c = s[:, hsz:2 * hsz] * c + s[:, :hsz] * np.tanh(z[:, 2 * hsz:3 * hsz])

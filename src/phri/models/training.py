@@ -37,7 +37,7 @@ from phri.config import bounds, validate_config
 from phri.errors import PhriInputError
 
 __all__ = ["TrainingConfig", "TrainingResult", "learning_rate_at", "train_network", "resolve_device",
-           "seeded_torch"]
+           "seeded_torch", "flush_denormals"]
 
 OPTIMIZERS = ("adam", "sgd")
 
@@ -108,9 +108,35 @@ def resolve_device(device: str) -> torch.device:
     return torch.device(device)
 
 
+def _denormals_flushed() -> bool:
+    """True when the CPU flushes subnormal floats to zero (there is no getter in torch, so ask the hardware)."""
+    return float(torch.tensor([1e-39]) * torch.tensor([1.0])) == 0.0
+
+
+@contextlib.contextmanager
+def flush_denormals() -> Iterator[None]:
+    """Flush subnormal floats to zero on the CPU inside the block, restoring the caller's mode afterwards.
+
+    A recurrent network's gradients shrink step by step back through a long
+    window; past ~100 steps many fall below float32's normal range (1.2e-38),
+    where x86 arithmetic on subnormals is tens of times slower. A raw-signal LSTM
+    over a 40 ms window (280 steps) trains 9x faster with them flushed
+    (``benchmarks/bench_models.py`` measures the ratio); the values lost are
+    below 1.2e-38 and change no weight update that matters.
+    """
+    before = _denormals_flushed()
+    supported = torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        if supported:
+            torch.set_flush_denormal(before)
+
+
 @contextlib.contextmanager
 def seeded_torch(seed: int, *, n_threads: int | None = None, device: torch.device | None = None) -> Iterator[None]:
-    """Seed torch's RNGs, ask for deterministic algorithms and set the thread count, restoring all afterwards.
+    """Seed torch's RNGs, ask for deterministic algorithms, set the thread count and flush subnormals
+    (:func:`flush_denormals`), restoring all afterwards.
 
     The caller's global RNG state is untouched (``torch.random.fork_rng``), so
     fitting a model does not change what other code draws.
@@ -120,7 +146,7 @@ def seeded_torch(seed: int, *, n_threads: int | None = None, device: torch.devic
     old_det, old_warn = torch.are_deterministic_algorithms_enabled(), torch.is_deterministic_algorithms_warn_only_enabled()
     old_cudnn = torch.backends.cudnn.deterministic
     old_threads = torch.get_num_threads()
-    with torch.random.fork_rng(devices=devices):
+    with torch.random.fork_rng(devices=devices), flush_denormals():
         torch.manual_seed(seed)
         torch.use_deterministic_algorithms(True, warn_only=True)
         torch.backends.cudnn.deterministic = True

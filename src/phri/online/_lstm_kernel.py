@@ -18,7 +18,7 @@ _EPS = 1e-8  # as phri.models.classifier.Preprocess
 
 
 @njit(cache=True, nogil=True)
-def _forward(x, mean, scale, norm, w_cat, b, w_dense, b_dense, w_out, b_out, out):  # pragma: no cover - compiled
+def _forward(x, mean, scale, norm, spp, w_cat, b, w_dense, b_dense, w_out, b_out, out):  # pragma: no cover - compiled
     C, T = x.shape
     H = w_cat.shape[1] // 4
     xs = np.empty((C, T))
@@ -42,17 +42,19 @@ def _forward(x, mean, scale, norm, w_cat, b, w_dense, b_dense, w_out, b_out, out
     h = np.zeros(H)
     c = np.zeros(H)
     z = np.empty(4 * H)
-    for t in range(T):
+    first = T % spp                     # the oldest T mod spp samples are dropped (phri.models.lstm.group_steps)
+    for step in range(T // spp):
         for q in range(4 * H):
             z[q] = b[q]
-        for r in range(C):
-            v = xs[r, t]
-            for q in range(4 * H):
-                z[q] += v * w_cat[r, q]
+        for ch in range(C):
+            for j in range(spp):        # input ch * spp + j of the step: channel ch, sample first + step * spp + j
+                v = xs[ch, first + step * spp + j]
+                for q in range(4 * H):
+                    z[q] += v * w_cat[ch * spp + j, q]
         for r in range(H):
             v = h[r]
             for q in range(4 * H):
-                z[q] += v * w_cat[C + r, q]
+                z[q] += v * w_cat[C * spp + r, q]
         for k in range(H):
             i_g = 0.5 * np.tanh(0.5 * z[k]) + 0.5
             f_g = 0.5 * np.tanh(0.5 * z[H + k]) + 0.5
@@ -102,7 +104,8 @@ class CompiledLSTM:
         self.net = net
         c = np.ascontiguousarray
         self._args = (c(net.mean.ravel(), dtype=np.float64), c(net.scale.ravel(), dtype=np.float64),
-                      _NORMALIZATIONS[net.window_normalization], c(net.w_cat, dtype=np.float64),
+                      _NORMALIZATIONS[net.window_normalization], int(net.samples_per_step),
+                      c(net.w_cat, dtype=np.float64),
                       c(net.b, dtype=np.float64), c(net.w_dense, dtype=np.float64), c(net.b_dense, dtype=np.float64),
                       c(net.w_out, dtype=np.float64), c(net.b_out, dtype=np.float64))
         self.n_classes = net.w_out.shape[1]
