@@ -136,3 +136,14 @@ def test_sweep_on_a_local_ray_instance():
     seen = []
     out = run_sweep(dict, cells, backend="ray", ray_address="local", progress=seen.append)
     assert out == cells and out is not cells and len(seen) == 3     # cell order kept, one progress tick each
+
+
+def test_demo_reduced_table5_prints_ours_beside_the_paper(tmp_path, capsys):
+    from phri.cli.demo import DEMO_LENGTHS_MS, table5_step
+
+    results = table5_step(tmp_path / "t5", 3, 0, False, n_windows=300, n_iterations=3, hidden_size=8)
+    assert sorted(results["tables"]["episode"]) == sorted(float(L) for L in DEMO_LENGTHS_MS)
+    assert {c["model"] for c in results["cells"]} == {"lstm", "lstm-fcn", "raw-lstm"}
+    printed = capsys.readouterr().err                           # phri's console writes to stderr
+    assert "(97.0)" in printed and "(98.5)" in printed         # the paper's LSTM at 5 and 40 ms beside ours
+    assert (tmp_path / "t5" / "table5.md").exists() and (tmp_path / "t5" / "figure8_episode.png").exists()

@@ -52,6 +52,46 @@ def model_step(rec, out_dir: Path, seed: int) -> Path:
     return path
 
 
+#: The reduced Table 5 of the demo: the first decision window and the one where the paper reaches 99 %.
+DEMO_LENGTHS_MS = (5, 40)
+DEMO_PROTOCOLS = ("episode",)
+
+
+def table5_step(out_dir: Path, episodes: int, seed: int, full: bool, **overrides) -> dict:
+    """Table 5 (LSTM, LSTM-FCN, raw LSTM) through ``run_table``, the paper's value beside ours.
+
+    ``overrides`` are further :class:`~phri.experiments.tables.ReproduceConfig` fields (the tests
+    shrink the run with them). Returns the run's results.
+    """
+    from rich.table import Table
+
+    from phri.cli._apps import progress_bar
+    from phri.experiments.outputs import write_outputs
+    from phri.experiments.tables import ReproduceConfig, paper_table, run_table
+
+    models = ("lstm", "lstm-fcn", "raw-lstm", "minirocket") if full else ("lstm", "lstm-fcn", "raw-lstm")
+    cfg = ReproduceConfig(table=5, n_episodes=episodes, seed=seed, models=models,
+                          **({} if full else {"lengths_ms": DEMO_LENGTHS_MS, "protocols": DEMO_PROTOCOLS}), **overrides)
+    console.print(f"Table 5 ({'full' if full else 'reduced: ' + ', '.join(f'{L} ms' for L in DEMO_LENGTHS_MS)}; "
+                  f"protocol {', '.join(cfg.protocols)}) ...")
+    results = run_table(cfg, cache_dir=out_dir / "cache", n_workers=2, progress=progress_bar)
+    write_outputs(results, out_dir)
+    paper = paper_table(5)
+    for protocol, ours in results["tables"].items():
+        table = Table(title=f"Table 5, protocol {protocol}: accuracy % ours (paper's, shuffled 3:1 split)")
+        table.add_column("window")
+        for m in models:
+            table.add_column(m, justify="right")
+        for L, row in ours.items():
+            table.add_row(f"{L:g} ms", *(f"{row[m]:.1f} ({paper[float(L)][m]:.1f})" if m in row and m in paper[float(L)]
+                                         else (f"{row[m]:.1f}" if m in row else "–") for m in models))
+        console.print(table)
+    t = results["timings_s"]
+    console.print(f"Table 5: {len(results['cells'])} trainings in {t['total']:.0f} s; results.json, table5.md, "
+                  f"heat maps and Figure 8 in {out_dir}/" + (f"; skipped {results['skipped']}" if results["skipped"] else ""))
+    return results
+
+
 def online_step(model_path: Path, out_dir: Path) -> None:
     """Replay a simulated pass through the simulated Net F/T device into the online classifier."""
     from phri.online.demo import online_demo
@@ -104,8 +144,9 @@ def demo_cmd(
     out_dir: Path = typer.Option(Path("phri-demo"), "--out-dir", "-o", help="Folder for the demo's files."),
     episodes: int = typer.Option(40, "--episodes", "-n", help="Simulated grinding passes."),
     seed: int = typer.Option(0, help="Random seed."),
+    full: bool = typer.Option(False, "--full", help="Run the whole Table 5 (11 lengths, both protocols; hours)."),
 ) -> None:
-    """Grinding: simulate, window data set, features and selection, Figure 2. Intention: RBF network vs impedance."""
+    """Grinding: simulate, windows, features + selection, Figure 2, train, reduced Table 5, online. Intention: RBF."""
     from rich.table import Table
 
     from phri.cli.grinding import simulate_with_progress, state_table
@@ -134,6 +175,7 @@ def demo_cmd(
     figure = plot_states(rec, out_dir / "figure2_states.png")
     console.print(f"figure: {figure}")
     model_path = model_step(rec, out_dir, seed)
+    table5_step(out_dir / "table5", episodes, seed, full)
     online_step(model_path, out_dir / "online")
     intent_step(out_dir / "intent")
     console.print(f"demo finished in {time.perf_counter() - start:.1f} s; files in {out_dir}/")
