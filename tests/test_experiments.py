@@ -147,3 +147,14 @@ def test_demo_reduced_table5_prints_ours_beside_the_paper(tmp_path, capsys):
     printed = capsys.readouterr().err                           # phri's console writes to stderr
     assert "(97.0)" in printed and "(98.5)" in printed         # the paper's LSTM at 5 and 40 ms beside ours
     assert (tmp_path / "t5" / "table5.md").exists() and (tmp_path / "t5" / "figure8_episode.png").exists()
+
+
+def test_max_train_draws_that_many_training_windows_and_keeps_the_test_set(length_file):
+    cell = {"cache": str(length_file), "protocol": "episode", "model": "lstm", "features": ["mean", "slope"],
+            "n_frames": 1, "model_params": dict(TINY), "seed": 1, "table": 5, "length_ms": 5.0, "column": "lstm"}
+    whole = train_cell(cell)
+    drawn = train_cell({**cell, "max_train": 50})
+    assert drawn["n_train"] == 50 < whole["n_train"] and drawn["n_test"] == whole["n_test"]
+    assert ReproduceConfig(models=("minirocket",)).minirocket_max_train == 4000
+    with pytest.raises(PhriInputError, match="minirocket_max_train"):
+        ReproduceConfig(minirocket_max_train=1).validate()

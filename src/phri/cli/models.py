@@ -44,6 +44,8 @@ def reproduce_cmd(
     raw_step_ms: float = typer.Option(1.0, "--raw-step-ms", help="Raw LSTM: ms of signal a step (0: one sample)."),
     selection: str = typer.Option("ours", help="Table 5 features: ours (selected on the training windows) or paper."),
     models: str | None = typer.Option(None, "--models", help="Table 5 models (default lstm,lstm-fcn,raw-lstm,minirocket)."),
+    minirocket_train: int = typer.Option(4000, "--minirocket-train",
+                                         help="MiniRocket: training windows drawn (0: all; its ridge CV is O(n p^2))."),
     prefixes: str | None = typer.Option(None, "--prefixes", help="Tables 3-4: k of features 1..k (default 2..13)."),
     n_workers: int = typer.Option(2, "--n-workers", help="Local worker processes (the machine is shared: 2)."),
     ray: str | None = typer.Option(None, "--ray", help="Run on Ray: auto (a running cluster), ADDRESS, or local."),
@@ -68,7 +70,8 @@ def reproduce_cmd(
         raise PhriInputError("--n-workers", n_workers, "a positive whole number")
     cfg = ReproduceConfig(table=table, protocols=_protocols(protocol), n_episodes=episodes, seed=seed,
                           n_windows=n_windows, n_iterations=iterations, batch_size=batch_size or None,
-                          n_frames=n_frames, raw_step_ms=raw_step_ms, selection=selection, figure8=figure8,
+                          n_frames=n_frames, raw_step_ms=raw_step_ms, minirocket_max_train=minirocket_train or None,
+                          selection=selection, figure8=figure8,
                           **kwargs).validate()
     results = run_table(cfg, cache_dir=cache_dir or out_dir.parent / "cache", backend="ray" if ray else "local",
                         n_workers=n_workers, ray_address=ray, progress=progress_bar)

@@ -8,7 +8,8 @@ A training cell::
 
     {"cache": ".../length_5ms.npz", "protocol": "paper" | "episode",
      "model": "lstm" | "lstm-fcn" | "raw-lstm" | "minirocket",
-     "features": [...] (feature models), "n_frames": 1, "model_params": {...}, "seed": 0, ...}
+     "features": [...] (feature models), "n_frames": 1, "model_params": {...}, "seed": 0,
+     "max_train": 4000 (optional: fit on that many training windows, drawn by seed), ...}
 
 Any other keys (``table``, ``length_ms``, ``column``) are passed through to the result.
 """
@@ -62,6 +63,8 @@ def train_cell(cell: dict[str, Any]) -> dict[str, Any]:
     X, arrays, info = _inputs(cell)
     y = arrays["y"]
     train, test = arrays[f"train_{cell['protocol']}"], arrays[f"test_{cell['protocol']}"]
+    if cell.get("max_train") and train.size > cell["max_train"]:        # a random draw; the test set stays whole
+        train = np.sort(np.random.default_rng(cell.get("seed", 0)).choice(train, cell["max_train"], replace=False))
     estimator = _estimator(cell)
     t0 = time.perf_counter()
     estimator.fit(X[train], y[train])

@@ -62,6 +62,7 @@ class ReproduceConfig:
     n_frames: int = 1
     hidden_size: int = 64
     raw_step_ms: float = 1.0                          # raw LSTM: signal per step (0: one sample; see docs/experiments.md)
+    minirocket_max_train: int | None = 4000           # MiniRocket: training windows drawn (None: all; docs/experiments.md)
     channels: tuple[str, ...] = ("fz_n",)
     prefixes: tuple[int, ...] = PREFIXES             # Tables 3-4: k of "features 1..k"
     selection: str = "ours"                           # Table 5: "ours" (select on the training windows) or "paper"
@@ -89,6 +90,8 @@ class ReproduceConfig:
         if bad := [k for k in self.prefixes if not 1 <= k <= len(TIME_DOMAIN_FEATURES)]:
             raise PhriInputError("prefixes", bad, f"k from 1 to {len(TIME_DOMAIN_FEATURES)}")
         samples_per_step(self.raw_step_ms, 1000.0)       # PhriInputError("raw_step_ms", ...) when negative or NaN
+        if self.minirocket_max_train is not None and self.minirocket_max_train < 2:
+            raise PhriInputError("minirocket_max_train", self.minirocket_max_train, "at least 2 windows, or None (all)")
         return self
 
     def model_params(self, model: str) -> dict[str, Any]:
@@ -119,9 +122,12 @@ def paper_table(table: int) -> dict[float, dict[Any, float]]:
 
 def _cell(cfg: ReproduceConfig, cache: dict, table: int, length: float, protocol: str, model: str,
           column: Any, features: list[str] | None) -> dict[str, Any]:
-    return {"table": table, "length_ms": float(length), "protocol": protocol, "model": model, "column": column,
+    cell = {"table": table, "length_ms": float(length), "protocol": protocol, "model": model, "column": column,
             "features": features, "n_frames": cfg.n_frames, "model_params": cfg.model_params(model),
             "seed": cfg.seed, "cache": str(cache[length])}
+    if model == "minirocket" and cfg.minirocket_max_train is not None:
+        cell["max_train"] = cfg.minirocket_max_train
+    return cell
 
 
 def table_cells(cfg: ReproduceConfig, selections: dict[tuple[float, str], list[str]],
