@@ -7,7 +7,9 @@
    training windows, 33 trainings) with ``--iterations`` steps per training; each cell's fit
    time is extrapolated linearly to 2,000 steps (set-up + optimiser loop x 2000 / N; the loop's
    first steps carry warm-up, so a small N errs high) and the table's wall time on ``--n-workers`` processes
-   is estimated as the fixed stages + sum(extrapolated fits) / n_workers.
+   is estimated as the fixed stages + sum(extrapolated fits) / n_workers. The raw LSTM reads one
+   step per millisecond (``raw_step_ms=1``, the default); the same cells with one sample a step
+   (``raw_step_ms=0``) are timed after it as the baseline, and the ratio printed.
 2. Tables 3+4: a few LSTM cells (k = 2, 7, 13 at the shortest and longest length) at 2,000
    steps, their mean fit time, and the extrapolated time of the 2 x 132 cells of one protocol.
 3. Per-window prediction time at batch 1 and 1,000 for the LSTM, LSTM-FCN (networks on the
@@ -18,6 +20,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import tempfile
 import time
@@ -51,6 +54,13 @@ def table5(args, cache: Path) -> None:
     print("extrapolated fit time per model at 2000 steps: " + ", ".join(f"{m} {v / 60:.1f} min" for m, v in total.items()))
     print(f"extrapolated Table 5 wall time on {args.n_workers} workers: {est / 60:.1f} min "
           f"(target 30 min: ratio {est / 1800:.2f})")
+    if args.raw_baseline:
+        base = run_table(dataclasses.replace(cfg, models=("raw-lstm",), raw_step_ms=0.0), cache_dir=cache,
+                         n_workers=args.n_workers)
+        per_sample = sum(_extrapolate(c, scale) for c in base["cells"])
+        print(f"raw LSTM, one sample a step (baseline): {per_sample / 60:.1f} min of fits at 2000 steps vs "
+              f"{total['raw-lstm'] / 60:.1f} min at 1 ms a step: {per_sample / total['raw-lstm']:.1f}x; Table 5 with "
+              f"it: {(est + (per_sample - total['raw-lstm']) / args.n_workers) / 60:.1f} min")
 
 
 def _extrapolate(cell: dict, scale: float) -> float:
@@ -128,6 +138,8 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=40)
     p.add_argument("--n-workers", type=int, default=2)
     p.add_argument("--cache-dir", type=Path, default=None, help="feature cache (default: a fresh temporary folder)")
+    p.add_argument("--no-raw-baseline", dest="raw_baseline", action="store_false",
+                   help="skip timing the raw LSTM with one sample a step")
     p.add_argument("--skip", default="", help="comma list of parts to skip: table5,tables34,prediction")
     args = p.parse_args()
     skip = set(args.skip.split(","))

@@ -142,7 +142,8 @@ def test_demo_reduced_table5_prints_ours_beside_the_paper(tmp_path, capsys):
     from phri.cli.demo import DEMO_LENGTHS_MS, table5_step
 
     results = table5_step(tmp_path / "t5", 3, 0, False, n_windows=300, n_iterations=3, hidden_size=8)
-    assert sorted(results["tables"]["episode"]) == sorted(float(L) for L in DEMO_LENGTHS_MS)
+    for protocol in ("paper", "episode"):
+        assert sorted(results["tables"][protocol]) == sorted(float(L) for L in DEMO_LENGTHS_MS)
     assert {c["model"] for c in results["cells"]} == {"lstm", "lstm-fcn", "raw-lstm"}
     printed = capsys.readouterr().err                           # phri's console writes to stderr
     assert "(97.0)" in printed and "(98.5)" in printed         # the paper's LSTM at 5 and 40 ms beside ours

@@ -54,7 +54,7 @@ def model_step(rec, out_dir: Path, seed: int) -> Path:
 
 #: The reduced Table 5 of the demo: the first decision window and the one where the paper reaches 99 %.
 DEMO_LENGTHS_MS = (5, 40)
-DEMO_PROTOCOLS = ("episode",)
+DEMO_PROTOCOLS = ("paper", "episode")
 
 
 def table5_step(out_dir: Path, episodes: int, seed: int, full: bool, **overrides) -> dict:
@@ -144,7 +144,8 @@ def demo_cmd(
     out_dir: Path = typer.Option(Path("phri-demo"), "--out-dir", "-o", help="Folder for the demo's files."),
     episodes: int = typer.Option(40, "--episodes", "-n", help="Simulated grinding passes."),
     seed: int = typer.Option(0, help="Random seed."),
-    full: bool = typer.Option(False, "--full", help="Run the whole Table 5 (11 lengths, both protocols; hours)."),
+    full: bool = typer.Option(False, "--full",
+                              help="Run the whole Table 5 (11 lengths, both protocols; ~35 min on 2 cores)."),
 ) -> None:
     """Grinding: simulate, windows, features + selection, Figure 2, train, reduced Table 5, online. Intention: RBF."""
     from rich.table import Table
