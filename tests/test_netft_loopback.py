@@ -52,7 +52,9 @@ def test_simulator_never_sends_a_sample_before_its_time():
         blocks = list(client.blocks(n_samples=rec.n_samples, idle_stop_s=1.0))
     (t0, first_rdt), = starts
     for b in blocks:  # real time: sample n leaves at t0 + n / rate, never earlier
-        assert b.receive_time_s >= t0 + (b.sequence[-1] - first_rdt) / 4000.0
+        # receive_time_s is when the block's first datagram was read; the drain after it may pick up later
+        # datagrams (under load), so the block's first sample is the one that must already have been due
+        assert b.receive_time_s >= t0 + (b.sequence[0] - first_rdt) / 4000.0
     assert sum(b.n_samples for b in blocks) == rec.n_samples
 
 

@@ -41,7 +41,8 @@ class SampleBlock:
     status : uint32, shape (n,)
         Sensor status word per sample, 0 when healthy.
     receive_time_s : float
-        Host clock (``time.perf_counter``) when the block arrived.
+        Host clock (``time.perf_counter``) when the block's first datagram was read (the
+        client then drains what else is queued, which may have arrived a little later).
     labels : int64, shape (n,), optional
         Ground-truth label per sample (replays of labelled recordings only).
 
