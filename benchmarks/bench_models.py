@@ -11,14 +11,15 @@ the same run; then the training time of the paper's schedule (2,000 iterations
 of batch 256) on 14,300 windows x 7 features x 1 frame split 3:1, and the
 per-iteration cost of the full-batch reading, LSTM-FCN and the raw-signal LSTM
 (per sample, and 1 ms = 7 samples a step; extrapolated to 2,000, ratio against
-the LSTM's iteration); and the raw LSTM's training step at 40 ms with subnormal
-floats flushed to zero (what ``fit`` does) against the CPU's default, same run.
+the LSTM's iteration); and the raw LSTM's training step on simulated 40 ms force windows
+with subnormal floats flushed to zero (what ``fit`` does) against the CPU's default, same run.
 The data are synthetic Gaussian classes: timing does not depend on what is learnt.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import tempfile
@@ -109,24 +110,36 @@ def bench_prediction(name: str, clf, X: np.ndarray, folder: Path, n_calls: int) 
         print("  (onnxruntime not installed: pip install 'phri[onnx]')")
 
 
-def bench_subnormals(X: np.ndarray, y: np.ndarray, n_steps: int) -> None:
-    """One raw-LSTM training step (batch 256, one sample a step) with subnormals flushed vs kept, same network."""
+def bench_subnormals(n_steps: int) -> None:
+    """Raw-LSTM training steps (batch 256, one sample a step) on simulated 40 ms fz_n windows, from a fresh
+    network, with subnormals kept vs flushed (what ``fit`` does). Synthetic Gaussian windows do not show the
+    effect; the simulated force does."""
+    from phri.grinding import simulate, window_dataset
     from phri.models.training import flush_denormals
 
-    clf = RawLSTMClassifier(n_iterations=1, device="cpu").fit(X, y)
-    net = clf.network_.train()
-    opt = torch.optim.Adam(net.parameters(), lr=1e-2)
-    xb, yb = torch.from_numpy(X[:256]), torch.from_numpy(y[:256])
+    ws = window_dataset(simulate(n_episodes=6, seed=0), 40, n_windows=2000, seed=0)
+    X = np.ascontiguousarray(ws.X[:, [list(ws.channels).index("fz_n")], :], dtype=np.float32)
+    y = ws.y.astype(np.int64)
 
-    def step():
-        opt.zero_grad()
-        torch.nn.functional.cross_entropy(net(xb), yb).backward()
-        opt.step()
-    kept = per_call_s(step, n_steps)
-    with flush_denormals():
-        flushed = per_call_s(step, n_steps)
-    print(f"\nraw LSTM training step, {X.shape[2]} steps of one sample, batch 256: subnormals kept "
-          f"{kept * 1e3:.0f} ms, flushed to zero (fit's default) {flushed * 1e3:.0f} ms: {kept / flushed:.1f}x faster")
+    def mean_step_s(flush: bool) -> float:
+        net = RawLSTMClassifier(n_iterations=1, device="cpu").fit(X[:512], y[:512]).network_.train()
+        opt = torch.optim.Adam(net.parameters(), lr=1e-2)
+        rng = np.random.default_rng(0)
+        times = []
+        with flush_denormals() if flush else contextlib.nullcontext():
+            for _ in range(n_steps):
+                idx = rng.integers(0, y.size, 256)
+                t0 = time.perf_counter()
+                opt.zero_grad()
+                torch.nn.functional.cross_entropy(net(torch.from_numpy(X[idx])), torch.from_numpy(y[idx])).backward()
+                torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+                opt.step()
+                times.append(time.perf_counter() - t0)
+        return float(np.mean(times))
+    kept, flushed = mean_step_s(False), mean_step_s(True)
+    print(f"\nraw LSTM training, simulated fz_n 40 ms = {X.shape[2]} one-sample steps, batch 256, mean of {n_steps} "
+          f"steps from a fresh network: subnormals kept {kept * 1e3:.0f} ms, flushed (fit's default) "
+          f"{flushed * 1e3:.0f} ms: {kept / flushed:.1f}x faster")
 
 
 def main() -> None:
@@ -178,7 +191,7 @@ def main() -> None:
         t = est.fit_time_s_ / k
         print(f"{label}: {t * 1e3:.1f} ms/iteration over {k} -> {t * 2000:.0f} s for 2,000 "
               f"({t / per_it:.1f}x the LSTM's iteration)")
-    bench_subnormals(X_raw40, y_raw40, 3 if args.quick else 10)
+    bench_subnormals(5 if args.quick else 25)
     print(f"load average at the end: {os.getloadavg()[0]:.2f} (other work on the machine inflates every figure)")
 
 

@@ -55,12 +55,9 @@ def default_model(path: str | None, episodes: int, seed: int):
                    f"{ws.n_windows} windows of 5 ms", "train_s": time.perf_counter() - t}
 
 
-def core_latency(model, stream: np.ndarray, backend: str, n_decisions: int) -> np.ndarray:
-    """Seconds from pushing a decision's newest sample to its probabilities, per decision."""
-    from phri.online.fast_path import make_path
-
-    path, _ = make_path(model, backend)
-    T, hop = model.n_timesteps_in_, 7
+def _decision_latency(path, decide, stream: np.ndarray, n_decisions: int) -> np.ndarray:
+    """Seconds from pushing a decision's newest sample into ``path`` to ``decide()`` returning, per decision."""
+    T, hop = path.model.n_timesteps_in_, 7
     x = stream.astype(np.float32)
     path.push(x[:T])
     out = np.empty(n_decisions)
@@ -69,10 +66,18 @@ def core_latency(model, stream: np.ndarray, backend: str, n_decisions: int) -> n
         path.push(x[i:i + hop - 1])           # the hop's earlier samples, before the clock starts
         t0 = time.perf_counter()
         path.push(x[i + hop - 1:i + hop])     # the new sample in ...
-        path.proba()                          # ... its decision out
+        decide()                              # ... its decision out
         out[k] = time.perf_counter() - t0
         i += hop
     return out
+
+
+def core_latency(model, stream: np.ndarray, backend: str, n_decisions: int) -> np.ndarray:
+    """Seconds from pushing a decision's newest sample to its probabilities, per decision."""
+    from phri.online.fast_path import make_path
+
+    path, _ = make_path(model, backend)
+    return _decision_latency(path, path.proba, stream, n_decisions)
 
 
 def onnx_latency(model, stream: np.ndarray, n_decisions: int, folder: str) -> np.ndarray | None:
@@ -90,19 +95,8 @@ def onnx_latency(model, stream: np.ndarray, n_decisions: int, folder: str) -> np
     options = ort.SessionOptions()
     options.intra_op_num_threads = options.inter_op_num_threads = 1
     session = ort.InferenceSession(str(onnx_file), options, providers=["CPUExecutionProvider"])
-    T, hop = model.n_timesteps_in_, 7
-    x = stream.astype(np.float32)
-    path.push(x[:T])
-    out = np.empty(n_decisions)
-    i = T
-    for k in range(n_decisions):
-        path.push(x[i:i + hop - 1])
-        t0 = time.perf_counter()
-        path.push(x[i + hop - 1:i + hop])
-        session.run(None, {"windows": path.inputs()[None].astype(np.float32)})[0]
-        out[k] = time.perf_counter() - t0
-        i += hop
-    return out
+    return _decision_latency(path, lambda: session.run(None, {"windows": path.inputs()[None].astype(np.float32)}),
+                             stream, n_decisions)
 
 
 def update_latency(model, rec, n_blocks: int) -> np.ndarray:
