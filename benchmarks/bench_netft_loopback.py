@@ -30,7 +30,8 @@ import time
 
 import numpy as np
 
-from phri.io.netft import Calibration, NetFTClient, NetFTSimulator, RDTCommand, RDTParser, encode_records, encode_request
+from phri.sensors import Calibration, NetFTClient, NetFTSimulator
+from phri.sensors.netft_protocol import RDTCommand, RDTParser, encode_records, encode_request
 from phri.recording import WRENCH_CHANNELS, Recording
 
 
@@ -106,7 +107,7 @@ def _phri(address, seconds: float, rate_hz: float, queue, tick_s: float | None):
         lags.append(block.receive_time_s - (t0 + (block.sequence - s0) / rate_hz))
         ats.append(np.full(block.n_samples, block.receive_time_s))
     cpu = time.process_time() - cpu0
-    lost = client.stats.n_lost_packets
+    lost = client.stats().n_lost_packets
     client.close()
     return np.concatenate(ats), np.concatenate(lags), lost, cpu
 

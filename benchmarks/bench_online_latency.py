@@ -100,7 +100,7 @@ def onnx_latency(model, stream: np.ndarray, n_decisions: int, folder: str) -> np
 
 
 def update_latency(model, rec, n_blocks: int) -> np.ndarray:
-    from phri.io.replay import SampleBlock
+    from phri.sensors import SampleBlock
     from phri.online import OnlineClassifier
 
     clf = OnlineClassifier(model)
@@ -122,7 +122,7 @@ def _serve(path: str, seconds: float, conn, cpu: int | None) -> None:
         except OSError:
             pass
     from phri.io import read_recording
-    from phri.io.netft_sim import NetFTSimulator
+    from phri.sensors import NetFTSimulator
 
     sim = NetFTSimulator(read_recording(path), loop=True)
     conn.send(sim.address)
@@ -132,7 +132,7 @@ def _serve(path: str, seconds: float, conn, cpu: int | None) -> None:
 
 
 def loopback(model, rec_path: str, seconds: float, cpu_sim: int | None) -> dict:
-    from phri.io.netft_client import NetFTClient
+    from phri.sensors import NetFTClient
     from phri.online import OnlineClassifier
     from phri.online.runner import run_stream
 

@@ -11,8 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from phri.errors import PhriInputError
-from phri.io.replay import SampleBlock
 from phri.online import FaultConfig, FaultMonitor, FaultReason
+from phri.sensors import SampleBlock
 
 RATE_HZ = 1000.0
 STALE_S = 0.05  # 50 samples: longer than any block of the generated streams
@@ -33,7 +33,7 @@ class Stream:
     def blocks(self):
         bounds = [0, *self.cuts, len(self.time_s)]
         for a, b in zip(bounds[:-1], bounds[1:]):
-            yield a, b, SampleBlock(time_s=self.time_s[a:b], wrench=self.wrench[a:b], sequence=self.sequence[a:b],
+            yield a, b, SampleBlock(time_s=self.time_s[a:b], samples=self.wrench[a:b], sequence=self.sequence[a:b],
                                     status=self.status[a:b], receive_time_s=float(self.receive_s[b - 1]))
 
 
@@ -140,7 +140,7 @@ def block(seq, *, wrench=None, time_s=None, status=None, receive=None):
     seq = np.asarray(seq, dtype=np.int64)
     n = seq.size
     return SampleBlock(time_s=seq / RATE_HZ if time_s is None else np.asarray(time_s, float),
-                       wrench=np.zeros((n, 6)) if wrench is None else np.asarray(wrench, float), sequence=seq,
+                       samples=np.zeros((n, 6)) if wrench is None else np.asarray(wrench, float), sequence=seq,
                        status=np.zeros(n, np.uint32) if status is None else np.asarray(status, np.uint32),
                        receive_time_s=seq[-1] / RATE_HZ if receive is None else receive)
 
@@ -203,9 +203,9 @@ def test_reset_and_pickle():
 
 def test_update_does_not_mutate_the_block():
     b = block([0, 2], wrench=[[np.nan] * 6, [1.0] * 6])
-    before = [x.copy() for x in (b.time_s, b.wrench, b.sequence, b.status)]
+    before = [x.copy() for x in (b.time_s, b.samples, b.sequence, b.status)]
     FaultMonitor().update(b)
-    for x, y in zip(before, (b.time_s, b.wrench, b.sequence, b.status)):
+    for x, y in zip(before, (b.time_s, b.samples, b.sequence, b.status)):
         np.testing.assert_array_equal(x, y)
 
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from phri.io.netft import Calibration, FaultInjection, NetFTClient, NetFTSimulator, RDTCommand, encode_request
-from phri.io.replay import SampleSource
 from phri.online import FaultConfig, FaultMonitor, FaultReason
 from phri.recording import WRENCH_CHANNELS, Recording
+from phri.sensors import Calibration, FaultInjection, NetFTClient, NetFTSimulator, SampleSource
+from phri.sensors.netft_protocol import RDTCommand, encode_request
 
 
 def wrench_recording(n: int, rate_hz: float = 7000.0, seed: int = 0) -> Recording:
@@ -23,7 +23,7 @@ def collect(client: NetFTClient, n: int):
     blocks = list(client.blocks(n_samples=n, idle_stop_s=1.0))
     assert blocks, "no data arrived"
     cat = lambda name: np.concatenate([getattr(b, name) for b in blocks])  # noqa: E731
-    return cat("wrench"), cat("sequence"), cat("status"), cat("time_s"), blocks
+    return cat("samples"), cat("sequence"), cat("status"), cat("time_s"), blocks
 
 
 @pytest.mark.parametrize("records_per_packet", [1, 10])
@@ -39,7 +39,7 @@ def test_stream_equals_recording_within_quantisation(records_per_packet):
     assert np.all(np.abs(wrench - rec.samples) <= 0.5 * cal.scale_si + 1e-12)
     assert np.all(np.diff(seq) == 1) and np.all(status == 0)
     np.testing.assert_allclose(np.diff(time_s), 1 / 7000.0)
-    assert client.stats.n_lost_packets == 0 and client.stats.n_malformed == 0
+    assert client.stats().n_lost_packets == 0 and client.stats().n_malformed == 0
     assert sim.finished  # the stream ends with the recording
 
 
@@ -73,7 +73,7 @@ def test_dropped_packets_are_counted_and_show_as_sequence_gaps():
     with NetFTSimulator(rec, faults=faults) as sim, NetFTClient(*sim.address, rate_hz=2000.0) as client:
         client.start()
         wrench, seq, *_ = collect(client, rec.n_samples - len(dropped))
-    assert client.stats.n_lost_packets == len(dropped) == sim.n_packets_dropped
+    assert client.stats().n_lost_packets == len(dropped) == sim.n_packets_dropped
     first = seq[0]
     assert sorted(set(range(first, first + rec.n_samples)) - set(seq.tolist())) == sorted(first + i for i in dropped)
     kept = np.setdiff1d(np.arange(rec.n_samples), sorted(dropped))
@@ -86,7 +86,7 @@ def test_lost_buffered_packet_is_a_gap_of_its_records():
             NetFTClient(*sim.address, rate_hz=2000.0, records_per_packet=10) as client:
         client.start()
         _, seq, *_ = collect(client, 190)
-    assert client.stats.n_lost_packets == 1
+    assert client.stats().n_lost_packets == 1
     assert np.count_nonzero(np.diff(seq) == 11) == 1 and seq.size == 190
 
 
@@ -98,7 +98,7 @@ def test_status_saturation_and_malformed_faults_reach_the_monitor():
         client.start()
         for block in client.blocks(n_samples=rec.n_samples - 1, idle_stop_s=1.0):
             monitor.update(block)
-    stats = client.stats
+    stats = client.stats()
     # the truncated datagram cannot be read: counted malformed, and its sample is lost
     assert stats.n_status_faults == 1 and stats.n_malformed == 1 and stats.n_lost_packets == 1
     assert monitor.counts_[FaultReason.SENSOR_STATUS] == 1
@@ -116,7 +116,7 @@ def test_bias_zeroes_the_current_reading():
         # the bias applies to what the sensor sends after it: read until 20 zeroed samples came (at most 2 s)
         got = []
         for b in client.blocks(duration_s=2.0, idle_stop_s=1.0):
-            got.append(b.wrench)
+            got.append(b.samples)
             if np.count_nonzero(np.all(np.abs(np.concatenate(got)) < 1e-6, axis=1)) >= 20:
                 break
         after = np.concatenate(got)
@@ -144,7 +144,7 @@ def test_stop_ends_the_stream_and_requests_are_validated():
 def test_read_block_times_out_without_a_sensor():
     with NetFTSimulator(wrench_recording(10)) as sim, NetFTClient(*sim.address, timeout_s=0.05) as client:
         assert client.read_block() is None  # never started
-        assert client.stats.n_packets == 0
+        assert client.stats().n_packets == 0
 
 
 # -- CLI ---------------------------------------------------------------------------------------
@@ -190,9 +190,9 @@ def test_netft_sim_cli_serves_a_recording_file(tmp_path):
             client.start()
             block = client.read_block()
             if block is not None:
-                got.append(block.wrench)
+                got.append(block.samples)
                 break
-        got += [b.wrench for b in client.blocks(idle_stop_s=0.5)]
+        got += [b.samples for b in client.blocks(idle_stop_s=0.5)]
     server.join(timeout=15)
     assert codes == [0]  # ends by itself once the whole recording was served
     wrench = np.concatenate(got)

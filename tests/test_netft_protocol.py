@@ -10,8 +10,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from phri.errors import PhriInputError
-from phri.io.netft import (RECORD_SIZE, Calibration, RDTCommand, RDTParser, SequenceTracker, encode_records,
-                           encode_request, parse_netft_url, parse_request, status_bits)
+from phri.sensors.netft import SequenceTracker, parse_netft_url
+from phri.sensors.netft_protocol import (RECORD_SIZE, Calibration, RDTCommand, RDTParser, encode_records, encode_request,
+                                         parse_request, status_bits)
 
 u32 = st.integers(0, 2**32 - 1)
 i32 = st.integers(-2**31, 2**31 - 1)

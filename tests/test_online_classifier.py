@@ -10,8 +10,8 @@ import pytest
 from phri.errors import PhriInputError
 from phri.grinding import simulate, window_dataset
 from phri.grinding.state_model import StateModel
-from phri.io.replay import RecordingReplay, iter_blocks
 from phri.online import FAULT_STATE, FaultConfig, FaultReason, OnlineClassifier, RingBuffer
+from phri.sensors import RecordingReplay, iter_blocks
 
 SMALL = {"n_iterations": 40, "hidden_size": 12, "dense_size": 8}
 

@@ -9,9 +9,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from phri.grinding import simulate, window_dataset
-from phri.grinding.state_model import StateModel
-from phri.io.replay import SampleBlock
+from phri.models import StateModel
 from phri.online import FAULT_STATE, FaultConfig, OnlineClassifier
+from phri.sensors import SampleBlock
 
 N = 420
 KINDS = ("nan", "inf", "saturate", "status", "duplicate", "swap", "drop", "time_jump")

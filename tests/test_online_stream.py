@@ -10,14 +10,12 @@ import pytest
 import phri.cli.stream  # noqa: F401  (registers `phri grinding stream` / `evaluate-online`)
 from phri.cli._apps import run
 from phri.grinding import simulate, window_dataset
-from phri.grinding.state_model import StateModel
+from phri.models import StateModel
 from phri.io import write_recording
-from phri.io.netft_client import NetFTClient
-from phri.io.netft_sim import FaultInjection, NetFTSimulator
-from phri.io.replay import RecordingReplay
 from phri.online import FaultReason, OnlineClassifier
 from phri.online.demo import online_demo
 from phri.online.runner import read_stream_log, run_stream
+from phri.sensors import FaultInjection, NetFTClient, NetFTSimulator, RecordingReplay
 
 
 @pytest.fixture(scope="module")

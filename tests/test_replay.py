@@ -9,9 +9,9 @@ import pytest
 
 from phri.errors import PhriInputError
 from phri.io import write_recording
-from phri.io.replay import RecordingReplay, SampleSource, iter_blocks, open_source
 from phri.online import FaultConfig, FaultMonitor
 from phri.recording import WRENCH_CHANNELS, Recording
+from phri.sensors import RecordingReplay, SampleSource, iter_blocks, open_source
 
 
 def recording(n=100, rate_hz=1000.0, episodes=1, extra=False):
@@ -26,7 +26,7 @@ def recording(n=100, rate_hz=1000.0, episodes=1, extra=False):
 
 def gather(source):
     blocks = list(iter_blocks(source, idle_stop_s=None))
-    return blocks, {k: np.concatenate([getattr(b, k) for b in blocks]) for k in ("time_s", "wrench", "sequence", "labels")}
+    return blocks, {k: np.concatenate([getattr(b, k) for b in blocks]) for k in ("time_s", "samples", "sequence", "labels")}
 
 
 @pytest.mark.parametrize("block_size", [1, 7, 64, 1000])
@@ -36,7 +36,7 @@ def test_fast_replay_gives_every_sample_once_in_order(block_size):
     assert isinstance(replay, SampleSource)
     blocks, cat = gather(replay)
     assert all(b.n_samples == block_size for b in blocks[:-1]) and 1 <= blocks[-1].n_samples <= block_size
-    np.testing.assert_array_equal(cat["wrench"], rec.select(WRENCH_CHANNELS).samples)
+    np.testing.assert_array_equal(cat["samples"], rec.select(WRENCH_CHANNELS).samples)
     np.testing.assert_array_equal(cat["sequence"], np.arange(100))
     np.testing.assert_array_equal(cat["labels"], rec.labels)
     assert replay.exhausted and replay.read_block() is None
@@ -51,7 +51,7 @@ def test_time_keeps_increasing_across_episodes_and_loops():
     seq = np.concatenate([b.sequence for b in blocks])
     np.testing.assert_allclose(np.diff(t), 1 / rec.sample_rate_hz)
     np.testing.assert_array_equal(seq, np.arange(seq.size))
-    np.testing.assert_array_equal(np.concatenate([b.wrench for b in blocks])[90:180], rec.samples)
+    np.testing.assert_array_equal(np.concatenate([b.samples for b in blocks])[90:180], rec.samples)
     assert not replay.exhausted
     replay.close()
     assert replay.exhausted
@@ -91,7 +91,7 @@ def test_open_source_replays_a_file(tmp_path, suffix):
     write_recording(rec, path)
     source = open_source(f"replay:{path}", realtime=False, block_size=16)
     _, cat = gather(source)
-    np.testing.assert_allclose(cat["wrench"], rec.samples)
+    np.testing.assert_allclose(cat["samples"], rec.samples)
 
 
 def test_a_clean_replay_is_healthy_after_one_window():

@@ -11,17 +11,6 @@ from phri.cli._apps import app, console
 from phri.errors import PhriInputError
 
 
-def _calibration(calibration: Path | None, counts_per_force: float | None, counts_per_torque: float | None):
-    from phri.io.netft_protocol import Calibration
-
-    if calibration is not None:
-        if counts_per_force is not None or counts_per_torque is not None:
-            raise PhriInputError("--calibration", str(calibration), "either --calibration or --counts-per-force/-torque, not both")
-        return Calibration.from_xml_file(calibration)
-    return Calibration(counts_per_force=1e6 if counts_per_force is None else counts_per_force,
-                       counts_per_torque=1e6 if counts_per_torque is None else counts_per_torque)
-
-
 CAL_HELP = "A saved copy of the sensor's http://SENSOR/netftapi2.xml (cfgcpf, cfgcpt, units)."
 CPF_HELP = "Counts per newton (the sensor's cfgcpf; default 1000000)."
 CPT_HELP = "Counts per newton-metre (cfgcpt; default 1000000)."
@@ -46,13 +35,14 @@ def netft_sim_cmd(
     from rich.live import Live
 
     from phri.io import read_recording
-    from phri.io.netft_sim import FaultInjection, NetFTSimulator
+    from phri.sensors import FaultInjection, NetFTSimulator, calibration_from
 
     if not 0 < port < 65536:
         raise PhriInputError("--port", port, "a UDP port in 1..65535")
     rec = read_recording(recording)
     sim = NetFTSimulator(rec, host=host, port=port, rate_hz=rate_hz, loop=loop, buffered_records_per_packet=buffer,
-                         calibration=_calibration(calibration, counts_per_force, counts_per_torque),
+                         calibration=calibration_from(calibration, counts_per_force=counts_per_force,
+                                                      counts_per_torque=counts_per_torque),
                          faults=FaultInjection(drop_probability=drop_probability))
     address = "%s:%d" % sim.address
     rate = "as fast as possible" if sim.rate_hz == 0 else f"{sim.rate_hz:g} Hz"
@@ -62,7 +52,7 @@ def netft_sim_cmd(
     sim.start()
 
     def line() -> str:
-        state = "streaming" if sim._streaming else ("finished" if sim.finished else "waiting for a start request")
+        state = "streaming" if sim.streaming else ("finished" if sim.finished else "waiting for a start request")
         return (f"{state}: {sim.n_samples} samples, {sim.n_packets_sent} datagrams sent, {sim.n_packets_dropped} dropped, "
                 f"{sim.n_requests} requests")
 
@@ -93,25 +83,19 @@ def netft_read_cmd(
     overwrite: bool = typer.Option(False, help="Replace LOG if it exists."),
 ) -> None:
     """Stream from a Net F/T for SECONDS and report rate, lost packets and faults (optionally log it)."""
-    import numpy as np
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
     from rich.table import Table
 
     from phri.io import write_recording
-    from phri.io.netft_client import NetFTClient, parse_netft_url
-    from phri.recording import WRENCH_CHANNELS, Recording
+    from phri.sensors import open_netft, record_blocks
 
     if not seconds > 0:
         raise PhriInputError("--seconds", seconds, "a positive number of seconds")
     if log is not None and log.exists() and not overwrite:
         raise PhriInputError("--log", str(log), "a path that does not exist yet (pass --overwrite to replace it)")
-    host, port = parse_netft_url(source)
-    cal = _calibration(calibration, counts_per_force, counts_per_torque)
     blocks = []
-    with NetFTClient(host, port, calibration=cal, rate_hz=rate_hz, records_per_packet=buffered) as client:
-        if bias:
-            client.bias()
-        client.start()
+    with open_netft(source, calibration=calibration, counts_per_force=counts_per_force, counts_per_torque=counts_per_torque,
+                    rate_hz=rate_hz, records_per_packet=buffered, bias=bias) as client:
         started = time.time()
         t0 = time.perf_counter()
         with Progress(TextColumn("[bold]recording"), BarColumn(), TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
@@ -122,10 +106,10 @@ def netft_read_cmd(
                 blocks.append(block)
                 n += block.n_samples
                 bar.update(task, completed=min(time.perf_counter() - t0, seconds),
-                           info=f"{n} samples, {client.stats.n_lost_packets} lost")
+                           info=f"{n} samples, {client.stats().n_lost_packets} lost")
             bar.update(task, completed=seconds)
         elapsed = time.perf_counter() - t0
-        stats = client.stats
+        stats = client.stats()
     n = sum(b.n_samples for b in blocks)
     table = Table(title=f"netft-read {source}")
     table.add_column("figure")
@@ -138,17 +122,13 @@ def netft_read_cmd(
     if n == 0:
         raise PhriInputError("source", source, f"a sensor that streams (nothing arrived in {seconds:g} s)")
     if log is not None:
-        time_s = np.concatenate([b.time_s for b in blocks])
-        keep = np.r_[True, time_s[1:] > np.maximum.accumulate(time_s)[:-1]]  # a recording's time must increase
-        wrench = np.concatenate([b.wrench for b in blocks])[keep]
-        status = np.concatenate([b.status for b in blocks])[keep].astype(np.float64)
-        rec = Recording(np.column_stack([wrench, status]), rate_hz, (*WRENCH_CHANNELS, "status"),
-                        time_s=time_s[keep] - time_s[0], metadata={
-                            "source": source, "sensor": "ATI Net F/T (RDT)", "started_unix_s": started,
-                            "calibration": {"counts_per_force": cal.counts_per_force, "counts_per_torque": cal.counts_per_torque,
-                                            "force_unit": cal.force_unit, "torque_unit": cal.torque_unit},
-                            "rdt_mode": "realtime" if buffered == 1 else f"buffered x{buffered}", "biased": bias,
-                            "n_lost_packets": stats.n_lost_packets, "n_malformed": stats.n_malformed,
-                            "n_out_of_order_dropped": int((~keep).sum()), "n_status_faults": stats.n_status_faults})
+        cal = client.calibration
+        rec = record_blocks(blocks, rate_hz, metadata={
+            "source": source, "sensor": "ATI Net F/T (RDT)", "started_unix_s": started,
+            "calibration": {"counts_per_force": cal.counts_per_force, "counts_per_torque": cal.counts_per_torque,
+                            "force_unit": cal.force_unit, "torque_unit": cal.torque_unit},
+            "rdt_mode": "realtime" if buffered == 1 else f"buffered x{buffered}", "biased": bias,
+            "n_lost_packets": stats.n_lost_packets, "n_malformed": stats.n_malformed,
+            "n_status_faults": stats.n_status_faults})
         write_recording(rec, log, overwrite=overwrite)
         console.print(f"wrote {log}: {rec}")

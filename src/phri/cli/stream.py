@@ -15,18 +15,6 @@ from phri.errors import PhriInputError
 STATE_STYLE = {"fault": "bold white on red", "collaborative": "bold blue", "idle": "dim"}
 
 
-def _open(source: str, realtime: bool, rate_hz: float, calibration, counts_per_force, counts_per_torque):
-    from phri.io.replay import open_source
-
-    if source.startswith("replay:"):
-        return open_source(source, realtime=realtime)
-    if source.startswith("netft://"):
-        from phri.cli.netft import _calibration
-
-        return open_source(source, rate_hz=rate_hz, calibration=_calibration(calibration, counts_per_force, counts_per_torque))
-    return open_source(source)  # raises the error that names the accepted forms
-
-
 class _View:
     """The live console view: newest decision, probabilities and the health of the stream, per ~0.2 s."""
 
@@ -119,8 +107,10 @@ def stream_cmd(
     """Recognise the grinding state live: a decision every hop, a fault and a stop request on bad data."""
     from rich.live import Live
 
+    from phri.models import load_state_model
     from phri.online import OnlineClassifier
     from phri.online.runner import run_stream, write_stream_log
+    from phri.sensors import open_source
 
     if seconds is not None and not seconds > 0:
         raise PhriInputError("--seconds", seconds, "a positive number of seconds")
@@ -128,10 +118,12 @@ def stream_cmd(
         raise PhriInputError("--model", str(model), "an existing model file")
     if log is not None and log.exists() and not overwrite:
         raise PhriInputError("--log", str(log), "a path that does not exist yet (or --overwrite)")
-    probe = OnlineClassifier(model, backend=backend)
-    hop = max(1, int(round(hop_ms * 1e-3 * probe.sample_rate_hz)))
-    clf = OnlineClassifier(probe.model, hop_samples=hop, backend=backend) if hop != probe.hop_samples else probe
-    src = _open(source, realtime, rate_hz or clf.sample_rate_hz, calibration, counts_per_force, counts_per_torque)
+    fitted = load_state_model(model)
+    hop = max(1, int(round(hop_ms * 1e-3 * fitted.sample_rate_hz)))
+    clf = OnlineClassifier(fitted, hop_samples=hop, backend=backend)
+    # every source option goes to the registry; each scheme takes those it knows
+    src = open_source(source, realtime=realtime, rate_hz=rate_hz or clf.sample_rate_hz, calibration=calibration,
+                      counts_per_force=counts_per_force, counts_per_torque=counts_per_torque)
     console.print(f"model {model}: {clf.n_timesteps}-sample window, decision every {hop} samples, "
                   f"path {clf.path_.name} (max |p - batch| on the probe {clf.probe_max_abs_diff_:.1e})")
     view = _View(clf, source)

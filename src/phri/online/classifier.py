@@ -1,6 +1,6 @@
 """Grinding state recognition on a live wrench stream, with a fail-safe fault output.
 
-:class:`OnlineClassifier` is fed :class:`~phri.io.replay.SampleBlock` s (or single
+:class:`OnlineClassifier` is fed :class:`~phri.sensors.base.SampleBlock` s (or single
 samples with their time) and emits a :class:`Decision` every ``hop`` samples
 (default 1 ms: 7 samples at 7 kHz): the state of the window of the model's length
 that ends at the newest sample, its class probabilities and that sample's time.
@@ -28,9 +28,9 @@ import time
 import numpy as np
 
 from phri.errors import PhriInputError
-from phri.io.replay import SampleBlock
 from phri.online.fast_path import make_path
 from phri.online.faults import FaultConfig, FaultMonitor, FaultReason
+from phri.sensors.base import SampleBlock
 
 __all__ = ["Decision", "OnlineClassifier", "FAULT_STATE"]
 
@@ -171,10 +171,10 @@ class OnlineClassifier:
         seq = (self._sequence + 1 + np.arange(n)) if sequence is None else np.broadcast_to(np.asarray(sequence, np.int64), (n,))
         st = np.broadcast_to(np.asarray(status, dtype=np.uint32), (n,))
         arrived = time.perf_counter() if receive_time_s is None else float(receive_time_s)
-        return SampleBlock(time_s=t, wrench=w, sequence=seq, status=st, receive_time_s=arrived)
+        return SampleBlock(time_s=t, samples=w, sequence=seq, status=st, receive_time_s=arrived)
 
     def update(self, X, time_s=None, *, sequence=None, status=0, receive_time_s=None) -> list[Decision]:
-        """Take a :class:`~phri.io.replay.SampleBlock`, or samples ``(n, 6)`` / one ``(6,)`` with ``time_s``.
+        """Take a :class:`~phri.sensors.base.SampleBlock`, or samples ``(n, 6)`` / one ``(6,)`` with ``time_s``.
 
         For samples, ``sequence`` defaults to counting on from the previous sample, ``status`` to 0 and
         ``receive_time_s`` (host arrival time, for the stale rule) to ``time.perf_counter()`` now.
@@ -194,7 +194,7 @@ class OnlineClassifier:
         reason = reason_before
         if monitor.counts_ != counts_before:  # faults in this block: the newest, or (recovered within it) the gravest
             reason = monitor.state().reason or next(r for r, c in monitor.counts_.items() if c > counts_before[r])
-        w = np.asarray(block.wrench, dtype=np.float32)
+        w = np.asarray(block.samples, dtype=np.float32)
         if not np.isfinite(w).all():  # never let a NaN/inf into the window: hold the last finite value
             w = w.copy()
             for i in range(n):

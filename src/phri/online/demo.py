@@ -1,8 +1,8 @@
 """The end of ``phri demo``: a simulated grinding episode through a simulated Net F/T into the online classifier.
 
 :func:`online_demo` serves a freshly simulated episode with
-:class:`~phri.io.netft_sim.NetFTSimulator` on 127.0.0.1 (an ephemeral port) at the
-recording's rate, reads it back with :class:`~phri.io.netft_client.NetFTClient`
+:class:`~phri.sensors.netft_sim.NetFTSimulator` on 127.0.0.1 (an ephemeral port) at the
+recording's rate, reads it back with :class:`~phri.sensors.netft.NetFTClient`
 over RDT/UDP into an :class:`~phri.online.OnlineClassifier`, and scores the
 decisions against the episode's labels (mapped through the RDT sequence numbers).
 One status-word fault is injected at 80 % of the stream, so the run also shows
@@ -37,8 +37,7 @@ def online_demo(model_path: str | os.PathLike, out_dir: str | os.PathLike, *, se
     transition (median / p95, ms), human-contact reactions and the time to fault.
     """
     from phri.grinding import GrindingConfig, simulate
-    from phri.io.netft_client import NetFTClient
-    from phri.io.netft_sim import FaultInjection, NetFTSimulator
+    from phri.sensors import FaultInjection, NetFTClient, NetFTSimulator
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -33,9 +33,9 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
-from phri.io.replay import SampleBlock
 from phri.online.classifier import OnlineClassifier
 from phri.recording import UNLABELLED, WRENCH_CHANNELS, Recording
+from phri.sensors.base import SampleBlock
 
 __all__ = ["DecisionTrace", "stream_recording", "evaluate_online", "reaction_times", "time_to_fault", "FAILURES",
            "human_contact_summary",
@@ -94,7 +94,7 @@ class DecisionTrace:
 
 
 def _arrays(recording: Recording) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    from phri.io.replay import _continuous_time
+    from phri.sensors.replay import _continuous_time
 
     n = recording.n_samples
     return (_continuous_time(recording), recording.select(WRENCH_CHANNELS).samples.copy(),
@@ -104,7 +104,7 @@ def _arrays(recording: Recording) -> tuple[np.ndarray, np.ndarray, np.ndarray, n
 def _blocks(time_s, wrench, sequence, status, block_size: int) -> Iterator[SampleBlock]:
     for a in range(0, sequence.size, block_size):
         b = min(a + block_size, sequence.size)
-        yield SampleBlock(time_s=time_s[a:b], wrench=wrench[a:b], sequence=sequence[a:b], status=status[a:b],
+        yield SampleBlock(time_s=time_s[a:b], samples=wrench[a:b], sequence=sequence[a:b], status=status[a:b],
                           receive_time_s=float(time_s[b - 1]))
 
 

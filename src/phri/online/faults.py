@@ -1,6 +1,6 @@
 """Fail-safe fault monitoring of a sensor stream: a fault and a stop request, never a guess.
 
-:class:`FaultMonitor` is fed the same :class:`~phri.io.replay.SampleBlock` s as the
+:class:`FaultMonitor` is fed the same :class:`~phri.sensors.base.SampleBlock` s as the
 online classifier (``update(block)`` changes its state; ``state()`` and
 ``predict()`` do not). A sample is *faulty* when
 
@@ -114,10 +114,10 @@ class FaultMonitor:
     Examples
     --------
     >>> import numpy as np
-    >>> from phri.io.replay import SampleBlock
+    >>> from phri.sensors import SampleBlock
     >>> def block(seq, wrench):
     ...     seq = np.asarray(seq)
-    ...     return SampleBlock(time_s=seq / 1000.0, wrench=np.asarray(wrench, float), sequence=seq,
+    ...     return SampleBlock(time_s=seq / 1000.0, samples=np.asarray(wrench, float), sequence=seq,
     ...                        status=np.zeros(len(seq), np.uint32), receive_time_s=seq[-1] / 1000.0)
     >>> monitor = FaultMonitor(FaultConfig(recovery_samples=3))
     >>> monitor.state().reason
@@ -161,10 +161,10 @@ class FaultMonitor:
 
         Codes index ``_CODES``; use :meth:`update` to also advance the monitor.
         """
-        n = block.wrench.shape[0]
+        n = block.n_samples
         cfg = self.config
         t = np.asarray(block.time_s, dtype=np.float64)
-        w = np.asarray(block.wrench, dtype=np.float64)
+        w = np.asarray(block.samples, dtype=np.float64)  # (n, 6)
         seq = np.asarray(block.sequence, dtype=np.int64)
         code = np.zeros(n, dtype=np.int8)
         # write the least severe first, so that the most severe reason wins
@@ -188,8 +188,8 @@ class FaultMonitor:
         return code
 
     def update(self, block) -> None:
-        """Take the samples of ``block`` (a :class:`~phri.io.replay.SampleBlock`); in place."""
-        n = block.wrench.shape[0]
+        """Take the samples of ``block`` (a :class:`~phri.sensors.base.SampleBlock`); in place."""
+        n = block.n_samples
         if n == 0:
             return
         code = self.sample_faults(block)

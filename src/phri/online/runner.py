@@ -1,6 +1,6 @@
 """Run an online classifier on a live source: the loop, its statistics and its log.
 
-:func:`run_stream` reads a :class:`~phri.io.replay.SampleSource` (a Net F/T client
+:func:`run_stream` reads a :class:`~phri.sensors.base.SampleSource` (a Net F/T client
 or a replay) block by block into an :class:`~phri.online.OnlineClassifier` until
 the source ends, ``seconds`` pass, or nothing arrives for ``idle_stop_s``; while
 the source is silent it polls ``predict(now_s)``, so a dead sensor turns into a
@@ -25,6 +25,7 @@ import numpy as np
 from phri._atomic import atomic_path
 from phri.online.classifier import Decision, OnlineClassifier
 from phri.online.faults import FaultReason
+from phri.sensors.base import SampleSource
 
 __all__ = ["StreamRun", "run_stream", "write_stream_log", "read_stream_log", "LOG_FORMAT"]
 
@@ -97,14 +98,12 @@ def _pcts(x: np.ndarray) -> dict:
     return {"p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)), "max": float(x.max())}
 
 
-def _source_counters(source) -> tuple[int, int]:
-    stats = getattr(source, "stats", None)
-    if stats is None:
-        return 0, 0
+def _source_counters(source: SampleSource) -> tuple[int, int]:
+    stats = source.stats()
     return int(stats.n_lost_packets), int(stats.n_malformed)
 
 
-def run_stream(classifier: OnlineClassifier, source, *, seconds: float | None = None, idle_stop_s: float | None = 1.0,
+def run_stream(classifier: OnlineClassifier, source: SampleSource, *, seconds: float | None = None, idle_stop_s: float | None = 1.0,
                keep_stream: bool = False, poll_s: float = 0.002,
                on_block: Callable[[StreamRun, list[Decision]], None] | None = None) -> StreamRun:
     """Read ``source`` into ``classifier`` (not reset: call ``classifier.reset()`` to start fresh).
@@ -183,7 +182,7 @@ def write_stream_log(run: StreamRun, path: str | os.PathLike, *, metadata: dict 
         f.attrs["label_names"] = json.dumps(list(label_names))
         g = f.create_group("stream")
         g["time_s"] = cat("time_s", np.float64)
-        g["wrench"] = (np.concatenate([b.wrench for b in blocks]) if blocks else np.zeros((0, 6))).astype(np.float64)
+        g["wrench"] = (np.concatenate([b.samples for b in blocks]) if blocks else np.zeros((0, 6))).astype(np.float64)
         g["sequence"] = cat("sequence", np.int64)
         g["status"] = cat("status", np.uint32)
         g["receive_time_s"] = np.concatenate([np.full(b.n_samples, b.receive_time_s) for b in blocks]) if blocks else np.zeros(0)

@@ -37,7 +37,7 @@ from phri.errors import PhriInputError
 
 __all__ = [
     "RDT_PORT", "RDT_HEADER", "REQUEST_SIZE", "RECORD_SIZE", "STATUS_OK", "RDTCommand", "RDTRequest", "RDTRecords",
-    "RDTParser", "Calibration", "encode_request", "parse_request", "encode_records", "status_bits",
+    "RDTParser", "Calibration", "calibration_from", "encode_request", "parse_request", "encode_records", "status_bits",
 ]
 
 RDT_PORT = 49152
@@ -315,3 +315,25 @@ class Calibration:
         if not p.is_file():
             raise PhriInputError("calibration", str(p), "an existing XML file (a saved /netftapi2.xml)")
         return cls.from_xml(p.read_bytes(), where=str(p))
+
+
+def calibration_from(calibration: Calibration | str | os.PathLike | None = None, *,
+                     counts_per_force: float | None = None, counts_per_torque: float | None = None) -> Calibration:
+    """The calibration a user gave: a :class:`Calibration`, a saved ``netftapi2.xml``, or the counts.
+
+    Counts not given default to 1,000,000 per N and per N*m (only a default: read your sensor's).
+
+    >>> calibration_from(counts_per_force=2e6).counts_per_force, calibration_from().counts_per_torque
+    (2000000.0, 1000000.0)
+    >>> calibration_from("netftapi2.xml", counts_per_force=1e6)
+    Traceback (most recent call last):
+    ...
+    phri.errors.PhriInputError: calibration: got 'netftapi2.xml', expected either a calibration (file) or counts_per_force/counts_per_torque, not both
+    """
+    if calibration is None:
+        return Calibration(counts_per_force=1e6 if counts_per_force is None else counts_per_force,
+                           counts_per_torque=1e6 if counts_per_torque is None else counts_per_torque)
+    if counts_per_force is not None or counts_per_torque is not None:
+        shown = calibration if isinstance(calibration, Calibration) else str(calibration)
+        raise PhriInputError("calibration", shown, "either a calibration (file) or counts_per_force/counts_per_torque, not both")
+    return calibration if isinstance(calibration, Calibration) else Calibration.from_xml_file(calibration)

@@ -13,6 +13,10 @@ the records of one datagram share its ``rdt_sequence``. A block's ``sequence`` i
 lost datagram shows as a step of ``records_per_packet + 1``. ``time_s`` is
 ``sequence / rate_hz`` measured from the first sample received, anchored at the
 host time that sample arrived.
+
+The module registers the scheme ``netft://HOST[:PORT]`` (:func:`open_netft`), so
+``phri.sensors.open_source("netft://192.168.1.1", calibration="netftapi2.xml")``
+opens a started client.
 """
 
 from __future__ import annotations
@@ -21,16 +25,19 @@ import dataclasses
 import re
 import select
 import socket
+import os
 import time
 from collections.abc import Iterator
 
 import numpy as np
 
 from phri.errors import PhriInputError
-from phri.io.netft_protocol import RDT_PORT, RECORD_SIZE, Calibration, RDTCommand, RDTParser, RDTRecords, encode_request
-from phri.io.replay import SampleBlock
+from phri.recording import WRENCH_CHANNELS, WRENCH_UNITS
+from phri.sensors.base import SampleBlock, SourceStats, iter_blocks, register_scheme
+from phri.sensors.netft_protocol import (RDT_PORT, RECORD_SIZE, Calibration, RDTCommand, RDTParser, RDTRecords,
+                                         calibration_from, encode_request)
 
-__all__ = ["NetFTClient", "NetFTStats", "SequenceTracker", "parse_netft_url"]
+__all__ = ["NetFTClient", "NetFTStats", "SequenceTracker", "parse_netft_url", "open_netft"]
 
 _MAX_DATAGRAM = 2048  # a larger datagram is cut to this and counted malformed
 _URL = re.compile(r"^netft://(?P<host>\[[0-9a-fA-F:.]+\]|[A-Za-z0-9._-]+)(?::(?P<port>\d{1,5}))?/?$")
@@ -102,23 +109,24 @@ class SequenceTracker:
 
 
 @dataclasses.dataclass(frozen=True)
-class NetFTStats:
-    """Counters of a client's stream (see :attr:`NetFTClient.stats`).
+class NetFTStats(SourceStats):
+    """Counters of a client's stream (see :meth:`NetFTClient.stats`).
 
-    ``n_lost_packets`` counts datagrams missing from the ``rdt_sequence``, a malformed one included
-    (its sample cannot be read); ``n_status_faults`` counts records with a non-zero status word.
+    A packet is a datagram: ``n_lost_packets`` counts datagrams missing from the ``rdt_sequence``,
+    a malformed one included (its sample cannot be read); ``n_packets`` the well-formed datagrams
+    received; ``n_samples`` (also ``n_records``) the records decoded; ``n_status_faults`` the
+    records with a non-zero status word.
     """
 
-    n_packets: int
-    n_records: int
-    n_malformed: int
-    n_lost_packets: int
-    n_out_of_order: int
-    n_status_faults: int
+    n_packets: int = 0
+
+    @property
+    def n_records(self) -> int:
+        return self.n_samples
 
 
 class NetFTClient:
-    """Read an ATI Net F/T (or :class:`~phri.io.netft_sim.NetFTSimulator`) over RDT.
+    """Read an ATI Net F/T (or :class:`~phri.sensors.netft_sim.NetFTSimulator`) over RDT.
 
     Parameters
     ----------
@@ -134,14 +142,14 @@ class NetFTClient:
     --------
     >>> import numpy as np
     >>> from phri.recording import Recording, WRENCH_CHANNELS
-    >>> from phri.io.netft_sim import NetFTSimulator
+    >>> from phri.sensors.netft_sim import NetFTSimulator
     >>> rec = Recording(np.tile([1.0, 2, 3, 0.1, 0.2, 0.3], (70, 1)), 7000.0, WRENCH_CHANNELS)
     >>> with NetFTSimulator(rec) as sim, NetFTClient(*sim.address) as client:
     ...     client.start(sample_count=10)
     ...     blocks = list(client.blocks(n_samples=10, idle_stop_s=1.0))
-    >>> np.concatenate([b.wrench for b in blocks])[-1].round(6).tolist()
+    >>> np.concatenate([b.samples for b in blocks])[-1].round(6).tolist()
     [1.0, 2.0, 3.0, 0.1, 0.2, 0.3]
-    >>> client.stats.n_records, client.stats.n_lost_packets
+    >>> client.stats().n_records, client.stats().n_lost_packets
     (10, 0)
     """
 
@@ -159,6 +167,7 @@ class NetFTClient:
         self.host, self.port = host, port
         self.calibration = calibration or Calibration()
         self.sample_rate_hz = float(rate_hz)
+        self.channels = WRENCH_CHANNELS
         self.records_per_packet = records_per_packet
         self.timeout_s = float(timeout_s)
         self.max_packets = int(max_packets)
@@ -295,33 +304,44 @@ class NetFTClient:
         if status.any():
             self.n_status_faults += int(np.count_nonzero(status))
         wrench = records.counts * self._scale  # (n, 6) N and N*m
-        return SampleBlock(time_s=time_s, wrench=wrench, sequence=sequence, status=status, receive_time_s=now)
+        return SampleBlock(time_s=time_s, samples=wrench, sequence=sequence, status=status, receive_time_s=now,
+                           channels=WRENCH_CHANNELS, units=WRENCH_UNITS)
 
     def blocks(self, *, n_samples: int | None = None, duration_s: float | None = None,
                idle_stop_s: float | None = 1.0) -> Iterator[SampleBlock]:
         """Blocks until ``n_samples`` were received, ``duration_s`` passed, or nothing came for ``idle_stop_s``."""
-        received = 0
-        t_end = None if duration_s is None else time.perf_counter() + duration_s
-        idle_since = time.perf_counter()
-        while not self.exhausted:
-            block = self.read_block(self.timeout_s if t_end is None else min(self.timeout_s, max(t_end - time.perf_counter(), 1e-4)))
-            now = time.perf_counter()
-            if block is not None:
-                idle_since = now
-                yield block
-                received += block.n_samples
-                if n_samples is not None and received >= n_samples:
-                    return
-            elif idle_stop_s is not None and now - idle_since > idle_stop_s:
-                return
-            if t_end is not None and now >= t_end:
-                return
+        return iter_blocks(self, timeout_s=self.timeout_s, idle_stop_s=idle_stop_s, n_samples=n_samples,
+                           duration_s=duration_s)
 
     def __iter__(self) -> Iterator[SampleBlock]:
         return self.blocks()
 
-    @property
     def stats(self) -> NetFTStats:
-        return NetFTStats(n_packets=self.parser.n_packets, n_records=self.parser.n_records,
-                          n_malformed=self.parser.n_malformed, n_lost_packets=self.tracker.n_lost,
-                          n_out_of_order=self.tracker.n_out_of_order, n_status_faults=self.n_status_faults)
+        """Counters of the stream so far."""
+        return NetFTStats(n_samples=self.parser.n_records, n_lost_packets=self.tracker.n_lost,
+                          n_malformed=self.parser.n_malformed, n_out_of_order=self.tracker.n_out_of_order,
+                          n_status_faults=self.n_status_faults, n_packets=self.parser.n_packets)
+
+
+def open_netft(url: str, *, calibration: Calibration | str | os.PathLike | None = None,
+               counts_per_force: float | None = None, counts_per_torque: float | None = None,
+               rate_hz: float = 7000.0, records_per_packet: int = 1, timeout_s: float = 0.1,
+               bias: bool = False) -> NetFTClient:
+    """``netft://HOST[:PORT]`` as an open, streaming :class:`NetFTClient`; the scheme ``netft``.
+
+    ``calibration`` is a :class:`Calibration` or a saved ``netftapi2.xml``; or give the counts
+    (see :func:`~phri.sensors.netft_protocol.calibration_from`). ``bias`` sends a software bias
+    before streaming starts (only with nothing touching the tool).
+    """
+    host, port = parse_netft_url(url)
+    client = NetFTClient(host, port, rate_hz=rate_hz, records_per_packet=records_per_packet, timeout_s=timeout_s,
+                         calibration=calibration_from(calibration, counts_per_force=counts_per_force,
+                                                      counts_per_torque=counts_per_torque))
+    client.open()
+    if bias:
+        client.bias()
+    client.start()
+    return client
+
+
+register_scheme("netft", open_netft, form="netft://HOST[:PORT]")

@@ -26,7 +26,7 @@ from collections.abc import Callable, Mapping
 import numpy as np
 
 from phri.errors import PhriInputError
-from phri.io.netft_protocol import RECORD_DTYPE, RECORD_SIZE, Calibration, RDTCommand, parse_request
+from phri.sensors.netft_protocol import RECORD_DTYPE, RECORD_SIZE, Calibration, RDTCommand, parse_request
 from phri.recording import WRENCH_CHANNELS, Recording
 
 __all__ = ["NetFTSimulator", "FaultInjection"]
@@ -86,7 +86,7 @@ class NetFTSimulator:
     --------
     >>> import numpy as np, socket
     >>> from phri.recording import Recording, WRENCH_CHANNELS
-    >>> from phri.io.netft_protocol import encode_request, RDTCommand, RDTParser
+    >>> from phri.sensors.netft_protocol import encode_request, RDTCommand, RDTParser
     >>> rec = Recording(np.ones((5, 6)), 1000.0, WRENCH_CHANNELS)
     >>> with NetFTSimulator(rec, rate_hz=0) as sim:
     ...     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); s.settimeout(2.0)
@@ -145,6 +145,11 @@ class NetFTSimulator:
     @property
     def address(self) -> tuple[str, int]:
         return self._sock.getsockname()[:2]
+
+    @property
+    def streaming(self) -> bool:
+        """True while a stream is running (after a start request, until it ends or is stopped)."""
+        return self._streaming
 
     # -- lifecycle ----------------------------------------------------------------------
     def start(self) -> NetFTSimulator:

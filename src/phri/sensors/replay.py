@@ -1,0 +1,148 @@
+"""Replay of a recording as a sample source (scheme ``replay:FILE``).
+
+:class:`RecordingReplay` hands out a recording's channels (default the wrench) as
+:class:`~phri.sensors.base.SampleBlock` s, at real time or as fast as they are
+asked for; ``open_source("replay:FILE")`` opens one on an HDF5/CSV file.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Iterator, Sequence
+
+import numpy as np
+
+from phri.errors import PhriInputError
+from phri.recording import WRENCH_CHANNELS, Recording
+from phri.sensors.base import SampleBlock, SourceStats, iter_blocks, register_scheme
+
+__all__ = ["RecordingReplay", "open_replay"]
+
+
+def _continuous_time(rec: Recording) -> np.ndarray:
+    """The recording's times, shifted so that they keep increasing across episode boundaries."""
+    t = rec.time_s
+    if t.size < 2:
+        return t.copy()
+    steps = np.diff(t)
+    steps = np.where(steps > 0, steps, 1.0 / rec.sample_rate_hz)
+    return np.concatenate([[t[0]], t[0] + np.cumsum(steps)])
+
+
+class RecordingReplay:
+    """Replay a recording's channels (default the wrench) as sample blocks.
+
+    Parameters
+    ----------
+    recording : Recording or path of an HDF5/CSV recording (read with :func:`phri.io.read_recording`)
+    realtime : bool
+        True: a block is handed out only once its newest sample's time has come (host clock);
+        False: as fast as the reader asks.
+    block_size : int
+        Samples per block (7 = 1 ms at 7 kHz).
+    loop : bool
+        Start over at the end, times and sequence numbers continuing.
+    channels : sequence of str
+        The recording's channels to replay, in this order (default ``fx_n fy_n fz_n tx_nm ty_nm tz_nm``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from phri.recording import Recording, WRENCH_CHANNELS
+    >>> rec = Recording(np.arange(60.0).reshape(10, 6), 1000.0, WRENCH_CHANNELS)
+    >>> replay = RecordingReplay(rec, realtime=False, block_size=4)
+    >>> [b.sequence.tolist() for b in iter_blocks(replay)]
+    [[0, 1, 2, 3], [4, 5, 6, 7], [8, 9]]
+    >>> replay.exhausted, replay.stats().n_samples
+    (True, 10)
+    """
+
+    def __init__(self, recording: Recording | str | os.PathLike, *, realtime: bool = True, block_size: int = 7,
+                 loop: bool = False, channels: Sequence[str] = WRENCH_CHANNELS):
+        if not isinstance(recording, Recording):
+            from phri.io import read_recording
+            recording = read_recording(recording)
+        channels = tuple(channels)
+        missing = [ch for ch in channels if ch not in recording.channels]
+        if missing:
+            what = "the wrench channels" if channels == WRENCH_CHANNELS else "the channels"
+            raise PhriInputError("recording.channels", list(recording.channels), f"{what} {list(channels)} (missing {missing})")
+        if isinstance(block_size, bool) or not isinstance(block_size, (int, np.integer)) or block_size < 1:
+            raise PhriInputError("block_size", block_size, "a positive whole number of samples")
+        if recording.n_samples == 0:
+            raise PhriInputError("recording", recording, "a recording with at least one sample")
+        self.recording = recording
+        self.realtime = bool(realtime)
+        self.block_size = int(block_size)
+        self.loop = bool(loop)
+        self.sample_rate_hz = recording.sample_rate_hz
+        self.channels = channels
+        selected = recording.select(channels)
+        self._samples = selected.samples
+        self._units = selected.units
+        self._time = _continuous_time(recording)
+        # one sample period after the last sample, so that a loop continues on the same grid
+        self._period_s = float(self._time[-1] - self._time[0]) + 1.0 / recording.sample_rate_hz
+        self._next = 0  # index of the next sample, counting across loops
+        self._n_delivered = 0
+        self._t0_host: float | None = None
+
+    @property
+    def exhausted(self) -> bool:
+        return not self.loop and self._next >= self.recording.n_samples
+
+    def read_block(self, timeout_s: float | None = None) -> SampleBlock | None:
+        if self.exhausted:
+            return None
+        n_rec = self.recording.n_samples
+        start = self._next
+        stop = start + self.block_size if self.loop else min(start + self.block_size, n_rec)
+        if self.loop:
+            stop = min(stop, (start // n_rec + 1) * n_rec)  # a block never spans the wrap-around
+        lap, i0 = divmod(start, n_rec)
+        idx = np.arange(i0, i0 + (stop - start))
+        time_s = self._time[idx] + lap * self._period_s
+        if self.realtime:
+            now = time.perf_counter()
+            if self._t0_host is None:
+                self._t0_host = now - (time_s[0] - self._time[0])
+            due = self._t0_host + (time_s[-1] - self._time[0])
+            wait = due - now
+            if wait > 0:
+                if timeout_s is not None and wait > timeout_s:
+                    time.sleep(timeout_s)
+                    return None
+                time.sleep(wait)
+        self._next = stop
+        self._n_delivered += stop - start
+        labels = None if self.recording.labels is None else self.recording.labels[idx]
+        return SampleBlock(time_s=time_s, samples=self._samples[idx], sequence=np.arange(start, stop, dtype=np.int64),
+                           status=np.zeros(stop - start, dtype=np.uint32), receive_time_s=time.perf_counter(),
+                           labels=labels, channels=self.channels, units=self._units)
+
+    def stats(self) -> SourceStats:
+        """Samples handed out so far (a replay loses nothing)."""
+        return SourceStats(n_samples=self._n_delivered)
+
+    def close(self) -> None:
+        self._next = self.recording.n_samples
+        self.loop = False
+
+    def __iter__(self) -> Iterator[SampleBlock]:
+        return iter_blocks(self, idle_stop_s=None)
+
+    def __enter__(self) -> RecordingReplay:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def open_replay(url: str, *, realtime: bool = True, block_size: int = 7, loop: bool = False,
+                channels: Sequence[str] = WRENCH_CHANNELS) -> RecordingReplay:
+    """``replay:FILE`` (an HDF5/CSV recording) as a :class:`RecordingReplay`; the scheme ``replay``."""
+    return RecordingReplay(url.split(":", 1)[1], realtime=realtime, block_size=block_size, loop=loop, channels=channels)
+
+
+register_scheme("replay", open_replay, form="replay:FILE")
