@@ -43,7 +43,7 @@ def pin_one_core() -> int | None:
 
 def default_model(path: str | None, episodes: int, seed: int):
     from phri.grinding import simulate, window_dataset
-    from phri.grinding.state_model import StateModel, load_state_model
+    from phri.models import StateModel, load_state_model
 
     if path:
         return load_state_model(path), {"model": path}

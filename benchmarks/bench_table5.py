@@ -97,10 +97,10 @@ def _per_window_us(fn, X, batch: int, repeats: int) -> float:
 
 
 def prediction(args) -> None:
-    from phri.experiments.peer import aeon_available, minirocket
+    from phri.models.minirocket import aeon_available, minirocket
     from phri.features import PAPER_SELECTION, FrameFeatures
     from phri.grinding import simulate, window_dataset
-    from phri.grinding.state_model import MODEL_KINDS
+    from phri.models import model_kind
 
     rec = simulate(n_episodes=6, seed=0)
     print("\nper-window prediction time, µs (median; batch 1: 200 repeats, batch 1000: 5 repeats)")
@@ -114,7 +114,7 @@ def prediction(args) -> None:
         rows["features (7, fz_n)"] = (_per_window_us(ff.transform, ws.X, 1, 200), _per_window_us(ff.transform, ws.X, 1000, 5))
         for name in ("lstm", "lstm-fcn", "raw-lstm"):
             X = raw if name == "raw-lstm" else feats
-            clf = MODEL_KINDS[name](n_iterations=5, device="cpu").fit(X, ws.y)
+            clf = model_kind(name).build(n_iterations=5, device="cpu").fit(X, ws.y)
             rows[name] = (_per_window_us(clf.predict_proba, X, 1, 200), _per_window_us(clf.predict_proba, X, 1000, 5))
         peer = None
         if aeon_available():

@@ -7,7 +7,7 @@ import pytest
 
 from phri.cli import run
 from phri.grinding import simulate
-from phri.grinding.state_model import load_state_model
+from phri.models import load_state_model
 from phri.io import write_recording
 
 FAST = ["--iterations", "10", "--n-windows", "300", "--batch-size", "64"]
@@ -42,10 +42,10 @@ def test_train_then_evaluate_round_trip(recording_file, tmp_path, capsys):
     assert result["label_names"] == list(NAMES)
     confusion = np.array(result["confusion"])
     assert confusion.sum() == result["n_windows"] and set(result["per_class"]) == set(NAMES)
-    assert result["accuracy"] == pytest.approx(100 * np.trace(confusion) / confusion.sum())
+    assert result["accuracy"] == pytest.approx(np.trace(confusion) / confusion.sum())          # fractions
     for name, row in zip(NAMES, confusion):
         if row.sum():
-            assert result["per_class"][name]["recall"] == pytest.approx(100 * row[NAMES.index(name)] / row.sum())
+            assert result["per_class"][name]["recall"] == pytest.approx(row[NAMES.index(name)] / row.sum())
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["n_windows"] == result["n_windows"]
 
 

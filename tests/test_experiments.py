@@ -10,7 +10,7 @@ from phri.experiments.outputs import write_outputs
 from phri.experiments.tables import ReproduceConfig, run_table, table_cells
 from phri.features import FEATURE_NAMES, PAPER_SELECTION, FrameFeatures
 from phri.grinding import simulate, window_dataset
-from phri.grinding.state_model import StateModel
+from phri.models import StateModel
 
 TINY = {"n_iterations": 8, "hidden_size": 8, "dense_size": 8, "batch_size": 64}
 
@@ -63,11 +63,11 @@ def test_a_cell_trains_the_network_a_state_model_would(windows, length_file, mod
         windows.subset(train))
     if model == "raw-lstm":
         assert sm.classifier_.samples_per_step == 7                 # StateModel's default: 1 ms a step at 7 kHz
-    expected = 100 * np.mean(sm.predict(windows.X[test]) == windows.y[test])
+    expected = np.mean(sm.predict(windows.X[test]) == windows.y[test])     # accuracy: a fraction
     assert result["accuracy"] == pytest.approx(expected)
     confusion = np.array(result["confusion"])
     assert confusion.sum() == test.size == result["n_test"]
-    assert np.trace(confusion) / test.size * 100 == pytest.approx(result["accuracy"])
+    assert np.trace(confusion) / test.size == pytest.approx(result["accuracy"])
     assert "cache" not in result and result["fit_s"] > 0
 
 
@@ -79,7 +79,7 @@ def test_tiny_table3_run_end_to_end(tmp_path):
     saved = json.loads((tmp_path / "out" / "results.json").read_text())
     assert len(saved["cells"]) == 2 * 2 * 2 + 2           # + the Figure 8 cell per protocol
     assert {c["column"] for c in saved["cells"] if c["table"] == 3} == {2, 13}
-    assert all(0 <= c["accuracy"] <= 100 for c in saved["cells"])
+    assert all(0 <= c["accuracy"] <= 1 for c in saved["cells"])
     assert saved["config"]["seed"] == 0 and "torch" in saved["versions"]
     md = (tmp_path / "out" / "table3.md").read_text()
     assert "(84.7)" in md and "(90.9)" in md and "protocol: episode" in md   # the paper's 5 ms, k=2 and k=13
@@ -128,8 +128,8 @@ def test_bad_config_is_a_clear_error(kwargs, field):
         ReproduceConfig(**kwargs).validate()
 
 
-def test_sweep_on_a_local_ray_instance():
-    pytest.importorskip("ray")
+def test_sweep_on_a_local_ray_instance(optional_module):
+    optional_module("ray")
     from phri.experiments.sweep import run_sweep
 
     cells = [{"i": i, "protocol": p} for i, p in enumerate(("paper", "episode", "paper"))]

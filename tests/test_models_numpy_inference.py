@@ -28,7 +28,7 @@ def test_numpy_equals_torch(cls, norm, shape, k):
     for i in range(3):
         np.testing.assert_allclose(fast.predict_proba_one(X_new[i]), torch_p[i], atol=2e-6)
         assert fast.predict_one(X_new[i]) == clf.predict(X_new[i:i + 1])[0]
-    from phri.online._lstm_kernel import CompiledLSTM
+    from phri.models._lstm_kernel import CompiledLSTM
 
     compiled = CompiledLSTM(fast)
     for i in range(3):

@@ -9,7 +9,7 @@ import pytest
 
 from phri.errors import PhriInputError
 from phri.grinding import simulate, window_dataset
-from phri.grinding.state_model import StateModel
+from phri.models import StateModel
 from phri.online import FAULT_STATE, FaultConfig, FaultReason, OnlineClassifier, RingBuffer
 from phri.sensors import RecordingReplay, iter_blocks
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from phri.grinding import simulate, window_dataset
-from phri.grinding.state_model import StateModel
+from phri.models import StateModel
 from phri.online import Decision, OnlineClassifier
 from phri.online.evaluate import DecisionTrace, evaluate_online, reaction_times, stream_recording, time_to_fault
 

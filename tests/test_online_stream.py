@@ -98,7 +98,7 @@ def test_cli_evaluate_online_writes_json_and_png(files, tmp_path):
 
 
 def test_online_demo(files, tmp_path):
-    summary = online_demo(files["model"], tmp_path / "demo", seconds=1.5)
+    summary = online_demo(files["model"], simulate(n_episodes=1, seed=1000), tmp_path / "demo", seconds=1.5)
     assert 0 < summary["n_samples_received"] <= summary["n_samples_sent"]
     assert summary["n_samples_received"] + summary["lost_packets"] <= summary["n_samples_sent"]
     assert summary["time_to_fault_ms"] is not None and summary["time_to_fault_ms"] >= 0.0

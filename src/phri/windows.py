@@ -26,7 +26,11 @@ import numpy as np
 from phri.errors import PhriInputError
 from phri.recording import UNLABELLED, Recording
 
-__all__ = ["WindowSet", "make_windows", "sample_windows", "window_length", "episode_split", "shuffled_split"]
+__all__ = ["WindowSet", "make_windows", "sample_windows", "window_length", "episode_split", "shuffled_split",
+           "split_indices", "PROTOCOLS"]
+
+#: Train/test protocols: ``paper``: windows shuffled and split 3:1; ``episode``: train and test from disjoint episodes.
+PROTOCOLS: tuple[str, ...] = ("paper", "episode")
 
 LABELLINGS = ("pure", "last")
 
@@ -244,3 +248,13 @@ def episode_split(windows: WindowSet, *, test_size: float = 0.25, seed: int = 0)
 def _check_test_size(test_size: float) -> None:
     if not (0.0 < test_size < 1.0):
         raise PhriInputError("test_size", test_size, "a fraction strictly between 0 and 1")
+
+
+def split_indices(windows: WindowSet, protocol: str, *, seed: int = 0, test_size: float = 0.25
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Train and test indices of ``windows`` under ``protocol`` (see :data:`PROTOCOLS`)."""
+    if protocol == "paper":
+        return shuffled_split(windows, test_size=test_size, seed=seed)
+    if protocol == "episode":
+        return episode_split(windows, test_size=test_size, seed=seed)
+    raise PhriInputError("protocol", protocol, f"one of {PROTOCOLS}")

@@ -40,7 +40,7 @@ def model_step(rec, out_dir: Path, seed: int) -> Path:
     """Train the paper's LSTM on 5 ms windows of the training episodes; save the model file for the online step."""
     from phri import episode_split
     from phri.grinding import window_dataset
-    from phri.grinding.state_model import StateModel
+    from phri.models import StateModel
 
     ws = window_dataset(rec, 5, seed=seed)
     train, test = episode_split(ws, seed=seed)
@@ -67,9 +67,10 @@ def table5_step(out_dir: Path, episodes: int, seed: int, full: bool, **overrides
 
     from phri.cli._apps import progress_bar
     from phri.experiments.outputs import write_outputs
-    from phri.experiments.tables import ReproduceConfig, paper_table, run_table
+    from phri.experiments.paper import TABLE5
+    from phri.experiments.tables import TABLE5_MODELS, ReproduceConfig, paper_table, run_table
 
-    models = ("lstm", "lstm-fcn", "raw-lstm", "minirocket") if full else ("lstm", "lstm-fcn", "raw-lstm")
+    models = TABLE5_MODELS if full else tuple(TABLE5)      # reduced: the paper's three models, no peer
     cfg = ReproduceConfig(table=5, n_episodes=episodes, seed=seed, models=models,
                           **({} if full else {"lengths_ms": DEMO_LENGTHS_MS, "protocols": DEMO_PROTOCOLS}), **overrides)
     console.print(f"Table 5 ({'full' if full else 'reduced: ' + ', '.join(f'{L} ms' for L in DEMO_LENGTHS_MS)}; "
@@ -83,8 +84,9 @@ def table5_step(out_dir: Path, episodes: int, seed: int, full: bool, **overrides
         for m in models:
             table.add_column(m, justify="right")
         for L, row in ours.items():
-            table.add_row(f"{L:g} ms", *(f"{row[m]:.1f} ({paper[float(L)][m]:.1f})" if m in row and m in paper[float(L)]
-                                         else (f"{row[m]:.1f}" if m in row else "–") for m in models))
+            table.add_row(f"{L:g} ms", *(f"{100 * row[m]:.1f} ({100 * paper[float(L)][m]:.1f})"
+                                         if m in row and m in paper[float(L)]
+                                         else (f"{100 * row[m]:.1f}" if m in row else "–") for m in models))
         console.print(table)
     t = results["timings_s"]
     console.print(f"Table 5: {len(results['cells'])} trainings in {t['total']:.0f} s; results.json, table5.md, "
@@ -94,12 +96,13 @@ def table5_step(out_dir: Path, episodes: int, seed: int, full: bool, **overrides
 
 def online_step(model_path: Path, out_dir: Path) -> None:
     """Replay a simulated pass through the simulated Net F/T device into the online classifier."""
+    from rich.table import Table
+
+    from phri.grinding import simulate
     from phri.online.demo import online_demo
 
     console.print("online: simulated Net F/T (loopback RDT, 7 kHz) -> online classifier, a decision every 1 ms ...")
-    from rich.table import Table
-
-    summary = online_demo(model_path, out_dir, seconds=10.0)
+    summary = online_demo(model_path, simulate(n_episodes=2, seed=1000), out_dir, seconds=10.0)  # 2 passes >= 10 s
     table = Table(title="online reaction time (true change -> first stable correct decision)")
     for col in ("transition", "changes", "detected", "median [ms]", "p95 [ms]"):
         table.add_column(col, justify="right")

@@ -7,7 +7,7 @@ array is pickled between processes.
 A training cell::
 
     {"cache": ".../length_5ms.npz", "protocol": "paper" | "episode",
-     "model": "lstm" | "lstm-fcn" | "raw-lstm" | "minirocket",
+     "model": a registered model kind ("lstm", "lstm-fcn", "raw-lstm", "minirocket", ...),
      "features": [...] (feature models), "n_frames": 1, "model_params": {...}, "seed": 0,
      "max_train": 4000 (optional: fit on that many training windows, drawn by seed), ...}
 
@@ -22,44 +22,36 @@ from typing import Any
 import numpy as np
 
 from phri.experiments.data import load_length
+from phri.models.metrics import accuracy, confusion_matrix
+from phri.models.registry import model_kind
 
-__all__ = ["train_cell", "select_cell", "FEATURE_MODELS", "RAW_MODELS"]
-
-#: Models fed the features of each window (``n_frames`` frames).
-FEATURE_MODELS = ("lstm", "lstm-fcn")
-#: Models fed raw windows of the feature channel(s).
-RAW_MODELS = ("raw-lstm", "minirocket")
+__all__ = ["train_cell", "select_cell"]
 
 
 def _inputs(cell: dict[str, Any]) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, Any]]:
     protocol = cell["protocol"]
-    keys = ["y", f"train_{protocol}", f"test_{protocol}"]
-    if cell["model"] in RAW_MODELS:
-        keys.append("raw")
-    else:
-        keys.append(f"features_f{cell.get('n_frames', 1)}")
+    raw = model_kind(cell["model"]).reads == "raw"      # raw windows of the feature channel(s), or features per frame
+    keys = ["y", f"train_{protocol}", f"test_{protocol}", "raw" if raw else f"features_f{cell.get('n_frames', 1)}"]
     arrays, info = load_length(cell["cache"], keys)
-    if cell["model"] in RAW_MODELS:
+    if raw:
         return arrays["raw"], arrays, info
     index = [info["feature_names"].index(f) for f in cell["features"]]
     return arrays[f"features_f{cell.get('n_frames', 1)}"][:, index, :], arrays, info   # (n, n_features, n_frames)
 
 
 def _estimator(cell: dict[str, Any]):
+    kind = model_kind(cell["model"])
     params = dict(cell.get("model_params") or {})
-    if cell["model"] == "minirocket":
-        from phri.experiments.peer import minirocket
-
-        return minirocket(random_state=cell.get("seed", 0), **params)
-    from phri.grinding.state_model import MODEL_KINDS
-
-    params.setdefault("random_state", cell.get("seed", 0))
-    params.setdefault("device", "cpu")
-    return MODEL_KINDS[cell["model"]](**params)
+    accepted = kind.parameter_names()
+    if "random_state" in accepted:
+        params.setdefault("random_state", cell.get("seed", 0))
+    if "device" in accepted:
+        params.setdefault("device", "cpu")
+    return kind.build(**params)
 
 
 def train_cell(cell: dict[str, Any]) -> dict[str, Any]:
-    """Train one model on one length and protocol; accuracy, confusion matrix and timings."""
+    """Train one model on one length and protocol; accuracy (a fraction), confusion matrix and timings."""
     X, arrays, info = _inputs(cell)
     y = arrays["y"]
     train, test = arrays[f"train_{cell['protocol']}"], arrays[f"test_{cell['protocol']}"]
@@ -73,10 +65,9 @@ def train_cell(cell: dict[str, Any]) -> dict[str, Any]:
     predicted = np.asarray(estimator.predict(X[test]))
     predict_s = time.perf_counter() - t0
     n_classes = len(info["label_names"]) or int(y.max()) + 1
-    confusion = np.zeros((n_classes, n_classes), dtype=np.int64)      # rows: true state, columns: predicted
-    np.add.at(confusion, (y[test].astype(int), predicted.astype(int)), 1)
+    confusion = confusion_matrix(y[test], predicted, n_classes)        # rows: true state, columns: predicted
     out = {k: v for k, v in cell.items() if k != "cache"}
-    out.update(accuracy=float(100.0 * np.mean(predicted == y[test])), confusion=confusion.tolist(),
+    out.update(accuracy=accuracy(y[test], predicted), confusion=confusion.tolist(),
                n_train=int(train.size), n_test=int(test.size), n_inputs=list(X.shape[1:]), fit_s=fit_s,
                predict_s=predict_s, predict_us_per_window=1e6 * predict_s / max(test.size, 1),
                n_iterations_run=int(getattr(estimator, "n_iter_", 0) or 0))

@@ -18,7 +18,7 @@ recording:
 
 A column subset of ``features_f{k}`` equals what ``FrameFeatures(features=subset)``
 computes (each feature is computed on its own), so a cell that slices it trains
-exactly the network a :class:`~phri.grinding.state_model.StateModel` would.
+exactly the network a :class:`~phri.models.StateModel` would.
 """
 
 from __future__ import annotations
@@ -33,24 +33,10 @@ import numpy as np
 
 from phri._atomic import atomic_path
 from phri.features import FEATURE_NAMES, FrameFeatures
-from phri.windows import WindowSet, episode_split, shuffled_split
+from phri.windows import PROTOCOLS, WindowSet, split_indices
 
 __all__ = ["PROTOCOLS", "prepare_length", "load_length", "split_indices"]
 
-#: ``paper``: windows shuffled and split 3:1; ``episode``: train and test from disjoint episodes.
-PROTOCOLS: tuple[str, ...] = ("paper", "episode")
-
-
-def split_indices(windows: WindowSet, protocol: str, *, seed: int = 0, test_size: float = 0.25
-                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Train and test indices of ``windows`` under ``protocol`` (see :data:`PROTOCOLS`)."""
-    from phri.errors import PhriInputError
-
-    if protocol == "paper":
-        return shuffled_split(windows, test_size=test_size, seed=seed)
-    if protocol == "episode":
-        return episode_split(windows, test_size=test_size, seed=seed)
-    raise PhriInputError("protocol", protocol, f"one of {PROTOCOLS}")
 
 
 def prepare_length(windows: WindowSet, path: str | os.PathLike, *, n_frames: Sequence[int] = (1,),

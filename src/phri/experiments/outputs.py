@@ -64,10 +64,13 @@ def plot_confusion(confusion: Sequence[Sequence[int]], label_names: Sequence[str
 
 def confusion_markdown(confusion: Sequence[Sequence[int]], label_names: Sequence[str]) -> str:
     """The confusion matrix as a markdown table of counts, rows true, columns predicted, with recall."""
+    from phri.models.metrics import scores_from_confusion
+
     counts = np.asarray(confusion, dtype=int)
+    scores = scores_from_confusion(counts, label_names)
     lines = ["| true \\ predicted | " + " | ".join(label_names) + " | recall |", "|" + "---|" * (len(label_names) + 2)]
     for i, name in enumerate(label_names):
-        recall = 100 * counts[i, i] / max(counts[i].sum(), 1)
+        recall = 100 * scores["per_class"][name]["recall"]
         lines.append(f"| {name} | " + " | ".join(str(v) for v in counts[i]) + f" | {recall:.1f} % |")
     return "\n".join(lines)
 
@@ -121,7 +124,7 @@ def write_outputs(results: dict[str, Any], out_dir: str | os.PathLike) -> dict[s
         if cell is None:
             continue
         title = f"Figure 8: LSTM, selected features, {cell['length_ms']:g} ms, protocol {protocol} " \
-                f"(accuracy {cell['accuracy']:.1f} %)"
+                f"(accuracy {100 * cell['accuracy']:.1f} %)"
         written[f"figure8_{protocol}"] = plot_confusion(cell["confusion"], labels, out / f"figure8_{protocol}.png",
                                                         title=title)
         md += [f"## {title}", "", confusion_markdown(cell["confusion"], labels), ""]

@@ -43,17 +43,21 @@ _T4 = """
 
 
 def _parse(text: str) -> dict[int, dict[int, float]]:
-    rows = [list(map(float, line.split())) for line in text.strip().splitlines()]
+    rows = [[float(v) / 100.0 for v in line.split()] for line in text.strip().splitlines()]  # printed in %
     return {length: dict(zip(PREFIXES, row)) for length, row in zip(LENGTHS_MS, rows)}
 
 
-#: ``TABLE3[length_ms][k]``: Group 1 (time-domain features 1..k), LSTM accuracy in %.
+def _row(*percent: float) -> dict[int, float]:
+    return {length: p / 100.0 for length, p in zip(LENGTHS_MS, percent)}
+
+
+#: ``TABLE3[length_ms][k]``: Group 1 (time-domain features 1..k), LSTM accuracy as a fraction (the paper prints %).
 TABLE3: dict[int, dict[int, float]] = _parse(_T3)
 #: ``TABLE4[length_ms][k]``: Group 2 (features 1..k + the three contact-dynamics features).
 TABLE4: dict[int, dict[int, float]] = _parse(_T4)
 #: ``TABLE5[model][length_ms]``: Group 3 (selected features); "raw-lstm" is the LSTM without feature extraction.
 TABLE5: dict[str, dict[int, float]] = {
-    "lstm": dict(zip(LENGTHS_MS, (97.0, 97.7, 98.0, 98.4, 98.5, 99.2, 98.8, 98.9, 99.0, 99.0, 99.4))),
-    "lstm-fcn": dict(zip(LENGTHS_MS, (94.7, 96.4, 96.2, 96.6, 96.4, 96.7, 96.7, 98.3, 98.7, 98.7, 99.1))),
-    "raw-lstm": dict(zip(LENGTHS_MS, (82.5, 83.5, 83.6, 83.3, 83.4, 84.6, 83.7, 84.7, 83.7, 84.0, 85.1))),
+    "lstm": _row(97.0, 97.7, 98.0, 98.4, 98.5, 99.2, 98.8, 98.9, 99.0, 99.0, 99.4),
+    "lstm-fcn": _row(94.7, 96.4, 96.2, 96.6, 96.4, 96.7, 96.7, 98.3, 98.7, 98.7, 99.1),
+    "raw-lstm": _row(82.5, 83.5, 83.6, 83.3, 83.4, 84.6, 83.7, 84.7, 83.7, 84.0, 85.1),
 }

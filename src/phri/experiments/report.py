@@ -1,7 +1,7 @@
 """Experiment outputs: ``results.json``, a markdown table with the paper's value beside ours, PNG heat maps.
 
-Tables are nested dicts ``{row: {column: value}}`` (accuracy in %), the shape of
-:mod:`phri.experiments.paper`'s tables.
+Tables are nested dicts ``{row: {column: value}}`` (accuracy as a fraction), the shape of
+:mod:`phri.experiments.paper`'s tables; the markdown and the heat maps print percentages.
 """
 
 from __future__ import annotations
@@ -46,9 +46,9 @@ def write_text(text: str, path: str | os.PathLike) -> Path:
 
 
 def markdown_table(ours: Table, paper: Table | None, *, row_title: str, column_name=str, row_name=str) -> str:
-    """A markdown table; each cell ``ours (paper)`` when the paper has that cell.
+    """A markdown table of accuracies (fractions, printed in %); each cell ``ours (paper)`` when the paper has it.
 
-    >>> print(markdown_table({5: {"lstm": 96.12}}, {5: {"lstm": 97.0}}, row_title="ms"))
+    >>> print(markdown_table({5: {"lstm": 0.9612}}, {5: {"lstm": 0.970}}, row_title="ms"))
     | ms | lstm |
     |---|---|
     | 5 | 96.1 (97.0) |
@@ -61,9 +61,9 @@ def markdown_table(ours: Table, paper: Table | None, *, row_title: str, column_n
         for c in cols:
             value = ours[r].get(c)
             ref = None if paper is None else paper.get(r, {}).get(c)
-            text = "–" if value is None else f"{value:.1f}"
+            text = "–" if value is None else f"{100 * value:.1f}"
             if ref is not None:
-                text += f" ({ref:.1f})"
+                text += f" ({100 * ref:.1f})"
             cells.append(text)
         lines.append("| " + " | ".join([row_name(r)] + cells) + " |")
     return "\n".join(lines)
@@ -71,7 +71,7 @@ def markdown_table(ours: Table, paper: Table | None, *, row_title: str, column_n
 
 def heatmap(ours: Table, paper: Table | None, path: str | os.PathLike, *, title: str, row_label: str,
             column_label: str, column_name=str) -> Path:
-    """Accuracy heat map of our table, with the paper's beside it when given (PNG)."""
+    """Accuracy heat map (fractions, shown in %) of our table, with the paper's beside it when given (PNG)."""
     import matplotlib.pyplot as plt
 
     from phri.plots import save_figure
@@ -81,7 +81,7 @@ def heatmap(ours: Table, paper: Table | None, path: str | os.PathLike, *, title:
     panels = [("phri (simulated data)", ours)] + ([("Chen et al. 2022", paper)] if paper is not None else [])
     fig, axes = plt.subplots(1, len(panels), figsize=(2.0 + (1.4 + 0.75 * len(cols)) * len(panels), 0.45 * len(rows) + 1.8),
                              squeeze=False, constrained_layout=True)
-    values = [[[tab.get(r, {}).get(c, np.nan) for c in cols] for r in rows] for _, tab in panels]
+    values = [[[100 * tab.get(r, {}).get(c, np.nan) for c in cols] for r in rows] for _, tab in panels]
     finite = np.array(values, dtype=float)
     lo = np.nanmin(finite) if np.isfinite(finite).any() else 0.0
     for ax, (name, _), grid in zip(axes[0], panels, values):

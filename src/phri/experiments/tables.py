@@ -25,17 +25,18 @@ from pathlib import Path
 from typing import Any
 
 from phri.errors import PhriInputError
-from phri.experiments.cells import FEATURE_MODELS, select_cell, train_cell
+from phri.experiments.cells import select_cell, train_cell
 from phri.experiments.data import PROTOCOLS, load_length, prepare_length
 from phri.experiments.paper import LENGTHS_MS, PREFIXES, TABLE3, TABLE4, TABLE5
-from phri.experiments.peer import aeon_available, aeon_version
+from phri.models.minirocket import aeon_version
+from phri.models.registry import model_kind, model_kinds
 from phri.experiments.sweep import run_sweep
 from phri.features import CONTACT_FEATURES, PAPER_SELECTION, TIME_DOMAIN_FEATURES
 from phri.models._steps import samples_per_step
 
 __all__ = ["ReproduceConfig", "TABLE5_MODELS", "table_cells", "run_table", "paper_table"]
 
-#: Table 5's models: the paper's three, then the peer.
+#: Table 5's models: the paper's three, then the peer (any registered model kind may be added as a column).
 TABLE5_MODELS: tuple[str, ...] = ("lstm", "lstm-fcn", "raw-lstm", "minirocket")
 SELECTIONS = ("ours", "paper")
 
@@ -85,8 +86,8 @@ class ReproduceConfig:
             raise PhriInputError("n_frames", self.n_frames, "a positive whole number")
         if self.selection not in SELECTIONS:
             raise PhriInputError("selection", self.selection, f"one of {SELECTIONS}")
-        if bad := [m for m in self.models if m not in TABLE5_MODELS]:
-            raise PhriInputError("models", bad, f"some of {TABLE5_MODELS}")
+        if bad := [m for m in self.models if m not in model_kinds()]:
+            raise PhriInputError("models", bad, f"registered model kinds, some of {list(model_kinds())}")
         if bad := [k for k in self.prefixes if not 1 <= k <= len(TIME_DOMAIN_FEATURES)]:
             raise PhriInputError("prefixes", bad, f"k from 1 to {len(TIME_DOMAIN_FEATURES)}")
         samples_per_step(self.raw_step_ms, 1000.0)       # PhriInputError("raw_step_ms", ...) when negative or NaN
@@ -95,13 +96,13 @@ class ReproduceConfig:
         return self
 
     def model_params(self, model: str) -> dict[str, Any]:
-        if model == "minirocket":
-            return {}
-        params: dict[str, Any] = {"n_iterations": self.n_iterations, "batch_size": self.batch_size}
-        if model != "lstm-fcn":     # the LSTM-FCN keeps Karim et al.'s 8 cells
-            params["hidden_size"] = self.hidden_size
-        if model == "raw-lstm":     # the simulator's rate: the windows come from GrindingConfig()
-            from phri.grinding import GrindingConfig
+        """The estimator parameters of ``model``'s cells: the run's settings that the kind takes
+        (:meth:`phri.models.ModelKind.estimator_params`; the LSTM-FCN keeps its own 8 cells)."""
+        kind = model_kind(model)
+        params = kind.estimator_params({"n_iterations": self.n_iterations, "batch_size": self.batch_size,
+                                        "hidden_size": self.hidden_size})
+        if kind.reads == "raw" and "samples_per_step" in kind.parameter_names():
+            from phri.grinding import GrindingConfig     # the simulator's rate: the windows come from GrindingConfig()
 
             params["samples_per_step"] = samples_per_step(self.raw_step_ms, GrindingConfig().sample_rate_hz)
         return params
@@ -112,7 +113,7 @@ def _length_key(length: float) -> str:
 
 
 def paper_table(table: int) -> dict[float, dict[Any, float]]:
-    """The paper's table in our layout: ``{length_ms: {column: accuracy %}}`` (Table 5 columns: models)."""
+    """The paper's table in our layout: ``{length_ms: {column: accuracy}}`` (fractions; Table 5 columns: models)."""
     if table == 3:
         return TABLE3
     if table == 4:
@@ -144,10 +145,11 @@ def table_cells(cfg: ReproduceConfig, selections: dict[tuple[float, str], list[s
             else:
                 chosen = selections.get((float(length), protocol), list(PAPER_SELECTION))
                 for model in cfg.models:
-                    if model == "minirocket" and not aeon_available():
+                    kind = model_kind(model)
+                    if not kind.available:
                         continue
                     cells.append(_cell(cfg, cache, 5, length, protocol, model, model,
-                                       chosen if model in FEATURE_MODELS else None))
+                                       chosen if kind.reads == "features" else None))
     if cfg.table in (3, 4) and cfg.figure8:
         length = min(cfg.lengths_ms, key=lambda L: abs(float(L) - 5.0))
         for protocol in cfg.protocols:
@@ -195,7 +197,7 @@ def run_table(cfg: ReproduceConfig, *, cache_dir: str | Path, backend: str = "lo
     sweep = {"backend": backend, "n_workers": n_workers, "ray_address": ray_address}
     selections: dict[tuple[float, str], list[str]] = {}
     selection_cells: list[dict] = []
-    if cfg.table == 5 and cfg.selection == "ours" and any(m in FEATURE_MODELS for m in cfg.models):
+    if cfg.table == 5 and cfg.selection == "ours" and any(model_kind(m).reads == "features" for m in cfg.models):
         selection_cells = _selections(cfg, cache, sweep, progress)
         selections = {(c["length_ms"], c["protocol"]): c["selected"] for c in selection_cells}
     t_selected = time.perf_counter()
@@ -203,8 +205,8 @@ def run_table(cfg: ReproduceConfig, *, cache_dir: str | Path, backend: str = "lo
     with progress(f"Table {cfg.table}: trainings", len(cells)) as advance:
         results = run_sweep(train_cell, cells, progress=advance, **_sweep_args(sweep))
     t_done = time.perf_counter()
-    skipped = [] if aeon_available() or cfg.table != 5 or "minirocket" not in cfg.models else \
-        ["minirocket (aeon is not importable)"]
+    skipped = [] if cfg.table != 5 else [f"{m} ({model_kind(m).extra} is not importable)" for m in cfg.models
+                                         if not model_kind(m).available]
     label_names = load_length(cache[cfg.lengths_ms[0]], [])[1]["label_names"]
     return {
         "table": cfg.table, "config": dataclasses.asdict(cfg), "label_names": label_names, "sweep": sweep,
@@ -245,7 +247,7 @@ def _mean(values: list[float]) -> float | None:
 
 
 def collect_tables(table: int, cells: list[dict[str, Any]]) -> dict[str, dict[float, dict[Any, float]]]:
-    """``{protocol: {length_ms: {column: accuracy %}}}`` from the cells of ``table``."""
+    """``{protocol: {length_ms: {column: accuracy}}}`` (fractions) from the cells of ``table``."""
     out: dict[str, dict[float, dict[Any, float]]] = {}
     for c in cells:
         if c["table"] == table:

@@ -27,16 +27,16 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from torch import nn
 
 from phri.errors import PhriInputError
+from phri.models._numeric import EPS, WINDOW_NORMALIZATIONS, softmax, window_normalize
 from phri.models.lstm import LSTMNetwork
 from phri.models.lstm_fcn import LSTMFCNNetwork
 from phri.models.training import TrainingConfig, flush_denormals, resolve_device, seeded_torch, train_network
 
-__all__ = ["LSTMClassifier", "LSTMFCNClassifier", "RawLSTMClassifier", "Preprocess", "ClassifierNetwork"]
+__all__ = ["LSTMClassifier", "LSTMFCNClassifier", "RawLSTMClassifier", "NeuralClassifier", "Preprocess",
+           "ClassifierNetwork"]
 
-WINDOW_NORMALIZATIONS = ("none", "center", "zscore")
 _TRAINING_PARAMS = ("n_iterations", "learning_rate", "lr_decay", "batch_size", "optimizer", "clip_grad_norm",
                     "early_stopping", "validation_fraction", "n_iter_no_change")
-_EPS = 1e-8
 
 
 class Preprocess(nn.Module):
@@ -44,7 +44,7 @@ class Preprocess(nn.Module):
 
     ``window_normalization``: ``"none"``; ``"center"`` subtracts each window's
     per-channel mean; ``"zscore"`` also divides by each window's per-channel
-    standard deviation (+1e-8).
+    standard deviation (+1e-8). The torch twin of :func:`phri.models._numeric.standardize`.
     """
 
     def __init__(self, mean: np.ndarray, scale: np.ndarray, window_normalization: str = "none"):
@@ -57,7 +57,7 @@ class Preprocess(nn.Module):
         if self.window_normalization != "none":
             x = x - x.mean(dim=2, keepdim=True)
             if self.window_normalization == "zscore":
-                x = x / (x.std(dim=2, keepdim=True, unbiased=False) + _EPS)
+                x = x / (x.std(dim=2, keepdim=True, unbiased=False) + EPS)
         return (x - self.mean) / self.scale
 
 
@@ -87,18 +87,16 @@ def _as_windows(estimator: BaseEstimator, X: Any, y: Any = None, *, reset: bool)
     return (X, y) if reset else X
 
 
-def _window_normalize(X: np.ndarray, how: str) -> np.ndarray:
-    """The numpy twin of :class:`Preprocess`'s per-window step (used to fit the standardisation)."""
-    if how == "none":
-        return X
-    X = X - X.mean(axis=2, keepdims=True)
-    if how == "zscore":
-        X = X / (X.std(axis=2, keepdims=True) + _EPS)
-    return X
+class NeuralClassifier(ClassifierMixin, BaseEstimator):
+    """Shared fit/predict machinery of phri's torch classifiers; subclasses define ``__init__``,
+    ``_build_network`` and ``_network_from_kwargs``.
 
-
-class _NeuralClassifier(ClassifierMixin, BaseEstimator):
-    """Shared fit/predict machinery; subclasses define ``__init__`` and ``_build_network``."""
+    This is the contract the model file stores (:mod:`phri.models.export`): a fitted
+    estimator has ``network_`` (a :class:`ClassifierNetwork`), ``_network_kwargs_`` (JSON-ready
+    arguments that rebuild the network), ``classes_``, ``n_channels_in_`` and ``n_timesteps_in_``.
+    A new registered model kind that subclasses it is savable, exportable to ONNX and runs on
+    the online classifier's torch path with no other change.
+    """
 
     window_normalization = "none"
 
@@ -112,7 +110,7 @@ class _NeuralClassifier(ClassifierMixin, BaseEstimator):
         return TrainingConfig(**{name: getattr(self, name) for name in _TRAINING_PARAMS}, seed=seed,
                               progress=bool(self.verbose))
 
-    def fit(self, X: Any, y: Any) -> _NeuralClassifier:
+    def fit(self, X: Any, y: Any) -> NeuralClassifier:
         """Learn the standardisation, build the network for ``X``'s shape and train it; returns ``self``."""
         X, y = _as_windows(self, X, y, reset=True)
         check_classification_targets(y)
@@ -124,7 +122,7 @@ class _NeuralClassifier(ClassifierMixin, BaseEstimator):
         if self.n_threads is not None and (not isinstance(self.n_threads, numbers.Integral) or self.n_threads < 1):
             raise PhriInputError("n_threads", self.n_threads, "a positive whole number, or None")
         _, self.n_channels_in_, self.n_timesteps_in_ = X.shape   # n_features_in_ (= channels) set by validate_data
-        normed = _window_normalize(X, self.window_normalization).astype(np.float64)
+        normed = window_normalize(X, self.window_normalization).astype(np.float64)
         mean = normed.mean(axis=(0, 2))
         scale = normed.std(axis=(0, 2))
         scale[scale < 1e-12] = 1.0                                  # a constant channel passes through centred
@@ -164,10 +162,7 @@ class _NeuralClassifier(ClassifierMixin, BaseEstimator):
 
     def predict_proba(self, X: Any) -> np.ndarray:
         """Class probabilities (softmax of the logits), shape (n_windows, n_classes), columns as ``classes_``."""
-        logits = self.logits(X)
-        logits -= logits.max(axis=1, keepdims=True)
-        p = np.exp(logits)
-        return p / p.sum(axis=1, keepdims=True)
+        return softmax(self.logits(X))
 
     def predict(self, X: Any) -> np.ndarray:
         """The most probable class label of each window."""
@@ -203,7 +198,7 @@ class _NeuralClassifier(ClassifierMixin, BaseEstimator):
         return tags
 
 
-class LSTMClassifier(_NeuralClassifier):
+class LSTMClassifier(NeuralClassifier):
     """The paper's LSTM classifier (Figure 6): one LSTM layer and two dense layers, on feature sequences.
 
     ``X`` is ``(n_windows, n_features, n_frames)``: ``n_frames`` steps of
@@ -307,7 +302,7 @@ class RawLSTMClassifier(LSTMClassifier):
         return self._network_from_kwargs(kwargs), kwargs
 
 
-class LSTMFCNClassifier(_NeuralClassifier):
+class LSTMFCNClassifier(NeuralClassifier):
     """LSTM-FCN (Karim et al. 2018; Chen et al. Figure 7): attention LSTM + dropout beside three conv blocks.
 
     Defaults follow Karim et al.: 8 LSTM units, dropout 0.8, dimension shuffle,

@@ -38,13 +38,19 @@ from torch import nn
 from phri._atomic import atomic_path
 from phri._versions import versions
 from phri.errors import PhriInputError
-from phri.models.classifier import LSTMClassifier, LSTMFCNClassifier, RawLSTMClassifier
+from phri.models.classifier import NeuralClassifier
+from phri.models.registry import model_kind, model_kinds
 
-__all__ = ["ModelFile", "save_model", "load_model", "export_onnx", "onnx_max_abs_diff", "FORMAT", "FORMAT_VERSION"]
+__all__ = ["ModelFile", "save_model", "load_model", "export_onnx", "onnx_max_abs_diff", "export_state_model_onnx",
+           "FORMAT", "FORMAT_VERSION"]
 
 FORMAT = "phri.models"
 FORMAT_VERSION = 1
-_ESTIMATORS = {cls.__name__: cls for cls in (LSTMClassifier, LSTMFCNClassifier, RawLSTMClassifier)}
+
+
+def _estimators() -> dict[str, type]:
+    """The estimator classes of the savable registered model kinds, by class name (what the file records)."""
+    return {kind.estimator.__name__: kind.estimator for kind in map(model_kind, model_kinds(savable=True))}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -59,8 +65,11 @@ class ModelFile:
 
 
 def _check_fitted(estimator: Any) -> None:
-    if type(estimator).__name__ not in _ESTIMATORS or not hasattr(estimator, "network_"):
-        raise PhriInputError("estimator", type(estimator).__name__, f"a fitted one of {sorted(_ESTIMATORS)}")
+    known = _estimators()
+    if known.get(type(estimator).__name__) is not type(estimator) or not isinstance(estimator, NeuralClassifier) \
+            or not hasattr(estimator, "network_"):
+        raise PhriInputError("estimator", type(estimator).__name__,
+                             f"a fitted estimator of a savable registered model kind ({sorted(known)})")
 
 
 def _training_summary(estimator: Any) -> dict[str, Any]:
@@ -127,9 +136,11 @@ def load_model(path: str | os.PathLike) -> ModelFile:
         raise PhriInputError("path", str(p), "a phri model file (no 'phri.models' format tag)")
     if payload["format_version"] > FORMAT_VERSION:
         raise PhriInputError("format_version", payload["format_version"], f"<= {FORMAT_VERSION} (upgrade phri)")
-    cls = _ESTIMATORS.get(payload["estimator"])
+    known = _estimators()
+    cls = known.get(payload["estimator"])
     if cls is None:
-        raise PhriInputError("estimator", payload["estimator"], f"one of {sorted(_ESTIMATORS)}")
+        raise PhriInputError("estimator", payload["estimator"],
+                             f"the estimator of a registered model kind ({sorted(known)}; register yours first)")
     params = {k: tuple(v) if isinstance(v, list) else v for k, v in json.loads(payload["params"]).items()}
     est = cls(**params)
     dtype = payload["classes_dtype"]
@@ -198,3 +209,28 @@ def onnx_max_abs_diff(estimator: Any, path: str | os.PathLike, X: np.ndarray) ->
         X = X[:, :, None]
     onnx_p = session.run(None, {"windows": X})[0]
     return float(np.max(np.abs(onnx_p - estimator.predict_proba(X))))
+
+
+def export_state_model_onnx(model: Any, path: str | os.PathLike, X: np.ndarray, *, overwrite: bool = False,
+                            tolerance: float = 1e-4) -> float | None:
+    """Export a fitted :class:`~phri.models.StateModel`'s network to ONNX and check it on windows ``X``.
+
+    Returns the largest probability difference from PyTorch on ``X`` (``None`` when
+    onnxruntime is not installed, so nothing could be checked); a difference of
+    ``tolerance`` or more is an error (the file is then removed).
+    """
+    import importlib.util
+
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{path} exists (use --overwrite)")
+    if importlib.util.find_spec("onnx") is None:
+        raise PhriInputError("onnx", str(path), "the onnx package installed (pip install 'phri[onnx]')")
+    export_onnx(model.classifier_, path, overwrite=True)
+    if importlib.util.find_spec("onnxruntime") is None:
+        return None
+    diff = onnx_max_abs_diff(model.classifier_, path, model.network_inputs(X))
+    if not diff < tolerance:
+        path.unlink()
+        raise PhriInputError("onnx", f"difference {diff:.2e}", f"ONNX probabilities within {tolerance:g} of PyTorch's")
+    return diff

@@ -13,11 +13,10 @@ from typing import Any
 import numpy as np
 
 from phri.errors import PhriInputError
+from phri.models._numeric import softmax, standardize
 from phri.models._steps import group_steps
 
 __all__ = ["NumpyLSTM"]
-
-_EPS = 1e-8  # as phri.models.classifier.Preprocess
 
 
 class NumpyLSTM:
@@ -72,16 +71,10 @@ class NumpyLSTM:
                    w_out=sd["network.out.weight"].T.copy(), b_out=sd["network.out.bias"],
                    classes=np.asarray(estimator.classes_), samples_per_step=net.network.samples_per_step)
 
-    def _preprocess(self, X: np.ndarray) -> np.ndarray:
-        if self.window_normalization != "none":
-            X = X - X.mean(axis=-1, keepdims=True)
-            if self.window_normalization == "zscore":
-                X = X / (X.std(axis=-1, keepdims=True) + _EPS)
-        return (X - self.mean) / self.scale
-
     def _logits(self, X: np.ndarray) -> np.ndarray:
         """Logits of windows ``X`` (batch, channels, timesteps), float64."""
-        steps = group_steps(self._preprocess(np.asarray(X, dtype=np.float64)), self.samples_per_step)
+        steps = group_steps(standardize(np.asarray(X, dtype=np.float64), self.mean, self.scale, self.window_normalization),
+                            self.samples_per_step)
         n, hsz, m = X.shape[0], self.hidden_size, self.n_inputs
         h = np.zeros((n, hsz))
         c = np.zeros((n, hsz))
@@ -103,10 +96,7 @@ class NumpyLSTM:
             X = X[:, :, None]
         if X.ndim != 3 or X.shape[1] != self.n_channels:
             raise PhriInputError("X.shape", X.shape, f"(n, {self.n_channels}, timesteps)")
-        z = self._logits(X)
-        z -= z.max(axis=1, keepdims=True)
-        p = np.exp(z)
-        return p / p.sum(axis=1, keepdims=True)
+        return softmax(self._logits(X))
 
     def predict_proba_one(self, window: np.ndarray) -> np.ndarray:
         """Class probabilities of one window ``(channels, timesteps)`` (1-D: a feature vector)."""

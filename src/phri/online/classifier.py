@@ -78,7 +78,7 @@ class OnlineClassifier:
 
     Parameters
     ----------
-    model : a fitted :class:`~phri.grinding.state_model.StateModel`, or the path of its model file
+    model : a fitted :class:`~phri.models.StateModel` (any registered model kind), or the path of its model file
     hop_samples : samples between decisions (default: 1 ms at the model's rate)
     fault_config : :class:`~phri.online.faults.FaultConfig`; default: its defaults with
         ``recovery_samples`` raised to the window length. A config with
@@ -93,7 +93,7 @@ class OnlineClassifier:
     --------
     >>> import numpy as np
     >>> from phri.grinding import simulate, window_dataset
-    >>> from phri.grinding.state_model import StateModel
+    >>> from phri.models import StateModel
     >>> rec = simulate(n_episodes=3, seed=0)
     >>> m = StateModel(model_params={"n_iterations": 20, "hidden_size": 8, "dense_size": 8})
     >>> m = m.fit_windows(window_dataset(rec, 5, n_windows=300))
@@ -113,7 +113,7 @@ class OnlineClassifier:
     def __init__(self, model, *, hop_samples: int | None = None, fault_config: FaultConfig | None = None,
                  backend: str = "auto"):
         if isinstance(model, (str, os.PathLike)):
-            from phri.grinding.state_model import load_state_model
+            from phri.models import load_state_model
             model = load_state_model(model)
         if not hasattr(model, "classifier_"):
             raise PhriInputError("model", type(model).__name__, "a fitted StateModel or the path of its model file")

@@ -1,6 +1,6 @@
-"""The end of ``phri demo``: a simulated grinding episode through a simulated Net F/T into the online classifier.
+"""The end of ``phri demo``: a labelled recording through a simulated Net F/T into the online classifier.
 
-:func:`online_demo` serves a freshly simulated episode with
+:func:`online_demo` serves a labelled recording (the demo: freshly simulated grinding) with
 :class:`~phri.sensors.netft_sim.NetFTSimulator` on 127.0.0.1 (an ephemeral port) at the
 recording's rate, reads it back with :class:`~phri.sensors.netft.NetFTClient`
 over RDT/UDP into an :class:`~phri.online.OnlineClassifier`, and scores the
@@ -13,38 +13,37 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import os
 from pathlib import Path
 
-import numpy as np
 
 from phri._atomic import atomic_path
+from phri.models.metrics import accuracy
 from phri.online.classifier import OnlineClassifier
 from phri.online.evaluate import DecisionTrace, human_contact_summary, reaction_times
 from phri.online.runner import run_stream
 from phri.online.timeline import plot_timeline
+from phri.recording import Recording
 
 __all__ = ["online_demo"]
 
 
-def online_demo(model_path: str | os.PathLike, out_dir: str | os.PathLike, *, seconds: float = 10.0, seed: int = 1000,
-                stable_decisions: int = 3) -> dict:
-    """Replay ``seconds`` of simulated grinding through a loopback Net F/T into the online classifier.
+def online_demo(model_path: str | os.PathLike, recording: Recording, out_dir: str | os.PathLike, *,
+                seconds: float = 10.0, stable_decisions: int = 3) -> dict:
+    """Replay the first ``seconds`` of a labelled ``recording`` through a loopback Net F/T into the online classifier.
 
     Writes ``online_demo.json`` and ``online_timeline.png`` to ``out_dir``; returns the
     summary: input rate, latency, lag, lost packets, accuracy, reaction times per
     transition (median / p95, ms), human-contact reactions and the time to fault.
     """
-    from phri.grinding import GrindingConfig, simulate
     from phri.sensors import FaultInjection, NetFTClient, NetFTSimulator
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     clf = OnlineClassifier(model_path)
-    config = GrindingConfig()
-    n_rows = int(round(seconds * config.sample_rate_hz))
-    rec = simulate(config, n_episodes=max(1, math.ceil(seconds / 7.0)), seed=seed)
+    rec = recording
+    seed = rec.metadata.get("seed")
+    n_rows = int(round(seconds * rec.sample_rate_hz))
     if rec.n_samples > n_rows:
         rec = dataclasses.replace(rec, samples=rec.samples[:n_rows], time_s=rec.time_s[:n_rows],
                                   episode=rec.episode[:n_rows], labels=rec.labels[:n_rows])
@@ -64,11 +63,11 @@ def online_demo(model_path: str | os.PathLike, out_dir: str | os.PathLike, *, se
     faulted = [d for d, r in zip(decisions, rows) if d.fault and r >= fault_at]
     stats = run.summary()
     summary = {
-        "seconds": float(rec.duration_s), "seed": int(seed), "model": str(model_path), "path": clf.path_.name,
+        "seconds": float(rec.duration_s), "seed": seed, "model": str(model_path), "path": clf.path_.name,
         "n_samples_received": run.n_samples, "n_samples_sent": int(rec.n_samples),
         "input_rate_hz": stats["input_rate_hz"], "decision_rate_hz": stats["decision_rate_hz"],
         "latency_us": stats["latency_us"], "lag_ms": stats["lag_ms"], "lost_packets": run.lost_packets,
-        "accuracy": float(np.mean(trace.label[scored] == trace.true_label[scored])) if scored.any() else None,
+        "accuracy": accuracy(trace.true_label[scored], trace.label[scored]),
         "stable_decisions": int(stable_decisions), "reaction_time": reaction,
         "human_contact": human_contact_summary(reaction),
         "time_to_fault_ms": (1e3 * (faulted[0].index - fault_at) / rec.sample_rate_hz) if faulted else None,

@@ -33,6 +33,7 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
+from phri.models.metrics import classification_scores
 from phri.online.classifier import OnlineClassifier
 from phri.recording import UNLABELLED, WRENCH_CHANNELS, Recording
 from phri.sensors.base import SampleBlock
@@ -241,13 +242,12 @@ def evaluate_online(classifier: OnlineClassifier, recording: Recording, *, stabl
     reaction = reaction_times(trace, recording.labels, recording.sample_rate_hz, stable_decisions=stable_decisions)
     labelled = (trace.true_label != UNLABELLED)
     scored = labelled & ~trace.fault
-    correct = trace.label == trace.true_label
-    per_state = {name: float(np.mean(correct[scored & (trace.true_label == k)])) if np.any(scored & (trace.true_label == k)) else None
-                 for k, name in enumerate(trace.label_names)}
+    scores = classification_scores(trace.true_label[scored], trace.label[scored], trace.label_names)
+    per_state = {name: c["recall"] if c["support"] else None for name, c in scores["per_class"].items()}
     summary = {
         "n_decisions": trace.n_decisions,
         "decision_rate_hz": 1.0 / trace.hop_s,
-        "accuracy": float(np.mean(correct[scored])) if scored.any() else None,
+        "accuracy": scores["accuracy"],
         "accuracy_per_state": per_state,
         "coverage": float(scored.sum() / labelled.sum()) if labelled.any() else None,
         "fault_decisions": int(trace.fault.sum()),

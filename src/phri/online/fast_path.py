@@ -4,21 +4,21 @@ An :class:`InferencePath` takes the stream's samples (``push``) and gives the cl
 probabilities of the window that ends at the newest one (``proba``). Its pieces:
 
 features
-    ``"streaming"``: one :class:`~phri.features.StreamingFeatures` per channel the
-    model reads, O(1) per sample (models with ``n_frames=1``); ``"batch"``: the
-    model's :class:`~phri.features.FrameFeatures` on the ring buffer's window
-    (``n_frames > 1``); ``"raw"``: the window itself (the raw-signal LSTM).
+    ``"streaming"``: the kind's feature set's O(1)-per-sample twin, where it has one for
+    this model (:mod:`phri.models.feature_sets`; the ``"features"`` set with
+    ``n_frames=1``: one :class:`~phri.features.StreamingFeatures` per channel); ``"batch"``:
+    the model's fitted input transformer on the ring buffer's window; ``"raw"``: the
+    same, for kinds that read the raw window.
 network
-    ``"numba"``: the same arithmetic as ``"numpy"``, compiled for one window
-    (:mod:`phri.online._lstm_kernel`);
-    ``"numpy"``: :class:`~phri.models.numpy_inference.NumpyLSTM` (float64 arithmetic on
-    the float32 weights; LSTM models only); ``"torch"``: the fitted network, eager, in
-    ``torch.inference_mode``; ``"reference"``: ``StateModel.predict_proba`` on the
-    window (batch features, scikit-learn validation, torch): the batch model itself.
+    one of the model kind's one-window predictors (:attr:`phri.models.ModelKind.online`;
+    for the LSTMs ``"numba"``: the numpy arithmetic compiled for one window,
+    ``"numpy"``: :class:`~phri.models.numpy_inference.NumpyLSTM`, ``"torch"``: the fitted
+    network, eager), or ``"reference"``: ``StateModel.predict_proba`` on the window
+    (batch features, scikit-learn validation, torch): the batch model itself.
 
-:func:`make_path` with ``backend="auto"`` tries numba, numpy, then torch, then the
-reference, and keeps the first whose probabilities agree with the reference's on
-a probe stream to ``PROBE_TOLERANCE``.
+:func:`make_path` with ``backend="auto"`` tries the kind's predictors fastest first,
+then the reference, and keeps the first whose probabilities agree with the
+reference's on a probe stream to ``PROBE_TOLERANCE``.
 """
 
 from __future__ import annotations
@@ -26,48 +26,15 @@ from __future__ import annotations
 import numpy as np
 
 from phri.errors import PhriInputError
-from phri.features import FEATURE_NAMES, StreamingFeatures
+from phri.models.feature_sets import feature_set
 from phri.online.ring_buffer import RingBuffer
-from phri.recording import WRENCH_CHANNELS
 
 __all__ = ["InferencePath", "make_path", "BACKENDS", "PROBE_TOLERANCE"]
 
+#: What ``backend`` may name: ``"auto"``, ``"reference"``, or a predictor of the model's kind (built-ins below).
 BACKENDS = ("auto", "numba", "numpy", "torch", "reference")
 #: Largest difference in any class probability, path vs reference, that counts as "the same answers".
 PROBE_TOLERANCE = 1e-5
-
-
-class _StreamFeatures:
-    """The model's feature vector of the newest window, from streaming features (``n_frames == 1``)."""
-
-    def __init__(self, model):
-        ff = model.features_
-        names = [str(n) for n in ff.get_feature_names_out()]
-        channel_names = list(model.channel_names or WRENCH_CHANNELS)
-        wanted = [channel_names[i] for i in model.channel_index_]
-        self.channels = np.array(model.channel_index_, dtype=np.int64)
-        self.streams = [StreamingFeatures(model.n_timesteps_in_, sample_rate_hz=float(model.sample_rate_hz),
-                                          n_subwindows=int(ff.n_subwindows)) for _ in wanted]
-        pick = []
-        for name in names:  # "mean" (one channel) or "fz_n:mean"
-            channel, _, feature = name.rpartition(":")
-            k = wanted.index(channel) if channel else 0
-            pick.append(k * len(FEATURE_NAMES) + FEATURE_NAMES.index(feature))
-        self.pick = np.array(pick, dtype=np.int64)
-
-    def reset(self) -> None:
-        for s in self.streams:
-            s.reset()
-
-    def push(self, samples_t: np.ndarray) -> None:
-        """``samples_t``: (channels, n), all six wrench channels."""
-        for k, s in zip(self.channels, self.streams):
-            s.update_many(samples_t[k])
-
-    def values(self) -> np.ndarray:
-        if len(self.streams) == 1:
-            return self.streams[0].values()[self.pick]
-        return np.concatenate([s.values() for s in self.streams])[self.pick]  # (n_features,)
 
 
 class InferencePath:
@@ -75,14 +42,14 @@ class InferencePath:
 
     Parameters
     ----------
-    model : a fitted :class:`~phri.grinding.state_model.StateModel`
+    model : a fitted :class:`~phri.models.StateModel`
     features : ``"streaming"``, ``"batch"`` or ``"raw"`` (see the module docstring)
-    network : ``"numba"``, ``"numpy"``, ``"torch"`` or ``"reference"``
+    network : one of the model kind's :attr:`~phri.models.ModelKind.online` predictors, or ``"reference"``
 
     Examples
     --------
     >>> from phri.grinding import simulate, window_dataset
-    >>> from phri.grinding.state_model import StateModel
+    >>> from phri.models import StateModel
     >>> ws = window_dataset(simulate(n_episodes=3, seed=0), 5, n_windows=300)
     >>> m = StateModel(model_params={"n_iterations": 20, "hidden_size": 8, "dense_size": 8}).fit_windows(ws)
     >>> fast, ref = InferencePath(m, "streaming", "numpy"), InferencePath(m, "raw", "reference")
@@ -96,27 +63,25 @@ class InferencePath:
         self.model = model
         self.name = f"{features}+{network}"
         self.n_timesteps = int(model.n_timesteps_in_)
-        self.ring = RingBuffer(self.n_timesteps, len(model.channel_names or WRENCH_CHANNELS))
-        raw = model.model == "raw-lstm"
+        self.ring = RingBuffer(self.n_timesteps, len(model.channel_names_))
+        raw = model.reads_raw
+        stream = _streaming_twin(model) if features == "streaming" and network != "reference" else None
         if network == "reference":
             features = "raw"
-        elif features == "streaming" and (raw or model.n_frames != 1):
-            raise PhriInputError("features", features, "'batch' or 'raw' for this model (streaming needs n_frames = 1)")
+        elif features == "streaming" and stream is None:
+            raise PhriInputError("features", features, "'batch' or 'raw' for this model (its feature set has no "
+                                 "streaming twin for these settings; the 'features' set needs n_frames = 1)")
         elif features == "raw" and not raw:
             raise PhriInputError("features", features, "'streaming' or 'batch' for a feature model")
         self.features = features
         self.network = network
-        self._stream = _StreamFeatures(model) if features == "streaming" else None
-        if network in ("numpy", "numba"):
-            from phri.models.numpy_inference import NumpyLSTM
-            self._numpy = NumpyLSTM.from_estimator(model.classifier_)  # PhriInputError for non-LSTM networks
-            if network == "numba":
-                from phri.online._lstm_kernel import CompiledLSTM
-                self._numpy = CompiledLSTM(self._numpy)
-        elif network == "torch":
-            self._torch = model.classifier_.network_
-        elif network != "reference":
-            raise PhriInputError("network", network, "'numba', 'numpy', 'torch' or 'reference'")
+        self._stream = stream
+        self._predictor = None
+        if network != "reference":
+            builders = model.kind.online
+            if network not in builders:
+                raise PhriInputError("network", network, f"one of {[*builders, 'reference']} for model {model.model!r}")
+            self._predictor = builders[network](model.classifier_)
 
     def reset(self) -> None:
         self.ring.reset()
@@ -139,41 +104,36 @@ class InferencePath:
 
     def inputs(self) -> np.ndarray:
         """The network's input for the newest window: ``(n_features, n_frames)`` or ``(channels, n_timesteps)``."""
-        if self.features == "streaming":
-            return self._stream.values()[:, None]
-        window = self.ring.window()[None]
-        if self.features == "batch":
-            return self.model.features_.transform(window)[0]
-        return np.ascontiguousarray(window[0][self.model.channel_index_])
+        if self._stream is not None:
+            return self._stream.values()
+        return self.model.network_inputs(self.ring.window()[None])[0]
 
     def proba(self) -> np.ndarray:
         """Class probabilities of the newest window, in ``model.classes_`` order (float64)."""
-        if self.network == "reference":
+        if self._predictor is None:
             return self.model.predict_proba(self.ring.window()[None])[0]
-        x = self.inputs()
-        if self.network in ("numpy", "numba"):
-            return self._numpy.predict_proba_one(x)
-        import torch
+        return self._predictor.predict_proba_one(self.inputs())
 
-        with torch.inference_mode():
-            z = self._torch(torch.from_numpy(np.ascontiguousarray(x[None], dtype=np.float32)))[0]
-            return torch.softmax(z.double(), 0).numpy()
+
+def _streaming_twin(model):
+    build = feature_set(model.kind.reads).streaming
+    return None if build is None else build(model)
 
 
 def _candidates(model, backend: str) -> list[tuple[str, str]]:
-    if model.model == "raw-lstm":
+    if model.reads_raw:
         features = "raw"
     else:
-        features = "streaming" if model.n_frames == 1 else "batch"
+        features = "streaming" if _streaming_twin(model) is not None else "batch"
     if backend == "auto":
-        return [(features, "numba"), (features, "numpy"), (features, "torch"), ("raw", "reference")]
+        return [(features, network) for network in model.kind.online] + [("raw", "reference")]
     return [(features, backend) if backend != "reference" else ("raw", "reference")]
 
 
 def _probe(model, n_samples: int) -> np.ndarray:
     """A deterministic force-like stream (n_samples, n_channels) for checking a path against the reference."""
     rng = np.random.default_rng(12345)
-    n_channels = len(model.channel_names or WRENCH_CHANNELS)
+    n_channels = len(model.channel_names_)
     t = np.arange(n_samples) / float(model.sample_rate_hz)
     base = np.array([2.0, 1.0, 20.0, 0.1, 0.1, 0.05] + [1.0] * max(0, n_channels - 6))[:n_channels]
     x = base * (1.0 + 0.3 * np.sin(2 * np.pi * 40.0 * t))[:, None] + rng.normal(0.0, 0.5, (n_samples, n_channels))
@@ -187,8 +147,8 @@ def make_path(model, backend: str = "auto") -> tuple[InferencePath, float]:
     difference still measured); ``"auto"`` keeps the first candidate within
     :data:`PROBE_TOLERANCE`.
     """
-    if backend not in BACKENDS:
-        raise PhriInputError("backend", backend, f"one of {list(BACKENDS)}")
+    if backend not in BACKENDS and backend not in model.kind.online:
+        raise PhriInputError("backend", backend, f"one of {list(dict.fromkeys([*BACKENDS, *model.kind.online]))}")
     T = int(model.n_timesteps_in_)
     probe = _probe(model, 3 * T + 7)
     ref = InferencePath(model, "raw", "reference")

@@ -11,10 +11,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from phri.models._numeric import EPS, WINDOW_NORMALIZATIONS
+
 __all__ = ["CompiledLSTM"]
 
-_NORMALIZATIONS = {"none": 0, "center": 1, "zscore": 2}
-_EPS = 1e-8  # as phri.models.classifier.Preprocess
+_NORMALIZATIONS = {name: i for i, name in enumerate(WINDOW_NORMALIZATIONS)}  # none 0, center 1, zscore 2
+_EPS = EPS
 
 
 @njit(cache=True, nogil=True)

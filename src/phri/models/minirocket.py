@@ -1,4 +1,4 @@
-"""The peer of the Table 5 run: aeon's MiniRocket classifier on the same raw windows (optional extra).
+"""aeon's MiniRocket classifier on raw windows (optional extra): the peer of the Table 5 runs.
 
 aeon is imported lazily: :func:`aeon_available` says whether it is importable and
 the experiments skip the MiniRocket cells cleanly when it is not

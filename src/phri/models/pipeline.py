@@ -1,12 +1,16 @@
-"""The grinding state classifier as one estimator: windows -> features -> network, saved as one file.
+"""The model pipeline: windows -> features -> estimator as one scikit-learn estimator, saved as one file.
 
-:class:`StateModel` chains :class:`~phri.features.FrameFeatures` (the selected
-features of each of ``n_frames`` frames of a window) and a classifier of
-:mod:`phri.models` (``"lstm"``, ``"lstm-fcn"``), or feeds raw windows to the
-raw-signal LSTM (``"raw-lstm"``, the Table 5 baseline). It keeps what the
-online classifier needs to use it on a live stream: window length, sample rate,
-channel names, feature settings and label names, and writes all of it into one
-model file (:meth:`StateModel.save`, :func:`load_state_model`).
+:class:`StateModel` recognises the state of any labelled recording's windows. It
+reads what its model kind declares (:mod:`phri.models.registry`): for a
+``"features"`` kind (``"lstm"``, ``"lstm-fcn"``) it chains
+:class:`~phri.features.FrameFeatures` (the selected features of each of
+``n_frames`` frames of a window) and the kind's classifier; a ``"raw"`` kind
+(``"raw-lstm"``, the Table 5 baseline) gets the windows' samples of the chosen
+channels. It keeps what the online classifier needs to use it on a live
+stream: window length, sample rate, channel names, feature settings and label
+names, and writes all of it into one model file (:meth:`StateModel.save`,
+:func:`load_state_model`). Every ``fit`` starts from nothing: a refit forgets
+everything the previous fit learned, label names included.
 """
 
 from __future__ import annotations
@@ -21,30 +25,36 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.validation import check_is_fitted
 
 from phri.errors import PhriInputError
-from phri.features import PAPER_SELECTION, FrameFeatures
-from phri.models import LSTMClassifier, LSTMFCNClassifier, RawLSTMClassifier, load_model, samples_per_step, save_model
+from phri.features import PAPER_SELECTION
+from phri.models._steps import samples_per_step
+from phri.models.export import load_model, save_model
+from phri.models.feature_sets import feature_set
+from phri.models.registry import ModelKind, model_kind, model_kinds
 from phri.windows import WindowSet, window_length
 
-__all__ = ["StateModel", "load_state_model", "MODEL_KINDS"]
+__all__ = ["StateModel", "load_state_model", "FILE_KIND"]
 
-MODEL_KINDS = {"lstm": LSTMClassifier, "lstm-fcn": LSTMFCNClassifier, "raw-lstm": RawLSTMClassifier}
-KIND = "phri.grinding.state_model"
+#: The model file's ``extra["kind"]`` for a pipeline (files written before the pipeline moved to
+#: :mod:`phri.models` say ``"phri.grinding.state_model"`` and load the same).
+FILE_KIND = "phri.models.state_model"
+_OLD_FILE_KINDS = ("phri.grinding.state_model",)
 
 
 class StateModel(ClassifierMixin, BaseEstimator):
-    """Grinding state recognition from force windows ``(n_windows, n_channels, n_timesteps)``.
+    """State recognition from windows ``(n_windows, n_channels, n_timesteps)`` of any labelled recording.
 
     Parameters
     ----------
-    model : ``"lstm"`` (the paper's), ``"lstm-fcn"`` or ``"raw-lstm"`` (no feature extraction).
+    model : a registered model kind (:func:`phri.models.model_kinds`): ``"lstm"`` (the paper's),
+        ``"lstm-fcn"``, ``"raw-lstm"`` (no feature extraction), or one you registered.
     features : feature names (default the paper's selection: mean, variance, average amplitude,
-        SD and the three contact-dynamics features); ignored by ``"raw-lstm"``.
+        SD and the three contact-dynamics features); ignored by kinds that read raw windows.
     channels : the channel(s) the features are computed on (default the normal force ``fz_n``);
-        ``"raw-lstm"`` reads these channels' raw samples.
+        a raw kind reads these channels' samples.
     n_frames : frames per window, each a step of the LSTM (1: one step holding the whole vector).
-    raw_step_ms : ``"raw-lstm"`` only: signal per LSTM step (default 1 ms, 7 samples at 7 kHz;
-        0: one sample a step). Every sample is read either way (:func:`phri.models.group_steps`);
-        ``model_params["samples_per_step"]`` overrides it.
+    raw_step_ms : raw kinds that read several samples a step (``samples_per_step``, the raw LSTM):
+        signal per step (default 1 ms, 7 samples at 7 kHz; 0: one sample a step). Every sample is
+        read either way (:func:`phri.models.group_steps`); ``model_params["samples_per_step"]`` overrides it.
     window_ms, sample_rate_hz, channel_names : the windows' geometry, recorded for online use.
     model_params : keyword arguments of the classifier (e.g. ``{"n_iterations": 500}``).
     random_state : seed of the network's initialisation and training.
@@ -75,16 +85,28 @@ class StateModel(ClassifierMixin, BaseEstimator):
         self.random_state = random_state
 
     # -- pieces ---------------------------------------------------------------------------
-    def _classifier(self):
-        if self.model not in MODEL_KINDS:
-            raise PhriInputError("model", self.model, f"one of {sorted(MODEL_KINDS)}")
-        params = dict(self.model_params or {})
-        params.setdefault("random_state", self.random_state)
-        if self.model == "raw-lstm":
-            params.setdefault("samples_per_step", samples_per_step(self.raw_step_ms, self.sample_rate_hz))
-        return MODEL_KINDS[self.model](**params)
+    @property
+    def kind(self) -> ModelKind:
+        """The registered :class:`~phri.models.ModelKind` of ``model``."""
+        return model_kind(self.model)
 
-    def _channel_index(self, n_channels: int) -> list[int]:
+    @property
+    def reads_raw(self) -> bool:
+        """True when the network reads the windows' samples, not features."""
+        return self.kind.reads == "raw"
+
+    def _classifier(self):
+        kind = self.kind
+        params = dict(self.model_params or {})
+        accepted = kind.parameter_names()
+        if "random_state" in accepted:
+            params.setdefault("random_state", self.random_state)
+        if kind.reads == "raw" and "samples_per_step" in accepted:
+            params.setdefault("samples_per_step", samples_per_step(self.raw_step_ms, self.sample_rate_hz))
+        return kind.build(**params)
+
+    def _resolve_channels(self, n_channels: int) -> None:
+        """Set ``channel_names_`` (the windows' channels) and ``channel_index_`` (those the model reads)."""
         names = list(self.channel_names) if self.channel_names is not None else None
         wanted = [self.channels] if isinstance(self.channels, str) else list(self.channels)
         if names is None:
@@ -94,40 +116,40 @@ class StateModel(ClassifierMixin, BaseEstimator):
         missing = [c for c in wanted if c not in names]
         if missing:
             raise PhriInputError("channels", missing, f"channels of the windows {names}")
-        return [names.index(c) for c in wanted]
+        self.channel_names_ = tuple(names)
+        self.channel_index_ = [names.index(c) for c in wanted]
 
-    def _inputs(self, X: np.ndarray) -> np.ndarray:
-        """Windows -> the classifier's input (features per frame, or the raw selected channels)."""
-        if self.model == "raw-lstm":
-            return np.ascontiguousarray(X[:, self.channel_index_, :], dtype=np.float32)
+    def network_inputs(self, X: np.ndarray) -> np.ndarray:
+        """Windows ``(n, channels, timesteps)`` -> the network's input, by the kind's feature set:
+        ``(n, n_features, n_frames)`` for ``"features"``, ``(n, len(channels), timesteps)`` float32 for
+        ``"raw"`` (what ONNX export takes)."""
         return self.features_.transform(X)
 
     # -- estimator ------------------------------------------------------------------------------
-    def fit(self, X, y) -> StateModel:
-        """Fit features and network on windows ``X`` with labels ``y``; returns ``self``."""
+    def fit(self, X, y, *, label_names: Sequence[str] | None = None) -> StateModel:
+        """Fit features and network on windows ``X`` with labels ``y``; returns ``self``.
+
+        ``label_names``: the name of each class index (``y`` holds indices into it); default the
+        classes themselves as strings. Everything a previous ``fit`` learned is forgotten.
+        """
         X = np.asarray(X)
         if X.ndim != 3:
             raise PhriInputError("X", f"array of shape {X.shape}", "windows (n_windows, n_channels, n_timesteps)")
-        self.channel_index_ = self._channel_index(X.shape[1])
+        for name in [k for k in vars(self) if k.endswith("_") and not k.startswith("__")]:
+            delattr(self, name)  # a refit starts from nothing (sklearn's contract)
+        self._resolve_channels(X.shape[1])
         self.n_timesteps_in_ = X.shape[2]
-        if self.model != "raw-lstm":
-            names = list(self.channel_names) if self.channel_names is not None else None
-            self.features_ = FrameFeatures(features=None if self.features is None else list(self.features),
-                                           channels=self.channels, channel_names=names,
-                                           sample_rate_hz=self.sample_rate_hz, n_frames=self.n_frames).fit(X)
-        self.classifier_ = self._classifier().fit(self._inputs(X), np.asarray(y))
+        self.features_ = feature_set(self.kind.reads).build(self).fit(X)   # the fitted input transformer
+        self.classifier_ = self._classifier().fit(self.network_inputs(X), np.asarray(y))
         self.classes_ = self.classifier_.classes_
-        if not hasattr(self, "label_names_"):
-            self.label_names_ = tuple(str(c) for c in self.classes_)
+        self.label_names_ = tuple(str(c) for c in (self.classes_ if label_names is None else label_names))
         return self
 
     def fit_windows(self, windows: WindowSet) -> StateModel:
         """Fit on a :class:`~phri.windows.WindowSet`, taking its geometry and label names."""
         self.set_params(window_ms=windows.window_ms, sample_rate_hz=windows.sample_rate_hz,
                         channel_names=tuple(windows.channels))
-        if windows.label_names is not None:
-            self.label_names_ = tuple(windows.label_names)
-        return self.fit(windows.X, windows.y)
+        return self.fit(windows.X, windows.y, label_names=windows.label_names)
 
     def _check(self, X) -> np.ndarray:
         check_is_fitted(self, "classifier_")
@@ -137,23 +159,25 @@ class StateModel(ClassifierMixin, BaseEstimator):
         return X
 
     def predict_proba(self, X) -> np.ndarray:
-        return self.classifier_.predict_proba(self._inputs(self._check(X)))
+        return self.classifier_.predict_proba(self.network_inputs(self._check(X)))
 
     def predict(self, X) -> np.ndarray:
-        return self.classifier_.predict(self._inputs(self._check(X)))
+        return self.classifier_.predict(self.network_inputs(self._check(X)))
 
     @property
     def n_features_(self) -> int:
-        return len(self.features_.get_feature_names_out()) if self.model != "raw-lstm" else 0
+        return 0 if self.reads_raw else len(self.features_.get_feature_names_out())
 
     # -- file -----------------------------------------------------------------------------------
     def save(self, path: str | os.PathLike, *, overwrite: bool = False, extra: dict[str, Any] | None = None) -> Path:
         """Write network, features, windowing and label names to one file (see :mod:`phri.models.export`)."""
         check_is_fitted(self, "classifier_")
+        if not self.kind.savable:
+            raise PhriInputError("model", self.model, f"a kind the model file stores ({list(model_kinds(savable=True))})")
         params = self.get_params(deep=False)
         params["features"] = None if params["features"] is None else list(params["features"])
         params["channel_names"] = None if params["channel_names"] is None else list(params["channel_names"])
-        info = {"kind": KIND, "params": params, "label_names": list(self.label_names_),
+        info = {"kind": FILE_KIND, "params": params, "label_names": list(self.label_names_),
                 "n_timesteps": int(self.n_timesteps_in_), "window_samples": int(self.n_timesteps_in_)}
         if self.window_ms is not None:
             info["window_samples"] = window_length(self.window_ms, self.sample_rate_hz)
@@ -164,19 +188,16 @@ class StateModel(ClassifierMixin, BaseEstimator):
 def load_state_model(path: str | os.PathLike) -> StateModel:
     """Read a :class:`StateModel` written by :meth:`StateModel.save`."""
     file = load_model(path)
-    if file.extra.get("kind") != KIND:
-        raise PhriInputError("path", str(path), f"a grinding state model file (kind {KIND!r})")
+    if file.extra.get("kind") not in (FILE_KIND, *_OLD_FILE_KINDS):
+        raise PhriInputError("path", str(path), f"a state model file (kind {FILE_KIND!r})")
     params = dict(file.extra["params"])
     if isinstance(params.get("channels"), list):
         params["channels"] = tuple(params["channels"])
     model = StateModel(**params)
     probe = np.zeros((1, len(params["channel_names"] or [0] * 6), file.extra["n_timesteps"]))
-    model.channel_index_ = model._channel_index(probe.shape[1])
+    model._resolve_channels(probe.shape[1])
     model.n_timesteps_in_ = file.extra["n_timesteps"]
-    if model.model != "raw-lstm":
-        model.features_ = FrameFeatures(features=params["features"], channels=model.channels,
-                                        channel_names=params["channel_names"], sample_rate_hz=model.sample_rate_hz,
-                                        n_frames=model.n_frames).fit(probe)
+    model.features_ = feature_set(model.kind.reads).build(model).fit(probe)
     model.classifier_ = file.estimator
     model.classes_ = file.estimator.classes_
     model.label_names_ = tuple(file.extra["label_names"])

@@ -1,0 +1,144 @@
+"""The registry of feature sets: what a model kind reads from a window, declared once.
+
+A :class:`FeatureSet` turns a :class:`~phri.models.StateModel`'s windows
+``(n, channels, timesteps)`` into its network's input ``(n, n_inputs, n_steps)``:
+``build(model)`` returns an unfitted transformer (scikit-learn's ``fit`` /
+``transform``), and ``streaming(model)``, when the set has one, an O(1)-per-sample
+twin for the online classifier (``push(samples_t)``, ``values()``, ``reset()``)
+that gives the same input for the newest window. A model kind names its set in
+:attr:`phri.models.ModelKind.reads`. Built in: ``"features"`` (the selected
+features of each frame, :class:`~phri.features.FrameFeatures`; streaming when
+``n_frames == 1``) and ``"raw"`` (the chosen channels' samples, :class:`RawChannels`).
+
+Examples
+--------
+>>> feature_sets()
+('features', 'raw')
+>>> import numpy as np
+>>> RawChannels(index=[2]).fit(np.zeros((1, 6, 4))).transform(np.ones((3, 6, 4))).shape
+(3, 1, 4)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from sklearn.base import BaseEstimator, TransformerMixin
+
+from phri._registry import Registry
+
+__all__ = ["FeatureSet", "register_feature_set", "registered_feature_set", "feature_set", "feature_sets",
+           "RawChannels", "StreamFeatures"]
+
+
+@dataclasses.dataclass(frozen=True)
+class FeatureSet:
+    """One way of turning windows into a network's input.
+
+    Attributes
+    ----------
+    name : what :attr:`phri.models.ModelKind.reads` names
+    build : ``build(model) -> transformer``: unfitted, fitted on the training windows in ``StateModel.fit``
+        (and on a probe window when a model file is loaded), ``transform(X) -> (n, n_inputs, n_steps)``
+    streaming : ``streaming(model) -> streamer or None``: the online twin updated in O(1) per
+        sample, or ``None`` where this model's settings have none (then the online
+        classifier transforms the ring buffer's window)
+    description : one line for the docs
+    """
+
+    name: str
+    build: Callable[[Any], Any]
+    streaming: Callable[[Any], Any] | None = None
+    description: str = ""
+
+
+_SETS: Registry[FeatureSet] = Registry("feature set", field="reads")
+
+
+def register_feature_set(fs: FeatureSet, *, replace: bool = False) -> FeatureSet:
+    """Add ``fs`` to the registry (``replace=True`` to redefine a name); returns it."""
+    return _SETS.register(fs.name, fs, replace=replace)
+
+
+def registered_feature_set(fs: FeatureSet):
+    """Register ``fs`` for the duration of a ``with`` block (tests, notebooks)."""
+    return _SETS.registered(fs.name, fs)
+
+
+def feature_set(name: str) -> FeatureSet:
+    """The registered feature set ``name``; a clear error naming the registered ones otherwise."""
+    return _SETS.get(name)
+
+
+def feature_sets() -> tuple[str, ...]:
+    return _SETS.names()
+
+
+class RawChannels(TransformerMixin, BaseEstimator):
+    """Windows -> the samples of the channels at ``index``, float32 C-ordered ``(n, len(index), timesteps)``."""
+
+    def __init__(self, *, index: Sequence[int] = (0,)):
+        self.index = index
+
+    def fit(self, X, y=None) -> RawChannels:
+        self.index_ = [int(i) for i in self.index]
+        self.n_channels_in_ = int(np.shape(X)[1])
+        return self
+
+    def transform(self, X) -> np.ndarray:
+        return np.ascontiguousarray(np.asarray(X)[:, self.index_, :], dtype=np.float32)
+
+
+class StreamFeatures:
+    """The frame features of the newest window from :class:`~phri.features.StreamingFeatures` (``n_frames == 1``)."""
+
+    def __init__(self, model):
+        from phri.features import FEATURE_NAMES, StreamingFeatures
+
+        ff = model.features_
+        names = [str(n) for n in ff.get_feature_names_out()]
+        wanted = [model.channel_names_[i] for i in model.channel_index_]
+        self.channels = np.array(model.channel_index_, dtype=np.int64)
+        self.streams = [StreamingFeatures(model.n_timesteps_in_, sample_rate_hz=float(model.sample_rate_hz),
+                                          n_subwindows=int(ff.n_subwindows)) for _ in wanted]
+        pick = []
+        for name in names:  # "mean" (one channel) or "fz_n:mean"
+            channel, _, feature = name.rpartition(":")
+            k = wanted.index(channel) if channel else 0
+            pick.append(k * len(FEATURE_NAMES) + FEATURE_NAMES.index(feature))
+        self.pick = np.array(pick, dtype=np.int64)
+
+    def reset(self) -> None:
+        for s in self.streams:
+            s.reset()
+
+    def push(self, samples_t: np.ndarray) -> None:
+        """``samples_t``: ``(n_channels, n)``, every channel of the stream."""
+        for k, s in zip(self.channels, self.streams):
+            s.update_many(samples_t[k])
+
+    def values(self) -> np.ndarray:
+        """The network's input of the newest window, ``(n_features, 1)``."""
+        if len(self.streams) == 1:
+            return self.streams[0].values()[self.pick][:, None]
+        return np.concatenate([s.values() for s in self.streams])[self.pick][:, None]
+
+
+def _frame_features(model):
+    from phri.features import FrameFeatures
+
+    return FrameFeatures(features=None if model.features is None else list(model.features), channels=model.channels,
+                         channel_names=None if model.channel_names is None else list(model.channel_names),
+                         sample_rate_hz=model.sample_rate_hz, n_frames=model.n_frames)
+
+
+register_feature_set(FeatureSet(
+    name="features", build=_frame_features,
+    streaming=lambda model: StreamFeatures(model) if model.n_frames == 1 else None,
+    description="the selected features of each of n_frames frames (13 time-domain + 3 contact-dynamics)"))
+register_feature_set(FeatureSet(
+    name="raw", build=lambda model: RawChannels(index=list(model.channel_index_)),
+    description="the raw samples of the chosen channels"))

@@ -1,0 +1,25 @@
+"""The built-in model kinds: the paper's LSTM, the LSTM-FCN, the raw-signal LSTM and the MiniRocket peer.
+
+Imported by the package ``phri.models`` (so by any import of it or of one of its modules): these are always registered.
+"""
+
+from __future__ import annotations
+
+from phri.models.classifier import LSTMClassifier, LSTMFCNClassifier, RawLSTMClassifier
+from phri.models.minirocket import minirocket
+from phri.models.one_window import LSTM_PATHS, torch_network
+from phri.models.registry import ModelKind, register_model_kind
+
+register_model_kind(ModelKind(
+    name="lstm", estimator=LSTMClassifier, reads="features", online=LSTM_PATHS,
+    description="the paper's LSTM (one LSTM layer, two dense layers) on the selected features"))
+register_model_kind(ModelKind(
+    name="lstm-fcn", estimator=LSTMFCNClassifier, reads="features", online={"torch": torch_network},
+    keeps=("hidden_size",),   # Karim et al.'s 8 LSTM cells, whatever a table sets for the LSTMs
+    description="LSTM-FCN (Karim et al. 2018): attention LSTM beside three conv blocks, on the selected features"))
+register_model_kind(ModelKind(
+    name="raw-lstm", estimator=RawLSTMClassifier, reads="raw", online=LSTM_PATHS,
+    description="the paper's Table 5 baseline: the same LSTM on the raw samples, no feature extraction"))
+register_model_kind(ModelKind(
+    name="minirocket", estimator=minirocket, reads="raw", savable=False, extra="aeon",
+    description="aeon's MiniRocket on the raw samples (the peer of the Table 5 runs; not stored in model files)"))

@@ -1,0 +1,133 @@
+"""The registry of model kinds: each kind of classifier phri can train, save, export and run online, declared once.
+
+A :class:`ModelKind` says everything the rest of phri needs to know about a kind
+of model: its name (what ``--model`` takes), the estimator that implements it,
+what it reads (``"features"``: the selected features of each window's frames;
+``"raw"``: the window's samples), its one-window online inference paths, the
+settings a table sweep leaves at the kind's own defaults, and whether the model
+file can store it. The pipeline (:class:`~phri.models.StateModel`), the model file
+(:mod:`phri.models.export`), the experiments, the online classifier and the CLI
+all read this registry; adding a model kind is one :func:`register_model_kind`
+call plus its estimator class (see ``docs/architecture.md``).
+
+Examples
+--------
+>>> model_kind("lstm").reads, model_kind("raw-lstm").reads
+('features', 'raw')
+>>> [k for k in model_kinds() if model_kind(k).savable]
+['lstm', 'lstm-fcn', 'raw-lstm']
+>>> model_kind("gru")
+Traceback (most recent call last):
+...
+phri.errors.PhriInputError: model: got 'gru', expected a registered model kind, one of ['lstm', 'lstm-fcn', 'minirocket', 'raw-lstm']
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import types
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from phri._registry import Registry
+from phri.errors import PhriInputError
+from phri.models.feature_sets import feature_set
+
+__all__ = ["ModelKind", "register_model_kind", "unregister_model_kind", "model_kind", "model_kinds",
+           "registered_model_kind"]
+
+#: A one-window predictor: ``predict_proba_one(x) -> (n_classes,)`` float64, for ``x`` the network's input of one
+#: window (``(n_features, n_frames)`` or ``(channels, n_timesteps)``).
+OnlineNetwork = Callable[[Any], Any]
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelKind:
+    """One kind of model, as the rest of phri sees it.
+
+    Attributes
+    ----------
+    name : what ``--model`` and :class:`~phri.models.StateModel` ``model=`` take
+    estimator : the scikit-learn classifier class (or a factory taking keyword parameters) on
+        ``(n_windows, n_inputs, n_steps)``
+    reads : the registered feature set it reads (:mod:`phri.models.feature_sets`): ``"features"``
+        (the selected features of each frame) or ``"raw"`` (the window's samples), or one you registered
+    online : one-window inference paths, fastest first: ``{name: build(fitted estimator) -> predictor}``;
+        each predictor has ``predict_proba_one(x)``. The online classifier tries them in this
+        order and keeps the first that agrees with the batch model; the batch model itself
+        (``"reference"``) is always the last resort.
+    keeps : settings a table sweep leaves at the estimator's own default (e.g. the LSTM-FCN keeps
+        Karim et al.'s 8 LSTM cells when a table sets ``hidden_size``)
+    savable : the model file can store it (a :class:`~phri.models.classifier.NeuralClassifier`:
+        a torch network rebuilt from its arguments and weights)
+    extra : the optional package it needs (``"aeon"``), or ``None``
+    description : one line for ``--help`` and the docs
+    """
+
+    name: str
+    estimator: Callable[..., Any]
+    reads: str
+    online: Mapping[str, OnlineNetwork] = dataclasses.field(default_factory=dict)
+    keeps: tuple[str, ...] = ()
+    savable: bool = True
+    extra: str | None = None
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        feature_set(self.reads)                                 # PhriInputError naming the registered sets
+        object.__setattr__(self, "online", types.MappingProxyType(dict(self.online)))
+
+    @property
+    def available(self) -> bool:
+        """True when the optional package it needs (:attr:`extra`) is importable."""
+        import importlib.util
+
+        return self.extra is None or importlib.util.find_spec(self.extra) is not None
+
+    def parameter_names(self) -> frozenset[str]:
+        """The keyword parameters the estimator takes."""
+        target = self.estimator.__init__ if inspect.isclass(self.estimator) else self.estimator
+        params = inspect.signature(target).parameters.values()
+        return frozenset(p.name for p in params if p.kind is inspect.Parameter.KEYWORD_ONLY or
+                         (p.kind is inspect.Parameter.POSITIONAL_OR_KEYWORD and p.name != "self"))
+
+    def estimator_params(self, settings: Mapping[str, Any]) -> dict[str, Any]:
+        """The subset of generic ``settings`` (``n_iterations``, ``hidden_size``, ...) this kind takes,
+        minus those it :attr:`keeps` at its own default."""
+        accepted = self.parameter_names()
+        return {k: v for k, v in settings.items() if k in accepted and k not in self.keeps}
+
+    def build(self, **params: Any) -> Any:
+        """A new, unfitted estimator of this kind."""
+        return self.estimator(**params)
+
+
+_KINDS: Registry[ModelKind] = Registry("model kind", field="model")
+
+
+def register_model_kind(kind: ModelKind, *, replace: bool = False) -> ModelKind:
+    """Add ``kind`` to the registry (``replace=True`` to redefine a name); returns it."""
+    if not isinstance(kind, ModelKind):
+        raise PhriInputError("kind", type(kind).__name__, "a phri.models.ModelKind")
+    return _KINDS.register(kind.name, kind, replace=replace)
+
+
+def unregister_model_kind(name: str) -> None:
+    """Remove a registered kind (tests and plug-ins that registered their own)."""
+    _KINDS.unregister(name)
+
+
+def registered_model_kind(kind: ModelKind):
+    """Register ``kind`` for the duration of a ``with`` block (tests, notebooks)."""
+    return _KINDS.registered(kind.name, kind)
+
+
+def model_kind(name: str) -> ModelKind:
+    """The registered kind called ``name``; a clear error naming the registered ones otherwise."""
+    return _KINDS.get(name)
+
+
+def model_kinds(*, savable: bool | None = None) -> tuple[str, ...]:
+    """Names of the registered kinds in registration order (``savable=True``: those the model file stores)."""
+    return tuple(k.name for k in _KINDS.values() if savable is None or k.savable == savable)

@@ -1,0 +1,144 @@
+"""The model registry: a new model kind is one registration plus its class, and runs through all of phri."""
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from phri.errors import PhriInputError
+from phri.grinding import simulate, window_dataset
+from phri.models import (ModelKind, NeuralClassifier, StateModel, load_state_model, model_kind, model_kinds,
+                         registered_model_kind)
+from phri.models.one_window import torch_network
+from phri.models.workflow import evaluate_state_model
+from phri.online import OnlineClassifier
+from phri.online.evaluate import stream_recording
+
+
+class MeanNetwork(nn.Module):
+    """A toy network: each input's mean over the steps, then one linear layer."""
+
+    def __init__(self, n_inputs: int, n_classes: int):
+        super().__init__()
+        self.out = nn.Linear(n_inputs, n_classes)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:          # (batch, inputs, steps)
+        return self.out(x.mean(dim=2))                          # (batch, n_classes)
+
+
+class MeanClassifier(NeuralClassifier):
+    """A toy model kind's estimator: only ``__init__`` and the network, as a user would write it."""
+
+    def __init__(self, *, n_iterations: int = 60, learning_rate: float = 5e-2, lr_decay: float = 0.0,
+                 batch_size: int | None = 128, optimizer: str = "adam", clip_grad_norm: float | None = None,
+                 early_stopping: bool = False, validation_fraction: float = 0.1, n_iter_no_change: int = 10,
+                 random_state: int | None = 0, device: str = "cpu", n_threads: int | None = 1, verbose: bool = False):
+        self.n_iterations = n_iterations
+        self.learning_rate = learning_rate
+        self.lr_decay = lr_decay
+        self.batch_size = batch_size
+        self.optimizer = optimizer
+        self.clip_grad_norm = clip_grad_norm
+        self.early_stopping = early_stopping
+        self.validation_fraction = validation_fraction
+        self.n_iter_no_change = n_iter_no_change
+        self.random_state = random_state
+        self.device = device
+        self.n_threads = n_threads
+        self.verbose = verbose
+
+    def _build_network(self, n_channels, n_timesteps, n_classes):
+        kwargs = {"n_inputs": n_channels, "n_classes": n_classes}
+        return self._network_from_kwargs(kwargs), kwargs
+
+    def _network_from_kwargs(self, kwargs):
+        return MeanNetwork(**kwargs)
+
+
+TOY = ModelKind(name="toy-mean", estimator=MeanClassifier, reads="raw", online={"torch": torch_network},
+                description="mean of each raw channel, one linear layer")
+
+
+@pytest.fixture(scope="module")
+def recording():
+    return simulate(n_episodes=3, seed=2)
+
+
+def test_a_registered_toy_kind_trains_saves_loads_runs_online_and_evaluates(recording, tmp_path):
+    ws = window_dataset(recording, 5, n_windows=500, seed=0)
+    with registered_model_kind(TOY):
+        assert "toy-mean" in model_kinds(savable=True)
+        sm = StateModel(model="toy-mean", channels=("fz_n", "fy_n")).fit_windows(ws)
+        path = sm.save(tmp_path / "toy.pt")
+        loaded = load_state_model(path)
+        assert loaded.model == "toy-mean" and isinstance(loaded.classifier_, MeanClassifier)
+        np.testing.assert_allclose(loaded.predict_proba(ws.X[:50]), sm.predict_proba(ws.X[:50]), rtol=0, atol=1e-6)
+        # online: the kind's own torch path, equal to the batch model on the probe stream
+        clf = OnlineClassifier(path)
+        assert clf.path_.name == "raw+torch" and clf.probe_max_abs_diff_ < 1e-5
+        trace = stream_recording(clf, recording.episode_recording(int(recording.episodes[0])), block_size=7)
+        assert trace.n_decisions > 100 and not trace.fault[-10:].any()
+        # and the batch scores through the same registry
+        scores = evaluate_state_model(loaded, recording)
+        assert 0.0 <= scores["accuracy"] <= 1.0 and scores["label_names"] == list(ws.label_names)
+    assert "toy-mean" not in model_kinds()                         # the registration ended with the block
+    with pytest.raises(PhriInputError, match="MeanClassifier.*register"):
+        load_state_model(path)                                     # a file of an unregistered kind: a clear error
+
+
+def test_refit_forgets_the_previous_label_names():
+    rng = np.random.default_rng(0)
+    params = {"n_iterations": 5, "hidden_size": 4, "dense_size": 4}
+    X = rng.normal(size=(60, 6, 35))
+    sm = StateModel(model_params=params, channel_names=("fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm"))
+    sm.fit(X[:40], np.arange(40) % 2, label_names=("a", "b"))
+    assert sm.label_names_ == ("a", "b")
+    sm.fit(X, np.arange(60) % 3, label_names=("x", "y", "z"))
+    assert sm.label_names_ == ("x", "y", "z") and len(sm.classes_) == 3
+    sm.fit(X, np.arange(60) % 3)                                   # no names given: the classes, not the old names
+    assert sm.label_names_ == ("0", "1", "2")
+
+
+def test_every_built_in_kind_is_declared_once():
+    assert model_kinds() == ("lstm", "lstm-fcn", "raw-lstm", "minirocket")
+    assert {k: model_kind(k).reads for k in model_kinds()} == {"lstm": "features", "lstm-fcn": "features",
+                                                              "raw-lstm": "raw", "minirocket": "raw"}
+    assert list(model_kind("lstm").online) == ["numba", "numpy", "torch"]
+    assert not model_kind("minirocket").savable
+
+
+def test_registry_errors_name_the_field():
+    with pytest.raises(PhriInputError, match="registered"):
+        from phri.models import register_model_kind
+        register_model_kind(ModelKind(name="lstm", estimator=MeanClassifier, reads="raw"))
+    with pytest.raises(PhriInputError, match="reads"):
+        ModelKind(name="odd", estimator=MeanClassifier, reads="pixels")
+    with pytest.raises(PhriInputError, match="model"):
+        StateModel(model="nope").fit(np.zeros((4, 6, 35)), [0, 1, 0, 1])
+
+
+class ChannelMeans:
+    """A toy feature set's transformer: each channel's mean over the window, one step."""
+
+    def fit(self, X, y=None):
+        return self
+
+    def transform(self, X):
+        return np.asarray(X, dtype=np.float64).mean(axis=2, keepdims=True)    # (n, channels, 1)
+
+
+def test_a_registered_feature_set_feeds_a_model_kind_batch_and_online(recording, tmp_path):
+    from phri.models.feature_sets import FeatureSet, feature_sets, registered_feature_set
+
+    with registered_feature_set(FeatureSet(name="channel-means", build=lambda model: ChannelMeans())):
+        kind = ModelKind(name="toy-means", estimator=MeanClassifier, reads="channel-means",
+                         online={"torch": torch_network})
+        with registered_model_kind(kind):
+            ws = window_dataset(recording, 5, n_windows=400, seed=1)
+            sm = StateModel(model="toy-means").fit_windows(ws)
+            assert sm.network_inputs(ws.X[:3]).shape == (3, 6, 1)
+            loaded = load_state_model(sm.save(tmp_path / "means.pt"))
+            np.testing.assert_allclose(loaded.predict_proba(ws.X[:20]), sm.predict_proba(ws.X[:20]), atol=1e-6)
+            clf = OnlineClassifier(loaded)
+            assert clf.path_.name == "batch+torch" and clf.probe_max_abs_diff_ < 1e-5
+    assert "channel-means" not in feature_sets()
