@@ -142,3 +142,14 @@ def test_a_registered_feature_set_feeds_a_model_kind_batch_and_online(recording,
             clf = OnlineClassifier(loaded)
             assert clf.path_.name == "batch+torch" and clf.probe_max_abs_diff_ < 1e-5
     assert "channel-means" not in feature_sets()
+
+
+def test_refit_after_fit_windows_does_not_keep_the_old_names(recording, tmp_path):
+    """The bug of issue 10: a 5-state model refit on 3 classes saved the 5 old names."""
+    ws = window_dataset(recording, 5, n_windows=300, seed=0)
+    sm = StateModel(model_params={"n_iterations": 3, "hidden_size": 4, "dense_size": 4}).fit_windows(ws)
+    assert len(sm.label_names_) == 5
+    keep = ws.y < 3
+    sm.fit(ws.X[keep], ws.y[keep])
+    assert sm.label_names_ == ("0", "1", "2")
+    assert load_state_model(sm.save(tmp_path / "refit.pt")).label_names_ == ("0", "1", "2")
