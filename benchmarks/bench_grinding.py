@@ -3,8 +3,9 @@
     python benchmarks/bench_grinding.py [--episodes 20]
 
 1. Simulation real-time factor at 7 kHz on one core (the issue's target: >= 2,000x),
-   against the same model integrated by a plain Python loop (the baseline), and the
-   cost of the pieces (dynamics, sensor noise, ...) so the ceiling is visible.
+   against the same dynamics loop run by the Python interpreter (``integrate.py_func``,
+   the baseline), and the cost of the pieces (dynamics, sensor noise, ...) so the
+   ceiling is visible.
 2. The paper-size data set (14,300 balanced windows) at each of the 11 lengths
    (target: <= 30 s in all), against a per-window Python loop doing the same cut.
 """
@@ -27,28 +28,6 @@ from phri.grinding import dynamics  # noqa: E402
 from phri.windows import _window_starts, window_length  # noqa: E402
 
 
-def python_integrate(dt, mass, stiffness, damping, ke, alpha, kp, vs, kappa, beta, vf, x_cmd, v_cmd, waveform, ecc, dist,
-                     grip, push, hk, hd, tremor, x0):
-    """The dynamics loop of phri.grinding.dynamics.integrate, in plain Python (baseline)."""
-    n = len(x_cmd)
-    out = np.empty((8, n))
-    x, v, surface, rate_lp = x0, 0.0, 0.0, 0.0
-    lp = 1.0 - np.exp(-2.0 * np.pi * 5.0 * dt)
-    for k in range(n):
-        sigma = x - surface
-        f_g = ke * sigma**alpha if sigma > 0 else 0.0
-        r = kp * f_g * vs if f_g > 0 else 0.0
-        rate_lp += lp * ((v - r) - rate_lp)
-        f_d = kappa * f_g * (1.0 + abs(rate_lp) / vf) ** beta * waveform[k]
-        f_h = grip[k] * (-hd[k] * v + hk[k] * (x_cmd[k] - push[k] - x) + tremor[k]) if grip[k] > 0 else 0.0
-        a = (stiffness * (x_cmd[k] - x) + damping * (v_cmd[k] - v) - f_g - f_d + f_h + dist[k] + ecc[k]) / mass
-        out[:, k] = (x, v, a, sigma, f_g, f_d, f_h, r)
-        v += a * dt
-        x += v * dt
-        surface += r * dt
-    return out
-
-
 def bench_simulation(n_episodes: int) -> None:
     simulate(n_episodes=1, seed=99)  # JIT warm-up (cached on disk after the first run)
     t0 = time.perf_counter()
@@ -69,9 +48,9 @@ def bench_simulation(n_episodes: int) -> None:
     t_numba = (time.perf_counter() - t0) / 10
     m = 7000
     t0 = time.perf_counter()
-    python_integrate(*(a[:m] if isinstance(a, np.ndarray) else a for a in args))
+    dynamics.integrate.py_func(*(a[:m] if isinstance(a, np.ndarray) else a for a in args))
     t_python = time.perf_counter() - t0
-    print(f"  dynamics loop: numba {t_numba * 1e3:.2f} ms per simulated second, plain Python {t_python * 1e3:.0f} ms "
+    print(f"  dynamics loop: numba {t_numba * 1e3:.2f} ms per simulated second, Python interpreter {t_python * 1e3:.0f} ms "
           f"-> {t_python / t_numba:,.0f}x faster")
     t0 = time.perf_counter()
     for _ in range(10):

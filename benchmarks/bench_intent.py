@@ -19,11 +19,13 @@ import timeit  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from phri.intent.closed_loop import run_episode, simulate_kernel  # noqa: E402
+from phri.intent.admittance import admittance_args  # noqa: E402
+from phri.intent.closed_loop import network_args, run_episode, simulate_kernel  # noqa: E402
 from phri.intent.config import IntentConfig  # noqa: E402
 from phri.intent.experiment import collect_round, train_network  # noqa: E402
 from phri.intent.motions import random_smooth  # noqa: E402
 from phri.intent.rbf_network import rbf_predict_one  # noqa: E402
+from phri.intent.robot import plant_args  # noqa: E402
 
 
 def per_call_us(fn, number: int) -> float:
@@ -65,11 +67,10 @@ def main() -> None:
               f"{sim_s / wall:8.0f}x real time (target >= 500x; includes drawing the person's impedance)")
     # the interpreter peer: the same kernel body run by Python, on 2 s
     n = 2000
-    from phri.intent.closed_loop import network_args
-    s, a = cfg.slide, cfg.admittance
-    plant = np.array([s.mass_kg, s.viscous_ns_per_m, s.coulomb_n, s.stiction_n, s.stribeck_m_per_s, s.smoothing_m_per_s, s.stroke_m])
+    s = cfg.slide
+    plant = np.array(plant_args(s))
     loop = np.array([s.loop_gain_ns_per_m, s.position_gain_per_s, s.adaptation_rate, s.model_error, 0.0])
-    adm = np.array([a.mass_kg, a.damping_ns_per_m, a.desired_force_n, a.update_rate, a.update_damping_ns_per_m])
+    adm = admittance_args(cfg.admittance)
     ones = np.ones(n)
     kw = (1, 1e-3, motion.x_m[:n].copy(), motion.v_m_per_s[:n].copy(), motion.a_m_per_s2[:n].copy(), 2 * ones, 20 * ones,
           500 * ones, 0 * ones, 0 * ones, plant, loop, adm, 0.003, 1.0, 0.0, *network_args(net))

@@ -1,8 +1,34 @@
+import importlib
+import importlib.util
+
 import numpy as np
 import pytest
 
 from phri.grinding import GrindingConfig, simulate
 from phri.recording import WRENCH_CHANNELS, Recording
+
+#: top-level package -> the phri extra that installs it (pyproject's ``[project.optional-dependencies]``)
+OPTIONAL_EXTRAS = {"aeon": "aeon", "onnx": "onnx", "onnxruntime": "onnx", "ray": "ray", "tsfresh": "tsfresh"}
+
+
+@pytest.fixture()
+def optional_module():
+    """``optional_module("tsfresh.feature_extraction")`` imports a module of an optional extra.
+
+    The test is skipped only when the extra is not installed (its top-level package is absent), with a reason
+    that names the extra. An installed extra that fails to import fails the test, and phri's own modules are
+    not accepted here: a broken phri import must fail, never skip.
+    """
+    def load(name: str):
+        top = name.partition(".")[0]
+        if top not in OPTIONAL_EXTRAS:
+            raise ValueError(f"{name!r} is not a module of an optional extra ({sorted(OPTIONAL_EXTRAS)}); import it directly")
+        if importlib.util.find_spec(top) is None:
+            extra = OPTIONAL_EXTRAS[top]
+            pytest.skip(f"needs the optional extra '{extra}' (pip install 'phri[{extra}]')")
+        return importlib.import_module(name)
+
+    return load
 
 
 @pytest.fixture(autouse=True)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import scipy.stats
 
+from phri import grinding
 from phri.features import CONTACT_FEATURES, contact_features, extract_features
 from phri.features.contact_dynamics import subwindow_bounds
 
@@ -43,7 +44,7 @@ def test_slope_range_of_a_bent_line_is_the_change_of_slope():
     assert f["slope_range"] == pytest.approx(3.0, rel=1e-12)
 
 
-def test_agrees_with_scipy_numpy_and_tsfresh_fits():
+def test_agrees_with_scipy_numpy_and_tsfresh_fits(optional_module):
     rng = np.random.default_rng(0)
     X = np.cumsum(rng.normal(0, 1, (20, 140)), axis=1) + 30.0
     F = contact_features(X, FS)
@@ -53,7 +54,7 @@ def test_agrees_with_scipy_numpy_and_tsfresh_fits():
         assert f[1] == pytest.approx(abs(2 * np.polyfit(t, x, 2)[0]), rel=1e-7)
         sub = [scipy.stats.linregress(t[lo:hi], x[lo:hi]).slope for lo, hi in zip(subwindow_bounds(140)[:-1], subwindow_bounds(140)[1:])]
         assert f[2] == pytest.approx(max(sub) - min(sub), rel=1e-9)
-    fc = pytest.importorskip("tsfresh.feature_extraction.feature_calculators")
+    fc = optional_module("tsfresh.feature_extraction.feature_calculators")
     for x, f in zip(X, F):
         (_, slope_per_sample), = fc.linear_trend(x, [{"attr": "slope"}])
         assert f[0] == pytest.approx(slope_per_sample * FS, rel=1e-9)
@@ -90,8 +91,6 @@ def test_very_short_windows():
 
 def test_contact_features_separate_collaborative_from_cutting_in_on_simulated_data():
     """Each of the three beats chance on the simulator's windows (the paper's shuffled-window protocol)."""
-    grinding = pytest.importorskip("phri.grinding")
-
     rec = grinding.simulate(grinding.GrindingConfig(), n_episodes=6, seed=0)
     ws = grinding.window_dataset(rec, window_ms=20, n_windows=1000, seed=0)
     fm = extract_features(ws, features=list(CONTACT_FEATURES))

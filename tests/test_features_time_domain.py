@@ -74,8 +74,8 @@ def test_agrees_with_numpy_and_scipy(n):
     np.testing.assert_allclose(col["peak_coefficient"], np.abs(X).max(1) / np.sqrt((X ** 2).mean(1)), rtol=1e-12)
 
 
-def test_agrees_with_tsfresh_where_they_overlap():
-    fc = pytest.importorskip("tsfresh.feature_extraction.feature_calculators")
+def test_agrees_with_tsfresh_where_they_overlap(optional_module):
+    fc = optional_module("tsfresh.feature_extraction.feature_calculators")
     rng = np.random.default_rng(7)
     for n in (5, 35, 140):
         for x in rng.normal(20.0, 2.0, (10, n)) + rng.gamma(1.0, 1.0, (10, n)):

@@ -8,6 +8,7 @@ import pytest
 from phri.grinding import GRINDING_STATES, GrindingConfig, simulate, simulate_episode
 from phri.grinding.dynamics import integrate
 from phri.grinding.process import cutting_waveform
+from phri.human import limb_force
 
 STABLE = GRINDING_STATES.index("stable_cutting")
 COLLAB = GRINDING_STATES.index("collaborative")
@@ -92,6 +93,36 @@ def test_human_force_is_bounded_and_only_when_held(episodes):
         collab = ep.labels == COLLAB
         if collab.any():
             assert np.all(np.abs(f_h[collab]) > cfg.human_force_threshold_n)
+
+
+def test_each_person_is_drawn_inside_the_population_without_limb_mass(episodes):
+    population = GrindingConfig().human
+    for ep in episodes:
+        person = ep.plan.params.person
+        for name in ("stiffness_n_per_m", "damping_ns_per_m"):
+            lo, hi = getattr(population, name)
+            own_lo, own_hi = getattr(person, name)
+            assert lo <= own_lo <= 0.5 * (lo + hi) <= own_hi <= hi, name
+        assert person.mass_kg == (0.0, 0.0)          # Eq. 9 has no limb mass
+        assert (person.tremor_hz, person.tremor_amplitude_n) == (population.tremor_hz, population.tremor_amplitude_n)
+
+
+def test_human_force_is_the_shared_limb_law_while_held():
+    # Eq. 9 is phri.human's limb law with M = 0: F_h = g [limb_force(0, D_h, K_h, 0, -x', x_d - x) + tremor]
+    cfg = GrindingConfig()
+    n, dt = 3500, 1 / 7000.0
+    z = np.zeros(n)
+    t = np.arange(n) * dt
+    grip = np.clip((t - 0.1) / 0.2, 0.0, 1.0)
+    push, k_h, d_h = np.full(n, 0.02), 600.0 + 200.0 * np.sin(3 * t), np.full(n, 25.0)
+    tremor = 0.2 * np.sin(2 * np.pi * 10.0 * t)
+    damping = 2 * cfg.robot_damping_ratio * np.sqrt(cfg.robot_stiffness_n_per_m * cfg.robot_mass_kg)
+    out = integrate(dt, cfg.robot_mass_kg, cfg.robot_stiffness_n_per_m, damping, 5e4, 1.0, 2e-6, 10.0, 0.1, 0.6, 5e-4,
+                    np.full(n, -5e-3), z, z, z, z, grip, push, k_h, d_h, tremor, -5e-3)
+    x, v, f_h = out[0], out[1], out[6]
+    expected = grip * (limb_force(0.0, d_h, k_h, 0.0, -v, -5e-3 - push - x) + tremor)
+    np.testing.assert_allclose(f_h, expected, rtol=1e-12, atol=1e-12)
+    assert np.all(f_h[grip == 0] == 0) and np.all(f_h[t > 0.35] < 0)   # the push holds the tool back against the feed
 
 
 def test_idle_system_is_passive():

@@ -5,22 +5,24 @@ import dataclasses
 import numpy as np
 import pytest
 
-from phri.human import limb_force
+from phri.human import limb_force, limb_force_jit
 from phri.intent.admittance import AdaptiveImpedance
 from phri.intent.config import AdmittanceConfig, SlideConfig
-from phri.intent.robot import free_response, friction_n, inner_loop_force, kinetic_energy_j, slide_step
+from phri.intent.robot import free_response, friction_n, inner_loop_force, kinetic_energy_j, plant_args, slide_step
 
 SLIDE = SlideConfig()
 
 
-def _plant(s=SLIDE):
-    return (s.mass_kg, s.viscous_ns_per_m, s.coulomb_n, s.stiction_n, s.stribeck_m_per_s, s.smoothing_m_per_s, s.stroke_m)
+def test_compiled_limb_law_is_the_same_law():
+    # the simulators' loops call limb_force_jit: the same arithmetic as limb_force, to the last bit
+    args = np.random.default_rng(0).normal(0.0, [2.0, 20.0, 800.0, 1.0, 0.3, 0.05], (200, 6))
+    assert all(limb_force_jit(*a) == limb_force(*a) for a in args)
 
 
 @pytest.mark.parametrize("v", [-1.0, -0.2, -1e-3, 1e-3, 0.05, 0.7])
 def test_friction_dissipates(v):
-    assert friction_n(v, *_plant()[1:6]) * v > 0
-    assert friction_n(0.0, *_plant()[1:6]) == 0.0
+    assert friction_n(v, *plant_args(SLIDE)[1:6]) * v > 0
+    assert friction_n(0.0, *plant_args(SLIDE)[1:6]) == 0.0
 
 
 @pytest.mark.parametrize("v0", [0.05, 0.3, -0.5])
@@ -40,7 +42,7 @@ def test_constant_push_reaches_viscous_steady_state():
 
 def test_hand_at_rest_on_its_intention_exerts_no_force():
     # the limb at its intended position, no motion: zero force (Eq. 5), the slide does not move
-    x, v, a, f = slide_step(0.1, 0.0, 0.0, 1e-3, *_plant(), 2.0, 20.0, 800.0, 0.1, 0.0, 0.0, 0.0)
+    x, v, a, f = slide_step(0.1, 0.0, 0.0, 1e-3, *plant_args(SLIDE), 2.0, 20.0, 800.0, 0.1, 0.0, 0.0, 0.0)
     assert f == pytest.approx(0.0, abs=1e-12) and x == pytest.approx(0.1) and v == 0.0
 
 
@@ -53,7 +55,7 @@ def test_limb_spring_pulls_towards_intention_and_dissipates():
     energies = []
     for k in range(5000):
         x_pre, v_pre = x, v
-        x, v, a, f = slide_step(x, v, 0.0, 1e-3, *_plant(s), m_h, c_h, g_h, 0.1, 0.0, 0.0, 0.0)
+        x, v, a, f = slide_step(x, v, 0.0, 1e-3, *plant_args(s), m_h, c_h, g_h, 0.1, 0.0, 0.0, 0.0)
         if k == 10:   # the returned force is Eq. 5 at the step's state and acceleration
             assert f == pytest.approx(limb_force(m_h, c_h, g_h, -a, -v_pre, 0.1 - x_pre), abs=1e-9) and f > 0
         energies.append(0.5 * (s.mass_kg + m_h) * v * v + 0.5 * g_h * (0.1 - x) ** 2)
@@ -69,7 +71,7 @@ def test_inner_loop_tracks_constant_velocity_despite_model_error():
         x_d += 1e-3 * 0.2
         u = inner_loop_force(x, v, x_d, 0.2, 0.0, 0.0, theta, SLIDE.loop_gain_ns_per_m, SLIDE.position_gain_per_s,
                              SLIDE.smoothing_m_per_s, SLIDE.adaptation_rate, nominal, 1e-3)
-        x, v, _, _ = slide_step(x, v, u, 1e-3, *_plant(), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        x, v, _, _ = slide_step(x, v, u, 1e-3, *plant_args(SLIDE), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     assert v == pytest.approx(0.2, abs=2e-3)
     assert abs(x_d - x) < 2e-3
 

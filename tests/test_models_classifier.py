@@ -227,15 +227,14 @@ def test_predict_rejects_other_window_length():
 
 @pytest.mark.parametrize("n_frames", [1, 3])
 def test_pipeline_with_frame_features(n_frames):
-    features = pytest.importorskip("phri.features")
-    if not hasattr(features, "FrameFeatures"):
-        pytest.skip("phri.features.FrameFeatures not available")
     from sklearn.pipeline import make_pipeline
+
+    from phri.features import FrameFeatures
 
     rng = np.random.default_rng(0)
     y = rng.integers(0, 2, 120)
     X = rng.normal(0, 1, (120, 6, 30)) + 2.0 * y[:, None, None]      # the level of every channel tells the class
-    pipe = make_pipeline(features.FrameFeatures(n_frames=n_frames), small(LSTMClassifier, n_iterations=40))
+    pipe = make_pipeline(FrameFeatures(n_frames=n_frames), small(LSTMClassifier, n_iterations=40))
     pipe.fit(X[:80], y[:80])
     assert pipe[-1].n_timesteps_in_ == n_frames                       # one LSTM step per frame
     assert pipe.score(X[80:], y[80:]) >= 0.9

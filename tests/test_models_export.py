@@ -86,10 +86,9 @@ def test_load_rejects_other_files(tmp_path):
 
 
 @pytest.mark.parametrize("cls", list(SMALL))
-def test_onnx_matches_pytorch(cls, tmp_path):
-    pytest.importorskip("onnx")
-    pytest.importorskip("onnxruntime")
-    import onnx
+def test_onnx_matches_pytorch(cls, tmp_path, optional_module):
+    onnx = optional_module("onnx")
+    optional_module("onnxruntime")
 
     clf, X = fitted(cls)
     path = export_onnx(clf, tmp_path / "m.onnx")

@@ -6,10 +6,19 @@ Both papers model the force a person applies through such an impedance:
 * grinding (Chen et al. 2022, Eq. 9): ``F_h = -D_h(t) x' + K_h(t) (x_d(t) - x)``;
 * intention (Liu & Hao, Eq. 5): ``M_H (x_hd'' - x'') + C_H (x_hd' - x') + G_H (x_hd - x) = f``.
 
-:func:`limb_force` evaluates the general law (Eq. 5), of which Eq. 9 is the case
-``M = 0`` with a motionless reference. :func:`fluctuating` draws the bounded,
-continuous, non-linear parameter trajectories both papers assume, and
-:func:`tremor` the physiological tremor (8-12 Hz) on top of voluntary force.
+This module is the one implementation of that limb model; both simulators
+(:mod:`phri.grinding`, :mod:`phri.intent`) use it:
+
+* :func:`limb_force` evaluates the general law (Eq. 5), of which Eq. 9 is the case
+  ``M = 0`` with a motionless reference; :data:`limb_force_jit` is the same
+  function compiled for the simulators' numba loops;
+* :func:`human_profile` draws one person's parameter trajectories and tremor:
+  :func:`fluctuating` gives the bounded, continuous, non-linear trajectories both
+  papers assume, :func:`tremor` the physiological tremor (8-12 Hz) on top of
+  voluntary force;
+* :func:`draw_person` narrows the population's ranges to one person's own
+  (the grinding episodes draw a person each; the intent scenario uses the
+  population ranges directly).
 
 Default ranges (SI units), from the arm-impedance literature:
 
@@ -25,12 +34,14 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import field
 
+import numba
 import numpy as np
 
 from phri._signals import sum_of_sinusoids
 from phri.config import bounds
 
-__all__ = ["HumanImpedanceConfig", "HumanProfile", "fluctuating", "tremor", "limb_force", "human_profile"]
+__all__ = ["HumanImpedanceConfig", "HumanProfile", "fluctuating", "tremor", "limb_force", "limb_force_jit", "draw_person",
+           "human_profile"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -103,8 +114,44 @@ def limb_force(mass_kg, damping_ns_per_m, stiffness_n_per_m, accel_error_m_per_s
     return mass_kg * accel_error_m_per_s2 + damping_ns_per_m * velocity_error_m_per_s + stiffness_n_per_m * position_error_m
 
 
+#: :func:`limb_force` compiled for the simulators' numba loops (scalars; same arithmetic, same order).
+limb_force_jit = numba.njit(cache=True, inline="always")(limb_force)
+
+
+def _uniform(rng: np.random.Generator, low: float, high: float) -> float:
+    """A uniform draw in ``[low, high)``; ``low`` without a draw when the interval is empty."""
+    return float(rng.uniform(low, high)) if high > low else float(low)
+
+
+def _own_range(rng: np.random.Generator, population: tuple[float, float]) -> tuple[float, float]:
+    """Low from the population range's lower half, high from its upper half."""
+    mid = 0.5 * (population[0] + population[1])
+    return _uniform(rng, population[0], mid), _uniform(rng, mid, population[1])
+
+
+def draw_person(population: HumanImpedanceConfig, rng: np.random.Generator, *, massless: bool = False) -> HumanImpedanceConfig:
+    """One person's own stiffness and damping ranges inside the population's; the other fields unchanged.
+
+    Draws the stiffness range, then the damping range (a uniform per non-empty half). ``massless`` sets the
+    mass to 0 without a draw: Chen et al.'s Eq. 9 has no limb mass.
+
+    >>> import numpy as np
+    >>> person = draw_person(HumanImpedanceConfig(), np.random.default_rng(0), massless=True)
+    >>> bool(100.0 <= person.stiffness_n_per_m[0] <= 800.0 <= person.stiffness_n_per_m[1] <= 1500.0), person.mass_kg
+    (True, (0.0, 0.0))
+    """
+    stiffness = _own_range(rng, population.stiffness_n_per_m)
+    damping = _own_range(rng, population.damping_ns_per_m)
+    mass = (0.0, 0.0) if massless else population.mass_kg
+    return dataclasses.replace(population, stiffness_n_per_m=stiffness, damping_ns_per_m=damping, mass_kg=mass)
+
+
 def human_profile(config: HumanImpedanceConfig, n_samples: int, dt_s: float, rng: np.random.Generator) -> HumanProfile:
-    """Draw one person's impedance and tremor trajectories for ``n_samples`` steps of ``dt_s``."""
+    """Draw one person's impedance and tremor trajectories for ``n_samples`` steps of ``dt_s``.
+
+    Draws, in this order: stiffness, damping and mass trajectories (:func:`fluctuating`; a range with
+    ``low == high`` is held constant without a draw), the tremor amplitude, the tremor (:func:`tremor`).
+    """
     bw = config.fluctuation_bandwidth_hz
     return HumanProfile(
         stiffness_n_per_m=fluctuating(n_samples, dt_s, *config.stiffness_n_per_m, rng, bandwidth_hz=bw),

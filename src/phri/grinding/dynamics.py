@@ -7,7 +7,8 @@
   at the removal rate (Eq. 4: ``sigma' = x' - x_r'``);
 * ``F_d = kappa F_g (1 + |sigma'|/v_f)^beta w(t)``: the periodic cutting force (Eq. 5-6,
   :mod:`phri.grinding.process`), ``sigma'`` low-passed at 5 Hz;
-* ``F_h = g(t) [-D_h(t) x' + K_h(t) (x_d(t) - x)]`` (Eq. 9), ``g`` the person's grip 0..1;
+* ``F_h = g(t) [-D_h(t) x' + K_h(t) (x_d(t) - x) + tremor]`` (Eq. 9, the limb law of
+  :mod:`phri.human` with no limb mass), ``g`` the person's grip 0..1;
 * ``F_r``: structural disturbance; ``F_e``: wheel unbalance.
 
 Positive ``x`` points into the workpiece; ``x = 0`` is the untouched surface.
@@ -21,6 +22,7 @@ import numba
 import numpy as np
 
 from phri.grinding.contact import hertz_force, removal_rate
+from phri.human import limb_force_jit
 
 __all__ = ["integrate"]
 
@@ -46,8 +48,8 @@ def integrate(dt, mass, stiffness, damping, contact_stiffness, contact_exponent,
         f_d = fluctuation_ratio * f_g * (1.0 + abs(rate_lp) / feed_rate) ** speed_exponent * waveform[k]
         f_h = 0.0
         if grip[k] > 0.0:
-            # Eq. 9 with the person's set point x_d = x_cmd - push, plus tremor.
-            f_h = grip[k] * (-human_d[k] * v + human_k[k] * (x_cmd[k] - push[k] - x) + tremor[k])
+            # Eq. 9 (Eq. 5 with M = 0, x_d' = 0) with the person's set point x_d = x_cmd - push, plus tremor.
+            f_h = grip[k] * (limb_force_jit(0.0, human_d[k], human_k[k], 0.0, -v, x_cmd[k] - push[k] - x) + tremor[k])
         a = (stiffness * (x_cmd[k] - x) + damping * (v_cmd[k] - v) - f_g - f_d + f_h + disturbance[k] + eccentric[k]) / mass
         out[0, k] = x
         out[1, k] = v

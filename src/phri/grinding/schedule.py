@@ -14,6 +14,7 @@ import dataclasses
 import numpy as np
 
 from phri.grinding.config import GrindingConfig
+from phri.human import HumanImpedanceConfig, draw_person
 
 __all__ = ["EpisodeParams", "EpisodePlan", "draw_params", "plan_episode"]
 
@@ -40,8 +41,7 @@ class EpisodeParams:
     force_noise_n: float
     torque_noise_nm: float
     contact_offset_m: float
-    human_stiffness_n_per_m: tuple[float, float]
-    human_damping_ns_per_m: tuple[float, float]
+    person: HumanImpedanceConfig      # this episode's person: own K_h, D_h ranges, no mass (Eq. 9)
 
     @property
     def surface_speed_m_per_s(self) -> float:
@@ -85,12 +85,6 @@ def _u(rng: np.random.Generator, pair: tuple[float, float]) -> float:
     return float(rng.uniform(pair[0], pair[1])) if pair[1] > pair[0] else float(pair[0])
 
 
-def _sub_range(rng: np.random.Generator, pair: tuple[float, float]) -> tuple[float, float]:
-    """A person's own range inside the population range: low from the lower half, high from the upper."""
-    mid = 0.5 * (pair[0] + pair[1])
-    return (_u(rng, (pair[0], mid)), _u(rng, (mid, pair[1])))
-
-
 def draw_params(config: GrindingConfig, rng: np.random.Generator) -> EpisodeParams:
     """Draw one episode's parameters from the config ranges."""
     alpha = _u(rng, config.contact_exponent)
@@ -113,8 +107,7 @@ def draw_params(config: GrindingConfig, rng: np.random.Generator) -> EpisodePara
         force_noise_n=_u(rng, config.force_noise_n),
         torque_noise_nm=_u(rng, config.torque_noise_nm),
         contact_offset_m=_u(rng, config.contact_offset_m),
-        human_stiffness_n_per_m=_sub_range(rng, config.human.stiffness_n_per_m),
-        human_damping_ns_per_m=_sub_range(rng, config.human.damping_ns_per_m),
+        person=draw_person(config.human, rng, massless=True),
     )
 
 
@@ -162,7 +155,7 @@ def plan_episode(config: GrindingConfig, rng: np.random.Generator) -> EpisodePla
             if stop > t_retract - 0.2:
                 break
             w = _ramp(t, start, stop, ramp)
-            k_mean = 0.5 * sum(p.human_stiffness_n_per_m)
+            k_mean = 0.5 * sum(p.person.stiffness_n_per_m)
             # The person's set point: a push of F_push at the mean stiffness, wandering slowly (+-25 %).
             force = _u(rng, config.human_push_force_n) * (1.0 + 0.25 * np.sin(2 * np.pi * rng.uniform(0.2, 1.0) * (t - start) + rng.uniform(0, 2 * np.pi)))
             sel = w > 0

@@ -22,7 +22,7 @@ from phri.grinding.labels import GRINDING_STATES, state_labels
 from phri.grinding.process import cutting_waveform, eccentric_force
 from phri.grinding.schedule import EpisodePlan, plan_episode
 from phri.grinding.sensor import digitise, sensor_wrench
-from phri.human import fluctuating, tremor
+from phri.human import human_profile
 from phri.recording import WRENCH_CHANNELS, WRENCH_UNITS, Recording
 
 __all__ = ["GrindingEpisode", "simulate_episode", "simulate", "TRUTH_CHANNELS"]
@@ -58,19 +58,15 @@ def _band_limited_noise(n: int, rms: float, sample_rate_hz: float, rng: np.rando
 def _human_arrays(plan: EpisodePlan, config: GrindingConfig, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """K_h(t), D_h(t) and tremor over the samples where the person holds the tool (zeros elsewhere)."""
     n = plan.x_cmd_m.size
-    dt = 1.0 / config.sample_rate_hz
     k = np.zeros(n)
     d = np.zeros(n)
     tr = np.zeros(n)
     held = np.flatnonzero(plan.human_weight > 0)
     if held.size:
-        # One person per episode: their impedance wanders over the whole episode, sampled where they hold.
+        # One person per episode: their impedance wanders from the first hold to the last, sampled where they hold.
         lo, hi = held[0], held[-1] + 1
-        bw = config.human.fluctuation_bandwidth_hz
-        k[lo:hi] = fluctuating(hi - lo, dt, *plan.params.human_stiffness_n_per_m, rng, bandwidth_hz=bw)
-        d[lo:hi] = fluctuating(hi - lo, dt, *plan.params.human_damping_ns_per_m, rng, bandwidth_hz=bw)
-        amp = rng.uniform(*config.human.tremor_amplitude_n)
-        tr[lo:hi] = tremor(hi - lo, dt, rng, band_hz=config.human.tremor_hz, amplitude_n=amp)
+        person = human_profile(plan.params.person, hi - lo, 1.0 / config.sample_rate_hz, rng)
+        k[lo:hi], d[lo:hi], tr[lo:hi] = person.stiffness_n_per_m, person.damping_ns_per_m, person.tremor_n
     return k, d, tr
 
 

@@ -34,10 +34,11 @@ True
 from __future__ import annotations
 
 import numba
+import numpy as np
 
 from phri.intent.config import AdmittanceConfig
 
-__all__ = ["admittance_step", "AdaptiveImpedance", "AdmittanceConfig"]
+__all__ = ["admittance_step", "admittance_args", "AdaptiveImpedance", "AdmittanceConfig"]
 
 
 @numba.njit(cache=True)
@@ -47,6 +48,12 @@ def admittance_step(v_r, omega, f_meas, dt, mass, damping, f_d, eta, b):
     v_r = v_r + dt * a_r
     omega = omega + eta * (f_meas - f_d) / b   # uses f at t - lambda: the caller passes the previous sample
     return v_r, a_r, omega
+
+
+def admittance_args(config: AdmittanceConfig) -> np.ndarray:
+    """``(M_d, C_d, f_d, eta, b)`` as the compiled loops take them (the last five arguments of :func:`admittance_step`)."""
+    return np.array([config.mass_kg, config.damping_ns_per_m, config.desired_force_n, config.update_rate,
+                     config.update_damping_ns_per_m])
 
 
 class AdaptiveImpedance:

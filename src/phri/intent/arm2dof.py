@@ -32,10 +32,11 @@ import numba
 import numpy as np
 
 from phri.errors import PhriInputError
+from phri.human import limb_force_jit
 from phri.intent.admittance import admittance_step
+from phri.intent.closed_loop import network_reference_step, network_trust
 from phri.intent.config import ArmConfig
 from phri.intent.rbf_network import rbf_predict_one
-from phri.intent.robot import limb_force_jit
 
 __all__ = ["ArmConfig", "forward_kinematics", "jacobian", "inverse_kinematics", "dls_inverse", "manipulability",
            "mass_matrix", "arm_kernel"]
@@ -143,7 +144,7 @@ def inverse_kinematics(arm: ArmConfig, p) -> np.ndarray:
 def arm_kernel(mode, dt, q_init, p_hd, v_hd, a_hd, m_h, c_h, g_h, f_extra, noise, p, fric, ctl, adm,
                ref_tc, fallback, mean, scale, low, high, centers, inv2s2, weights, intercept):
     """1 kHz loop of the arm; returns (n, 13): x, y, vx, vy, fx, fy, fx_meas, fy_meas, manipulability, |q'|,
-    v_ref (2), network support (the fallback as in :func:`phri.intent.closed_loop.simulate_kernel`).
+    v_ref (2), network support (the fallback of :func:`phri.intent.closed_loop.network_reference_step`, per axis).
 
     Per-axis arrays ``p_hd`` ... ``noise`` are (n, 2). ``fric`` = (viscous, coulomb);
     ``ctl`` = (gain, gamma, model_error, lam_max, w0); ``adm`` = (M_d, C_d, f_d, eta, b).
@@ -176,14 +177,9 @@ def arm_kernel(mode, dt, q_init, p_hd, v_hd, a_hd, m_h, c_h, g_h, f_extra, noise
         else:
             z[0], z[1], z[2], z[3], z[4], z[5] = fm[0], fm[1], v0, v1, x0, x1
             support = rbf_predict_one(z, mean, scale, low, high, centers, inv2s2, weights, intercept, y)
-            trust = min(support / fallback, 1.0) if fallback > 0.0 else 1.0
+            trust = network_trust(support, fallback)
             for i in range(2):
-                if trust >= 1.0:
-                    v_adm[i], om[i] = vd[i], 0.0
-                else:
-                    v_adm[i], _, om[i] = admittance_step(v_adm[i], om[i], fm[i], dt, adm[0], adm[1], adm[2], adm[3], adm[4])
-                ad[i] = (trust * y[i] + (1.0 - trust) * v_adm[i] - vd[i]) / ref_tc
-                vd[i] += dt * ad[i]
+                vd[i], ad[i], v_adm[i], om[i] = network_reference_step(vd[i], v_adm[i], om[i], y[i], trust, fm[i], dt, ref_tc, adm)
         manip = _dls(J, ctl[3], ctl[4], Jinv)
         jd0, jd1 = _jdot_qdot(p, q[0], q[1], w[0], w[1])
         qdot_d0 = Jinv[0, 0] * vd[0] + Jinv[0, 1] * vd[1]
@@ -209,8 +205,8 @@ def arm_kernel(mode, dt, q_init, p_hd, v_hd, a_hd, m_h, c_h, g_h, f_extra, noise
         s2 = np.sin(q[1])
         cq0 = -b * s2 * (2 * w[0] * w[1] + w[1] * w[1])
         cq1 = b * s2 * w[0] * w[0]
-        rest0 = c_h[k, 0] * (v_hd[k, 0] - v0) + g_h[k, 0] * (p_hd[k, 0] - x0) + f_extra[k, 0] + m_h[k, 0] * (a_hd[k, 0] - jd0)
-        rest1 = c_h[k, 1] * (v_hd[k, 1] - v1) + g_h[k, 1] * (p_hd[k, 1] - x1) + f_extra[k, 1] + m_h[k, 1] * (a_hd[k, 1] - jd1)
+        rest0 = limb_force_jit(0.0, c_h[k, 0], g_h[k, 0], 0.0, v_hd[k, 0] - v0, p_hd[k, 0] - x0) + f_extra[k, 0] + m_h[k, 0] * (a_hd[k, 0] - jd0)
+        rest1 = limb_force_jit(0.0, c_h[k, 1], g_h[k, 1], 0.0, v_hd[k, 1] - v1, p_hd[k, 1] - x1) + f_extra[k, 1] + m_h[k, 1] * (a_hd[k, 1] - jd1)
         rhs0 = tau0 - cq0 - fric[0] * w[0] - fric[1] * np.tanh(w[0] / 0.01) + J[0, 0] * rest0 + J[1, 0] * rest1
         rhs1 = tau1 - cq1 - fric[0] * w[1] - fric[1] * np.tanh(w[1] / 0.01) + J[0, 1] * rest0 + J[1, 1] * rest1
         for i in range(2):

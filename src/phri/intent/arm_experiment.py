@@ -16,8 +16,9 @@ import numpy as np
 
 from phri.errors import PhriInputError
 from phri.human import human_profile
+from phri.intent.admittance import admittance_args
 from phri.intent.arm2dof import arm_kernel, inverse_kinematics
-from phri.intent.closed_loop import network_args
+from phri.intent.closed_loop import logged_recording, network_args
 from phri.intent.experiment import FALLBACK_SUFFIX, OOD_SUPPORT, method_config
 from phri.intent.config import IntentConfig
 from phri.intent.matching import estimate_delay_s
@@ -55,12 +56,12 @@ def run_arm_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random
     people = [human_profile(config.human, n, dt, rng) for _ in range(2)]     # one per Cartesian axis
     col = lambda name: np.ascontiguousarray(np.column_stack([getattr(p, name) for p in people]))  # noqa: E731
     noise = rng.normal(0.0, config.sensor.force_noise_n, (n, 2))
-    arm, a = config.arm, config.admittance
+    arm = config.arm
     params = np.array([*arm.link_lengths_m, *arm.link_masses_kg])
     fric = np.array([arm.joint_viscous_nms_per_rad, arm.joint_coulomb_nm])
     ctl = np.array([arm.joint_gain_nms_per_rad, config.slide.position_gain_per_s, config.slide.model_error,
                     arm.dls_damping_m, arm.dls_threshold])
-    adm = np.array([a.mass_kg, a.damping_ns_per_m, a.desired_force_n, a.update_rate, a.update_damping_ns_per_m])
+    adm = admittance_args(config.admittance)
     q0 = inverse_kinematics(arm, motion.x_m[0])
     out = arm_kernel(0 if network is None else 1, dt, q0, motion.x_m, motion.v_m_per_s, motion.a_m_per_s2,
                      col("mass_kg"), col("damping_ns_per_m"), col("stiffness_n_per_m"), col("tremor_n"), noise,
@@ -76,14 +77,8 @@ def run_arm_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random
 def arm_recording(config: IntentConfig, episodes: list[ArmEpisode], metadata: dict) -> Recording:
     """50 Hz samples of the episodes as one Recording (``CHANNELS_2D``)."""
     step = int(round(config.control_rate_hz / config.collection.sample_rate_hz))
-    parts, times, ids = [], [], []
-    for i, ep in enumerate(episodes):
-        sl = slice(step - 1, None, step)
-        parts.append(np.column_stack([ep.f_measured_n[sl], ep.p_m[sl], ep.v_m_per_s[sl], ep.v_intended_m_per_s[sl]]))
-        times.append(ep.time_s[sl])
-        ids.append(np.full(parts[-1].shape[0], i))
-    return Recording(np.concatenate(parts), config.collection.sample_rate_hz, CHANNELS_2D, time_s=np.concatenate(times),
-                     episode=np.concatenate(ids), metadata=metadata)
+    columns = [(ep.time_s, np.column_stack([ep.f_measured_n, ep.p_m, ep.v_m_per_s, ep.v_intended_m_per_s])) for ep in episodes]
+    return logged_recording(columns, step, config.collection.sample_rate_hz, CHANNELS_2D, metadata)
 
 
 def match_2d(recording: Recording, label: str) -> tuple[np.ndarray, np.ndarray, float]:

@@ -25,19 +25,45 @@ import numpy as np
 
 from phri.errors import PhriInputError
 from phri.human import human_profile
-from phri.intent.admittance import admittance_step
+from phri.intent.admittance import admittance_args, admittance_step
 from phri.intent.config import IntentConfig
 from phri.intent.motions import IntendedMotion
 from phri.intent.rbf_network import RBFNetworkRegressor, rbf_predict_one
-from phri.intent.robot import inner_loop_force, slide_step
+from phri.intent.robot import inner_loop_force, plant_args, slide_step
 from phri.recording import Recording
 
-__all__ = ["EpisodeResult", "simulate_kernel", "run_episode", "collect", "CHANNELS", "ADMITTANCE", "NETWORK"]
+__all__ = ["EpisodeResult", "network_trust", "network_reference_step", "simulate_kernel", "run_episode", "collect",
+           "logged_recording", "to_recording", "CHANNELS", "ADMITTANCE", "NETWORK"]
 
 ADMITTANCE, NETWORK = 0, 1
 CHANNELS = ("f_n", "x_m", "v_m_per_s", "v_intended_m_per_s", "x_intended_m", "v_ref_m_per_s")
 # columns of the kernel's output: x, v, f (true), f (measured), v_ref, omega
 _X, _V, _F, _FM, _VREF, _OMEGA = range(6)
+
+
+@numba.njit(cache=True, inline="always")
+def network_trust(support, fallback):
+    """How far the network is trusted, 0..1: ``support / fallback`` capped at 1; always 1 without a fallback (``fallback`` = 0)."""
+    return min(support / fallback, 1.0) if fallback > 0.0 else 1.0
+
+
+@numba.njit(cache=True, inline="always")
+def network_reference_step(v_d, v_adm, omega, command, trust, f_meas, dt, ref_tc, adm):
+    """One tick of the network-driven reference on one axis; returns ``(v_d, a_d, v_adm, omega)``.
+
+    The network's ``command`` (m/s) is smoothed by a first-order filter of ``ref_tc`` seconds, which
+    gives the reference acceleration ``a_d``. Below full :func:`network_trust` the command first
+    blends towards a parallel adaptive impedance controller ``v_adm``; while the network is trusted
+    that controller is held at the current reference ``v_d``, so it takes over bumplessly.
+    ``adm`` = (M_d, C_d, f_d, eta, b).
+    """
+    if trust >= 1.0:
+        v_adm, omega = v_d, 0.0
+    else:
+        v_adm, _, omega = admittance_step(v_adm, omega, f_meas, dt, adm[0], adm[1], adm[2], adm[3], adm[4])
+        command = trust * command + (1.0 - trust) * v_adm
+    a_d = (command - v_d) / ref_tc
+    return v_d + dt * a_d, a_d, v_adm, omega
 
 
 @numba.njit(cache=True)
@@ -46,8 +72,7 @@ def simulate_kernel(mode, dt, x_hd, v_hd, a_hd, m_h, c_h, g_h, f_extra, noise, p
     """Run the loop over ``len(x_hd)`` ticks; returns (n, 7): x, v, f, f_meas, v_ref, omega, support.
 
     With the network, ``support`` is its largest Gaussian activation at the input; below ``fallback``
-    (> 0) the command blends towards a parallel adaptive impedance controller that takes over bumplessly
-    (it is held at the current reference while the network is trusted).
+    (> 0) the command blends towards adaptive impedance (:func:`network_reference_step`).
 
     ``plant`` = (mass, viscous, coulomb, stiction, stribeck, smoothing, stroke);
     ``loop`` = (gain, gamma, adapt, model_error, network acceleration feed-forward 0/1); ``adm`` = (M_d, C_d, f_d, eta, b).
@@ -70,16 +95,8 @@ def simulate_kernel(mode, dt, x_hd, v_hd, a_hd, m_h, c_h, g_h, f_extra, noise, p
         else:
             z[0], z[1], z[2] = f_filt, v, x
             support = rbf_predict_one(z, mean, scale, low, high, centers, inv2s2, weights, intercept, y)
-            cmd = y[0]
-            if fallback > 0.0:
-                trust = min(support / fallback, 1.0)
-                if trust >= 1.0:
-                    v_adm, omega = v_d, 0.0
-                else:
-                    v_adm, _, omega = admittance_step(v_adm, omega, f_filt, dt, adm[0], adm[1], adm[2], adm[3], adm[4])
-                cmd = trust * y[0] + (1.0 - trust) * v_adm
-            a_d = (cmd - v_d) / ref_tc
-            v_d = v_d + dt * a_d
+            v_d, a_d, v_adm, omega = network_reference_step(v_d, v_adm, omega, y[0], network_trust(support, fallback), f_filt,
+                                                            dt, ref_tc, adm)
         x_d = x_d + dt * v_d
         u = inner_loop_force(x, v, x_d, v_d, a_d if (mode == 0 or loop[4] > 0.0) else 0.0, f_filt, theta, loop[0], loop[1], plant[5], loop[2], nominal, dt)
         x, v, _, f_true = slide_step(x, v, u, dt, plant[0], plant[1], plant[2], plant[3], plant[4], plant[5], plant[6],
@@ -124,12 +141,11 @@ def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
     n = motion.n_steps
     person = human_profile(config.human, n, dt, rng)
     noise = rng.normal(0.0, config.sensor.force_noise_n, n)
-    s, a = config.slide, config.admittance
-    plant = np.array([s.mass_kg, s.viscous_ns_per_m, s.coulomb_n, s.stiction_n, s.stribeck_m_per_s,
-                      s.smoothing_m_per_s, s.stroke_m])
+    s = config.slide
+    plant = np.array(plant_args(s))
     loop = np.array([s.loop_gain_ns_per_m, s.position_gain_per_s, s.adaptation_rate, s.model_error,
                      float(config.network.acceleration_feedforward)])
-    adm = np.array([a.mass_kg, a.damping_ns_per_m, a.desired_force_n, a.update_rate, a.update_damping_ns_per_m])
+    adm = admittance_args(config.admittance)
     fc = config.sensor.force_cutoff_hz
     f_alpha = 1.0 if fc <= 0 else 1.0 - np.exp(-2 * np.pi * fc * dt)
     out = simulate_kernel(ADMITTANCE if network is None else NETWORK, dt, motion.x_m, motion.v_m_per_s,
@@ -145,18 +161,26 @@ def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
                          motion.name)
 
 
+def logged_recording(episodes: list[tuple[np.ndarray, np.ndarray]], step: int, sample_rate_hz: float,
+                     channels: tuple[str, ...], metadata: dict) -> Recording:
+    """Every ``step``-th tick of each episode's ``(time_s (n,), samples (n, n_channels))``, as a logger at
+    ``sample_rate_hz`` records it, into one Recording with one episode id per episode."""
+    parts, times, ids = [], [], []
+    sl = slice(step - 1, None, step)
+    for i, (time_s, samples) in enumerate(episodes):
+        parts.append(samples[sl])
+        times.append(time_s[sl])
+        ids.append(np.full(parts[-1].shape[0], i))
+    return Recording(np.concatenate(parts), sample_rate_hz, channels, time_s=np.concatenate(times),
+                     episode=np.concatenate(ids), metadata=metadata)
+
+
 def to_recording(episodes: list[EpisodeResult], sample_rate_hz: float, metadata: dict) -> Recording:
     """Sample episodes at ``sample_rate_hz`` (every k-th tick, as a 50 Hz logger) into one Recording."""
-    parts, times, ids = [], [], []
-    for i, ep in enumerate(episodes):
-        step = int(round(ep.rate_hz / sample_rate_hz))
-        sl = slice(step - 1, None, step)
-        parts.append(np.column_stack([ep.f_measured_n[sl], ep.x_m[sl], ep.v_m_per_s[sl], ep.v_intended_m_per_s[sl],
-                                      ep.x_intended_m[sl], ep.v_ref_m_per_s[sl]]))
-        times.append(ep.time_s[sl])
-        ids.append(np.full(parts[-1].shape[0], i))
-    return Recording(np.concatenate(parts), sample_rate_hz, CHANNELS, time_s=np.concatenate(times),
-                     episode=np.concatenate(ids), metadata=metadata)
+    step = int(round(episodes[0].rate_hz / sample_rate_hz)) if episodes else 1
+    columns = [(ep.time_s, np.column_stack([ep.f_measured_n, ep.x_m, ep.v_m_per_s, ep.v_intended_m_per_s, ep.x_intended_m,
+                                            ep.v_ref_m_per_s])) for ep in episodes]
+    return logged_recording(columns, step, sample_rate_hz, CHANNELS, metadata)
 
 
 def collect(config: IntentConfig, motions: list[IntendedMotion], rng: np.random.Generator,

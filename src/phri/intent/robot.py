@@ -33,13 +33,11 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from phri.human import limb_force
+from phri.human import limb_force_jit
 from phri.intent.config import SlideConfig
 
-#: the shared limb law of :mod:`phri.human` (Eq. 5), compiled for the 1 kHz loop
-limb_force_jit = numba.njit(cache=True)(limb_force)
-
-__all__ = ["limb_force_jit", "friction_n", "slide_step", "inner_loop_force", "free_response", "kinetic_energy_j", "SlideConfig"]
+__all__ = ["limb_force_jit", "friction_n", "slide_step", "inner_loop_force", "plant_args", "free_response",
+           "kinetic_energy_j", "SlideConfig"]
 
 
 @numba.njit(cache=True)
@@ -54,7 +52,7 @@ def slide_step(x, v, u, dt, mass, viscous, coulomb, stiction, stribeck, smoothin
                m_h, c_h, g_h, x_hd, v_hd, a_hd, f_extra):
     """Advance slide + limb one step (semi-implicit Euler); returns ``(x, v, a, f)``.
 
-    ``f`` is the limb force of Eq. 5 (plus ``f_extra``, e.g. tremor) at this step.
+    ``f`` is the limb force of Eq. 5 (:func:`phri.human.limb_force`, plus ``f_extra``, e.g. tremor) at this step.
     The end stops are stiff springs beyond ``stroke``.
     """
     fr = friction_n(v, viscous, coulomb, stiction, stribeck, smoothing)
@@ -88,7 +86,8 @@ def inner_loop_force(x, v, x_d, v_d, a_d, f_meas, theta, gain, gamma, smoothing,
     return u
 
 
-def _plant_args(slide: SlideConfig) -> tuple:
+def plant_args(slide: SlideConfig) -> tuple:
+    """The slide's parameters in the order the compiled loops take them (``plant`` of :func:`slide_step` on)."""
     return (slide.mass_kg, slide.viscous_ns_per_m, slide.coulomb_n, slide.stiction_n, slide.stribeck_m_per_s,
             slide.smoothing_m_per_s, slide.stroke_m)
 
@@ -99,7 +98,7 @@ def free_response(slide: SlideConfig, *, v0_m_per_s: float, duration_s: float, d
     n = int(round(duration_s / dt_s))
     xs, vs = np.empty(n), np.empty(n)
     x, v = 0.0, float(v0_m_per_s)
-    args = _plant_args(slide)
+    args = plant_args(slide)
     for k in range(n):
         x, v, _, _ = slide_step(x, v, u_n, dt_s, *args, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         xs[k], vs[k] = x, v
