@@ -141,7 +141,7 @@ def test_cli_collect_and_train(tmp_path):
     r = runner.invoke(app, ["intent", "train", "--data", str(tmp_path / "c" / "collected.h5"), "--out-dir",
                             str(tmp_path / "t"), "--config", str(cfg)])
     assert r.exit_code == 0, r.output
-    assert (tmp_path / "t" / "network.pkl").is_file() and (tmp_path / "t" / "wmv_elbow.png").is_file()
+    assert (tmp_path / "t" / "network.npz").is_file() and (tmp_path / "t" / "wmv_elbow.png").is_file()
     r = runner.invoke(app, ["intent", "collect", "--out-dir", str(tmp_path / "c"), "--config", str(tmp_path / "nope.toml")])
     assert r.exit_code == 2
 

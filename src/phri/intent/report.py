@@ -18,7 +18,8 @@ from phri._atomic import atomic_path
 from phri.config import config_to_dict
 from phri.intent.config import IntentConfig
 
-__all__ = ["PAPER", "headline", "summarise", "markdown_table", "write_results", "plot_comparison"]
+__all__ = ["PAPER", "headline", "summarise", "network_summary", "collect_summary", "train_summary", "markdown_table",
+           "write_results", "plot_comparison", "collection_figure", "wmv_figure"]
 
 PAPER = {"mean_force_admittance_n": 24.1959, "mean_force_rbf_n": 3.9175, "reduction_percent": 83.81,
          "lag_removed_s": 0.070}
@@ -52,12 +53,50 @@ def summarise(results: dict, config: IntentConfig, seed: int, timings_s: dict, e
         "methods": [m.__dict__ for m in results["metrics"]], "test_motions": results["test_motions"],
         "matching": results["matching"], "fragile": results["fragile"],
         "distribution_shift": results.get("distribution_shift", {}),
-        "networks": {k: {"n_centers": int(v.n_centers_), "sigma": float(v.sigma_), "n_iter": int(v.n_iter_),
-                         "wmv": None if v.wmv_ is None else [float(w) for w in v.wmv_]} for k, v in nets.items()},
+        "networks": {k: network_summary(v) for k, v in nets.items()},
         "collection": [{"round": i + 1, "n_samples": r.n_samples, "mean_abs_force_n": float(np.mean(np.abs(r.channel("f_n"))))}
                        for i, r in enumerate(results["recordings"])],
         **(extra or {}),
     }
+
+
+def network_summary(net) -> dict:
+    """``n_centers``, ``sigma`` (standardised units), ``n_iter`` and the Wmv curve of a fitted RBF network."""
+    return {"n_centers": int(net.n_centers_), "sigma": float(net.sigma_), "n_iter": int(net.n_iter_),
+            "wmv": None if net.wmv_ is None else [float(w) for w in net.wmv_]}
+
+
+def collect_summary(config: IntentConfig, seed: int, recording, matching: dict, *,
+                    under_network: bool) -> tuple[dict, str]:
+    """``results.json`` payload and ``results.md`` of one collection round (``phri intent collect``).
+
+    ``matching`` is :func:`phri.intent.experiment.matching_report` of ``recording``; the paper's
+    24.1959 N is quoted only for a round under adaptive impedance (``under_network`` false).
+    """
+    payload = {"command": "collect", "seed": seed, "config": config_to_dict(config), "n_samples": recording.n_samples,
+               "sample_rate_hz": recording.sample_rate_hz, "method": recording.metadata["method"],
+               "mean_abs_force_n": float(np.mean(np.abs(recording.channel("f_n")))), "matching": matching}
+    md = ("# phri intent collect\n\n| quantity | value |\n|---|---|\n"
+          f"| samples (50 Hz) | {recording.n_samples} |\n| method | {recording.metadata['method']} |\n"
+          f"| mean \\|f\\| (N) | {payload['mean_abs_force_n']:.2f}"
+          f"{'' if under_network else ' (paper, adaptive impedance: 24.1959)'} |\n"
+          f"| delay estimated (ms) | {matching['delay_estimated_s'] * 1e3:.0f} |\n"
+          f"| delay implied by 1/(M_d s + C_d) (ms) | {matching['delay_model_s'] * 1e3:.0f} |\n"
+          f"| true lag behind intention (ms) | {matching['lag_robot_behind_intention_s'] * 1e3:.0f} |\n")
+    return payload, md
+
+
+def train_summary(config: IntentConfig, seed: int, network, matching: list[dict], fit_s: float) -> tuple[dict, str]:
+    """``results.json`` payload and ``results.md`` of ``phri intent train``: K, sigma, iterations, fit time (s)."""
+    payload = {"command": "train", "seed": seed, "config": config_to_dict(config), "fit_s": fit_s,
+               **network_summary(network), "matching": matching}
+    md = ("# phri intent train\n\n| quantity | value |\n|---|---|\n"
+          f"| hidden nodes K (Wmv elbow) | {network.n_centers_} |\n| sigma (standardised) | {network.sigma_:.3f} |\n"
+          f"| gradient-descent iterations | {network.n_iter_} |\n| fit time (s) | {fit_s:.2f} |\n")
+    for i, r in enumerate(matching):
+        md += (f"| round {i + 1} delay estimated / model (ms) | "
+               f"{r['delay_estimated_s'] * 1e3:.0f} / {r['delay_model_s'] * 1e3:.0f} |\n")
+    return payload, md
 
 
 def _ood(m: dict) -> str:
@@ -144,11 +183,16 @@ def _save(fig, path: Path, overwrite: bool) -> Path:
     return path
 
 
-def plot_comparison(out_dir: Path, results: dict, break_force_n: float, *, overwrite: bool = True) -> list[Path]:
-    """Figures 4-7 of the paper (velocity of each method vs intention; forces; fragile item) and the Wmv curve."""
+def _pyplot():
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    return plt
+
+
+def plot_comparison(out_dir: Path, results: dict, break_force_n: float, *, overwrite: bool = True) -> list[Path]:
+    """Figures 4-7 of the paper (velocity of each method vs intention; forces; fragile item) and the Wmv curve."""
+    plt = _pyplot()
     out_dir.mkdir(parents=True, exist_ok=True)
     eps = results["episodes"]
     names = list(eps)
@@ -191,3 +235,33 @@ def plot_comparison(out_dir: Path, results: dict, break_force_n: float, *, overw
         fig.tight_layout()
         paths.append(_save(fig, out_dir / "wmv_elbow.png", overwrite))
     return paths
+
+
+def collection_figure(path: Path, episodes, *, overwrite: bool = True) -> Path:
+    """``collection.png``: robot vs intended velocity (m/s) and force (N) of the collection runs, end to end."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(8, 4.5), sharex=True)
+    t0 = 0.0
+    for ep in episodes:
+        axes[0].plot(t0 + ep.time_s, ep.v_intended_m_per_s, "k--", lw=0.8)
+        axes[0].plot(t0 + ep.time_s, ep.v_m_per_s, lw=0.8)
+        axes[1].plot(t0 + ep.time_s, ep.f_n, lw=0.6)
+        t0 += ep.time_s[-1]
+    axes[0].set(ylabel="velocity (m/s)", title="collection: robot (solid) vs intended (dashed)")
+    axes[1].set(xlabel="time (s)", ylabel="force (N)")
+    fig.tight_layout()
+    return _save(fig, Path(path), overwrite)
+
+
+def wmv_figure(path: Path, network, *, overwrite: bool = True) -> Path | None:
+    """``wmv_elbow.png`` of one network: Wmv (Eq. 9) per K and the chosen K; None when K was fixed (no curve)."""
+    if network.wmv_ is None:
+        return None
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    ax.plot(np.arange(1, len(network.wmv_) + 1), network.wmv_, "o-", ms=3)
+    ax.axvline(network.n_centers_, ls=":", color="r", label=f"elbow K = {network.n_centers_}")
+    ax.set(xlabel="K", ylabel="Wmv", title="Eq. 9: weighted mean cluster radius")
+    ax.legend()
+    fig.tight_layout()
+    return _save(fig, Path(path), overwrite)
