@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from phri._atomic import atomic_path
+from phri.models.metrics import accuracy
 from phri.online.classifier import Decision, OnlineClassifier
 from phri.online.faults import FaultReason
 from phri.sensors.base import SampleSource
@@ -88,7 +89,7 @@ class StreamRun:
         scored = np.array([not d.fault for d in self.decisions]) & (y >= 0) if y.size else y
         if y.size and scored.any():
             got = np.array([d.label for d in self.decisions])
-            out["accuracy"] = float(np.mean(got[scored] == y[scored]))
+            out["accuracy"] = accuracy(y[scored], got[scored])
         return out
 
 
