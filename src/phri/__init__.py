@@ -4,13 +4,35 @@ Two systems, one data type at the centre (:class:`~phri.recording.Recording`):
 
 * collaborative grinding state recognition (:mod:`phri.grinding`);
 * human intention estimation (:mod:`phri.intent`).
+
+The names below are imported on first use (PEP 562), so ``import phri`` and the
+command line's ``--help`` do not load numpy and numba.
 """
 
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
 from phri.errors import PhriInputError
-from phri.recording import UNLABELLED, WRENCH_CHANNELS, Recording
-from phri.windows import WindowSet, episode_split, make_windows, sample_windows, shuffled_split
 
 __version__ = "0.1.0"
 
+_LAZY = {"Recording": "phri.recording", "UNLABELLED": "phri.recording", "WRENCH_CHANNELS": "phri.recording",
+         "WindowSet": "phri.windows", "make_windows": "phri.windows", "sample_windows": "phri.windows",
+         "episode_split": "phri.windows", "shuffled_split": "phri.windows"}
+
 __all__ = ["PhriInputError", "Recording", "WindowSet", "UNLABELLED", "WRENCH_CHANNELS", "make_windows",
            "sample_windows", "episode_split", "shuffled_split", "__version__"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'phri' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

@@ -17,14 +17,15 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
 from phri.cli._apps import console as err_console, intent_app
-from phri.config import load_config
 from phri.errors import PhriInputError
-from phri.intent.config import IntentConfig
 
 console = Console()
 
 
-def _config(path: Optional[Path]) -> IntentConfig:
+def _config(path: Optional[Path]):
+    from phri.config import load_config
+    from phri.intent.config import IntentConfig  # imported here: `phri --help` must not load numba and sklearn
+
     return IntentConfig() if path is None else load_config(IntentConfig, path)
 
 
