@@ -9,7 +9,7 @@ import pytest
 from phri.config import load_config
 from phri.errors import PhriInputError
 from phri.intent.arm2dof import dls_inverse, forward_kinematics, inverse_kinematics, jacobian, manipulability
-from phri.intent.closed_loop import CHANNELS, collect, run_episode
+from phri.intent.closed_loop import CHANNELS, run_episode
 from phri.intent.config import ArmConfig, IntentConfig
 from phri.intent.experiment import collect_round, train_network
 from phri.intent.motions import IntendedMotion, fast_random, random_smooth, sine_profile
