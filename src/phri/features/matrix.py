@@ -21,6 +21,7 @@ import numpy as np
 
 from phri.errors import PhriInputError
 from phri.features.contact_dynamics import CONTACT_FEATURES, N_SUBWINDOWS, contact_features
+from phri.features.names import is_pair, parse_feature_names, split_feature_name
 from phri.features.time_domain import TIME_DOMAIN_FEATURES, time_domain_features
 from phri.recording import WRENCH_CHANNELS
 from phri.windows import WindowSet
@@ -181,6 +182,19 @@ def feature_block(X2: np.ndarray, features: tuple[str, ...], sample_rate_hz: flo
         else full[:, [where[f] for f in features]]
 
 
+def _pair_block(X: np.ndarray, pairs: tuple[str, ...], index: list[int], names: tuple[str, ...], rate: float,
+                n_subwindows: int) -> tuple[np.ndarray, tuple[str, ...]]:
+    """The columns named by ``"channel:feature"`` pairs, each channel's features computed once."""
+    split = [split_feature_name(p) for p in pairs]
+    wanted: dict[str, list[str]] = {}
+    for channel, feature in split:
+        wanted.setdefault(channel, []).append(feature)
+    blocks = {c: feature_block(X[:, index[names.index(c)], :], tuple(fs), rate, n_subwindows)
+              for c, fs in wanted.items()}
+    F = np.stack([blocks[c][:, wanted[c].index(f)] for c, f in split], axis=1)   # (n_windows, n_pairs)
+    return F, tuple(pairs)
+
+
 def check_finite(F: np.ndarray, X: np.ndarray, channels: Sequence[int]) -> None:
     """Raise a :class:`PhriInputError` naming the first bad window when any feature is NaN or inf."""
     if np.isfinite(F).all():
@@ -204,7 +218,9 @@ def extract_features(X: np.ndarray | WindowSet, *, channels: str | int | Sequenc
     X : WindowSet, or array of shape (n_windows, n_channels, n_timesteps)
         A window set carries its channel names, sample rate and labels into the result.
     channels : channel name(s), index(es) or ``"all"``; default the normal force ``fz_n``.
-    features : names among :data:`FEATURE_NAMES` (default all 16, in the paper's order).
+    features : names among :data:`FEATURE_NAMES` (default all 16, in the paper's order), or
+        ``"channel:feature"`` pairs (:func:`~phri.features.parse_feature_names`; then exactly those
+        columns, in that order, named as given; each pair's channel among ``channels``).
     sample_rate_hz : the windows' rate (taken from a WindowSet; default 7000 Hz for an array).
     channel_names : names of an array's channels (default the wrench ``fx_n .. tz_nm`` for 6 channels).
     n_subwindows : sub-windows of the ``slope_range`` feature.
@@ -221,14 +237,18 @@ def extract_features(X: np.ndarray | WindowSet, *, channels: str | int | Sequenc
         raise PhriInputError("sample_rate_hz", sample_rate_hz, "a positive number of samples per second")
     if isinstance(n_subwindows, bool) or not isinstance(n_subwindows, (int, np.integer)) or n_subwindows < 1:
         raise PhriInputError("n_subwindows", n_subwindows, "a positive whole number")
-    chosen = check_feature_names(features)
     index, names = resolve_channels(channels, X.shape[1], channel_names)
-    F = np.concatenate([feature_block(X[:, c, :], chosen, float(rate), int(n_subwindows)) for c in index], axis=1)
+    if features is not None and not isinstance(features, str) and any(is_pair(f) for f in features):
+        chosen = parse_feature_names(list(features), names)           # (channel, feature) pairs, in their order
+        F, columns = _pair_block(X, chosen, index, names, float(rate), int(n_subwindows))
+    else:
+        chosen = check_feature_names(features)
+        F = np.concatenate([feature_block(X[:, c, :], chosen, float(rate), int(n_subwindows)) for c in index], axis=1)
+        columns = _column_names(chosen, names)
     check_finite(F, X, index)
     settings = {"features": list(chosen), "channels": list(names), "n_subwindows": int(n_subwindows), "sample_rate_hz": float(rate)}
     if ws is None:
-        return FeatureMatrix(F, _column_names(chosen, names), sample_rate_hz=float(rate), channels=names,
-                             metadata={"features": settings})
-    return FeatureMatrix(F, _column_names(chosen, names), y=ws.y, episode=ws.episode, start=ws.start,
+        return FeatureMatrix(F, columns, sample_rate_hz=float(rate), channels=names, metadata={"features": settings})
+    return FeatureMatrix(F, columns, y=ws.y, episode=ws.episode, start=ws.start,
                          label_names=ws.label_names, sample_rate_hz=float(rate), window_ms=ws.window_ms, channels=names,
                          metadata={"windows": dict(ws.metadata), "features": settings})

@@ -35,7 +35,10 @@ from phri.errors import PhriInputError
 from phri.models.feature_sets import feature_set
 
 __all__ = ["ModelKind", "register_model_kind", "unregister_model_kind", "model_kind", "model_kinds",
-           "registered_model_kind"]
+           "registered_model_kind", "DEFAULT_MODEL_KIND"]
+
+#: The kind ``phri grinding train --model`` and :func:`phri.models.workflow.train_state_model` use when none is named.
+DEFAULT_MODEL_KIND = "lstm"
 
 #: A one-window predictor: ``predict_proba_one(x) -> (n_classes,)`` float64, for ``x`` the network's input of one
 #: window (``(n_features, n_frames)`` or ``(channels, n_timesteps)``).
