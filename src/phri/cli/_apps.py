@@ -13,6 +13,19 @@ app = typer.Typer(help="phri: physical human-robot interaction toolkit.", no_arg
                   pretty_exceptions_show_locals=False)
 grinding_app = typer.Typer(help="Collaborative grinding state recognition (Chen et al. 2022).", no_args_is_help=True)
 intent_app = typer.Typer(help="Human intention estimation with an RBF network (Liu & Hao).", no_args_is_help=True)
+
+
+@app.callback()
+def _root(threads: int | None = typer.Option(
+        None, "--threads", envvar="PHRI_THREADS", min=1,
+        help="Threads for torch/numba/BLAS in this process (default: the physical core count; "
+             "pool workers always use one each).")) -> None:
+    """phri: physical human-robot interaction toolkit."""
+    from phri._threads import configure_threads
+
+    configure_threads(threads)
+
+
 app.add_typer(grinding_app, name="grinding")
 app.add_typer(intent_app, name="intent")
 

@@ -14,28 +14,18 @@ A cell is a JSON-able dict; the worker is a module-level function ``worker(cell)
 from __future__ import annotations
 
 import os
-import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
+from phri._threads import configure_threads
 from phri.errors import PhriInputError
 
 __all__ = ["run_sweep"]
 
 
-def _single_thread() -> None:
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-        os.environ[var] = "1"
-    # torch reads OMP_NUM_THREADS when it is first imported; only a torch already loaded needs telling
-    # (importing it here would cost every light worker, e.g. a Ray task, the full torch start-up)
-    torch = sys.modules.get("torch")
-    if torch is not None:
-        torch.set_num_threads(1)
-
-
 def _call(worker: Callable[[dict], dict], cell: dict) -> dict:
-    _single_thread()
+    configure_threads(worker=True)   # one torch/numba/BLAS thread per pool process
     return worker(cell)
 
 
