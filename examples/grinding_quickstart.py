@@ -18,8 +18,8 @@ def main(out_dir: Path, plot: bool) -> None:
     print(rec)
     ws = window_dataset(rec, window_ms=5, n_windows=2000, seed=0)
     train, test = episode_split(ws, test_size=0.25, seed=0)
-    print(f"{ws}: {len(train)} train / {len(test)} test windows, episodes disjoint:",
-          set(ws.episode[train]).isdisjoint(ws.episode[test]))
+    print(f"{ws}: {train.n_windows} train / {test.n_windows} test windows, episodes disjoint:",
+          set(train.episode).isdisjoint(test.episode))
     fz = ws.X[:, ws.channels.index("fz_n"), :]
     for k, name in enumerate(GRINDING_STATES):
         print(f"  {name:20s} mean fz over its 5 ms windows: {fz[ws.y == k].mean():6.2f} N "

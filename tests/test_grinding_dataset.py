@@ -19,7 +19,7 @@ def test_balanced_pure_windows(grinding_recording, window_ms):
 def test_episode_ids_allow_disjoint_split(grinding_recording):
     ws = window_dataset(grinding_recording, 10, n_windows=500)
     train, test = episode_split(ws, seed=0)
-    assert set(ws.episode[train]).isdisjoint(ws.episode[test])
+    assert set(train.episode).isdisjoint(test.episode)
 
 
 def test_too_many_windows_says_how_many_exist(grinding_recording):

@@ -43,9 +43,9 @@ def model_step(rec, out_dir: Path, seed: int) -> Path:
     from phri.models import StateModel
 
     ws = window_dataset(rec, 5, seed=seed)
-    train, test = episode_split(ws, seed=seed)
-    model = StateModel(random_state=seed).fit_windows(ws.subset(train))
-    accuracy = float(model.score(ws.X[test], ws.y[test]))
+    train, test = episode_split(ws, seed=seed)                # train/test WindowSets, disjoint episodes
+    model = StateModel(random_state=seed).fit_windows(train)
+    accuracy = float(model.score(test.X, test.y))
     path = model.save(out_dir / "state_5ms.pt", overwrite=True, extra={"test_accuracy_episode_split": accuracy})
     console.print(f"LSTM on the selected features of 5 ms windows: {100 * accuracy:.1f} % on held-out episodes "
                   f"(paper, shuffled windows: 97.0 %); model file {path}")
