@@ -7,7 +7,6 @@ from contextlib import contextmanager
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 app = typer.Typer(help="phri: physical human-robot interaction toolkit.", no_args_is_help=True, add_completion=False,
                   pretty_exceptions_show_locals=False)
@@ -34,16 +33,13 @@ console = Console(stderr=True)
 
 @contextmanager
 def progress_bar(description: str, total: int) -> Iterator:
-    """A rich progress bar on stderr; yields ``advance(n=1, total=None)`` (``total`` corrects the length)."""
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  TimeRemainingColumn(), console=console, transient=False) as bar:
-        task = bar.add_task(description, total=total)
+    """Progress on stderr, yields ``advance(n=1, total=None, info=None)`` (``total`` corrects the length).
 
-        def advance(n: int = 1, total: int | None = None) -> None:
-            if total is not None:
-                bar.update(task, total=total)
-            bar.advance(task, n)
+    A rich bar in a terminal, plain periodic lines with done/total and ETA in a log (:mod:`phri._progress`).
+    """
+    from phri._progress import progress
 
+    with progress(description, total) as advance:
         yield advance
 
 

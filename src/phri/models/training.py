@@ -36,8 +36,15 @@ from torch import nn
 from phri.config import bounds, validate_config
 from phri.errors import PhriInputError
 
-__all__ = ["TrainingConfig", "TrainingResult", "learning_rate_at", "train_network", "resolve_device",
-           "seeded_torch", "flush_denormals"]
+__all__ = [
+    "TrainingConfig",
+    "TrainingResult",
+    "flush_denormals",
+    "learning_rate_at",
+    "resolve_device",
+    "seeded_torch",
+    "train_network",
+]
 
 OPTIMIZERS = ("adam", "sgd")
 
@@ -166,7 +173,7 @@ def _validation_split(y: np.ndarray, fraction: float, seed: int) -> tuple[np.nda
     train, val = [], []
     for cls in np.unique(y):
         idx = rng.permutation(np.flatnonzero(y == cls))
-        n_val = int(round(fraction * idx.size)) if idx.size > 1 else 0
+        n_val = round(fraction * idx.size) if idx.size > 1 else 0
         n_val = min(n_val, idx.size - 1)
         val.append(idx[:n_val])
         train.append(idx[n_val:])
@@ -192,10 +199,9 @@ def _scores(network: nn.Module, X: torch.Tensor, y: torch.Tensor, chunk: int = 8
 def _progress(enabled: bool, total: int):
     if not enabled:
         return contextlib.nullcontext(None)
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+    from phri._progress import progress
 
-    return Progress(TextColumn("training"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[loss]}"),
-                    TimeRemainingColumn(), transient=True)
+    return progress("training", total)
 
 
 def train_network(network: nn.Module, X: np.ndarray, y: np.ndarray, config: TrainingConfig, *,
@@ -238,8 +244,7 @@ def train_network(network: nn.Module, X: np.ndarray, y: np.ndarray, config: Trai
     val_accs: list[float] = []
     best_loss, best_it, best_state = np.inf, None, None
     stopped_early = False
-    with _progress(config.progress, config.n_iterations) as bar:
-        task = bar.add_task("train", total=config.n_iterations, loss="") if bar is not None else None
+    with _progress(config.progress, config.n_iterations) as advance:
         for it in range(1, config.n_iterations + 1):
             if batch == n_train:
                 xb, yb = X_train, y_train
@@ -258,8 +263,8 @@ def train_network(network: nn.Module, X: np.ndarray, y: np.ndarray, config: Trai
             opt.step()
             schedule.step()
             losses.append(float(loss.detach()))
-            if bar is not None:
-                bar.update(task, advance=1, loss=f"loss {losses[-1]:.4f}")
+            if advance is not None:
+                advance(1, info=f"loss {losses[-1]:.4f}")
             if config.early_stopping and (it % config.eval_every == 0 or it == config.n_iterations):
                 v_loss, v_acc = _scores(network, X_val, y_val)
                 val_its.append(it)
