@@ -131,3 +131,31 @@ def test_window_file_round_trip(tmp_path, small_recording):
         np.testing.assert_array_equal(getattr(back, name), getattr(ws, name))
     assert back.label_names == ws.label_names and back.window_ms == ws.window_ms
     assert json.loads(json.dumps(back.metadata)) == back.metadata
+
+
+def test_a_killed_writers_temporary_is_removed_by_the_next_write(tmp_path, small_recording):
+    """Fails on the old code (row 17: a kill -9 mid-write left a hidden .tmp behind for ever)."""
+    import subprocess
+    import sys
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    pid = int(dead.stdout)                                           # a process that has ended
+    stale = tmp_path / f".rec.h5.{pid}-abc123.tmp"
+    stale.write_bytes(b"x" * 1000)
+    legacy = tmp_path / ".rec.h5.k3j4h5.tmp"                         # an older phri's name (no pid)
+    legacy.write_bytes(b"x")
+    alive = tmp_path / f".rec.h5.{os.getpid()}-live.tmp"              # a writer still running: left alone
+    alive.write_bytes(b"x")
+    other = tmp_path / f".other.h5.{pid}-abc.tmp"                     # another target's: left alone
+    other.write_bytes(b"x")
+    write_recording(small_recording, tmp_path / "rec.h5")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["rec.h5", alive.name, other.name])
+
+
+@pytest.mark.parametrize("overwrite", [False, True])
+def test_writing_onto_a_folder_is_a_clear_error(tmp_path, small_recording, overwrite):
+    """Fails on the old code with overwrite (row 10: --overwrite onto a directory gave a traceback)."""
+    (tmp_path / "out.h5").mkdir()
+    with pytest.raises(PhriInputError, match="folder"):
+        write_recording(small_recording, tmp_path / "out.h5", overwrite=overwrite)
+    assert (tmp_path / "out.h5").is_dir() and list(tmp_path.iterdir()) == [tmp_path / "out.h5"]

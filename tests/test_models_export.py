@@ -9,7 +9,7 @@ import torch
 from phri.errors import PhriInputError
 from phri.models import (LSTMClassifier, LSTMFCNClassifier, RawLSTMClassifier, export_onnx, load_model,
                          onnx_max_abs_diff, save_model)
-from phri.models.export import FORMAT
+from phri.models.export import FORMAT, content_hash
 
 SMALL = {
     LSTMClassifier: dict(hidden_size=6, dense_size=5, n_iterations=15),
@@ -76,13 +76,99 @@ def test_save_refuses_to_overwrite_and_unfitted(tmp_path):
 
 def test_load_rejects_other_files(tmp_path):
     (tmp_path / "junk.pt").write_bytes(b"not a model")
-    with pytest.raises(PhriInputError, match="path"):
+    with pytest.raises(PhriInputError, match="model file"):
         load_model(tmp_path / "junk.pt")
     torch.save({"hello": 1}, tmp_path / "other.pt")
     with pytest.raises(PhriInputError, match="format"):
         load_model(tmp_path / "other.pt")
-    with pytest.raises(PhriInputError, match="path"):
+    with pytest.raises(PhriInputError, match="model file"):
         load_model(tmp_path / "missing.pt")
+
+
+def rewritten(path, out, change, *, rehash=True):
+    """``path``'s payload changed by ``change(payload)``, saved to ``out`` (hash recomputed unless ``rehash=False``,
+    so that the check under test is the one that fires, not the hash)."""
+    payload = torch.load(path, weights_only=True)
+    change(payload)
+    if rehash and isinstance(payload.get("state_dict"), dict):
+        payload["sha256"] = content_hash(payload)
+    torch.save(payload, out)
+    return out
+
+
+def set_nan(payload):
+    next(v for v in payload["state_dict"].values() if v.is_floating_point() and v.numel() > 1)[0] = float("nan")
+
+
+@pytest.mark.parametrize("change, field", [
+    (set_nan, "weights"),                                                               # row 2: NaN weights
+    (lambda p: p.pop("network_kwargs"), "missing"),                                     # row 10: a missing key
+    (lambda p: p["state_dict"].update({k: torch.zeros(3, 3) for k in list(p["state_dict"])[-1:]}), "state_dict"),
+    (lambda p: p.update(params=p["params"][:-1] + ', "not_a_parameter": 1}'), "not_a_parameter"),
+    (lambda p: p["state_dict"].update(extra_tensor=torch.zeros(2)), "state_dict"),      # an unexpected tensor
+    (lambda p: p.update(format_version=99), "format_version"),
+    (lambda p: p.update(state_dict=[1, 2]), "state_dict"),
+])
+def test_a_broken_model_file_is_a_clear_error_never_a_traceback(tmp_path, change, field):
+    """Fails on the old code: NaN weights loaded silently; a missing key, a wrong shape or an unknown parameter
+    raised KeyError / RuntimeError / TypeError."""
+    clf, _ = fitted(LSTMClassifier)
+    path = rewritten(save_model(clf, tmp_path / "m.pt"), tmp_path / "bad.pt", change)
+    with pytest.raises(PhriInputError, match=field) as info:
+        load_model(path)
+    assert "weights_only" not in str(info.value) and "\n" not in str(info.value)
+
+
+def test_save_refuses_nan_weights(tmp_path):
+    clf, _ = fitted(LSTMClassifier)
+    with torch.no_grad():
+        next(iter(clf.network_.parameters()))[0] = float("inf")
+    with pytest.raises(PhriInputError, match="weights"):
+        save_model(clf, tmp_path / "m.pt")
+    assert not (tmp_path / "m.pt").exists()
+
+
+def flip_bits_in_weights(path, out, n_flips=1, seed=0):
+    """Flip ``n_flips`` low mantissa bits inside the stored tensors: the values stay finite and plausible."""
+    import zipfile
+
+    rng = np.random.default_rng(seed)
+    with zipfile.ZipFile(path) as z:
+        entries = {i.filename: z.read(i.filename) for i in z.infolist()}
+    tensors = sorted((n for n in entries if "/data/" in n and len(entries[n]) >= 64), key=lambda n: -len(entries[n]))
+    name = tensors[0]
+    data = bytearray(entries[name])
+    for k in rng.choice(len(data) // 4, n_flips, replace=False):
+        data[4 * int(k)] ^= 0x01                                # lowest mantissa bit of a float32 (little endian)
+    entries[name] = bytes(data)
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_STORED) as z:
+        for n, b in entries.items():
+            z.writestr(n, b)
+    return out
+
+
+def test_a_bit_flip_in_the_weights_is_detected(tmp_path):
+    """Fails on the old code (row 12: a flipped model loaded and scored silently)."""
+    clf, X = fitted(LSTMClassifier)
+    path = save_model(clf, tmp_path / "m.pt")
+    flipped = flip_bits_in_weights(path, tmp_path / "flipped.pt")
+    payload = torch.load(flipped, weights_only=True)            # still a readable, finite torch file
+    assert all(bool(torch.isfinite(v).all()) for v in payload["state_dict"].values())
+    with pytest.raises(PhriInputError, match="content hash"):
+        load_model(flipped)
+
+
+def test_a_version_1_file_without_hash_still_loads_with_a_warning(tmp_path):
+    clf, X = fitted(LSTMClassifier)
+
+    def old(payload):
+        payload.pop("sha256")
+        payload["format_version"] = 1
+
+    path = rewritten(save_model(clf, tmp_path / "m.pt"), tmp_path / "v1.pt", old, rehash=False)
+    with pytest.warns(UserWarning, match="version 1"):
+        est = load_model(path).estimator
+    np.testing.assert_array_equal(est.predict_proba(X), clf.predict_proba(X))
 
 
 @pytest.mark.parametrize("cls", list(SMALL))

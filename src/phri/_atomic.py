@@ -1,33 +1,87 @@
 """Atomic file writes: write to a temporary file in the target folder, then rename.
 
 A reader never sees a half-written file, and a failed write leaves whatever was
-there before untouched.
+there before untouched. The temporary file is ``.NAME.PID-RANDOM.tmp`` beside the
+target; a writer killed with ``kill -9`` cannot remove it, so the next write to
+the same target removes the temporaries of writers that are no longer running
+(:func:`stale_temporaries`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 from phri.errors import PhriInputError
 
+__all__ = ["atomic_path", "check_target", "stale_temporaries"]
+
+
+def check_target(path: str | os.PathLike, *, overwrite: bool = False, field: str = "path") -> Path:
+    """Check that ``path`` may be written: not an existing file (unless ``overwrite``), never a folder,
+    in an existing folder. Raises :class:`PhriInputError` naming ``field``; returns the path."""
+    target = Path(path)
+    if target.is_dir():
+        raise PhriInputError(field, str(target), "a file path (it is an existing folder; --overwrite replaces files only)")
+    if target.exists() and not overwrite:
+        raise PhriInputError(field, str(target), "a path that does not exist yet (pass overwrite=True / --overwrite to replace it)")
+    if not target.parent.is_dir():
+        raise PhriInputError(field, str(target), f"a file in an existing folder ({target.parent} does not exist)")
+    return target
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process: alive
+        return True
+    return True
+
+
+def stale_temporaries(path: str | os.PathLike) -> list[Path]:
+    """The temporaries beside ``path`` left by writers that are no longer running (killed mid-write).
+
+    A temporary whose name holds no process id (written by an older phri) counts as stale.
+    """
+    target = Path(path)
+    pattern = re.compile(r"^\." + re.escape(target.name) + r"\.(?:(\d+)-)?[^/]*\.tmp$")
+    stale = []
+    with contextlib.suppress(OSError):
+        for entry in target.parent.iterdir():
+            match = pattern.match(entry.name)
+            if match and entry.is_file() and (match.group(1) is None or not _pid_alive(int(match.group(1)))):
+                stale.append(entry)
+    return stale
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, *, overwrite: bool = False) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` on success.
 
-    Raises :class:`PhriInputError` if ``path`` exists and ``overwrite`` is false,
-    before anything is written. On any exception the temporary file is removed.
+    Raises :class:`PhriInputError` if ``path`` exists and ``overwrite`` is false, or is a
+    folder, before anything is written. On any exception the temporary file is removed;
+    temporaries of earlier writers to ``path`` that were killed are removed first.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> with atomic_path(folder / "out.txt") as tmp:
+    ...     _ = tmp.write_text("done")
+    >>> sorted(p.name for p in folder.iterdir())
+    ['out.txt']
     """
-    target = Path(path)
-    if target.exists() and not overwrite:
-        raise PhriInputError("path", str(target), "a path that does not exist yet (pass overwrite=True / --overwrite to replace it)")
-    if not target.parent.exists():
-        raise PhriInputError("path", str(target), f"a file in an existing folder ({target.parent} does not exist)")
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    target = check_target(path, overwrite=overwrite)
+    for stale in stale_temporaries(target):
+        with contextlib.suppress(FileNotFoundError):
+            stale.unlink()
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}-", suffix=".tmp", dir=target.parent)
     os.close(fd)
     umask = os.umask(0)
     os.umask(umask)

@@ -9,9 +9,17 @@ Inside: ``format``/``format_version``, the estimator class name and its
 ``get_params()``, ``classes`` (label values with their numpy dtype), the
 network's architecture arguments and ``state_dict`` (CPU tensors, the fitted
 standardisation included as buffers), the window shape, a training summary,
-the versions of phri/torch/numpy/scikit-learn/python, and ``extra``: any
+the versions of phri/torch/numpy/scikit-learn/python, ``extra``: any
 JSON-ready mapping the caller adds (the windowing, feature and selection
-config that the online classifier needs).
+config that the online classifier needs), and ``sha256``: a hash of all of the
+above (:func:`content_hash`).
+
+Loading checks, in this order, and refuses with a :class:`~phri.errors.PhriInputError`
+(phri's own message, never torch's): a file that holds anything but plain data
+(a pickle with code in it), a missing format tag or key, a hash that does not
+match (a bit flip anywhere in the weights or settings), a non-finite weight, a
+parameter the estimator does not have, and a tensor whose shape the architecture
+does not take. Files of format version 1 (no hash) still load, with a warning.
 
 ONNX
 ----
@@ -25,8 +33,10 @@ file with onnxruntime and compares it with ``predict_proba``.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
+import pickle
 import warnings
 from pathlib import Path
 from typing import Any
@@ -42,10 +52,13 @@ from phri.models.classifier import NeuralClassifier
 from phri.models.registry import model_kind, model_kinds
 
 __all__ = ["ModelFile", "save_model", "load_model", "export_onnx", "onnx_max_abs_diff", "export_state_model_onnx",
-           "FORMAT", "FORMAT_VERSION"]
+           "content_hash", "FORMAT", "FORMAT_VERSION"]
 
 FORMAT = "phri.models"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2          # 2: the file carries ``sha256`` (version 1 files load unverified, with a warning)
+_EXPECTED = "a phri model file written by phri.models.save_model / phri grinding train"
+_KEYS = ("estimator", "params", "classes", "classes_dtype", "network_kwargs", "state_dict", "n_channels_in",
+         "n_timesteps_in", "training", "versions", "extra")
 
 
 def _estimators() -> dict[str, type]:
@@ -62,6 +75,32 @@ class ModelFile:
     versions: dict[str, str]
     training: dict[str, Any]
     format_version: int
+
+
+def content_hash(payload: dict[str, Any]) -> str:
+    """SHA-256 of a model file's contents (every entry but ``sha256``; tensors by name, dtype, shape and bytes)."""
+    h = hashlib.sha256()
+    for key in sorted(k for k in payload if k != "sha256"):
+        value = payload[key]
+        h.update(key.encode() + b"\0")
+        if key == "state_dict":
+            for name in sorted(value):
+                t = value[name].detach().cpu().contiguous().reshape(-1)  # 0-d tensors too
+                h.update(f"{name}|{t.dtype}|{tuple(value[name].shape)}|".encode())
+                h.update(t.view(torch.uint8).numpy().tobytes() if t.numel() else b"")
+        else:
+            h.update(json.dumps(value, sort_keys=True).encode())
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+def _non_finite(state_dict: dict[str, torch.Tensor]) -> list[str]:
+    """Names of the floating tensors holding a NaN or an infinity, with how many."""
+    bad = []
+    for name, t in state_dict.items():
+        if t.is_floating_point() and not bool(torch.isfinite(t).all()):
+            bad.append(f"{name} ({int((~torch.isfinite(t)).sum())} of {t.numel()})")
+    return bad
 
 
 def _check_fitted(estimator: Any) -> None:
@@ -118,44 +157,95 @@ def save_model(estimator: Any, path: str | os.PathLike, *, extra: dict[str, Any]
         "versions": versions(),
         "extra": extra_json,
     }
+    if bad := _non_finite(payload["state_dict"]):
+        raise PhriInputError("weights", bad, "finite weights (training diverged: lower the learning rate)")
+    payload["sha256"] = content_hash(payload)
     with atomic_path(path, overwrite=overwrite) as tmp:
         torch.save(payload, tmp)
     return Path(path)
 
 
-def load_model(path: str | os.PathLike) -> ModelFile:
-    """Read a file written by :func:`save_model` (safely: ``weights_only=True``)."""
-    p = Path(path)
-    if not p.is_file():
-        raise PhriInputError("path", str(p), "an existing model file written by phri.models.save_model")
+def _read_payload(p: Path) -> dict[str, Any]:
+    """The file's contents, read with torch's weights-only unpickler; phri's own message when refused."""
     try:
         payload = torch.load(p, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError:
+        # torch's message here advises weights_only=False: never that advice, the file may run code when unpickled
+        raise PhriInputError("model file", str(p), f"{_EXPECTED}; this file holds objects other than plain data, "
+                             "so phri refuses to read it (reading it could run code from the file)") from None
     except Exception as exc:  # noqa: BLE001 - any unreadable file is the same user error
-        raise PhriInputError("path", str(p), f"a phri model file ({type(exc).__name__}: {exc})") from exc
+        raise PhriInputError("model file", str(p), f"{_EXPECTED} (it is not a torch archive phri can read: "
+                             f"{type(exc).__name__})") from None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-        raise PhriInputError("path", str(p), "a phri model file (no 'phri.models' format tag)")
-    if payload["format_version"] > FORMAT_VERSION:
-        raise PhriInputError("format_version", payload["format_version"], f"<= {FORMAT_VERSION} (upgrade phri)")
+        raise PhriInputError("model file", str(p), f"{_EXPECTED} (no {FORMAT!r} format tag)")
+    version = payload.get("format_version")
+    if not isinstance(version, int) or version < 1:
+        raise PhriInputError("format_version", version, f"a whole number in 1..{FORMAT_VERSION} in {p}")
+    if version > FORMAT_VERSION:
+        raise PhriInputError("format_version", version, f"<= {FORMAT_VERSION} (written by a newer phri: upgrade phri)")
+    if missing := [k for k in _KEYS if k not in payload]:
+        raise PhriInputError("model file", f"{p} (missing {missing})", f"{_EXPECTED}, with every key {list(_KEYS)}")
+    if not isinstance(payload["state_dict"], dict) or not all(
+            isinstance(v, torch.Tensor) for v in payload["state_dict"].values()):
+        raise PhriInputError("state_dict", type(payload["state_dict"]).__name__, f"a mapping of names to tensors in {p}")
+    if version >= 2:
+        if payload.get("sha256") != content_hash(payload):
+            raise PhriInputError("model file", str(p), f"{_EXPECTED}, unchanged: its content hash does not match "
+                                 "(the file was damaged or edited after phri wrote it)")
+    else:
+        warnings.warn(f"{p}: a model file of format version 1 (no content hash): its integrity is not verified; "
+                      "save it again with this phri to add one", stacklevel=3)
+    if bad := _non_finite(payload["state_dict"]):
+        raise PhriInputError("weights", bad, f"finite weights in {p} (NaN or infinite weights decide nothing)")
+    return payload
+
+
+def _estimator(payload: dict[str, Any], p: Path) -> Any:
     known = _estimators()
     cls = known.get(payload["estimator"])
     if cls is None:
         raise PhriInputError("estimator", payload["estimator"],
                              f"the estimator of a registered model kind ({sorted(known)}; register yours first)")
     params = {k: tuple(v) if isinstance(v, list) else v for k, v in json.loads(payload["params"]).items()}
+    accepted = set(cls().get_params(deep=False))
+    if unknown := sorted(set(params) - accepted):
+        raise PhriInputError("params", unknown, f"parameters of {cls.__name__} ({sorted(accepted)}) in {p}")
     est = cls(**params)
     dtype = payload["classes_dtype"]
     est.classes_ = np.asarray(json.loads(payload["classes"]), dtype=object if dtype == "object" else np.dtype(dtype))
-    est.n_channels_in_ = est.n_features_in_ = payload["n_channels_in"]
-    est.n_timesteps_in_ = payload["n_timesteps_in"]
+    est.n_channels_in_ = est.n_features_in_ = int(payload["n_channels_in"])
+    est.n_timesteps_in_ = int(payload["n_timesteps_in"])
     est._network_kwargs_ = json.loads(payload["network_kwargs"])
     training = json.loads(payload["training"])
     est.n_iter_ = training["n_iter"]
     est.fit_time_s_ = training["fit_time_s"]
     est.device_ = "cpu"
     est._training_summary_ = training
-    est.network_ = est._rebuild_network(payload["state_dict"])
-    return ModelFile(estimator=est, extra=json.loads(payload["extra"]), versions=dict(payload["versions"]),
-                     training=training, format_version=payload["format_version"])
+    try:
+        est.network_ = est._rebuild_network(payload["state_dict"])
+    except (RuntimeError, KeyError, TypeError, ValueError) as exc:
+        first = str(exc).strip().splitlines()
+        raise PhriInputError("state_dict", f"{p}: {first[-1].strip() if first else type(exc).__name__}"[:200],
+                             f"the tensors (names and shapes) that {cls.__name__}'s architecture "
+                             f"{est._network_kwargs_} takes") from None
+    return est
+
+
+def load_model(path: str | os.PathLike) -> ModelFile:
+    """Read a file written by :func:`save_model`: safely (torch's weights-only reader), checking its hash,
+    that every weight is finite and that the weights fit the architecture (see the module docstring)."""
+    p = Path(path)
+    if not p.is_file():
+        raise PhriInputError("model file", str(p), f"an existing file: {_EXPECTED}")
+    payload = _read_payload(p)
+    try:
+        est = _estimator(payload, p)
+        return ModelFile(estimator=est, extra=json.loads(payload["extra"]), versions=dict(payload["versions"]),
+                         training=est._training_summary_, format_version=payload["format_version"])
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        if isinstance(exc, PhriInputError):
+            raise
+        raise PhriInputError("model file", str(p), f"{_EXPECTED} ({type(exc).__name__}: {exc})"[:300]) from None
 
 
 class _WithSoftmax(nn.Module):
