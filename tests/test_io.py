@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from phri import PhriInputError, Recording
-from phri.io import read_csv, read_recording, read_windows, write_recording, write_windows
+from phri.io import (
+    read_csv,
+    read_recording,
+    read_windows,
+    write_recording,
+    write_windows,
+)
 from phri.windows import make_windows
 
 
@@ -138,7 +144,7 @@ def test_a_killed_writers_temporary_is_removed_by_the_next_write(tmp_path, small
     import subprocess
     import sys
 
-    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True, check=True)
     pid = int(dead.stdout)                                           # a process that has ended
     stale = tmp_path / f".rec.h5.{pid}-abc123.tmp"
     stale.write_bytes(b"x" * 1000)

@@ -7,15 +7,22 @@ import pytest
 import torch
 
 from phri.errors import PhriInputError
-from phri.models import (LSTMClassifier, LSTMFCNClassifier, RawLSTMClassifier, export_onnx, load_model,
-                         onnx_max_abs_diff, save_model)
+from phri.models import (
+    LSTMClassifier,
+    LSTMFCNClassifier,
+    RawLSTMClassifier,
+    export_onnx,
+    load_model,
+    onnx_max_abs_diff,
+    save_model,
+)
 from phri.models.export import FORMAT, content_hash
 
 SMALL = {
-    LSTMClassifier: dict(hidden_size=6, dense_size=5, n_iterations=15),
-    RawLSTMClassifier: dict(hidden_size=6, dense_size=5, n_iterations=15, window_normalization="zscore",
-                            samples_per_step=2),     # 9 samples: 4 steps of 2, the oldest sample dropped
-    LSTMFCNClassifier: dict(hidden_size=4, filters=(6, 8, 6), n_iterations=15),
+    LSTMClassifier: {"hidden_size": 6, "dense_size": 5, "n_iterations": 15},
+    RawLSTMClassifier: {"hidden_size": 6, "dense_size": 5, "n_iterations": 15, "window_normalization": "zscore",
+                            "samples_per_step": 2},     # 9 samples: 4 steps of 2, the oldest sample dropped
+    LSTMFCNClassifier: {"hidden_size": 4, "filters": (6, 8, 6), "n_iterations": 15},
 }
 
 
@@ -149,7 +156,7 @@ def flip_bits_in_weights(path, out, n_flips=1, seed=0):
 
 def test_a_bit_flip_in_the_weights_is_detected(tmp_path):
     """Fails on the old code (row 12: a flipped model loaded and scored silently)."""
-    clf, X = fitted(LSTMClassifier)
+    clf, _X = fitted(LSTMClassifier)
     path = save_model(clf, tmp_path / "m.pt")
     flipped = flip_bits_in_weights(path, tmp_path / "flipped.pt")
     payload = torch.load(flipped, weights_only=True)            # still a readable, finite torch file
@@ -176,7 +183,7 @@ def test_onnx_matches_pytorch(cls, tmp_path, optional_module):
     onnx = optional_module("onnx")
     optional_module("onnxruntime")
 
-    clf, X = fitted(cls)
+    clf, _X = fitted(cls)
     path = export_onnx(clf, tmp_path / "m.onnx")
     X_new = np.random.default_rng(5).normal(0, 2, (37, 4, 9)).astype(np.float32)   # another batch size
     assert onnx_max_abs_diff(clf, path, X_new) < 1e-5

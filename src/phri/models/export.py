@@ -51,8 +51,17 @@ from phri.errors import PhriInputError
 from phri.models.classifier import NeuralClassifier
 from phri.models.registry import model_kind, model_kinds
 
-__all__ = ["ModelFile", "save_model", "load_model", "export_onnx", "onnx_max_abs_diff", "export_state_model_onnx",
-           "content_hash", "FORMAT", "FORMAT_VERSION"]
+__all__ = [
+    "FORMAT",
+    "FORMAT_VERSION",
+    "ModelFile",
+    "content_hash",
+    "export_onnx",
+    "export_state_model_onnx",
+    "load_model",
+    "onnx_max_abs_diff",
+    "save_model",
+]
 
 FORMAT = "phri.models"
 FORMAT_VERSION = 2          # 2: the file carries ``sha256`` (version 1 files load unverified, with a warning)
