@@ -9,14 +9,59 @@ from phri.grinding import simulate, window_dataset
 from phri.models import StateModel
 from phri.online import Decision, OnlineClassifier
 from phri.online.evaluate import DecisionTrace, evaluate_online, reaction_times, stream_recording, time_to_fault
+from phri.online.scoring import change_points, continuous_scores, distance_to
 
 NAMES = ("idle", "cutting_in", "deformation_release", "stable_cutting", "collaborative")
 FS = 1000.0
 
 
-def trace_of(decided: list[int], index: list[int], true: np.ndarray) -> DecisionTrace:
+def trace_of(decided: list[int], index: list[int], true: np.ndarray, latency_s=None) -> DecisionTrace:
     ds = [Decision(i / FS, i, i, "x" if k >= 0 else "fault", k, None, k < 0, k < 0, None, 0.0) for k, i in zip(decided, index)]
-    return DecisionTrace.from_decisions(ds, true, NAMES, 1e-3, 5)
+    return DecisionTrace.from_decisions(ds, true, NAMES, 1e-3, 5, latency_s=latency_s)
+
+
+def test_continuous_scores_of_a_hand_built_sequence():
+    # idle 0-199, cutting_in 200-399, collaborative 400-499, stable_cutting 500-999; one decision per 1 ms sample
+    true = np.repeat([0, 1, 4, 3], [200, 200, 100, 500])
+    decided = true.copy()
+    decided[200:220] = 0        # 20 late at the cut-in (within 50 ms of the change)
+    decided[500:540] = 4        # 40 false contacts just after the push ends (within 100 ms of it)
+    decided[800:810] = 4        # 10 false contacts far from any contact
+    decided[700] = 0            # one wrong state, far from every change
+    decided[900] = -1           # one fault: counted wrong per decision
+    index = np.arange(1000)
+    s = continuous_scores(trace_of(decided.tolist(), index.tolist(), true, latency_s=np.arange(1000) * 1e-6),
+                          true, FS)
+    assert s["per_decision_accuracy"] == pytest.approx(928 / 1000)
+    # far (>= 50 samples from 200, 400, 500): 0-150, 250-350, 450, 550-999 = 703 decisions, 12 of them wrong
+    assert s["n_decisions_away_from_transitions"] == 703
+    assert s["accuracy_away_from_transitions"] == pytest.approx(691 / 703)
+    assert (s["human_reaction_ms_p50"], s["human_reaction_ms_p95"], s["joins"], s["joins_missed"]) == (2.0, 2.0, 1, 0)
+    minutes = 700 * 1e-3 / 60                      # robot-only grinding: 200 cutting_in + 500 stable_cutting decisions
+    assert s["false_collaborative_per_min_near"] == pytest.approx(40 / minutes)
+    assert s["false_collaborative_per_min_elsewhere"] == pytest.approx(10 / minutes)
+    assert s["false_collaborative"]["per_minute"] == pytest.approx(50 / minutes)
+    assert s["per_class_recall"] == {"idle": 1.0, "cutting_in": 0.9, "deformation_release": None,
+                                     "stable_cutting": pytest.approx(448 / 500), "collaborative": 1.0}
+    assert s["decision_latency_us_p99"] == pytest.approx(np.percentile(np.arange(1000), 99))
+
+
+def test_a_short_contact_is_a_missed_join_and_unlabelled_decisions_are_not_scored():
+    true = np.repeat([0, 4, 0, -1], [100, 4, 100, 20])       # a 4 ms push: too short for 3 stable decisions at 2 ms
+    index = np.arange(0, 224, 2)
+    decided = [int(true[i]) if true[i] >= 0 else 0 for i in index]
+    s = continuous_scores(trace_of(decided, index.tolist(), true), true, FS)
+    assert s["joins"] == 1 and s["joins_missed"] == 1 and s["human_reaction_ms_p50"] is None
+    assert s["per_decision_accuracy"] == 1.0 and s["n_scored_decisions"] == 102
+    assert s["false_collaborative_per_min_elsewhere"] is None          # no robot-only grinding at all
+
+
+def test_change_points_include_episode_starts_and_distances_are_two_sided():
+    labels = np.array([0, 0, 0, 0, 0, 0])
+    assert change_points(labels).size == 0
+    assert change_points(labels, np.array([0, 0, 0, 1, 1, 1])).tolist() == [3]
+    assert distance_to(np.arange(6), np.array([3])).tolist() == [3, 2, 1, 0, 1, 2]
+    assert np.isinf(distance_to(np.arange(3), np.array([], dtype=int))).all()
 
 
 def test_reaction_time_is_the_kth_consecutive_correct_decision():
@@ -84,6 +129,14 @@ def test_evaluate_online_on_a_continuous_episode(classifier, episode):
         if row["detected"]:
             assert 0 <= row["median_ms"] <= row["p95_ms"] <= row["max_ms"]
     assert summary["time_to_fault_ms"] == {"status": 0.0}
+    # per decision, a fault is wrong; the non-fault accuracy leaves it out
+    right = (trace.label == trace.true_label) & ~trace.fault & (trace.true_label >= 0)
+    assert summary["per_decision_accuracy"] == pytest.approx(right.sum() / np.sum(trace.true_label >= 0))
+    assert summary["per_decision_accuracy"] <= summary["accuracy"]
+    assert summary["false_collaborative_per_min_near"] + summary["false_collaborative_per_min_elsewhere"] == \
+        pytest.approx(fc["per_minute"])
+    assert summary["joins_missed"] == summary["human_contact"]["missed"]
+    assert summary["decision_latency_us_p99"] >= summary["decision_latency_us_p50"] > 0
 
 
 def test_stream_recording_resets_and_repeats(classifier, episode):
@@ -92,3 +145,29 @@ def test_stream_recording_resets_and_repeats(classifier, episode):
     common, ia, ib = np.intersect1d(a.index, b.index, return_indices=True)
     assert common.size > 0.4 * a.n_decisions
     np.testing.assert_allclose(a.probabilities[ia], b.probabilities[ib], rtol=0, atol=1e-12, equal_nan=True)
+
+
+def test_evaluate_online_cli_prints_one_json_object_and_refuses_old_results_before_work(classifier, tmp_path, capsys,
+                                                                                         monkeypatch):
+    import json
+
+    from phri.cli import run
+
+    model = classifier.model.save(tmp_path / "m.pt")
+    out = tmp_path / "eval"
+    args = ["grinding", "evaluate-online", "-m", str(model), "-n", "1", "--seed", "11", "-o", str(out), "--json"]
+    assert run(args) == 0
+    printed = json.loads(capsys.readouterr().out)            # stdout holds exactly one JSON object
+    for key in ("per_decision_accuracy", "accuracy_away_from_transitions", "human_reaction_ms_p50",
+                "human_reaction_ms_p95", "joins_missed", "false_collaborative_per_min_elsewhere",
+                "false_collaborative_per_min_near", "decision_latency_us_p99"):
+        assert key in printed
+    assert printed == json.loads((out / "results.json").read_text())
+    assert (out / "timeline.png").read_bytes()[:4] == b"\x89PNG"
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("simulated before refusing the existing output")
+
+    monkeypatch.setattr("phri.cli.grinding.simulate_with_progress", no_work)
+    assert run(args) == 2
+    assert "--overwrite" in capsys.readouterr().err

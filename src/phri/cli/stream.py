@@ -166,16 +166,17 @@ def evaluate_online_cmd(
     episodes: int = typer.Option(6, "--episodes", "-n", help="Simulated passes, streamed back to back."),
     seed: int = typer.Option(1000, help="Simulator seed (use one the model was not trained on)."),
     out_dir: Path = typer.Option(..., "--out-dir", "-o", help="Folder for results.json and timeline.png."),
+    config: str | None = typer.Option(None, "--config", help="Simulator scenario (varied, paper-setup) or a "
+                                      "TOML/JSON file of GrindingConfig overrides (default: varied)."),
     stable: int = typer.Option(3, help="Consecutive correct decisions that make a reaction 'stable'."),
     timeline_s: float = typer.Option(20.0, help="Seconds of the run drawn in the timeline."),
+    as_json: bool = typer.Option(False, "--json", help="Print the results as one JSON object on stdout."),
+    overwrite: bool = typer.Option(False, help="Replace results.json and timeline.png in OUT_DIR."),
 ) -> None:
-    """Online accuracy, reaction times, false human decisions and time to fault on continuous simulated episodes."""
-    from rich.table import Table
-
+    """Every 1 ms decision scored on continuous simulated passes: accuracy, human-contact reaction, false contacts."""
     import phri
     from phri._atomic import atomic_path
-    from phri.cli.grinding import simulate_with_progress
-    from phri.grinding import GrindingConfig
+    from phri.cli.grinding import load_grinding_config, simulate_with_progress
     from phri.online import OnlineClassifier
     from phri.online.evaluate import evaluate_online
     from phri.online.timeline import plot_timeline
@@ -184,33 +185,66 @@ def evaluate_online_cmd(
         raise PhriInputError("--episodes", episodes, "a positive whole number")
     if stable < 1:
         raise PhriInputError("--stable", stable, "a positive whole number of decisions")
+    if not timeline_s > 0:
+        raise PhriInputError("--timeline-s", timeline_s, "a positive number of seconds")
     if not model.exists():
         raise PhriInputError("--model", str(model), "an existing model file")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    outputs = (out_dir / "results.json", out_dir / "timeline.png")
+    if not overwrite and (existing := [str(p) for p in outputs if p.exists()]):
+        raise PhriInputError("--out-dir", str(out_dir), f"a folder without {existing} (or --overwrite)")
+    grinding = load_grinding_config(config)
     clf = OnlineClassifier(model)
-    rec = simulate_with_progress(GrindingConfig(), episodes, seed)
+    rec = simulate_with_progress(grinding, episodes, seed)
     start = time.perf_counter()
     with console.status("streaming the episodes through the online classifier"):
         summary, trace = evaluate_online(clf, rec, stable_decisions=stable)
-    summary = {"config": {"model": str(model), "episodes": episodes, "seed": seed, "stable_decisions": stable,
-                          "hop_samples": clf.hop_samples, "window_samples": clf.n_timesteps, "path": clf.path_.name,
+    summary = {"config": {"model": str(model), "episodes": episodes, "seed": seed, "scenario": config or "varied",
+                          "stable_decisions": stable, "hop_samples": clf.hop_samples, "window_samples": clf.n_timesteps,
+                          "path": clf.path_.name,
                           "fault_config": {"stale_after_s": clf.fault_config.stale_after_s,
                                            "recovery_samples": clf.fault_config.recovery_samples}},
                "versions": {"phri": phri.__version__, "numpy": np.__version__},
                "timing_s": time.perf_counter() - start, **summary}
-    with atomic_path(out_dir / "results.json", overwrite=True) as tmp:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with atomic_path(outputs[0], overwrite=True) as tmp:
         tmp.write_text(json.dumps(summary, indent=2))
-    plot_timeline(trace, out_dir / "timeline.png", seconds=timeline_s, title=f"{model.name} on {episodes} episodes, seed {seed}")
-    table = Table(title=f"online evaluation: {episodes} continuous episodes, seed {seed}")
-    for col in ("transition", "n", "missed", "median ms", "p95 ms"):
-        table.add_column(col, justify="right" if col != "transition" else "left")
-    fmt = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
+    plot_timeline(trace, outputs[1], seconds=timeline_s, overwrite=True,
+                  title=f"{model.name} on {episodes} episodes ({config or 'varied'}), seed {seed}")
+    if as_json:
+        typer.echo(json.dumps(summary))
+    else:
+        console.print(_online_scores_table(summary, f"online evaluation: {episodes} continuous episodes "
+                                                    f"({config or 'varied'}), seed {seed}"))
+    console.print(f"wrote {outputs[0]} and {outputs[1]}")
+
+
+def _online_scores_table(summary: dict, title: str):
+    from rich.table import Table
+
+    def pct(v):
+        return "-" if v is None else f"{100 * v:.1f} %"
+
+    def num(v, unit=""):
+        return "-" if v is None else f"{v:.1f}{unit}"
+
+    table = Table(title=title)
+    table.add_column("measure")
+    table.add_column("value", justify="right")
+    table.add_row("per-decision accuracy (every decision; a fault is wrong)", pct(summary["per_decision_accuracy"]))
+    table.add_row(f"  >= {summary['away_from_transitions_ms']:g} ms from any true change",
+                  pct(summary["accuracy_away_from_transitions"]))
+    table.add_row("  non-fault decisions (coverage)", f"{pct(summary['accuracy'])} ({pct(summary['coverage'])})")
+    table.add_row("human contact: reaction p50 / p95",
+                  f"{num(summary['human_reaction_ms_p50'])} / {num(summary['human_reaction_ms_p95'], ' ms')}")
+    table.add_row("  joins missed", f"{summary['joins_missed']} of {summary['joins']}")
+    table.add_row("false collaborative / min of robot-only grinding: near a contact / elsewhere",
+                  f"{num(summary['false_collaborative_per_min_near'])} / "
+                  f"{num(summary['false_collaborative_per_min_elsewhere'])}")
+    table.add_row("recall per state", ", ".join(f"{k} {pct(v)}" for k, v in summary["per_class_recall"].items()))
+    table.add_row("decision latency p50 / p99 (whole update, this host)",
+                  f"{num(summary['decision_latency_us_p50'])} / {num(summary['decision_latency_us_p99'], ' us')}")
     for key, row in summary["reaction_time"].items():
-        table.add_row(key, str(row["n"]), str(row["missed"]), fmt(row["median_ms"]), fmt(row["p95_ms"]))
-    console.print(table)
-    fc = summary["false_collaborative"]
-    console.print(f"accuracy per decision {100 * (summary['accuracy'] or 0):.1f} % (coverage {100 * (summary['coverage'] or 0):.1f} %); "
-                  f"false collaborative {fmt(fc['per_minute'])} decisions / min of robot-only grinding "
-                  f"({fmt(fc['episodes_per_minute'])} episodes / min); time to fault "
-                  + ", ".join(f"{k} {fmt(v)} ms" for k, v in summary["time_to_fault_ms"].items()))
-    console.print(f"wrote {out_dir / 'results.json'} and {out_dir / 'timeline.png'}")
+        table.add_row(f"  reaction {key} (n {row['n']}, missed {row['missed']})",
+                      f"{num(row['median_ms'])} / {num(row['p95_ms'], ' ms')}")
+    table.add_row("time to fault", ", ".join(f"{k} {num(v)} ms" for k, v in summary["time_to_fault_ms"].items()))
+    return table

@@ -1,49 +1,53 @@
-"""The online classifier on continuous episodes: accuracy, reaction time, false human decisions, time to fault.
+"""The online classifier on continuous episodes: every 1 ms decision scored, reaction times, time to fault.
 
 A labelled recording is streamed through an :class:`~phri.online.OnlineClassifier`
 in blocks (:func:`stream_recording`) - the episodes back to back, as one
 continuous stream, not pre-cut windows - and each decision is scored against the
-label of its newest sample (:class:`DecisionTrace`). :func:`evaluate_online` reports:
-
-accuracy
-    of the non-fault decisions whose newest sample is labelled (``coverage``: the
-    fraction of labelled decisions that are not faults).
-reaction time
-    for each true state change ``a -> b`` (consecutive labelled runs; the change
-    is at the first sample labelled ``b``), the time from that sample to the
-    first *stable* correct decision: the ``stable_decisions``-th of that many
-    consecutive decisions ``b`` inside the run. A run that ends first is *missed*.
-    Median and p95 per transition type, over the detected ones.
-false collaborative
-    decisions ``collaborative`` while the newest sample is robot-only grinding
-    (``cutting_in``, ``deformation_release``, ``stable_cutting``), per minute of
-    such decisions; and the number of such episodes of one or more in a row.
-time to fault
-    :func:`time_to_fault` injects a sensor failure and measures the time from it to
-    the first fault decision.
+label of its newest sample (:class:`DecisionTrace`). :func:`evaluate_online` reports
+the continuous scores of :mod:`phri.online.scoring` (per-decision accuracy, accuracy
+away from transitions, human-contact reaction and missed joins, false
+``collaborative`` near a contact and elsewhere, per-class recall, reaction times per
+transition), the decision latency, and the time to fault: :func:`time_to_fault`
+injects a sensor failure and measures the time from it to the first fault decision.
 
 Blocks get ``receive_time_s`` equal to their newest sample's time: the host clock
-is simulated, so the results do not depend on the machine's speed.
+is simulated, so the scores do not depend on the machine's speed. The decision
+latency is the one thing measured on the host: the wall time of the
+``OnlineClassifier.update`` call that produced each decision (fault monitor,
+features, model), on whatever core the process runs.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Iterator, Sequence
 
 import numpy as np
 
 from phri.models.metrics import classification_scores
 from phri.online.classifier import OnlineClassifier
+from phri.online.scoring import (
+    GRINDING_ONLY,
+    continuous_scores,
+    human_contact_summary,
+    reaction_times,
+)
 from phri.recording import UNLABELLED, WRENCH_CHANNELS, Recording
 from phri.sensors.base import SampleBlock
 
-__all__ = ["DecisionTrace", "stream_recording", "evaluate_online", "reaction_times", "time_to_fault", "FAILURES",
-           "human_contact_summary",
-           "GRINDING_ONLY"]
+__all__ = [
+    "FAILURES",
+    "GRINDING_ONLY",
+    "DecisionTrace",
+    "evaluate_online",
+    "human_contact_summary",
+    "reaction_times",
+    "stream_recording",
+    "time_to_fault",
+]
 
 FAILURES = ("nan", "saturation", "status", "sequence_gap", "stale")
-GRINDING_ONLY = ("cutting_in", "deformation_release", "stable_cutting")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -69,13 +73,14 @@ class DecisionTrace:
     fault: np.ndarray
     probabilities: np.ndarray  # (n, n_classes); NaN on faults
     true_label: np.ndarray
-    latency_s: np.ndarray
+    latency_s: np.ndarray       # host seconds from a sample's arrival to its decision (see stream_recording)
     label_names: tuple[str, ...]
     hop_s: float
 
     @classmethod
     def from_decisions(cls, decisions: Sequence, true_labels: np.ndarray | None, label_names: Sequence[str],
-                       hop_s: float, n_classes: int) -> DecisionTrace:
+                       hop_s: float, n_classes: int, latency_s: np.ndarray | None = None) -> DecisionTrace:
+        """``latency_s`` (one per decision) replaces the decisions' own ``latency_s`` when given."""
         n = len(decisions)
         index = np.fromiter((d.index for d in decisions), np.int64, n)
         probs = np.full((n, n_classes), np.nan)
@@ -86,7 +91,8 @@ class DecisionTrace:
         return cls(time_s=np.fromiter((d.time_s for d in decisions), float, n), index=index,
                    label=np.fromiter((d.label for d in decisions), np.int64, n),
                    fault=np.fromiter((d.fault for d in decisions), bool, n), probabilities=probs, true_label=true,
-                   latency_s=np.fromiter((d.latency_s for d in decisions), float, n), label_names=tuple(label_names),
+                   latency_s=(np.fromiter((d.latency_s for d in decisions), float, n) if latency_s is None
+                              else np.asarray(latency_s, dtype=float)), label_names=tuple(label_names),
                    hop_s=float(hop_s))
 
     @property
@@ -110,81 +116,22 @@ def _blocks(time_s, wrench, sequence, status, block_size: int) -> Iterator[Sampl
 
 
 def stream_recording(classifier: OnlineClassifier, recording: Recording, *, block_size: int = 7) -> DecisionTrace:
-    """Stream ``recording`` (its episodes back to back) through ``classifier`` (reset first) in blocks."""
-    classifier.reset()
-    decisions = []
-    for block in _blocks(*_arrays(recording), block_size):
-        decisions.extend(classifier.update(block))
-    return DecisionTrace.from_decisions(decisions, recording.labels, recording.label_names or classifier.label_names_,
-                                        classifier.hop_s, len(classifier.classes_))
+    """Stream ``recording`` (its episodes back to back) through ``classifier`` (reset first) in blocks.
 
-
-def _runs(labels: np.ndarray) -> list[tuple[int, int, int]]:
-    """(label, start, stop) of each run of one label, unlabelled runs left out."""
-    if labels.size == 0:
-        return []
-    edges = np.flatnonzero(np.diff(labels)) + 1
-    starts = np.concatenate([[0], edges])
-    stops = np.concatenate([edges, [labels.size]])
-    return [(int(labels[a]), int(a), int(b)) for a, b in zip(starts, stops) if labels[a] != UNLABELLED]
-
-
-def _percentile(x: list[float], q: float) -> float | None:
-    return float(np.percentile(x, q)) if x else None
-
-
-def reaction_times(trace: DecisionTrace, labels: np.ndarray, sample_rate_hz: float, *,
-                   stable_decisions: int = 3) -> dict[str, dict]:
-    """Per transition type ``"a->b"``: n, detected, missed, median/p95/max reaction time and every time, in ms.
-
-    See the module docstring for the definitions.
+    Each decision's ``latency_s`` in the trace is the wall time of the ``update`` call that
+    produced it (the block's samples in, its decisions out): with the simulated host
+    clock, the classifier's own latency (arrival to decision) would be meaningless.
     """
-    k = int(stable_decisions)
-    runs = _runs(np.asarray(labels))
-    names = trace.label_names
-    out: dict[str, dict] = {}
-    times: dict[str, list[float]] = {}
-    for (a, _, _), (b, start, stop) in zip(runs[:-1], runs[1:]):
-        if a == b:
-            continue
-        key = f"{names[a]}->{names[b]}"
-        lo, hi = np.searchsorted(trace.index, [start, stop])
-        hit = trace.label[lo:hi] == b
-        streak = np.convolve(hit.astype(np.int64), np.ones(k, np.int64), "full")[:hit.size] if hit.size else hit
-        first = np.flatnonzero(streak >= k)
-        out.setdefault(key, {"n": 0, "missed": 0})
-        out[key]["n"] += 1
-        if first.size:
-            times.setdefault(key, []).append(1e3 * (trace.index[lo + first[0]] - start) / sample_rate_hz)
-        else:
-            out[key]["missed"] += 1
-    for key, row in out.items():
-        ms = times.get(key, [])
-        row.update(detected=len(ms), median_ms=_percentile(ms, 50), p95_ms=_percentile(ms, 95),
-                   max_ms=max(ms) if ms else None, times_ms=ms)
-    return dict(sorted(out.items()))
-
-
-def human_contact_summary(reaction: dict) -> dict:
-    """Reaction times into ``collaborative`` (human contact), pooled over the states it came from."""
-    rows = {k: v for k, v in reaction.items() if k.endswith("->collaborative")}
-    times = [t for r in rows.values() for t in r.get("times_ms", [])]
-    return {"n": sum(r["n"] for r in rows.values()), "missed": sum(r["missed"] for r in rows.values()),
-            "detected": len(times), "median_ms": float(np.median(times)) if times else None,
-            "p95_ms": float(np.percentile(times, 95)) if times else None,
-            "within_10ms": float(np.mean(np.array(times) <= 10.0)) if times else None}
-
-
-def _false_collaborative(trace: DecisionTrace) -> dict:
-    names = trace.label_names
-    grinding = np.isin(trace.true_label, [names.index(n) for n in GRINDING_ONLY if n in names])
-    collab = names.index("collaborative") if "collaborative" in names else -2
-    false = grinding & (trace.label == collab)
-    minutes = grinding.sum() * trace.hop_s / 60.0
-    onsets = int(np.count_nonzero(false[1:] & ~false[:-1]) + (false[0] if false.size else 0))
-    return {"decisions": int(false.sum()), "episodes": onsets, "robot_only_minutes": float(minutes),
-            "per_minute": float(false.sum() / minutes) if minutes else None,
-            "episodes_per_minute": float(onsets / minutes) if minutes else None}
+    classifier.reset()
+    decisions, latency = [], []
+    for block in _blocks(*_arrays(recording), block_size):
+        t0 = time.perf_counter()
+        new = classifier.update(block)
+        dt = time.perf_counter() - t0
+        decisions.extend(new)
+        latency.extend([dt] * len(new))
+    return DecisionTrace.from_decisions(decisions, recording.labels, recording.label_names or classifier.label_names_,
+                                        classifier.hop_s, len(classifier.classes_), latency_s=np.array(latency))
 
 
 def time_to_fault(classifier: OnlineClassifier, recording: Recording, failure: str, *, at_s: float | None = None,
@@ -200,7 +147,7 @@ def time_to_fault(classifier: OnlineClassifier, recording: Recording, failure: s
         from phri.errors import PhriInputError
         raise PhriInputError("failure", failure, f"one of {list(FAILURES)}")
     classifier.reset()
-    at = recording.n_samples // 2 if at_s is None else int(round(at_s * recording.sample_rate_hz))
+    at = recording.n_samples // 2 if at_s is None else round(at_s * recording.sample_rate_hz)
     t, w, seq, st = _arrays(recording)
     warm = max(0, at - 4 * classifier.fault_config.recovery_samples)  # enough clean stream before the failure
     t, w, seq, st = t[warm:], w[warm:], seq[warm:], st[warm:]
@@ -233,32 +180,35 @@ def time_to_fault(classifier: OnlineClassifier, recording: Recording, failure: s
 
 
 def evaluate_online(classifier: OnlineClassifier, recording: Recording, *, stable_decisions: int = 3,
-                    block_size: int = 7, failures: Sequence[str] = FAILURES) -> tuple[dict, DecisionTrace]:
+                    block_size: int = 7, failures: Sequence[str] = FAILURES, away_ms: float = 50.0,
+                    near_ms: float = 100.0) -> tuple[dict, DecisionTrace]:
     """All the measures of the module docstring on ``recording``; returns ``(summary, trace)``.
 
-    ``summary`` is JSON-ready.
+    ``summary`` is JSON-ready: the keys of :func:`phri.online.scoring.continuous_scores`
+    (``per_decision_accuracy``, ``accuracy_away_from_transitions``, ``human_reaction_ms_p50``,
+    ``human_reaction_ms_p95``, ``joins_missed``, ``false_collaborative_per_min_elsewhere``,
+    ``false_collaborative_per_min_near``, ``decision_latency_us_p99``, ...), plus ``accuracy``
+    over the non-fault decisions with its ``coverage``, and ``time_to_fault_ms``.
     """
     trace = stream_recording(classifier, recording, block_size=block_size)
-    reaction = reaction_times(trace, recording.labels, recording.sample_rate_hz, stable_decisions=stable_decisions)
+    scores = continuous_scores(trace, recording.labels, recording.sample_rate_hz, episode=recording.episode,
+                               stable_decisions=stable_decisions, away_ms=away_ms, near_ms=near_ms)
     labelled = (trace.true_label != UNLABELLED)
     scored = labelled & ~trace.fault
-    scores = classification_scores(trace.true_label[scored], trace.label[scored], trace.label_names)
-    per_state = {name: c["recall"] if c["support"] else None for name, c in scores["per_class"].items()}
+    non_fault = classification_scores(trace.true_label[scored], trace.label[scored], trace.label_names)
     summary = {
+        **scores,
         "n_decisions": trace.n_decisions,
         "decision_rate_hz": 1.0 / trace.hop_s,
-        "accuracy": scores["accuracy"],
-        "accuracy_per_state": per_state,
+        "accuracy": non_fault["accuracy"],
+        "accuracy_per_state": {name: c["recall"] if c["support"] else None for name, c in non_fault["per_class"].items()},
         "coverage": float(scored.sum() / labelled.sum()) if labelled.any() else None,
         "fault_decisions": int(trace.fault.sum()),
         "stable_decisions": int(stable_decisions),
-        "reaction_time": reaction,
-        "human_contact": human_contact_summary(reaction),
-        "false_collaborative": _false_collaborative(trace),
         "time_to_fault_ms": {f: _ms(time_to_fault(classifier, recording, f, block_size=block_size)) for f in failures},
         "n_samples": int(recording.n_samples),
         "duration_s": float(recording.duration_s),
-        "n_episodes": int(len(recording.episodes)),
+        "n_episodes": len(recording.episodes),
     }
     classifier.reset()
     return summary, trace
