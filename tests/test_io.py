@@ -165,3 +165,53 @@ def test_writing_onto_a_folder_is_a_clear_error(tmp_path, small_recording, overw
     with pytest.raises(PhriInputError, match="folder"):
         write_recording(small_recording, tmp_path / "out.h5", overwrite=overwrite)
     assert (tmp_path / "out.h5").is_dir() and list(tmp_path.iterdir()) == [tmp_path / "out.h5"]
+
+
+def flip_bit_at(path, needle: bytes, out, bit=0):
+    """A copy of ``path`` with one bit flipped in the first occurrence of ``needle`` (raw file bytes)."""
+    data = bytearray(path.read_bytes())
+    i = bytes(data).find(needle)
+    assert i >= 0, "the value is stored verbatim in the file"
+    data[i] ^= 1 << bit
+    out.write_bytes(bytes(data))
+    return out
+
+
+def test_a_bit_flip_in_a_recordings_arrays_or_attributes_is_a_clear_error(tmp_path):
+    """Fails on the old code (row 12: a flipped HDF5 recording was read without complaint)."""
+    samples = np.arange(600, dtype=np.float64).reshape(100, 6) + 0.25
+    rec = Recording(samples, 7000.0, ["fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm"])
+    path = write_recording(rec, tmp_path / "rec.h5")
+    import struct
+
+    in_samples = flip_bit_at(path, struct.pack("<d", 300.25), tmp_path / "a.h5")       # still finite: 300.25000...01
+    with pytest.raises(PhriInputError, match="samples.*damaged"):
+        read_recording(in_samples)
+    in_attrs = flip_bit_at(path, b'"tx_nm"', tmp_path / "b.h5", bit=1)                 # a channel renamed
+    with pytest.raises(PhriInputError, match="attrs_sha256"):
+        read_recording(in_attrs)
+    assert read_recording(path).equals(rec)
+
+
+def test_a_bit_flip_in_a_window_file_is_a_clear_error(tmp_path, small_recording):
+    import struct
+
+    ws = make_windows(small_recording, 1.0)
+    path = write_windows(ws, tmp_path / "w.h5")
+    value = np.float32(ws.X[3, 2, 4])
+    flipped = flip_bit_at(path, struct.pack("<f", value), tmp_path / "f.h5")
+    with pytest.raises(PhriInputError, match="damaged"):
+        read_windows(flipped)
+
+
+def test_a_version_1_recording_without_checksums_still_loads(tmp_path, small_recording):
+    path = tmp_path / "old.h5"
+    with h5py.File(path, "w") as f:                                   # the layout phri wrote before checksums
+        f.attrs.update({"format": "phri.recording", "format_version": 1, "sample_rate_hz": 7000.0,
+                        "channels": json.dumps(list(small_recording.channels)),
+                        "units": json.dumps(list(small_recording.units)),
+                        "label_names": json.dumps(list(small_recording.label_names)),
+                        "metadata": json.dumps(dict(small_recording.metadata))})
+        for name in ("samples", "time_s", "episode", "labels"):
+            f.create_dataset(name, data=getattr(small_recording, name))
+    assert read_recording(path).equals(small_recording)

@@ -12,10 +12,19 @@ Window-set layout (``format = "phri.windows"``)::
 
     /X float32 (n_windows, n_channels, n_timesteps), /y, /episode, /start int64 (n_windows,)
     attrs: format, format_version, sample_rate_hz, window_ms, channels, units, label_names, metadata (JSON)
+
+Integrity (format version 2): every dataset is written with HDF5's Fletcher32
+checksum filter, which HDF5 verifies on every read, and the attributes carry
+``attrs_sha256``, a SHA-256 of all other attributes (:func:`seal`).
+:func:`open_phri_file` checks the attribute hash and that every dataset has the
+filter; :func:`dataset` turns a failed checksum into a :class:`PhriInputError`.
+A bit flip anywhere in the arrays or the attributes is a clear error, never a
+silently different recording. Files of version 1 (no checksums) still load.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from pathlib import Path
@@ -29,9 +38,40 @@ from phri.errors import PhriInputError
 from phri.recording import Recording
 from phri.windows import WindowSet
 
-__all__ = ["read_hdf5", "write_hdf5", "read_windows", "write_windows", "open_phri_file", "json_attr", "dataset"]
+__all__ = ["dataset", "json_attr", "open_phri_file", "read_hdf5", "read_windows", "seal", "write_dataset", "write_hdf5",
+           "write_windows"]
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2          # 2: Fletcher32 on every dataset and ``attrs_sha256`` (version 1 files load unverified)
+_ATTRS_HASH = "attrs_sha256"
+
+
+def _attrs_digest(f: h5py.File) -> str:
+    """SHA-256 of every attribute of ``f`` but the hash itself, by name, in name order."""
+    h = hashlib.sha256()
+    for name in sorted(k for k in f.attrs if k != _ATTRS_HASH):
+        value = f.attrs[name]
+        value = value.tolist() if isinstance(value, np.ndarray) else value.item() if isinstance(value, np.generic) else value
+        h.update(f"{name}\0{value!r}\0".encode())
+    return h.hexdigest()
+
+
+def write_dataset(f: h5py.File, name: str, data: np.ndarray) -> h5py.Dataset:
+    """A chunked dataset with HDF5's Fletcher32 checksum (verified by HDF5 on every read)."""
+    return f.create_dataset(name, data=data, chunks=True, fletcher32=True)
+
+
+def seal(f: h5py.File) -> None:
+    """Store the hash of ``f``'s attributes (call last, after every attribute is written)."""
+    f.attrs[_ATTRS_HASH] = _attrs_digest(f)
+
+
+def _verify(f: h5py.File, path: Path) -> None:
+    damaged = f"an undamaged phri file (it was changed after phri wrote it, or a bit flipped) ({path})"
+    if f.attrs.get(_ATTRS_HASH) != _attrs_digest(f):
+        raise PhriInputError("attrs_sha256", f.attrs.get(_ATTRS_HASH), f"the hash of the file's attributes: {damaged}")
+    for name, obj in f.items():
+        if isinstance(obj, h5py.Dataset) and not obj.fletcher32:
+            raise PhriInputError(name, "a dataset without its Fletcher32 checksum", damaged)
 
 
 def open_phri_file(path: str | os.PathLike, expected_format: str, *, hint: str = "") -> h5py.File:
@@ -51,10 +91,17 @@ def open_phri_file(path: str | os.PathLike, expected_format: str, *, hint: str =
     if fmt != expected_format:
         f.close()
         raise PhriInputError("format", fmt, f"{expected_format!r} in the file's attributes ({p}){hint}")
-    version = int(f.attrs.get("format_version", -1))
-    if version > FORMAT_VERSION:
+    try:
+        version = int(f.attrs.get("format_version", -1))
+        if version > FORMAT_VERSION:
+            raise PhriInputError("format_version", version, f"at most {FORMAT_VERSION} (file written by a newer phri)")
+        if version >= 2:
+            _verify(f, p)
+    except (PhriInputError, TypeError, ValueError, OSError) as exc:
         f.close()
-        raise PhriInputError("format_version", version, f"at most {FORMAT_VERSION} (file written by a newer phri)")
+        if isinstance(exc, PhriInputError):
+            raise
+        raise PhriInputError("format_version", repr(exc)[:80], f"a whole number in a phri file ({p})") from None
     return f
 
 
@@ -68,9 +115,12 @@ def json_attr(f: h5py.File, name: str, path: Any) -> Any:
 
 def dataset(f: h5py.File, name: str, path: Any) -> np.ndarray:
     """A whole dataset; a missing one is a :class:`PhriInputError`."""
-    if name not in f:
+    if name not in f or not isinstance(f[name], h5py.Dataset):
         raise PhriInputError(name, None, f"a dataset /{name} in {path}")
-    return f[name][()]
+    try:
+        return f[name][()]
+    except OSError as exc:  # Fletcher32 mismatch, or a truncated file
+        raise PhriInputError(name, str(path), f"a dataset /{name} that matches its checksum: the file is damaged ({exc})") from None
 
 
 def write_hdf5(recording: Recording, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
@@ -84,11 +134,12 @@ def write_hdf5(recording: Recording, path: str | os.PathLike, *, overwrite: bool
             f.attrs["units"] = json.dumps(list(recording.units))
             f.attrs["label_names"] = json.dumps(None if recording.label_names is None else list(recording.label_names))
             f.attrs["metadata"] = json.dumps(dict(recording.metadata))
-            f.create_dataset("samples", data=recording.samples, chunks=True)
-            f.create_dataset("time_s", data=recording.time_s, chunks=True)
-            f.create_dataset("episode", data=recording.episode, chunks=True)
+            write_dataset(f, "samples", recording.samples)
+            write_dataset(f, "time_s", recording.time_s)
+            write_dataset(f, "episode", recording.episode)
             if recording.labels is not None:
-                f.create_dataset("labels", data=recording.labels, chunks=True)
+                write_dataset(f, "labels", recording.labels)
+            seal(f)
     return Path(path)
 
 
@@ -103,12 +154,14 @@ def read_hdf5(path: str | os.PathLike) -> Recording:
                 units=tuple(json_attr(f, "units", path)),
                 time_s=dataset(f, "time_s", path),
                 episode=dataset(f, "episode", path),
-                labels=f["labels"][()] if "labels" in f else None,
+                labels=dataset(f, "labels", path) if "labels" in f else None,
                 label_names=None if (names := json_attr(f, "label_names", path)) is None else tuple(names),
                 metadata=json_attr(f, "metadata", path),
             )
-        except (KeyError, OSError) as exc:
-            raise PhriInputError("path", str(path), f"a complete phri recording file ({exc})") from exc
+        except PhriInputError:
+            raise
+        except (KeyError, OSError, TypeError, ValueError) as exc:
+            raise PhriInputError("path", str(path), f"a complete phri recording file ({type(exc).__name__}: {exc})") from None
 
 
 def write_windows(windows: WindowSet, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
@@ -123,9 +176,10 @@ def write_windows(windows: WindowSet, path: str | os.PathLike, *, overwrite: boo
             f.attrs["units"] = json.dumps(list(windows.units))
             f.attrs["label_names"] = json.dumps(None if windows.label_names is None else list(windows.label_names))
             f.attrs["metadata"] = json.dumps(dict(windows.metadata))
-            f.create_dataset("X", data=windows.X)
+            write_dataset(f, "X", windows.X)
             for name in ("y", "episode", "start"):
-                f.create_dataset(name, data=getattr(windows, name))
+                write_dataset(f, name, getattr(windows, name))
+            seal(f)
     return Path(path)
 
 
@@ -142,5 +196,7 @@ def read_windows(path: str | os.PathLike) -> WindowSet:
                 channels=tuple(json_attr(f, "channels", path)), units=tuple(json_attr(f, "units", path)),
                 label_names=None if names is None else tuple(names), sample_rate_hz=float(f.attrs["sample_rate_hz"]),
                 window_ms=float(f.attrs["window_ms"]), metadata=json_attr(f, "metadata", path))
-        except (KeyError, OSError) as exc:
-            raise PhriInputError("path", str(path), f"a complete phri window file ({exc})") from exc
+        except PhriInputError:
+            raise
+        except (KeyError, OSError, TypeError, ValueError) as exc:
+            raise PhriInputError("path", str(path), f"a complete phri window file ({type(exc).__name__}: {exc})") from None
