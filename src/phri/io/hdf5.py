@@ -125,21 +125,20 @@ def dataset(f: h5py.File, name: str, path: Any) -> np.ndarray:
 
 def write_hdf5(recording: Recording, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
     """Write ``recording`` to ``path`` (atomic; refuses to replace a file unless ``overwrite``)."""
-    with atomic_path(path, overwrite=overwrite) as tmp:
-        with h5py.File(tmp, "w") as f:
-            f.attrs["format"] = "phri.recording"
-            f.attrs["format_version"] = FORMAT_VERSION
-            f.attrs["sample_rate_hz"] = recording.sample_rate_hz
-            f.attrs["channels"] = json.dumps(list(recording.channels))
-            f.attrs["units"] = json.dumps(list(recording.units))
-            f.attrs["label_names"] = json.dumps(None if recording.label_names is None else list(recording.label_names))
-            f.attrs["metadata"] = json.dumps(dict(recording.metadata))
-            write_dataset(f, "samples", recording.samples)
-            write_dataset(f, "time_s", recording.time_s)
-            write_dataset(f, "episode", recording.episode)
-            if recording.labels is not None:
-                write_dataset(f, "labels", recording.labels)
-            seal(f)
+    with atomic_path(path, overwrite=overwrite) as tmp, h5py.File(tmp, "w") as f:
+        f.attrs["format"] = "phri.recording"
+        f.attrs["format_version"] = FORMAT_VERSION
+        f.attrs["sample_rate_hz"] = recording.sample_rate_hz
+        f.attrs["channels"] = json.dumps(list(recording.channels))
+        f.attrs["units"] = json.dumps(list(recording.units))
+        f.attrs["label_names"] = json.dumps(None if recording.label_names is None else list(recording.label_names))
+        f.attrs["metadata"] = json.dumps(dict(recording.metadata))
+        write_dataset(f, "samples", recording.samples)
+        write_dataset(f, "time_s", recording.time_s)
+        write_dataset(f, "episode", recording.episode)
+        if recording.labels is not None:
+            write_dataset(f, "labels", recording.labels)
+        seal(f)
     return Path(path)
 
 
@@ -166,20 +165,19 @@ def read_hdf5(path: str | os.PathLike) -> Recording:
 
 def write_windows(windows: WindowSet, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
     """Write a window set to HDF5 (atomic)."""
-    with atomic_path(path, overwrite=overwrite) as tmp:
-        with h5py.File(tmp, "w") as f:
-            f.attrs["format"] = "phri.windows"
-            f.attrs["format_version"] = FORMAT_VERSION
-            f.attrs["sample_rate_hz"] = windows.sample_rate_hz
-            f.attrs["window_ms"] = windows.window_ms
-            f.attrs["channels"] = json.dumps(list(windows.channels))
-            f.attrs["units"] = json.dumps(list(windows.units))
-            f.attrs["label_names"] = json.dumps(None if windows.label_names is None else list(windows.label_names))
-            f.attrs["metadata"] = json.dumps(dict(windows.metadata))
-            write_dataset(f, "X", windows.X)
-            for name in ("y", "episode", "start"):
-                write_dataset(f, name, getattr(windows, name))
-            seal(f)
+    with atomic_path(path, overwrite=overwrite) as tmp, h5py.File(tmp, "w") as f:
+        f.attrs["format"] = "phri.windows"
+        f.attrs["format_version"] = FORMAT_VERSION
+        f.attrs["sample_rate_hz"] = windows.sample_rate_hz
+        f.attrs["window_ms"] = windows.window_ms
+        f.attrs["channels"] = json.dumps(list(windows.channels))
+        f.attrs["units"] = json.dumps(list(windows.units))
+        f.attrs["label_names"] = json.dumps(None if windows.label_names is None else list(windows.label_names))
+        f.attrs["metadata"] = json.dumps(dict(windows.metadata))
+        write_dataset(f, "X", windows.X)
+        for name in ("y", "episode", "start"):
+            write_dataset(f, name, getattr(windows, name))
+        seal(f)
     return Path(path)
 
 
