@@ -95,7 +95,7 @@ def test_corrupt_and_wrong_files(tmp_path, small_recording):
 def test_nan_in_file_is_rejected(tmp_path):
     path = tmp_path / "nan.csv"
     path.write_text("time_s,fz_n\n0.0,1.0\n0.001,nan\n")
-    with pytest.raises(PhriInputError, match=r"samples\[1, 0\].*finite"):
+    with pytest.raises(PhriInputError, match=r"fz_n \(row 2 of nan.csv\).*finite"):
         read_csv(path)
 
 
@@ -215,3 +215,17 @@ def test_a_version_1_recording_without_checksums_still_loads(tmp_path, small_rec
         for name in ("samples", "time_s", "episode", "labels"):
             f.create_dataset(name, data=getattr(small_recording, name))
     assert read_recording(path).equals(small_recording)
+
+
+@pytest.mark.parametrize("cell", ["1e300", "-1e39", "nan", "inf", "-Infinity"])
+def test_a_non_finite_or_overflowing_csv_cell_names_its_row_and_column(tmp_path, cell):
+    """Fails on the old code (row 14: 1e300 was accepted here and reported later as "NaN/inf", the row not named)."""
+    path = tmp_path / "r.csv"
+    path.write_text("time_s,fx_n,fz_n\n0.0,1,2\n0.001,3,4\n0.002,5," + cell + "\n0.003,7,8\n")
+    with pytest.raises(PhriInputError, match=r"fz_n \(row 3 of r.csv\)"):
+        read_csv(path)
+
+
+def test_a_huge_value_is_refused_by_the_recording_itself():
+    with pytest.raises(PhriInputError, match=r"samples\[1, 0\].*overflow"):
+        Recording(np.array([[0.0], [1e300]]), 100.0, ["fz_n"])

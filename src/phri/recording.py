@@ -20,7 +20,11 @@ import numpy as np
 
 from phri.errors import PhriInputError
 
-__all__ = ["Recording", "WRENCH_CHANNELS", "WRENCH_UNITS", "UNLABELLED", "unit_of"]
+__all__ = ["MAX_ABS_VALUE", "UNLABELLED", "WRENCH_CHANNELS", "WRENCH_UNITS", "Recording", "first_bad_value", "unit_of"]
+
+#: The largest magnitude a sample may have: float32's, since windows, features and networks compute in float32
+#: (a larger value would become ``inf`` there).
+MAX_ABS_VALUE = float(np.finfo(np.float32).max)
 
 WRENCH_CHANNELS: tuple[str, ...] = ("fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm")
 WRENCH_UNITS: tuple[str, ...] = ("N", "N", "N", "N*m", "N*m", "N*m")
@@ -32,6 +36,18 @@ _SUFFIX_UNITS = {
     "_n": "N", "_nm": "N*m", "_m": "m", "_m_per_s": "m/s", "_m_per_s2": "m/s^2",
     "_rad": "rad", "_rad_per_s": "rad/s", "_s": "s", "_v": "V", "_a": "A",
 }
+
+
+def first_bad_value(values: np.ndarray) -> tuple[int, ...] | None:
+    """Index of the first value that is NaN, infinite or beyond ``MAX_ABS_VALUE`` (``None`` when all are fine).
+
+    >>> first_bad_value(np.array([[1.0, 2.0], [1e300, 0.0]])), first_bad_value(np.zeros(3))
+    ((1, 0), None)
+    """
+    ok = np.isfinite(values) & (np.abs(values) <= MAX_ABS_VALUE)
+    if ok.all():
+        return None
+    return tuple(int(i) for i in np.argwhere(~ok)[0])
 
 
 def unit_of(channel: str) -> str:
@@ -93,16 +109,15 @@ class Recording:
     metadata: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen)
+        set_ = lambda name, value: object.__setattr__(self, name, value)
         samples = np.asarray(self.samples, dtype=np.float64)
         if samples.ndim != 2:
             raise PhriInputError("samples", f"array of shape {samples.shape}", "a 2-D array (n_samples, n_channels)")
         n, c = samples.shape
-        if not np.all(np.isfinite(samples)):
-            bad = np.argwhere(~np.isfinite(samples))[0]
+        if (bad := first_bad_value(samples)) is not None:
             raise PhriInputError(
                 f"samples[{bad[0]}, {bad[1]}] (channel {self.channels[bad[1]] if len(self.channels) > bad[1] else bad[1]!r})",
-                float(samples[bad[0], bad[1]]), "finite values (no NaN or inf)")
+                float(samples[bad[0], bad[1]]), f"finite values within +-{MAX_ABS_VALUE:.4g} (no NaN, inf or overflow)")
         set_("samples", samples)
         rate = self.sample_rate_hz
         if isinstance(rate, bool) or not isinstance(rate, (int, float, np.floating, np.integer)) or not np.isfinite(rate) or rate <= 0:

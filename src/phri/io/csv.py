@@ -27,7 +27,7 @@ import numpy as np
 
 from phri._atomic import atomic_path
 from phri.errors import PhriInputError
-from phri.recording import UNLABELLED, Recording
+from phri.recording import MAX_ABS_VALUE, UNLABELLED, Recording, first_bad_value
 
 __all__ = ["read_csv", "write_csv"]
 
@@ -45,17 +45,16 @@ def write_csv(recording: Recording, path: str | os.PathLike, *, overwrite: bool 
             "metadata": dict(recording.metadata)}
     columns = ["time_s", "episode", *recording.channels] + (["label"] if recording.labels is not None else [])
     names = recording.label_names or ()
-    with atomic_path(path, overwrite=overwrite) as tmp:
-        with open(tmp, "w", newline="\n") as f:
-            f.write(_MAGIC + json.dumps(head) + "\n")
-            f.write(",".join(columns) + "\n")
-            for i in range(recording.n_samples):
-                row = [repr(float(recording.time_s[i])), str(int(recording.episode[i]))]
-                row += [repr(v) for v in recording.samples[i].tolist()]
-                if recording.labels is not None:
-                    lab = int(recording.labels[i])
-                    row.append("" if lab == UNLABELLED else names[lab])
-                f.write(",".join(row) + "\n")
+    with atomic_path(path, overwrite=overwrite) as tmp, open(tmp, "w", newline="\n") as f:
+        f.write(_MAGIC + json.dumps(head) + "\n")
+        f.write(",".join(columns) + "\n")
+        for i in range(recording.n_samples):
+            row = [repr(float(recording.time_s[i])), str(int(recording.episode[i]))]
+            row += [repr(v) for v in recording.samples[i].tolist()]
+            if recording.labels is not None:
+                lab = int(recording.labels[i])
+                row.append("" if lab == UNLABELLED else names[lab])
+            f.write(",".join(row) + "\n")
     return Path(path)
 
 
@@ -76,6 +75,8 @@ def read_csv(path: str | os.PathLike, *, sample_rate_hz: float | None = None) ->
                 head = json.loads(lines[body_start][len(_MAGIC):])
             except json.JSONDecodeError as exc:
                 raise PhriInputError("phri-recording header", lines[body_start][:80], f"valid JSON ({exc})") from exc
+            if not isinstance(head, dict):
+                raise PhriInputError("phri-recording header", lines[body_start][:80], "a JSON object")
         body_start += 1
     if body_start >= len(lines):
         raise PhriInputError("header", None, f"a header line naming the columns in {p}")
@@ -95,14 +96,19 @@ def read_csv(path: str | os.PathLike, *, sample_rate_hz: float | None = None) ->
     def numeric(col: str, kind: type) -> np.ndarray:
         j = columns.index(col)
         try:
-            return np.array([kind(v) for v in table[:, j]], dtype=np.float64 if kind is float else np.int64)
-        except ValueError:
+            values = np.array([kind(v) for v in table[:, j]], dtype=np.float64 if kind is float else np.int64)
+        except (ValueError, OverflowError):
             for r, v in enumerate(table[:, j]):
                 try:
-                    kind(v)
-                except ValueError:
+                    np.array(kind(v), dtype=np.float64 if kind is float else np.int64)
+                except (ValueError, OverflowError):
                     raise PhriInputError(f"{col} (row {r + 1} of {p.name})", v, "a number" if kind is float else "a whole number") from None
             raise
+        if kind is float and (bad := first_bad_value(values)) is not None:
+            r = bad[0]
+            raise PhriInputError(f"{col} (row {r + 1} of {p.name})", table[r, j],
+                                 f"a finite number within +-{MAX_ABS_VALUE:.4g} (no NaN, inf or overflow)")
+        return values
 
     time_s = numeric("time_s", float)
     samples = np.column_stack([numeric(c, float) for c in channels]) if n else np.zeros((0, len(channels)))
@@ -113,6 +119,8 @@ def read_csv(path: str | os.PathLike, *, sample_rate_hz: float | None = None) ->
         label_names = head.get("label_names")
         if label_names is None:
             label_names = list(dict.fromkeys(v for v in raw if v))
+        if not isinstance(label_names, list) or not all(isinstance(v, str) for v in label_names):
+            raise PhriInputError("label_names", label_names, "a list of class names in the phri-recording header")
         index = {name: k for k, name in enumerate(label_names)}
         labels = np.empty(n, dtype=np.int64)
         for r, v in enumerate(raw):
@@ -129,7 +137,13 @@ def read_csv(path: str | os.PathLike, *, sample_rate_hz: float | None = None) ->
         if steps.size == 0:
             raise PhriInputError("sample_rate_hz", None, "a sample rate (give sample_rate_hz, or at least two time stamps)")
         rate = 1.0 / float(np.median(steps))
-    return Recording(samples=samples, sample_rate_hz=rate, channels=tuple(channels),
-                     units=tuple(head["units"]) if "units" in head else None, time_s=time_s, episode=episode,
-                     labels=labels, label_names=None if label_names is None else tuple(label_names),
-                     metadata=head.get("metadata", {"source": f"csv:{p.name}"}))
+    try:
+        return Recording(samples=samples, sample_rate_hz=rate, channels=tuple(channels),
+                         units=tuple(head["units"]) if "units" in head else None, time_s=time_s, episode=episode,
+                         labels=labels, label_names=None if label_names is None else tuple(label_names),
+                         metadata=head.get("metadata", {"source": f"csv:{p.name}"}))
+    except PhriInputError:
+        raise
+    except (TypeError, ValueError) as exc:  # a header whose units / label names / metadata are not what phri writes
+        raise PhriInputError("phri-recording header", {k: head[k] for k in list(head)[:4]},
+                             f"sample_rate_hz, units, label_names and metadata as phri writes them ({exc})") from None
