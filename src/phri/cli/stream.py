@@ -94,7 +94,8 @@ def stream_cmd(
                                "or replay:FILE (.h5/.csv recording)."),
     realtime: bool = typer.Option(True, "--realtime/--fast", help="Replay at the recording's pace, or as fast as possible."),
     seconds: float | None = typer.Option(None, help="Stop after this many seconds (default: until the source ends)."),
-    log: Path | None = typer.Option(None, "--log", help="Write the decisions and the raw stream to this HDF5 file."),
+    log: Path | None = typer.Option(None, "--log", help="Write the decisions and the raw stream to this HDF5 file "
+                                    "(.bag / .mcap: the decisions as a ROS diagnostic_msgs topic)."),
     overwrite: bool = typer.Option(False, help="Replace an existing --log file."),
     hop_ms: float = typer.Option(1.0, help="Time between decisions, ms."),
     backend: str = typer.Option("auto", help="Inference path: auto, numba, numpy, torch, reference."),
@@ -148,7 +149,13 @@ def stream_cmd(
                 "window_samples": clf.n_timesteps, "sample_rate_hz": clf.sample_rate_hz,
                 "fault_config": {k: getattr(clf.fault_config, k) for k in ("stale_after_s", "wrench_range",
                                                                             "recovery_samples", "latch_stop")}}
-        write_stream_log(run, log, metadata=meta, label_names=clf.label_names_, overwrite=overwrite)
+        if log.suffix.lower() in (".bag", ".mcap"):      # a ROS bag, stamped on the source's clock (a bag's own stamps)
+            from phri.io.rosbag import write_decisions_bag
+
+            start_ns = getattr(getattr(src, "recording", None), "metadata", {}).get("start_time_ns", 0)
+            write_decisions_bag(run.decisions, log, label_names=clf.label_names_, start_ns=start_ns, overwrite=overwrite)
+        else:
+            write_stream_log(run, log, metadata=meta, label_names=clf.label_names_, overwrite=overwrite)
         console.print(f"log: {log} ({run.n_samples} samples, {len(run.decisions)} decisions)")
 
 

@@ -21,6 +21,7 @@ from phri.sensors.netft import NetFTClient, NetFTStats, open_netft
 from phri.sensors.netft_protocol import Calibration, calibration_from
 from phri.sensors.netft_sim import FaultInjection, NetFTSimulator
 from phri.sensors.replay import RecordingReplay, open_replay
+from phri.sensors.bag import open_bag  # noqa: F401  (registers bag:FILE?topic=/wrench; rosbags loaded on open)
 
 __all__ = [
     "SampleBlock", "SampleSource", "SourceStats", "iter_blocks", "record_blocks",

@@ -1,0 +1,299 @@
+"""ROS bags in and out: ``geometry_msgs/msg/WrenchStamped`` to a recording, a recording or decisions to a bag.
+
+Uses ``rosbags`` (pure Python, no ROS install; ``pip install 'phri[ros]'``),
+imported only when a bag is read or written. One function serves ROS 1 bags
+(``.bag``), ROS 2 bag folders (sqlite3 or MCAP storage) and bare ``.mcap`` files.
+
+Time stamps
+-----------
+A message's time is its **header stamp** (when the sensor measured it), not the
+time the recorder wrote it; ``time="bag"`` takes the recorder's instead (for
+publishers that leave the stamp at zero). Stamps need not be even: the recording
+keeps them as they are (``time_s`` from the first stamp), its nominal rate is
+estimated from the median step, and ``metadata["time_stamps"]`` says how even
+they were (smallest, median and largest step, steps longer than 1.5 medians,
+messages out of order that were sorted, repeated stamps that were dropped); a
+:class:`BagTimeWarning` says so when they were not even. Windows are cut by
+sample count, so a gap lies inside the windows that span it: ``episode_gap_s``
+starts a new episode at every gap longer than that, and no window crosses it.
+
+Decisions out
+-------------
+:func:`write_decisions_bag` writes the online classifier's decisions as
+``diagnostic_msgs/msg/DiagnosticArray`` (a standard message every ROS install
+reads): one status per decision, ``level`` OK or ERROR (fault), ``message`` the
+state, ``values`` the probabilities, the fault reason and the stop request,
+stamped with the sample time the decision was made on.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+import warnings
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from phri._atomic import check_target
+from phri.errors import PhriInputError
+from phri.recording import WRENCH_CHANNELS, Recording
+
+__all__ = [
+    "DIAGNOSTIC_ARRAY",
+    "WRENCH_STAMPED",
+    "BagTimeWarning",
+    "bag_topics",
+    "read_wrench_bag",
+    "write_decisions_bag",
+    "write_wrench_bag",
+]
+
+WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
+DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
+_EXTRA = "the optional extra 'ros' (pip install 'phri[ros]'), which installs rosbags"
+
+
+class BagTimeWarning(UserWarning):
+    """A bag's time stamps were uneven, out of order, repeated or unset (what was done is in the message)."""
+
+
+def _rosbags():
+    try:
+        import rosbags.highlevel
+        import rosbags.rosbag1
+        import rosbags.rosbag2
+        import rosbags.typesys
+    except ImportError:
+        raise PhriInputError("rosbags", "not installed", _EXTRA) from None
+    return rosbags
+
+
+def _kind(path: Path) -> str:
+    """``ros1`` (``.bag``), ``mcap`` (a bare ``.mcap`` file) or ``ros2`` (a bag folder)."""
+    suffix = path.suffix.lower()
+    return "ros1" if suffix == ".bag" else "mcap" if suffix == ".mcap" else "ros2"
+
+
+@contextlib.contextmanager
+def _open(path: str | os.PathLike) -> Iterator[Any]:
+    rb = _rosbags()
+    p = Path(path)
+    if not p.exists():
+        raise PhriInputError("BAG", str(p), "an existing ROS 1 .bag file, ROS 2 bag folder or .mcap file")
+    store = rb.typesys.get_typestore(rb.typesys.Stores.ROS1_NOETIC if _kind(p) == "ros1" else rb.typesys.Stores.ROS2_HUMBLE)
+    try:
+        reader = rb.highlevel.AnyReader([p], default_typestore=store)
+        reader.open()
+    except (rb.highlevel.AnyReaderError, rb.rosbag1.ReaderError, rb.rosbag2.ReaderError) as exc:
+        raise PhriInputError("BAG", str(p), f"a readable ROS bag ({exc})") from None
+    try:
+        yield reader
+    finally:
+        reader.close()
+
+
+def bag_topics(path: str | os.PathLike) -> dict[str, str]:
+    """Each topic of the bag and its message type, e.g. ``{"/wrench": "geometry_msgs/msg/WrenchStamped"}``."""
+    with _open(path) as reader:
+        return {c.topic: c.msgtype for c in reader.connections}
+
+
+def read_wrench_bag(path: str | os.PathLike, topic: str = "/wrench", *, time: str = "header",
+                    episode_gap_s: float | None = None, progress: Callable[[int], None] | None = None) -> Recording:
+    """The ``WrenchStamped`` messages of ``topic`` as a recording with the channels ``fx_n … tz_nm``.
+
+    ``time``: ``"header"`` (default, the stamps in the messages) or ``"bag"`` (when the recorder wrote them).
+    ``episode_gap_s``: start a new episode at each gap between stamps longer than this (default: one episode).
+    ``progress(n, total=n_messages)`` is called with the number of messages read since its last call.
+    See the module's notes on uneven stamps.
+    """
+    if time not in ("header", "bag"):
+        raise PhriInputError("time", time, "'header' (the messages' stamps) or 'bag' (when they were recorded)")
+    if episode_gap_s is not None and not episode_gap_s > 0:
+        raise PhriInputError("episode_gap_s", episode_gap_s, "a positive number of seconds (or None)")
+    with _open(path) as reader:
+        found = {c.topic: c.msgtype for c in reader.connections}
+        conns = [c for c in reader.connections if c.topic == topic]
+        if not conns:
+            raise PhriInputError("topic", topic, f"a topic of {Path(path).name}: {found or 'none'}")
+        if bad := {c.msgtype for c in conns} - {WRENCH_STAMPED}:
+            raise PhriInputError("topic", topic, f"a topic of {WRENCH_STAMPED} messages (it holds {sorted(bad)})")
+        n = sum(c.msgcount for c in conns)
+        values = np.empty((n, 6))
+        header_ns = np.empty(n, dtype=np.int64)
+        bag_ns = np.empty(n, dtype=np.int64)
+        frames: set[str] = set()
+        i = 0
+        for conn, t_ns, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            f, m = msg.wrench.force, msg.wrench.torque
+            values[i] = (f.x, f.y, f.z, m.x, m.y, m.z)
+            header_ns[i] = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+            bag_ns[i] = t_ns
+            frames.add(msg.header.frame_id)
+            i += 1
+            if progress is not None and i % 10_000 == 0:
+                progress(10_000, total=n)
+        if progress is not None and i % 10_000:
+            progress(i % 10_000, total=n)
+    values, header_ns, bag_ns = values[:i], header_ns[:i], bag_ns[:i]
+    if i < 2:
+        raise PhriInputError("topic", topic, f"at least two messages (the bag has {i})")
+    source = time
+    if time == "header" and not np.any(header_ns):
+        warnings.warn(f"{topic}: every header stamp is zero (unset by the publisher); using when the bag recorded "
+                      "each message instead", BagTimeWarning, stacklevel=2)
+        source = "bag"
+    stamps = header_ns if source == "header" else bag_ns
+    return _recording_from_stamps(values, stamps, source, topic, path, sorted(frames), episode_gap_s)
+
+
+def _recording_from_stamps(values: np.ndarray, stamps_ns: np.ndarray, source: str, topic: str, path,
+                           frames: list[str], episode_gap_s: float | None) -> Recording:
+    """Sort by stamp, drop repeated stamps, estimate the rate, describe how even the stamps were."""
+    order = np.argsort(stamps_ns, kind="stable")
+    n_reordered = int(np.sum(order != np.arange(order.size)))
+    stamps_ns, values = stamps_ns[order], values[order]
+    keep = np.r_[True, np.diff(stamps_ns) > 0]
+    n_repeated = int(np.sum(~keep))
+    stamps_ns, values = stamps_ns[keep], values[keep]
+    if stamps_ns.size < 2:
+        raise PhriInputError("topic", topic, "messages with at least two distinct time stamps")
+    steps = np.diff(stamps_ns) * 1e-9
+    median = float(np.median(steps))
+    n_gaps = int(np.sum(steps > 1.5 * median))
+    episode = np.zeros(stamps_ns.size, dtype=np.int64)
+    if episode_gap_s is not None:
+        episode[1:] = np.cumsum(steps > episode_gap_s)
+    even = {"source": source, "median_step_s": median, "min_step_s": float(steps.min()), "max_step_s": float(steps.max()),
+            "n_gaps": n_gaps, "n_reordered": n_reordered, "n_repeated_dropped": n_repeated,
+            "n_episodes": int(episode[-1]) + 1}
+    notes = []
+    if n_reordered:
+        notes.append(f"{n_reordered} messages out of stamp order were sorted")
+    if n_repeated:
+        notes.append(f"{n_repeated} messages with a repeated stamp were dropped")
+    if n_gaps:
+        notes.append(f"{n_gaps} steps longer than 1.5 x the median {1e3 * median:.4g} ms (largest {1e3 * steps.max():.4g} ms)"
+                     + ("" if episode_gap_s is not None else "; windows span them (episode_gap_s / --episode-gap-s "
+                                                               "starts a new episode at a gap)"))
+    if notes:
+        warnings.warn(f"{topic}: " + "; ".join(notes), BagTimeWarning, stacklevel=3)
+    t = (stamps_ns - stamps_ns[0]) * 1e-9
+    meta = {"source": f"rosbag:{Path(path).name}", "topic": topic, "msgtype": WRENCH_STAMPED, "frame_id": frames,
+            "start_time_ns": int(stamps_ns[0]), "sample_rate_hz_estimated_from": "median time step",
+            "time_stamps": even}
+    return Recording(values, 1.0 / median, WRENCH_CHANNELS, time_s=t, episode=episode, metadata=meta)
+
+
+# -- writing -------------------------------------------------------------------------------------
+@contextlib.contextmanager
+def _bag_writer(path: str | os.PathLike, topics: Sequence[tuple[str, str]], *, overwrite: bool, storage: str):
+    """Yield ``(write(topic_index, t_ns, message), typestore)`` for a new bag at ``path``, moved into place when done.
+
+    ``.bag``: ROS 1; ``.mcap``: one ROS 2 MCAP file; anything else: a ROS 2 bag folder (``storage``
+    ``sqlite3`` or ``mcap``). The bag is written beside the target and renamed onto it at the end, so a
+    failed write leaves no half-written bag (and whatever was there before untouched).
+    """
+    rb = _rosbags()
+    target = Path(path)
+    kind = _kind(target)
+    if storage not in ("sqlite3", "mcap"):
+        raise PhriInputError("storage", storage, "'sqlite3' or 'mcap' (ROS 2 bag storage)")
+    if kind == "ros2" and target.is_dir():
+        if not overwrite:
+            raise PhriInputError("path", str(target), "a bag folder that does not exist yet (or overwrite)")
+    else:
+        check_target(target, overwrite=overwrite)
+    work = Path(tempfile.mkdtemp(prefix=f".{target.name}.{os.getpid()}-", dir=target.parent))
+    try:
+        stores = rb.typesys.Stores
+        store = rb.typesys.get_typestore(stores.ROS1_NOETIC if kind == "ros1" else stores.ROS2_HUMBLE)
+        if kind == "ros1":
+            bag = work / target.name
+            writer = rb.rosbag1.Writer(bag)
+            serialize = store.serialize_ros1
+        else:
+            bag = work / target.stem if kind == "mcap" else work / target.name
+            plugin = rb.rosbag2.StoragePlugin.MCAP if kind == "mcap" or storage == "mcap" else rb.rosbag2.StoragePlugin.SQLITE3
+            writer = rb.rosbag2.Writer(bag, version=9, storage_plugin=plugin)
+            serialize = store.serialize_cdr
+        with writer:
+            conns = [writer.add_connection(topic, msgtype, typestore=store) for topic, msgtype in topics]
+            yield (lambda k, t_ns, msg: writer.write(conns[k], int(t_ns), serialize(msg, topics[k][1]))), store
+        made = bag / f"{bag.name}.mcap" if kind == "mcap" else bag
+        if kind == "ros2" and target.is_dir():
+            shutil.rmtree(target)
+        os.replace(made, target)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def _header(store, t_ns: int, frame_id: str, seq: int):
+    Header, Time = store.types["std_msgs/msg/Header"], store.types["builtin_interfaces/msg/Time"]
+    stamp = Time(sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
+    fields = Header.__dataclass_fields__
+    return Header(seq=seq, stamp=stamp, frame_id=frame_id) if "seq" in fields else Header(stamp=stamp, frame_id=frame_id)
+
+
+def _stamps_ns(time_s: np.ndarray, start_ns: int) -> np.ndarray:
+    if time_s.size > 1 and np.any(np.diff(time_s) <= 0):
+        raise PhriInputError("time_s", "times that do not increase throughout", "strictly increasing times for a bag")
+    return start_ns + np.round(np.asarray(time_s) * 1e9).astype(np.int64)
+
+
+def write_wrench_bag(recording: Recording, path: str | os.PathLike, *, topic: str = "/wrench", frame_id: str = "sensor",
+                     start_ns: int | None = None, storage: str = "sqlite3", overwrite: bool = False) -> Path:
+    """Write the wrench channels ``fx_n … tz_nm`` of ``recording`` as ``WrenchStamped`` on ``topic``.
+
+    Each message is stamped (header and bag) with ``start_ns`` plus its sample time
+    (default ``start_ns``: the recording's ``metadata["start_time_ns"]`` when it came from a bag, else 0).
+    The bag's kind follows the path, see :func:`write_decisions_bag`.
+    """
+    missing = [c for c in WRENCH_CHANNELS if c not in recording.channels]
+    if missing:
+        raise PhriInputError("recording.channels", list(recording.channels), f"the wrench channels {list(WRENCH_CHANNELS)}")
+    start = int(recording.metadata.get("start_time_ns", 0)) if start_ns is None else int(start_ns)
+    stamps = _stamps_ns(recording.time_s, start)
+    w = recording.select(WRENCH_CHANNELS).samples
+    with _bag_writer(path, [(topic, WRENCH_STAMPED)], overwrite=overwrite, storage=storage) as (write, store):
+        T = store.types
+        Wrench, Vector3, Stamped = T["geometry_msgs/msg/Wrench"], T["geometry_msgs/msg/Vector3"], T[WRENCH_STAMPED]
+        for i, (t_ns, row) in enumerate(zip(stamps.tolist(), w.tolist())):
+            msg = Stamped(header=_header(store, t_ns, frame_id, i),
+                          wrench=Wrench(force=Vector3(x=row[0], y=row[1], z=row[2]), torque=Vector3(x=row[3], y=row[4], z=row[5])))
+            write(0, t_ns, msg)
+    return Path(path)
+
+
+def write_decisions_bag(decisions: Iterable[Any], path: str | os.PathLike, *, label_names: Sequence[str],
+                        topic: str = "/phri/state", start_ns: int = 0, name: str = "phri state",
+                        storage: str = "sqlite3", overwrite: bool = False) -> Path:
+    """Write online decisions (:class:`phri.online.Decision`) as ``DiagnosticArray`` messages on ``topic``.
+
+    One message per decision, stamped ``start_ns`` + the decision's sample time: one
+    status named ``name`` with ``level`` OK (a state) or ERROR (a fault), ``message``
+    the state, and ``values`` ``p(<label>)`` for each label (empty on a fault),
+    ``fault_reason`` and ``stop``. ``path``: ``X.bag`` (ROS 1), ``X.mcap`` (one ROS 2
+    MCAP file) or a folder (a ROS 2 bag, ``storage`` sqlite3 or mcap).
+    """
+    decisions = list(decisions)
+    stamps = _stamps_ns(np.array([d.time_s for d in decisions], dtype=np.float64), int(start_ns))
+    with _bag_writer(path, [(topic, DIAGNOSTIC_ARRAY)], overwrite=overwrite, storage=storage) as (write, store):
+        T = store.types
+        Array, Status, KeyValue = T[DIAGNOSTIC_ARRAY], T["diagnostic_msgs/msg/DiagnosticStatus"], T["diagnostic_msgs/msg/KeyValue"]
+        ok, error = Status.OK, Status.ERROR
+        for i, (d, t_ns) in enumerate(zip(decisions, stamps.tolist())):
+            probs = [] if d.probabilities is None else [KeyValue(key=f"p({n})", value=f"{p:.6g}")
+                                                         for n, p in zip(label_names, d.probabilities)]
+            extra = [KeyValue(key="fault_reason", value="" if d.reason is None else str(d.reason.value)),
+                     KeyValue(key="stop", value=str(bool(d.stop)).lower())]
+            status = Status(level=error if d.fault else ok, name=name, message=d.state, hardware_id="",
+                            values=probs + extra)
+            write(0, t_ns, Array(header=_header(store, t_ns, "", i), status=[status]))
+    return Path(path)
