@@ -42,18 +42,22 @@ __all__ = ["admittance_step", "admittance_args", "AdaptiveImpedance", "Admittanc
 
 
 @numba.njit(cache=True)
-def admittance_step(v_r, omega, f_meas, dt, mass, damping, f_d, eta, b):
-    """One 1 kHz step of Eq. 6-7; returns ``(v_r, a_r, omega)`` (m/s, m/s^2, m/s)."""
+def admittance_step(v_r, omega, f_meas, dt, mass, damping, f_d, eta, b, leak=0.0):
+    """One 1 kHz step of Eq. 6-7; returns ``(v_r, a_r, omega)`` (m/s, m/s^2, m/s).
+
+    ``leak`` (per step, 0 = the paper's law) lets ``Omega`` decay: ``Omega <- (1 - leak) Omega + ...``.
+    """
     a_r = (f_meas - f_d - damping * (v_r - omega)) / mass
     v_r = v_r + dt * a_r
-    omega = omega + eta * (f_meas - f_d) / b   # uses f at t - lambda: the caller passes the previous sample
+    omega = (1.0 - leak) * omega + eta * (f_meas - f_d) / b   # uses f at t - lambda: the caller passes the previous sample
     return v_r, a_r, omega
 
 
-def admittance_args(config: AdmittanceConfig) -> np.ndarray:
-    """``(M_d, C_d, f_d, eta, b)`` as the compiled loops take them (the last five arguments of :func:`admittance_step`)."""
+def admittance_args(config: AdmittanceConfig, dt_s: float = 1e-3) -> np.ndarray:
+    """``(M_d, C_d, f_d, eta, b, leak)`` as the compiled loops take them (the last six arguments of :func:`admittance_step`)."""
+    leak = dt_s / config.omega_leak_s if config.omega_leak_s > 0 else 0.0
     return np.array([config.mass_kg, config.damping_ns_per_m, config.desired_force_n, config.update_rate,
-                     config.update_damping_ns_per_m])
+                     config.update_damping_ns_per_m, leak])
 
 
 class AdaptiveImpedance:
@@ -84,7 +88,7 @@ class AdaptiveImpedance:
         c = self.config
         self.velocity_m_per_s, self.acceleration_m_per_s2, self.omega_m_per_s = admittance_step(
             self.velocity_m_per_s, self.omega_m_per_s, float(force_n), self.dt_s, c.mass_kg, c.damping_ns_per_m,
-            c.desired_force_n, c.update_rate, c.update_damping_ns_per_m)
+            c.desired_force_n, c.update_rate, c.update_damping_ns_per_m, admittance_args(c, self.dt_s)[5])
         return self.velocity_m_per_s
 
     @property

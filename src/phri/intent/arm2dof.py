@@ -142,7 +142,7 @@ def inverse_kinematics(arm: ArmConfig, p) -> np.ndarray:
 
 @numba.njit(cache=True)
 def arm_kernel(mode, dt, q_init, p_hd, v_hd, a_hd, m_h, c_h, g_h, f_extra, noise, p, fric, ctl, adm,
-               ref_tc, fallback, mean, scale, low, high, centers, inv2s2, weights, intercept):
+               ref_tc, fallback, mean, scale, low, high, centers, inv2s2, weights, intercept, tail):
     """1 kHz loop of the arm; returns (n, 13): x, y, vx, vy, fx, fy, fx_meas, fy_meas, manipulability, |q'|,
     v_ref (2), network support (the fallback of :func:`phri.intent.closed_loop.network_reference_step`, per axis).
 
@@ -173,10 +173,10 @@ def arm_kernel(mode, dt, q_init, p_hd, v_hd, a_hd, m_h, c_h, g_h, f_extra, noise
         fm[0], fm[1] = f[0] + noise[k, 0], f[1] + noise[k, 1]
         if mode == 0:
             for i in range(2):
-                vd[i], ad[i], om[i] = admittance_step(vd[i], om[i], fm[i], dt, adm[0], adm[1], adm[2], adm[3], adm[4])
+                vd[i], ad[i], om[i] = admittance_step(vd[i], om[i], fm[i], dt, adm[0], adm[1], adm[2], adm[3], adm[4], adm[5])
         else:
             z[0], z[1], z[2], z[3], z[4], z[5] = fm[0], fm[1], v0, v1, x0, x1
-            support = rbf_predict_one(z, mean, scale, low, high, centers, inv2s2, weights, intercept, y)
+            support = rbf_predict_one(z, mean, scale, low, high, centers, inv2s2, weights, intercept, tail, y)
             trust = network_trust(support, fallback)
             for i in range(2):
                 vd[i], ad[i], v_adm[i], om[i] = network_reference_step(vd[i], v_adm[i], om[i], y[i], trust, fm[i], dt, ref_tc, adm)

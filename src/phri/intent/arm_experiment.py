@@ -132,7 +132,7 @@ def run_arm_experiment(config: IntentConfig, seed: int, n_test: int = 2) -> tupl
     def fit(Xs, ys):
         net = RBFNetworkRegressor(n_centers=n.n_centers or "auto", max_centers=n.max_centers,
                                   sigma_rule=n.sigma_rule, solver=n.solver, max_iter=n.max_iter,
-                                  clip_inputs=n.clip_inputs, random_state=seed)
+                                  clip_inputs=n.clip_inputs, linear_tail=n.linear_tail, random_state=seed)
         return net.fit(np.concatenate(Xs), np.concatenate(ys))
 
     def collect_round(cfg, rnd, net):

@@ -30,7 +30,7 @@ from phri.errors import PhriInputError
 from phri.human import HumanImpedanceConfig
 
 __all__ = ["SlideConfig", "AdmittanceConfig", "SensorConfig", "NetworkConfig", "CollectionConfig",
-           "ArmConfig", "IntentConfig"]
+           "ArmConfig", "LimbModel", "KalmanConfig", "GuardConfig", "ScenarioConfig", "IntentConfig"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,6 +63,7 @@ class AdmittanceConfig:
     desired_force_n: float = field(default=0.0, metadata=bounds(-1e3, 1e3, "f_d: a follower wants no force"))
     update_rate: float = field(default=5e-4, metadata=bounds(0.0, 1.0, "eta of Eq. 7 per 1 ms step; integral corner 1000*eta rad/s = 0.5 rad/s"))
     update_damping_ns_per_m: float = field(default=100.0, metadata=bounds(1e-3, 1e5, "b of Eq. 7, = C_d so Omega is a velocity"))
+    omega_leak_s: float = field(default=0.0, metadata=bounds(0.0, 1e4, "time constant of a leak on Omega; 0 = none (the paper's Eq. 7)"))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,7 +84,8 @@ class NetworkConfig:
     sigma_rule: str = field(default="dmax", metadata={"choices": ("dmax", "nearest"), "doc": "width rule"})
     solver: str = field(default="gd", metadata={"choices": ("gd", "lstsq"), "doc": "Eq. 10 by gradient descent or closed form"})
     max_iter: int = field(default=20000, metadata=bounds(1, 10**7, "gradient-descent iterations"))
-    clip_inputs: bool = field(default=True, metadata={"doc": "clamp inputs to the training range (no lock-up at the bias)"})
+    clip_inputs: bool = field(default=True, metadata={"doc": "clamp inputs to the training range (no lock-up at the bias, but a freeze at the edge)"})
+    linear_tail: bool = field(default=False, metadata={"doc": "a linear map under the Gaussians that extrapolates (use with clip_inputs off)"})
     acceleration_feedforward: bool = field(default=False, metadata={"doc": "feed the network command's derivative forward in Eq. 3 (unstable)"})
     fallback_support: float = field(default=0.0, metadata=bounds(0.0, 1.0, "below this network support the command blends to adaptive impedance; 0 = off (the paper)"))
     label: str = field(default="robot", metadata={"choices": ("robot", "intended"), "doc": "robot: the paper's matched robot velocity; intended: the simulation's truth"})
@@ -126,6 +128,55 @@ class ArmConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class LimbModel:
+    """Nominal limb impedance of the estimator (SI); the simulated people vary far around it (:mod:`phri.human`)."""
+
+    mass_kg: float = field(default=2.0, metadata=bounds(0.0, 100.0, "endpoint mass, literature 1-3 kg"))
+    damping_ns_per_m: float = field(default=20.0, metadata=bounds(0.0, 1e4, "endpoint damping, literature 5-40 N*s/m"))
+    stiffness_n_per_m: float = field(default=800.0, metadata=bounds(1.0, 1e5, "endpoint stiffness, literature 100-1,500 N/m"))
+
+
+@dataclasses.dataclass(frozen=True)
+class KalmanConfig:
+    """The filter's noise model (the only tuned numbers; tuned on seeds that are not scored)."""
+
+    limb: LimbModel = field(default_factory=LimbModel)
+    jerk_psd: float = field(default=1e4, metadata=bounds(1e-6, 1e12, "white-jerk spectral density q (m^2/s^5): how fast intentions change"))
+    force_noise_n: float = field(default=0.3, metadata=bounds(1e-6, 1e3, "measurement noise RMS (N): sensor noise, tremor and model error"))
+
+
+@dataclasses.dataclass(frozen=True)
+class GuardConfig:
+    """Release detector, hold and divergence fallback of the intention filter (SI units)."""
+
+    still_band_n: float = field(default=0.04, metadata=bounds(0.0, 100.0, "force 'still' band; 2 x the 20 Hz noise of a 0.1 N sensor"))
+    dwell_s: float = field(default=0.0, metadata=bounds(0.0, 10.0, "force still this long -> the hand has let go; 0 = off (the default: it brakes a hand that follows well, measured)"))
+    hold_decel_m_per_s2: float = field(default=10.0, metadata=bounds(0.01, 1e3, "deceleration to rest after a release"))
+    hold_jerk_m_per_s3: float = field(default=2000.0, metadata=bounds(0.01, 1e6, "the braking ramps up at this jerk"))
+    engage_n: float = field(default=0.5, metadata=bounds(0.0, 100.0, "force (from the tared offset) that engages again"))
+    tare_s: float = field(default=0.3, metadata=bounds(1e-3, 100.0, "time constant of the offset taring while holding"))
+    nis_window_s: float = field(default=0.05, metadata=bounds(1e-3, 10.0, "averaging of the normalised innovation"))
+    nis_limit: float = field(default=50.0, metadata=bounds(1.0, 1e9, "mean NIS above this -> safe mode"))
+    safe_mass_kg: float = field(default=3.0, metadata=bounds(1e-3, 1e4, "safe-mode admittance mass"))
+    safe_damping_ns_per_m: float = field(default=60.0, metadata=bounds(1e-3, 1e5, "safe-mode admittance damping"))
+    safe_s: float = field(default=1.0, metadata=bounds(0.0, 100.0, "time in safe mode before the filter restarts"))
+
+
+@dataclasses.dataclass(frozen=True)
+class ScenarioConfig:
+    """Test conditions beyond the nominal loop (the safety scenarios); the defaults change nothing."""
+
+    force_delay_s: float = field(default=0.0, metadata=bounds(0.0, 1.0, "extra force-sensor delay beyond the 1 ms tick"))
+    force_offset_n: float = field(default=0.0, metadata=bounds(-1e3, 1e3, "untared force offset"))
+    release_s: float = field(default=-1.0, metadata=bounds(-1.0, 1e5, "the hand lets go at this time; < 0 = never"))
+    grip_switch: bool = field(default=False, metadata={"doc": "the handle has an enabling switch that reports the release"})
+    max_velocity_m_per_s: float = field(default=0.0, metadata=bounds(0.0, 100.0, "drive velocity limit on the reference; 0 = none"))
+    max_acceleration_m_per_s2: float = field(default=0.0, metadata=bounds(0.0, 1e4, "drive acceleration limit on the reference; 0 = none"))
+    max_force_n: float = field(default=0.0, metadata=bounds(0.0, 1e5, "actuator force saturation; 0 = none"))
+    actuator_time_constant_s: float = field(default=0.0, metadata=bounds(0.0, 1.0, "first-order actuator lag; 0 = none"))
+
+
+@dataclasses.dataclass(frozen=True)
 class IntentConfig:
     """Everything one intention experiment needs; embedded in every output file.
 
@@ -145,6 +196,9 @@ class IntentConfig:
     collection: CollectionConfig = field(default_factory=CollectionConfig)
     human: HumanImpedanceConfig = field(default_factory=HumanImpedanceConfig)
     arm: ArmConfig = field(default_factory=ArmConfig)
+    kalman: KalmanConfig = field(default_factory=KalmanConfig)
+    guard: GuardConfig = field(default_factory=GuardConfig)
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
 
     def check(self) -> None:
         ratio = self.control_rate_hz / self.collection.sample_rate_hz

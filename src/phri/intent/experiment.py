@@ -104,7 +104,7 @@ def train_network(config: IntentConfig, recordings: list[Recording], seed: int) 
         reports.append(rep)
     n = config.network
     net = RBFNetworkRegressor(n_centers=n.n_centers or "auto", max_centers=n.max_centers, sigma_rule=n.sigma_rule,
-                              solver=n.solver, max_iter=n.max_iter, clip_inputs=n.clip_inputs, random_state=seed)
+                              solver=n.solver, max_iter=n.max_iter, clip_inputs=n.clip_inputs, linear_tail=n.linear_tail, random_state=seed)
     net.fit(np.concatenate(Xs), np.concatenate(ys))
     return net, reports
 

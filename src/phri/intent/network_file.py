@@ -59,6 +59,7 @@ def save_network(net: RBFNetworkRegressor, path: str | os.PathLike, *, overwrite
     arrays = {k: np.asarray(getattr(net, k), dtype=np.float64) for k in _ARRAYS}
     if net.wmv_ is not None:
         arrays["wmv_"] = np.asarray(net.wmv_, dtype=np.float64)
+    arrays["tail_"] = np.asarray(net.tail_, dtype=np.float64)
     meta = {"format": FORMAT, "version": VERSION, "params": net.get_params(),
             "fitted": {"sigma_": float(net.sigma_), "n_centers_": int(net.n_centers_), "n_iter_": int(net.n_iter_),
                        "n_features_in_": int(net.n_features_in_), "y_1d": bool(net._y_1d)},
@@ -119,6 +120,10 @@ def _network(meta: dict, arrays: dict[str, np.ndarray]) -> RBFNetworkRegressor:
             or (fitted["y_1d"] and n_out != 1)):
         raise ValueError("array shapes disagree")
     net.wmv_ = arrays.get("wmv_")
+    tail = arrays.get("tail_")             # absent in files written before the linear tail: none
+    net.tail_ = np.zeros((n_features, n_out)) if tail is None else np.asarray(tail, dtype=np.float64)
+    if net.tail_.shape != (n_features, n_out) or not np.all(np.isfinite(net.tail_)):
+        raise ValueError("tail_ must be a finite (n_features, n_outputs) array")
     net.loss_curve_ = net.loss_curve_.tolist()
     net.sigma_ = float(fitted["sigma_"])
     if not (np.isfinite(net.sigma_) and net.sigma_ > 0):

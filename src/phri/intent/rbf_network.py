@@ -94,16 +94,19 @@ def select_n_centers(Z: np.ndarray, max_centers: int, random_state=None) -> tupl
 
 
 @numba.njit(cache=True, fastmath=True)
-def rbf_predict_one(x, mean, scale, low, high, centers, inv_two_sigma2, weights, intercept, out):
+def rbf_predict_one(x, mean, scale, low, high, centers, inv_two_sigma2, weights, intercept, tail, out):
     """One prediction into ``out`` (n_outputs,) for one input ``x`` (n_features,); no allocation.
 
-    Each standardised input is clamped to ``[low, high]`` (the training range when ``clip_inputs``).
+    Each standardised input is clamped to ``[low, high]`` (the training range when ``clip_inputs``) before
+    the Gaussians; the linear tail ``tail`` (n_features, n_outputs; zeros without one) sees it unclamped.
     Returns the *support* of ``x``: the largest Gaussian activation of the unclamped input, near 1 inside
     the training data and near 0 far from it (the distribution-shift check of the closed loop).
     """
     n_out = out.shape[0]
     for j in range(n_out):
         out[j] = intercept[j]
+        for k in range(x.shape[0]):
+            out[j] += tail[k, j] * (x[k] - mean[k]) / scale[k]
     d2_min = np.inf
     for i in range(centers.shape[0]):
         d2 = 0.0
@@ -136,12 +139,16 @@ class RBFNetworkRegressor(RegressorMixin, BaseEstimator):
         Clamp each standardised input to its training range before the Gaussians. Outside the data
         every Gaussian vanishes and the output falls to the bias; in the closed loop that stops the
         robot while the person pushes ever harder (a lock-up the simulation shows). Clamping holds the
-        output at its value on the edge of the data instead.
+        output at its value on the edge of the data instead - which freezes it there (a lock-up too, where
+        the force leaves the training range); ``linear_tail`` is the alternative that does not.
+    linear_tail : bool, default=False
+        Fit a linear map of the standardised inputs first (ridge least squares) and the Gaussians on its
+        residual. Outside the data the Gaussians vanish and the linear part extrapolates: no freeze.
     random_state : int or None
 
     Fitted: ``centers_`` (K, n_features), ``sigma_``, ``coef_`` (K, n_outputs), ``intercept_``,
     ``mean_``, ``scale_``, ``n_centers_``, ``wmv_`` (per enumerated K or None), ``n_iter_``,
-    ``loss_curve_``, ``n_features_in_``, ``input_low_``, ``input_high_``.
+    ``loss_curve_``, ``n_features_in_``, ``input_low_``, ``input_high_``, ``tail_`` (n_features, n_outputs).
 
     Examples
     --------
@@ -154,7 +161,7 @@ class RBFNetworkRegressor(RegressorMixin, BaseEstimator):
     """
 
     def __init__(self, *, n_centers="auto", max_centers=30, sigma_rule="dmax", solver="gd", alpha=1e-8,
-                 max_iter=20000, tol=1e-10, clip_inputs=True, random_state=None):
+                 max_iter=20000, tol=1e-10, clip_inputs=True, linear_tail=False, random_state=None):
         self.n_centers = n_centers
         self.max_centers = max_centers
         self.sigma_rule = sigma_rule
@@ -163,6 +170,7 @@ class RBFNetworkRegressor(RegressorMixin, BaseEstimator):
         self.max_iter = max_iter
         self.tol = tol
         self.clip_inputs = clip_inputs
+        self.linear_tail = linear_tail
         self.random_state = random_state
 
     # -- fit -------------------------------------------------------------------------
@@ -206,6 +214,11 @@ class RBFNetworkRegressor(RegressorMixin, BaseEstimator):
         Phi = self._design(Z)                                   # (n_samples, K)
         self.intercept_ = Y.mean(axis=0)
         T = Y - self.intercept_
+        self.tail_ = np.zeros((Z.shape[1], Y.shape[1]))
+        if self.linear_tail:
+            A = Z.T @ Z + 1e-6 * Z.shape[0] * np.eye(Z.shape[1])
+            self.tail_ = np.linalg.solve(A, Z.T @ T)
+            T = T - Z @ self.tail_
         if self.solver == "lstsq":
             self.coef_ = self._lstsq(Phi, T)
             self.n_iter_, self.loss_curve_ = 1, []          # one closed-form solve
@@ -259,9 +272,10 @@ class RBFNetworkRegressor(RegressorMixin, BaseEstimator):
         check_is_fitted(self, "coef_")
         X = validate_data(self, X, reset=False, dtype=np.float64)
         Z = (X - self.mean_) / self.scale_
+        lin = Z @ self.tail_
         if self.clip_inputs:
             Z = np.clip(Z, self.input_low_, self.input_high_)
-        out = self._design(Z) @ self.coef_ + self.intercept_
+        out = self._design(Z) @ self.coef_ + self.intercept_ + lin
         return out.ravel() if self._y_1d else out
 
     def predict_one(self, x) -> np.ndarray | float:
@@ -281,11 +295,11 @@ class RBFNetworkRegressor(RegressorMixin, BaseEstimator):
         return self._design((X - self.mean_) / self.scale_).max(axis=1)
 
     def kernel_args(self) -> tuple:
-        """``(mean, scale, low, high, centers, inv_two_sigma2, weights, intercept)`` for :func:`rbf_predict_one`."""
+        """``(mean, scale, low, high, centers, inv_two_sigma2, weights, intercept, tail)`` for :func:`rbf_predict_one`."""
         inf = np.full(self.mean_.shape, np.inf)
         low, high = (self.input_low_, self.input_high_) if self.clip_inputs else (-inf, inf)
         return (self.mean_, self.scale_, low, high, np.ascontiguousarray(self.centers_), 1.0 / (2.0 * self.sigma_**2),
-                np.ascontiguousarray(self.coef_), self.intercept_)
+                np.ascontiguousarray(self.coef_), self.intercept_, np.ascontiguousarray(self.tail_))
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()

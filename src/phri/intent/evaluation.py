@@ -1,0 +1,237 @@
+"""One closed-loop evaluation protocol for every outer loop (``phri intent evaluate``).
+
+Every method drives the same slide in the same 1 kHz loop (:func:`phri.intent.closed_loop.run_episode`),
+episode by episode with the same person, sensor noise and intended motion. Anything tuned or trained
+(the retuned admittance's ``M_d, C_d``, both RBF networks, the residual network) sees only the
+*tuning* seeds (:data:`TUNING_SEED_BASE` on), never the scored seeds ``0..n_seeds-1``.
+
+Motion families (:data:`FAMILIES`), each reported on its own:
+
+* ``back-and-forth``: the paper's sine/cosine velocity profiles over the workspace, at speed levels
+  between the training speeds (0.1-0.4 m/s);
+* ``random smooth``: band-limited random motion, 0.2 m/s RMS, peak capped at the fastest training speed;
+* ``fast operation``: fast random operation, 0.7 m/s RMS up to 2 Hz (the fragile-item motions);
+* ``beyond training``: sine profiles at 0.5-0.8 m/s and random motion at 0.45 m/s RMS, beyond every
+  training speed.
+
+Per family and method: mean |f| averaged over seeds and its change against :data:`BASELINE` (a fraction,
+negative = less force), the worst seed's change, the lag of the robot behind the intention by
+cross-correlation (mean, and the worst episode), the peak force, and the RMSE of the robot's and of
+the estimate's velocity against the true intention (open-loop accuracy, reported beside the rest).
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+from collections.abc import Callable
+
+import numpy as np
+
+from phri.errors import PhriInputError
+from phri.intent.closed_loop import ADMITTANCE, KALMAN, NETWORK, RESIDUAL, EpisodeResult, run_episode
+from phri.intent.config import IntentConfig
+from phri.intent.experiment import collect_round, train_network, training_motions
+from phri.intent.matching import estimate_delay_s
+from phri.intent.motions import IntendedMotion, fast_random, random_smooth, sine_profile
+from phri.intent.rbf_network import RBFNetworkRegressor
+
+__all__ = ["FAMILIES", "BASELINE", "TUNING_SEED_BASE", "Method", "family_motions", "build_methods",
+           "evaluate_methods", "families_json", "OMEGA_LEAK_S"]
+
+FAMILIES = ("back-and-forth", "random smooth", "fast operation", "beyond training")
+BASELINE = "adaptive impedance (leaky Omega)"
+#: the tuning seeds are TUNING_SEED_BASE + i; scored seeds are 0..n-1
+TUNING_SEED_BASE = 10_000
+#: time constant of the leak on Omega of the baseline (s): the integral forgets within about a stroke
+OMEGA_LEAK_S = 1.0
+#: the retuned admittance's grid (M_d kg x C_d N*s/m), searched on the tuning seeds
+RETUNE_GRID = ((0.5, 1.0, 2.0, 4.0), (2.0, 5.0, 10.0, 20.0))
+
+Progress = Callable[[str], None]
+
+
+@dc.dataclass(frozen=True)
+class Method:
+    """One outer loop: its name, kernel mode, config and (where it has one) network."""
+
+    name: str
+    mode: int
+    config: IntentConfig
+    network: RBFNetworkRegressor | None = None
+
+
+def family_motions(family: str, config: IntentConfig, rng: np.random.Generator, n_episodes: int) -> list[IntendedMotion]:
+    """``n_episodes`` intended motions of one family (:data:`FAMILIES`)."""
+    c, rate = config.collection, config.control_rate_hz
+    speeds = np.asarray(c.speeds_m_per_s)
+    out = []
+    for i in range(n_episodes):
+        if family == "back-and-forth":
+            levels = tuple(np.sort(rng.uniform(speeds.min(), speeds.max(), 3)).tolist())
+            out.append(sine_profile(c.test_s, levels, kind=("sine", "cosine")[i % 2], amplitude_m=c.amplitude_m, rate_hz=rate))
+        elif family == "random smooth":
+            out.append(random_smooth(c.test_s, rng, rms_speed_m_per_s=c.test_speed_m_per_s, amplitude_m=c.amplitude_m,
+                                     rate_hz=rate, peak_speed_m_per_s=float(speeds.max())))
+        elif family == "fast operation":
+            out.append(fast_random(c.test_s, rng, rms_speed_m_per_s=c.fast_speed_m_per_s, amplitude_m=c.amplitude_m,
+                                   rate_hz=rate))
+        elif family == "beyond training":
+            if i % 2 == 0:
+                levels = tuple(rng.uniform(1.25, 2.0, 3).round(3) * float(speeds.max()))
+                out.append(sine_profile(c.test_s, levels, kind="cosine", amplitude_m=c.amplitude_m, rate_hz=rate))
+            else:
+                out.append(random_smooth(c.test_s, rng, rms_speed_m_per_s=0.45, amplitude_m=c.amplitude_m, rate_hz=rate))
+        else:
+            raise PhriInputError("family", family, f"one of {FAMILIES}")
+    return out
+
+
+def _episode_rng(seed: int, family: str, i: int) -> np.random.Generator:
+    return np.random.default_rng([seed, FAMILIES.index(family), 7000 + i])
+
+
+def _mean_force(config: IntentConfig, mode: int, seeds, families, n_episodes: int) -> float:
+    forces = []
+    for seed in seeds:
+        for fam in families:
+            for i, m in enumerate(family_motions(fam, config, np.random.default_rng([seed, 11, FAMILIES.index(fam)]), n_episodes)):
+                forces.append(np.mean(np.abs(run_episode(config, m, _episode_rng(seed, fam, i), mode=mode).f_n)))
+    return float(np.mean(forces))
+
+
+def retune_admittance(config: IntentConfig, tune_seeds, progress: Progress = lambda s: None) -> tuple[IntentConfig, dict]:
+    """A plain admittance (``eta = 0``) with the ``(M_d, C_d)`` of :data:`RETUNE_GRID` that needs the least
+    force on the tuning seeds (back-and-forth and random smooth); diverging pairs are skipped."""
+    best, table = None, {}
+    for m_d in RETUNE_GRID[0]:
+        for c_d in RETUNE_GRID[1]:
+            cfg = dc.replace(config, admittance=dc.replace(config.admittance, mass_kg=m_d, damping_ns_per_m=c_d,
+                                                           update_rate=0.0, update_damping_ns_per_m=c_d))
+            try:
+                f = _mean_force(cfg, ADMITTANCE, tune_seeds, ("back-and-forth", "random smooth"), 1)
+            except PhriInputError:
+                f = float("inf")
+            table[f"{m_d} kg, {c_d} N*s/m"] = f
+            if best is None or f < best[0]:
+                best = (f, cfg, m_d, c_d)
+    progress(f"retuned admittance: M_d = {best[2]} kg, C_d = {best[3]} N*s/m")
+    return best[1], {"mass_kg": best[2], "damping_ns_per_m": best[3], "tuning_mean_abs_force_n": table}
+
+
+def fit_residual(config: IntentConfig, seed: int) -> RBFNetworkRegressor:
+    """The RBF network learning the filter's residual: the robot's velocity (what the paper can measure,
+    matched by the force->velocity delay) minus the filter's estimate, from ``[f, x', x]``, on the
+    training motions run under the filter. Gaussians only and unclamped: outside the data it is 0."""
+    rng = np.random.default_rng([seed, 31])
+    eps = [run_episode(config, m, rng, mode=KALMAN) for m in training_motions(config)]
+    step = int(round(config.control_rate_hz / config.collection.sample_rate_hz))
+    Xs, ys = [], []
+    for ep in eps:
+        delay = max(0.0, estimate_delay_s(ep.f_measured_n, ep.v_m_per_s, ep.rate_hz, 0.2))
+        shift = int(round(delay * ep.rate_hz))
+        n = ep.time_s.size - shift
+        Xs.append(np.column_stack([ep.f_measured_n, ep.v_m_per_s, ep.x_m])[:n:step])
+        ys.append((ep.v_m_per_s[shift:] - ep.v_ref_m_per_s[:n])[::step])
+    net = RBFNetworkRegressor(n_centers=config.network.n_centers or "auto", max_centers=config.network.max_centers,
+                              solver="lstsq", clip_inputs=False, random_state=seed)
+    return net.fit(np.concatenate(Xs), np.concatenate(ys))
+
+
+def build_methods(config: IntentConfig, n_tuning_seeds: int = 2, progress: Progress = lambda s: None) -> tuple[list[Method], dict]:
+    """Every outer loop, trained and tuned on the tuning seeds; (methods, what the tuning chose)."""
+    tune = [TUNING_SEED_BASE + i for i in range(n_tuning_seeds)]
+    adm = config.admittance
+    leaky = dc.replace(config, admittance=dc.replace(adm, omega_leak_s=OMEGA_LEAK_S))
+    si = dc.replace(config, admittance=dc.replace(adm, mass_kg=3.0, damping_ns_per_m=3.0, update_damping_ns_per_m=3.0))
+    progress("retuning the admittance peer on the tuning seeds")
+    retuned, retune_info = retune_admittance(config, tune, progress)
+    progress("collecting and training the RBF networks on the tuning seeds")
+    recs = [collect_round(config, s, None, 1)[0] for s in tune]
+    paper_net, _ = train_network(config, recs, tune[0])
+    tail_cfg = dc.replace(config, network=dc.replace(config.network, clip_inputs=False, linear_tail=True))
+    tail_net, _ = train_network(tail_cfg, recs, tune[0])
+    progress("training the residual network under the Kalman filter")
+    residual = fit_residual(config, tune[0])
+    methods = [Method("adaptive impedance (paper's Eq. 7, per cm)", ADMITTANCE, config),
+               Method(BASELINE, ADMITTANCE, leaky),
+               Method("adaptive impedance read in SI (M_d 3 kg, C_d 3 N*s/m)", ADMITTANCE, si),
+               Method("admittance, retuned", ADMITTANCE, retuned),
+               Method("RBF network (paper, inputs clamped)", NETWORK, config, paper_net),
+               Method("RBF network (linear tail, no clamp)", NETWORK, tail_cfg, tail_net),
+               Method("Kalman filter", KALMAN, config),
+               Method("Kalman filter + RBF residual", RESIDUAL, config, residual)]
+    info = {"tuning_seeds": tune, "retuned_admittance": retune_info, "omega_leak_s": OMEGA_LEAK_S,
+            "rbf_centers": {"paper": int(paper_net.n_centers_), "linear tail": int(tail_net.n_centers_),
+                            "residual": int(residual.n_centers_)}}
+    return methods, info
+
+
+def episode_row(ep: EpisodeResult) -> dict:
+    """Mean and peak |f| (N), lag (ms, cross-correlation), robot and estimate RMSE vs the intention (m/s)."""
+    return {"mean_abs_force_n": float(np.mean(np.abs(ep.f_n))), "peak_force_n": float(np.max(np.abs(ep.f_n))),
+            "lag_ms": 1e3 * estimate_delay_s(ep.v_intended_m_per_s, ep.v_m_per_s, ep.rate_hz, 0.5),
+            "rmse_robot_m_per_s": float(np.sqrt(np.mean((ep.v_m_per_s - ep.v_intended_m_per_s) ** 2))),
+            "rmse_estimate_m_per_s": float(np.sqrt(np.mean((ep.v_ref_m_per_s - ep.v_intended_m_per_s) ** 2)))}
+
+
+def evaluate_methods(config: IntentConfig, methods: list[Method], seeds, n_episodes: int, *, families=FAMILIES,
+                     progress: Progress = lambda s: None, keep: int = 1) -> tuple[dict, dict]:
+    """Run every method on every family, seed and episode; (rows[family][method] = per-episode rows with
+    their seed, the first ``keep`` episodes of seed ``seeds[0]`` per family and method for the figures)."""
+    rows: dict = {f: {m.name: [] for m in methods} for f in families}
+    kept: dict = {f: {} for f in families}
+    for fam in families:
+        progress(f"family {fam!r}: {len(methods)} methods x {len(seeds)} seeds x {n_episodes} episodes")
+        for seed in seeds:
+            motions = family_motions(fam, config, np.random.default_rng([seed, 11, FAMILIES.index(fam)]), n_episodes)
+            for m in methods:
+                for i, motion in enumerate(motions):
+                    try:
+                        ep = run_episode(m.config, motion, _episode_rng(seed, fam, i), m.network, mode=m.mode)
+                        row = {"seed": seed, "episode": i, **episode_row(ep)}
+                    except PhriInputError:             # a loop that diverges is reported, not hidden
+                        ep, row = None, {"seed": seed, "episode": i, "diverged": True}
+                    rows[fam][m.name].append(row)
+                    if ep is not None and seed == seeds[0] and i < keep:
+                        kept[fam].setdefault(m.name, []).append(ep)
+    return rows, kept
+
+
+def _per_seed(rows: list[dict], key: str) -> dict[int, float]:
+    seeds = sorted({r["seed"] for r in rows})
+    return {s: float(np.mean([r.get(key, np.inf) for r in rows if r["seed"] == s])) for s in seeds}
+
+
+def family_summary(rows: dict[str, list[dict]], baseline: str = BASELINE, break_force_n: float | None = None) -> dict:
+    """Per method: the JSON figures of the protocol plus RMSEs, divergences and (``break_force_n``) breaks."""
+    base = _per_seed(rows[baseline], "mean_abs_force_n")
+    out = {}
+    for name, rs in rows.items():
+        per = _per_seed(rs, "mean_abs_force_n")
+        ok = [r for r in rs if not r.get("diverged")]
+        lags = [r["lag_ms"] for r in ok]
+        mean_f = float(np.mean(list(per.values())))
+        entry = {"mean_abs_force_n": mean_f,
+                 "change_vs_baseline": mean_f / float(np.mean(list(base.values()))) - 1.0,
+                 "change_worst_seed": max(per[s] / base[s] - 1.0 for s in per),
+                 "lag_ms_mean": float(np.mean(lags)) if lags else float("nan"),
+                 "lag_ms_worst_episode": float(max(lags, key=abs)) if lags else float("nan"),
+                 "peak_force_n": max((r["peak_force_n"] for r in ok), default=float("inf")),
+                 "rmse_robot_m_per_s": float(np.mean([r["rmse_robot_m_per_s"] for r in ok])) if ok else float("nan"),
+                 "rmse_estimate_m_per_s": float(np.mean([r["rmse_estimate_m_per_s"] for r in ok])) if ok else float("nan"),
+                 "n_episodes": len(rs), "n_diverged": len(rs) - len(ok)}
+        if break_force_n is not None:
+            entry["n_broken"] = sum(1 for r in rs if r.get("diverged") or r["peak_force_n"] > break_force_n)
+        out[name] = entry
+    return out
+
+
+JSON_KEYS = ("mean_abs_force_n", "change_vs_baseline", "change_worst_seed", "lag_ms_mean", "lag_ms_worst_episode",
+             "peak_force_n")
+
+
+def families_json(summary: dict) -> dict:
+    """Exactly the ``--json`` object: ``{"families": {family: {method: {JSON_KEYS...}}}}``."""
+    num = lambda x: float(x) if np.isfinite(x) else None  # noqa: E731  (JSON has no NaN/inf)
+    return {"families": {fam: {m: {k: num(v[k]) for k in JSON_KEYS} for m, v in methods.items()}
+                         for fam, methods in summary.items()}}

@@ -1,0 +1,119 @@
+"""Safety around the intention filter: a release detector with a hold, offset taring, and a divergence fallback.
+
+:func:`guarded_estimate` is one 1 kHz tick of the filter of :mod:`phri.intent.kalman` inside three modes
+(the first entry of the guard memory ``g``):
+
+* ``ENGAGED`` (0): the robot tracks the filter's estimate of the intention.
+* ``HOLD`` (1): the hand has let go. Entered when the grip signal (an enabling switch on the handle, where
+  the robot has one) drops, or, from the force alone, when the force has been *still* for ``dwell_s``: its
+  20 Hz low-pass stays within ``still_band_n`` of its value where the still run began. A hand always moves the force
+  (voluntary changes, tremor); a released handle leaves the sensor's offset and noise only. The robot
+  decelerates at ``hold_decel_m_per_s2`` and holds still; meanwhile the force offset is tared
+  (``g[3]``, the untared offset is subtracted from then on). A (raw) force ``engage_n`` away from the tared
+  offset engages again, the filter restarting at the robot's state.
+* ``SAFE`` (2): the divergence monitor. When the filter's normalised innovation squared, averaged
+  over ``nis_window_s``, exceeds ``nis_limit`` (the limb is far from the model, or the loop oscillates)
+  the reference comes from a heavily damped admittance (``safe_mass_kg``, ``safe_damping_ns_per_m``)
+  for ``safe_s``; then the filter restarts at the robot's state.
+
+Guard memory ``g`` (8,): mode, still-tick count, 20 Hz force, tared offset, the force where the still run began, mean NIS,
+safe-mode ticks, hold velocity.
+
+Examples
+--------
+>>> import numpy as np
+>>> from phri.intent.kalman import KalmanConfig, kalman_args
+>>> s, P, g = np.zeros(3), np.diag([1e-4, 1e-2, 1.0]), np.zeros(8)
+>>> kf, ga = kalman_args(KalmanConfig()), guard_args(GuardConfig())
+>>> for _ in range(200):                  # a released handle: nothing but a 0.5 N offset
+...     ref = guarded_estimate(s, P, g, 0.5, 0.0, 0.0, 0.0, 1.0, 1e-3, kf, ga)
+>>> int(g[0]), round(float(g[3]), 1)       # HOLD, and the offset tared
+(1, 0.5)
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from phri.intent.config import GuardConfig
+from phri.intent.admittance import admittance_step
+from phri.intent.kalman import kalman_step
+
+__all__ = ["GuardConfig", "guard_args", "guarded_estimate", "ENGAGED", "HOLD", "SAFE"]
+
+ENGAGED, HOLD, SAFE = 0, 1, 2
+
+
+def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
+    """The guard's parameters as the compiled loops take them."""
+    c = config
+    return np.array([c.still_band_n, round(c.dwell_s / dt_s), c.hold_decel_m_per_s2, c.engage_n,
+                     1.0 - np.exp(-dt_s / c.tare_s), 1.0 - np.exp(-dt_s / c.nis_window_s), c.nis_limit,
+                     c.safe_mass_kg, c.safe_damping_ns_per_m, round(c.safe_s / dt_s),
+                     1.0 - np.exp(-2 * np.pi * 20.0 * dt_s), c.hold_jerk_m_per_s3])
+
+
+@numba.njit(cache=True, inline="always")
+def _restart(s, P, x, v):
+    s[0], s[1], s[2] = x, v, 0.0
+    for i in range(3):
+        for j in range(3):
+            P[i, j] = 0.0
+    P[0, 0], P[1, 1], P[2, 2] = 1e-4, 1e-2, 1.0
+
+
+@numba.njit(cache=True)
+def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
+    """One tick: the reference ``(x_d, v_d, a_d)`` for the robot; updates ``s``, ``P`` and ``g`` in place.
+
+    ``f`` measured force (N), ``x, v, a`` the robot's state, ``grip`` 1 while the handle's enabling
+    switch is held (1 where there is none). ``kf`` = :func:`~phri.intent.kalman.kalman_args`, ``ga`` =
+    :func:`guard_args`.
+    """
+    g[2] += ga[10] * (f - g[2])
+    mode = g[0]
+    if mode == ENGAGED:
+        nis = kalman_step(s, P, f - g[3], x, v, a, dt, kf[0], kf[1], kf[2], kf[3], kf[4])
+        g[5] += ga[5] * (nis - g[5])
+        if abs(g[2] - g[4]) < ga[0]:               # still: within the band of where this still run began
+            g[1] += 1.0
+        else:
+            g[1], g[4] = 0.0, g[2]
+        if grip <= 0.0 or (ga[1] > 0 and g[1] >= ga[1]):
+            g[0], g[7], g[3] = HOLD, s[1], g[2]
+            s[2] = 0.0
+        elif g[5] > ga[6]:
+            g[0], g[6], g[7] = SAFE, 0.0, v
+            g[5] = 0.0
+        else:
+            return s[0], s[1], s[2]
+    if g[0] == HOLD:
+        g[3] += ga[4] * (f - g[3])
+        vh = g[7]
+        # jerk-limited braking (a still-held hand is felt within a millisecond, before the brake is hard)
+        acc_mag = min(abs(s[2]) + ga[11] * dt, ga[2])
+        dv = acc_mag * dt
+        acc = 0.0
+        if vh > dv:
+            vh, acc = vh - dv, -acc_mag
+        elif vh < -dv:
+            vh, acc = vh + dv, acc_mag
+        else:
+            vh = 0.0
+        g[7] = vh
+        s[0] += dt * vh
+        s[1], s[2] = vh, acc
+        if grip > 0.0 and abs(f - g[3]) > ga[3]:
+            g[0], g[1] = ENGAGED, 0.0
+            _restart(s, P, s[0], vh)
+        return s[0], vh, acc
+    # SAFE: a heavily damped admittance from the robot's velocity, bumpless
+    vs, acc, _ = admittance_step(g[7], 0.0, f - g[3], dt, ga[7], ga[8], 0.0, 0.0, 1.0, 0.0)
+    g[7] = vs
+    s[0] = x + dt * vs
+    g[6] += 1.0
+    if g[6] >= ga[9]:
+        g[0], g[1] = ENGAGED, 0.0
+        _restart(s, P, x, vs)
+    return s[0], vs, acc
