@@ -190,3 +190,102 @@ def test_onnx_matches_pytorch(cls, tmp_path, optional_module):
     assert onnx_max_abs_diff(clf, path, X_new[:1]) < 1e-5
     meta = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
     assert meta["phri_estimator"] == cls.__name__ and "grinding" in meta["phri_classes"]
+
+
+# -- the state model file as a contract, and binding data by channel name ------------------------------------
+def labelled_recording(seed=0, n_per_state=400, rate_hz=1000.0):
+    """Six named channels; the state is in fz_n's level, the other channels are noise of their own scale."""
+    from phri.recording import WRENCH_CHANNELS, Recording
+
+    rng = np.random.default_rng(seed)
+    labels = np.repeat(np.tile([0, 1, 2], 4), n_per_state)
+    samples = rng.normal(0, 1, (labels.size, 6)) * [5, 10, 1, 0.5, 0.2, 3]
+    samples[:, 2] += np.array([0.0, 4.0, 8.0])[labels]
+    return Recording(samples, rate_hz, WRENCH_CHANNELS, labels=labels, label_names=("idle", "cut", "human"))
+
+
+@pytest.fixture(scope="module")
+def permuted_model():
+    """A state model trained on a recording whose channel columns are in another order (fz_n last)."""
+    from phri.models import StateModel
+    from phri.windows import make_windows
+
+    rec = labelled_recording()
+    order = ["tz_nm", "fx_n", "ty_nm", "fy_n", "tx_nm", "fz_n"]
+    ws = make_windows(rec.select(order), 20.0)
+    params = {"n_iterations": 60, "hidden_size": 8, "dense_size": 8, "device": "cpu", "n_threads": 1}
+    return StateModel(model_params=params).fit_windows(ws), order
+
+
+def test_the_model_file_records_its_contract_and_loads_it(tmp_path, permuted_model):
+    from phri.models import load_state_model
+
+    model, order = permuted_model
+    back = load_state_model(model.save(tmp_path / "m.pt"))
+    contract = back.file_extra_["contract"]
+    assert contract["channels"] == order and contract["units"] == ["N*m", "N", "N*m", "N", "N*m", "N"]
+    assert contract["input_channels"] == ["fz_n"] and contract["sample_rate_hz"] == 1000.0
+    assert contract["window_ms"] == 20.0 and contract["window_samples"] == 20
+    assert contract["label_names"] == ["idle", "cut", "human"] and contract["feature_set"] == "features"
+    assert contract["model"] == "lstm" and "slope" in contract["features"]
+    assert back.channel_units_ == tuple(contract["units"]) and back.input_channels == ("fz_n",)
+
+
+def test_binding_is_by_channel_name_not_position(permuted_model):
+    """Fails on the old code (row 3: a model trained on permuted columns read data by position)."""
+    from phri.windows import make_windows
+
+    model, order = permuted_model
+    test = labelled_recording(seed=1)                                      # columns in the usual order
+    ws_bound = make_windows(model.bind_recording(test), 20.0)
+    ws_permuted = make_windows(test.select(order), 20.0)
+    p = model.predict_proba(ws_bound.X)
+    np.testing.assert_array_equal(p, model.predict_proba(ws_permuted.X))
+    assert np.mean(model.predict(ws_bound.X) == ws_bound.y) > 0.9         # the states are in fz_n's level
+    by_position = make_windows(test, 20.0)                                # what reading by position gives
+    assert np.mean(model.predict(by_position.X) == by_position.y) < 0.7
+
+
+def test_a_model_needs_only_the_channels_it_reads(permuted_model):
+    from phri.windows import make_windows
+
+    model, order = permuted_model
+    test = labelled_recording(seed=1)
+    only_fz = test.select(["fz_n"])
+    bound = model.bind_recording(only_fz)
+    assert bound.channels == tuple(order)
+    np.testing.assert_array_equal(model.predict(make_windows(bound, 20.0).X),
+                                  model.predict(make_windows(model.bind_recording(test), 20.0).X))
+
+
+def test_a_missing_channel_or_another_rate_is_a_clear_error(permuted_model):
+    from phri.recording import Recording
+
+    model, _ = permuted_model
+    test = labelled_recording(seed=1)
+    no_fz = test.select(["fx_n", "fy_n"])
+    with pytest.raises(PhriInputError, match=r"channels: got \['fz_n'\].*recording's channels \['fx_n', 'fy_n'\]"):
+        model.bind_recording(no_fz)
+    fast = Recording(test.samples, 2000.0, test.channels, labels=test.labels, label_names=test.label_names)
+    with pytest.raises(PhriInputError, match="sample_rate_hz: got 2000.0.*1000 Hz.*resample"):
+        model.bind_recording(fast)
+    with pytest.warns(UserWarning, match="resampling the recording from 2000 Hz"):
+        resampled = model.bind_recording(fast, resample=True)
+    assert resampled.sample_rate_hz == 1000.0 and resampled.n_samples == (test.n_samples + 1) // 2
+
+
+def test_state_model_settings_that_do_not_fit_the_network_are_refused(tmp_path, permuted_model):
+    from phri.models import load_state_model
+
+    model, _ = permuted_model
+    path = model.save(tmp_path / "m.pt")
+
+    def fewer_features(payload):
+        import json
+
+        extra = json.loads(payload["extra"])
+        extra["params"]["features"] = extra["params"]["features"][:2]
+        payload["extra"] = json.dumps(extra)
+
+    with pytest.raises(PhriInputError, match="inputs"):
+        load_state_model(rewritten(path, tmp_path / "bad.pt", fewer_features))

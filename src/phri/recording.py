@@ -204,6 +204,36 @@ class Recording:
         return dataclasses.replace(self, samples=self.samples[:, idx], channels=tuple(channels),
                                    units=tuple(self.units[i] for i in idx))
 
+    def resampled(self, sample_rate_hz: float) -> Recording:
+        """The recording on a grid of ``sample_rate_hz``, each episode from its first time stamp on.
+
+        Samples are interpolated linearly between the two nearest samples; a label is the
+        label of the newest original sample at or before the new time (no label from the future).
+
+        >>> rec = Recording(np.array([[0.0], [1.0], [2.0]]), 1.0, ["x_m"], labels=[0, 1, 1], label_names=["a", "b"])
+        >>> r = rec.resampled(2.0)
+        >>> r.samples[:, 0].tolist(), r.labels.tolist(), r.metadata["resampled_from_hz"]
+        ([0.0, 0.5, 1.0, 1.5, 2.0], [0, 0, 1, 1, 1], 1.0)
+        """
+        if isinstance(sample_rate_hz, bool) or not np.isfinite(sample_rate_hz) or sample_rate_hz <= 0:
+            raise PhriInputError("sample_rate_hz", sample_rate_hz, "a positive finite number of hertz")
+        parts: list[tuple[np.ndarray, ...]] = []
+        for episode_id, sl in self.episode_slices():
+            t = self.time_s[sl]
+            new_t = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * sample_rate_hz + 1e-9)) + 1) / sample_rate_hz
+            samples = np.column_stack([np.interp(new_t, t, self.samples[sl, c]) for c in range(self.n_channels)]) \
+                if self.n_channels else np.zeros((new_t.size, 0))
+            last = np.clip(np.searchsorted(t, new_t + 1e-12, side="right") - 1, 0, t.size - 1)
+            labels = None if self.labels is None else self.labels[sl][last]
+            parts.append((new_t, samples, np.full(new_t.size, episode_id, dtype=np.int64), labels))
+        if not parts:
+            return dataclasses.replace(self, sample_rate_hz=float(sample_rate_hz))
+        return dataclasses.replace(
+            self, sample_rate_hz=float(sample_rate_hz), time_s=np.concatenate([p[0] for p in parts]),
+            samples=np.concatenate([p[1] for p in parts]), episode=np.concatenate([p[2] for p in parts]),
+            labels=None if self.labels is None else np.concatenate([p[3] for p in parts]),
+            metadata={**self.metadata, "resampled_from_hz": self.sample_rate_hz})
+
     def episode_slices(self) -> list[tuple[int, slice]]:
         """``(episode_id, slice)`` for each contiguous run of one episode id."""
         if self.n_samples == 0:

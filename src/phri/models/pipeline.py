@@ -11,11 +11,23 @@ stream: window length, sample rate, channel names, feature settings and label
 names, and writes all of it into one model file (:meth:`StateModel.save`,
 :func:`load_state_model`). Every ``fit`` starts from nothing: a refit forgets
 everything the previous fit learned, label names included.
+
+The model file is a contract: its ``extra["contract"]`` records the channel names
+and units of the windows, the channels the model reads, the sample rate, the
+window (ms and samples), the label names, the model kind and its feature set
+(the file's hash and finite weights are checked by :mod:`phri.models.export`).
+Data is bound to a model **by channel name**: :meth:`StateModel.bind` gives, for
+a source's channel names, the columns that feed the model; :meth:`StateModel.bind_recording`
+returns a recording laid out as the model's windows need it, checking the sample
+rate (resampled only when asked, with a warning). A model needs only the channels it
+reads; a mismatch is a :class:`~phri.errors.PhriInputError` naming what differs
+and listing the data's channels.
 """
 
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -30,9 +42,10 @@ from phri.models._steps import samples_per_step
 from phri.models.export import load_model, save_model
 from phri.models.feature_sets import feature_set
 from phri.models.registry import ModelKind, model_kind, model_kinds
+from phri.recording import Recording, unit_of
 from phri.windows import WindowSet, window_length
 
-__all__ = ["StateModel", "load_state_model", "FILE_KIND"]
+__all__ = ["FILE_KIND", "StateModel", "load_state_model"]
 
 #: The model file's ``extra["kind"]`` for a pipeline (files written before the pipeline moved to
 #: :mod:`phri.models` say ``"phri.grinding.state_model"`` and load the same).
@@ -143,13 +156,81 @@ class StateModel(ClassifierMixin, BaseEstimator):
         self.classifier_ = self._classifier().fit(self.network_inputs(X), np.asarray(y))
         self.classes_ = self.classifier_.classes_
         self.label_names_ = tuple(str(c) for c in (self.classes_ if label_names is None else label_names))
+        self.channel_units_ = tuple(unit_of(c) for c in self.channel_names_)
         return self
 
     def fit_windows(self, windows: WindowSet) -> StateModel:
         """Fit on a :class:`~phri.windows.WindowSet`, taking its geometry and label names."""
         self.set_params(window_ms=windows.window_ms, sample_rate_hz=windows.sample_rate_hz,
                         channel_names=tuple(windows.channels))
-        return self.fit(windows.X, windows.y, label_names=windows.label_names)
+        self.fit(windows.X, windows.y, label_names=windows.label_names)
+        self.channel_units_ = tuple(windows.units)
+        return self
+
+    # -- binding data to the model, by channel name ------------------------------------------------
+    @property
+    def input_channels(self) -> tuple[str, ...]:
+        """The channels the model reads (a subset of ``channel_names_``, the windows' layout)."""
+        check_is_fitted(self, "classifier_")
+        return tuple(self.channel_names_[i] for i in self.channel_index_)
+
+    def bind(self, channels: Sequence[str], sample_rate_hz: float | None = None, *,
+             where: str = "recording") -> np.ndarray:
+        """For data with ``channels`` (names) at ``sample_rate_hz``: the column of each of the model's
+        ``channel_names_``, ``-1`` for a channel the model does not read and the data lacks.
+
+        Raises :class:`PhriInputError` naming what differs: a channel the model reads that the data
+        lacks (the data's channels listed), or another sample rate.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> m = StateModel(model="raw-lstm", channels="fz_n", model_params={"n_iterations": 2, "hidden_size": 2,
+        ...                "dense_size": 2}).fit(np.random.default_rng(0).normal(size=(8, 6, 7)), [0, 1] * 4)
+        >>> m.input_channels, m.bind(["time", "fz_n", "fx_n"], 7000.0).tolist()
+        (('fz_n',), [2, -1, 1, -1, -1, -1])
+        >>> m.bind(["fx_n", "fy_n"])
+        Traceback (most recent call last):
+        ...
+        phri.errors.PhriInputError: channels: got ['fz_n'], expected the model's input channels ['fz_n'] among the recording's channels ['fx_n', 'fy_n']
+        """
+        check_is_fitted(self, "classifier_")
+        channels = [str(c) for c in channels]
+        if missing := [c for c in self.input_channels if c not in channels]:
+            raise PhriInputError("channels", missing, f"the model's input channels {list(self.input_channels)} "
+                                 f"among the {where}'s channels {channels}")
+        if sample_rate_hz is not None and not np.isclose(float(sample_rate_hz), float(self.sample_rate_hz),
+                                                         rtol=1e-9, atol=0.0):
+            raise PhriInputError("sample_rate_hz", float(sample_rate_hz),
+                                 f"the model's sample rate {float(self.sample_rate_hz):g} Hz for the {where} "
+                                 "(resample it: resample=True / --resample, or train at its rate)")
+        return np.array([channels.index(c) if c in channels else -1 for c in self.channel_names_], dtype=np.int64)
+
+    def bind_recording(self, recording: Recording, *, resample: bool = False) -> Recording:
+        """``recording`` laid out as the model's windows: its ``channel_names_`` in order, at its rate.
+
+        Channels are found by name (any column order); a channel the model does not read
+        and the recording lacks is filled with zeros (never read). With ``resample`` a
+        recording at another rate is resampled to the model's (linear interpolation, with a
+        warning); without it another rate is an error.
+        """
+        try:
+            index = self.bind(recording.channels, recording.sample_rate_hz)
+        except PhriInputError as exc:
+            if exc.field != "sample_rate_hz" or not resample:
+                raise
+            warnings.warn(f"resampling the recording from {recording.sample_rate_hz:g} Hz to the model's "
+                          f"{float(self.sample_rate_hz):g} Hz (linear interpolation)", stacklevel=2)
+            recording = recording.resampled(float(self.sample_rate_hz))
+            index = self.bind(recording.channels, recording.sample_rate_hz)
+        if index.tolist() == list(range(recording.n_channels)):
+            return recording
+        samples = np.zeros((recording.n_samples, len(index)))
+        samples[:, index >= 0] = recording.samples[:, index[index >= 0]]
+        units = getattr(self, "channel_units_", None) or tuple(unit_of(c) for c in self.channel_names_)
+        return Recording(samples, recording.sample_rate_hz, self.channel_names_, units=units,
+                         time_s=recording.time_s, labels=recording.labels, label_names=recording.label_names,
+                         episode=recording.episode, metadata=recording.metadata)
 
     def _check(self, X) -> np.ndarray:
         check_is_fitted(self, "classifier_")
@@ -181,25 +262,57 @@ class StateModel(ClassifierMixin, BaseEstimator):
                 "n_timesteps": int(self.n_timesteps_in_), "window_samples": int(self.n_timesteps_in_)}
         if self.window_ms is not None:
             info["window_samples"] = window_length(self.window_ms, self.sample_rate_hz)
+        info["contract"] = self.contract()
         info.update(extra or {})
         return save_model(self.classifier_, path, extra=info, overwrite=overwrite)
 
+    def contract(self) -> dict[str, Any]:
+        """What data this model takes, as the model file records it (JSON-ready)."""
+        check_is_fitted(self, "classifier_")
+        units = getattr(self, "channel_units_", None) or tuple(unit_of(c) for c in self.channel_names_)
+        return {"channels": list(self.channel_names_), "units": list(units), "input_channels": list(self.input_channels),
+                "sample_rate_hz": float(self.sample_rate_hz),
+                "window_ms": None if self.window_ms is None else float(self.window_ms),
+                "window_samples": int(self.n_timesteps_in_), "label_names": list(self.label_names_),
+                "model": self.model, "feature_set": self.kind.reads,
+                "features": None if self.reads_raw or self.features is None else list(self.features)}
+
 
 def load_state_model(path: str | os.PathLike) -> StateModel:
-    """Read a :class:`StateModel` written by :meth:`StateModel.save`."""
+    """Read a :class:`StateModel` written by :meth:`StateModel.save`; a file that is not one (or whose
+    settings do not fit its weights) is a :class:`PhriInputError`, never a traceback."""
     file = load_model(path)
     if file.extra.get("kind") not in (FILE_KIND, *_OLD_FILE_KINDS):
-        raise PhriInputError("path", str(path), f"a state model file (kind {FILE_KIND!r})")
+        raise PhriInputError("model file", str(path), f"a state model file (kind {FILE_KIND!r})")
+    try:
+        return _state_model(file)
+    except PhriInputError:
+        raise
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise PhriInputError("model file", str(path), f"a state model file whose settings fit its network "
+                             f"({type(exc).__name__}: {exc})"[:300]) from None
+
+
+def _state_model(file) -> StateModel:
     params = dict(file.extra["params"])
     if isinstance(params.get("channels"), list):
         params["channels"] = tuple(params["channels"])
+    accepted = set(StateModel().get_params(deep=False))
+    if unknown := sorted(set(params) - accepted):
+        raise PhriInputError("params", unknown, f"StateModel parameters ({sorted(accepted)})")
     model = StateModel(**params)
     probe = np.zeros((1, len(params["channel_names"] or [0] * 6), file.extra["n_timesteps"]))
     model._resolve_channels(probe.shape[1])
     model.n_timesteps_in_ = file.extra["n_timesteps"]
     model.features_ = feature_set(model.kind.reads).build(model).fit(probe)
+    n_inputs = model.features_.transform(probe).shape[1]
+    if n_inputs != file.estimator.n_channels_in_:
+        raise PhriInputError("params", {k: params[k] for k in ("features", "channels", "n_frames") if k in params},
+                             f"settings that give the network's {file.estimator.n_channels_in_} inputs (they give {n_inputs})")
     model.classifier_ = file.estimator
     model.classes_ = file.estimator.classes_
     model.label_names_ = tuple(file.extra["label_names"])
+    contract = file.extra.get("contract") or {}
+    model.channel_units_ = tuple(contract.get("units") or (unit_of(c) for c in model.channel_names_))
     model.file_extra_ = file.extra
     return model
