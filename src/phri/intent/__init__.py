@@ -14,6 +14,11 @@ Modules: :mod:`~phri.intent.config`, :mod:`~phri.intent.robot`,
 :mod:`~phri.intent.network_file`, :mod:`~phri.intent.report`. The workflows behind
 ``phri intent collect | train | compare | sweep`` are :func:`run_collect`, :func:`run_train`,
 :func:`run_compare` and :func:`run_sweep`. Units and choices: ``docs/intent.md``.
+
+Beyond the paper: :mod:`~phri.intent.kalman` (a Kalman filter on the limb model of Eq. 5, the robot
+tracking its estimate), :mod:`~phri.intent.guard` (release hold, offset taring, divergence fallback) and
+the closed-loop protocol of :mod:`~phri.intent.evaluation` behind ``phri intent evaluate``
+(:func:`run_evaluate`).
 """
 
 from __future__ import annotations
@@ -28,8 +33,10 @@ import numpy as np
 
 from phri.intent.admittance import AdaptiveImpedance
 from phri.intent.closed_loop import EpisodeResult, collect, run_episode
-from phri.intent.config import (AdmittanceConfig, ArmConfig, CollectionConfig, IntentConfig, NetworkConfig,
-                                SensorConfig, SlideConfig)
+from phri.intent.config import (AdmittanceConfig, ArmConfig, CollectionConfig, GuardConfig, IntentConfig, KalmanConfig,
+                                LimbModel, NetworkConfig, ScenarioConfig, SensorConfig, SlideConfig)
+from phri.intent.evaluation_report import run_evaluate
+from phri.intent.kalman import IntentionKalmanFilter
 from phri.intent.matching import estimate_delay_s, match, model_delay_s
 from phri.intent.motions import IntendedMotion, fast_random, random_smooth, sine_profile
 from phri.intent.network_file import load_network, save_network
@@ -39,7 +46,8 @@ __all__ = ["IntentConfig", "SlideConfig", "AdmittanceConfig", "SensorConfig", "N
            "ArmConfig", "AdaptiveImpedance", "RBFNetworkRegressor", "select_n_centers", "weighted_mean_radius",
            "IntendedMotion", "sine_profile", "random_smooth", "fast_random", "EpisodeResult", "run_episode", "collect",
            "estimate_delay_s", "model_delay_s", "match", "save_network", "load_network", "run_full", "run_collect",
-           "run_train", "run_compare", "run_sweep", "run_intent_demo"]
+           "run_train", "run_compare", "run_sweep", "run_intent_demo", "run_evaluate", "IntentionKalmanFilter",
+           "KalmanConfig", "LimbModel", "GuardConfig", "ScenarioConfig"]
 
 NETWORK_FILE = "network.npz"
 

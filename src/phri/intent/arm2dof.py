@@ -36,6 +36,7 @@ from phri.human import limb_force_jit
 from phri.intent.admittance import admittance_step
 from phri.intent.closed_loop import network_reference_step, network_trust
 from phri.intent.config import ArmConfig
+from phri.intent.kalman import kalman_step
 from phri.intent.rbf_network import rbf_predict_one
 
 __all__ = ["ArmConfig", "forward_kinematics", "jacobian", "inverse_kinematics", "dls_inverse", "manipulability",
@@ -142,13 +143,16 @@ def inverse_kinematics(arm: ArmConfig, p) -> np.ndarray:
 
 @numba.njit(cache=True)
 def arm_kernel(mode, dt, q_init, p_hd, v_hd, a_hd, m_h, c_h, g_h, f_extra, noise, p, fric, ctl, adm,
-               ref_tc, fallback, mean, scale, low, high, centers, inv2s2, weights, intercept, tail):
+               ref_tc, fallback, kf, mean, scale, low, high, centers, inv2s2, weights, intercept, tail):
     """1 kHz loop of the arm; returns (n, 13): x, y, vx, vy, fx, fy, fx_meas, fy_meas, manipulability, |q'|,
     v_ref (2), network support (the fallback of :func:`phri.intent.closed_loop.network_reference_step`, per axis).
 
     Per-axis arrays ``p_hd`` ... ``noise`` are (n, 2). ``fric`` = (viscous, coulomb);
     ``ctl`` = (gain, gamma, model_error, lam_max, w0); ``adm`` = (M_d, C_d, f_d, eta, b).
     ``v_ref`` is the Cartesian reference velocity (network estimate or admittance output).
+    ``mode`` 2: the intention filter of :mod:`phri.intent.kalman` per Cartesian axis (``kf`` =
+    :func:`~phri.intent.kalman.kalman_args`); the reference is its velocity plus ``gamma`` times its
+    position error, its acceleration fed forward through the Jacobian.
     """
     n = p_hd.shape[0]
     out = np.empty((n, 13))
@@ -165,13 +169,28 @@ def arm_kernel(mode, dt, q_init, p_hd, v_hd, a_hd, m_h, c_h, g_h, f_extra, noise
     fm = np.zeros(2)
     z = np.empty(6)
     y = np.empty(weights.shape[1])
+    S = np.zeros((2, 3))
+    PP = np.zeros((2, 3, 3))
+    v_prev = np.zeros(2)
     for k in range(n):
         _jac(p, q[0], q[1], J)
         x0, x1 = _fk(p, q[0], q[1])
         v0 = J[0, 0] * w[0] + J[0, 1] * w[1]
         v1 = J[1, 0] * w[0] + J[1, 1] * w[1]
         fm[0], fm[1] = f[0] + noise[k, 0], f[1] + noise[k, 1]
-        if mode == 0:
+        if mode == 2:
+            vv = (v0, v1)
+            xx = (x0, x1)
+            for i in range(2):
+                if k == 0:
+                    S[i, 0] = xx[i]
+                    PP[i, 0, 0], PP[i, 1, 1], PP[i, 2, 2] = 1e-4, 1e-2, 1.0
+                acc = (vv[i] - v_prev[i]) / dt if k > 0 else 0.0
+                v_prev[i] = vv[i]
+                kalman_step(S[i], PP[i], fm[i], xx[i], vv[i], acc, dt, kf[0], kf[1], kf[2], kf[3], kf[4])
+                vd[i] = S[i, 1] + ctl[1] * (S[i, 0] - xx[i])
+                ad[i] = S[i, 2]
+        elif mode == 0:
             for i in range(2):
                 vd[i], ad[i], om[i] = admittance_step(vd[i], om[i], fm[i], dt, adm[0], adm[1], adm[2], adm[3], adm[4], adm[5])
         else:
@@ -184,7 +203,7 @@ def arm_kernel(mode, dt, q_init, p_hd, v_hd, a_hd, m_h, c_h, g_h, f_extra, noise
         jd0, jd1 = _jdot_qdot(p, q[0], q[1], w[0], w[1])
         qdot_d0 = Jinv[0, 0] * vd[0] + Jinv[0, 1] * vd[1]
         qdot_d1 = Jinv[1, 0] * vd[0] + Jinv[1, 1] * vd[1]
-        af0, af1 = (ad[0] - jd0, ad[1] - jd1) if mode == 0 else (0.0, 0.0)
+        af0, af1 = (ad[0] - jd0, ad[1] - jd1) if mode != 1 else (0.0, 0.0)
         qdd_d0 = Jinv[0, 0] * af0 + Jinv[0, 1] * af1
         qdd_d1 = Jinv[1, 0] * af0 + Jinv[1, 1] * af1
         qd[0] += dt * qdot_d0

@@ -21,6 +21,7 @@ from phri.intent.arm2dof import arm_kernel, inverse_kinematics
 from phri.intent.closed_loop import logged_recording, network_args
 from phri.intent.experiment import FALLBACK_SUFFIX, OOD_SUPPORT, method_config
 from phri.intent.config import IntentConfig
+from phri.intent.kalman import kalman_args
 from phri.intent.matching import estimate_delay_s
 from phri.intent.motions import IntendedMotion, lissajous_profile, random_smooth_2d
 from phri.intent.rbf_network import RBFNetworkRegressor
@@ -50,7 +51,8 @@ class ArmEpisode:
 
 
 def run_arm_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Generator,
-                    network: RBFNetworkRegressor | None = None) -> ArmEpisode:
+                    network: RBFNetworkRegressor | None = None, *, kalman: bool = False) -> ArmEpisode:
+    """One 2-D episode: adaptive impedance, the network, or (``kalman``) the intention filter per axis."""
     dt = 1.0 / config.control_rate_hz
     n = motion.n_steps
     people = [human_profile(config.human, n, dt, rng) for _ in range(2)]     # one per Cartesian axis
@@ -61,17 +63,18 @@ def run_arm_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random
     fric = np.array([arm.joint_viscous_nms_per_rad, arm.joint_coulomb_nm])
     ctl = np.array([arm.joint_gain_nms_per_rad, config.slide.position_gain_per_s, config.slide.model_error,
                     arm.dls_damping_m, arm.dls_threshold])
-    adm = admittance_args(config.admittance)
+    adm = admittance_args(config.admittance, dt)
     q0 = inverse_kinematics(arm, motion.x_m[0])
-    out = arm_kernel(0 if network is None else 1, dt, q0, motion.x_m, motion.v_m_per_s, motion.a_m_per_s2,
+    mode = 2 if kalman else (0 if network is None else 1)
+    out = arm_kernel(mode, dt, q0, motion.x_m, motion.v_m_per_s, motion.a_m_per_s2,
                      col("mass_kg"), col("damping_ns_per_m"), col("stiffness_n_per_m"), col("tremor_n"), noise,
                      params, fric, ctl, adm, config.sensor.reference_time_constant_s, config.network.fallback_support,
-                     *network_args(network))
+                     kalman_args(config.kalman), *network_args(network))
     if not np.all(np.isfinite(out)):
         raise PhriInputError("config", "the arm's closed loop diverged", "a stable loop (check M_d, C_d and the gains)")
     return ArmEpisode(np.arange(n) * dt, out[:, 0:2], out[:, 2:4], out[:, 4:6], out[:, 6:8], out[:, 10:12],
                       motion.x_m, motion.v_m_per_s, out[:, 8], out[:, 9], out[:, 12],
-                      "adaptive impedance" if network is None else "RBF network")
+                      ("adaptive impedance", "RBF network", "Kalman filter")[mode])
 
 
 def arm_recording(config: IntentConfig, episodes: list[ArmEpisode], metadata: dict) -> Recording:

@@ -28,15 +28,31 @@ from collections.abc import Callable
 import numpy as np
 
 from phri.errors import PhriInputError
-from phri.intent.closed_loop import ADMITTANCE, KALMAN, NETWORK, RESIDUAL, EpisodeResult, run_episode
+from phri.intent.closed_loop import (
+    ADMITTANCE,
+    KALMAN,
+    NETWORK,
+    RESIDUAL,
+    EpisodeResult,
+    run_episode,
+)
 from phri.intent.config import IntentConfig
 from phri.intent.experiment import collect_round, train_network, training_motions
 from phri.intent.matching import estimate_delay_s
 from phri.intent.motions import IntendedMotion, fast_random, random_smooth, sine_profile
 from phri.intent.rbf_network import RBFNetworkRegressor
 
-__all__ = ["FAMILIES", "BASELINE", "TUNING_SEED_BASE", "Method", "family_motions", "build_methods",
-           "evaluate_methods", "families_json", "OMEGA_LEAK_S"]
+__all__ = [
+    "BASELINE",
+    "FAMILIES",
+    "OMEGA_LEAK_S",
+    "TUNING_SEED_BASE",
+    "Method",
+    "build_methods",
+    "evaluate_methods",
+    "families_json",
+    "family_motions",
+]
 
 FAMILIES = ("back-and-forth", "random smooth", "fast operation", "beyond training")
 BASELINE = "adaptive impedance (leaky Omega)"
@@ -124,11 +140,11 @@ def fit_residual(config: IntentConfig, seed: int) -> RBFNetworkRegressor:
     training motions run under the filter. Gaussians only and unclamped: outside the data it is 0."""
     rng = np.random.default_rng([seed, 31])
     eps = [run_episode(config, m, rng, mode=KALMAN) for m in training_motions(config)]
-    step = int(round(config.control_rate_hz / config.collection.sample_rate_hz))
+    step = round(config.control_rate_hz / config.collection.sample_rate_hz)
     Xs, ys = [], []
     for ep in eps:
         delay = max(0.0, estimate_delay_s(ep.f_measured_n, ep.v_m_per_s, ep.rate_hz, 0.2))
-        shift = int(round(delay * ep.rate_hz))
+        shift = round(delay * ep.rate_hz)
         n = ep.time_s.size - shift
         Xs.append(np.column_stack([ep.f_measured_n, ep.v_m_per_s, ep.x_m])[:n:step])
         ys.append((ep.v_m_per_s[shift:] - ep.v_ref_m_per_s[:n])[::step])
@@ -232,6 +248,39 @@ JSON_KEYS = ("mean_abs_force_n", "change_vs_baseline", "change_worst_seed", "lag
 
 def families_json(summary: dict) -> dict:
     """Exactly the ``--json`` object: ``{"families": {family: {method: {JSON_KEYS...}}}}``."""
-    num = lambda x: float(x) if np.isfinite(x) else None  # noqa: E731  (JSON has no NaN/inf)
+    num = lambda x: float(x) if np.isfinite(x) else None
     return {"families": {fam: {m: {k: num(v[k]) for k in JSON_KEYS} for m, v in methods.items()}
                          for fam, methods in summary.items()}}
+
+
+ARM_FAMILY = "2-D arm, random smooth"
+
+
+def evaluate_arm(config: IntentConfig, seeds, n_episodes: int, progress: Progress = lambda s: None) -> dict:
+    """The planar two-link arm on random smooth 2-D motions: both adaptive impedance readings and the
+    filter per Cartesian axis (through the Jacobian); rows[method] as in :func:`evaluate_methods`."""
+    from phri.intent.arm_experiment import run_arm_episode
+    from phri.intent.motions import random_smooth_2d
+
+    c, arm = config.collection, config.arm
+    leaky = dc.replace(config, admittance=dc.replace(config.admittance, omega_leak_s=OMEGA_LEAK_S))
+    methods = (("adaptive impedance (paper's Eq. 7, per cm)", config, False), (BASELINE, leaky, False),
+               ("Kalman filter", config, True))
+    rows: dict = {name: [] for name, _, _ in methods}
+    progress(f"{ARM_FAMILY}: {len(methods)} methods x {len(seeds)} seeds x {n_episodes} episodes")
+    for seed in seeds:
+        rng = np.random.default_rng([seed, 12])
+        motions = [random_smooth_2d(c.test_s, rng, centre_m=arm.centre_m, rms_speed_m_per_s=0.6 * c.test_speed_m_per_s,
+                                    amplitude_m=arm.amplitude_m, rate_hz=config.control_rate_hz,
+                                    peak_speed_m_per_s=0.7 * max(c.speeds_m_per_s)) for _ in range(n_episodes)]
+        for name, cfg, kalman in methods:
+            for i, m in enumerate(motions):
+                ep = run_arm_episode(cfg, m, np.random.default_rng([seed, 99, 7000 + i]), kalman=kalman)
+                rate = 1.0 / (ep.time_s[1] - ep.time_s[0])
+                lag = np.mean([estimate_delay_s(ep.v_intended_m_per_s[:, j], ep.v_m_per_s[:, j], rate, 0.5) for j in range(2)])
+                fn = np.linalg.norm(ep.f_n, axis=1)
+                rows[name].append({"seed": seed, "episode": i, "mean_abs_force_n": float(np.mean(fn)),
+                                   "peak_force_n": float(np.max(fn)), "lag_ms": 1e3 * float(lag),
+                                   "rmse_robot_m_per_s": float(np.sqrt(np.mean(np.sum((ep.v_m_per_s - ep.v_intended_m_per_s) ** 2, axis=1)))),
+                                   "rmse_estimate_m_per_s": float(np.sqrt(np.mean(np.sum((ep.v_ref_m_per_s - ep.v_intended_m_per_s) ** 2, axis=1))))})
+    return rows

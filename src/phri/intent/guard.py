@@ -36,11 +36,11 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from phri.intent.config import GuardConfig
 from phri.intent.admittance import admittance_step
+from phri.intent.config import GuardConfig
 from phri.intent.kalman import kalman_step
 
-__all__ = ["GuardConfig", "guard_args", "guarded_estimate", "ENGAGED", "HOLD", "SAFE"]
+__all__ = ["ENGAGED", "HOLD", "SAFE", "GuardConfig", "guard_args", "guarded_estimate"]
 
 ENGAGED, HOLD, SAFE = 0, 1, 2
 

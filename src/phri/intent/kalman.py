@@ -34,7 +34,7 @@ import numpy as np
 
 from phri.intent.config import KalmanConfig, LimbModel
 
-__all__ = ["LimbModel", "KalmanConfig", "kalman_step", "kalman_args", "IntentionKalmanFilter"]
+__all__ = ["IntentionKalmanFilter", "KalmanConfig", "LimbModel", "kalman_args", "kalman_step"]
 
 
 def kalman_args(config: KalmanConfig) -> np.ndarray:
@@ -115,7 +115,8 @@ class IntentionKalmanFilter:
     (0.0, 0.1)
     """
 
-    def __init__(self, config: KalmanConfig = KalmanConfig(), *, dt_s: float = 1e-3):
+    def __init__(self, config: KalmanConfig | None = None, *, dt_s: float = 1e-3):
+        config = KalmanConfig() if config is None else config
         self.config = config
         self.dt_s = dt_s
         self._params = kalman_args(config)

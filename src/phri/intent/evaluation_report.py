@@ -1,0 +1,110 @@
+"""``phri intent evaluate``: run the protocol of :mod:`phri.intent.evaluation`, write results and a figure per family.
+
+:func:`run_evaluate` returns the JSON-ready payload (``payload["json"]`` is exactly the ``--json`` object)
+and writes ``results.json``, ``results.md`` and ``intent_<family>.png`` (force and velocity traces of
+seed 0's first episode, method by method) into ``out_dir``.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from phri.config import config_to_dict
+from phri.intent.config import IntentConfig
+from phri.intent.evaluation import (ARM_FAMILY, BASELINE, FAMILIES, build_methods, evaluate_arm, evaluate_methods,
+                                    families_json, family_summary)
+
+__all__ = ["run_evaluate", "evaluation_markdown", "family_figure", "FIGURE_METHODS"]
+
+#: the methods drawn in the per-family figures
+FIGURE_METHODS = (BASELINE, "admittance, retuned", "RBF network (paper, inputs clamped)", "Kalman filter")
+TARGETS = {"change_vs_baseline": -0.95, "change_worst_seed": -0.90, "lag_ms_worst_episode": 10.0}
+
+
+def _slug(family: str) -> str:
+    return "".join(ch if ch.isalnum() else "_" for ch in family.lower()).strip("_")
+
+
+def family_figure(path: Path, family: str, episodes: dict) -> None:
+    """Force and velocity traces of one episode per method (:data:`FIGURE_METHODS`) -> PNG."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from phri._atomic import atomic_path
+
+    names = [m for m in FIGURE_METHODS if m in episodes]
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    first = episodes[names[0]][0]
+    axes[1].plot(first.time_s, first.v_intended_m_per_s, "k", lw=2.0, label="intention")
+    for name in names:
+        ep = episodes[name][0]
+        axes[0].plot(ep.time_s, ep.f_n, lw=0.8, label=name)
+        axes[1].plot(ep.time_s, ep.v_m_per_s, lw=0.8, label=name)
+    axes[0].set_ylabel("force on the handle (N)")
+    axes[1].set_ylabel("velocity (m/s)")
+    axes[1].set_xlabel("time (s)")
+    axes[0].set_title(f"{family}: seed 0, episode 0 ({first.motion})")
+    axes[0].legend(fontsize=7, loc="upper right")
+    axes[1].legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def evaluation_markdown(summary: dict, info: dict, command: str) -> str:
+    """One table per family: the protocol's figures for every method, targets marked."""
+    lines = ["# phri intent evaluate: closed loop, per motion family", "", f"Reproduce: `{command}`", "",
+             f"Change is against `{BASELINE}`; tuned and trained on seeds {info['tuning_seeds']}, scored on "
+             f"seeds 0..{info['n_seeds'] - 1} ({info['n_episodes']} episodes of {info['test_s']:.0f} s per seed and family). "
+             f"Retuned admittance: M_d = {info['retuned_admittance']['mass_kg']} kg, "
+             f"C_d = {info['retuned_admittance']['damping_ns_per_m']} N*s/m. Targets: change <= -95 %, worst seed <= -90 %, "
+             "worst-episode lag <= 10 ms.", ""]
+    for fam, methods in summary.items():
+        lines += [f"## {fam}", "", "| method | mean \\|f\\| (N) | change | worst seed | lag mean (ms) | lag worst episode (ms) | "
+                  "peak \\|f\\| (N) | RMSE robot (m/s) | RMSE estimate (m/s) | diverged | broken (> 10 N) |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+        for name, v in methods.items():
+            lines.append(f"| {name} | {v['mean_abs_force_n']:.3f} | {100 * v['change_vs_baseline']:+.1f} % | "
+                         f"{100 * v['change_worst_seed']:+.1f} % | {v['lag_ms_mean']:.1f} | {v['lag_ms_worst_episode']:.1f} | "
+                         f"{v['peak_force_n']:.1f} | {v['rmse_robot_m_per_s']:.4f} | {v['rmse_estimate_m_per_s']:.4f} | "
+                         f"{v['n_diverged']}/{v['n_episodes']} | {v.get('n_broken', '-')} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def run_evaluate(out_dir: Path, config: IntentConfig | None = None, *, n_seeds: int = 8, n_episodes: int = 2,
+                 test_s: float | None = None, n_tuning_seeds: int = 2, with_arm: bool = True, figures: bool = True,
+                 progress: Callable[[str], None] = lambda s: None, command: str = "phri intent evaluate") -> dict:
+    """The closed-loop evaluation; returns the payload written to ``results.json`` (``payload["json"]``: the
+    ``--json`` object). ``test_s`` shortens each episode (default ``config.collection.test_s``, 20 s).
+
+    For a 30-60 s demo step: ``run_evaluate(out, n_seeds=2, n_episodes=1, test_s=8.0, n_tuning_seeds=1)``.
+    """
+    from phri.intent.report import write_results
+
+    config = IntentConfig() if config is None else config
+    if test_s is not None:
+        config = dc.replace(config, collection=dc.replace(config.collection, test_s=float(test_s)))
+    out_dir = Path(out_dir)
+    t0 = time.perf_counter()
+    methods, info = build_methods(config, n_tuning_seeds, progress)
+    seeds = list(range(n_seeds))
+    rows, kept = evaluate_methods(config, methods, seeds, n_episodes, progress=progress)
+    summary = {fam: family_summary(r, break_force_n=config.collection.break_force_n) for fam, r in rows.items()}
+    if with_arm:
+        summary[ARM_FAMILY] = family_summary(evaluate_arm(config, seeds, n_episodes, progress))
+    info.update(n_seeds=n_seeds, n_episodes=n_episodes, test_s=config.collection.test_s)
+    payload = {"command": command, "config": config_to_dict(config), "protocol": info, "targets": TARGETS,
+               "summary": summary, "json": families_json(summary), "wall_s": time.perf_counter() - t0}
+    write_results(out_dir, payload, evaluation_markdown(summary, info, command))
+    if figures:
+        progress("figures")
+        for fam in FAMILIES:
+            if kept.get(fam):
+                family_figure(out_dir / f"intent_{_slug(fam)}.png", fam, kept[fam])
+    return payload
