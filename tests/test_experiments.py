@@ -159,3 +159,135 @@ def test_max_train_draws_that_many_training_windows_and_keeps_the_test_set(lengt
     assert ReproduceConfig(models=("minirocket",)).minirocket_max_train == 4000
     with pytest.raises(PhriInputError, match="minirocket_max_train"):
         ReproduceConfig(minirocket_max_train=1).validate()
+
+
+TINY_T3 = {"table": 3, "lengths_ms": (5,), "prefixes": (2, 3), "n_episodes": 3, "n_windows": 300, "n_iterations": 3,
+           "hidden_size": 8, "figure8": False}
+
+
+def test_a_killed_sweep_resumes_with_only_the_unfinished_cells(tmp_path, monkeypatch):
+    import dataclasses
+
+    import phri.experiments.tables as tables
+    from phri.experiments.store import open_out_dir
+
+    cfg = ReproduceConfig(**TINY_T3)                               # 2 prefixes x 2 protocols = 4 cells
+    settings = {"configs": [dataclasses.asdict(cfg)]}
+    real, calls = tables.train_cell, []
+
+    def killed_after_two(cell):
+        if len(calls) == 2:
+            raise KeyboardInterrupt                                # the run is killed during its third training
+        calls.append(cell)
+        return real(cell)
+
+    monkeypatch.setattr(tables, "train_cell", killed_after_two)
+    store = open_out_dir(tmp_path / "out", settings)
+    with pytest.raises(KeyboardInterrupt):
+        run_table(cfg, cache_dir=tmp_path / "cache", n_workers=1, store=store)
+    assert len(store) == 2                                         # each finished cell was written at once
+
+    def counting(cell):
+        calls.append(cell)
+        return real(cell)
+
+    calls.clear()
+    monkeypatch.setattr(tables, "train_cell", counting)
+    store = open_out_dir(tmp_path / "out", settings, resume=True)   # same settings: accepted
+    resumed = run_table(cfg, cache_dir=tmp_path / "cache", n_workers=1, store=store)
+    assert len(calls) == 2 and resumed["resumed_cells"] == 2 and len(store) == 4
+    fresh = run_table(cfg, cache_dir=tmp_path / "cache", n_workers=1)      # no store: all four trained again
+    assert [c["accuracy"] for c in resumed["cells"]] == [c["accuracy"] for c in fresh["cells"]]
+    assert len(calls) == 6
+    with pytest.raises(PhriInputError, match="n_iterations"):      # other settings: refused, naming the field
+        open_out_dir(tmp_path / "out", {"configs": [dataclasses.asdict(dataclasses.replace(cfg, n_iterations=4))]},
+                     resume=True)
+
+
+def test_an_existing_out_dir_is_refused_and_overwrite_removes_the_old_figures(tmp_path):
+    from phri.experiments.store import open_out_dir
+
+    out = tmp_path / "out"
+    open_out_dir(tmp_path / "empty", {"a": 1})                     # a new folder is taken
+    (out / "varied").mkdir(parents=True)
+    (out / "varied" / "results.json").write_text("{}")
+    (out / "table3_paper.png").write_bytes(b"old")
+    (out / "cache").mkdir()
+    (out / "cache" / "length_5ms.npz").write_bytes(b"kept")
+    (out / "notes.txt").write_text("the user's own file")
+    with pytest.raises(PhriInputError, match="--overwrite"):
+        open_out_dir(out, {"a": 1})
+    with pytest.raises(PhriInputError, match="run.json"):
+        open_out_dir(out, {"a": 1}, resume=True)                   # nothing to resume there
+    open_out_dir(out, {"a": 1}, overwrite=True)
+    assert sorted(p.name for p in out.iterdir()) == ["cache", "notes.txt", "run.json"]
+    assert (out / "cache" / "length_5ms.npz").read_bytes() == b"kept"
+
+
+def test_reproduce_cli_refuses_before_work_writes_scenario_folders_and_resumes(tmp_path, monkeypatch, capsys):
+    import phri.experiments.tables as tables
+    from phri.cli import run
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "table5_episode.png").write_bytes(b"old")
+    args = ["grinding", "reproduce", "--table", "3", "--lengths", "5", "--prefixes", "2", "--protocol", "episode",
+            "--episodes", "3", "--n-windows", "300", "--iterations", "3", "--n-workers", "1", "--no-figure8",
+            "--config", "varied", "--out-dir", str(out)]
+
+    def no_work(*a, **k):
+        raise AssertionError("worked before refusing the out-dir")
+
+    monkeypatch.setattr("phri.experiments.scenarios.run_table", no_work)
+    assert run(args) == 2 and "--overwrite" in capsys.readouterr().err
+    monkeypatch.undo()
+    assert run(args + ["--overwrite"]) == 0
+    assert not (out / "table5_episode.png").exists()               # no old figure beside the new results
+    assert (out / "varied" / "results.json").exists() and (out / "varied" / "table3_episode.png").exists()
+    assert "1-2 (varied)" in (out / "table3.md").read_text()
+    assert any((out / "cache").glob("length_5ms_varied-*.npz"))     # the cache lives inside the out-dir
+    calls = []
+    monkeypatch.setattr(tables, "train_cell", lambda cell: calls.append(cell))
+    assert run(args + ["--resume"]) == 0 and calls == []            # every cell finished: nothing trained again
+
+
+def test_two_scenarios_side_by_side(tmp_path):
+    from phri.experiments.scenarios import run_scenarios, write_scenario_outputs
+
+    custom = tmp_path / "stiff.toml"
+    custom.write_text("robot_stiffness_n_per_m = 6.0e5\n")
+    cfg = ReproduceConfig(**{**TINY_T3, "prefixes": (2,), "protocols": ("episode",)})
+    by_scenario = run_scenarios(cfg, ("varied", str(custom)), cache_dir=tmp_path / "cache", n_workers=1)
+    assert [r["scenario"] for r in by_scenario.values()] == ["varied", str(custom)]
+    assert by_scenario[str(custom)]["grinding_config"]["robot_stiffness_n_per_m"] == 6.0e5
+    assert len(list((tmp_path / "cache").glob("length_5ms_*.npz"))) == 2     # one cache per scenario config
+    written = write_scenario_outputs(by_scenario, tmp_path / "out")
+    md = written["markdown"].read_text()
+    assert "| ms | 1-2 (varied) | 1-2 (" + str(custom) + ") |" in md and "(84.7)" in md
+    assert (tmp_path / "out" / "stiff" / "table3_episode.png").exists()
+
+
+def test_a_kind_with_its_own_feature_set_trains_on_the_cached_recording(tmp_path):
+    from phri.models import LSTMClassifier
+    from phri.models.feature_sets import FeatureSet, registered_feature_set
+    from phri.models.registry import ModelKind, registered_model_kind
+
+    class Means:
+        def fit(self, X, y=None):
+            return self
+
+        def transform(self, X):
+            return np.asarray(X, dtype=np.float64).mean(axis=2, keepdims=True)      # (n, channels, 1)
+
+    with registered_feature_set(FeatureSet(name="toy-means", build=lambda model: Means())), \
+            registered_model_kind(ModelKind(name="toy-context", estimator=LSTMClassifier, reads="toy-means",
+                                            savable=False)):
+        cfg = ReproduceConfig(table=5, lengths_ms=(5,), protocols=("episode",), n_episodes=3, n_windows=300,
+                              n_iterations=3, hidden_size=8, selection="paper", models=("lstm", "toy-context"))
+        results = run_table(cfg, cache_dir=tmp_path, n_workers=1)
+    lstm, toy = results["cells"]
+    assert toy["model"] == "toy-context" and "recording" not in toy and toy["features"] is None
+    assert list(tmp_path.glob("recording_varied-*.h5"))
+    assert 0 <= toy["accuracy"] <= 1 and sum(map(sum, toy["confusion"])) == toy["n_test"]
+    assert toy["n_test"] == lstm["n_test"] and toy["n_train"] == lstm["n_train"]   # the same windows and split
+    assert set(results["tables"]["episode"][5.0]) == {"lstm", "toy-context"}

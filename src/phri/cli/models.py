@@ -49,13 +49,24 @@ def reproduce_cmd(
     prefixes: str | None = typer.Option(None, "--prefixes", help="Tables 3-4: k of features 1..k (default 2..13)."),
     n_workers: int = typer.Option(2, "--n-workers", help="Local worker processes (the machine is shared: 2)."),
     ray: str | None = typer.Option(None, "--ray", help="Run on Ray: auto (a running cluster), ADDRESS, or local."),
-    out_dir: Path = typer.Option(Path("results/reproduce"), "--out-dir", help="Folder of the outputs."),
-    cache_dir: Path | None = typer.Option(None, "--cache-dir", help="Feature cache (default OUT_DIR/../cache)."),
+    config: str | None = typer.Option(None, "--config", help="Simulator scenarios, comma-separated (varied, "
+                                      "paper-setup) or a TOML/JSON file of GrindingConfig overrides (default: all "
+                                      "scenarios, side by side)."),
+    out_dir: Path = typer.Option(Path("results/reproduce"), "--out-dir", help="Folder of the outputs (new or empty)."),
+    overwrite: bool = typer.Option(False, help="Replace the run in OUT_DIR (its old results and figures are removed)."),
+    resume: bool = typer.Option(False, help="Continue the run in OUT_DIR: finished cells are kept, not trained again."),
+    cache_dir: Path | None = typer.Option(None, "--cache-dir", help="Feature cache (default OUT_DIR/cache)."),
     figure8: bool = typer.Option(True, "--figure8/--no-figure8", help="Also draw Figure 8 (Table 5 LSTM at 5 ms)."),
 ) -> None:
-    """Reproduce Table 3, 4 or 5 (and Figure 8) on simulated data, the paper's value beside ours."""
-    from phri.experiments.outputs import write_outputs
-    from phri.experiments.tables import ReproduceConfig, run_table
+    """Reproduce Table 3, 4 or 5 (and Figure 8) on simulated data, the paper's value beside ours, per scenario.
+
+    Each finished training is written to OUT_DIR/cells at once; --resume after a kill trains only the rest.
+    """
+    import dataclasses
+
+    from phri.experiments.scenarios import run_scenarios, write_scenario_outputs
+    from phri.experiments.store import open_out_dir
+    from phri.experiments.tables import ReproduceConfig, default_scenarios
 
     kwargs = {}
     if (ls := _csv(lengths, float, "--lengths")) is not None:
@@ -68,16 +79,23 @@ def reproduce_cmd(
         raise PhriInputError("--batch-size", batch_size, "a positive whole number, or 0 for full batch")
     if n_workers < 1:
         raise PhriInputError("--n-workers", n_workers, "a positive whole number")
+    scenarios = _csv(config, str, "--config") or default_scenarios()
     cfg = ReproduceConfig(table=table, protocols=_protocols(protocol), n_episodes=episodes, seed=seed,
                           n_windows=n_windows, n_iterations=iterations, batch_size=batch_size or None,
                           n_frames=n_frames, raw_step_ms=raw_step_ms, minirocket_max_train=minirocket_train or None,
-                          selection=selection, figure8=figure8,
-                          **kwargs).validate()
-    results = run_table(cfg, cache_dir=cache_dir or out_dir.parent / "cache", backend="ray" if ray else "local",
-                        n_workers=n_workers, ray_address=ray, progress=progress_bar)
-    written = write_outputs(results, out_dir)
-    typer.echo((out_dir / f"table{table}.md").read_text())
-    console.print("wrote " + ", ".join(str(p) for p in written.values()))
+                          selection=selection, figure8=figure8, **kwargs)
+    configs = [dataclasses.replace(cfg, scenario=s).validate() for s in scenarios]
+    # before any work: an out-dir holding another run is refused (or replaced / resumed)
+    store = open_out_dir(out_dir, {"configs": [dataclasses.asdict(c) for c in configs]}, overwrite=overwrite,
+                         resume=resume)
+    by_scenario = run_scenarios(cfg, scenarios, cache_dir=cache_dir or out_dir / "cache",
+                                backend="ray" if ray else "local", n_workers=n_workers, ray_address=ray,
+                                progress=progress_bar, store=store)
+    written = write_scenario_outputs(by_scenario, out_dir)
+    typer.echo(written["markdown"].read_text())
+    resumed = sum(r["resumed_cells"] for r in by_scenario.values())
+    console.print((f"{resumed} finished cells taken from {store.folder}; " if resumed else "")
+                  + "wrote " + ", ".join(str(p) for p in written.values()))
 
 
 from phri.cli import models_train  # noqa: E402,F401  (registers train and evaluate)

@@ -11,7 +11,13 @@ A training cell::
      "features": [...] (feature models), "n_frames": 1, "model_params": {...}, "seed": 0,
      "max_train": 4000 (optional: fit on that many training windows, drawn by seed), ...}
 
-Any other keys (``table``, ``length_ms``, ``column``) are passed through to the result.
+A kind that reads neither the cached features nor the raw windows (its own feature set,
+e.g. causal context longer than the window) is trained the way ``phri grinding train``
+trains it, :func:`phri.models.workflow.train_state_model` on the cached recording
+(``"recording"``, ``"length_ms"``, ``"n_windows"``): the same episodes, the balanced
+windows drawn with the same seed, split by the same protocol.
+
+Any other keys (``table``, ``scenario``, ``length_ms``, ``column``) are passed through to the result.
 """
 
 from __future__ import annotations
@@ -22,10 +28,10 @@ from typing import Any
 import numpy as np
 
 from phri.experiments.data import load_length
-from phri.models.metrics import accuracy, confusion_matrix
+from phri.models.metrics import confusion_matrix
 from phri.models.registry import model_kind
 
-__all__ = ["train_cell", "select_cell"]
+__all__ = ["select_cell", "train_cell"]
 
 
 def _inputs(cell: dict[str, Any]) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, Any]]:
@@ -50,8 +56,38 @@ def _estimator(cell: dict[str, Any]):
     return kind.build(**params)
 
 
+def _result(cell: dict[str, Any], confusion: np.ndarray, **extra) -> dict[str, Any]:
+    """The cell's settings (less its input paths) with its accuracy, confusion matrix (rows: true) and ``extra``."""
+    confusion = np.asarray(confusion)
+    out = {k: v for k, v in cell.items() if k not in ("cache", "recording")}
+    n_test = int(confusion.sum())
+    out.update(accuracy=float(np.trace(confusion) / n_test) if n_test else None, confusion=confusion.tolist(),
+               n_test=n_test, **extra)
+    out["predict_us_per_window"] = 1e6 * out["predict_s"] / max(n_test, 1) if out.get("predict_s") else None
+    return out
+
+
+def _train_on_recording(cell: dict[str, Any]) -> dict[str, Any]:
+    from phri.io import read_recording
+    from phri.models.workflow import train_state_model
+
+    params = dict(cell.get("model_params") or {})
+    if "device" in model_kind(cell["model"]).parameter_names():
+        params.setdefault("device", "cpu")
+    recording = read_recording(cell["recording"])
+    t0 = time.perf_counter()
+    trained = train_state_model(recording, cell["length_ms"], model=cell["model"], model_params=params,
+                                n_windows=cell["n_windows"], protocol=cell["protocol"], seed=cell.get("seed", 0))
+    fit_s = time.perf_counter() - t0                   # windows, the kind's features, training and the test scores
+    return _result(cell, np.asarray(trained.test_scores["confusion"]), n_train=int(trained.train.size), fit_s=fit_s,
+                   predict_s=None, n_inputs=None,
+                   n_iterations_run=int(getattr(trained.model.classifier_, "n_iter_", 0) or 0))
+
+
 def train_cell(cell: dict[str, Any]) -> dict[str, Any]:
     """Train one model on one length and protocol; accuracy (a fraction), confusion matrix and timings."""
+    if "recording" in cell:
+        return _train_on_recording(cell)
     X, arrays, info = _inputs(cell)
     y = arrays["y"]
     train, test = arrays[f"train_{cell['protocol']}"], arrays[f"test_{cell['protocol']}"]
@@ -65,12 +101,9 @@ def train_cell(cell: dict[str, Any]) -> dict[str, Any]:
     predicted = np.asarray(estimator.predict(X[test]))
     predict_s = time.perf_counter() - t0
     n_classes = len(info["label_names"]) or int(y.max()) + 1
-    confusion = confusion_matrix(y[test], predicted, n_classes)        # rows: true state, columns: predicted
-    out = {k: v for k, v in cell.items() if k != "cache"}
-    out.update(accuracy=accuracy(y[test], predicted), confusion=confusion.tolist(),
-               n_train=int(train.size), n_test=int(test.size), n_inputs=list(X.shape[1:]), fit_s=fit_s,
-               predict_s=predict_s, predict_us_per_window=1e6 * predict_s / max(test.size, 1),
-               n_iterations_run=int(getattr(estimator, "n_iter_", 0) or 0))
+    out = _result(cell, confusion_matrix(y[test], predicted, n_classes), n_train=int(train.size),
+                  n_inputs=list(X.shape[1:]), fit_s=fit_s, predict_s=predict_s,
+                  n_iterations_run=int(getattr(estimator, "n_iter_", 0) or 0))
     training = getattr(estimator, "training_", None)
     if training is not None:    # the optimiser loop alone (fit_s also holds standardisation and set-up)
         out["train_loop_s"] = float(training.duration_s)

@@ -75,6 +75,11 @@ def confusion_markdown(confusion: Sequence[Sequence[int]], label_names: Sequence
     return "\n".join(lines)
 
 
+def _fit_and_predict(cell: dict[str, Any]) -> str:
+    us = cell.get("predict_us_per_window")
+    return f"{cell['fit_s']:.1f} / " + ("–" if us is None else f"{us:.1f}")
+
+
 def _timing_markdown(results: dict[str, Any], protocol: str) -> str:
     cells = [c for c in results["cells"] if c["protocol"] == protocol and c["table"] == 5]
     models = list(dict.fromkeys(c["model"] for c in cells))
@@ -82,7 +87,7 @@ def _timing_markdown(results: dict[str, Any], protocol: str) -> str:
     for L in dict.fromkeys(c["length_ms"] for c in cells):
         row = {c["model"]: c for c in cells if c["length_ms"] == L}
         lines.append(f"| {L:g} | " + " | ".join(
-            f"{row[m]['fit_s']:.1f} / {row[m]['predict_us_per_window']:.1f}" if m in row else "–" for m in models) + " |")
+            _fit_and_predict(row[m]) if m in row else "–" for m in models) + " |")
     return "\n".join(lines)
 
 

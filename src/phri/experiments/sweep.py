@@ -31,8 +31,12 @@ def _call(worker: Callable[[dict], dict], cell: dict) -> dict:
 
 def run_sweep(worker: Callable[[dict], dict], cells: Sequence[dict[str, Any]], *, backend: str = "local",
               n_workers: int | None = None, ray_address: str | None = None,
-              progress: Callable[[int], None] | None = None) -> list[dict]:
+              progress: Callable[[int], None] | None = None,
+              on_result: Callable[[int, dict], None] | None = None) -> list[dict]:
     """Apply ``worker`` to every cell; returns the results in cell order.
+
+    ``on_result(i, result)`` is called in this process as soon as cell ``i`` is done (in the
+    order they finish), e.g. to write each finished cell at once so a killed sweep keeps it.
 
     >>> from phri.experiments.sweep import run_sweep
     >>> run_sweep(dict, [{"a": 1}, {"a": 2}], n_workers=1)
@@ -44,24 +48,29 @@ def run_sweep(worker: Callable[[dict], dict], cells: Sequence[dict[str, Any]], *
         raise PhriInputError("n_workers", n_workers, "a positive whole number")
     results: list[dict | None] = [None] * len(cells)
     if backend == "ray":
-        return _run_ray(worker, cells, ray_address or "local", progress)
+        return _run_ray(worker, cells, ray_address or "local", progress, on_result)
     workers = n_workers or os.cpu_count() or 1
     if workers == 1 or len(cells) <= 1:
         for i, cell in enumerate(cells):
             results[i] = worker(cell)
+            if on_result:
+                on_result(i, results[i])
             if progress:
                 progress(1)
         return results  # type: ignore[return-value]
     with ProcessPoolExecutor(max_workers=min(workers, len(cells))) as pool:
         futures = {pool.submit(_call, worker, cell): i for i, cell in enumerate(cells)}
         for future in as_completed(futures):
-            results[futures[future]] = future.result()
+            i = futures[future]
+            results[i] = future.result()
+            if on_result:
+                on_result(i, results[i])
             if progress:
                 progress(1)
     return results  # type: ignore[return-value]
 
 
-def _run_ray(worker, cells, address: str, progress) -> list[dict]:
+def _run_ray(worker, cells, address: str, progress, on_result) -> list[dict]:
     try:
         import ray
     except ImportError as exc:
@@ -83,6 +92,8 @@ def _run_ray(worker, cells, address: str, progress) -> list[dict]:
             done, pending = ray.wait(pending, num_returns=1)
             for ref in done:
                 results[index[ref]] = ray.get(ref)
+                if on_result:
+                    on_result(index[ref], results[index[ref]])
                 if progress:
                     progress(1)
         return results  # type: ignore[return-value]

@@ -3,7 +3,13 @@
 * Table 3 (Group 1): the LSTM on time-domain features 1..k, k = 2..13, per window length;
 * Table 4 (Group 2): the same plus the three contact-dynamics features;
 * Table 5 (Group 3): the selected features with the LSTM and the LSTM-FCN, the LSTM on raw
-  windows ("without feature extraction"), and aeon's MiniRocket as a peer when aeon is importable.
+  windows ("without feature extraction"), aeon's MiniRocket as a peer when aeon is importable,
+  and phri's recommended model (:data:`phri.models.registry.DEFAULT_MODEL_KIND`) as an extra column.
+
+Each run is on one simulator scenario (``scenario``: ``"varied"``, ``"paper-setup"`` or a
+TOML/JSON file of :class:`~phri.grinding.GrindingConfig` overrides); the cache files are keyed
+by a hash of the scenario's whole config, so a change of the simulator (its labels, say) is a
+new cache, never a stale one.
 
 :func:`run_table` simulates the episodes once, caches the windows' features per length
 (:mod:`phri.experiments.data`), runs the feature selection (Table 5, ``selection="ours"``) and
@@ -18,6 +24,8 @@ about 48 epochs of the 10,725 training windows); ``batch_size=None`` is the full
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -28,17 +36,45 @@ from phri.errors import PhriInputError
 from phri.experiments.cells import select_cell, train_cell
 from phri.experiments.data import PROTOCOLS, load_length, prepare_length
 from phri.experiments.paper import LENGTHS_MS, PREFIXES, TABLE3, TABLE4, TABLE5
-from phri.models.minirocket import aeon_version
-from phri.models.registry import model_kind, model_kinds
 from phri.experiments.sweep import run_sweep
 from phri.features import CONTACT_FEATURES, PAPER_SELECTION, TIME_DOMAIN_FEATURES
 from phri.models._steps import samples_per_step
+from phri.models.minirocket import aeon_version
+from phri.models.registry import DEFAULT_MODEL_KIND, model_kind, model_kinds
 
-__all__ = ["ReproduceConfig", "TABLE5_MODELS", "table_cells", "run_table", "paper_table"]
+__all__ = ["TABLE5_MODELS", "ReproduceConfig", "default_scenarios", "grinding_config", "paper_table", "run_table", "table_cells"]
 
 #: Table 5's models: the paper's three, then the peer (any registered model kind may be added as a column).
 TABLE5_MODELS: tuple[str, ...] = ("lstm", "lstm-fcn", "raw-lstm", "minirocket")
 SELECTIONS = ("ours", "paper")
+#: What a cell reads from the length's cache file; a kind that reads another feature set trains on the recording.
+CACHED_INPUTS = ("features", "raw")
+
+
+def _default_models() -> tuple[str, ...]:
+    """Table 5's models and phri's recommended one (the default of ``phri grinding train``) beside them."""
+    return TABLE5_MODELS + (() if DEFAULT_MODEL_KIND in TABLE5_MODELS else (DEFAULT_MODEL_KIND,))
+
+
+def default_scenarios() -> tuple[str, ...]:
+    """The simulator's named scenarios (:data:`phri.grinding.config.SCENARIOS`): a table reports them side by side."""
+    from phri.grinding import config as grinding
+
+    return tuple(getattr(grinding, "SCENARIOS", ("varied",)))
+
+
+def grinding_config(scenario: str):
+    """The :class:`~phri.grinding.GrindingConfig` of a scenario name or of a TOML/JSON file of overrides."""
+    from phri.config import load_config
+    from phri.grinding import GrindingConfig
+    from phri.grinding import config as grinding
+
+    names = default_scenarios()
+    if scenario in names:
+        return grinding.scenario_config(scenario) if hasattr(grinding, "scenario_config") else GrindingConfig()
+    if Path(scenario).suffix.lower() in (".toml", ".json"):
+        return load_config(GrindingConfig, Path(scenario))
+    raise PhriInputError("config", scenario, f"a scenario ({', '.join(names)}) or a TOML/JSON file of overrides")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,6 +89,7 @@ class ReproduceConfig:
     """
 
     table: int = 5
+    scenario: str = "varied"                          # simulator scenario, or a TOML/JSON file of overrides
     lengths_ms: tuple[float, ...] = LENGTHS_MS
     protocols: tuple[str, ...] = PROTOCOLS
     n_episodes: int = 40
@@ -67,7 +104,7 @@ class ReproduceConfig:
     channels: tuple[str, ...] = ("fz_n",)
     prefixes: tuple[int, ...] = PREFIXES             # Tables 3-4: k of "features 1..k"
     selection: str = "ours"                           # Table 5: "ours" (select on the training windows) or "paper"
-    models: tuple[str, ...] = TABLE5_MODELS           # Table 5
+    models: tuple[str, ...] = dataclasses.field(default_factory=_default_models)  # Table 5
     figure8: bool = True                              # add the Table 5 LSTM cell at 5 ms to Tables 3-4 for Figure 8
 
     def validate(self) -> ReproduceConfig:
@@ -93,6 +130,7 @@ class ReproduceConfig:
         samples_per_step(self.raw_step_ms, 1000.0)       # PhriInputError("raw_step_ms", ...) when negative or NaN
         if self.minirocket_max_train is not None and self.minirocket_max_train < 2:
             raise PhriInputError("minirocket_max_train", self.minirocket_max_train, "at least 2 windows, or None (all)")
+        grinding_config(self.scenario)                   # PhriInputError("config", ...) for an unknown scenario
         return self
 
     def model_params(self, model: str) -> dict[str, Any]:
@@ -102,7 +140,9 @@ class ReproduceConfig:
         params = kind.estimator_params({"n_iterations": self.n_iterations, "batch_size": self.batch_size,
                                         "hidden_size": self.hidden_size})
         if kind.reads == "raw" and "samples_per_step" in kind.parameter_names():
-            from phri.grinding import GrindingConfig     # the simulator's rate: the windows come from GrindingConfig()
+            from phri.grinding import (
+                GrindingConfig,  # the simulator's rate: the windows come from GrindingConfig()
+            )
 
             params["samples_per_step"] = samples_per_step(self.raw_step_ms, GrindingConfig().sample_rate_hz)
         return params
@@ -123,11 +163,13 @@ def paper_table(table: int) -> dict[float, dict[Any, float]]:
 
 def _cell(cfg: ReproduceConfig, cache: dict, table: int, length: float, protocol: str, model: str,
           column: Any, features: list[str] | None) -> dict[str, Any]:
-    cell = {"table": table, "length_ms": float(length), "protocol": protocol, "model": model, "column": column,
-            "features": features, "n_frames": cfg.n_frames, "model_params": cfg.model_params(model),
-            "seed": cfg.seed, "cache": str(cache[length])}
+    cell = {"table": table, "scenario": cfg.scenario, "length_ms": float(length), "protocol": protocol,
+            "model": model, "column": column, "features": features, "n_frames": cfg.n_frames,
+            "model_params": cfg.model_params(model), "seed": cfg.seed, "cache": str(cache[length])}
     if model == "minirocket" and cfg.minirocket_max_train is not None:
         cell["max_train"] = cfg.minirocket_max_train
+    if model_kind(model).reads not in CACHED_INPUTS:   # its own feature set: trained on the recording's windows
+        cell.update(features=None, recording=str(cache["recording"]), n_windows=cfg.n_windows)
     return cell
 
 
@@ -162,31 +204,52 @@ def _no_progress(description: str, total: int) -> Iterator[Callable[..., None]]:
     yield lambda n=1, total=None: None
 
 
-def _prepare(cfg: ReproduceConfig, cache_dir: Path, progress) -> dict[float, Path]:
-    from phri.grinding import GrindingConfig, simulate, window_dataset
+def _scenario_tag(cfg: ReproduceConfig) -> str:
+    """The scenario's name (a file: its stem) and a hash of its whole simulator config."""
+    config = dataclasses.asdict(grinding_config(cfg.scenario))
+    digest = hashlib.sha256(json.dumps(config, sort_keys=True, default=str).encode()).hexdigest()[:10]
+    return f"{Path(cfg.scenario).stem}-{digest}"
 
-    tag = f"e{cfg.n_episodes}_s{cfg.seed}_n{cfg.n_windows}_f{cfg.n_frames}_{'-'.join(cfg.channels)}"
-    paths = {L: cache_dir / f"length_{_length_key(L)}ms_{tag}.npz" for L in cfg.lengths_ms}
+
+def _prepare(cfg: ReproduceConfig, cache_dir: Path, progress) -> dict[Any, Path]:
+    """Per length its cache file (and ``"recording"``: the simulated recording, when a model trains on it)."""
+    from phri.grinding import simulate, window_dataset
+    from phri.io import read_recording, write_recording
+
+    tag = f"{_scenario_tag(cfg)}_e{cfg.n_episodes}_s{cfg.seed}"
+    length_tag = f"{tag}_n{cfg.n_windows}_f{cfg.n_frames}_{'-'.join(cfg.channels)}"
+    paths: dict[Any, Path] = {L: cache_dir / f"length_{_length_key(L)}ms_{length_tag}.npz" for L in cfg.lengths_ms}
     missing = [L for L, p in paths.items() if not p.exists()]
-    if missing:
-        cache_dir.mkdir(parents=True, exist_ok=True)
-        with progress("simulating episodes", cfg.n_episodes) as advance:
-            recording = simulate(GrindingConfig(), n_episodes=cfg.n_episodes, seed=cfg.seed, progress=advance)
-        with progress("windows + features per length", len(missing)) as advance:
-            for L in missing:
-                ws = window_dataset(recording, L, n_windows=cfg.n_windows, seed=cfg.seed)
-                prepare_length(ws, paths[L], n_frames=(cfg.n_frames,), channels=list(cfg.channels), seed=cfg.seed,
-                               meta={"n_episodes": cfg.n_episodes, "seed": cfg.seed})
-                advance()
+    if cfg.table == 5 and any(model_kind(m).reads not in CACHED_INPUTS for m in cfg.models):
+        paths["recording"] = cache_dir / f"recording_{tag}.h5"
+    if not missing and ("recording" not in paths or paths["recording"].exists()):
+        return paths
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    if "recording" in paths and paths["recording"].exists():
+        recording = read_recording(paths["recording"])
+    else:
+        with progress(f"simulating episodes ({cfg.scenario})", cfg.n_episodes) as advance:
+            recording = simulate(grinding_config(cfg.scenario), n_episodes=cfg.n_episodes, seed=cfg.seed,
+                                 progress=advance)
+        if "recording" in paths:
+            write_recording(recording, paths["recording"], overwrite=True)
+    with progress("windows + features per length", len(missing)) as advance:
+        for L in missing:
+            ws = window_dataset(recording, L, n_windows=cfg.n_windows, seed=cfg.seed)
+            prepare_length(ws, paths[L], n_frames=(cfg.n_frames,), channels=list(cfg.channels), seed=cfg.seed,
+                           meta={"n_episodes": cfg.n_episodes, "seed": cfg.seed, "scenario": cfg.scenario})
+            advance()
     return paths
 
 
 def run_table(cfg: ReproduceConfig, *, cache_dir: str | Path, backend: str = "local", n_workers: int | None = 2,
-              ray_address: str | None = None, progress=_no_progress) -> dict[str, Any]:
+              ray_address: str | None = None, progress=_no_progress, store=None) -> dict[str, Any]:
     """Run one table; returns the JSON-ready results (config, cells, tables, selections, timings, versions).
 
     ``progress(description, total)`` is a context manager yielding ``advance(n=1)``
-    (e.g. :func:`phri.cli._apps.progress_bar`).
+    (e.g. :func:`phri.cli._apps.progress_bar`). ``store`` (a
+    :class:`~phri.experiments.store.CellStore`): each finished training is written there at
+    once, and the cells it already holds are taken from it, not trained again.
     """
     from phri.experiments.report import versions
 
@@ -202,14 +265,15 @@ def run_table(cfg: ReproduceConfig, *, cache_dir: str | Path, backend: str = "lo
         selections = {(c["length_ms"], c["protocol"]): c["selected"] for c in selection_cells}
     t_selected = time.perf_counter()
     cells = table_cells(cfg, selections, cache)
-    with progress(f"Table {cfg.table}: trainings", len(cells)) as advance:
-        results = run_sweep(train_cell, cells, progress=advance, **_sweep_args(sweep))
+    results = _train(cells, store, sweep, progress, f"Table {cfg.table} ({cfg.scenario}): trainings")
     t_done = time.perf_counter()
     skipped = [] if cfg.table != 5 else [f"{m} ({model_kind(m).extra} is not importable)" for m in cfg.models
                                          if not model_kind(m).available]
     label_names = load_length(cache[cfg.lengths_ms[0]], [])[1]["label_names"]
     return {
-        "table": cfg.table, "config": dataclasses.asdict(cfg), "label_names": label_names, "sweep": sweep,
+        "table": cfg.table, "scenario": cfg.scenario, "config": dataclasses.asdict(cfg),
+        "grinding_config": dataclasses.asdict(grinding_config(cfg.scenario)), "label_names": label_names,
+        "sweep": sweep, "resumed_cells": sum(1 for c in results if c.get("resumed")),
         "versions": {**versions(), "aeon": aeon_version()},
         "cells": results, "selections": selection_cells, "skipped": skipped,
         "tables": collect_tables(cfg.table, results),
@@ -219,20 +283,34 @@ def run_table(cfg: ReproduceConfig, *, cache_dir: str | Path, backend: str = "lo
     }
 
 
+def _train(cells: list[dict[str, Any]], store, sweep: dict[str, Any], progress, title: str) -> list[dict[str, Any]]:
+    """Every cell's result in order: from ``store`` where it finished before, else trained (and stored at once)."""
+    done = [store.get(c) if store is not None else None for c in cells]
+    todo = [i for i, r in enumerate(done) if r is None]
+
+    def keep(j: int, result: dict[str, Any]) -> None:
+        if store is not None:
+            store.put(cells[todo[j]], result)
+
+    with progress(title, len(todo)) as advance:
+        fresh = run_sweep(train_cell, [cells[i] for i in todo], progress=advance, on_result=keep, **_sweep_args(sweep))
+    trained = set(todo)
+    for i, result in zip(todo, fresh):
+        done[i] = result
+    return [r if i in trained else {**r, "resumed": True} for i, r in enumerate(done)]
+
+
 def _selections(cfg: ReproduceConfig, cache: dict[float, Path], sweep: dict[str, Any], progress) -> list[dict]:
     """Feature selection per length and protocol on the training windows, cached beside the length files."""
-    import json
-
     from phri.experiments.report import write_json
 
     todo = [{"length_ms": float(L), "protocol": p, "seed": cfg.seed, "cache": str(cache[L])}
             for L in cfg.lengths_ms for p in cfg.protocols]
     files = [Path(c["cache"]).with_suffix(f".selection_{c['protocol']}.json") for c in todo]
     missing = [i for i, f in enumerate(files) if not f.exists()]
-    with progress("feature selection (Spearman + RF-RFE)", len(missing)) as advance:
-        done = run_sweep(select_cell, [todo[i] for i in missing], progress=advance, **_sweep_args(sweep))
-    for i, result in zip(missing, done):
-        write_json(result, files[i])
+    with progress("feature selection (Spearman + RF-RFE)", len(missing)) as advance:     # each written when done
+        run_sweep(select_cell, [todo[i] for i in missing], progress=advance,
+                  on_result=lambda j, result: write_json(result, files[missing[j]]), **_sweep_args(sweep))
     return [json.loads(f.read_text()) for f in files]
 
 
