@@ -100,10 +100,12 @@ def test_refit_forgets_the_previous_label_names():
 
 
 def test_every_built_in_kind_is_declared_once():
-    assert model_kinds() == ("lstm", "lstm-fcn", "raw-lstm", "minirocket")
+    assert model_kinds() == ("lstm", "lstm-fcn", "raw-lstm", "minirocket", "context")
     assert {k: model_kind(k).reads for k in model_kinds()} == {"lstm": "features", "lstm-fcn": "features",
-                                                              "raw-lstm": "raw", "minirocket": "raw"}
+                                                              "raw-lstm": "raw", "minirocket": "raw",
+                                                              "context": "context"}
     assert list(model_kind("lstm").online) == ["numba", "numpy", "torch"]
+    assert list(model_kind("context").online) == ["numba", "numpy", "torch"]
     assert not model_kind("minirocket").savable
 
 

@@ -37,7 +37,22 @@ def _check_windows(X, where: str) -> np.ndarray:
     return X
 
 
-class _WindowTransformer(TransformerMixin, BaseEstimator):
+class WindowsTransformer(TransformerMixin, BaseEstimator):
+    """A stateless transformer of windows ``(n, channels, T)`` with named outputs (``feature_names_out_``)."""
+
+    def get_feature_names_out(self, input_features=None) -> np.ndarray:
+        """The feature names (``"mean"``, or ``"fx_n:mean"`` for several channels)."""
+        check_is_fitted(self, "feature_names_out_")
+        return self.feature_names_out_.copy()
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.two_d_array = False
+        tags.input_tags.three_d_array = True
+        return tags
+
+
+class _WindowTransformer(WindowsTransformer):
     """Shared parameters and validation of the two window transformers."""
 
     def __init__(self, *, features: Sequence[str] | None = None, channels: str | int | Sequence[str | int] = "fz_n",
@@ -71,17 +86,6 @@ class _WindowTransformer(TransformerMixin, BaseEstimator):
 
     def _frame_length(self, n_timesteps: int) -> int:
         return n_timesteps
-
-    def get_feature_names_out(self, input_features=None) -> np.ndarray:
-        """The feature names (``"mean"``, or ``"fx_n:mean"`` for several channels)."""
-        check_is_fitted(self, "feature_names_out_")
-        return self.feature_names_out_.copy()
-
-    def __sklearn_tags__(self):
-        tags = super().__sklearn_tags__()
-        tags.input_tags.two_d_array = False
-        tags.input_tags.three_d_array = True
-        return tags
 
 
 class WindowFeatures(_WindowTransformer):

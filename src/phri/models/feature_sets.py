@@ -8,12 +8,13 @@ twin for the online classifier (``push(samples_t)``, ``values()``, ``reset()``)
 that gives the same input for the newest window. A model kind names its set in
 :attr:`phri.models.ModelKind.reads`. Built in: ``"features"`` (the selected
 features of each frame, :class:`~phri.features.FrameFeatures`; streaming when
-``n_frames == 1``) and ``"raw"`` (the chosen channels' samples, :class:`RawChannels`).
+``n_frames == 1``), ``"raw"`` (the chosen channels' samples, :class:`RawChannels`) and
+``"context"`` (causal multi-scale context, :mod:`phri.features.context`; streaming always).
 
 Examples
 --------
 >>> feature_sets()
-('features', 'raw')
+('features', 'raw', 'context')
 >>> import numpy as np
 >>> RawChannels(index=[2]).fit(np.zeros((1, 6, 4))).transform(np.ones((3, 6, 4))).shape
 (3, 1, 4)
@@ -30,8 +31,8 @@ from sklearn.base import BaseEstimator, TransformerMixin
 
 from phri._registry import Registry
 
-__all__ = ["FeatureSet", "register_feature_set", "registered_feature_set", "feature_set", "feature_sets",
-           "RawChannels", "StreamFeatures"]
+__all__ = ["FeatureSet", "RawChannels", "StreamContext", "StreamFeatures", "feature_set", "feature_sets",
+           "register_feature_set", "registered_feature_set"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,3 +143,33 @@ register_feature_set(FeatureSet(
 register_feature_set(FeatureSet(
     name="raw", build=lambda model: RawChannels(index=list(model.channel_index_)),
     description="the raw samples of the chosen channels"))
+
+
+class StreamContext:
+    """The context features at the newest sample from :class:`~phri.features.context.ContextStream`."""
+
+    def __init__(self, model):
+        from phri.features.context import ContextStream
+
+        self.stream = ContextStream(model.features_)
+        self.reset = self.stream.reset
+        self.push = self.stream.push
+
+    def values(self) -> np.ndarray:
+        """The network's input at the newest sample, ``(n_features, 1)``."""
+        return self.stream.values()[:, None]
+
+
+def _context_features(model):
+    from phri.features.context import ContextFeatures
+
+    context_ms = model.window_ms if model.window_ms is not None else 1e3 * model.n_timesteps_in_ / model.sample_rate_hz
+    return ContextFeatures(channel_names=list(model.channel_names_), sample_rate_hz=float(model.sample_rate_hz),
+                           channels=[model.channel_names_[i] for i in model.channel_index_], context_ms=context_ms,
+                           features=() if model.features is None else list(model.features))
+
+
+register_feature_set(FeatureSet(
+    name="context", build=_context_features, streaming=StreamContext,
+    description="causal multi-scale context at the newest sample: level and spread over 5 ms ... the window, "
+                "and the newest level relative to each (phri.features.context)"))

@@ -1,4 +1,5 @@
-"""The built-in model kinds: the paper's LSTM, the LSTM-FCN, the raw-signal LSTM and the MiniRocket peer.
+"""The built-in model kinds: the paper's LSTM, the LSTM-FCN, the raw-signal LSTM, the MiniRocket peer and
+phri's recommended causal-context MLP.
 
 Imported by the package ``phri.models`` (so by any import of it or of one of its modules): these are always registered.
 """
@@ -6,6 +7,7 @@ Imported by the package ``phri.models`` (so by any import of it or of one of its
 from __future__ import annotations
 
 from phri.models.classifier import LSTMClassifier, LSTMFCNClassifier, RawLSTMClassifier
+from phri.models.context import MLP_PATHS, ContextMLPClassifier, fit_context_model
 from phri.models.minirocket import minirocket
 from phri.models.one_window import LSTM_PATHS, torch_network
 from phri.models.registry import ModelKind, register_model_kind
@@ -23,3 +25,7 @@ register_model_kind(ModelKind(
 register_model_kind(ModelKind(
     name="minirocket", estimator=minirocket, reads="raw", savable=False, extra="aeon",
     description="aeon's MiniRocket on the raw samples (the peer of the Table 5 runs; not stored in model files)"))
+register_model_kind(ModelKind(
+    name="context", estimator=ContextMLPClassifier, reads="context", online=MLP_PATHS,
+    fit_recording=fit_context_model,
+    description="phri's recommended model: causal multi-scale context (5 ms ... 2 s, six axes) into a small MLP"))

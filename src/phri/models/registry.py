@@ -15,11 +15,11 @@ Examples
 >>> model_kind("lstm").reads, model_kind("raw-lstm").reads
 ('features', 'raw')
 >>> [k for k in model_kinds() if model_kind(k).savable]
-['lstm', 'lstm-fcn', 'raw-lstm']
+['lstm', 'lstm-fcn', 'raw-lstm', 'context']
 >>> model_kind("gru")
 Traceback (most recent call last):
 ...
-phri.errors.PhriInputError: model: got 'gru', expected a registered model kind, one of ['lstm', 'lstm-fcn', 'minirocket', 'raw-lstm']
+phri.errors.PhriInputError: model: got 'gru', expected a registered model kind, one of ['context', 'lstm', 'lstm-fcn', 'minirocket', 'raw-lstm']
 """
 
 from __future__ import annotations
@@ -66,6 +66,9 @@ class ModelKind:
         a torch network rebuilt from its arguments and weights)
     extra : the optional package it needs (``"aeon"``), or ``None``
     description : one line for ``--help`` and the docs
+    fit_recording : ``fit_recording(recording, **options) -> fitted StateModel`` for a kind whose
+        windows are too long to materialise as a training set (``"context"``: 2 s of history per
+        instant); ``None``: train on windows (``StateModel.fit_windows``)
     """
 
     name: str
@@ -76,6 +79,7 @@ class ModelKind:
     savable: bool = True
     extra: str | None = None
     description: str = ""
+    fit_recording: Callable[..., Any] | None = None
 
     def __post_init__(self) -> None:
         feature_set(self.reads)                                 # PhriInputError naming the registered sets

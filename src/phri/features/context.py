@@ -1,0 +1,347 @@
+"""Causal multi-scale context: the level and spread of each channel over horizons from 5 ms to seconds.
+
+Release and stable cutting differ by the force *relative to the pass's own steady
+force*, which a 5 ms window cannot see (issue 11). The context features of the
+instant ``t`` are computed from the samples up to and including ``t`` only. Per
+channel and per horizon ``h`` (the newest ``N_h`` samples; horizons
+:func:`context_horizons`: 5, 20, 100, 500 ms and the context length, default
+2,000 ms):
+
+* ``mean_<h>ms``, ``std_<h>ms`` - the mean and (population) standard deviation;
+* for every horizon but the shortest, ``level_vs_<h>ms = (mean_5 - mean_h) / (|mean_h| + std_h + 1e-9)``
+  (the newest level relative to the slower average, unitless: the force relative
+  to the pass's steady force) and ``spread_vs_<h>ms = std_5 / (std_h + 1e-9)``.
+
+Both are bounded by ``sqrt(N_h / N_5)`` (the newest samples are a part of the longer
+horizon), so no feature explodes on a quiet signal. Optionally the 16-feature
+set (:mod:`phri.features.matrix`) on the newest 5 ms, named ``channel:feature``.
+
+Two implementations that agree to ~1e-12 (tested to 1e-9):
+
+* batch, :class:`ContextFeatures`: windows ``(n, channels, T)`` holding at least the
+  context length -> ``(n, n_features, 1)``, sums taken directly over each horizon;
+  and :func:`causal_context`, the features of a whole recording at chosen
+  instants (one pass, O(1) per sample) - how training instants get their history;
+* streaming, :class:`ContextStream`: running sums per horizon updated in O(1)
+  per sample (add the new sample, remove the one leaving the horizon), for the
+  online classifier.
+
+All sums are double-double (an error-free two-sum carries each addition's
+rounding), so a running sum after millions of add/remove steps still equals the
+direct sum to ~1e-30 relative and never needs recomputing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numba import njit
+from sklearn.utils.validation import check_is_fitted
+
+from phri.errors import PhriInputError
+from phri.features.matrix import check_feature_names, extract_features, resolve_channels
+from phri.features.streaming import StreamingFeatures
+from phri.features.transformers import WindowsTransformer
+from phri.windows import window_length
+
+__all__ = [
+    "CONTEXT_LADDER_MS",
+    "CONTEXT_MS",
+    "SHORT_WINDOW_MS",
+    "ContextFeatures",
+    "ContextStream",
+    "causal_context",
+    "context_feature_names",
+    "context_horizons",
+]
+
+#: The newest window, ms: the paper's shortest segment.
+SHORT_WINDOW_MS = 5.0
+#: Horizons below the context length, ms (each kept when shorter than the context).
+CONTEXT_LADDER_MS: tuple[float, ...] = (5.0, 20.0, 100.0, 500.0)
+#: The default context length (the longest horizon), ms.
+CONTEXT_MS = 2000.0
+_TINY = 1e-9
+
+
+def context_horizons(context_ms: float, sample_rate_hz: float) -> np.ndarray:
+    """Horizon lengths in samples, shortest first: the ladder below ``context_ms``, then ``context_ms``.
+
+    >>> context_horizons(2000.0, 7000.0).tolist()
+    [35, 140, 700, 3500, 14000]
+    """
+    if not isinstance(context_ms, (int, float, np.number)) or isinstance(context_ms, bool) or \
+            not context_ms > 2 * SHORT_WINDOW_MS:
+        raise PhriInputError("context_ms", context_ms, f"a context length in ms above {2 * SHORT_WINDOW_MS:g}")
+    if not isinstance(sample_rate_hz, (int, float, np.number)) or isinstance(sample_rate_hz, bool) or \
+            not sample_rate_hz > 0:
+        raise PhriInputError("sample_rate_hz", sample_rate_hz, "the data's rate in samples per second")
+    ms = [h for h in CONTEXT_LADDER_MS if h < context_ms] + [float(context_ms)]
+    return np.array([window_length(h, float(sample_rate_hz)) for h in ms], dtype=np.int64)
+
+
+def context_feature_names(channel_names: Sequence[str], horizons: np.ndarray, sample_rate_hz: float,
+                          features: Sequence[str] = ()) -> tuple[str, ...]:
+    """Column names, channel by channel (the kernel's layout), then the short-window 16-set pairs."""
+    ms = [f"{1e3 * n / sample_rate_hz:g}ms" for n in horizons]
+    per = ([f"mean_{h}" for h in ms] + [f"std_{h}" for h in ms] + [f"level_vs_{h}" for h in ms[1:]]
+           + [f"spread_vs_{h}" for h in ms[1:]])
+    return tuple(f"{c}:{p}" for c in channel_names for p in per) + tuple(
+        f"{c}:{f}" for c in channel_names for f in features)
+
+
+# -- compiled kernels ----------------------------------------------------------------------------------
+@njit(cache=True, nogil=True, inline="always")
+def _add(s, k, x):  # pragma: no cover - compiled
+    """s[k] + s[k+1] (hi, lo) += x, with the rounding of hi + x carried into lo (Knuth's two-sum)."""
+    hi = s[k]
+    t = hi + x
+    bp = t - hi
+    s[k + 1] += (hi - (t - bp)) + (x - bp)
+    s[k] = t
+
+
+@njit(cache=True, nogil=True)
+def _finish(sums, N, out, o):  # pragma: no cover - compiled
+    """Features of one channel from its sums ``(n_h, 4)`` (S1 hi, lo, S2 hi, lo) into ``out[o:]``."""
+    nh = N.size
+    mean = np.empty(nh)
+    std = np.empty(nh)
+    for h in range(nh):
+        n = float(N[h])
+        hi1, lo1 = sums[h, 0] + sums[h, 1], 0.0
+        lo1 = sums[h, 1] - (hi1 - sums[h, 0])        # renormalised: hi1 = round(S1)
+        m = hi1 / n
+        var = ((sums[h, 2] - hi1 * m) + (sums[h, 3] - lo1 * m)) / n
+        mean[h] = m + lo1 / n
+        std[h] = np.sqrt(var) if var > 0.0 else 0.0
+    for h in range(nh):
+        out[o + h] = mean[h]
+        out[o + nh + h] = std[h]
+    for h in range(1, nh):
+        out[o + 2 * nh + h - 1] = (mean[0] - mean[h]) / (abs(mean[h]) + std[h] + 1e-9)
+        out[o + 3 * nh - 1 + h - 1] = std[0] / (std[h] + 1e-9)
+
+
+@njit(cache=True, nogil=True)
+def _push(x_t, cidx, buf, sums, N, ist):  # pragma: no cover - compiled
+    """Append samples ``x_t`` ``(n_all_channels, n)``: running sums per (horizon, channel); ring ``buf`` ``(W, C)``."""
+    W = buf.shape[0]
+    for i in range(x_t.shape[1]):
+        pos = ist[0]
+        seen = ist[1]
+        for j in range(cidx.size):
+            x = np.float64(x_t[cidx[j], i])
+            for h in range(N.size):
+                s = sums[j, h]
+                _add(s, 0, x)
+                _add(s, 2, x * x)                      # a float32 squared is exact in float64
+                if seen >= N[h]:
+                    old = buf[(pos - N[h] + W) % W, j]
+                    _add(s, 0, -old)
+                    _add(s, 2, -old * old)
+            buf[pos, j] = x
+        ist[0] = pos + 1 if pos + 1 < W else 0
+        ist[1] = seen + 1
+
+
+@njit(cache=True, nogil=True)
+def _values(sums, N, out):  # pragma: no cover - compiled
+    per = 4 * N.size - 2
+    for j in range(sums.shape[0]):
+        _finish(sums[j], N, out, j * per)
+
+
+@njit(cache=True, nogil=True)
+def _window_features(X, cidx, N, out):  # pragma: no cover - compiled
+    """Batch: direct double-double sums over the newest ``N_h`` samples of each window ``X`` ``(n, C, T)``."""
+    T = X.shape[2]
+    sums = np.zeros((cidx.size, N.size, 4))
+    for w in range(X.shape[0]):
+        sums[:] = 0.0
+        for j in range(cidx.size):
+            for h in range(N.size):
+                s = sums[j, h]
+                for t in range(T - N[h], T):
+                    x = np.float64(X[w, cidx[j], t])
+                    _add(s, 0, x)
+                    _add(s, 2, x * x)
+        _values(sums, N, out[w])
+
+
+@njit(cache=True, nogil=True)
+def _features_at(x_t, cidx, N, ends, out):  # pragma: no cover - compiled
+    """One streaming pass over ``x_t`` ``(C_all, n)``; the features at each instant of sorted ``ends``."""
+    W = N[N.size - 1]
+    buf = np.zeros((W, cidx.size))
+    sums = np.zeros((cidx.size, N.size, 4))
+    ist = np.zeros(2, np.int64)
+    done = 0
+    for k in range(ends.size):
+        e = ends[k] + 1
+        _push(x_t[:, done:e], cidx, buf, sums, N, ist)
+        done = e
+        _values(sums, N, out[k])
+
+
+# -- batch ---------------------------------------------------------------------------------------------
+def _check_settings(channels, channel_names, sample_rate_hz, context_ms, n_channels: int, features):
+    if channel_names is None:
+        raise PhriInputError("channel_names", None, f"the {n_channels} channel names of the data (no default)")
+    horizons = context_horizons(context_ms, sample_rate_hz)
+    index, names = resolve_channels(channels, n_channels, channel_names)
+    short = () if features is None or (not isinstance(features, str) and len(features) == 0) else \
+        check_feature_names(features)
+    return horizons, index, names, short
+
+
+class ContextFeatures(WindowsTransformer):
+    """Windows ``(n, channels, T)`` -> the context features of each window's newest sample, ``(n, n_features, 1)``.
+
+    Stateless (``fit`` validates and records the shape), so a model file rebuilds it from its parameters.
+
+    Parameters
+    ----------
+    channel_names : the windows' channel names (required: names come from the data)
+    sample_rate_hz : the windows' rate (required)
+    channels : the channels to compute on (names, indices or ``"all"``, the default)
+    context_ms : the longest horizon; windows must hold at least that many samples (the newest are used)
+    features : names of the 16-feature set computed on the newest 5 ms of each channel (default none)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> X = np.random.default_rng(0).normal(10.0, 1.0, (2, 2, 1400))
+    >>> cf = ContextFeatures(channel_names=["fz_n", "fy_n"], sample_rate_hz=7000.0, context_ms=200.0).fit(X)
+    >>> cf.transform(X).shape, list(cf.get_feature_names_out()[:4])
+    ((2, 28, 1), ['fz_n:mean_5ms', 'fz_n:mean_20ms', 'fz_n:mean_100ms', 'fz_n:mean_200ms'])
+    """
+
+    def __init__(self, *, channel_names: Sequence[str] | None = None, sample_rate_hz: float | None = None,
+                 channels: str | Sequence[str | int] = "all", context_ms: float = CONTEXT_MS,
+                 features: Sequence[str] = ()):
+        self.channel_names = channel_names
+        self.sample_rate_hz = sample_rate_hz
+        self.channels = channels
+        self.context_ms = context_ms
+        self.features = features
+
+    def fit(self, X, y=None) -> ContextFeatures:
+        X = np.asarray(X)
+        if X.ndim != 3:
+            raise PhriInputError("X", f"array of shape {X.shape}", "windows (n_windows, n_channels, n_timesteps)")
+        self.horizons_, index, names, self.short_features_ = _check_settings(
+            self.channels, self.channel_names, self.sample_rate_hz, self.context_ms, X.shape[1], self.features)
+        if X.shape[2] < self.horizons_[-1]:
+            raise PhriInputError("X", f"windows of {X.shape[2]} samples",
+                                 f"at least the context length, {self.horizons_[-1]} samples ({self.context_ms:g} ms)")
+        self.index_ = np.array(index, dtype=np.int64)
+        self.chosen_names_ = names
+        self.n_channels_in_ = X.shape[1]
+        self.n_timesteps_in_ = X.shape[2]
+        self.feature_names_out_ = np.array(context_feature_names(names, self.horizons_, float(self.sample_rate_hz),
+                                                                 self.short_features_), dtype=object)
+        return self
+
+    def transform(self, X) -> np.ndarray:
+        check_is_fitted(self, "feature_names_out_")
+        X = np.asarray(X)
+        if X.ndim != 3 or X.shape[1] != self.n_channels_in_ or X.shape[2] < self.horizons_[-1]:
+            raise PhriInputError("X", f"array of shape {X.shape}", f"windows of {self.n_channels_in_} channels and at "
+                                 f"least {self.horizons_[-1]} samples, as in fit")
+        n_ctx = len(self.index_) * (4 * self.horizons_.size - 2)
+        out = np.empty((X.shape[0], len(self.feature_names_out_)))
+        _window_features(X, self.index_, self.horizons_, out)
+        if self.short_features_:
+            out[:, n_ctx:] = _short_features(X[:, :, X.shape[2] - self.horizons_[0]:], self)
+        return out[:, :, None]
+
+
+def _short_features(short_windows: np.ndarray, cf: ContextFeatures) -> np.ndarray:
+    return extract_features(short_windows, channels=list(cf.index_), features=list(cf.short_features_),
+                            sample_rate_hz=float(cf.sample_rate_hz), channel_names=list(cf.channel_names)).X
+
+
+def causal_context(samples: np.ndarray, ends: np.ndarray, cf: ContextFeatures) -> np.ndarray:
+    """The features of ``cf`` (fitted) at the instants ``ends`` of one continuous stream ``samples`` ``(n, C)``.
+
+    One pass in O(1) per sample, as the online classifier sees the stream: the
+    values equal ``cf.transform`` on the window ending at each instant (to ~1e-12).
+    ``ends`` are sample indices at least ``context length - 1`` (a full context);
+    returns ``(len(ends), n_features)`` in ``ends`` order.
+    """
+    check_is_fitted(cf, "feature_names_out_")
+    ends = np.asarray(ends, dtype=np.int64)
+    x = np.ascontiguousarray(np.asarray(samples, dtype=np.float32).T)          # (C, n), float32 as online
+    if x.shape[0] != cf.n_channels_in_ or ends.size and (ends.min() < cf.horizons_[-1] - 1 or ends.max() >= x.shape[1]):
+        raise PhriInputError("ends", f"instants in [{ends.min() if ends.size else 0}, {ends.max() if ends.size else 0}]",
+                             f"instants from {cf.horizons_[-1] - 1} (a full context) to {x.shape[1] - 1}")
+    order = np.argsort(ends, kind="stable")
+    out = np.empty((ends.size, len(cf.feature_names_out_)))
+    sorted_out = np.empty_like(out)
+    _features_at(x, cf.index_, cf.horizons_, ends[order], sorted_out)
+    out[order] = sorted_out
+    if cf.short_features_:
+        n0 = int(cf.horizons_[0])
+        short = np.stack([x[:, e - n0 + 1:e + 1] for e in ends]) if ends.size else np.zeros((0, x.shape[0], n0))
+        out[:, len(cf.index_) * (4 * cf.horizons_.size - 2):] = _short_features(short, cf)
+    return out
+
+
+# -- streaming -----------------------------------------------------------------------------------------
+class ContextStream:
+    """The streaming twin of a fitted :class:`ContextFeatures`: ``push(samples_t)``, ``values()``, ``reset()``.
+
+    Memory: the context length of samples of each chosen channel; per sample O(channels x horizons).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> X = np.random.default_rng(0).normal(10.0, 1.0, (1, 2, 3000)).astype(np.float32)
+    >>> cf = ContextFeatures(channel_names=["fz_n", "fy_n"], sample_rate_hz=7000.0, context_ms=200.0).fit(X)
+    >>> cs = ContextStream(cf)
+    >>> cs.push(X[0])
+    >>> bool(np.allclose(cs.values(), cf.transform(X[:, :, -1400:])[0, :, 0], rtol=1e-9, atol=1e-12))
+    True
+    """
+
+    def __init__(self, cf: ContextFeatures):
+        check_is_fitted(cf, "feature_names_out_")
+        self.cf = cf
+        self.horizons = cf.horizons_
+        self.index = cf.index_
+        self._buf = np.zeros((int(self.horizons[-1]), self.index.size))
+        self._sums = np.zeros((self.index.size, self.horizons.size, 4))
+        self._ist = np.zeros(2, np.int64)
+        self._n_ctx = self.index.size * (4 * self.horizons.size - 2)
+        self._out = np.empty(len(cf.feature_names_out_))
+        self._short = [StreamingFeatures(int(self.horizons[0]), sample_rate_hz=float(cf.sample_rate_hz),
+                                         features=list(cf.short_features_)) for _ in self.index] \
+            if cf.short_features_ else []
+        self.reset()
+
+    def reset(self) -> None:
+        self._buf[:] = 0.0
+        self._sums[:] = 0.0
+        self._ist[:] = 0
+        for s in self._short:
+            s.reset()
+
+    @property
+    def is_ready(self) -> bool:
+        return self._ist[1] >= self.horizons[-1]
+
+    def push(self, samples_t: np.ndarray) -> None:
+        """``samples_t``: ``(n_channels, n)``, every channel of the stream, oldest sample first."""
+        _push(samples_t, self.index, self._buf, self._sums, self.horizons, self._ist)
+        for k, s in zip(self.index, self._short):
+            s.update_many(samples_t[k])
+
+    def values(self) -> np.ndarray:
+        """The features at the newest sample, ``(n_features,)`` (a new array)."""
+        out = self._out
+        _values(self._sums, self.horizons, out)
+        if self._short:
+            out[self._n_ctx:] = np.concatenate([s.values() for s in self._short])
+        return out.copy()

@@ -1,0 +1,263 @@
+"""phri's recommended recognition model: causal multi-scale context into a small MLP (issue 11, part 5).
+
+At each decision the network reads the context features of the newest sample
+(:mod:`phri.features.context`: each channel's level and spread over 5 ms ... 2 s
+and the newest level relative to each slower one, all causal and O(1) per sample
+online) and a two-hidden-layer MLP gives the class probabilities. The pieces fit
+phri's contracts:
+
+* :class:`ContextMLPClassifier` is a :class:`~phri.models.NeuralClassifier`, so the
+  model file, ONNX export and :class:`~phri.models.StateModel` take it unchanged;
+* the feature set ``"context"`` (:mod:`phri.models.feature_sets`) gives the
+  pipeline :class:`~phri.features.context.ContextFeatures` and the online classifier
+  its streaming twin; the model's window is the context length (2 s);
+* :class:`CompiledMLP` is the one-window forward pass compiled with numba (the
+  online fast path), :class:`NumpyMLP` the same arithmetic in numpy;
+* :func:`fit_context_model` trains it from a labelled recording: the features at
+  balanced training instants come from one causal pass over the stream
+  (:func:`~phri.features.context.causal_context`), so no 2 s window is ever
+  materialised (14,000 samples x 6 channels each).
+
+See ``docs/models.md`` ("The recommended model").
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import torch
+from numba import njit
+from torch import nn
+
+from phri.errors import PhriInputError
+from phri.features.context import CONTEXT_MS, causal_context
+from phri.models._numeric import softmax
+from phri.models.classifier import NeuralClassifier
+
+__all__ = [
+    "MLP_PATHS",
+    "CompiledMLP",
+    "ContextMLP",
+    "ContextMLPClassifier",
+    "NumpyMLP",
+    "draw_instants",
+    "fit_context_model",
+]
+
+
+class ContextMLP(nn.Module):
+    """``(batch, n_features, 1)`` standardised features -> ``hidden_sizes`` ReLU layers -> logits ``(batch, n_classes)``."""
+
+    def __init__(self, n_inputs: int, n_classes: int, hidden_sizes: Sequence[int] = (128, 64), dropout: float = 0.0):
+        super().__init__()
+        layers: list[nn.Module] = []
+        width = n_inputs
+        for h in hidden_sizes:
+            layers += [nn.Linear(width, int(h)), nn.ReLU()] + ([nn.Dropout(dropout)] if dropout > 0 else [])
+            width = int(h)
+        layers.append(nn.Linear(width, n_classes))
+        self.layers = nn.Sequential(*layers)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:        # (batch, n_features, 1)
+        return self.layers(x.flatten(1))                        # (batch, n_classes)
+
+
+class ContextMLPClassifier(NeuralClassifier):
+    """A small MLP on one feature vector per window (``X``: ``(n, n_features, 1)`` or ``(n, n_features)``).
+
+    Per-feature standardisation is learnt in ``fit`` (:class:`~phri.models.NeuralClassifier`);
+    training is :func:`phri.models.train_network` (Adam, mini-batches, time-based decay).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> X = np.concatenate([rng.normal(-1, 0.3, (40, 3)), rng.normal(1, 0.3, (40, 3))])
+    >>> clf = ContextMLPClassifier(hidden_sizes=(8,), n_iterations=60, random_state=0).fit(X, [0] * 40 + [1] * 40)
+    >>> clf.score(X, [0] * 40 + [1] * 40)
+    1.0
+    """
+
+    def __init__(self, *, hidden_sizes: tuple[int, ...] = (128, 64), dropout: float = 0.0, n_iterations: int = 4000,
+                 learning_rate: float = 3e-3, lr_decay: float = 1e-3, batch_size: int | None = 512,
+                 optimizer: str = "adam", clip_grad_norm: float | None = 1.0, early_stopping: bool = False,
+                 validation_fraction: float = 0.1, n_iter_no_change: int = 200, random_state: int | None = 0,
+                 device: str = "auto", n_threads: int | None = None, verbose: bool = False):
+        self.hidden_sizes = hidden_sizes
+        self.dropout = dropout
+        self.n_iterations = n_iterations
+        self.learning_rate = learning_rate
+        self.lr_decay = lr_decay
+        self.batch_size = batch_size
+        self.optimizer = optimizer
+        self.clip_grad_norm = clip_grad_norm
+        self.early_stopping = early_stopping
+        self.validation_fraction = validation_fraction
+        self.n_iter_no_change = n_iter_no_change
+        self.random_state = random_state
+        self.device = device
+        self.n_threads = n_threads
+        self.verbose = verbose
+
+    def _build_network(self, n_channels: int, n_timesteps: int, n_classes: int) -> tuple[nn.Module, dict[str, Any]]:
+        if n_timesteps != 1:
+            raise PhriInputError("X.shape", f"{n_timesteps} steps", "one feature vector per window (n, n_features, 1)")
+        sizes = [int(h) for h in self.hidden_sizes]
+        if not sizes or min(sizes) < 1:
+            raise PhriInputError("hidden_sizes", self.hidden_sizes, "one or more positive layer widths")
+        kwargs = {"n_inputs": n_channels, "n_classes": n_classes, "hidden_sizes": sizes, "dropout": float(self.dropout)}
+        return self._network_from_kwargs(kwargs), kwargs
+
+    def _network_from_kwargs(self, kwargs: dict[str, Any]) -> nn.Module:
+        return ContextMLP(**kwargs)
+
+
+# -- one-window predictors --------------------------------------------------------------------------------
+class NumpyMLP:
+    """The fitted network's forward pass in numpy float64: standardise, ReLU layers, softmax."""
+
+    def __init__(self, estimator: Any):
+        net = estimator.network_
+        if not isinstance(net.network, ContextMLP):
+            raise PhriInputError("estimator", type(estimator).__name__, "a fitted ContextMLPClassifier")
+        sd = {k: v.detach().cpu().double().numpy() for k, v in net.state_dict().items()}
+        self.mean = sd["preprocess.mean"].ravel()
+        self.scale = sd["preprocess.scale"].ravel()
+        linear = [m for m in net.network.layers if isinstance(m, nn.Linear)]
+        self.weights = [m.weight.detach().cpu().double().numpy().copy() for m in linear]   # (out, in)
+        self.biases = [m.bias.detach().cpu().double().numpy().copy() for m in linear]
+
+    def logits(self, x: np.ndarray) -> np.ndarray:
+        h = (np.asarray(x, dtype=np.float64).ravel() - self.mean) / self.scale
+        for k, (W, b) in enumerate(zip(self.weights, self.biases)):
+            h = W @ h + b
+            if k < len(self.weights) - 1:
+                h = np.maximum(h, 0.0)
+        return h
+
+    def predict_proba_one(self, x: np.ndarray) -> np.ndarray:
+        return softmax(self.logits(x))
+
+
+@njit(cache=True, nogil=True)
+def _mlp_forward(x, mean, scale, flat, shapes, out):  # pragma: no cover - compiled
+    """Layers packed in ``flat`` (W row-major then b, per layer; ``shapes`` (n_layers, 2) = (out, in))."""
+    n_in = x.size
+    h = np.empty(n_in)
+    for i in range(n_in):
+        h[i] = (x[i] - mean[i]) / scale[i]
+    o = 0
+    n_layers = shapes.shape[0]
+    for k in range(n_layers):
+        n_out, n_in = shapes[k, 0], shapes[k, 1]
+        z = np.empty(n_out)
+        for r in range(n_out):
+            acc = flat[o + n_out * n_in + r]
+            base = o + r * n_in
+            for c in range(n_in):
+                acc += flat[base + c] * h[c]
+            z[r] = acc if k == n_layers - 1 or acc > 0.0 else 0.0
+        o += n_out * n_in + n_out
+        h = z
+    m = h.max()
+    total = 0.0
+    for r in range(h.size):
+        out[r] = np.exp(h[r] - m)
+        total += out[r]
+    for r in range(h.size):
+        out[r] /= total
+
+
+class CompiledMLP:
+    """:class:`NumpyMLP`'s arithmetic compiled with numba for one window (the fast path)."""
+
+    def __init__(self, estimator: Any):
+        ref = NumpyMLP(estimator)
+        self.mean, self.scale = ref.mean, ref.scale
+        self.flat = np.concatenate([np.concatenate([W.ravel(), b]) for W, b in zip(ref.weights, ref.biases)])
+        self.shapes = np.array([W.shape for W in ref.weights], dtype=np.int64)
+        self._out = np.empty(int(self.shapes[-1, 0]))
+
+    def predict_proba_one(self, x: np.ndarray) -> np.ndarray:
+        _mlp_forward(np.ascontiguousarray(x, dtype=np.float64).ravel(), self.mean, self.scale, self.flat, self.shapes,
+                     self._out)
+        return self._out.copy()
+
+
+def _torch(estimator: Any):
+    from phri.models.one_window import torch_network
+
+    return torch_network(estimator)
+
+
+#: The context kind's online predictors, fastest first.
+MLP_PATHS = {"numba": CompiledMLP, "numpy": NumpyMLP, "torch": _torch}
+
+
+# -- training from a recording -------------------------------------------------------------------------------
+def draw_instants(labels: np.ndarray, first: int, n_per_class: int, *, seed: int = 0) -> np.ndarray:
+    """Sorted sample indices ``>= first`` with a label, ``n_per_class`` per class (all of a class that has fewer).
+
+    >>> labels = np.array([-1, 0, 0, 1, 1, 1, 0])
+    >>> draw_instants(labels, 1, 3).tolist(), draw_instants(labels, 1, 2).size
+    ([1, 2, 3, 4, 5, 6], 4)
+    """
+    rng = np.random.default_rng(seed)
+    labels = np.asarray(labels)
+    chosen = []
+    for k in np.unique(labels[first:]):
+        if k < 0:
+            continue
+        pool = first + np.flatnonzero(labels[first:] == k)
+        chosen.append(pool if pool.size <= n_per_class else rng.choice(pool, size=n_per_class, replace=False))
+    return np.sort(np.concatenate(chosen)) if chosen else np.zeros(0, np.int64)
+
+
+def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Sequence[str] | None = None,
+                      features: Sequence[str] = (), n_per_class: int = 8000, model_params: dict[str, Any] | None = None,
+                      seed: int = 0):
+    """A fitted :class:`~phri.models.StateModel` of kind ``"context"`` trained on ``recording`` (labelled).
+
+    The recording is one continuous stream, as the online classifier sees it (its
+    episodes back to back). Training instants: ``n_per_class`` per class, drawn at
+    random (``seed``) among the labelled samples with a full context behind them;
+    each instant's label is its own sample's. Their features come from one causal
+    pass (:func:`~phri.features.context.causal_context`), equal to what the model
+    computes on the window ending there and to the online twin.
+
+    ``channels``: default every channel of the recording (the six wrench axes);
+    ``features``: the 16-feature set on the newest 5 ms, default none (context only).
+    """
+    from phri.models.pipeline import StateModel
+    from phri.windows import window_length
+
+    if recording.labels is None:
+        raise PhriInputError("recording", "unlabelled", "a labelled recording")
+    names = tuple(recording.channels)
+    chans = names if channels is None else tuple(channels)
+    params = dict(model_params or {})
+    model = StateModel(model="context", features=list(features), channels=chans, window_ms=float(context_ms),
+                       sample_rate_hz=float(recording.sample_rate_hz), channel_names=names,
+                       model_params={**params, "n_iterations": 1}, random_state=seed)
+    T = window_length(float(context_ms), float(recording.sample_rate_hz))
+    ends = draw_instants(recording.labels, T - 1, int(n_per_class), seed=seed)
+    y = recording.labels[ends]
+    classes, first = np.unique(y, return_index=True)
+    if classes.size < 2:
+        raise PhriInputError("recording", f"{recording.n_samples} samples",
+                             f"labelled samples of two or more classes after the first {context_ms:g} ms")
+    # StateModel.fit on one real window per class sets the pipeline up (channels, feature set, label names,
+    # everything its fit records); then the network is refitted on the drawn instants' features, which
+    # one causal pass gives without materialising a 2 s window per instant.
+    probe = np.stack([recording.samples[e - T + 1:e + 1].T for e in ends[first]]).astype(np.float32)
+    model.fit(probe, classes, label_names=recording.label_names)
+    F = causal_context(recording.samples, ends, model.features_)[:, :, None]          # (n, n_features, 1)
+    if not np.allclose(F[first], model.network_inputs(probe), rtol=1e-9, atol=1e-9):  # the two computations agree
+        raise AssertionError("causal_context differs from the model's features on the same windows")
+    model.set_params(model_params=params or None)
+    model.classifier_ = model._classifier().fit(F, y)
+    model.classes_ = model.classifier_.classes_
+    model.training_instants_ = ends
+    return model

@@ -1,0 +1,130 @@
+"""The causal-context model: batch, recording pass and streaming twin agree; online decisions equal the batch model's."""
+
+import numpy as np
+import pytest
+
+from phri.errors import PhriInputError
+from phri.features.context import (
+    ContextFeatures,
+    ContextStream,
+    causal_context,
+    context_horizons,
+)
+from phri.grinding import simulate
+from phri.models import load_state_model, model_kind
+from phri.models.context import CompiledMLP, NumpyMLP, fit_context_model
+from phri.online import OnlineClassifier
+from phri.online.evaluate import stream_recording
+from phri.recording import WRENCH_CHANNELS
+
+RATE = 7000.0
+
+
+def _force_like(n: int, seed: int = 0) -> np.ndarray:
+    """A wrench-like stream (n, 6) float32: levels that step and drift, ripple, noise; one huge spike."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / RATE
+    level = np.array([3.0, -2.0, 40.0, 0.1, 0.2, 0.01]) * (1.0 + 0.5 * (t > t[n // 2]))[:, None]
+    x = level * (1.0 + 0.05 * np.sin(2 * np.pi * 33.0 * t))[:, None]
+    x = x + rng.normal(0.0, 1.0, (n, 6)) * [0.5, 0.5, 1.0, 0.01, 0.02, 0.003]
+    x[n // 3] *= 1e4                                 # a spike far larger than the signal: running sums must not drift
+    return x.astype(np.float32)
+
+
+@pytest.fixture(scope="module")
+def cf():
+    return ContextFeatures(channel_names=list(WRENCH_CHANNELS), sample_rate_hz=RATE, context_ms=200.0,
+                           features=["mean", "slope"]).fit(np.zeros((1, 6, 1400)))
+
+
+def test_recording_pass_stream_and_windows_agree(cf):
+    x = _force_like(20_000)
+    ends = np.array([1399, 6666, 6667, 19_999, 9000])           # before and after the spike, unsorted
+    windows = np.stack([x[e - 1399:e + 1].T for e in ends])
+    batch = cf.transform(windows)[:, :, 0]
+    np.testing.assert_allclose(causal_context(x, ends, cf), batch, rtol=1e-9, atol=1e-12)
+    stream = ContextStream(cf)
+    got, done = {}, 0
+    for size in [1, 7, 13, 700, 3] * 400:                      # odd block sizes
+        stop = min(done + size, x.shape[0])
+        stream.push(np.ascontiguousarray(x[done:stop].T))
+        for k, e in enumerate(ends):
+            if done <= e < stop and e == stop - 1:
+                got[k] = stream.values()
+        done = stop
+        if done == x.shape[0]:
+            break
+    assert got, "no instant ended a block"
+    for k, v in got.items():
+        np.testing.assert_allclose(v, batch[k], rtol=1e-9, atol=1e-12)
+
+
+def test_constant_signal_has_no_spread_and_a_step_raises_the_level(cf):
+    names = list(cf.get_feature_names_out())
+    flat = np.full((1, 6, 1400), 5.0, dtype=np.float32)
+    f = dict(zip(names, cf.transform(flat)[0, :, 0]))
+    assert f["fz_n:mean_200ms"] == pytest.approx(5.0) and f["fz_n:std_200ms"] == 0.0
+    assert f["fz_n:level_vs_200ms"] == 0.0 and f["fz_n:spread_vs_20ms"] == 0.0
+    step = flat.copy()
+    step[:, 2, -35:] = 7.0                                      # the newest 5 ms rise by 2 N
+    g = dict(zip(names, cf.transform(step)[0, :, 0]))
+    assert g["fz_n:level_vs_200ms"] > g["fz_n:level_vs_100ms"] > 0 and g["fx_n:level_vs_200ms"] == 0.0
+
+
+def test_names_and_rate_come_from_the_data():
+    with pytest.raises(PhriInputError, match="channel_names"):
+        ContextFeatures(sample_rate_hz=RATE).fit(np.zeros((1, 6, 14_000)))
+    with pytest.raises(PhriInputError, match="sample_rate_hz"):
+        ContextFeatures(channel_names=list(WRENCH_CHANNELS)).fit(np.zeros((1, 6, 14_000)))
+    with pytest.raises(PhriInputError, match="context length"):
+        ContextFeatures(channel_names=list(WRENCH_CHANNELS), sample_rate_hz=RATE).fit(np.zeros((1, 6, 700)))
+    assert context_horizons(100.0, 1000.0).tolist() == [5, 20, 100]
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    rec = simulate(n_episodes=3, seed=0)
+    model = fit_context_model(rec, context_ms=300.0, n_per_class=300,
+                              model_params={"n_iterations": 80, "hidden_sizes": (16,), "n_threads": 1})
+    return rec, model
+
+
+def test_context_kind_is_registered_savable_and_trained_from_a_recording(fitted):
+    rec, model = fitted
+    kind = model_kind("context")
+    assert kind.savable and kind.reads == "context" and kind.fit_recording is fit_context_model
+    assert model.input_channels == WRENCH_CHANNELS and model.n_timesteps_in_ == 2100
+    assert model.label_names_ == rec.label_names and len(model.training_instants_) > 0
+
+
+def test_online_decisions_equal_the_batch_model_on_the_same_stream(fitted):
+    _, model = fitted
+    test = simulate(n_episodes=1, seed=7)
+    clf = OnlineClassifier(model)
+    assert clf.path_.name == "streaming+numba"
+    trace = stream_recording(clf, test)
+    ok = ~trace.fault
+    pick = np.flatnonzero(ok)[:: max(1, ok.sum() // 60)]          # ~60 decisions across the pass
+    x = test.samples.astype(np.float32)
+    windows = np.stack([x[i - 2099:i + 1].T for i in trace.index[pick]])
+    batch = model.predict_proba(windows)                          # the batch model: torch on the whole window
+    np.testing.assert_allclose(trace.probabilities[pick], batch, atol=1e-5)
+    np.testing.assert_array_equal(trace.label[pick], model.classes_[np.argmax(batch, axis=1)])
+
+
+def test_numba_and_numpy_predictors_match_torch(fitted):
+    _, model = fitted
+    x = model.network_inputs(np.random.default_rng(0).normal(10.0, 2.0, (4, 6, 2100)))
+    want = model.classifier_.predict_proba(x)
+    for build in (CompiledMLP, NumpyMLP):
+        p = build(model.classifier_)
+        np.testing.assert_allclose(np.stack([p.predict_proba_one(xi) for xi in x]), want, atol=1e-6)
+
+
+def test_model_file_round_trip_runs_online(fitted, tmp_path):
+    rec, model = fitted
+    path = model.save(tmp_path / "context.pt")
+    loaded = load_state_model(path)
+    X = np.stack([rec.samples[i - 2099:i + 1].T for i in (2099, 9000, 15_000)]).astype(np.float32)
+    np.testing.assert_array_equal(loaded.predict_proba(X), model.predict_proba(X))
+    assert OnlineClassifier(path).path_.name == "streaming+numba"
