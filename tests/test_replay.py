@@ -110,3 +110,23 @@ def test_bad_inputs_are_rejected(tmp_path):
         open_source(f"replay:{tmp_path / 'missing.h5'}")
     with pytest.raises(PhriInputError):
         open_source("tcp://host")
+
+
+def test_labels_are_mapped_onto_the_models_names_by_name(tmp_path):
+    """Fails on the old code (row 4: a CSV whose labels first appear in another order was scored by position)."""
+    rec = recording()                                          # names ("a", "b"), "a" first
+    flipped = Recording(rec.samples, rec.sample_rate_hz, rec.channels, time_s=rec.time_s,
+                        labels=1 - rec.labels, label_names=("b", "a"))   # the same states, names in the other order
+    path = tmp_path / "flipped.csv"
+    write_recording(flipped, path)
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(lines[1:]) + "\n")               # a foreign CSV: names in order of first appearance
+    src = open_source(f"replay:{path}", realtime=False, label_names=("a", "b"))
+    _, got = gather(src)
+    np.testing.assert_array_equal(got["labels"], rec.labels)   # by name: the same states as the original
+    assert RecordingReplay(path, realtime=False).recording.label_names == ("b", "a")
+
+
+def test_a_state_the_model_does_not_know_is_an_error():
+    with pytest.raises(PhriInputError, match=r"recording.label_names: got \['b'\]"):
+        RecordingReplay(recording(), realtime=False, label_names=("a", "c"))

@@ -30,6 +30,18 @@ def _continuous_time(rec: Recording) -> np.ndarray:
     return np.concatenate([[t[0]], t[0] + np.cumsum(steps)])
 
 
+def _labels_by_name(rec: Recording, label_names: Sequence[str] | None) -> np.ndarray | None:
+    """The recording's labels as indices into ``label_names`` (matched by name; -1 stays unlabelled)."""
+    if rec.labels is None or label_names is None:
+        return rec.labels
+    names = [str(n) for n in label_names]
+    used = sorted({int(k) for k in np.unique(rec.labels) if k >= 0})
+    if unknown := [rec.label_names[k] for k in used if rec.label_names[k] not in names]:
+        raise PhriInputError("recording.label_names", unknown, f"states the model knows: {names}")
+    lookup = np.array([names.index(n) if n in names else -1 for n in rec.label_names] + [-1], dtype=np.int64)
+    return lookup[rec.labels]           # label -1 (unlabelled) picks the appended -1
+
+
 class RecordingReplay:
     """Replay a recording's channels (default the wrench) as sample blocks.
 
@@ -45,6 +57,11 @@ class RecordingReplay:
         Start over at the end, times and sequence numbers continuing.
     channels : sequence of str
         The recording's channels to replay, in this order (default ``fx_n fy_n fz_n tx_nm ty_nm tz_nm``).
+    label_names : sequence of str, optional
+        The class names the blocks' ``labels`` index (a model's ``label_names_``): the recording's
+        labels are mapped onto them **by name**, whatever order the recording lists its names in
+        (a CSV lists them as they first appear). A state not among them is an error.
+        Default: the recording's own label names.
 
     Examples
     --------
@@ -56,10 +73,14 @@ class RecordingReplay:
     [[0, 1, 2, 3], [4, 5, 6, 7], [8, 9]]
     >>> replay.exhausted, replay.stats().n_samples
     (True, 10)
+    >>> rec = Recording(np.zeros((3, 6)), 1000.0, WRENCH_CHANNELS, labels=[0, 1, 1], label_names=["cut", "idle"])
+    >>> next(iter(RecordingReplay(rec, realtime=False, label_names=["idle", "cut"]))).labels.tolist()
+    [1, 0, 0]
     """
 
     def __init__(self, recording: Recording | str | os.PathLike, *, realtime: bool = True, block_size: int = 7,
-                 loop: bool = False, channels: Sequence[str] = WRENCH_CHANNELS):
+                 loop: bool = False, channels: Sequence[str] = WRENCH_CHANNELS,
+                 label_names: Sequence[str] | None = None):
         if not isinstance(recording, Recording):
             from phri.io import read_recording
             recording = read_recording(recording)
@@ -73,6 +94,7 @@ class RecordingReplay:
         if recording.n_samples == 0:
             raise PhriInputError("recording", recording, "a recording with at least one sample")
         self.recording = recording
+        self._labels = _labels_by_name(recording, label_names)
         self.realtime = bool(realtime)
         self.block_size = int(block_size)
         self.loop = bool(loop)
@@ -116,7 +138,7 @@ class RecordingReplay:
                 time.sleep(wait)
         self._next = stop
         self._n_delivered += stop - start
-        labels = None if self.recording.labels is None else self.recording.labels[idx]
+        labels = None if self._labels is None else self._labels[idx]
         return SampleBlock(time_s=time_s, samples=self._samples[idx], sequence=np.arange(start, stop, dtype=np.int64),
                            status=np.zeros(stop - start, dtype=np.uint32), receive_time_s=time.perf_counter(),
                            labels=labels, channels=self.channels, units=self._units)
@@ -140,9 +162,10 @@ class RecordingReplay:
 
 
 def open_replay(url: str, *, realtime: bool = True, block_size: int = 7, loop: bool = False,
-                channels: Sequence[str] = WRENCH_CHANNELS) -> RecordingReplay:
+                channels: Sequence[str] = WRENCH_CHANNELS, label_names: Sequence[str] | None = None) -> RecordingReplay:
     """``replay:FILE`` (an HDF5/CSV recording) as a :class:`RecordingReplay`; the scheme ``replay``."""
-    return RecordingReplay(url.split(":", 1)[1], realtime=realtime, block_size=block_size, loop=loop, channels=channels)
+    return RecordingReplay(url.split(":", 1)[1], realtime=realtime, block_size=block_size, loop=loop, channels=channels,
+                           label_names=label_names)
 
 
 register_scheme("replay", open_replay, form="replay:FILE")
