@@ -291,3 +291,22 @@ def test_a_kind_with_its_own_feature_set_trains_on_the_cached_recording(tmp_path
     assert 0 <= toy["accuracy"] <= 1 and sum(map(sum, toy["confusion"])) == toy["n_test"]
     assert toy["n_test"] == lstm["n_test"] and toy["n_train"] == lstm["n_train"]   # the same windows and split
     assert set(results["tables"]["episode"][5.0]) == {"lstm", "toy-context"}
+
+
+def test_the_recommended_context_model_is_trained_at_the_training_windows_instants_only(tmp_path):
+    from phri.models.registry import model_kind
+
+    if model_kind("context").fit_recording is None:
+        pytest.skip("the context kind trains on windows")
+    cfg = ReproduceConfig(table=5, lengths_ms=(5,), protocols=("episode",), n_episodes=3, n_windows=300,
+                          n_iterations=3, hidden_size=8, selection="paper", models=("lstm", "context"),
+                          recommended_iterations=5)
+    assert cfg.model_params("context") == {"n_iterations": 5}       # not the paper's LSTM settings
+    results = run_table(cfg, cache_dir=tmp_path, n_workers=1)
+    lstm, context = results["cells"]
+    arrays, info = load_length(next(tmp_path.glob("length_5ms_*.npz")))
+    ends = arrays["start"] + info["n_timesteps"] - 1
+    full = ends >= context["context_samples"] - 1                     # a full context behind the instant
+    assert context["n_train"] == np.count_nonzero(full[arrays["train_episode"]]) <= lstm["n_train"]
+    assert context["n_test"] == np.count_nonzero(full[arrays["test_episode"]]) <= lstm["n_test"]
+    assert 0 <= context["accuracy"] <= 1 and sum(map(sum, context["confusion"])) == context["n_test"]

@@ -11,11 +11,20 @@ A training cell::
      "features": [...] (feature models), "n_frames": 1, "model_params": {...}, "seed": 0,
      "max_train": 4000 (optional: fit on that many training windows, drawn by seed), ...}
 
-A kind that reads neither the cached features nor the raw windows (its own feature set,
-e.g. causal context longer than the window) is trained the way ``phri grinding train``
-trains it, :func:`phri.models.workflow.train_state_model` on the cached recording
-(``"recording"``, ``"length_ms"``, ``"n_windows"``): the same episodes, the balanced
-windows drawn with the same seed, split by the same protocol.
+Two kinds of model do not read the cached windows; both get the cached recording
+(``"recording"``):
+
+* ``"fit": "instants"`` - a kind trained from a recording (:attr:`phri.models.ModelKind.fit_recording`,
+  the recommended causal-context model, whose 2 s of history per instant would not fit in a
+  window set): it is fitted on the recording with labels kept only at the end instants of the
+  cell's *training* windows, so it learns exactly the training windows' states with all the
+  causal context behind them, and scored on the windows of the same model length that end at
+  the *test* windows' end instants. Instants with less than a full context since the start of
+  the recording (the first 2 s of the first pass) are left out on both sides; ``n_test`` counts
+  what was scored.
+* ``"fit": "workflow"`` - another feature set: trained as ``phri grinding train`` trains it,
+  :func:`phri.models.workflow.train_state_model` (the balanced windows drawn with the same seed,
+  split by the same protocol).
 
 Any other keys (``table``, ``scenario``, ``length_ms``, ``column``) are passed through to the result.
 """
@@ -47,12 +56,9 @@ def _inputs(cell: dict[str, Any]) -> tuple[np.ndarray, dict[str, np.ndarray], di
 
 def _estimator(cell: dict[str, Any]):
     kind = model_kind(cell["model"])
-    params = dict(cell.get("model_params") or {})
-    accepted = kind.parameter_names()
-    if "random_state" in accepted:
+    params = _params(cell)
+    if "random_state" in kind.parameter_names():
         params.setdefault("random_state", cell.get("seed", 0))
-    if "device" in accepted:
-        params.setdefault("device", "cpu")
     return kind.build(**params)
 
 
@@ -67,16 +73,57 @@ def _result(cell: dict[str, Any], confusion: np.ndarray, **extra) -> dict[str, A
     return out
 
 
-def _train_on_recording(cell: dict[str, Any]) -> dict[str, Any]:
-    from phri.io import read_recording
-    from phri.models.workflow import train_state_model
-
+def _params(cell: dict[str, Any]) -> dict[str, Any]:
     params = dict(cell.get("model_params") or {})
     if "device" in model_kind(cell["model"]).parameter_names():
         params.setdefault("device", "cpu")
+    return params
+
+
+def _train_at_instants(cell: dict[str, Any]) -> dict[str, Any]:
+    import dataclasses
+    import inspect
+
+    from phri.io import read_recording
+    from phri.recording import UNLABELLED
+
+    kind = model_kind(cell["model"])
+    protocol = cell["protocol"]
+    arrays, info = load_length(cell["cache"], ["y", "start", f"train_{protocol}", f"test_{protocol}"])
+    rec = read_recording(cell["recording"])
+    ends = arrays["start"] + info["n_timesteps"] - 1                  # each window's newest sample
+    train, test = arrays[f"train_{protocol}"], arrays[f"test_{protocol}"]
+    labels = np.full(rec.n_samples, UNLABELLED, dtype=np.int64)
+    labels[ends[train]] = arrays["y"][train]                          # the training windows' states, nothing else
+    options = {"model_params": _params(cell), "seed": cell.get("seed", 0), "n_per_class": int(train.size)}
+    accepted = inspect.signature(kind.fit_recording).parameters
+    t0 = time.perf_counter()
+    model = kind.fit_recording(dataclasses.replace(rec, labels=labels),
+                               **{k: v for k, v in options.items() if k in accepted})
+    fit_s = time.perf_counter() - t0
+    T = int(model.n_timesteps_in_)
+    test = test[ends[test] >= T - 1]                                  # a full context behind the instant
+    samples = np.ascontiguousarray(rec.samples, dtype=np.float32)
+    predicted = np.empty(test.size, dtype=np.int64)
+    t0 = time.perf_counter()
+    for a in range(0, test.size, 128):                                # (128, channels, T) at a time: 2 s windows are big
+        chunk = ends[test[a:a + 128]]
+        X = np.stack([samples[e - T + 1:e + 1].T for e in chunk])
+        predicted[a:a + chunk.size] = model.predict(X)
+    predict_s = time.perf_counter() - t0
+    n_train = len(getattr(model, "training_instants_", np.flatnonzero(labels[T - 1:] >= 0)))
+    return _result(cell, confusion_matrix(arrays["y"][test], predicted, len(info["label_names"])), n_train=n_train,
+                   fit_s=fit_s, predict_s=predict_s, n_inputs=None, context_samples=T,
+                   n_iterations_run=int(getattr(model.classifier_, "n_iter_", 0) or 0))
+
+
+def _train_with_workflow(cell: dict[str, Any]) -> dict[str, Any]:
+    from phri.io import read_recording
+    from phri.models.workflow import train_state_model
+
     recording = read_recording(cell["recording"])
     t0 = time.perf_counter()
-    trained = train_state_model(recording, cell["length_ms"], model=cell["model"], model_params=params,
+    trained = train_state_model(recording, cell["length_ms"], model=cell["model"], model_params=_params(cell),
                                 n_windows=cell["n_windows"], protocol=cell["protocol"], seed=cell.get("seed", 0))
     fit_s = time.perf_counter() - t0                   # windows, the kind's features, training and the test scores
     return _result(cell, np.asarray(trained.test_scores["confusion"]), n_train=int(trained.train.size), fit_s=fit_s,
@@ -86,8 +133,10 @@ def _train_on_recording(cell: dict[str, Any]) -> dict[str, Any]:
 
 def train_cell(cell: dict[str, Any]) -> dict[str, Any]:
     """Train one model on one length and protocol; accuracy (a fraction), confusion matrix and timings."""
-    if "recording" in cell:
-        return _train_on_recording(cell)
+    if cell.get("fit") == "instants":
+        return _train_at_instants(cell)
+    if cell.get("fit") == "workflow":
+        return _train_with_workflow(cell)
     X, arrays, info = _inputs(cell)
     y = arrays["y"]
     train, test = arrays[f"train_{cell['protocol']}"], arrays[f"test_{cell['protocol']}"]

@@ -11,7 +11,8 @@ recording:
   ``features_f1`` is always there (feature selection reads it);
 * ``raw`` - the raw samples of the feature channel(s), float32 ``(n, c, T)``
   (the raw-signal LSTM and MiniRocket read these);
-* ``y``, ``episode``;
+* ``y``, ``episode``, ``start`` (each window's first sample in the recording: a model that
+  reads longer context finds its instants there);
 * ``train_paper``/``test_paper`` (:func:`~phri.windows.shuffled_split`, the
   paper's shuffled 3:1) and ``train_episode``/``test_episode``
   (:func:`~phri.windows.episode_split`, disjoint episodes).
@@ -51,6 +52,7 @@ def prepare_length(windows: WindowSet, path: str | os.PathLike, *, n_frames: Seq
     arrays["raw"] = np.ascontiguousarray(windows.X[:, [names.index(c) for c in wanted], :], dtype=np.float32)
     arrays["y"] = np.asarray(windows.y)
     arrays["episode"] = np.asarray(windows.episode)
+    arrays["start"] = np.asarray(windows.start)
     for protocol in PROTOCOLS:
         arrays[f"train_{protocol}"], arrays[f"test_{protocol}"] = split_indices(windows, protocol, seed=seed)
     info = {"window_ms": windows.window_ms, "sample_rate_hz": windows.sample_rate_hz, "channels": wanted,

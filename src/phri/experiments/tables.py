@@ -51,6 +51,10 @@ SELECTIONS = ("ours", "paper")
 CACHED_INPUTS = ("features", "raw")
 
 
+def _needs_recording(kind) -> bool:
+    return kind.fit_recording is not None or kind.reads not in CACHED_INPUTS
+
+
 def _default_models() -> tuple[str, ...]:
     """Table 5's models and phri's recommended one (the default of ``phri grinding train``) beside them."""
     return TABLE5_MODELS + (() if DEFAULT_MODEL_KIND in TABLE5_MODELS else (DEFAULT_MODEL_KIND,))
@@ -101,6 +105,8 @@ class ReproduceConfig:
     hidden_size: int = 64
     raw_step_ms: float = 1.0                          # raw LSTM: signal per step (0: one sample; see docs/experiments.md)
     minirocket_max_train: int | None = 4000           # MiniRocket: training windows drawn (None: all; docs/experiments.md)
+    recommended_iterations: int | None = None         # a kind trained from the recording (the recommended model):
+                                                      # its optimiser steps (None: the kind's own default)
     channels: tuple[str, ...] = ("fz_n",)
     prefixes: tuple[int, ...] = PREFIXES             # Tables 3-4: k of "features 1..k"
     selection: str = "ours"                           # Table 5: "ours" (select on the training windows) or "paper"
@@ -128,6 +134,8 @@ class ReproduceConfig:
         if bad := [k for k in self.prefixes if not 1 <= k <= len(TIME_DOMAIN_FEATURES)]:
             raise PhriInputError("prefixes", bad, f"k from 1 to {len(TIME_DOMAIN_FEATURES)}")
         samples_per_step(self.raw_step_ms, 1000.0)       # PhriInputError("raw_step_ms", ...) when negative or NaN
+        if self.recommended_iterations is not None and self.recommended_iterations < 1:
+            raise PhriInputError("recommended_iterations", self.recommended_iterations, "a positive whole number")
         if self.minirocket_max_train is not None and self.minirocket_max_train < 2:
             raise PhriInputError("minirocket_max_train", self.minirocket_max_train, "at least 2 windows, or None (all)")
         grinding_config(self.scenario)                   # PhriInputError("config", ...) for an unknown scenario
@@ -135,8 +143,12 @@ class ReproduceConfig:
 
     def model_params(self, model: str) -> dict[str, Any]:
         """The estimator parameters of ``model``'s cells: the run's settings that the kind takes
-        (:meth:`phri.models.ModelKind.estimator_params`; the LSTM-FCN keeps its own 8 cells)."""
+        (:meth:`phri.models.ModelKind.estimator_params`; the LSTM-FCN keeps its own 8 cells). A kind
+        trained from the recording (``fit_recording``: the recommended model) keeps its own settings,
+        but for ``recommended_iterations``."""
         kind = model_kind(model)
+        if kind.fit_recording is not None:   # not one of the paper's networks: its own training settings
+            return {} if self.recommended_iterations is None else {"n_iterations": self.recommended_iterations}
         params = kind.estimator_params({"n_iterations": self.n_iterations, "batch_size": self.batch_size,
                                         "hidden_size": self.hidden_size})
         if kind.reads == "raw" and "samples_per_step" in kind.parameter_names():
@@ -168,8 +180,11 @@ def _cell(cfg: ReproduceConfig, cache: dict, table: int, length: float, protocol
             "model_params": cfg.model_params(model), "seed": cfg.seed, "cache": str(cache[length])}
     if model == "minirocket" and cfg.minirocket_max_train is not None:
         cell["max_train"] = cfg.minirocket_max_train
-    if model_kind(model).reads not in CACHED_INPUTS:   # its own feature set: trained on the recording's windows
-        cell.update(features=None, recording=str(cache["recording"]), n_windows=cfg.n_windows)
+    kind = model_kind(model)
+    if kind.fit_recording is not None:        # trained at the windows' end instants, context from the recording
+        cell.update(features=None, recording=str(cache["recording"]), fit="instants")
+    elif kind.reads not in CACHED_INPUTS:      # its own feature set: trained as `phri grinding train` trains it
+        cell.update(features=None, recording=str(cache["recording"]), fit="workflow", n_windows=cfg.n_windows)
     return cell
 
 
@@ -220,7 +235,7 @@ def _prepare(cfg: ReproduceConfig, cache_dir: Path, progress) -> dict[Any, Path]
     length_tag = f"{tag}_n{cfg.n_windows}_f{cfg.n_frames}_{'-'.join(cfg.channels)}"
     paths: dict[Any, Path] = {L: cache_dir / f"length_{_length_key(L)}ms_{length_tag}.npz" for L in cfg.lengths_ms}
     missing = [L for L, p in paths.items() if not p.exists()]
-    if cfg.table == 5 and any(model_kind(m).reads not in CACHED_INPUTS for m in cfg.models):
+    if cfg.table == 5 and any(_needs_recording(model_kind(m)) for m in cfg.models):
         paths["recording"] = cache_dir / f"recording_{tag}.h5"
     if not missing and ("recording" not in paths or paths["recording"].exists()):
         return paths
