@@ -50,3 +50,13 @@ def test_nan_recording_and_unknown_channel(tmp_path, capsys):
     assert run(["grinding", "windows", str(good), "-o", str(tmp_path / "w.h5"), "--n-windows", "2", "-l", "500"]) == 2
     assert "longest episode" in capsys.readouterr().err
     assert not (tmp_path / "w.h5").exists()
+
+
+def test_label_stats_json(capsys):
+    import json
+
+    assert run(["grinding", "label-stats", "-n", "2", "--seed", "1", "--json"]) == 0
+    stats = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert stats["flips_per_min"] > 0 and set(stats["states"]) >= {"stable_cutting", "(unlabelled)"}
+    assert run(["grinding", "label-stats", "-n", "1", "--label-rule", "centred"]) == 2
+    assert "label_rule" in capsys.readouterr().err

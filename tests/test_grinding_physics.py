@@ -25,7 +25,7 @@ def episodes():
 
 def test_no_contact_no_grinding_force(episodes):
     for ep in episodes:
-        x, v, sigma, f_g, f_d, f_h, removal = ep.state
+        _, _, sigma, f_g, f_d, _, removal = ep.state
         free = sigma <= 0
         assert free.any() and (~free).any()
         assert np.all(f_g[free] == 0) and np.all(f_d[free] == 0) and np.all(removal[free] == 0)
@@ -92,7 +92,7 @@ def test_human_force_is_bounded_and_only_when_held(episodes):
         assert np.max(np.abs(f_h)) < bound
         collab = ep.labels == COLLAB
         if collab.any():
-            assert np.all(np.abs(f_h[collab]) > cfg.human_force_threshold_n)
+            assert np.all(np.abs(f_h[collab]) > cfg.human_contact_offset_n)
 
 
 def test_each_person_is_drawn_inside_the_population_without_limb_mass(episodes):

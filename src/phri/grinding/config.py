@@ -18,9 +18,10 @@ import dataclasses
 from dataclasses import field
 
 from phri.config import bounds
+from phri.errors import PhriInputError
 from phri.human import HumanImpedanceConfig
 
-__all__ = ["GrindingConfig", "grinding_human_defaults"]
+__all__ = ["SCENARIOS", "GrindingConfig", "grinding_human_defaults", "scenario_config"]
 
 
 def grinding_human_defaults() -> HumanImpedanceConfig:
@@ -57,7 +58,8 @@ class GrindingConfig:
     cutting_fluctuation_ratio: tuple[float, float] = field(default=(0.03, 0.1), metadata=R(0.0, 2.0, "kappa: periodic cutting force RMS / normal force in stable cutting"))
     cutting_speed_exponent: float = field(default=0.6, metadata=R(0.0, 3.0, "Eq. 6's feed-speed exponent beta: the fluctuation grows with the embedding rate"))
     blade_irregularity: tuple[float, float] = field(default=(0.05, 0.3), metadata=R(0.0, 1.0, "blade-to-blade variation: once-per-revolution content in the cutting force"))
-    tangential_ratio: tuple[float, float] = field(default=(0.3, 0.6), metadata=R(0.0, 5.0, "grinding force ratio F_t / F_n"))
+    tangential_ratio: tuple[float, float] = field(default=(0.3, 0.6), metadata=R(0.0, 5.0, "grinding force ratio F_t / F_n: wheel friction, along the cutting direction x"))
+    wheel_tilt_deg: tuple[float, float] = field(default=(1.0, 5.0), metadata=R(0.0, 45.0, "spindle axis tilted out of the surface plane, a few degrees as set up by hand: the normal force gets a spindle-axis (y) share sin(tilt)"))
     unbalance_kg_m: tuple[float, float] = field(default=(0.5e-5, 2.0e-5), metadata=R(0.0, 1e-2, "wheel eccentricity m*e: 0.2-0.9 N at 2,000 rpm"))
 
     # -- episode schedule ----------------------------------------------------------------------
@@ -80,11 +82,13 @@ class GrindingConfig:
     human_push_force_n: tuple[float, float] = field(default=(8.0, 35.0), metadata=R(0.0, 1000.0, "intended push K_h * (x - x_d), same order as the grinding force"))
     human_lateral_angle_deg: tuple[float, float] = field(default=(0.0, 20.0), metadata=R(0.0, 90.0, "the push is close to, not exactly along, the normal"))
     human_clamp_offset_m: float = field(default=0.06, metadata=R(0.0, 2.0, "clamp position along the tool from the sensor origin"))
+    human_handle_radius_m: tuple[float, float] = field(default=(0.03, 0.08), metadata=R(0.0, 1.0, "the hand pushes on a handle/clamp face this far off the tool axis, so its push makes torque about x and y"))
+    human_handle_azimuth_deg: tuple[float, float] = field(default=(0.0, 360.0), metadata=R(-360.0, 720.0, "where around the tool axis the handle sits (0 = +x, the cutting direction)"))
 
     # -- sensor (ATI Mini45-class, Net F/T) ---------------------------------------------------
     force_noise_n: tuple[float, float] = field(default=(0.03, 0.12), metadata=R(0.0, 100.0, "white noise per force axis"))
     torque_noise_nm: tuple[float, float] = field(default=(0.5e-3, 3.0e-3), metadata=R(0.0, 10.0, "white noise per torque axis"))
-    force_bias_n: float = field(default=0.3, metadata=R(0.0, 100.0, "residual bias after taring, uniform in +-this"))
+    force_bias_n: float = field(default=0.3, metadata=R(0.0, 100.0, "residual bias after the one taring per recording, uniform in +-this"))
     torque_bias_nm: float = field(default=5.0e-3, metadata=R(0.0, 10.0, "residual torque bias, uniform in +-this"))
     force_resolution_n: float = field(default=1.0 / 16.0, metadata=R(0.0, 10.0, "Mini45-class force resolution"))
     torque_resolution_nm: float = field(default=1.0 / 752.0, metadata=R(0.0, 1.0, "Mini45-class torque resolution"))
@@ -93,8 +97,65 @@ class GrindingConfig:
     tool_length_m: float = field(default=0.12, metadata=R(0.0, 2.0, "sensor origin to the wheel contact along the normal"))
     contact_offset_m: tuple[float, float] = field(default=(-5e-3, 5e-3), metadata=R(-0.5, 0.5, "contact point across the wheel width"))
 
-    # -- labels -----------------------------------------------------------------------------------
-    human_force_threshold_n: float = field(default=2.0, metadata=R(0.0, 1000.0, "human contact when |F_h| exceeds this"))
-    stable_rate_fraction: float = field(default=0.1, metadata=R(0.0, 10.0, "stable cutting when |d sigma/dt| < this * feed rate"))
-    label_smoothing_revolutions: float = field(default=2.0, metadata=R(0.0, 100.0, "d sigma/dt is averaged over whole revolutions so blade periodicity cancels"))
+    # -- labels (phri.grinding.labels; reasons in docs/grinding-simulator.md) ------------------------
+    label_rule: str = field(default="hysteresis", metadata={**R(doc="'hysteresis': process phases from present and past state; 'legacy': the centred-rate rule before it"), "choices": ("hysteresis", "legacy")})
+    label_window_revolutions: float = field(default=1.0, metadata=R(0.0, 100.0, "hysteresis rule: trailing mean over whole revolutions (blade periodicity cancels; lag half of it)"))
+    release_enter_excess: float = field(default=0.12, metadata=R(0.0, 10.0, "hysteresis rule: release entered when removal exceeds the feed by this fraction (F_g > 1.12 F*); cutting-in entered above this x feed rate"))
+    release_exit_excess: float = field(default=0.10, metadata=R(0.0, 10.0, "hysteresis rule: release left below this excess (about 2.3 tau after the plunge, as before); cutting-in left below this x feed rate"))
+    human_contact_onset_n: float = field(default=1.0, metadata=R(0.0, 1000.0, "hysteresis rule: contact begins when |F_h| exceeds this (2x the largest tremor, 3x the largest F_r RMS)"))
+    human_contact_offset_n: float = field(default=0.5, metadata=R(0.0, 1000.0, "hysteresis rule: contact ends when |F_h| falls below this (the largest tremor amplitude: the hand has let go)"))
+    human_force_threshold_n: float = field(default=2.0, metadata=R(0.0, 1000.0, "legacy rule: human contact when |F_h| exceeds this"))
+    stable_rate_fraction: float = field(default=0.1, metadata=R(0.0, 10.0, "legacy rule: stable cutting when |d sigma/dt| < this * feed rate"))
+    label_smoothing_revolutions: float = field(default=2.0, metadata=R(0.0, 100.0, "legacy rule: d sigma/dt is averaged (centred) over whole revolutions so blade periodicity cancels"))
     min_state_ms: float = field(default=10.0, metadata=R(0.0, 10000.0, "shorter runs of a state are marked unlabelled"))
+
+    def check(self) -> None:
+        """Hysteresis needs the entry threshold at or above the exit threshold."""
+        if self.release_enter_excess < self.release_exit_excess:
+            raise PhriInputError("release_enter_excess", self.release_enter_excess,
+                                 f"a value >= release_exit_excess ({self.release_exit_excess})")
+        if self.human_contact_onset_n < self.human_contact_offset_n:
+            raise PhriInputError("human_contact_onset_n", self.human_contact_onset_n,
+                                 f"a value >= human_contact_offset_n ({self.human_contact_offset_n})")
+
+
+#: The named simulator set-ups (``phri ... --config NAME``): ``varied`` is :class:`GrindingConfig`'s defaults
+#: (a new robot, tool, workpiece and sensor noise drawn per pass); ``paper-setup`` is Chen et al.'s one rig.
+SCENARIOS: tuple[str, ...] = ("varied", "paper-setup")
+
+#: What stays one value in ``paper-setup``: the robot program, the tool, the workpiece, the sensor and the
+#: handle. The person's behaviour (their impedance, push, timing, push direction) and the pass timing still vary.
+_SETUP_FIELDS: tuple[str, ...] = (
+    "disturbance_force_rms_n", "contact_force_at_1mm_n", "contact_exponent", "removal_coefficient_per_n",
+    "wheel_speed_rpm", "wheel_radius_m", "blade_count", "cutting_fluctuation_ratio", "blade_irregularity",
+    "tangential_ratio", "wheel_tilt_deg", "unbalance_kg_m", "approach_gap_m", "approach_speed_m_per_s",
+    "plunge_overshoot", "feed_rate_m_per_s", "force_noise_n", "torque_noise_nm", "contact_offset_m",
+    "human_handle_radius_m", "human_handle_azimuth_deg")
+
+
+def _fixed(pair: tuple[float, float]) -> tuple[float, float]:
+    mid = 0.5 * (pair[0] + pair[1])
+    return (mid, mid)
+
+
+def scenario_config(name: str) -> GrindingConfig:
+    """The :class:`GrindingConfig` of a named scenario (one of :data:`SCENARIOS`).
+
+    ``paper-setup`` follows the paper's Data collection section: one robot, one tool at 2,000 rpm, one feed and
+    workpiece, the person at the clamp. Every set-up range is fixed at its midpoint (the blade count at 8, the
+    wheel at exactly 2,000 rpm, the handle at the clamp on the +x side).
+
+    >>> cfg = scenario_config("paper-setup")
+    >>> cfg.wheel_speed_rpm, cfg.blade_count, cfg.feed_rate_m_per_s == (0.00065, 0.00065)
+    ((2000.0, 2000.0), (8.0, 8.0), True)
+    >>> scenario_config("varied") == GrindingConfig()
+    True
+    """
+    if name == "varied":
+        return GrindingConfig()
+    if name == "paper-setup":
+        base = GrindingConfig()
+        fixed = {f: _fixed(getattr(base, f)) for f in _SETUP_FIELDS}
+        fixed.update(wheel_speed_rpm=(2000.0, 2000.0), human_handle_azimuth_deg=(0.0, 0.0))
+        return dataclasses.replace(base, **fixed)
+    raise PhriInputError("scenario", name, f"one of {', '.join(SCENARIOS)}")

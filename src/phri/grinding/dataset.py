@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from phri.recording import Recording
 from phri.windows import WindowSet, sample_windows
 
-__all__ = ["PAPER_WINDOW_MS", "PAPER_N_WINDOWS", "window_dataset"]
+__all__ = ["PAPER_N_WINDOWS", "PAPER_WINDOW_MS", "window_dataset"]
 
 #: The 11 segment lengths of the paper, in ms.
 PAPER_WINDOW_MS: tuple[int, ...] = (5, 10, 20, 30, 40, 50, 60, 70, 80, 90, 100)

@@ -20,7 +20,7 @@ import numpy as np
 
 from phri._signals import sum_of_sinusoids
 
-__all__ = ["revolution_hz", "cutting_waveform", "eccentric_force"]
+__all__ = ["cutting_waveform", "eccentric_force", "revolution_hz"]
 
 
 def revolution_hz(wheel_speed_rpm: float) -> float:

@@ -42,6 +42,9 @@ class EpisodeParams:
     torque_noise_nm: float
     contact_offset_m: float
     person: HumanImpedanceConfig      # this episode's person: own K_h, D_h ranges, no mass (Eq. 9)
+    wheel_tilt_deg: float = 0.0       # spindle axis out of the surface plane: F_n gets a spindle-axis share
+    handle_radius_m: float = 0.0      # the hand's point of application off the tool axis
+    handle_azimuth_deg: float = 0.0   # ... and where around it (0 = +x)
 
     @property
     def surface_speed_m_per_s(self) -> float:
@@ -108,6 +111,9 @@ def draw_params(config: GrindingConfig, rng: np.random.Generator) -> EpisodePara
         torque_noise_nm=_u(rng, config.torque_noise_nm),
         contact_offset_m=_u(rng, config.contact_offset_m),
         person=draw_person(config.human, rng, massless=True),
+        wheel_tilt_deg=_u(rng, config.wheel_tilt_deg),
+        handle_radius_m=_u(rng, config.human_handle_radius_m),
+        handle_azimuth_deg=_u(rng, config.human_handle_azimuth_deg),
     )
 
 

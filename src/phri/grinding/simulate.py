@@ -21,11 +21,14 @@ from phri.grinding.dynamics import integrate
 from phri.grinding.labels import GRINDING_STATES, state_labels
 from phri.grinding.process import cutting_waveform, eccentric_force
 from phri.grinding.schedule import EpisodePlan, plan_episode
-from phri.grinding.sensor import digitise, sensor_wrench
+from phri.grinding.sensor import digitise, draw_bias, sensor_wrench
 from phri.human import human_profile
 from phri.recording import WRENCH_CHANNELS, WRENCH_UNITS, Recording
 
-__all__ = ["GrindingEpisode", "simulate_episode", "simulate", "TRUTH_CHANNELS"]
+__all__ = ["TRUTH_CHANNELS", "GrindingEpisode", "recording_bias", "simulate", "simulate_episode"]
+
+#: Second entropy word of the taring's stream (``SeedSequence([seed, this])``), apart from the episodes' children.
+_TARING_STREAM = 0x7A21
 
 #: Extra channels with the simulator's hidden state, added by ``simulate(..., truth=True)``.
 TRUTH_CHANNELS: tuple[str, ...] = ("x_m", "v_m_per_s", "sigma_m", "f_contact_n", "f_cutting_n", "f_human_n", "removal_m_per_s")
@@ -70,8 +73,12 @@ def _human_arrays(plan: EpisodePlan, config: GrindingConfig, rng: np.random.Gene
     return k, d, tr
 
 
-def simulate_episode(config: GrindingConfig, rng: np.random.Generator) -> GrindingEpisode:
-    """Plan and integrate one grinding pass; see :mod:`phri.grinding.dynamics` for the model."""
+def simulate_episode(config: GrindingConfig, rng: np.random.Generator, *, bias: np.ndarray | None = None) -> GrindingEpisode:
+    """Plan and integrate one grinding pass; see :mod:`phri.grinding.dynamics` for the model.
+
+    ``bias`` (6,) is the sensor's residual bias after taring, shared by every pass of a recording
+    (:func:`simulate` draws it once); without it this pass is its own recording and draws one.
+    """
     plan = plan_episode(config, rng)
     p = plan.params
     n = plan.x_cmd_m.size
@@ -90,52 +97,111 @@ def simulate_episode(config: GrindingConfig, rng: np.random.Generator) -> Grindi
     normal = f_g + f_d
     true = sensor_wrench(normal, p.tangential_ratio * normal, f_h, plan.human_lateral, config.tool_mass_kg * a, ecc_x, ecc_z,
                          tool_length_m=config.tool_length_m, contact_offset_m=p.contact_offset_m,
-                         clamp_offset_m=config.human_clamp_offset_m)
-    wrench = digitise(true, rng, force_noise_n=p.force_noise_n, torque_noise_nm=p.torque_noise_nm,
-                      force_bias_n=config.force_bias_n, torque_bias_nm=config.torque_bias_nm,
+                         clamp_offset_m=config.human_clamp_offset_m, wheel_tilt_deg=p.wheel_tilt_deg,
+                         handle_radius_m=p.handle_radius_m, handle_azimuth_deg=p.handle_azimuth_deg)
+    if bias is None:
+        bias = recording_bias(config, rng)
+    wrench = digitise(true, rng, bias=bias, force_noise_n=p.force_noise_n, torque_noise_nm=p.torque_noise_nm,
                       force_resolution_n=config.force_resolution_n, torque_resolution_nm=config.torque_resolution_nm,
                       force_range_n=config.force_range_n, torque_range_nm=config.torque_range_nm)
-    labels = state_labels(sigma, v - removal, f_h, plan.retracting, sample_rate_hz=config.sample_rate_hz,
-                          wheel_speed_rpm=p.wheel_speed_rpm, feed_rate_m_per_s=p.feed_rate_m_per_s,
-                          human_force_threshold_n=config.human_force_threshold_n,
-                          stable_rate_fraction=config.stable_rate_fraction,
-                          label_smoothing_revolutions=config.label_smoothing_revolutions, min_state_ms=config.min_state_ms)
+    labels = state_labels(config, p, sigma, v - removal, removal, f_h, plan.retracting)
     state = np.stack([x, v, sigma, f_g, f_d, f_h, removal])
     return GrindingEpisode(plan=plan, wrench=wrench, true_wrench=true, state=state, labels=labels)
 
 
+def recording_bias(config: GrindingConfig, rng: np.random.Generator) -> np.ndarray:
+    """The residual bias (6,) of one taring: drawn once per recording, not per pass."""
+    return draw_bias(rng, force_bias_n=config.force_bias_n, torque_bias_nm=config.torque_bias_nm)
+
+
+def _taring_rng(seed: int) -> np.random.Generator:
+    """The taring's own stream: independent of every episode's child of ``SeedSequence(seed)``."""
+    return np.random.default_rng(np.random.SeedSequence([seed, _TARING_STREAM]))
+
+
+def _episode_block(config: GrindingConfig, child: np.random.SeedSequence, bias: np.ndarray, truth: bool
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """One episode's samples (n, 6) or (n, 13) and labels (n,): the unit of work of :func:`simulate`."""
+    ep = simulate_episode(config, np.random.default_rng(child), bias=bias)
+    block = np.column_stack([ep.wrench, ep.state.T]) if truth else ep.wrench
+    return block, ep.labels
+
+
+def _pool_episode(args) -> tuple[np.ndarray, np.ndarray]:
+    return _episode_block(*args)
+
+
+def _one_thread_worker() -> None:
+    from phri._threads import configure_threads
+
+    configure_threads(worker=True)
+
+
+def _n_workers(n_jobs: int | None, n_episodes: int) -> int:
+    if n_jobs is None:
+        return 1
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, (int, np.integer)) or (n_jobs < 1 and n_jobs != -1):
+        raise phri.PhriInputError("n_jobs", n_jobs, "a positive whole number of processes, or -1 for every core")
+    if n_jobs == -1:
+        from phri._threads import physical_cores
+
+        n_jobs = physical_cores()
+    return max(1, min(int(n_jobs), n_episodes))
+
+
+def _episode_blocks(config: GrindingConfig, children, bias: np.ndarray, truth: bool, workers: int,
+                    progress: Callable[[int], None] | None):
+    """Yield each episode's (samples, labels) in episode order, on ``workers`` processes of one thread each."""
+    jobs = [(config, child, bias, truth) for child in children]
+    if workers == 1:
+        results = map(_pool_episode, jobs)
+        pool = None
+    else:
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=_one_thread_worker)
+        results = pool.map(_pool_episode, jobs)
+    try:
+        for result in results:
+            yield result
+            if progress is not None:
+                progress(1)
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+
+
 def simulate(config: GrindingConfig | None = None, *, n_episodes: int = 40, seed: int = 0, truth: bool = False,
-             progress: Callable[[int], None] | None = None) -> Recording:
+             progress: Callable[[int], None] | None = None, n_jobs: int | None = None) -> Recording:
     """Simulate ``n_episodes`` passes into one labelled recording (episode ids 0..n-1).
 
     Each episode uses its own child of ``np.random.SeedSequence(seed)``, so episode
-    ``k`` is the same whatever ``n_episodes`` is. ``truth`` adds the hidden state
-    as :data:`TRUTH_CHANNELS`. ``progress`` is called with 1 after each episode.
+    ``k`` is the same whatever ``n_episodes`` is; the sensor is tared once, so every
+    pass shares one residual bias (its own stream of the seed). ``truth`` adds the
+    hidden state as :data:`TRUTH_CHANNELS`. ``progress`` is called with 1 after each
+    episode. ``n_jobs`` processes (one thread each; ``-1``: one per physical core)
+    simulate the episodes in parallel; the recording is the same whatever ``n_jobs``.
     """
     config = GrindingConfig() if config is None else config
     validate_config(config)
     if isinstance(n_episodes, bool) or not isinstance(n_episodes, (int, np.integer)) or n_episodes < 1:
         raise phri.PhriInputError("n_episodes", n_episodes, "a positive whole number")
+    workers = _n_workers(n_jobs, n_episodes)
     children = np.random.SeedSequence(seed).spawn(n_episodes)
+    bias = recording_bias(config, _taring_rng(seed))
     blocks, labels, episode, times = [], [], [], []
     t0 = 0.0
-    for k, child in enumerate(children):
-        ep = simulate_episode(config, np.random.default_rng(child))
-        block = ep.wrench
-        if truth:
-            block = np.column_stack([block, ep.state.T])
+    for k, (block, lab) in enumerate(_episode_blocks(config, children, bias, truth, workers, progress)):
         blocks.append(block)
-        labels.append(ep.labels)
-        episode.append(np.full(ep.n_samples, k, dtype=np.int64))
-        times.append(t0 + np.arange(ep.n_samples) / config.sample_rate_hz)
+        labels.append(lab)
+        episode.append(np.full(lab.size, k, dtype=np.int64))
+        times.append(t0 + np.arange(lab.size) / config.sample_rate_hz)
         t0 = times[-1][-1] + 1.0 / config.sample_rate_hz
-        if progress is not None:
-            progress(1)
     channels = WRENCH_CHANNELS + (TRUTH_CHANNELS if truth else ())
     units = WRENCH_UNITS + (("m", "m/s", "m", "N", "N", "N", "m/s") if truth else ())
     metadata = {"source": "phri.grinding.simulate", "sensor": "simulated ATI Mini45-class F/T (Net F/T)",
                 "simulator_config": config_to_dict(config), "seed": int(seed), "n_episodes": int(n_episodes),
-                "phri_version": phri.__version__}
+                "sensor_bias": [float(b) for b in bias], "phri_version": phri.__version__}
     return Recording(samples=np.concatenate(blocks), sample_rate_hz=config.sample_rate_hz, channels=channels, units=units,
                      time_s=np.concatenate(times), labels=np.concatenate(labels), label_names=GRINDING_STATES,
                      episode=np.concatenate(episode), metadata=metadata)
