@@ -44,14 +44,30 @@ def progress_bar(description: str, total: int) -> Iterator:
 
 
 def run(argv: list[str] | None = None) -> int:
-    """Run the CLI; bad input becomes one red line and exit code 2 (no traceback)."""
+    """Run the CLI; bad input becomes one red line and exit code 2 (no traceback).
+
+    Every command's numeric options are checked first (:func:`phri.cli._validate.install`), and a
+    command-line parsing error (text for a number, a missing option) is one line naming the option.
+    """
+    from phri.cli._validate import install, usage_line
     from phri.errors import PhriInputError
 
     try:
-        app(args=argv)
+        code = install(app)(args=argv, standalone_mode=False)
     except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     except (PhriInputError, FileExistsError) as exc:
-        console.print(f"[bold red]error:[/] {exc}", highlight=False)
+        console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
         return 2
-    return 0
+    except Exception as exc:
+        if type(exc).__name__ == "NoArgsIsHelpError":          # `phri grinding` alone: the help, as before
+            exc.show()
+            return exc.exit_code
+        if type(exc).__name__ == "Abort":
+            console.print("Aborted!")
+            return 1
+        if not (hasattr(exc, "exit_code") and hasattr(exc, "format_message")):   # not a click usage error
+            raise
+        console.print(f"[bold red]error:[/] {usage_line(exc)}", highlight=False, soft_wrap=True)
+        return exc.exit_code
+    return code if isinstance(code, int) else 0
