@@ -7,8 +7,8 @@ import pytest
 
 from phri.cli import run
 from phri.grinding import simulate
-from phri.models import load_state_model
 from phri.io import write_recording
+from phri.models import load_state_model
 
 FAST = ["--iterations", "10", "--n-windows", "300", "--batch-size", "64"]
 NAMES = ("rest", "bite", "release", "grind", "hand-guided")       # a user's own label names
@@ -58,7 +58,7 @@ def test_raw_lstm_trains_on_all_windows(recording_file, tmp_path):
     assert "test" not in sm.file_extra_["training_run"]
 
 
-@pytest.mark.parametrize("extra, field", [(["--model", "svm"], "--model"), (["--features", "mean,colour"], "--features"),
+@pytest.mark.parametrize("extra, field", [(["--model", "svm"], "--model"), (["--features", "mean,colour"], "features: got 'colour'"),
                                           (["--protocol", "random"], "--protocol"), (["--window-ms", "-5"], "--window-ms")])
 def test_bad_train_input_is_one_clear_error(recording_file, tmp_path, capsys, extra, field):
     out = tmp_path / "m.pt"
@@ -86,3 +86,30 @@ def test_reproduce_rejects_bad_options(tmp_path, capsys):
     assert run(["grinding", "reproduce", "--lengths", "5,x", "--out-dir", str(tmp_path)]) == 2
     assert run(["grinding", "reproduce", "--protocol", "all", "--out-dir", str(tmp_path)]) == 2
     assert list(tmp_path.iterdir()) == []
+
+
+def test_evaluate_needs_only_the_channels_the_model_reads(recording_file, tmp_path, capsys):
+    from phri.io import read_recording
+
+    model = tmp_path / "fz.pt"
+    assert run(["grinding", "train", str(recording_file), "-l", "5", "-o", str(model), *FAST, "--channels", "fz_n"]) == 0
+    assert load_state_model(model).input_channels == ("fz_n",)
+    rec = read_recording(recording_file)
+    only_fz = tmp_path / "fz_only.h5"
+    write_recording(rec.select(["fz_n"]), only_fz)
+    assert run(["grinding", "evaluate", str(model), str(only_fz)]) == 0
+    no_fz = tmp_path / "no_fz.h5"
+    write_recording(rec.select(["fx_n", "fy_n"]), no_fz)
+    capsys.readouterr()
+    assert run(["grinding", "evaluate", str(model), str(no_fz)]) == 2
+    err = " ".join(capsys.readouterr().err.split())
+    assert "fz_n" in err and "['fx_n', 'fy_n']" in err and "Traceback" not in err
+
+
+def test_default_channels_are_all_the_recording_has(recording_file, tmp_path, capsys):
+    model = tmp_path / "all.pt"
+    assert run(["grinding", "train", str(recording_file), "-l", "5", "-o", str(model), *FAST]) == 0
+    sm = load_state_model(model)
+    assert sm.input_channels == ("fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm")
+    assert sm.n_features_ == 6 * 7                                   # the paper's seven features on every channel
+    assert "(all the recording has)" in capsys.readouterr().err

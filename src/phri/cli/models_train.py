@@ -37,26 +37,36 @@ def print_scores(result: dict[str, Any], title: str) -> None:
 @grinding_app.command("train")
 def train_cmd(
     recording: list[Path] = typer.Argument(..., help="Labelled recording file(s) (.h5 or .csv), any label names."),
-    window_ms: float = typer.Option(..., "--window-ms", "-l", help="Window length in ms."),
+    window_ms: float = typer.Option(..., "--window-ms", "-l", help="Window length in ms (rounded to whole samples, "
+                                    "said when it is not one)."),
     out: Path = typer.Option(..., "--out", "-o", help="Model file to write."),
-    model: str = typer.Option("lstm", "--model", "-m", help="A registered model kind: lstm, lstm-fcn, raw-lstm, ..."),
-    features: str | None = typer.Option(None, help="Comma-separated features (default the paper's selection)."),
-    channels: str = typer.Option("fz_n", help="Comma-separated channel(s) the features (or raw-lstm) read."),
+    model: str | None = typer.Option(None, "--model", "-m", help="A registered model kind: lstm (default), lstm-fcn, "
+                                     "raw-lstm, ..."),
+    features: str | None = typer.Option(None, help="'all', feature names (on every channel read) or channel:feature "
+                                        "pairs as 'phri grinding select' writes (default the paper's selection)."),
+    channels: str = typer.Option("all", help="Comma-separated channel(s) the features (or raw-lstm) read, or 'all' "
+                                 "(every channel of the recording)."),
     n_frames: int = typer.Option(1, "--n-frames", help="Frames per window, each an LSTM step."),
     raw_step_ms: float = typer.Option(1.0, "--raw-step-ms", help="raw-lstm: ms of signal a step (0: one sample)."),
     iterations: int = typer.Option(2000, "--iterations", help="Optimiser steps."),
     batch_size: int = typer.Option(256, "--batch-size", help="Mini-batch size; 0 = full batch."),
-    n_windows: int = typer.Option(14_300, "--n-windows", help="Balanced windows drawn from the recordings."),
+    n_windows: int | None = typer.Option(None, "--n-windows", help="Windows drawn from the recordings (default "
+                                         "14,300, or the most the data allow if fewer)."),
+    balance: bool = typer.Option(True, "--balance/--no-balance", help="Draw the same number of windows per class "
+                                 "(the paper's), or as they come."),
     seed: int = typer.Option(0, help="Seed of the window draw, the split and the network."),
-    protocol: str = typer.Option("paper", help="Held-out test part: paper (shuffled 3:1), episode, or none."),
+    protocol: str = typer.Option("paper", help="Held-out test part: paper (windows shuffled, 25 % held out), episode "
+                                 "(whole episodes held out), or none (train on all windows, no test scores)."),
     onnx: Path | None = typer.Option(None, "--onnx", help="Also export the network to ONNX (checked against PyTorch)."),
     overwrite: bool = typer.Option(False, help="Replace OUT (and the ONNX file) if they exist."),
 ) -> None:
     """Train a state classifier on labelled recordings and save it as one model file."""
-    from phri.features import FEATURE_NAMES
+    from phri.cli.imports import warnings_as_notes
     from phri.models import model_kinds
+    from phri.models.registry import DEFAULT_MODEL_KIND
     from phri.models.workflow import TRAIN_PROTOCOLS, read_labelled, train_state_model
 
+    model = model or DEFAULT_MODEL_KIND
     if model not in model_kinds(savable=True):
         raise PhriInputError("--model", model, f"one of {model_kinds(savable=True)}")
     if protocol not in TRAIN_PROTOCOLS:
@@ -65,24 +75,26 @@ def train_cmd(
         raise PhriInputError("--window-ms", window_ms, "a positive length in ms")
     if iterations < 1 or batch_size < 0:
         raise PhriInputError("--iterations/--batch-size", (iterations, batch_size), "iterations >= 1, batch size >= 0")
-    names = None if features is None else [f.strip() for f in features.split(",") if f.strip()]
-    if bad := [f for f in names or () if f not in FEATURE_NAMES]:
-        raise PhriInputError("--features", bad, f"names among {list(FEATURE_NAMES)}")
+    if n_windows is not None and n_windows < 1:
+        raise PhriInputError("--n-windows", n_windows, "a positive whole number (or leave it out: as many as fit)")
     if not out.parent.exists():
         raise PhriInputError("--out", str(out), "a path in an existing folder")
     if out.exists() and not overwrite:
         raise FileExistsError(f"{out} exists (use --overwrite)")
-    chans = tuple(c.strip() for c in channels.split(",") if c.strip())
-    run = train_state_model(read_labelled(recording), window_ms, model=model, features=names,
-                            channels=chans[0] if len(chans) == 1 else chans, n_frames=n_frames,
-                            raw_step_ms=raw_step_ms, n_windows=n_windows, protocol=protocol, seed=seed,
-                            model_params={"n_iterations": iterations, "batch_size": batch_size or None,
-                                          "verbose": True})
-    if run.test_scores is not None:
-        print_scores(run.test_scores, f"held-out test ({protocol})")
-    sm = run.model
-    sm.save(out, overwrite=overwrite, extra={"training_run": {"recordings": [str(p) for p in recording], **run.info}})
-    console.print(f"wrote {out}: {model}, {window_ms:g} ms, labels {list(sm.label_names_)}")
+    with warnings_as_notes():
+        rec = read_labelled(recording)
+        run = train_state_model(rec, window_ms, model=model, features=features,
+                                channels=None if channels.strip() == "all" else channels, n_frames=n_frames,
+                                raw_step_ms=raw_step_ms, n_windows=n_windows, balance=balance, protocol=protocol,
+                                seed=seed, log=lambda line: console.print(line, highlight=False, soft_wrap=True),
+                                model_params={"n_iterations": iterations, "batch_size": batch_size or None,
+                                              "verbose": True})
+        if run.test_scores is not None:
+            print_scores(run.test_scores, f"held-out test ({protocol})")
+        sm = run.model
+        sm.save(out, overwrite=overwrite, extra={"training_run": {"recordings": [str(p) for p in recording], **run.info}})
+    console.print(f"wrote {out}: {model}, {run.windows!r}, labels {list(sm.label_names_)}", highlight=False,
+                  soft_wrap=True)
     if onnx is not None:
         _export(sm, onnx, run.windows.X[:64], overwrite)
 
@@ -106,12 +118,14 @@ def evaluate_cmd(
     out: Path | None = typer.Option(None, "--out", "-o", help="Write the scores as JSON."),
 ) -> None:
     """Score a saved classifier on labelled recordings: accuracy, per-class precision/recall, confusion matrix."""
+    from phri.cli.imports import warnings_as_notes
     from phri.models import load_state_model
     from phri.models.workflow import evaluate_state_model, read_labelled
 
     if not model_file.exists():
         raise PhriInputError("MODEL_FILE", str(model_file), "an existing model file")
-    result = evaluate_state_model(load_state_model(model_file), read_labelled(recording), hop_ms=hop_ms)
+    with warnings_as_notes():
+        result = evaluate_state_model(load_state_model(model_file), read_labelled(recording), hop_ms=hop_ms)
     result.update(model_file=str(model_file), recordings=[str(p) for p in recording])
     print_scores(result, str(model_file))
     if out is not None:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -113,6 +114,9 @@ def read_csv(path: str | os.PathLike, *, sample_rate_hz: float | None = None) ->
     time_s = numeric("time_s", float)
     samples = np.column_stack([numeric(c, float) for c in channels]) if n else np.zeros((0, len(channels)))
     episode = numeric("episode", int) if "episode" in columns else np.zeros(n, dtype=np.int64)
+    if "episode" not in columns and n:
+        warnings.warn(f"{p.name} has no 'episode' column: its {n} rows are one episode, so windows may span separate "
+                      "instances (give each instance its own id in an 'episode' column)", stacklevel=2)
     labels = label_names = None
     if "label" in columns:
         raw = [str(v).strip() for v in table[:, columns.index("label")]]

@@ -1,35 +1,59 @@
 """Train and score a state model on labelled recordings: what ``phri grinding train | evaluate`` run.
 
-:func:`train_state_model` draws the balanced window data set of one length from
-any labelled recording (:func:`phri.windows.sample_windows`), holds out a test
-part by protocol, fits a :class:`~phri.models.StateModel` of any registered kind
-and scores it; :func:`evaluate_state_model` scores a fitted (or loaded) model on
-the grid windows of other recordings, mapping the recording's label names onto
+:func:`train_state_model` draws a window data set of one length from any
+labelled recording (:func:`phri.windows.sample_windows`, balanced by default),
+holds out a test part by protocol, fits a :class:`~phri.models.StateModel` of
+any registered kind and scores it; :func:`evaluate_state_model` scores a fitted
+(or loaded) model on the grid windows of other recordings, binding the
+recording's channels to the model's by name and mapping its label names onto
 the model's by name. Scores are fractions (:mod:`phri.models.metrics`).
+
+Defaults follow the data, never the grinding setup: the channels are all the
+recording has, rate and channel names come from the recording, the window count
+is the paper's 14,300 or as many as the smallest class allows, whichever is
+fewer, and each default that was derived is stated through ``log``.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from phri.errors import PhriInputError
-from phri.features import FEATURE_NAMES, PAPER_SELECTION
+from phri.features import PAPER_SELECTION, parse_feature_names
+from phri.features.matrix import resolve_channels
+from phri.features.names import is_pair, split_feature_name
 from phri.models.metrics import classification_scores
 from phri.models.pipeline import StateModel
-from phri.models.registry import model_kind
+from phri.models.registry import DEFAULT_MODEL_KIND, model_kind
 from phri.recording import Recording
-from phri.windows import PROTOCOLS, WindowSet, make_windows, sample_windows, split_indices
+from phri.windows import (
+    PROTOCOLS,
+    WindowSet,
+    make_windows,
+    max_windows,
+    sample_windows,
+    split_indices,
+)
 
-__all__ = ["TrainedStateModel", "read_labelled", "train_state_model", "evaluate_state_model", "TRAIN_PROTOCOLS"]
+__all__ = [
+    "DEFAULT_N_WINDOWS",
+    "TRAIN_PROTOCOLS",
+    "TrainedStateModel",
+    "evaluate_state_model",
+    "read_labelled",
+    "train_state_model",
+]
 
 #: Held-out test part of :func:`train_state_model`: the two protocols, or ``"none"`` (train on everything).
 TRAIN_PROTOCOLS = (*PROTOCOLS, "none")
+#: Windows drawn by default, at most: the paper's data-set size (fewer when the data hold fewer).
+DEFAULT_N_WINDOWS = 14_300
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -39,7 +63,7 @@ class TrainedStateModel:
     model: StateModel
     info: dict[str, Any]                       # protocol, seed, window counts, test scores (saved in the model file)
     test_scores: dict[str, Any] | None         # classification_scores on the held-out windows; None with "none"
-    windows: WindowSet                         # the balanced window set (train and test parts)
+    windows: WindowSet                         # the window set (train and test parts)
     train: np.ndarray                          # its training indices
     test: np.ndarray                           # its held-out indices
 
@@ -57,32 +81,63 @@ def read_labelled(paths: Sequence[str | os.PathLike]) -> Recording:
     return rec
 
 
-def train_state_model(recording: Recording, window_ms: float, *, model: str = "lstm",
-                      features: Sequence[str] | None = None, channels: str | Sequence[str] = "fz_n", n_frames: int = 1,
-                      raw_step_ms: float = 1.0, model_params: dict[str, Any] | None = None, n_windows: int = 14_300,
-                      protocol: str = "paper", seed: int = 0) -> TrainedStateModel:
-    """Fit a :class:`StateModel` on the balanced windows of ``recording`` and score it on a held-out part.
+def _channels_read(channels: str | Sequence[str] | None, recording: Recording) -> tuple[str, ...]:
+    """``None`` or ``"all"``: every channel of the recording, in its order; else the (comma-separated) names,
+    each one of the recording's (an error lists them: :func:`phri.features.matrix.resolve_channels`)."""
+    if channels is None:
+        return tuple(recording.channels)
+    if isinstance(channels, str) and channels.strip() != "all":
+        channels = [c.strip() for c in channels.split(",") if c.strip()]
+    return resolve_channels(channels, recording.n_channels, recording.channels)[1]
 
-    ``protocol``: ``"paper"`` (windows shuffled 3:1), ``"episode"`` (disjoint episodes) or ``"none"``.
-    ``features`` default to the paper's selection. ``seed`` seeds the window draw, the split and the network.
+
+def train_state_model(recording: Recording, window_ms: float, *, model: str = DEFAULT_MODEL_KIND,
+                      features: str | Sequence[str] | None = None, channels: str | Sequence[str] | None = None,
+                      n_frames: int = 1, raw_step_ms: float = 1.0, model_params: dict[str, Any] | None = None,
+                      n_windows: int | None = None, balance: bool = True, protocol: str = "paper", seed: int = 0,
+                      log: Callable[[str], None] | None = None) -> TrainedStateModel:
+    """Fit a :class:`StateModel` on windows of ``recording`` and score it on a held-out part.
+
+    ``channels``: what the model reads, default all the recording's channels (``"all"``); with
+    ``channel:feature`` names in ``features`` and no ``channels``, the channels those name.
+    ``features``: ``"all"``, names, or ``channel:feature`` pairs (:func:`phri.features.parse_feature_names`,
+    what ``phri grinding select`` writes); default the paper's selection on every channel read.
+    ``n_windows``: default :data:`DEFAULT_N_WINDOWS` or the most the data allow (:func:`phri.windows.max_windows`),
+    whichever is fewer; more than the data allow is an error naming the real limit.
+    ``balance``: the same number of windows per class (the paper's); ``False`` draws them as they come.
+    ``protocol``: ``"paper"`` (windows shuffled 3:1), ``"episode"`` (disjoint episodes) or ``"none"`` (no test part).
+    ``seed`` seeds the window draw, the split and the network. ``log(line)`` hears each derived default.
     """
+    say = log or (lambda line: None)
     model_kind(model)                                     # PhriInputError naming the registered kinds
     if protocol not in TRAIN_PROTOCOLS:
         raise PhriInputError("protocol", protocol, f"one of {TRAIN_PROTOCOLS}")
     if not window_ms > 0:
         raise PhriInputError("window_ms", window_ms, "a positive length in ms")
-    names = list(PAPER_SELECTION) if features is None else list(features)
-    if bad := [f for f in names if f not in FEATURE_NAMES]:
-        raise PhriInputError("features", bad, f"names among {list(FEATURE_NAMES)}")
-    ws = sample_windows(recording, window_ms, n_windows, seed=seed, balance=True, labelling="pure")
+    pairs_only = features is not None and channels is None
+    chans = _channels_read(channels, recording)
+    names = list(PAPER_SELECTION) if features is None else list(parse_feature_names(features, chans))
+    if pairs_only and all(is_pair(n) for n in names):           # read only the channels the pairs name
+        named = {split_feature_name(n)[0] for n in names}
+        chans = tuple(c for c in recording.channels if c in named)
+    say(f"channels read: {', '.join(chans)}" + (" (all the recording has)" if channels is None and not pairs_only
+                                                else "") + f"; {recording.sample_rate_hz:.6g} Hz from the recording")
+    if n_windows is None:
+        limit = max_windows(recording, window_ms, balance=balance)
+        n_windows = min(DEFAULT_N_WINDOWS, limit)
+        if n_windows < DEFAULT_N_WINDOWS:
+            say(f"windows: {n_windows}, the most the data allow{' balanced (the smallest class sets it)' if balance else ''}")
+    ws = sample_windows(recording, window_ms, n_windows, seed=seed, balance=balance, labelling="pure")
     if protocol == "none":
         train, test = np.arange(ws.n_windows), np.array([], dtype=int)
     else:
         train, test = split_indices(ws, protocol, seed=seed)
-    sm = StateModel(model=model, features=names, channels=channels, n_frames=n_frames, raw_step_ms=raw_step_ms,
-                    model_params=model_params, random_state=seed).fit_windows(ws.subset(train))
-    info: dict[str, Any] = {"protocol": protocol, "seed": seed, "n_windows": int(ws.n_windows),
-                            "n_train": int(train.size)}
+        say(f"protocol {protocol}: {train.size} windows train, {test.size} held out for the test scores "
+            "(--protocol none: train on all)")
+    sm = StateModel(model=model, features=names, channels=chans[0] if len(chans) == 1 else chans, n_frames=n_frames,
+                    raw_step_ms=raw_step_ms, model_params=model_params, random_state=seed).fit_windows(ws.subset(train))
+    info: dict[str, Any] = {"protocol": protocol, "seed": seed, "n_windows": int(ws.n_windows), "balance": bool(balance),
+                            "n_train": int(train.size), "window_samples": int(ws.n_timesteps)}
     scores = None
     if test.size:
         scores = classification_scores(ws.y[test], sm.predict(ws.X[test]), list(sm.label_names_))
@@ -93,19 +148,18 @@ def train_state_model(recording: Recording, window_ms: float, *, model: str = "l
 def evaluate_state_model(model: StateModel, recording: Recording, *, hop_ms: float | None = None) -> dict[str, Any]:
     """Scores of ``model`` on the grid windows of ``recording`` (``hop_ms`` default: the window, no overlap).
 
-    The recording's labels are mapped onto the model's label names **by name**; a
-    state the model does not know, or a channel it needs that the recording lacks,
-    is a clear error.
+    The recording is bound to the model **by channel name** (:meth:`StateModel.bind_recording`): it needs
+    only the channels the model reads, in any order, at the model's rate; a mismatch is an error that
+    lists the recording's channels. Its labels are mapped onto the model's label names by name; a state
+    the model does not know is a clear error.
     """
     if model.window_ms is None:
         raise PhriInputError("model", "no window length", "a model that records its window length (fit_windows)")
     known = list(model.label_names_)
     if unknown := [n for n in (recording.label_names or ()) if n not in known]:
         raise PhriInputError("label_names", unknown, f"states the model knows: {known}")
-    if missing := [c for c in (model.channel_names or ()) if c not in recording.channels]:
-        raise PhriInputError("channels", missing, f"the model's channels {list(model.channel_names)} in the recording")
-    ws = make_windows(recording, model.window_ms, hop_ms=hop_ms,
-                      channels=list(model.channel_names) if model.channel_names else None)
+    bound = model.bind_recording(recording)
+    ws = make_windows(bound, model.window_ms, hop_ms=hop_ms)
     if ws.n_windows == 0:
         raise PhriInputError("recording", f"{recording.n_samples} samples",
                              f"at least one labelled {model.window_ms:g} ms window")

@@ -1,0 +1,124 @@
+"""Data that is not grinding: another rate, other channel names, uneven classes, through the CLI with default options.
+
+The data are a stand-in for another robot task's force/torque set as a user would write it: a foreign CSV
+(header only, no phri comment line), 47.6 Hz (a 21 ms step), 15 samples per instance, one episode id per
+instance, six axes named ``Fx .. Tz``, three classes of 60, 36 and 24 instances. Each class pushes along its
+own axis, so a working pipeline separates them; what is tested is that every default follows the data.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from phri.cli import run
+from phri.models import load_state_model
+
+AXES = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
+CLASSES = {"push": (60, 2), "slide": (36, 0), "twist": (24, 5)}      # instances, the axis each one loads
+STEP_S = 0.021                                                       # 47.6 Hz
+PER_INSTANCE = 15
+
+
+def _err(capsys) -> str:
+    return " ".join(capsys.readouterr().err.split())                # the console wraps long lines
+
+
+def _write_csv(path, seed, *, episode=True, axes=AXES, names=None, scale=1.0):
+    """``axes``: the columns written, in this order; ``names``: what they are called (default the axes)."""
+    rng = np.random.default_rng(seed)
+    plan = [name for name, (n, _) in CLASSES.items() for _ in range(int(n * scale))]
+    rng.shuffle(plan)
+    ramp = np.sin(np.linspace(0, np.pi, PER_INSTANCE))               # the load rises and falls within an instance
+    lines = [",".join(["time_s", *(["episode"] if episode else []), *(names or axes), "label"])]
+    k = 0
+    for i, name in enumerate(plan):
+        x = rng.normal(0.0, 0.5, size=(PER_INSTANCE, 6))
+        x[:, CLASSES[name][1]] += rng.uniform(4.0, 8.0) * ramp
+        for row in x:
+            cols = [repr(k * STEP_S), *([str(i)] if episode else []), *(repr(float(row[AXES.index(a)])) for a in axes), name]
+            lines.append(",".join(cols))
+            k += 1
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("task")
+    return _write_csv(folder / "train.csv", 0), _write_csv(folder / "held_out.csv", 1, scale=0.25), folder
+
+
+def test_train_and_evaluate_with_default_options(data, tmp_path, capsys):
+    train_csv, held_out_csv, _ = data
+    model = tmp_path / "task.pt"
+    assert run(["grinding", "train", str(train_csv), "--window-ms", "300", "--out", str(model)]) == 0
+    err = _err(capsys)
+    assert "window_ms=300 is 14.29 samples at 47.62 Hz: rounded to 14 samples (294 ms at 47.62 Hz)" in err
+    assert "Fx, Fy, Fz, Tx, Ty, Tz (all the recording has)" in err
+    assert "the most the data allow" in err and "held out" in err
+    sm = load_state_model(model)
+    assert sm.sample_rate_hz == pytest.approx(1 / STEP_S) and sm.n_timesteps_in_ == 14
+    assert sm.input_channels == AXES and set(sm.label_names_) == set(CLASSES)
+    run_info = sm.file_extra_["training_run"]
+    # the smallest class (24 instances x 2 windows of 14 in 15 samples) sets the balanced limit
+    assert run_info["n_windows"] == 3 * 48 and run_info["balance"] is True
+    scores = tmp_path / "scores.json"
+    assert run(["grinding", "evaluate", str(model), str(held_out_csv), "--out", str(scores)]) == 0
+    result = json.loads(scores.read_text())
+    assert result["n_windows"] == 30 and result["accuracy"] >= 0.9     # 30 held-out instances, one window each
+
+
+def test_select_names_all_features_and_no_balance(data, tmp_path):
+    train_csv, _, folder = data
+    pairs = tmp_path / "pairs.pt"
+    assert run(["grinding", "train", str(train_csv), "-l", "294", "-o", str(pairs), "--iterations", "50",
+                "--features", "Fz:mean,Tz:variance,Fx:average_amplitude", "--protocol", "none"]) == 0
+    sm = load_state_model(pairs)
+    assert sm.input_channels == ("Fx", "Fz", "Tz")                     # only the channels the pairs name
+    assert "test" not in sm.file_extra_["training_run"]
+    # evaluation needs only those channels, in any order
+    only = _write_csv(folder / "three_axes.csv", 2, axes=("Tz", "Fz", "Fx"), scale=0.25)
+    assert run(["grinding", "evaluate", str(pairs), str(only)]) == 0
+    everything = tmp_path / "all.pt"
+    assert run(["grinding", "train", str(train_csv), "-l", "294", "-o", str(everything), "--iterations", "20",
+                "--features", "all", "--channels", "Fz", "--no-balance"]) == 0
+    info = load_state_model(everything).file_extra_["training_run"]
+    assert info["balance"] is False and info["n_windows"] == 2 * 120  # every valid window: 2 per instance
+    assert len(load_state_model(everything).features) == 16
+
+
+def test_messages_name_the_real_limits(data, tmp_path, capsys):
+    train_csv, _, _ = data
+    out = tmp_path / "m.pt"
+    assert run(["grinding", "train", str(train_csv), "-l", "300", "-o", str(out), "--n-windows", "14300"]) == 2
+    err = _err(capsys)
+    assert "at most 144" in err and "smallest class 'twist' has 48" in err and not out.exists()
+    assert run(["grinding", "train", str(train_csv), "-l", "330", "-o", str(out)]) == 2
+    err = _err(capsys)
+    assert "16 samples (336 ms" in err and "15 samples (315 ms" in err and "335.99" not in err
+    assert run(["grinding", "train", str(train_csv), "-l", "300", "-o", str(out), "--channels", "fz_n"]) == 2
+    assert "['Fx', 'Fy', 'Fz', 'Tx', 'Ty', 'Tz']" in _err(capsys)
+    assert run(["grinding", "train", str(train_csv), "-l", "300", "-o", str(out), "--features", "fz_n:mean"]) == 2
+    assert "fz_n:mean" in _err(capsys)
+
+
+def test_evaluate_lists_the_recordings_channels(data, tmp_path, capsys):
+    train_csv, _, folder = data
+    model = tmp_path / "m.pt"
+    assert run(["grinding", "train", str(train_csv), "-l", "294", "-o", str(model), "--iterations", "5",
+                "--channels", "Fx,Tz", "--protocol", "none"]) == 0
+    other = _write_csv(folder / "renamed.csv", 3, names=("fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm"), scale=0.25)
+    capsys.readouterr()
+    assert run(["grinding", "evaluate", str(model), str(other)]) == 2
+    err = _err(capsys)
+    assert "Fx" in err and "'fx_n', 'fy_n', 'fz_n', 'tx_nm', 'ty_nm', 'tz_nm'" in err
+
+
+def test_a_csv_without_episodes_is_warned_about(data, tmp_path, capsys):
+    _, _, folder = data
+    flat = _write_csv(folder / "flat.csv", 4, episode=False, scale=0.5)
+    assert run(["grinding", "train", str(flat), "-l", "294", "-o", str(tmp_path / "m.pt"), "--iterations", "5",
+                "--protocol", "none"]) == 0
+    err = _err(capsys)
+    assert "no 'episode' column" in err and "windows may span separate instances" in err
