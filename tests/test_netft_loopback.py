@@ -7,7 +7,13 @@ import pytest
 
 from phri.online import FaultConfig, FaultMonitor, FaultReason
 from phri.recording import WRENCH_CHANNELS, Recording
-from phri.sensors import Calibration, FaultInjection, NetFTClient, NetFTSimulator, SampleSource
+from phri.sensors import (
+    Calibration,
+    FaultInjection,
+    NetFTClient,
+    NetFTSimulator,
+    SampleSource,
+)
 from phri.sensors.netft_protocol import RDTCommand, encode_request
 
 
@@ -22,7 +28,7 @@ def wrench_recording(n: int, rate_hz: float = 7000.0, seed: int = 0) -> Recordin
 def collect(client: NetFTClient, n: int):
     blocks = list(client.blocks(n_samples=n, idle_stop_s=1.0))
     assert blocks, "no data arrived"
-    cat = lambda name: np.concatenate([getattr(b, name) for b in blocks])  # noqa: E731
+    cat = lambda name: np.concatenate([getattr(b, name) for b in blocks])
     return cat("samples"), cat("sequence"), cat("status"), cat("time_s"), blocks
 
 
@@ -198,3 +204,29 @@ def test_netft_sim_cli_serves_a_recording_file(tmp_path):
     wrench = np.concatenate(got)
     np.testing.assert_allclose(wrench, rec.samples[:wrench.shape[0]], atol=1e-6)
     assert wrench.shape[0] == rec.n_samples
+
+
+def test_a_random_datagram_from_the_sensor_address_does_not_break_the_counters():
+    """Issue 13: one random 36-byte datagram counted 1.6e9 lost and then every good one out of order."""
+    import socket
+
+    from phri.sensors.netft_protocol import encode_records
+
+    sensor = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sensor.bind(("127.0.0.1", 0))
+    rng = np.random.default_rng(7)
+    with NetFTClient(*sensor.getsockname(), rate_hz=1000.0, timeout_s=1.0) as client:
+        client.start()
+        _, peer = sensor.recvfrom(64)  # the start request tells the "sensor" where to send
+        got = []
+        for s in range(1, 201):
+            sensor.sendto(encode_records(s, s, 0, [[s * 1000, 0, 0, 0, 0, 0]]), peer)
+            if s == 100:
+                sensor.sendto(rng.integers(0, 256, 36, dtype=np.uint8).tobytes(), peer)
+            if s % 20 == 0:
+                got += [b for b in client.blocks(n_samples=20, idle_stop_s=0.5)]
+        stats = client.stats()
+    sensor.close()
+    assert (stats.n_malformed, stats.n_lost_packets, stats.n_out_of_order) == (1, 0, 0)
+    seq = np.concatenate([b.sequence for b in got])
+    assert seq.size == 200 and np.all(np.diff(seq) == 1)

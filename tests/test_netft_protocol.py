@@ -11,8 +11,16 @@ from hypothesis import strategies as st
 
 from phri.errors import PhriInputError
 from phri.sensors.netft import SequenceTracker, parse_netft_url
-from phri.sensors.netft_protocol import (RECORD_SIZE, Calibration, RDTCommand, RDTParser, encode_records, encode_request,
-                                         parse_request, status_bits)
+from phri.sensors.netft_protocol import (
+    RECORD_SIZE,
+    Calibration,
+    RDTCommand,
+    RDTParser,
+    encode_records,
+    encode_request,
+    parse_request,
+    status_bits,
+)
 
 u32 = st.integers(0, 2**32 - 1)
 i32 = st.integers(-2**31, 2**31 - 1)
@@ -198,3 +206,82 @@ def test_parse_netft_url(url, expected):
 def test_parse_netft_url_rejects(url):
     with pytest.raises(PhriInputError):
         parse_netft_url(url)
+
+
+# -- issue 13: counters resynchronise after a datagram that cannot belong to the stream -------------------
+def receive(client, datagrams):
+    """What NetFTClient.read_block does with datagrams that arrived together (without the socket)."""
+    good = [d for d in datagrams if client.parser.accept(len(d))]
+    if not good:
+        return None
+    sizes = [len(d) // RECORD_SIZE for d in good]
+    return client._block(client.parser.decode(b"".join(good), sizes), sizes, 0.0)
+
+
+def test_one_random_datagram_is_malformed_not_a_billion_lost():
+    from phri.sensors import NetFTClient
+
+    rng = np.random.default_rng(3)
+    client = NetFTClient("127.0.0.1", 1, rate_hz=7000.0)
+    good = [encode_records(s, s, 0, [[s, 0, 0, 0, 0, 0]]) for s in range(1000, 1100)]
+    junk = rng.integers(0, 256, RECORD_SIZE, dtype=np.uint8).tobytes()
+    blocks = [receive(client, good[:50]), receive(client, [junk]), receive(client, good[50:])]
+    stats = client.stats()
+    assert (stats.n_malformed, stats.n_lost_packets, stats.n_out_of_order) == (1, 0, 0)  # was 1.6e9 lost, 50 out of order
+    assert blocks[1] is None and stats.n_samples == 100
+    seq = np.concatenate([b.sequence for b in blocks if b is not None])
+    assert np.all(np.diff(seq) == 1)
+
+
+def test_a_restarted_sensor_is_followed_with_a_gap():
+    tracker = SequenceTracker()
+    out = tracker.update(np.array([50_000, 50_001, 1, 2, 3, 4], dtype=np.uint32))
+    assert out.tolist() == [50_000, 50_001, -1, -1, 50_003, 50_004]  # two rejected, then followed; a step of 2
+    assert tracker.n_resyncs == 1 and tracker.n_rejected == 2 and tracker.n_out_of_order == 0
+
+
+far = st.integers(2**21, 2**32 - 2**21)  # a garbage datagram's sequence from the stream's: far (as a random one almost surely is)
+junk = st.one_of(st.binary(max_size=100).filter(lambda b: len(b) % RECORD_SIZE != 0 or not b),  # a wrong length
+                 st.tuples(far, u32, i32))  # a well-formed record whose sequence cannot be the stream's
+
+
+@settings(max_examples=200, deadline=None)
+@given(steps=st.lists(st.integers(1, 5), min_size=1, max_size=80), start=u32,
+       garbage=st.lists(st.tuples(st.integers(1, 80), junk), max_size=6, unique_by=lambda g: g[0]),  # never 3 in a row
+       cut=st.integers(1, 20))
+def test_fuzzed_garbage_between_good_datagrams_leaves_the_counters_exact(steps, start, garbage, cut):
+    from phri.sensors import NetFTClient
+
+    seq = np.cumsum([start] + steps) % 2**32
+    stream = [encode_records(int(s), i, 0, [[i] * 6]) for i, s in enumerate(seq)]
+    marks = {}
+    for at, data in garbage:  # after the first good datagram (which the client anchors on)
+        if isinstance(data, tuple):
+            data = encode_records((start + data[0]) % 2**32, data[1], data[1], [[data[2]] * 6])
+        marks.setdefault(1 + at % len(stream), []).append(data)  # (two may share a place: still not 3 agreeing)
+    arrived = []
+    for i, data in enumerate(stream):
+        arrived += marks.get(i, []) + [data]
+    arrived += marks.get(len(stream), [])
+    client = NetFTClient("127.0.0.1", 1, rate_hz=7000.0)
+    blocks = [receive(client, arrived[a:a + cut]) for a in range(0, len(arrived), cut)]
+    got = np.concatenate([b.samples[:, 0] for b in blocks if b is not None]) / client.calibration.scale_si[0]
+    stats = client.stats()
+    np.testing.assert_allclose(got, np.arange(len(stream)))  # every good sample, in order, and nothing else
+    assert stats.n_lost_packets == sum(s - 1 for s in steps) and stats.n_out_of_order == 0
+    assert stats.n_malformed == len(garbage) and stats.n_samples == len(stream)
+
+
+@settings(max_examples=200, deadline=None)
+@given(datagrams=st.lists(st.binary(max_size=200), max_size=40), cut=st.integers(1, 10))
+def test_arbitrary_datagrams_never_crash_and_keep_counters_sane(datagrams, cut):
+    from phri.sensors import NetFTClient
+
+    client = NetFTClient("127.0.0.1", 1, rate_hz=7000.0)
+    for a in range(0, len(datagrams), cut):
+        block = receive(client, datagrams[a:a + cut])
+        assert block is None or (np.isfinite(block.samples).all() and np.all(block.sequence >= 0))
+    stats, tracker = client.stats(), client.tracker
+    assert stats.n_packets == len(datagrams) and 0 <= stats.n_malformed <= len(datagrams)
+    assert stats.n_lost_packets <= len(datagrams) * tracker.max_step  # never billions
+    assert stats.n_out_of_order <= len(datagrams)

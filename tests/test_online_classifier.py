@@ -10,7 +10,13 @@ import pytest
 from phri.errors import PhriInputError
 from phri.grinding import simulate, window_dataset
 from phri.models import StateModel
-from phri.online import FAULT_STATE, FaultConfig, FaultReason, OnlineClassifier, RingBuffer
+from phri.online import (
+    FAULT_STATE,
+    FaultConfig,
+    FaultReason,
+    OnlineClassifier,
+    RingBuffer,
+)
 from phri.sensors import RecordingReplay, iter_blocks
 
 SMALL = {"n_iterations": 40, "hidden_size": 12, "dense_size": 8}
@@ -205,3 +211,70 @@ def test_pickles_mid_stream_and_carries_on_identically(model, recording):
     a, b = feed(clf, recording, 700, 721), feed(copy, recording, 700, 721)
     assert [d.index for d in a] == [d.index for d in b]
     np.testing.assert_array_equal(np.stack([d.probabilities for d in a]), np.stack([d.probabilities for d in b]))
+
+
+# -- issue 13: the online path never guesses ---------------------------------------------------------------
+def test_a_model_whose_output_is_nan_gives_faults_and_stop_never_a_state(model, recording):
+    import copy
+
+    import torch
+
+    broken = copy.deepcopy(model)
+    with torch.no_grad():
+        for p in broken.classifier_.network_.parameters():
+            p.fill_(float("nan"))
+    clf = OnlineClassifier(broken)
+    assert np.isnan(clf.probe_max_abs_diff_)  # the start-up check says so (it used to report 0.0)
+    out = feed(clf, recording, 0, 700)
+    assert out and all(d.fault and d.stop and d.state == FAULT_STATE and d.probabilities is None for d in out)
+    assert {d.reason for d in out[-10:]} == {FaultReason.MODEL_OUTPUT}
+    assert clf.n_model_faults_ > 0
+
+
+@pytest.mark.parametrize("jump", [2, 5, 40])
+def test_a_time_jump_without_sequence_numbers_is_a_gap_fault(model, recording, jump):
+    """Samples given without sequence numbers: a jump of `jump` periods in their times is a gap (no window spans it)."""
+    clf = OnlineClassifier(model)
+    T = clf.n_timesteps
+    t = recording.time_s[:1400].copy()
+    t[700:] += (jump - 1) / recording.sample_rate_hz  # jump - 1 samples missing before sample 700
+    decisions = []
+    for a in range(0, 1400, 7):
+        decisions += clf.update(recording.samples[a:a + 7], time_s=t[a:a + 7], receive_time_s=t[a + 6])
+    spanning = [d for d in decisions if 700 <= d.index < 700 + T]
+    assert spanning and all(d.fault for d in spanning)
+    assert spanning[0].index == 700 and spanning[0].reason is FaultReason.SEQUENCE_GAP
+    assert not decisions[-1].fault  # a clean window later: states again
+
+
+def test_block_channels_are_bound_by_name_not_position(model, recording):
+    """A source that sends the wrench axes in another order gives the same decisions; a missing one is refused."""
+    from phri.sensors import SampleBlock
+
+    order = [5, 2, 0, 4, 1, 3]
+    names = tuple(recording.channels[i] for i in order)
+    a, b = OnlineClassifier(model), OnlineClassifier(model)
+    da, db = [], []
+    for s in range(0, 700, 7):
+        t = recording.time_s[s:s + 7]
+        block = {"time_s": t, "sequence": np.arange(s, s + 7), "status": np.zeros(7, np.uint32), "receive_time_s": t[-1]}
+        da += a.update(SampleBlock(samples=recording.samples[s:s + 7, :6], **block))
+        db += b.update(SampleBlock(samples=recording.samples[s:s + 7][:, order], channels=names, **block))
+    assert [d.state for d in da] == [d.state for d in db]
+    np.testing.assert_array_equal(da[-1].probabilities, db[-1].probabilities)
+    with pytest.raises(PhriInputError, match="missing"):
+        b.update(SampleBlock(np.zeros(1), np.zeros((1, 2)), np.zeros(1, int), np.zeros(1, np.uint32), 0.0,
+                             channels=("fx_n", "fy_n")))
+
+
+def test_a_source_at_another_rate_is_refused(model, recording):
+    import dataclasses as dc
+
+    from phri.online.runner import run_stream
+
+    rec5k = dc.replace(recording, sample_rate_hz=5000.0, time_s=np.arange(recording.n_samples) / 5000.0)
+    clf = OnlineClassifier(model)
+    with pytest.raises(PhriInputError, match="sample_rate_hz") as err:
+        run_stream(clf, RecordingReplay(rec5k, realtime=False))
+    assert err.value.value == 5000.0 and "7000 Hz" in str(err.value)
+    assert clf.n_samples_ == 0  # refused before a single decision

@@ -45,7 +45,10 @@ def simulate_cmd(
     overwrite: bool = typer.Option(False, help="Replace OUT if it exists."),
 ) -> None:
     """Simulate collaborative grinding episodes into a labelled 6-axis wrench recording."""
+    from phri.cli._validate import check_output
     from phri.io import write_recording
+
+    check_output(out, overwrite=overwrite, field="--out", suffixes=(".h5", ".hdf5", ".csv"))  # before the work
 
     if episodes < 1:
         raise PhriInputError("--episodes", episodes, "a positive whole number")
@@ -88,6 +91,12 @@ def windows_cmd(
     from phri.io import read_recording, write_windows
     from phri.recording import Recording
 
+    from phri.cli._validate import check_output, check_outputs
+
+    if len(window_ms) > 1:  # refused before the work
+        check_outputs(out, [f"windows_{length:g}ms.h5" for length in window_ms], overwrite=overwrite, field="--out")
+    else:
+        check_output(out, overwrite=overwrite, field="--out", suffixes=(".h5", ".hdf5"))
     rec = Recording.concatenate([read_recording(p) for p in recording])
     chans = None if channels is None else [c.strip() for c in channels.split(",") if c.strip()]
     many = len(window_ms) > 1
@@ -109,13 +118,16 @@ def plot_cmd(
     out: Path = typer.Option(Path("states.png"), "--out", "-o", help="PNG to write."),
     channel: str = typer.Option("fz_n", help="Channel to plot."),
     episodes: list[int] = typer.Option([], "--episode", "-e", help="Episode id(s) to plot (default: the first three)."),
+    overwrite: bool = typer.Option(False, help="Replace OUT if it exists."),
 ) -> None:
     """Render force over time coloured by state (the paper's Figure 2) to PNG."""
+    from phri.cli._validate import check_output
     from phri.io import read_recording
     from phri.plots import plot_states
 
+    check_output(out, overwrite=overwrite, field="--out", suffixes=(".png",))   # never a script turned into a PNG
     rec = read_recording(recording)
-    plot_states(rec, out, channel=channel, episodes=episodes or None)
+    plot_states(rec, out, channel=channel, episodes=episodes or None, overwrite=overwrite)
     console.print(f"wrote {out}")
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from pathlib import Path
@@ -13,14 +14,17 @@ from phri.cli._apps import console, grinding_app
 from phri.errors import PhriInputError
 
 STATE_STYLE = {"fault": "bold white on red", "collaborative": "bold blue", "idle": "dim"}
+END_TEXT = {"exhausted": "the source ended", "seconds": "--seconds reached", "silent": "the source went silent",
+            "interrupted": "interrupted (Ctrl-C)"}
 
 
 class _View:
-    """The live console view: newest decision, probabilities and the health of the stream, per ~0.2 s."""
+    """The live console view (stderr): newest decision, probabilities and the health of the stream, per ~0.2 s."""
 
-    def __init__(self, clf, source_name: str):
+    def __init__(self, clf, source_name: str, realtime: bool):
         self.clf = clf
         self.source_name = source_name
+        self.realtime = realtime
         self.last_refresh = 0.0
         self.window: list = []  # decisions since the last refresh
         self.rate_hz = 0.0
@@ -46,10 +50,14 @@ class _View:
         for name, p in zip(self.clf.state_names_, probs):
             bar = "" if np.isnan(p) else "#" * int(round(30 * p))
             table.add_row(f"  p({name})", "-" if np.isnan(p) else f"{p:5.3f} {bar}")
-        table.add_row("input rate", f"{self.rate_hz:8.0f} samples/s")
-        table.add_row("decisions", f"{len(run.decisions)} (every {1e3 * self.clf.hop_s:g} ms)")
-        table.add_row("decision latency", f"p50 {np.percentile(lat, 50):7.1f} us   p99 {np.percentile(lat, 99):7.1f} us")
-        table.add_row("lag", f"{1e3 * run.lag_s[-1]:7.2f} ms" if run.lag_s else "-")
+        if self.realtime:
+            table.add_row("input rate", f"{self.rate_hz:8.0f} samples/s")
+        else:
+            table.add_row("speed", f"{self.rate_hz / self.clf.sample_rate_hz:8.1f} x real time")
+        table.add_row("decisions", f"{len(run.decisions)} (every {1e3 * self.clf.hop_s:g} ms of data)")
+        if self.realtime:
+            table.add_row("decision latency", f"p50 {np.percentile(lat, 50):7.1f} us   p99 {np.percentile(lat, 99):7.1f} us")
+            table.add_row("lag", f"{1e3 * run.lag_s[-1]:7.2f} ms" if run.lag_s else "-")
         table.add_row("lost packets", f"{run.lost_packets} (malformed {run.malformed_packets})")
         counts = self.clf.monitor.counts_
         table.add_row("faulty samples", ", ".join(f"{r.value} {n}" for r, n in counts.items() if n) or "none")
@@ -66,25 +74,52 @@ class _View:
         return callback
 
 
+def _counts(counts: dict) -> str:
+    return ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "none"
+
+
 def _summary_table(summary: dict, title: str):
+    """The run's summary as a readable two-column table (what ``run.summary()`` holds, in words and units)."""
     from rich.table import Table
 
     table = Table(title=title)
     table.add_column("measure")
     table.add_column("value", justify="right")
-    pct = lambda d, unit: "-" if d["p50"] is None else f"p50 {d['p50']:.1f}, p99 {d['p99']:.1f}, max {d['max']:.1f} {unit}"  # noqa: E731
-    table.add_row("samples", f"{summary['n_samples']} in {summary['active_s']:.2f} s ({summary['input_rate_hz']:.0f}/s)")
-    table.add_row("decisions", f"{summary['n_decisions']} ({summary['decision_rate_hz']:.0f}/s)")
-    table.add_row("decision latency", pct(summary["latency_us"], "us"))
-    table.add_row("lag behind the sample clock", pct(summary["lag_ms"], "ms"))
-    if "lag_growth_ms" in summary:
-        table.add_row("lag growth (last tenth - first)", f"{summary['lag_growth_ms']:.2f} ms")
+    pct = lambda d, unit: "-" if d["p50"] is None else f"p50 {d['p50']:.1f}, p99 {d['p99']:.1f}, max {d['max']:.1f} {unit}"
+    pace = (f"{summary['input_rate_hz']:.0f} samples/s" if summary["realtime"]
+            else f"{summary['speed_x_realtime'] or 0:.1f} x real time")
+    table.add_row("samples", f"{summary['n_samples']} ({summary['data_s']:.2f} s of data in {summary['elapsed_s']:.2f} s, {pace})")
+    n, n_state = summary["n_decisions"], summary["n_state_decisions"]
+    table.add_row("decisions", f"{n}: {n_state} states, {n - n_state} faults")
+    if summary["realtime"]:  # only a live stream has a meaningful latency from arrival, and a lag
+        table.add_row("decision latency", pct(summary["latency_us"], "us"))
+        table.add_row("lag behind the sample clock", pct(summary["lag_ms"], "ms"))
+        if "lag_growth_ms" in summary:
+            table.add_row("lag growth (last tenth - first)", f"{summary['lag_growth_ms']:.2f} ms")
     table.add_row("lost / malformed packets", f"{summary['lost_packets']} / {summary['malformed_packets']}")
-    table.add_row("states decided", ", ".join(f"{k} {v}" for k, v in sorted(summary["states"].items())))
-    table.add_row("fault decisions by reason", ", ".join(f"{k} {v}" for k, v in summary["fault_reasons"].items()) or "none")
+    table.add_row("states decided", _counts({k: v for k, v in summary["states"].items() if k != "fault"}))
+    table.add_row("fault decisions by reason", _counts(summary["fault_reasons"]))
     if "accuracy" in summary:
         table.add_row("accuracy vs the replay's labels", f"{100 * summary['accuracy']:.1f} %")
+    table.add_row("ended", END_TEXT.get(summary["end_reason"], summary["end_reason"]))
     return table
+
+
+def _positive(field: str, value: float | None, what: str) -> None:
+    if value is not None and not (np.isfinite(value) and value > 0):
+        raise PhriInputError(field, value, what)
+
+
+def _wrench_range(text: str | None) -> tuple[float, ...] | None:
+    if text is None:
+        return None
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 6 or not all(np.isfinite(v) and v > 0 for v in values):
+        raise PhriInputError("--wrench-range", text, "six positive ranges FX,FY,FZ,TX,TY,TZ in N and N*m")
+    return values
 
 
 @grinding_app.command("stream")
@@ -92,76 +127,133 @@ def stream_cmd(
     model: Path = typer.Option(..., "--model", "-m", help="State model file (StateModel.save / phri grinding train)."),
     source: str = typer.Option(..., "--source", "-s", help="netft://HOST[:PORT] (an ATI Net F/T or phri netft-sim) "
                                "or replay:FILE (.h5/.csv recording)."),
-    realtime: bool = typer.Option(True, "--realtime/--fast", help="Replay at the recording's pace, or as fast as possible."),
+    realtime: bool = typer.Option(True, "--realtime/--fast", help="Replay at the recording's pace, or as fast as possible "
+                                  "(staleness is then judged on the sample clock only)."),
     seconds: float | None = typer.Option(None, help="Stop after this many seconds (default: until the source ends)."),
     log: Path | None = typer.Option(None, "--log", help="Write the decisions and the raw stream to this HDF5 file "
-                                    "(.bag / .mcap: the decisions as a ROS diagnostic_msgs topic)."),
+                                    "as they come (flushed every 0.5 s; Ctrl-C keeps it)."),
     overwrite: bool = typer.Option(False, help="Replace an existing --log file."),
-    hop_ms: float = typer.Option(1.0, help="Time between decisions, ms."),
+    hop_ms: float | None = typer.Option(None, help="Time between decisions, ms, rounded to whole samples "
+                                        "(default 1 ms, at least one sample)."),
     backend: str = typer.Option("auto", help="Inference path: auto, numba, numpy, torch, reference."),
     rate_hz: float | None = typer.Option(None, "--rate-hz", help="Net F/T RDT output rate (default: the model's rate)."),
     calibration: Path | None = typer.Option(None, help="Saved netftapi2.xml of the sensor (see docs/netft.md)."),
     counts_per_force: float | None = typer.Option(None, help="Counts per newton (cfgcpf)."),
     counts_per_torque: float | None = typer.Option(None, help="Counts per newton-metre (cfgcpt)."),
     idle_stop_s: float = typer.Option(2.0, help="Stop when nothing arrived for this long, s."),
+    wrench_range: str | None = typer.Option(None, "--wrench-range", help="Fault range FX,FY,FZ,TX,TY,TZ (N, N*m); "
+                                            "default the sensor's (recording metadata, calibration cfgmr)."),
+    stale_after_ms: float | None = typer.Option(None, help="Stale fault after this long without a sample, ms (default 10)."),
+    recovery_ms: float | None = typer.Option(None, help="Clean data needed after a fault, ms (default max(10 ms, window))."),
+    latch_stop: bool = typer.Option(False, help="Keep the stop request after recovery (until acknowledged)."),
 ) -> None:
-    """Recognise the grinding state live: a decision every hop, a fault and a stop request on bad data."""
+    """Recognise the grinding state live: a decision every hop, a fault and a stop request on bad data.
+
+    The summary goes to stdout, the live view and messages to stderr. Exit code 0 when states were
+    decided, 2 on bad input (also: nothing arrived, a rate that is not the model's), 1 when every
+    decision was a fault or the source went silent, 130 on Ctrl-C (the log is kept).
+    """
+    from rich.console import Console
     from rich.live import Live
 
+    from phri._atomic import check_target
     from phri.models import load_state_model
-    from phri.online import OnlineClassifier
-    from phri.online.runner import run_stream, write_stream_log
+    from phri.online import FaultConfig, OnlineClassifier
+    from phri.online.faults import fault_config_for
+    from phri.online.runner import FAST_BLOCK_S, run_stream, sigint_stops
+    from phri.online.stream_log import StreamLog
     from phri.sensors import open_source
 
-    if seconds is not None and not seconds > 0:
-        raise PhriInputError("--seconds", seconds, "a positive number of seconds")
+    _positive("--seconds", seconds, "a positive number of seconds")
+    _positive("--hop-ms", hop_ms, "a positive time between decisions in ms")
+    _positive("--rate-hz", rate_hz, "a positive RDT output rate in Hz")
+    _positive("--idle-stop-s", idle_stop_s, "a positive number of seconds")
+    _positive("--stale-after-ms", stale_after_ms, "a positive time in ms")
+    _positive("--recovery-ms", recovery_ms, "a positive time in ms")
+    ranges = _wrench_range(wrench_range)
+    if log is not None:
+        check_target(log, overwrite=overwrite, field="--log")  # before any work
     if not model.exists():
         raise PhriInputError("--model", str(model), "an existing model file")
-    if log is not None and log.exists() and not overwrite:
-        raise PhriInputError("--log", str(log), "a path that does not exist yet (or --overwrite)")
     fitted = load_state_model(model)
-    hop = max(1, int(round(hop_ms * 1e-3 * fitted.sample_rate_hz)))
-    clf = OnlineClassifier(fitted, hop_samples=hop, backend=backend)
+    fs = float(fitted.sample_rate_hz)
+    hop, rounded = 1, ""
+    if hop_ms is None:
+        hop = max(1, round(1e-3 * fs))
+    else:
+        exact = hop_ms * 1e-3 * fs
+        hop = round(exact)
+        if hop < 1:
+            raise PhriInputError("--hop-ms", hop_ms, f"at least one sample period ({1e3 / fs:.4g} ms at {fs:g} Hz)")
+        if abs(exact - hop) > 1e-6 * max(1.0, exact):
+            rounded = f"; --hop-ms {hop_ms:g} rounded to whole samples"
+    window = int(fitted.n_timesteps_in_)
+    overrides = {"latch_stop": latch_stop, "host_stale": realtime}
+    if stale_after_ms is not None:
+        overrides["stale_after_s"] = 1e-3 * stale_after_ms
+    if ranges is not None:
+        overrides["wrench_range"] = ranges
+    recovery = max(FaultConfig().recovery_samples, window)
+    if recovery_ms is not None:
+        recovery = int(np.ceil(recovery_ms * 1e-3 * fs))
+        if recovery < window:
+            raise PhriInputError("--recovery-ms", recovery_ms, f"at least the model's window, {1e3 * window / fs:g} ms")
+    overrides["recovery_samples"] = recovery
+    block = max(1, round((1e-3 if realtime else FAST_BLOCK_S) * fs))
     # every source option goes to the registry; each scheme takes those it knows
-    src = open_source(source, realtime=realtime, rate_hz=rate_hz or clf.sample_rate_hz, calibration=calibration,
-                      counts_per_force=counts_per_force, counts_per_torque=counts_per_torque)
-    console.print(f"model {model}: {clf.n_timesteps}-sample window, decision every {hop} samples, "
-                  f"path {clf.path_.name} (max |p - batch| on the probe {clf.probe_max_abs_diff_:.1e})")
-    view = _View(clf, source)
+    src = open_source(source, realtime=realtime, rate_hz=rate_hz or fs, calibration=calibration,
+                      counts_per_force=counts_per_force, counts_per_torque=counts_per_torque, block_size=block,
+                      label_names=fitted.label_names_)   # a replay's labels mapped onto the model's by name
     try:
-        with Live(view.table(_EmptyRun()), console=console, auto_refresh=False, transient=False) as live:
-            try:
-                run = run_stream(clf, src, seconds=seconds, idle_stop_s=idle_stop_s, keep_stream=log is not None,
-                                 on_block=view.on_block(live))
-            except KeyboardInterrupt:
-                run = None
-            if run is not None and run.decisions:
-                live.update(view.table(run), refresh=True)
+        clf = OnlineClassifier(fitted, hop_samples=hop, backend=backend, fault_config=fault_config_for(src, **overrides))
+        clf.check_source(src)
+        if not np.isfinite(clf.probe_max_abs_diff_):
+            raise PhriInputError("--model", str(model), "a model whose output is finite (its class probabilities on "
+                                 "the start-up probe are not: NaN or inf weights?)")
+        fc = clf.fault_config
+        console.print(f"model {model}: {clf.n_timesteps}-sample window, decision every {hop} samples "
+                      f"({1e3 * hop / fs:.3g} ms{rounded}), path {clf.path_.name} (max |p - batch| on the probe "
+                      f"{clf.probe_max_abs_diff_:.1e}); faults: range {list(fc.wrench_range)}, stale after "
+                      f"{1e3 * fc.stale_after_s:g} ms{' of sample time' if not realtime else ''}, recovery "
+                      f"{fc.recovery_samples} samples", highlight=False)
+        meta = {"model": str(model), "source": source, "hop_samples": hop, "path": clf.path_.name,
+                "window_samples": clf.n_timesteps, "sample_rate_hz": clf.sample_rate_hz, "realtime": realtime,
+                "fault_config": {k: getattr(fc, k) for k in ("stale_after_s", "wrench_range", "recovery_samples",
+                                                             "latch_stop", "host_stale")}}
+        writer = (StreamLog(log, channels=clf.channels_, label_names=clf.label_names_, n_classes=len(clf.classes_),
+                            metadata=meta, overwrite=overwrite) if log is not None else contextlib.nullcontext())
+        view = _View(clf, source, realtime)
+        with writer as stream_log, sigint_stops() as interrupted, \
+                Live(view.table(_EmptyRun()), console=console, auto_refresh=False, transient=False) as live:
+            run = run_stream(clf, src, seconds=seconds, idle_stop_s=idle_stop_s, log=stream_log,
+                             on_block=view.on_block(live), stop_when=interrupted)
+            live.update(view.table(run), refresh=True)
+            summary = run.summary()
+            if stream_log is not None:
+                stream_log.close(summary)
     finally:
         src.close()
-    if run is None:
-        console.print("interrupted")
-        raise typer.Exit(130)
-    summary = run.summary()
-    console.print(_summary_table(summary, f"stream summary ({source})"))
+    Console().print(_summary_table(summary, f"stream summary ({source})"))  # the result: stdout
     if log is not None:
-        meta = {"model": str(model), "source": source, "hop_samples": hop, "path": clf.path_.name,
-                "window_samples": clf.n_timesteps, "sample_rate_hz": clf.sample_rate_hz,
-                "fault_config": {k: getattr(clf.fault_config, k) for k in ("stale_after_s", "wrench_range",
-                                                                            "recovery_samples", "latch_stop")}}
-        if log.suffix.lower() in (".bag", ".mcap"):      # a ROS bag, stamped on the source's clock (a bag's own stamps)
-            from phri.io.rosbag import write_decisions_bag
-
-            start_ns = getattr(getattr(src, "recording", None), "metadata", {}).get("start_time_ns", 0)
-            write_decisions_bag(run.decisions, log, label_names=clf.label_names_, start_ns=start_ns, overwrite=overwrite)
-        else:
-            write_stream_log(run, log, metadata=meta, label_names=clf.label_names_, overwrite=overwrite)
         console.print(f"log: {log} ({run.n_samples} samples, {len(run.decisions)} decisions)")
+    if run.end_reason == "interrupted":
+        console.print("interrupted: the log holds everything up to now" if log is not None else "interrupted")
+        raise typer.Exit(130)
+    if run.n_samples == 0:
+        raise PhriInputError("--source", source, f"a source that streams (nothing arrived in {run.elapsed_s:.1f} s)")
+    failed = None
+    if run.n_state_decisions == 0:
+        failed = f"no state decided: all {len(run.decisions)} decisions were faults ({_counts(summary['fault_reasons'])})"
+    elif run.end_reason == "silent":
+        failed = f"the source went silent for {idle_stop_s:g} s (sensor stopped or disconnected?)"
+    if failed:
+        console.print(f"[bold red]error:[/] {failed}", highlight=False)
+        raise typer.Exit(1)
 
 
 class _EmptyRun:
-    decisions: list = []
-    lag_s: list = []
+    decisions: tuple = ()
+    lag_s: tuple = ()
     n_samples = 0
     lost_packets = 0
     malformed_packets = 0

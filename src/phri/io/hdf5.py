@@ -84,7 +84,7 @@ def open_phri_file(path: str | os.PathLike, expected_format: str, *, hint: str =
     if not p.is_file():
         raise PhriInputError("path", str(p), "an existing HDF5 file")
     try:
-        f = h5py.File(p, "r")
+        f = h5py.File(p, "r", swmr=True)  # swmr: also a log whose writer was killed (phri.online.stream_log)
     except OSError as exc:
         raise PhriInputError("path", str(p), f"a readable HDF5 file ({exc})") from exc
     fmt = f.attrs.get("format")

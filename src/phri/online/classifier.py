@@ -32,7 +32,7 @@ from phri.online.fast_path import make_path
 from phri.online.faults import FaultConfig, FaultMonitor, FaultReason
 from phri.sensors.base import SampleBlock
 
-__all__ = ["Decision", "OnlineClassifier", "FAULT_STATE"]
+__all__ = ["FAULT_STATE", "Decision", "OnlineClassifier"]
 
 FAULT_STATE = "fault"
 
@@ -121,7 +121,7 @@ class OnlineClassifier:
         self.n_timesteps = int(model.n_timesteps_in_)
         self.sample_rate_hz = float(model.sample_rate_hz)
         if hop_samples is None:
-            hop_samples = max(1, int(round(1e-3 * self.sample_rate_hz)))
+            hop_samples = max(1, round(1e-3 * self.sample_rate_hz))
         if isinstance(hop_samples, bool) or not isinstance(hop_samples, (int, np.integer)) or hop_samples < 1:
             raise PhriInputError("hop_samples", hop_samples, "a positive whole number of samples")
         self.hop_samples = int(hop_samples)
@@ -133,6 +133,8 @@ class OnlineClassifier:
         self.fault_config = fault_config
         self.monitor = FaultMonitor(fault_config)
         self.path_, self.probe_max_abs_diff_ = make_path(model, backend)
+        self.channels_ = tuple(model.channel_names_)
+        self._bindings: dict[tuple[str, ...], np.ndarray | None] = {self.channels_: None}
         self.classes_ = np.asarray(model.classes_)
         self.label_names_ = tuple(model.label_names_)
         self.state_names_ = [self.label_names_[int(c)] if isinstance(c, (int, np.integer)) and 0 <= c < len(self.label_names_)
@@ -147,18 +149,46 @@ class OnlineClassifier:
         self._last = np.zeros(self.path_.ring.n_channels, dtype=np.float32)  # newest finite value per channel
         self._decision: Decision | None = None
         self._sequence = -1
+        self._time: float | None = None  # newest finite sample time
         self._healthy = False
         self.n_samples_ = 0
         self.n_decisions_ = 0
         self.n_fault_decisions_ = 0
+        self.n_model_faults_ = 0
 
     @property
     def hop_s(self) -> float:
         return self.hop_samples / self.sample_rate_hz
 
+    def check_source(self, source) -> None:
+        """Refuse a source whose rate is not the model's, or that lacks a channel the model reads.
+
+        A model sees time through its sample count: a 5 kHz stream in a 7 kHz model's window is a
+        window 1.4 times too long, and its decisions would be wrong without any sign of it.
+        """
+        rate = float(source.sample_rate_hz)
+        if not np.isclose(rate, self.sample_rate_hz, rtol=1e-6, atol=0.0):
+            raise PhriInputError("source.sample_rate_hz", rate,
+                                 f"the model's sample rate, {self.sample_rate_hz:g} Hz (train a model at the source's "
+                                 "rate, or resample the recording)")
+        self._binding(tuple(source.channels))
+
+    def _binding(self, channels: tuple[str, ...]) -> np.ndarray | None:
+        """Columns of a block with ``channels`` that give the model's channels in its order (``None``: as is)."""
+        if channels not in self._bindings:
+            missing = [ch for ch in self.channels_ if ch not in channels]
+            if missing:
+                raise PhriInputError("channels", list(channels), f"the model's channels {list(self.channels_)} "
+                                     f"(missing {missing})")
+            self._bindings[channels] = np.array([channels.index(ch) for ch in self.channels_])
+        return self._bindings[channels]
+
     def _as_block(self, X, time_s, sequence, status, receive_time_s) -> SampleBlock:
         if isinstance(X, SampleBlock):
-            return X
+            index = self._binding(tuple(X.channels))
+            if index is None:
+                return X
+            return dataclasses.replace(X, samples=X.samples[:, index], channels=self.channels_, units=None)
         w = np.asarray(X, dtype=np.float64)
         if w.ndim == 1:
             w = w[None]
@@ -168,15 +198,29 @@ class OnlineClassifier:
             raise PhriInputError("time_s", None, "the samples' times in s (or pass a SampleBlock)")
         n = w.shape[0]
         t = np.broadcast_to(np.asarray(time_s, dtype=np.float64), (n,))
-        seq = (self._sequence + 1 + np.arange(n)) if sequence is None else np.broadcast_to(np.asarray(sequence, np.int64), (n,))
+        seq = self._sequence_from_time(t) if sequence is None else np.broadcast_to(np.asarray(sequence, np.int64), (n,))
         st = np.broadcast_to(np.asarray(status, dtype=np.uint32), (n,))
         arrived = time.perf_counter() if receive_time_s is None else float(receive_time_s)
-        return SampleBlock(time_s=t, samples=w, sequence=seq, status=st, receive_time_s=arrived)
+        return SampleBlock(time_s=t, samples=w, sequence=seq, status=st, receive_time_s=arrived, channels=self.channels_)
+
+    def _sequence_from_time(self, t: np.ndarray) -> np.ndarray:
+        """Sequence numbers from the sample times at the nominal rate: a time jump of k periods is a step of k.
+
+        So a jump without sequence numbers is a ``sequence_gap`` fault, not a window spanning the gap.
+        A time that is not finite or not after the previous one counts one step (the monitor flags it).
+        """
+        prev = np.nan if self._time is None else self._time
+        with np.errstate(invalid="ignore"):
+            steps = np.rint(np.diff(np.concatenate([[prev], t])) * self.sample_rate_hz)
+            steps = np.where(np.isfinite(steps) & (steps >= 1), steps, 1).astype(np.int64)
+        return self._sequence + np.cumsum(steps)
 
     def update(self, X, time_s=None, *, sequence=None, status=0, receive_time_s=None) -> list[Decision]:
         """Take a :class:`~phri.sensors.base.SampleBlock`, or samples ``(n, 6)`` / one ``(6,)`` with ``time_s``.
 
-        For samples, ``sequence`` defaults to counting on from the previous sample, ``status`` to 0 and
+        A block's channels are bound to the model's by name (any order; extra channels are ignored).
+        For samples, ``sequence`` defaults to the sample times at the model's rate (a time jump of ``k``
+        periods is a gap of ``k - 1`` samples, a ``sequence_gap`` fault), ``status`` to 0 and
         ``receive_time_s`` (host arrival time, for the stale rule) to ``time.perf_counter()`` now.
 
         Returns the decisions the new samples produced (one per hop boundary, plus
@@ -214,22 +258,29 @@ class OnlineClassifier:
         for i in points:
             self.path_.push(w[done:i + 1])
             done = i + 1
-            if healthy[i]:
-                p = self.path_.proba()
+            p = self.path_.proba() if healthy[i] else None
+            if p is not None and np.isfinite(p).all():
                 k = int(np.argmax(p))
                 label = self.classes_[k]
                 d = Decision(float(block.time_s[i]), start + i, int(block.sequence[i]), self.state_names_[k],
                              int(label) if isinstance(label, (int, np.integer)) else k, p, False, stop_latched, None,
                              time.perf_counter() - block.receive_time_s)
-            else:
+            else:  # bad data, or a model whose output is not finite (NaN weights, overflow): never a guess
+                why = reason or FaultReason.NO_DATA
+                if p is not None:
+                    why = FaultReason.MODEL_OUTPUT
+                    self.n_model_faults_ += 1
                 d = Decision(float(block.time_s[i]), start + i, int(block.sequence[i]), FAULT_STATE, -1, None, True,
-                             True, reason or FaultReason.NO_DATA, time.perf_counter() - block.receive_time_s)
+                             True, why, time.perf_counter() - block.receive_time_s)
                 self.n_fault_decisions_ += 1
             out.append(d)
         if done < n:
             self.path_.push(w[done:])
         self.n_samples_ += n
         self._sequence = int(block.sequence[-1])
+        finite_t = np.flatnonzero(np.isfinite(block.time_s))
+        if finite_t.size:
+            self._time = float(block.time_s[finite_t[-1]])
         self._healthy = bool(healthy[-1])
         self.n_decisions_ += len(out)
         if out:

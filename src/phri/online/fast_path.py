@@ -169,7 +169,7 @@ def make_path(model, backend: str = "auto") -> tuple[InferencePath, float]:
         start, diff = 0, 0.0
         for end, want in zip(ends, expected):
             path.push(probe[start:end])
-            diff = max(diff, float(np.abs(path.proba() - want).max()))
+            diff = float(np.maximum(diff, np.abs(path.proba() - want).max()))  # NaN stays NaN (max() would drop it)
             start = end
         path.reset()
         if backend != "auto" or diff <= PROBE_TOLERANCE or network == "reference":

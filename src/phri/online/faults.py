@@ -6,13 +6,16 @@ online classifier (``update(block)`` changes its state; ``state()`` and
 
 ==================  ==============================================================================
 ``non_finite``      a wrench value or its time stamp is NaN or inf
-``saturated``       ``|value| > wrench_range`` on any axis (beyond the sensor's rated range)
+``saturated``       ``|value| > wrench_range`` on a wrench axis (beyond the sensor's rated range; channels
+                    other than ``fx_n fy_n fz_n tx_nm ty_nm tz_nm`` have no range)
 ``sensor_status``   the sensor's status word is not 0
 ``out_of_order``    its time is not after the previous sample's, or its sequence number not greater
 ``sequence_gap``    its sequence number is more than 1 after the previous one (samples were lost)
 ``stale``           more than ``stale_after_s`` passed since the previous sample, by sample time or
-                    by the host time the blocks arrived
+                    (with ``host_stale``, the default) by the host time the blocks arrived
 ==================  ==============================================================================
+
+The online classifier adds ``model_output``: the model gave a non-finite probability.
 
 and at a given host time ``now_s`` the stream is ``stale`` when no block has
 arrived for more than ``stale_after_s``.
@@ -34,13 +37,16 @@ import enum
 import numpy as np
 
 from phri.config import bounds, validate_config
+from phri.errors import PhriInputError
+from phri.recording import WRENCH_CHANNELS
 
-__all__ = ["FaultConfig", "FaultMonitor", "FaultReason", "FaultState"]
+__all__ = ["FaultConfig", "FaultMonitor", "FaultReason", "FaultState", "fault_config_for"]
 
 
 class FaultReason(str, enum.Enum):
     """Why the monitor is in fault; a sample with several faults reports the first of
-    non_finite, sensor_status, saturated, out_of_order, sequence_gap, stale."""
+    non_finite, sensor_status, saturated, out_of_order, sequence_gap, stale. ``model_output`` is the
+    classifier's: the model's probabilities were not finite (a broken model never gives a state)."""
 
     NO_DATA = "no_data"
     STALE = "stale"
@@ -49,6 +55,7 @@ class FaultReason(str, enum.Enum):
     SENSOR_STATUS = "sensor_status"
     OUT_OF_ORDER = "out_of_order"
     SEQUENCE_GAP = "sequence_gap"
+    MODEL_OUTPUT = "model_output"
 
 
 # per-sample fault code: 0 = clean, k = _CODES[k]; a sample with several faults gets the lowest code
@@ -60,7 +67,10 @@ _CODES = (None, FaultReason.NON_FINITE, FaultReason.SENSOR_STATUS, FaultReason.S
 class FaultConfig:
     """Thresholds of a :class:`FaultMonitor`.
 
-    The default range is an ATI Delta SI-660-60 (660 N in x, y; 1980 N in z; 60 N*m); set it to your sensor's.
+    The default range is an ATI Delta SI-660-60 (660 N in x, y; 1980 N in z; 60 N*m); set it to your sensor's
+    (:func:`fault_config_for` takes it from the source: a recording's ``sensor_range`` metadata, a Net F/T
+    calibration's ``cfgmr``). ``host_stale=False`` judges staleness on the sample clock only: for a replay
+    that runs faster than real time, where the host's arrival times say nothing about the stream.
 
     Examples
     --------
@@ -80,10 +90,44 @@ class FaultConfig:
         metadata=bounds(0.0, None, "rated range per axis, N for Fx Fy Fz and N*m for Tx Ty Tz"))
     recovery_samples: int = dataclasses.field(default=70, metadata=bounds(1, 10**7, "at least the classifier window"))
     latch_stop: bool = False
+    host_stale: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "wrench_range", tuple(float(v) for v in self.wrench_range))
         validate_config(self)
+
+    def range_of(self, channels: tuple[str, ...]) -> np.ndarray:
+        """The range of each of ``channels`` ``(n_channels,)``.
+
+        Six values are the wrench axes' ranges, matched by name (a channel that is not a wrench axis has
+        none: inf); any other number is one range per channel of the stream, by position.
+        """
+        if len(self.wrench_range) == len(WRENCH_CHANNELS):
+            full = dict(zip(WRENCH_CHANNELS, self.wrench_range))
+            return np.array([full.get(ch, np.inf) for ch in channels])
+        if len(self.wrench_range) != len(channels):
+            raise PhriInputError("wrench_range", self.wrench_range, f"six wrench ranges, or one per channel of {list(channels)}")
+        return np.asarray(self.wrench_range)
+
+
+def fault_config_for(source, config: FaultConfig | None = None, **overrides) -> FaultConfig:
+    """``config`` (default :class:`FaultConfig`) with the range of ``source``'s sensor, then ``overrides``.
+
+    The range is the source's ``sensor_range`` (a mapping channel -> largest magnitude it can measure,
+    e.g. the simulated sensor's saturation or a Net F/T calibration's rated range), where it has one;
+    axes it does not name keep ``config``'s range.
+
+    >>> class Source:
+    ...     sensor_range = {"fx_n": 290.0, "fy_n": 290.0, "fz_n": 580.0}
+    >>> fault_config_for(Source()).wrench_range
+    (290.0, 290.0, 580.0, 60.0, 60.0, 60.0)
+    """
+    config = config or FaultConfig()
+    sensor = getattr(source, "sensor_range", None) or {}
+    if sensor and len(config.wrench_range) == len(WRENCH_CHANNELS):
+        wrench = tuple(float(sensor.get(ch, r)) for ch, r in zip(WRENCH_CHANNELS, config.wrench_range))
+        overrides = {"wrench_range": wrench, **overrides}
+    return dataclasses.replace(config, **overrides)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -150,6 +194,13 @@ class FaultMonitor:
         self.n_samples_ = 0
         self.counts_ = {reason: 0 for reason in _CODES[1:]}
         self.healthy_ = np.zeros(0, dtype=bool)  # per sample of the last block: healthy at that sample?
+        self._ranges: dict[tuple[str, ...], np.ndarray] = {}
+
+    def _range(self, channels: tuple[str, ...]) -> np.ndarray:
+        r = self._ranges.get(channels)
+        if r is None:
+            r = self._ranges[channels] = self.config.range_of(channels)
+        return r
 
     def acknowledge(self) -> None:
         """Clear a latched stop (``latch_stop``); a current fault still requests a stop."""
@@ -175,14 +226,15 @@ class FaultMonitor:
         with np.errstate(invalid="ignore"):
             dt = t - tt[last_finite[:-1]]  # to the newest finite time before each sample; NaN compares False
             code[dt > cfg.stale_after_s] = 6
-        if self._last_receive is not None and n and block.receive_time_s - self._last_receive > cfg.stale_after_s:
+        if (cfg.host_stale and self._last_receive is not None and n
+                and block.receive_time_s - self._last_receive > cfg.stale_after_s):
             code[0] = 6
         prev_seq = np.concatenate([[seq[0] - 1 if self._last_sequence is None else self._last_sequence], seq[:-1]]) if n else seq
         step = seq - prev_seq
         code[step > 1] = 5
         with np.errstate(invalid="ignore"):
             code[(step < 1) | (dt <= 0)] = 4
-            code[(np.abs(w) > np.asarray(cfg.wrench_range)).any(axis=1)] = 3
+            code[(np.abs(w) > self._range(block.channels)).any(axis=1)] = 3
         code[np.asarray(block.status) != 0] = 2
         code[~(np.isfinite(w).all(axis=1) & np.isfinite(t))] = 1
         return code
@@ -218,7 +270,7 @@ class FaultMonitor:
     def state(self, now_s: float | None = None) -> FaultState:
         """The verdict after the newest sample; with ``now_s`` (host clock) also checks for staleness."""
         reason = self._reason
-        if (now_s is not None and self._last_receive is not None
+        if (now_s is not None and self.config.host_stale and self._last_receive is not None
                 and now_s - self._last_receive > self.config.stale_after_s):
             reason = FaultReason.STALE
         fault = reason is not None

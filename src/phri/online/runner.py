@@ -2,35 +2,57 @@
 
 :func:`run_stream` reads a :class:`~phri.sensors.base.SampleSource` (a Net F/T client
 or a replay) block by block into an :class:`~phri.online.OnlineClassifier` until
-the source ends, ``seconds`` pass, or nothing arrives for ``idle_stop_s``; while
-the source is silent it polls ``predict(now_s)``, so a dead sensor turns into a
-stale fault. It returns a :class:`StreamRun` with the decisions and the numbers the
-CLI shows: input rate, decision latency, lag behind the sample clock, lost
-packets, fault counts. With ``keep_stream`` the raw blocks are kept for
-:func:`write_stream_log` (HDF5, written atomically).
+the source ends, ``seconds`` pass, nothing arrives for ``idle_stop_s``, or Ctrl-C;
+while the source is silent it polls ``predict(now_s)``, so a dead sensor turns into a
+stale fault. It refuses a source whose rate is not the model's, at the start (the
+rate it declares) and after a second of a live stream (the rate it delivers). It
+returns a :class:`StreamRun` with the decisions, why the run ended, and the numbers
+the CLI shows: input rate, decision latency, lag behind the sample clock (live
+sources), speed (a replay faster than real time), lost packets, fault counts.
+With ``log`` (a :class:`~phri.online.stream_log.StreamLog`) every block and its
+decisions are appended as they come (flushed at least every second).
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
-import json
 import os
+import signal
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 
-from phri._atomic import atomic_path
+from phri.errors import PhriInputError
 from phri.models.metrics import accuracy
 from phri.online.classifier import Decision, OnlineClassifier
 from phri.online.faults import FaultReason
+from phri.online.stream_log import LOG_FORMAT, StreamLog, read_stream_log
+from phri.recording import WRENCH_CHANNELS
 from phri.sensors.base import SampleSource
 
-__all__ = ["StreamRun", "run_stream", "write_stream_log", "read_stream_log", "LOG_FORMAT"]
+__all__ = [
+    "END_REASONS",
+    "FAST_BLOCK_S",
+    "LOG_FORMAT",
+    "RATE_TOLERANCE",
+    "StreamRun",
+    "read_stream_log",
+    "run_stream",
+    "sigint_stops",
+    "write_stream_log",
+]
 
-LOG_FORMAT = "phri.online.stream_log"
+#: Why a run ended: the source ran out, ``seconds`` passed, the source was silent for ``idle_stop_s``, Ctrl-C.
+END_REASONS = ("exhausted", "seconds", "silent", "interrupted")
+#: A live source whose delivered rate is off the declared one by more than this fraction is refused.
+RATE_TOLERANCE = 0.2
+#: Samples per block, as a time, for a replay faster than real time: decisions do not depend on how the
+#: stream is cut into blocks, and a longer block spreads the per-block work (fault checks) over more samples.
+FAST_BLOCK_S = 0.01
 
 
 @dataclasses.dataclass
@@ -57,6 +79,14 @@ class StreamRun:
     lost_packets: int = 0
     malformed_packets: int = 0
     blocks_first_n: int = 0
+    realtime: bool = True  # False: a replay faster than real time (no lag, a speed instead)
+    sample_rate_hz: float = 0.0
+    end_reason: str = ""  # one of END_REASONS
+
+    @property
+    def n_state_decisions(self) -> int:
+        """Decisions that gave a state (not a fault)."""
+        return sum(not d.fault for d in self.decisions)
 
     @property
     def active_s(self) -> float:
@@ -70,21 +100,26 @@ class StreamRun:
         return n / self.active_s if self.active_s > 0 else 0.0
 
     def summary(self) -> dict:
-        """JSON-ready totals: rates, latency and lag percentiles, states and faults."""
+        """JSON-ready totals: rates, latency percentiles, lag (live) or speed (faster than real time), states and faults."""
         lat = np.array([d.latency_s for d in self.decisions]) * 1e6
-        lag = np.array(self.lag_s) * 1e3
         states = Counter(d.state for d in self.decisions)
         reasons = Counter(d.reason.value for d in self.decisions if d.fault and d.reason is not None)
+        data_s = self.n_samples / self.sample_rate_hz if self.sample_rate_hz > 0 else 0.0
         out = {"n_samples": self.n_samples, "n_blocks": self.n_blocks, "n_decisions": len(self.decisions),
-               "elapsed_s": self.elapsed_s, "input_rate_hz": self.input_rate_hz,
-               "active_s": self.active_s,
-               "decision_rate_hz": self.input_rate_hz * len(self.decisions) / max(self.n_samples, 1),
-               "latency_us": _pcts(lat), "lag_ms": _pcts(lag), "lost_packets": self.lost_packets,
+               "n_state_decisions": self.n_state_decisions, "end_reason": self.end_reason, "realtime": self.realtime,
+               "data_s": data_s, "elapsed_s": self.elapsed_s, "active_s": self.active_s,
+               "latency_us": _pcts(lat), "lost_packets": self.lost_packets,
                "malformed_packets": self.malformed_packets, "states": dict(states), "fault_reasons": dict(reasons),
                "stale_polls": self.n_stale_polls}
-        if len(lag) > 20:  # backlog growth: lag over the last tenth of the run minus over the first tenth
-            k = max(1, len(lag) // 10)
-            out["lag_growth_ms"] = float(np.median(lag[-k:]) - np.median(lag[:k]))
+        if self.realtime:  # host time and sample time run together: rate and lag mean something
+            lag = np.array(self.lag_s) * 1e3
+            out.update(input_rate_hz=self.input_rate_hz, lag_ms=_pcts(lag),
+                       decision_rate_hz=self.input_rate_hz * len(self.decisions) / max(self.n_samples, 1))
+            if len(lag) > 20:  # backlog growth: lag over the last tenth of the run minus over the first tenth
+                k = max(1, len(lag) // 10)
+                out["lag_growth_ms"] = float(np.median(lag[-k:]) - np.median(lag[:k]))
+        else:  # faster than real time: how much faster, measured over the whole loop
+            out["speed_x_realtime"] = data_s / self.elapsed_s if self.elapsed_s > 0 else None
         y = np.array(self.true_labels)
         scored = np.array([not d.fault for d in self.decisions]) & (y >= 0) if y.size else y
         if y.size and scored.any():
@@ -105,112 +140,143 @@ def _source_counters(source: SampleSource) -> tuple[int, int]:
 
 
 def run_stream(classifier: OnlineClassifier, source: SampleSource, *, seconds: float | None = None, idle_stop_s: float | None = 1.0,
-               keep_stream: bool = False, poll_s: float = 0.002,
-               on_block: Callable[[StreamRun, list[Decision]], None] | None = None) -> StreamRun:
+               keep_stream: bool = False, poll_s: float = 0.002, log: StreamLog | None = None,
+               on_block: Callable[[StreamRun, list[Decision]], None] | None = None,
+               stop_when: Callable[[], bool] | None = None) -> StreamRun:
     """Read ``source`` into ``classifier`` (not reset: call ``classifier.reset()`` to start fresh).
 
     ``lag_s`` of a block is how far the host clock has run ahead of the source's
     sample clock since the first block: ``(now - now_0) - (t_newest - t_0)``;
     it stays flat when the loop keeps up and grows with a backlog. ``on_block`` is
     called after each block (and each silent poll) with the run so far and the new decisions.
+    ``log`` gets every block and its decisions as they come. Ctrl-C (``KeyboardInterrupt``), or
+    ``stop_when()`` turning true (checked before each read: the CLI's SIGINT handler sets it), ends the
+    run (``end_reason == "interrupted"``) and returns what was seen.
+
+    Raises :class:`~phri.errors.PhriInputError` when the source's rate or channels are not the
+    model's (before reading), or when a live source delivers a rate more than ``RATE_TOLERANCE``
+    off the one it declares (after one second of data: a 1 kHz sensor read as a 7 kHz one).
     """
-    run = StreamRun()
+    classifier.check_source(source)
+    realtime = bool(getattr(source, "realtime", True))
+    run = StreamRun(realtime=realtime, sample_rate_hz=float(source.sample_rate_hz))
     start = time.perf_counter()
     end = None if seconds is None else start + seconds
     idle_since = start
     anchor: tuple[float, float] | None = None
-    while not source.exhausted:
-        now = time.perf_counter()
-        if end is not None and now >= end:
-            break
-        block = source.read_block(poll_s if end is None else max(min(poll_s, end - now), 1e-4))
-        now = time.perf_counter()
-        if block is None:
-            d = classifier.predict(now_s=now)
-            if d is not None and d.reason is FaultReason.STALE:
-                run.n_stale_polls += 1
-                if not run.decisions or run.decisions[-1].reason is not FaultReason.STALE:
-                    run.decisions.append(d)  # the stream went silent: one stale fault decision (stop)
-                    run.true_labels.append(-1)
-                    if on_block is not None:
-                        on_block(run, [d])
-            if idle_stop_s is not None and now - idle_since > idle_stop_s:
+    rate_checked = not realtime
+    try:
+        while True:
+            if source.exhausted:
+                run.end_reason = "exhausted"
                 break
-            continue
-        idle_since = now
-        out = classifier.update(block)
-        done = time.perf_counter()
-        if anchor is None:
-            anchor = (done, float(block.time_s[-1]))
-            run.first_block_s, run.blocks_first_n = now, block.n_samples
-        run.last_block_s = now
-        run.lag_s.append((done - anchor[0]) - (float(block.time_s[-1]) - anchor[1]))
-        run.decisions.extend(out)
-        if block.labels is not None:
-            first = classifier.n_samples_ - block.n_samples
-            run.true_labels.extend(int(block.labels[d.index - first]) for d in out)
-        else:
-            run.true_labels.extend([-1] * len(out))
-        run.n_samples += block.n_samples
-        run.n_blocks += 1
-        if keep_stream:
-            run.blocks.append(block)
-        run.lost_packets, run.malformed_packets = _source_counters(source)
-        if on_block is not None:
-            on_block(run, out)
+            if stop_when is not None and stop_when():
+                run.end_reason = "interrupted"
+                break
+            now = time.perf_counter()
+            if end is not None and now >= end:
+                run.end_reason = "seconds"
+                break
+            block = source.read_block(poll_s if end is None else max(min(poll_s, end - now), 1e-4))
+            now = time.perf_counter()
+            if block is None:
+                d = classifier.predict(now_s=now)
+                if d is not None and d.reason is FaultReason.STALE:
+                    run.n_stale_polls += 1
+                    if not run.decisions or run.decisions[-1].reason is not FaultReason.STALE:
+                        run.decisions.append(d)  # the stream went silent: one stale fault decision (stop)
+                        run.true_labels.append(-1)
+                        if log is not None:
+                            log.append(None, [d], [-1])
+                        if on_block is not None:
+                            on_block(run, [d])
+                if idle_stop_s is not None and now - idle_since > idle_stop_s and not source.exhausted:
+                    run.end_reason = "silent"
+                    break
+                continue
+            idle_since = now
+            out = classifier.update(block)
+            done = time.perf_counter()
+            if anchor is None:
+                anchor = (done, float(block.time_s[-1]))
+                run.first_block_s, run.blocks_first_n = now, block.n_samples
+            run.last_block_s = now
+            run.lag_s.append((done - anchor[0]) - (float(block.time_s[-1]) - anchor[1]))
+            run.decisions.extend(out)
+            if block.labels is not None:
+                first = classifier.n_samples_ - block.n_samples
+                labels = [int(block.labels[d.index - first]) for d in out]
+            else:
+                labels = [-1] * len(out)
+            run.true_labels.extend(labels)
+            run.n_samples += block.n_samples
+            run.n_blocks += 1
+            if keep_stream:
+                run.blocks.append(block)
+            if log is not None:
+                log.append(block, out, labels)
+            run.lost_packets, run.malformed_packets = _source_counters(source)
+            if on_block is not None:
+                on_block(run, out)
+            if not rate_checked and run.active_s >= 1.0:
+                rate_checked = True
+                _check_delivered_rate(run, source)
+    except KeyboardInterrupt:
+        run.end_reason = "interrupted"
     run.elapsed_s = time.perf_counter() - start
     run.lost_packets, run.malformed_packets = _source_counters(source)
     return run
 
 
+@contextlib.contextmanager
+def sigint_stops() -> Iterator[Callable[[], bool]]:
+    """A ``stop_when`` for :func:`run_stream`: inside, the first Ctrl-C (SIGINT) only asks the loop to stop at
+    the next block, so a log is closed between two blocks; a second Ctrl-C interrupts at once.
+
+    Outside the main thread (where Python gets no signals) it never asks to stop.
+    """
+    asked: list[int] = []
+
+    def handler(signum, frame):
+        if asked:
+            raise KeyboardInterrupt
+        asked.append(signum)
+
+    try:
+        previous = signal.signal(signal.SIGINT, handler)
+    except ValueError:  # not the main thread
+        yield lambda: False
+        return
+    try:
+        yield lambda: bool(asked)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _check_delivered_rate(run: StreamRun, source: SampleSource) -> None:
+    declared = float(source.sample_rate_hz)
+    measured = run.input_rate_hz
+    if abs(measured / declared - 1.0) > RATE_TOLERANCE:
+        raise PhriInputError("source.sample_rate_hz", declared,
+                             f"the rate the source delivers (measured {measured:.0f} samples/s over "
+                             f"{run.active_s:.1f} s): set the sensor's rate (--rate-hz) to what it streams, "
+                             "with a model trained at that rate")
+
+
 def write_stream_log(run: StreamRun, path: str | os.PathLike, *, metadata: dict | None = None,
                      label_names: tuple[str, ...] = (), overwrite: bool = False) -> Path:
-    """The raw stream (``/stream``) and the decisions (``/decisions``) of ``run`` to HDF5, atomically."""
-    import h5py
+    """The raw stream (``/stream``) and the decisions (``/decisions``) of a finished ``run`` (``keep_stream``) to HDF5.
 
+    The layout is :class:`~phri.online.stream_log.StreamLog`'s; ``run_stream(..., log=StreamLog(...))`` writes
+    the same file while the run goes on.
+    """
     blocks = run.blocks
-    cat = (lambda name, dtype: np.concatenate([np.asarray(getattr(b, name), dtype) for b in blocks])
-           if blocks else np.zeros(0, dtype))
-    ds = run.decisions
-    n_classes = next((d.probabilities.size for d in ds if d.probabilities is not None), 0)
-    probs = np.full((len(ds), n_classes), np.nan)
-    for i, d in enumerate(ds):
-        if d.probabilities is not None:
-            probs[i] = d.probabilities
-    with atomic_path(path, overwrite=overwrite) as tmp, h5py.File(tmp, "w") as f:
-        f.attrs["format"] = LOG_FORMAT
-        f.attrs["metadata"] = json.dumps({**(metadata or {}), "summary": run.summary()}, default=str)
-        f.attrs["label_names"] = json.dumps(list(label_names))
-        g = f.create_group("stream")
-        g["time_s"] = cat("time_s", np.float64)
-        g["wrench"] = (np.concatenate([b.samples for b in blocks]) if blocks else np.zeros((0, 6))).astype(np.float64)
-        g["sequence"] = cat("sequence", np.int64)
-        g["status"] = cat("status", np.uint32)
-        g["receive_time_s"] = np.concatenate([np.full(b.n_samples, b.receive_time_s) for b in blocks]) if blocks else np.zeros(0)
-        g = f.create_group("decisions")
-        g["time_s"] = np.array([d.time_s for d in ds], np.float64)
-        g["index"] = np.array([d.index for d in ds], np.int64)
-        g["sequence"] = np.array([d.sequence for d in ds], np.int64)
-        g["label"] = np.array([d.label for d in ds], np.int64)
-        g["probabilities"] = probs
-        g["fault"] = np.array([d.fault for d in ds], bool)
-        g["stop"] = np.array([d.stop for d in ds], bool)
-        g["reason"] = np.array([(d.reason.value if d.reason is not None else "") for d in ds], dtype="S16")
-        g["latency_s"] = np.array([d.latency_s for d in ds], np.float64)
-        g["true_label"] = np.array(run.true_labels, np.int64)
-    return Path(path)
-
-
-def read_stream_log(path: str | os.PathLike) -> dict:
-    """A log of :func:`write_stream_log` as ``{"stream": {...}, "decisions": {...}, "metadata", "label_names"}``."""
-    import h5py
-
-    from phri.errors import PhriInputError
-
-    with h5py.File(path, "r") as f:
-        if f.attrs.get("format") != LOG_FORMAT:
-            raise PhriInputError("path", str(path), f"a stream log (format {LOG_FORMAT!r})")
-        out = {name: {k: f[name][k][()] for k in f[name]} for name in ("stream", "decisions")}
-        out["metadata"] = json.loads(f.attrs["metadata"])
-        out["label_names"] = tuple(json.loads(f.attrs["label_names"]))
-    return out
+    channels = blocks[0].channels if blocks else ()
+    n_classes = next((d.probabilities.size for d in run.decisions if d.probabilities is not None), len(label_names))
+    with StreamLog(path, channels=channels or WRENCH_CHANNELS,
+                   label_names=label_names, n_classes=n_classes, metadata=metadata, overwrite=overwrite) as log:
+        for block in blocks:
+            log.append(block)
+        log.append(None, run.decisions, run.true_labels)
+        log.close(run.summary())
+    return log.path

@@ -16,7 +16,7 @@ See ``docs/netft.md`` and ``docs/architecture.md`` ("How to add a sensor").
 from __future__ import annotations
 
 from phri.sensors.base import (SampleBlock, SampleSource, SourceStats, iter_blocks, open_source, record_blocks,
-                               register_scheme, registered_schemes, unregister_scheme)
+                               register_scheme, registered_schemes, sensor_range_of, unregister_scheme)
 from phri.sensors.netft import NetFTClient, NetFTStats, open_netft
 from phri.sensors.netft_protocol import Calibration, calibration_from
 from phri.sensors.netft_sim import FaultInjection, NetFTSimulator
@@ -24,7 +24,7 @@ from phri.sensors.replay import RecordingReplay, open_replay
 from phri.sensors.bag import open_bag  # noqa: F401  (registers bag:FILE?topic=/wrench; rosbags loaded on open)
 
 __all__ = [
-    "SampleBlock", "SampleSource", "SourceStats", "iter_blocks", "record_blocks",
+    "SampleBlock", "SampleSource", "SourceStats", "iter_blocks", "record_blocks", "sensor_range_of",
     "register_scheme", "unregister_scheme", "registered_schemes", "open_source",
     "NetFTClient", "NetFTStats", "open_netft", "Calibration", "calibration_from", "NetFTSimulator", "FaultInjection",
     "RecordingReplay", "open_replay",

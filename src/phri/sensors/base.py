@@ -26,8 +26,18 @@ import numpy as np
 from phri.errors import PhriInputError
 from phri.recording import WRENCH_CHANNELS, WRENCH_UNITS, Recording, unit_of
 
-__all__ = ["SampleBlock", "SampleSource", "SourceStats", "iter_blocks", "record_blocks",
-           "register_scheme", "unregister_scheme", "registered_schemes", "open_source"]
+__all__ = [
+    "SampleBlock",
+    "SampleSource",
+    "SourceStats",
+    "iter_blocks",
+    "open_source",
+    "record_blocks",
+    "register_scheme",
+    "registered_schemes",
+    "sensor_range_of",
+    "unregister_scheme",
+]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -135,6 +145,9 @@ class SampleSource(Protocol):
     def close(self) -> None:
         """Release the source (socket, file)."""
 
+    # optional: ``sensor_range`` (channel -> largest magnitude the sensor measures; the fault monitor's
+    # range, see phri.online.faults.fault_config_for) and ``realtime`` (False: faster than real time)
+
 
 def iter_blocks(source: SampleSource, *, timeout_s: float = 0.1, idle_stop_s: float | None = 1.0,
                 n_samples: int | None = None, duration_s: float | None = None) -> Iterator[SampleBlock]:
@@ -185,6 +198,28 @@ def record_blocks(blocks: Iterable[SampleBlock], sample_rate_hz: float, *, metad
     return Recording(np.column_stack([samples, status]), sample_rate_hz, (*first.channels, "status"),
                      units=(*first.units, ""), time_s=time_s[keep] - time_s[0],
                      metadata={**(metadata or {}), "n_out_of_order_dropped": int((~keep).sum())})
+
+
+def sensor_range_of(metadata: Mapping[str, Any]) -> dict[str, float] | None:
+    """The range of the sensor a recording came from, per channel, from its metadata; ``None`` if unknown.
+
+    ``metadata["sensor_range"]`` (channel -> largest magnitude the sensor measures) where a source wrote
+    it (``phri netft-read`` from a calibration's ``cfgmr``); for a recording of ``phri.grinding.simulate``
+    the simulated sensor's saturation (``force_range_n`` on Fx, Fy, twice that on Fz, ``torque_range_nm``).
+
+    >>> sensor_range_of({"simulator_config": {"force_range_n": 290.0, "torque_range_nm": 10.0}})["fz_n"]
+    580.0
+    >>> sensor_range_of({}) is None
+    True
+    """
+    given = metadata.get("sensor_range")
+    if isinstance(given, Mapping):
+        return {str(k): float(v) for k, v in given.items()}
+    sim = metadata.get("simulator_config")
+    if isinstance(sim, Mapping) and "force_range_n" in sim and "torque_range_nm" in sim:
+        f, t = float(sim["force_range_n"]), float(sim["torque_range_nm"])
+        return dict(zip(WRENCH_CHANNELS, (f, f, 2.0 * f, t, t, t)))
+    return None
 
 
 # -- the registry of URL schemes ------------------------------------------------------------

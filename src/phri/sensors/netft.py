@@ -22,10 +22,10 @@ opens a started client.
 from __future__ import annotations
 
 import dataclasses
+import os
 import re
 import select
 import socket
-import os
 import time
 from collections.abc import Iterator
 
@@ -34,10 +34,18 @@ import numpy as np
 from phri.errors import PhriInputError
 from phri.recording import WRENCH_CHANNELS, WRENCH_UNITS
 from phri.sensors.base import SampleBlock, SourceStats, iter_blocks, register_scheme
-from phri.sensors.netft_protocol import (RDT_PORT, RECORD_SIZE, Calibration, RDTCommand, RDTParser, RDTRecords,
-                                         calibration_from, encode_request)
+from phri.sensors.netft_protocol import (
+    RDT_PORT,
+    RECORD_SIZE,
+    Calibration,
+    RDTCommand,
+    RDTParser,
+    RDTRecords,
+    calibration_from,
+    encode_request,
+)
 
-__all__ = ["NetFTClient", "NetFTStats", "SequenceTracker", "parse_netft_url", "open_netft"]
+__all__ = ["NetFTClient", "NetFTStats", "SequenceTracker", "open_netft", "parse_netft_url"]
 
 _MAX_DATAGRAM = 2048  # a larger datagram is cut to this and counted malformed
 _URL = re.compile(r"^netft://(?P<host>\[[0-9a-fA-F:.]+\]|[A-Za-z0-9._-]+)(?::(?P<port>\d{1,5}))?/?$")
@@ -57,55 +65,86 @@ def parse_netft_url(url: str) -> tuple[str, int]:
 
 
 class SequenceTracker:
-    """Unwraps 32-bit ``rdt_sequence`` numbers and counts lost and out-of-order datagrams.
+    """Unwraps 32-bit ``rdt_sequence`` numbers, counts lost and out-of-order datagrams, rejects implausible ones.
 
-    A forward step of ``k`` (1 <= k < 2**31) from the newest datagram counts ``k - 1`` lost;
-    a step of 0 or a backward step counts one out-of-order datagram (delivered, not counted as lost).
+    A forward step of ``k`` (1 <= k <= ``max_step``) from the newest datagram counts ``k - 1`` lost; a step
+    of 0 or back by at most ``max_back`` counts one out-of-order datagram (delivered, not counted as lost).
+    Any other step cannot come from the sensor's stream (a corrupted or foreign datagram: one random
+    datagram's sequence is almost surely billions away): the datagram is *rejected* (``-1``, counted in
+    ``n_rejected``) and the counters stay where they were, so the next good datagram continues the stream.
+    Only when ``resync_after`` such datagrams in a row agree with each other (a restarted sensor) does the
+    tracker follow them; it then leaves a step of 2, so the stream shows a gap there.
 
     >>> t = SequenceTracker()
     >>> t.update(np.array([1, 2, 5, 4, 6], dtype=np.uint32)).tolist(), t.n_lost, t.n_out_of_order
     ([1, 2, 5, 4, 6], 2, 1)
     >>> SequenceTracker().update(np.array([2**32 - 2, 2**32 - 1, 0, 1], dtype=np.uint32)).tolist()  # wraps
     [4294967294, 4294967295, 4294967296, 4294967297]
+    >>> t = SequenceTracker()
+    >>> t.update(np.array([7, 8, 3_000_000_000, 9], dtype=np.uint32)).tolist(), t.n_lost, t.n_rejected
+    ([7, 8, -1, 9], 0, 1)
     """
 
-    def __init__(self) -> None:
+    def __init__(self, *, max_step: int = 2**20, max_back: int = 1024, resync_after: int = 3) -> None:
+        self.max_step = int(max_step)  # 2**20 datagrams: 2.5 min of loss at 7 kHz
+        self.max_back = int(max_back)
+        self.resync_after = int(resync_after)
         self.newest: int | None = None  # unwrapped sequence of the newest datagram so far
+        self._raw = 0  # its rdt_sequence as sent (mod 2**32)
+        self._candidate: tuple[int, int] | None = None  # (raw sequence, count) of implausible datagrams in a row
         self.n_lost = 0
         self.n_out_of_order = 0
+        self.n_rejected = 0
+        self.n_resyncs = 0
 
     def update(self, packet_sequence: np.ndarray) -> np.ndarray:
-        """Unwrapped int64 sequence of each datagram, shape (n_packets,)."""
+        """Unwrapped int64 sequence of each datagram, shape (n_packets,); ``-1`` for a rejected one."""
         newest = self.newest
         if packet_sequence.size > 64 and newest is not None:
             seq = packet_sequence.astype(np.int64)
             steps = np.empty_like(seq)
-            steps[0] = seq[0] - newest % 2**32
+            steps[0] = seq[0] - self._raw
             np.subtract(seq[1:], seq[:-1], out=steps[1:])
             steps %= 2**32
-            if steps.min() >= 1 and steps.max() < 2**31:  # all forward: the usual case, vectorised
+            if steps.min() >= 1 and steps.max() <= self.max_step:  # all plausibly forward: the usual case, vectorised
                 out = newest + np.cumsum(steps)
                 self.n_lost += int(steps.sum()) - steps.size
-                self.newest = int(out[-1])
+                self.newest, self._raw, self._candidate = int(out[-1]), int(seq[-1]), None
                 return out
         out = []  # a short block: plain Python is faster than numpy here
         for s in packet_sequence.tolist():
             if newest is None:
-                newest = s
+                newest, self._raw = s, s
                 out.append(s)
                 continue
-            step = (s - newest) % 2**32
+            step = (s - self._raw) % 2**32
             if step >= 2**31:
                 step -= 2**32
-            value = newest + step
-            out.append(value)
-            if step >= 1:
+            if 1 <= step <= self.max_step:
                 self.n_lost += step - 1
-                newest = value
-            else:
+                newest += step
+                self._raw, self._candidate = s, None
+                out.append(newest)
+            elif -self.max_back <= step <= 0:
                 self.n_out_of_order += 1
+                out.append(newest + step)
+            elif self._follows_candidate(s):
+                self.n_resyncs += 1  # the sensor's numbering moved for good (restart): follow it, leaving a gap
+                newest += 2
+                self._raw, self._candidate = s, None
+                out.append(newest)
+            else:
+                self.n_rejected += 1
+                out.append(-1)
         self.newest = newest
         return np.array(out, dtype=np.int64)
+
+    def _follows_candidate(self, s: int) -> bool:
+        """Count ``s`` as one more implausible datagram; True once ``resync_after`` in a row agree."""
+        c = self._candidate
+        count = c[1] + 1 if c is not None and 1 <= (s - c[0]) % 2**32 <= self.resync_after + 1 else 1
+        self._candidate = (s, count)
+        return count >= self.resync_after
 
 
 @dataclasses.dataclass(frozen=True)
@@ -113,9 +152,11 @@ class NetFTStats(SourceStats):
     """Counters of a client's stream (see :meth:`NetFTClient.stats`).
 
     A packet is a datagram: ``n_lost_packets`` counts datagrams missing from the ``rdt_sequence``,
-    a malformed one included (its sample cannot be read); ``n_packets`` the well-formed datagrams
-    received; ``n_samples`` (also ``n_records``) the records decoded; ``n_status_faults`` the
-    records with a non-zero status word.
+    a malformed one included (its sample cannot be read); ``n_malformed`` the datagrams of a wrong
+    length and those whose ``rdt_sequence`` cannot belong to the stream (rejected, see
+    :class:`SequenceTracker`); ``n_packets`` every datagram received; ``n_samples`` (also
+    ``n_records``) the records delivered; ``n_status_faults`` the delivered records with a non-zero
+    status word.
     """
 
     n_packets: int = 0
@@ -166,6 +207,10 @@ class NetFTClient:
             raise PhriInputError("timeout_s", timeout_s, "a positive number of seconds")
         self.host, self.port = host, port
         self.calibration = calibration or Calibration()
+        sensor_rate = self.calibration.rdt_rate_hz
+        if sensor_rate is not None and not np.isclose(sensor_rate, rate_hz, rtol=1e-6, atol=0.0):
+            raise PhriInputError("rate_hz", rate_hz, f"the RDT output rate set on the sensor, {sensor_rate:g} Hz "
+                                 "(comrdtrate in its netftapi2.xml)")
         self.sample_rate_hz = float(rate_hz)
         self.channels = WRENCH_CHANNELS
         self.records_per_packet = records_per_packet
@@ -175,6 +220,7 @@ class NetFTClient:
         self.parser = RDTParser()
         self.tracker = SequenceTracker()
         self.n_status_faults = 0
+        self._n_rejected_records = 0
         self._sock: socket.socket | None = None
         self._anchor: tuple[int, float] | None = None  # (sequence, host time) of the first sample
         self._closed = False
@@ -224,6 +270,12 @@ class NetFTClient:
     @property
     def exhausted(self) -> bool:
         return self._closed
+
+    @property
+    def sensor_range(self) -> dict[str, float] | None:
+        """The calibration's rated range per wrench channel, N and N*m (``cfgmr``), or ``None``."""
+        r = self.calibration.range_si
+        return None if r is None else dict(zip(WRENCH_CHANNELS, r.tolist()))
 
     def _send(self, command: int, sample_count: int = 0) -> None:
         if self._sock is None:
@@ -288,22 +340,30 @@ class NetFTClient:
         sizes, now = got
         return self._block(self.parser.decode(self._buffer, sizes), sizes, now)
 
-    def _block(self, records: RDTRecords, sizes: list[int], now: float) -> SampleBlock:
+    def _block(self, records: RDTRecords, sizes: list[int], now: float) -> SampleBlock | None:
         n = records.n_records
         if n == len(sizes):  # one record per datagram (real-time mode)
-            sequence = self.tracker.update(records.rdt_sequence) * self.records_per_packet
+            packet_seq = self.tracker.update(records.rdt_sequence)
+            keep = packet_seq >= 0
+            sequence = packet_seq * self.records_per_packet
         else:  # the records of one datagram share its rdt_sequence: unwrap per datagram
             first = np.cumsum([0] + sizes[:-1])
             packet_seq = self.tracker.update(records.rdt_sequence[first])
+            keep = np.repeat(packet_seq >= 0, sizes)
             sequence = np.repeat(packet_seq * self.records_per_packet - first, sizes) + np.arange(n)
+        counts, status = records.counts, records.status
+        if not keep.all():  # rejected datagrams (not from this stream) give no sample
+            self._n_rejected_records += int(n - keep.sum())
+            sequence, counts, status = sequence[keep], counts[keep], status[keep]
+            if not keep.any():
+                return None
         if self._anchor is None:
             self._anchor = (int(sequence[-1]), now)
         seq0, t0 = self._anchor
         time_s = t0 + (sequence - seq0) / self.sample_rate_hz
-        status = records.status
         if status.any():
             self.n_status_faults += int(np.count_nonzero(status))
-        wrench = records.counts * self._scale  # (n, 6) N and N*m
+        wrench = counts * self._scale  # (n, 6) N and N*m
         return SampleBlock(time_s=time_s, samples=wrench, sequence=sequence, status=status, receive_time_s=now,
                            channels=WRENCH_CHANNELS, units=WRENCH_UNITS)
 
@@ -318,8 +378,9 @@ class NetFTClient:
 
     def stats(self) -> NetFTStats:
         """Counters of the stream so far."""
-        return NetFTStats(n_samples=self.parser.n_records, n_lost_packets=self.tracker.n_lost,
-                          n_malformed=self.parser.n_malformed, n_out_of_order=self.tracker.n_out_of_order,
+        return NetFTStats(n_samples=self.parser.n_records - self._n_rejected_records, n_lost_packets=self.tracker.n_lost,
+                          n_malformed=self.parser.n_malformed + self.tracker.n_rejected,
+                          n_out_of_order=self.tracker.n_out_of_order,
                           n_status_faults=self.n_status_faults, n_packets=self.parser.n_packets)
 
 

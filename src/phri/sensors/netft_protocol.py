@@ -36,8 +36,21 @@ import numpy as np
 from phri.errors import PhriInputError
 
 __all__ = [
-    "RDT_PORT", "RDT_HEADER", "REQUEST_SIZE", "RECORD_SIZE", "STATUS_OK", "RDTCommand", "RDTRequest", "RDTRecords",
-    "RDTParser", "Calibration", "calibration_from", "encode_request", "parse_request", "encode_records", "status_bits",
+    "RDT_HEADER",
+    "RDT_PORT",
+    "RECORD_SIZE",
+    "REQUEST_SIZE",
+    "STATUS_OK",
+    "Calibration",
+    "RDTCommand",
+    "RDTParser",
+    "RDTRecords",
+    "RDTRequest",
+    "calibration_from",
+    "encode_records",
+    "encode_request",
+    "parse_request",
+    "status_bits",
 ]
 
 RDT_PORT = 49152
@@ -240,6 +253,9 @@ class Calibration:
     counts_per_torque : counts per ``torque_unit`` (``cfgcpt``)
     force_unit : the sensor's force unit (``scfgfu``): N, kN, lbf, klbf, kgf, ...
     torque_unit : the sensor's torque unit (``scfgtu``): N-m, N-mm, lbf-in, lbf-ft, kgf-cm, ...
+    rated_range : the calibration's rated range per axis ``Fx Fy Fz Tx Ty Tz`` in the sensor's units
+        (``cfgmr``), or ``None``; :attr:`range_si` converts it, and the fault monitor takes it as its range
+    rdt_rate_hz : the RDT output rate set on the sensor (``comrdtrate``), or ``None``
 
     Examples
     --------
@@ -251,12 +267,18 @@ class Calibration:
     >>> Calibration.from_xml("<netft><cfgcpf>1000</cfgcpf><cfgcpt>10</cfgcpt>"
     ...                      "<scfgfu>kN</scfgfu><scfgtu>N-mm</scfgtu></netft>").scale_si.tolist()
     [1.0, 1.0, 1.0, 0.0001, 0.0001, 0.0001]
+    >>> cal = Calibration.from_xml("<netft><cfgcpf>1000000</cfgcpf><cfgcpt>1000000</cfgcpt><scfgfu>N</scfgfu>"
+    ...                            "<scfgtu>Nm</scfgtu><cfgmr>330;330;990;30;30;30</cfgmr><comrdtrate>7000</comrdtrate></netft>")
+    >>> cal.range_si.tolist(), cal.rdt_rate_hz
+    ([330.0, 330.0, 990.0, 30.0, 30.0, 30.0], 7000.0)
     """
 
     counts_per_force: float = 1_000_000.0
     counts_per_torque: float = 1_000_000.0
     force_unit: str = "N"
     torque_unit: str = "N-m"
+    rated_range: tuple[float, ...] | None = None
+    rdt_rate_hz: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("counts_per_force", "counts_per_torque"):
@@ -268,6 +290,13 @@ class Calibration:
             raise PhriInputError("force_unit", self.force_unit, f"one of {sorted(_FORCE_UNITS)} (case and punctuation ignored)")
         if _unit_key(self.torque_unit) not in _TORQUE_UNITS:
             raise PhriInputError("torque_unit", self.torque_unit, f"one of {sorted(_TORQUE_UNITS)} (case and punctuation ignored)")
+        if self.rated_range is not None:
+            r = np.asarray(self.rated_range, dtype=np.float64)
+            if r.shape != (6,) or not (np.isfinite(r).all() and (r > 0).all()):
+                raise PhriInputError("rated_range", self.rated_range, "six positive ranges Fx Fy Fz Tx Ty Tz (cfgmr)")
+            object.__setattr__(self, "rated_range", tuple(float(v) for v in r))
+        if self.rdt_rate_hz is not None and not (np.isfinite(self.rdt_rate_hz) and self.rdt_rate_hz > 0):
+            raise PhriInputError("rdt_rate_hz", self.rdt_rate_hz, "a positive RDT output rate in hertz (comrdtrate)")
 
     @property
     def scale_si(self) -> np.ndarray:
@@ -275,6 +304,14 @@ class Calibration:
         f = _FORCE_UNITS[_unit_key(self.force_unit)] / float(self.counts_per_force)
         t = _TORQUE_UNITS[_unit_key(self.torque_unit)] / float(self.counts_per_torque)
         return np.array([f, f, f, t, t, t])
+
+    @property
+    def range_si(self) -> np.ndarray | None:
+        """The rated range in N and N*m, shape (6,), or ``None`` when the calibration does not give it."""
+        if self.rated_range is None:
+            return None
+        units = np.array([_FORCE_UNITS[_unit_key(self.force_unit)]] * 3 + [_TORQUE_UNITS[_unit_key(self.torque_unit)]] * 3)
+        return np.asarray(self.rated_range) * units
 
     def to_si(self, counts) -> np.ndarray:
         """Counts ``(n, 6)`` to a float64 wrench ``(n, 6)`` in N and N*m."""
@@ -295,7 +332,7 @@ class Calibration:
         values: dict[str, str] = {}
         for elem in root.iter():
             tag = elem.tag.rsplit("}", 1)[-1].lower()
-            if tag in ("cfgcpf", "cfgcpt", "scfgfu", "scfgtu") and elem.text and tag not in values:
+            if tag in ("cfgcpf", "cfgcpt", "scfgfu", "scfgtu", "cfgmr", "comrdtrate") and elem.text and tag not in values:
                 values[tag] = elem.text.strip()
         numbers = {}
         for tag in ("cfgcpf", "cfgcpt"):
@@ -305,8 +342,16 @@ class Calibration:
                 numbers[tag] = float(values[tag])
             except ValueError:
                 raise PhriInputError(tag, values[tag], f"a number in {where}") from None
+        optional = {}
+        try:
+            if "cfgmr" in values:
+                optional["rated_range"] = tuple(float(v) for v in values["cfgmr"].split(";"))
+            if "comrdtrate" in values:
+                optional["rdt_rate_hz"] = float(values["comrdtrate"])
+        except ValueError:
+            raise PhriInputError("cfgmr/comrdtrate", values, f"numbers (cfgmr: six separated by ';') in {where}") from None
         return cls(counts_per_force=numbers["cfgcpf"], counts_per_torque=numbers["cfgcpt"],
-                   force_unit=values.get("scfgfu", "N"), torque_unit=values.get("scfgtu", "N-m"))
+                   force_unit=values.get("scfgfu", "N"), torque_unit=values.get("scfgtu", "N-m"), **optional)
 
     @classmethod
     def from_xml_file(cls, path: str | os.PathLike) -> Calibration:

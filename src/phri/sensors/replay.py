@@ -15,7 +15,7 @@ import numpy as np
 
 from phri.errors import PhriInputError
 from phri.recording import WRENCH_CHANNELS, Recording
-from phri.sensors.base import SampleBlock, SourceStats, iter_blocks, register_scheme
+from phri.sensors.base import SampleBlock, SourceStats, iter_blocks, register_scheme, sensor_range_of
 
 __all__ = ["RecordingReplay", "open_replay"]
 
@@ -113,6 +113,11 @@ class RecordingReplay:
     @property
     def exhausted(self) -> bool:
         return not self.loop and self._next >= self.recording.n_samples
+
+    @property
+    def sensor_range(self) -> dict[str, float] | None:
+        """The recording's sensor range per channel (:func:`~phri.sensors.base.sensor_range_of`), or ``None``."""
+        return sensor_range_of(self.recording.metadata)
 
     def read_block(self, timeout_s: float | None = None) -> SampleBlock | None:
         if self.exhausted:
