@@ -46,6 +46,13 @@ def features_cmd(
     chans: str | list[str] = channel if channel == "all" or "," not in channel else [c.strip() for c in channel.split(",") if c.strip()]
     names = None if features is None else [f.strip() for f in features.split(",") if f.strip()]
     many = len(windows) > 1
+    from phri.cli._validate import check_output, check_outputs
+
+    if many:  # existing outputs refused before the work (the names come from the window files' lengths)
+        check_outputs(out, [f"features_{read_windows(p).window_ms:g}ms.h5" for p in windows], overwrite=overwrite,
+                      field="--out")
+    else:
+        check_output(out, overwrite=overwrite, field="--out", suffixes=(".h5", ".hdf5"))
     if many:
         out.mkdir(parents=True, exist_ok=True)
     for path in windows:
@@ -72,6 +79,10 @@ def select_cmd(
 
     from phri.features import read_features, select_features
 
+    from phri.cli._validate import check_outputs
+
+    check_outputs(out_dir, ("selection.json", "selection.md", "correlation.png", "rfe.png"), overwrite=overwrite,
+                  field="--out-dir")   # before the forests, not after them
     fm = read_features(features)
     k: int | str = n_features
     if n_features != "auto":
