@@ -77,10 +77,10 @@ def train_cmd(
         raise PhriInputError("--iterations/--batch-size", (iterations, batch_size), "iterations >= 1, batch size >= 0")
     if n_windows is not None and n_windows < 1:
         raise PhriInputError("--n-windows", n_windows, "a positive whole number (or leave it out: as many as fit)")
-    if not out.parent.exists():
-        raise PhriInputError("--out", str(out), "a path in an existing folder")
-    if out.exists() and not overwrite:
-        raise FileExistsError(f"{out} exists (use --overwrite)")
+    from phri.cli._validate import check_output
+
+    check_output(out, overwrite=overwrite, field="--out")                   # both refused before the training
+    check_output(onnx, overwrite=overwrite, field="--onnx", suffixes=(".onnx",))
     with warnings_as_notes():
         rec = read_labelled(recording)
         run = train_state_model(rec, window_ms, model=model, features=features,
@@ -116,14 +116,18 @@ def evaluate_cmd(
     recording: list[Path] = typer.Argument(..., help="Labelled recording file(s) to score on."),
     hop_ms: float | None = typer.Option(None, "--hop-ms", help="Window hop in ms (default: the window, no overlap)."),
     out: Path | None = typer.Option(None, "--out", "-o", help="Write the scores as JSON."),
+    overwrite: bool = typer.Option(False, help="Replace OUT if it exists."),
 ) -> None:
     """Score a saved classifier on labelled recordings: accuracy, per-class precision/recall, confusion matrix."""
     from phri.cli.imports import warnings_as_notes
     from phri.models import load_state_model
     from phri.models.workflow import evaluate_state_model, read_labelled
 
-    if not model_file.exists():
+    from phri.cli._validate import check_output
+
+    if not model_file.is_file():
         raise PhriInputError("MODEL_FILE", str(model_file), "an existing model file")
+    check_output(out, overwrite=overwrite, field="--out", suffixes=(".json",))   # before the scoring
     with warnings_as_notes():
         result = evaluate_state_model(load_state_model(model_file), read_labelled(recording), hop_ms=hop_ms)
     result.update(model_file=str(model_file), recordings=[str(p) for p in recording])
