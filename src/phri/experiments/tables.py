@@ -61,24 +61,22 @@ def _default_models() -> tuple[str, ...]:
 
 
 def default_scenarios() -> tuple[str, ...]:
-    """The simulator's named scenarios (:data:`phri.grinding.config.SCENARIOS`): a table reports them side by side."""
-    from phri.grinding import config as grinding
+    """The simulator's named scenarios (:data:`phri.grinding.SCENARIOS`): a table reports them side by side."""
+    from phri.grinding import SCENARIOS
 
-    return tuple(getattr(grinding, "SCENARIOS", ("varied",)))
+    return tuple(SCENARIOS)
 
 
 def grinding_config(scenario: str):
     """The :class:`~phri.grinding.GrindingConfig` of a scenario name or of a TOML/JSON file of overrides."""
     from phri.config import load_config
-    from phri.grinding import GrindingConfig
-    from phri.grinding import config as grinding
+    from phri.grinding import SCENARIOS, GrindingConfig, scenario_config
 
-    names = default_scenarios()
-    if scenario in names:
-        return grinding.scenario_config(scenario) if hasattr(grinding, "scenario_config") else GrindingConfig()
+    if scenario in SCENARIOS:
+        return scenario_config(scenario)
     if Path(scenario).suffix.lower() in (".toml", ".json"):
         return load_config(GrindingConfig, Path(scenario))
-    raise PhriInputError("config", scenario, f"a scenario ({', '.join(names)}) or a TOML/JSON file of overrides")
+    raise PhriInputError("config", scenario, f"a scenario ({', '.join(SCENARIOS)}) or a TOML/JSON file of overrides")
 
 
 @dataclasses.dataclass(frozen=True)
