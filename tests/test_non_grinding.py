@@ -24,7 +24,7 @@ def _err(capsys) -> str:
     return " ".join(capsys.readouterr().err.split())                # the console wraps long lines
 
 
-def _write_csv(path, seed, *, episode=True, axes=AXES, names=None, scale=1.0):
+def _write_csv(path, seed, *, episode=True, axes=AXES, names=None, scale=1.0, step_s=STEP_S):
     """``axes``: the columns written, in this order; ``names``: what they are called (default the axes)."""
     rng = np.random.default_rng(seed)
     plan = [name for name, (n, _) in CLASSES.items() for _ in range(int(n * scale))]
@@ -36,7 +36,7 @@ def _write_csv(path, seed, *, episode=True, axes=AXES, names=None, scale=1.0):
         x = rng.normal(0.0, 0.5, size=(PER_INSTANCE, 6))
         x[:, CLASSES[name][1]] += rng.uniform(4.0, 8.0) * ramp
         for row in x:
-            cols = [repr(k * STEP_S), *([str(i)] if episode else []), *(repr(float(row[AXES.index(a)])) for a in axes), name]
+            cols = [repr(k * step_s), *([str(i)] if episode else []), *(repr(float(row[AXES.index(a)])) for a in axes), name]
             lines.append(",".join(cols))
             k += 1
     path.write_text("\n".join(lines) + "\n")
@@ -122,3 +122,17 @@ def test_a_csv_without_episodes_is_warned_about(data, tmp_path, capsys):
                 "--protocol", "none"]) == 0
     err = _err(capsys)
     assert "no 'episode' column" in err and "windows may span separate instances" in err
+
+
+def test_another_rate_is_an_error_naming_both_or_resampled(data, tmp_path, capsys):
+    train_csv, _, folder = data
+    model = tmp_path / "m.pt"
+    assert run(["grinding", "train", str(train_csv), "-l", "294", "-o", str(model), "--iterations", "5",
+                "--protocol", "none"]) == 0
+    faster = _write_csv(folder / "50hz.csv", 5, scale=0.25, step_s=0.02)
+    capsys.readouterr()
+    assert run(["grinding", "evaluate", str(model), str(faster)]) == 2
+    err = _err(capsys)
+    assert "sample_rate_hz: got 50" in err and "47.619" in err and "--resample" in err
+    assert run(["grinding", "evaluate", str(model), str(faster), "--resample"]) == 0
+    assert "resampling the recording from 50 Hz" in _err(capsys)

@@ -117,6 +117,8 @@ def evaluate_cmd(
     hop_ms: float | None = typer.Option(None, "--hop-ms", help="Window hop in ms (default: the window, no overlap)."),
     out: Path | None = typer.Option(None, "--out", "-o", help="Write the scores as JSON."),
     overwrite: bool = typer.Option(False, help="Replace OUT if it exists."),
+    resample: bool = typer.Option(False, "--resample", help="Resample a recording at another rate to the model's "
+                                  "(linear interpolation; default: another rate is an error)."),
 ) -> None:
     """Score a saved classifier on labelled recordings: accuracy, per-class precision/recall, confusion matrix."""
     from phri.cli.imports import warnings_as_notes
@@ -129,7 +131,8 @@ def evaluate_cmd(
         raise PhriInputError("MODEL_FILE", str(model_file), "an existing model file")
     check_output(out, overwrite=overwrite, field="--out", suffixes=(".json",))   # before the scoring
     with warnings_as_notes():
-        result = evaluate_state_model(load_state_model(model_file), read_labelled(recording), hop_ms=hop_ms)
+        result = evaluate_state_model(load_state_model(model_file), read_labelled(recording), hop_ms=hop_ms,
+                                      resample=resample)
     result.update(model_file=str(model_file), recordings=[str(p) for p in recording])
     print_scores(result, str(model_file))
     if out is not None:

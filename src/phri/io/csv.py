@@ -140,7 +140,7 @@ def read_csv(path: str | os.PathLike, *, sample_rate_hz: float | None = None) ->
         steps = steps[steps > 0]
         if steps.size == 0:
             raise PhriInputError("sample_rate_hz", None, "a sample rate (give sample_rate_hz, or at least two time stamps)")
-        rate = 1.0 / float(np.median(steps))
+        rate = float(f"{1.0 / float(np.median(steps)):.12g}")  # 50 Hz, not 49.99999999999996 from a 0.02 s step
     try:
         return Recording(samples=samples, sample_rate_hz=rate, channels=tuple(channels),
                          units=tuple(head["units"]) if "units" in head else None, time_s=time_s, episode=episode,

@@ -145,12 +145,13 @@ def train_state_model(recording: Recording, window_ms: float, *, model: str = DE
     return TrainedStateModel(model=sm, info=info, test_scores=scores, windows=ws, train=train, test=test)
 
 
-def evaluate_state_model(model: StateModel, recording: Recording, *, hop_ms: float | None = None) -> dict[str, Any]:
+def evaluate_state_model(model: StateModel, recording: Recording, *, hop_ms: float | None = None,
+                         resample: bool = False) -> dict[str, Any]:
     """Scores of ``model`` on the grid windows of ``recording`` (``hop_ms`` default: the window, no overlap).
 
     The recording is bound to the model **by channel name** (:meth:`StateModel.bind_recording`): it needs
-    only the channels the model reads, in any order, at the model's rate; a mismatch is an error that
-    lists the recording's channels. Its labels are mapped onto the model's label names by name; a state
+    only the channels the model reads, in any order, at the model's rate (``resample``: another rate is
+    resampled to the model's, with a warning); a mismatch is an error that lists the recording's channels. Its labels are mapped onto the model's label names by name; a state
     the model does not know is a clear error.
     """
     if model.window_ms is None:
@@ -158,7 +159,7 @@ def evaluate_state_model(model: StateModel, recording: Recording, *, hop_ms: flo
     known = list(model.label_names_)
     if unknown := [n for n in (recording.label_names or ()) if n not in known]:
         raise PhriInputError("label_names", unknown, f"states the model knows: {known}")
-    bound = model.bind_recording(recording)
+    bound = model.bind_recording(recording, resample=resample)
     ws = make_windows(bound, model.window_ms, hop_ms=hop_ms)
     if ws.n_windows == 0:
         raise PhriInputError("recording", f"{recording.n_samples} samples",
