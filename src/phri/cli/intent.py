@@ -127,22 +127,23 @@ def evaluate_cmd(out_dir: Path = typer.Option(..., "--out-dir", help="folder for
                  episodes: int = typer.Option(2, help="episodes per seed and motion family"),
                  test_s: Optional[float] = typer.Option(None, "--test-s", help="length of each episode (s); default 20"),
                  arm: bool = typer.Option(True, help="also evaluate the planar two-link arm"),
+                 safety: bool = typer.Option(True, help="also run the safety scenarios (release, offset, limits, ...)"),
                  as_json: bool = typer.Option(False, "--json", help="print only the JSON object of the families"),
                  config: Optional[Path] = typer.Option(None, help="IntentConfig as .toml/.json")) -> None:
     """Closed-loop evaluation of every outer loop per motion family: force, change, lag, peak, RMSE, figures."""
     from phri.intent import run_evaluate
     command = (f"phri intent evaluate --out-dir {out_dir} --seeds {seeds} --episodes {episodes}"
-               + (f" --test-s {test_s:g}" if test_s else "") + ("" if arm else " --no-arm")
+               + (f" --test-s {test_s:g}" if test_s else "") + ("" if arm else " --no-arm") + ("" if safety else " --no-safety")
                + (f" --config {config}" if config else ""))
     try:
         cfg = _config(config)
         if as_json:
             payload = run_evaluate(out_dir, cfg, n_seeds=seeds, n_episodes=episodes, test_s=test_s, with_arm=arm,
-                                   command=command)
+                                   with_safety=safety, command=command)
         else:
             with _progress(10) as step:
                 payload = run_evaluate(out_dir, cfg, n_seeds=seeds, n_episodes=episodes, test_s=test_s, with_arm=arm,
-                                       progress=step, command=command)
+                                       with_safety=safety, progress=step, command=command)
     except PhriInputError as exc:
         _fail(exc)
     if as_json:

@@ -103,7 +103,7 @@ def simulate_kernel(mode, dt, x_hd, v_hd, a_hd, m_h, c_h, g_h, f_extra, noise, p
     u_act, v_prev, x_res = 0.0, 0.0, 0.0
     s = np.array([x, 0.0, 0.0])
     P = np.diag(np.array([1e-4, 1e-2, 1.0]))
-    g = np.zeros(8)                                   # guard memory, see phri.intent.guard
+    g = np.zeros(9)                                   # guard memory, see phri.intent.guard
     for k in range(n):
         f_raw = f_hist[k % (delay + 1)] + noise[k] + scen[1]      # the force of delay + 1 ticks ago
         f_filt = f_raw if f_alpha >= 1.0 else f_filt + f_alpha * (f_raw - f_filt)

@@ -156,9 +156,10 @@ class GuardConfig:
     engage_n: float = field(default=0.5, metadata=bounds(0.0, 100.0, "force (from the tared offset) that engages again"))
     tare_s: float = field(default=0.3, metadata=bounds(1e-3, 100.0, "time constant of the offset taring while holding"))
     nis_window_s: float = field(default=0.05, metadata=bounds(1e-3, 10.0, "averaging of the normalised innovation"))
+    divergence_force_n: float = field(default=8.0, metadata=bounds(0.0, 1e5, "force that means the loop is failing (the filter keeps it below 2 N in every test family)"))
     nis_limit: float = field(default=50.0, metadata=bounds(1.0, 1e9, "mean NIS above this -> safe mode"))
-    safe_mass_kg: float = field(default=3.0, metadata=bounds(1e-3, 1e4, "safe-mode admittance mass"))
-    safe_damping_ns_per_m: float = field(default=60.0, metadata=bounds(1e-3, 1e5, "safe-mode admittance damping"))
+    safe_mass_kg: float = field(default=10.0, metadata=bounds(1e-3, 1e4, "safe-mode admittance mass (the paper's M_d per cm: stable wherever Eq. 6-7 is)"))
+    safe_damping_ns_per_m: float = field(default=100.0, metadata=bounds(1e-3, 1e5, "safe-mode admittance damping (the paper's C_d per cm)"))
     safe_s: float = field(default=1.0, metadata=bounds(0.0, 100.0, "time in safe mode before the filter restarts"))
 
 

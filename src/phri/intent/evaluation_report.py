@@ -14,10 +14,19 @@ from pathlib import Path
 
 from phri.config import config_to_dict
 from phri.intent.config import IntentConfig
-from phri.intent.evaluation import (ARM_FAMILY, BASELINE, FAMILIES, build_methods, evaluate_arm, evaluate_methods,
-                                    families_json, family_summary)
+from phri.intent.evaluation import (
+    ARM_FAMILY,
+    BASELINE,
+    FAMILIES,
+    build_methods,
+    evaluate_arm,
+    evaluate_methods,
+    families_json,
+    family_summary,
+)
+from phri.intent.safety import run_safety
 
-__all__ = ["run_evaluate", "evaluation_markdown", "family_figure", "FIGURE_METHODS"]
+__all__ = ["FIGURE_METHODS", "evaluation_markdown", "family_figure", "run_evaluate"]
 
 #: the methods drawn in the per-family figures
 FIGURE_METHODS = (BASELINE, "admittance, retuned", "RBF network (paper, inputs clamped)", "Kalman filter")
@@ -58,15 +67,16 @@ def family_figure(path: Path, family: str, episodes: dict) -> None:
 
 def evaluation_markdown(summary: dict, info: dict, command: str) -> str:
     """One table per family: the protocol's figures for every method, targets marked."""
-    lines = ["# phri intent evaluate: closed loop, per motion family", "", f"Reproduce: `{command}`", "",
-             f"Change is against `{BASELINE}`; tuned and trained on seeds {info['tuning_seeds']}, scored on "
+    intro = (f"Change is against `{BASELINE}`; tuned and trained on seeds {info['tuning_seeds']}, scored on "
              f"seeds 0..{info['n_seeds'] - 1} ({info['n_episodes']} episodes of {info['test_s']:.0f} s per seed and family). "
              f"Retuned admittance: M_d = {info['retuned_admittance']['mass_kg']} kg, "
              f"C_d = {info['retuned_admittance']['damping_ns_per_m']} N*s/m. Targets: change <= -95 %, worst seed <= -90 %, "
-             "worst-episode lag <= 10 ms.", ""]
+             "worst-episode lag <= 10 ms.")
+    lines = ["# phri intent evaluate: closed loop, per motion family", "", f"Reproduce: `{command}`", "", intro, ""]
     for fam, methods in summary.items():
-        lines += [f"## {fam}", "", "| method | mean \\|f\\| (N) | change | worst seed | lag mean (ms) | lag worst episode (ms) | "
-                  "peak \\|f\\| (N) | RMSE robot (m/s) | RMSE estimate (m/s) | diverged | broken (> 10 N) |",
+        header = ("| method | mean \\|f\\| (N) | change | worst seed | lag mean (ms) | lag worst episode (ms) | "
+                  "peak \\|f\\| (N) | RMSE robot (m/s) | RMSE estimate (m/s) | diverged | broken (> 10 N) |")
+        lines += [f"## {fam}", "", header,
                   "|---|---|---|---|---|---|---|---|---|---|---|"]
         for name, v in methods.items():
             lines.append(f"| {name} | {v['mean_abs_force_n']:.3f} | {100 * v['change_vs_baseline']:+.1f} % | "
@@ -77,12 +87,26 @@ def evaluation_markdown(summary: dict, info: dict, command: str) -> str:
     return "\n".join(lines)
 
 
+def safety_markdown(safety: dict) -> str:
+    """One table per safety scenario (:mod:`phri.intent.safety`)."""
+    lines = ["# Safety scenarios", ""]
+    for name, rows in safety.items():
+        keys = [k for k in rows[0] if k != "method"]
+        lines += [f"## {name}", "", "| method | " + " | ".join(keys) + " |", "|---" * (len(keys) + 1) + "|"]
+        for r in rows:
+            lines.append(f"| {r['method']} | " + " | ".join(f"{r[k]:.4g}" if isinstance(r[k], float) else str(r[k]) for k in keys) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
 def run_evaluate(out_dir: Path, config: IntentConfig | None = None, *, n_seeds: int = 8, n_episodes: int = 2,
-                 test_s: float | None = None, n_tuning_seeds: int = 2, with_arm: bool = True, figures: bool = True,
+                 test_s: float | None = None, n_tuning_seeds: int = 2, with_arm: bool = True, with_safety: bool = True,
+                 figures: bool = True,
                  progress: Callable[[str], None] = lambda s: None, command: str = "phri intent evaluate") -> dict:
     """The closed-loop evaluation; returns the payload written to ``results.json`` (``payload["json"]``: the
     ``--json`` object). ``test_s`` shortens each episode (default ``config.collection.test_s``, 20 s).
 
+    ``with_safety`` adds the scenarios of :mod:`phri.intent.safety` (``payload["safety"]``, one table each).
     For a 30-60 s demo step: ``run_evaluate(out, n_seeds=2, n_episodes=1, test_s=8.0, n_tuning_seeds=1)``.
     """
     from phri.intent.report import write_results
@@ -99,9 +123,14 @@ def run_evaluate(out_dir: Path, config: IntentConfig | None = None, *, n_seeds: 
     if with_arm:
         summary[ARM_FAMILY] = family_summary(evaluate_arm(config, seeds, n_episodes, progress))
     info.update(n_seeds=n_seeds, n_episodes=n_episodes, test_s=config.collection.test_s)
+    safety = {}
+    if with_safety:
+        progress("safety scenarios")
+        safety = run_safety(config, seeds, 1)
     payload = {"command": command, "config": config_to_dict(config), "protocol": info, "targets": TARGETS,
-               "summary": summary, "json": families_json(summary), "wall_s": time.perf_counter() - t0}
-    write_results(out_dir, payload, evaluation_markdown(summary, info, command))
+               "summary": summary, "json": families_json(summary), "safety": safety, "wall_s": time.perf_counter() - t0}
+    md = evaluation_markdown(summary, info, command) + ("\n" + safety_markdown(safety) if safety else "")
+    write_results(out_dir, payload, md)
     if figures:
         progress("figures")
         for fam in FAMILIES:

@@ -12,22 +12,23 @@
   (``g[3]``, the untared offset is subtracted from then on). A (raw) force ``engage_n`` away from the tared
   offset engages again, the filter restarting at the robot's state.
 * ``SAFE`` (2): the divergence monitor. When the filter's normalised innovation squared, averaged
-  over ``nis_window_s``, exceeds ``nis_limit`` (the limb is far from the model, or the loop oscillates)
-  the reference comes from a heavily damped admittance (``safe_mass_kg``, ``safe_damping_ns_per_m``)
-  for ``safe_s``; then the filter restarts at the robot's state.
+  over ``nis_window_s``, exceeds ``nis_limit``, or the 20 Hz force exceeds ``divergence_force_n`` (the
+  limb is far from the model, or the loop oscillates) the reference comes from a heavily damped
+  admittance (``safe_mass_kg``, ``safe_damping_ns_per_m``) for ``safe_s``; then the filter restarts at
+  the robot's state. A second divergence latches the safe mode for the rest of the run.
 
-Guard memory ``g`` (8,): mode, still-tick count, 20 Hz force, tared offset, the force where the still run began, mean NIS,
-safe-mode ticks, hold velocity.
+Guard memory ``g`` (9,): mode, still-tick count, 20 Hz force, tared offset, the force where the still run began, mean NIS,
+safe-mode ticks, hold/safe velocity, number of divergences.
 
 Examples
 --------
 >>> import numpy as np
 >>> from phri.intent.kalman import KalmanConfig, kalman_args
->>> s, P, g = np.zeros(3), np.diag([1e-4, 1e-2, 1.0]), np.zeros(8)
+>>> s, P, g = np.zeros(3), np.diag([1e-4, 1e-2, 1.0]), np.zeros(9)
 >>> kf, ga = kalman_args(KalmanConfig()), guard_args(GuardConfig())
->>> for _ in range(200):                  # a released handle: nothing but a 0.5 N offset
-...     ref = guarded_estimate(s, P, g, 0.5, 0.0, 0.0, 0.0, 1.0, 1e-3, kf, ga)
->>> int(g[0]), round(float(g[3]), 1)       # HOLD, and the offset tared
+>>> for _ in range(1500):                 # the grip switch released; nothing left but a 0.5 N offset
+...     ref = guarded_estimate(s, P, g, 0.5, 0.0, 0.0, 0.0, 0.0, 1e-3, kf, ga)
+>>> int(g[0]), round(float(g[3]), 2)       # HOLD, and the offset tared
 (1, 0.5)
 """
 
@@ -51,7 +52,8 @@ def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
     return np.array([c.still_band_n, round(c.dwell_s / dt_s), c.hold_decel_m_per_s2, c.engage_n,
                      1.0 - np.exp(-dt_s / c.tare_s), 1.0 - np.exp(-dt_s / c.nis_window_s), c.nis_limit,
                      c.safe_mass_kg, c.safe_damping_ns_per_m, round(c.safe_s / dt_s),
-                     1.0 - np.exp(-2 * np.pi * 20.0 * dt_s), c.hold_jerk_m_per_s3])
+                     1.0 - np.exp(-2 * np.pi * 20.0 * dt_s), c.hold_jerk_m_per_s3,
+                     c.divergence_force_n])
 
 
 @numba.njit(cache=True, inline="always")
@@ -83,9 +85,10 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
         if grip <= 0.0 or (ga[1] > 0 and g[1] >= ga[1]):
             g[0], g[7], g[3] = HOLD, s[1], g[2]
             s[2] = 0.0
-        elif g[5] > ga[6]:
+        elif g[5] > ga[6] or abs(g[2] - g[3]) > ga[12]:
             g[0], g[6], g[7] = SAFE, 0.0, v
             g[5] = 0.0
+            g[8] += 1.0
         else:
             return s[0], s[1], s[2]
     if g[0] == HOLD:
@@ -113,7 +116,7 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
     g[7] = vs
     s[0] = x + dt * vs
     g[6] += 1.0
-    if g[6] >= ga[9]:
+    if g[8] < 2.0 and g[6] >= ga[9]:                # a second divergence latches the safe mode
         g[0], g[1] = ENGAGED, 0.0
         _restart(s, P, x, vs)
     return s[0], vs, acc

@@ -1,0 +1,160 @@
+"""Safety scenarios of the intention filter, each a test (``tests/test_intent_safety.py``) and a report row.
+
+Every scenario runs the 1 kHz loop of :func:`phri.intent.closed_loop.run_episode` with one change of
+``IntentConfig.scenario``, ``.sensor`` or ``.human`` and returns JSON-ready rows (one per method):
+
+* :func:`release`: the hand lets go at the fastest point of a random motion; the robot's travel from
+  there until it stops (target <= 10 mm), and how often it reaches an end stop.
+* :func:`untared_offset`: a +0.5 N force offset throughout; the drift over the 10 s after the release
+  (target <= 10 mm).
+* :func:`far_person`: a person far outside the nominal limb (5-8 kg, 60-120 N*s/m, 3,000-6,000 N/m).
+* :func:`sensor_delay`: +3 ms force delay, a 30 Hz first-order force filter and 5x sensor noise.
+* :func:`actuator_limits`: drive limits 1 m/s and 10 m/s^2, 150 N actuator saturation and a 5 ms
+  first-order actuator lag, on random smooth motion and on fast operation (where they bind).
+* :func:`divergence`: a loop the filter cannot hold (10 ms actuator lag + 5 ms force delay): with the
+  guard's fallback and without it.
+
+The fragile item (break at ``CollectionConfig.break_force_n``, 10 N) is the ``fast operation`` family of
+:mod:`phri.intent.evaluation` (``n_broken`` over >= 16 episodes).
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+
+from phri.errors import PhriInputError
+from phri.intent.closed_loop import ADMITTANCE, KALMAN, run_episode
+from phri.intent.config import IntentConfig
+from phri.intent.evaluation import BASELINE, OMEGA_LEAK_S, episode_row, family_motions
+from phri.intent.motions import random_smooth
+
+__all__ = [
+    "FAR_PERSON",
+    "FORCE_ONLY_DWELL_S",
+    "actuator_limits",
+    "divergence",
+    "far_person",
+    "release",
+    "run_safety",
+    "sensor_delay",
+    "untared_offset",
+]
+
+#: the force-only release detector's dwell when it is switched on (measured; off by default)
+FORCE_ONLY_DWELL_S = 0.05
+#: an episode whose peak force passes this has diverged (no hand-guided robot survives it)
+DIVERGED_FORCE_N = 1e4
+FAR_PERSON = {"mass_kg": (5.0, 8.0), "damping_ns_per_m": (60.0, 120.0), "stiffness_n_per_m": (3000.0, 6000.0)}
+
+
+def _leaky(config: IntentConfig) -> IntentConfig:
+    return dc.replace(config, admittance=dc.replace(config.admittance, omega_leak_s=OMEGA_LEAK_S))
+
+
+def _scenario(config: IntentConfig, **kw) -> IntentConfig:
+    return dc.replace(config, scenario=dc.replace(config.scenario, **kw))
+
+
+def _release_methods(config: IntentConfig) -> list[tuple[str, int, IntentConfig]]:
+    force_only = dc.replace(config, guard=dc.replace(config.guard, dwell_s=FORCE_ONLY_DWELL_S))
+    return [("Kalman filter + grip switch", KALMAN, _scenario(config, grip_switch=True)),
+            (f"Kalman filter, force-only release detector ({FORCE_ONLY_DWELL_S * 1e3:.0f} ms)", KALMAN, force_only),
+            ("Kalman filter, no release detector", KALMAN, config),
+            ("adaptive impedance (paper's Eq. 7, per cm)", ADMITTANCE, config),
+            (BASELINE, ADMITTANCE, _leaky(config))]
+
+
+def _release_motion(seed: int, duration_s: float):
+    m = random_smooth(duration_s, np.random.default_rng([seed, 41]), rms_speed_m_per_s=0.2, peak_speed_m_per_s=0.4)
+    lo, hi = int(0.2 * m.n_steps), int(0.5 * m.n_steps)
+    k = lo + int(np.argmax(np.abs(m.v_m_per_s[lo:hi])))
+    return m, k
+
+
+def release(config: IntentConfig, seeds, *, offset_n: float = 0.0, after_s: float = 10.0) -> list[dict]:
+    """Travel after the release at the fastest point (mm): mean and worst over ``seeds``; end-stop hits."""
+    rows = []
+    for name, mode, cfg in _release_methods(config):
+        travel, stops, speeds = [], 0, []
+        for seed in seeds:
+            motion, k = _release_motion(seed, 5.0 + after_s)
+            c = _scenario(cfg, release_s=k / config.control_rate_hz, force_offset_n=offset_n)
+            ep = run_episode(c, motion, np.random.default_rng([seed, 42]), mode=mode)
+            x = ep.x_m[k:]
+            travel.append(1e3 * float(np.max(np.abs(x - x[0]))))
+            stops += int(np.max(np.abs(x)) >= config.slide.stroke_m - 1e-3)
+            speeds.append(abs(float(ep.v_m_per_s[k])))
+        rows.append({"method": name, "travel_mm_mean": float(np.mean(travel)), "travel_mm_worst": float(np.max(travel)),
+                     "end_stop_hits": stops, "n_releases": len(travel), "speed_at_release_m_per_s_mean": float(np.mean(speeds)),
+                     "force_offset_n": offset_n})
+    return rows
+
+
+def untared_offset(config: IntentConfig, seeds, offset_n: float = 0.5) -> list[dict]:
+    """:func:`release` with an untared ``offset_n``: the drift over the 10 s after the release."""
+    return release(config, seeds, offset_n=offset_n, after_s=10.0)
+
+
+def _compare(config: IntentConfig, seeds, family: str, n_episodes: int) -> list[dict]:
+    """The filter against the baseline on ``family`` under ``config``: mean |f|, change, peak, lag, divergences."""
+    out = {}
+    for name, mode, cfg in (("Kalman filter", KALMAN, config), (BASELINE, ADMITTANCE, _leaky(config))):
+        forces, peaks, lags, diverged = [], [], [], 0
+        for seed in seeds:
+            for i, m in enumerate(family_motions(family, config, np.random.default_rng([seed, 43]), n_episodes)):
+                try:
+                    r = episode_row(run_episode(cfg, m, np.random.default_rng([seed, 44, i]), mode=mode))
+                except PhriInputError:
+                    r = None
+                if r is None or r["peak_force_n"] > DIVERGED_FORCE_N:
+                    diverged += 1
+                    continue
+                forces.append(r["mean_abs_force_n"])
+                peaks.append(r["peak_force_n"])
+                lags.append(r["lag_ms"])
+        out[name] = {"method": name, "mean_abs_force_n": float(np.mean(forces)) if forces else float("inf"),
+                     "peak_force_n": float(np.max(peaks)) if peaks else float("inf"),
+                     "lag_ms_worst_episode": float(max(lags, key=abs)) if lags else float("nan"), "n_diverged": diverged}
+    base = out[BASELINE]["mean_abs_force_n"]
+    for row in out.values():
+        row["change_vs_baseline"] = row["mean_abs_force_n"] / base - 1.0
+    return list(out.values())
+
+
+def far_person(config: IntentConfig, seeds, n_episodes: int = 1) -> list[dict]:
+    return _compare(dc.replace(config, human=dc.replace(config.human, **FAR_PERSON)), seeds, "random smooth", n_episodes)
+
+
+def sensor_delay(config: IntentConfig, seeds, n_episodes: int = 1) -> list[dict]:
+    cfg = _scenario(dc.replace(config, sensor=dc.replace(config.sensor, force_cutoff_hz=30.0,
+                                                         force_noise_n=5 * config.sensor.force_noise_n)), force_delay_s=0.003)
+    return _compare(cfg, seeds, "random smooth", n_episodes)
+
+
+def actuator_limits(config: IntentConfig, seeds, n_episodes: int = 1, family: str = "random smooth") -> list[dict]:
+    """Drive and actuator limits; on ``fast operation`` they bind (its intentions need more than 1 m/s)."""
+    cfg = _scenario(config, max_velocity_m_per_s=1.0, max_acceleration_m_per_s2=10.0, max_force_n=150.0,
+                    actuator_time_constant_s=0.005)
+    return _compare(cfg, seeds, family, n_episodes)
+
+
+def divergence(config: IntentConfig, seeds, n_episodes: int = 1) -> list[dict]:
+    """10 ms actuator lag + 5 ms force delay: the filter with its fallback, without it, and the baseline."""
+    cfg = _scenario(config, actuator_time_constant_s=0.01, force_delay_s=0.005)
+    rows = _compare(cfg, seeds, "random smooth", n_episodes)
+    bare = dc.replace(cfg, guard=dc.replace(cfg.guard, nis_limit=1e300, divergence_force_n=1e300))
+    unguarded = _compare(bare, seeds, "random smooth", n_episodes)[0]
+    unguarded["method"] = "Kalman filter without the divergence fallback"
+    return rows + [unguarded]
+
+
+def run_safety(config: IntentConfig, seeds, n_episodes: int = 1) -> dict:
+    """Every scenario; {scenario: rows}."""
+    return {"handle release": release(config, seeds), "untared 0.5 N offset": untared_offset(config, seeds),
+            "person far outside the nominal limb": far_person(config, seeds, n_episodes),
+            "+3 ms force delay, 30 Hz force filter, 5x noise": sensor_delay(config, seeds, n_episodes),
+            "actuator limits (1 m/s, 10 m/s^2, 150 N, 5 ms lag), random smooth": actuator_limits(config, seeds, n_episodes),
+            "actuator limits, fast operation (the limits bind)": actuator_limits(config, seeds, n_episodes, "fast operation"),
+            "loop beyond the filter (10 ms actuator lag + 5 ms delay)": divergence(config, seeds, n_episodes)}

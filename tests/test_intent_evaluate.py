@@ -1,0 +1,47 @@
+"""The closed-loop protocol (phri intent evaluate): JSON shape, tuning seeds apart from scored ones."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from typer.testing import CliRunner
+
+from phri.cli import app
+from phri.intent.evaluation import (
+    BASELINE,
+    FAMILIES,
+    JSON_KEYS,
+    TUNING_SEED_BASE,
+    family_summary,
+)
+
+
+def test_cli_json_has_exactly_the_protocol_fields(tmp_path):
+    res = CliRunner().invoke(app, ["intent", "evaluate", "--out-dir", str(tmp_path), "--seeds", "1", "--episodes", "1",
+                                   "--test-s", "3", "--no-safety", "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    assert set(out) == {"families"}
+    assert set(FAMILIES) <= set(out["families"])
+    for methods in out["families"].values():
+        assert BASELINE in methods and "Kalman filter" in methods
+        for v in methods.values():
+            assert tuple(v) == JSON_KEYS
+        assert methods[BASELINE]["change_vs_baseline"] == 0.0
+    saved = json.loads((tmp_path / "results.json").read_text())
+    assert saved["json"] == out
+    assert all(s >= TUNING_SEED_BASE for s in saved["protocol"]["tuning_seeds"])     # never a scored seed
+    assert len(list(tmp_path.glob("intent_*.png"))) == len(FAMILIES)
+
+
+def test_summary_reports_the_worst_seed_and_episode():
+    rows = {BASELINE: [{"seed": s, "episode": 0, "mean_abs_force_n": 10.0, "peak_force_n": 30.0, "lag_ms": 100.0,
+                        "rmse_robot_m_per_s": 0.1, "rmse_estimate_m_per_s": 0.1} for s in (0, 1)],
+            "m": [{"seed": 0, "episode": 0, "mean_abs_force_n": 1.0, "peak_force_n": 3.0, "lag_ms": -2.0,
+                   "rmse_robot_m_per_s": 0.01, "rmse_estimate_m_per_s": 0.01},
+                  {"seed": 1, "episode": 0, "mean_abs_force_n": 3.0, "peak_force_n": 9.0, "lag_ms": 12.0,
+                   "rmse_robot_m_per_s": 0.01, "rmse_estimate_m_per_s": 0.01}]}
+    s = family_summary(rows, break_force_n=5.0)["m"]
+    assert np.isclose(s["change_vs_baseline"], -0.8) and np.isclose(s["change_worst_seed"], -0.7)
+    assert s["lag_ms_worst_episode"] == 12.0 and s["peak_force_n"] == 9.0 and s["n_broken"] == 1

@@ -1,0 +1,69 @@
+"""Safety scenarios (phri.intent.safety): release, untared offset, far person, sensor delay, actuator limits,
+the fragile item and a loop the filter cannot hold. Small sizes; the full runs are in docs/intent.md."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+import pytest
+
+from phri.intent import safety
+from phri.intent.closed_loop import KALMAN, run_episode
+from phri.intent.config import IntentConfig
+from phri.intent.evaluation import episode_row, family_motions
+from phri.intent.guard import HOLD, SAFE
+
+CFG = dc.replace(IntentConfig(), collection=dc.replace(IntentConfig().collection, test_s=4.0))
+SEEDS = (0, 1)
+
+
+def _row(rows, prefix):
+    return next(r for r in rows if r["method"].startswith(prefix))
+
+
+@pytest.mark.parametrize("offset_n", [0.0, 0.5])
+def test_grip_switch_release_stops_within_10_mm(offset_n):
+    rows = safety.release(CFG, SEEDS, offset_n=offset_n, after_s=3.0)
+    grip = _row(rows, "Kalman filter + grip switch")
+    assert grip["travel_mm_worst"] <= 10.0 and grip["end_stop_hits"] == 0
+    assert grip["speed_at_release_m_per_s_mean"] > 0.15          # released while moving, not at rest
+
+
+def test_release_holds_the_robot_and_tares_the_offset():
+    motion, k = safety._release_motion(0, 6.0)
+    cfg = dc.replace(CFG, scenario=dc.replace(CFG.scenario, release_s=k / 1000, grip_switch=True, force_offset_n=0.5))
+    ep = run_episode(cfg, motion, np.random.default_rng(1), mode=KALMAN)
+    assert np.all(ep.guard_mode[k + 2:] == HOLD)
+    assert abs(ep.v_m_per_s[-1]) < 1e-3
+    assert np.ptp(ep.x_m[-2000:]) < 1e-3                             # holds still over the last 2 s
+
+
+def test_far_person_and_sensor_delay_stay_stable_and_low_force():
+    for rows in (safety.far_person(CFG, SEEDS), safety.sensor_delay(CFG, SEEDS)):
+        kal = _row(rows, "Kalman filter")
+        assert kal["n_diverged"] == 0
+        assert kal["change_vs_baseline"] <= -0.9
+
+
+def test_actuator_limits_do_not_destabilise_the_filter():
+    for family in ("random smooth", "fast operation"):
+        kal = _row(safety.actuator_limits(CFG, SEEDS, family=family), "Kalman filter")
+        assert kal["n_diverged"] == 0 and kal["change_vs_baseline"] < 0
+
+
+def test_divergence_is_detected_and_the_loop_falls_back():
+    rows = safety.divergence(CFG, (0,))
+    guarded, bare = rows[0], rows[-1]
+    assert bare["n_diverged"] == 1                                   # without the fallback it runs away
+    assert guarded["n_diverged"] == 0 and guarded["peak_force_n"] < 200.0
+    cfg = dc.replace(CFG, scenario=dc.replace(CFG.scenario, actuator_time_constant_s=0.01, force_delay_s=0.005))
+    m = family_motions("random smooth", CFG, np.random.default_rng(0), 1)[0]
+    assert np.any(run_episode(cfg, m, np.random.default_rng(0), mode=KALMAN).guard_mode == SAFE)
+
+
+def test_fragile_item_does_not_break():
+    motions = family_motions("fast operation", CFG, np.random.default_rng([9, 9]), 4)
+    peaks = [episode_row(run_episode(CFG, m, np.random.default_rng([9, i]), mode=KALMAN))["peak_force_n"]
+             for i, m in enumerate(motions)]
+    assert max(peaks) < CFG.collection.break_force_n
