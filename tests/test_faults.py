@@ -213,3 +213,54 @@ def test_update_does_not_mutate_the_block():
 def test_config_is_validated(field, value):
     with pytest.raises(PhriInputError):
         FaultConfig(**{field: value})
+
+
+# -- issue 13.6: the range comes from the sensor ---------------------------------------------------------------
+def spike_block(fz_n: float, n: int = 5) -> SampleBlock:
+    w = np.zeros((n, 6))
+    w[-1, 2] = fz_n
+    seq = np.arange(n)
+    return SampleBlock(seq / 7000.0, w, seq, np.zeros(n, np.uint32), receive_time_s=0.0)
+
+
+def test_a_spike_beyond_the_simulated_sensors_range_is_a_fault():
+    from phri.grinding import simulate
+    from phri.online import fault_config_for
+    from phri.sensors import RecordingReplay
+
+    replay = RecordingReplay(simulate(n_episodes=1, seed=2), realtime=False)
+    cfg = fault_config_for(replay, recovery_samples=3)
+    assert cfg.wrench_range == (290.0, 290.0, 580.0, 10.0, 10.0, 10.0)  # the simulated sensor saturates at 580 N in z
+    monitor = FaultMonitor(cfg)
+    monitor.update(spike_block(1500.0))
+    assert monitor.predict() is FaultReason.SATURATED
+    default = FaultMonitor(FaultConfig(recovery_samples=3))  # the old default, a 1980 N sensor: the spike passed
+    default.update(spike_block(1500.0))
+    assert default.predict() is None
+
+
+def test_a_netft_calibrations_rated_range_and_rate_reach_the_monitor_and_the_client():
+    from phri.online import fault_config_for
+    from phri.sensors import Calibration, NetFTClient
+
+    cal = Calibration.from_xml("<netft><cfgcpf>1000</cfgcpf><cfgcpt>1000</cfgcpt><scfgfu>kN</scfgfu><scfgtu>N-m</scfgtu>"
+                               "<cfgmr>0.33;0.33;0.99;30;30;30</cfgmr><comrdtrate>1000</comrdtrate></netft>")
+    client = NetFTClient("127.0.0.1", 1, calibration=cal, rate_hz=1000.0)
+    assert fault_config_for(client).wrench_range == pytest.approx((330.0, 330.0, 990.0, 30.0, 30.0, 30.0))
+    with pytest.raises(PhriInputError, match="rate_hz.*1000 Hz"):
+        NetFTClient("127.0.0.1", 1, calibration=cal, rate_hz=7000.0)  # the sensor streams at 1 kHz
+    with pytest.raises(PhriInputError, match="cfgmr"):
+        Calibration.from_xml("<netft><cfgcpf>1</cfgcpf><cfgcpt>1</cfgcpt><cfgmr>1;2;x</cfgmr></netft>")
+
+
+def test_without_host_stale_only_the_sample_clock_judges_staleness():
+    """A replay faster than real time: a host stall between blocks is no fault, a gap in sample time still is."""
+    for host_stale, expected in ((True, FaultReason.STALE), (False, None)):
+        monitor = FaultMonitor(FaultConfig(recovery_samples=2, host_stale=host_stale))
+        seq = np.arange(4)
+        monitor.update(SampleBlock(seq[:2] / 7000.0, np.zeros((2, 6)), seq[:2], np.zeros(2, np.uint32), 0.0))
+        monitor.update(SampleBlock(seq[2:] / 7000.0, np.zeros((2, 6)), seq[2:], np.zeros(2, np.uint32), 5.0))  # 5 s later
+        assert monitor.predict() is expected and monitor.predict(now_s=100.0) is expected
+    monitor = FaultMonitor(FaultConfig(recovery_samples=2, host_stale=False))
+    monitor.update(SampleBlock(np.array([0.0, 0.5]), np.zeros((2, 6)), np.arange(2), np.zeros(2, np.uint32), 0.0))
+    assert monitor.predict() is FaultReason.STALE

@@ -121,3 +121,130 @@ def test_cli_stream_from_a_simulated_netft(files, tmp_path):
     # the wrench arrived as the recording's, to the calibration's resolution (1e-6 N per count)
     rows = seq[:500] - 1  # rdt_sequence 1 carries the recording's first row
     np.testing.assert_allclose(data["stream"]["wrench"][:500], rec.samples[rows], atol=1e-6)
+
+
+# -- issue 13 (3, 4, 6) and 14 (4, 9): the stream command -----------------------------------------------------
+def test_cli_stream_fast_reports_speed_on_stdout_and_judges_staleness_on_sample_time(files, tmp_path, capsys):
+    log = tmp_path / "fast.h5"
+    code = run(["grinding", "stream", "-m", str(files["model"]), "-s", f"replay:{files['recording']}", "--fast",
+                "--log", str(log)])
+    out, err = capsys.readouterr()
+    assert code == 0
+    assert "stream summary" in out and "real time" in out and "stream summary" not in err  # results on stdout
+    assert "lag" not in out and "{" not in out  # no wall-clock lag in a replay faster than real time, no raw dicts
+    summary = read_stream_log(log)["metadata"]["summary"]
+    assert "stale" not in summary["fault_reasons"] and summary["speed_x_realtime"] > 1.0
+    assert "lag_ms" not in summary and summary["end_reason"] == "exhausted"
+
+
+@pytest.mark.parametrize("option, value", [("--hop-ms", "0"), ("--hop-ms", "-1"), ("--idle-stop-s", "-1"),
+                                           ("--rate-hz", "0"), ("--seconds", "-1"), ("--stale-after-ms", "0"),
+                                           ("--wrench-range", "1,2,3"), ("--recovery-ms", "0.1")])
+def test_cli_stream_bad_numbers_are_one_error_naming_the_option(files, option, value, capsys):
+    code = run(["grinding", "stream", "-m", str(files["model"]), "-s", f"replay:{files['recording']}", "--fast",
+                option, value])
+    err = capsys.readouterr().err
+    assert code == 2 and option in err and "Traceback" not in err
+
+
+def test_cli_stream_without_a_sensor_exits_non_zero(files, capsys):
+    import socket
+
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()  # nobody listens there
+    code = run(["grinding", "stream", "-m", str(files["model"]), "-s", f"netft://127.0.0.1:{port}", "--seconds", "3",
+                "--idle-stop-s", "0.5"])
+    assert code == 2 and "nothing arrived" in capsys.readouterr().err
+
+
+def test_cli_stream_a_recording_at_another_rate_is_an_error_not_idle_decisions(files, tmp_path, capsys):
+    import dataclasses
+
+    rec = files["rec"]
+    slow = dataclasses.replace(rec, sample_rate_hz=5000.0, time_s=np.arange(rec.n_samples) / 5000.0)
+    write_recording(slow, tmp_path / "rate5k.h5")
+    code = run(["grinding", "stream", "-m", str(files["model"]), "-s", f"replay:{tmp_path / 'rate5k.h5'}", "--fast"])
+    err = capsys.readouterr().err
+    assert code == 2 and "sample_rate_hz" in err and "7000 Hz" in err
+
+
+def test_cli_stream_exits_1_when_every_decision_is_a_fault(files, capsys):
+    code = run(["grinding", "stream", "-m", str(files["model"]), "-s", f"replay:{files['recording']}", "--fast",
+                "--wrench-range", "1e-3,1e-3,1e-3,1e-3,1e-3,1e-3"])  # everything beyond the range: saturated
+    captured = capsys.readouterr()
+    assert code == 1 and "no state decided" in captured.err and "saturated" in captured.out
+
+
+def _phri(*args):
+    import subprocess
+    import sys
+
+    env = {**__import__("os").environ, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
+    return subprocess.Popen([sys.executable, "-c", "import sys; from phri.cli import main; sys.argv[0] = 'phri'; main()",
+                             *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+
+
+def _wait_for_rows(path, dataset, n=1, timeout_s=120.0):
+    """Poll a log being written (it is valid at every flush) until ``dataset`` has ``n`` rows."""
+    import time
+
+    import h5py
+
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if path.exists():
+            try:
+                with h5py.File(path, "r", swmr=True) as f:
+                    if f[dataset].shape[0] >= n:
+                        return
+            except (OSError, KeyError):
+                pass
+        time.sleep(0.2)
+    raise AssertionError(f"{path} got no rows in {timeout_s} s")
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGKILL"])
+def test_stream_log_survives_ctrl_c_and_kill(files, tmp_path, sig):
+    """Ctrl-C: exit 130, the log closed with everything; kill -9: the log opens, holding all up to the last flush."""
+    import signal
+
+    log = tmp_path / "run.h5"
+    proc = _phri("grinding", "stream", "-m", str(files["model"]), "-s", f"replay:{files['recording']}", "--log", str(log))
+    try:
+        _wait_for_rows(log, "stream/time_s", n=7000)  # a second of data, in real time
+        proc.send_signal(getattr(signal, sig))
+        proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    data = read_stream_log(log)
+    n = data["stream"]["time_s"].size
+    assert n >= 7000 and data["decisions"]["index"].size >= n // 7 - 1
+    np.testing.assert_array_equal(data["stream"]["wrench"], files["rec"].samples[:n])
+    if sig == "SIGINT":
+        assert proc.returncode == 130 and data["complete"]
+        assert data["metadata"]["summary"]["end_reason"] == "interrupted"
+        assert data["metadata"]["summary"]["n_samples"] == n  # everything seen is in the file
+    else:
+        assert proc.returncode == -9 and not data["complete"]
+
+
+def test_netft_read_log_survives_ctrl_c(files, tmp_path):
+    import signal
+
+    from phri.io import read_recording
+
+    log = tmp_path / "read.h5"
+    with NetFTSimulator(files["rec"], loop=True) as sim:
+        proc = _phri("netft-read", "netft://%s:%d" % sim.address, "--seconds", "120", "--log", str(log))
+        try:
+            _wait_for_rows(log, "samples", n=3000)
+            proc.send_signal(signal.SIGINT)
+            proc.communicate(timeout=60)
+        finally:
+            proc.kill()
+    assert proc.returncode == 130
+    rec = read_recording(log)
+    assert rec.n_samples >= 3000 and rec.channels[-1] == "status"
+    assert "n_lost_packets" in rec.metadata and rec.metadata["sensor"].startswith("ATI")

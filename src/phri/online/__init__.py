@@ -14,8 +14,8 @@ Streaming objects follow river's contract: ``update(...)`` changes state in plac
 from __future__ import annotations
 
 from phri.online.classifier import FAULT_STATE, Decision, OnlineClassifier
-from phri.online.faults import FaultConfig, FaultMonitor, FaultReason, FaultState
+from phri.online.faults import FaultConfig, FaultMonitor, FaultReason, FaultState, fault_config_for
 from phri.online.ring_buffer import RingBuffer
 
 __all__ = ["FaultConfig", "FaultMonitor", "FaultReason", "FaultState", "OnlineClassifier", "Decision", "FAULT_STATE",
-           "RingBuffer"]
+           "RingBuffer", "fault_config_for"]
