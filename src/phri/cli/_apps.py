@@ -14,15 +14,46 @@ grinding_app = typer.Typer(help="Collaborative grinding state recognition (Chen 
 intent_app = typer.Typer(help="Human intention estimation with an RBF network (Liu & Hao).", no_args_is_help=True)
 
 
+SMALL_ENV = "PHRI_SMALL"
+#: ``PHRI_SMALL=1``: small default sizes, so that any documented command finishes in seconds as a smoke
+#: test (the README's commands in CI). Only defaults change: an option given on the command line wins.
+#: Keys: command path, then the command function's parameter names.
+SMALL_DEFAULTS: dict[str, dict] = {
+    "demo": {"episodes": 6},
+    "grinding": {
+        "simulate": {"episodes": 4},
+        "windows": {"n_windows": 500},
+        "select": {"n_estimators": 10},
+        "train": {"iterations": 20, "n_windows": 500},
+        "reproduce": {"episodes": 6, "n_windows": 500, "iterations": 10, "minirocket_train": 200, "config": "varied"},
+        "stream": {"seconds": 3.0},
+        "evaluate-online": {"episodes": 1, "timeline_s": 3.0},
+    },
+    "intent": {"sweep": {"seeds": 2}},
+}
+
+
+def small_mode() -> bool:
+    """True when ``$PHRI_SMALL`` asks for small default sizes (1, true, yes, on)."""
+    import os
+
+    return os.environ.get(SMALL_ENV, "").strip().lower() in ("1", "true", "yes", "on")
+
+
 @app.callback()
-def _root(threads: int | None = typer.Option(
+def _root(ctx: typer.Context, threads: int | None = typer.Option(
         None, "--threads", envvar="PHRI_THREADS", min=1,
         help="Threads for torch/numba/BLAS in this process (default: the physical core count; "
              "pool workers always use one each).")) -> None:
-    """phri: physical human-robot interaction toolkit."""
+    """phri: physical human-robot interaction toolkit.
+
+    Set PHRI_SMALL=1 for small default sizes (a quick smoke run of any command).
+    """
     from phri._threads import configure_threads
 
     configure_threads(threads)
+    if small_mode():
+        ctx.default_map = {**SMALL_DEFAULTS, **(ctx.default_map or {})}
 
 
 app.add_typer(grinding_app, name="grinding")
