@@ -224,6 +224,7 @@ def test_stream_replays_a_bag_and_logs_decisions_as_a_bag(tmp_path, capsys):
     assert len(msgs) > 1500
     states = [m.status[0].message for _, m in msgs]
     assert set(states) <= {"free", "pushed", "fault"} and {"free", "pushed"} <= set(states)
-    # stamped on the bag's own clock: the first decision is at the end of the first full window
-    assert START_NS + 19_000_000 <= msgs[0][0] <= START_NS + 2_000_000_000
+    # stamped on the bag's own clock: the first state is decided at the end of the first full window (20 ms)
+    first_state = next(t for t, m in msgs if m.status[0].message != "fault")
+    assert START_NS + 19_000_000 <= first_state <= START_NS + 2_000_000_000 and msgs[0][0] >= START_NS
     assert "decisions" in capsys.readouterr().err

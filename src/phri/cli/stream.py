@@ -126,12 +126,13 @@ def _wrench_range(text: str | None) -> tuple[float, ...] | None:
 def stream_cmd(
     model: Path = typer.Option(..., "--model", "-m", help="State model file (StateModel.save / phri grinding train)."),
     source: str = typer.Option(..., "--source", "-s", help="netft://HOST[:PORT] (an ATI Net F/T or phri netft-sim) "
-                               "or replay:FILE (.h5/.csv recording)."),
+                               "or replay:FILE (.h5/.csv recording) or bag:FILE?topic=/wrench (a ROS bag)."),
     realtime: bool = typer.Option(True, "--realtime/--fast", help="Replay at the recording's pace, or as fast as possible "
                                   "(staleness is then judged on the sample clock only)."),
     seconds: float | None = typer.Option(None, help="Stop after this many seconds (default: until the source ends)."),
     log: Path | None = typer.Option(None, "--log", help="Write the decisions and the raw stream to this HDF5 file "
-                                    "as they come (flushed every 0.5 s; Ctrl-C keeps it)."),
+                                    "as they come (flushed every 0.5 s; Ctrl-C keeps it); .bag / .mcap: the "
+                                    "decisions as a ROS diagnostic_msgs topic, written at the end."),
     overwrite: bool = typer.Option(False, help="Replace an existing --log file."),
     hop_ms: float | None = typer.Option(None, help="Time between decisions, ms, rounded to whole samples "
                                         "(default 1 ms, at least one sample)."),
@@ -171,6 +172,7 @@ def stream_cmd(
     _positive("--stale-after-ms", stale_after_ms, "a positive time in ms")
     _positive("--recovery-ms", recovery_ms, "a positive time in ms")
     ranges = _wrench_range(wrench_range)
+    ros_log = log is not None and log.suffix.lower() in (".bag", ".mcap")
     if log is not None:
         check_target(log, overwrite=overwrite, field="--log")  # before any work
     if not model.exists():
@@ -221,7 +223,8 @@ def stream_cmd(
                 "fault_config": {k: getattr(fc, k) for k in ("stale_after_s", "wrench_range", "recovery_samples",
                                                              "latch_stop", "host_stale")}}
         writer = (StreamLog(log, channels=clf.channels_, label_names=clf.label_names_, n_classes=len(clf.classes_),
-                            metadata=meta, overwrite=overwrite) if log is not None else contextlib.nullcontext())
+                            metadata=meta, overwrite=overwrite) if log is not None and not ros_log
+                  else contextlib.nullcontext())
         view = _View(clf, source, realtime)
         with writer as stream_log, sigint_stops() as interrupted, \
                 Live(view.table(_EmptyRun()), console=console, auto_refresh=False, transient=False) as live:
@@ -233,6 +236,11 @@ def stream_cmd(
                 stream_log.close(summary)
     finally:
         src.close()
+    if ros_log:  # stamped on the source's clock (a bag's own stamps: phri.io.rosbag)
+        from phri.io.rosbag import write_decisions_bag
+
+        write_decisions_bag(run.decisions, log, label_names=clf.label_names_, overwrite=overwrite,
+                            start_ns=getattr(getattr(src, "recording", None), "metadata", {}).get("start_time_ns", 0))
     Console().print(_summary_table(summary, f"stream summary ({source})"))  # the result: stdout
     if log is not None:
         console.print(f"log: {log} ({run.n_samples} samples, {len(run.decisions)} decisions)")
