@@ -53,6 +53,8 @@ def import_cmd(
 
     if out.exists() and not overwrite:
         raise PhriInputError("--out", str(out), "a path that does not exist yet (or --overwrite)")
+    if not bag.exists():  # before the progress line: one line of error
+        raise PhriInputError("BAG", str(bag), "an existing ROS 1 .bag file, ROS 2 bag folder or .mcap file")
     with warnings_as_notes(), progress_bar(f"reading {topic} of {bag.name}", 0) as advance:
         rec = read_wrench_bag(bag, topic, time=time, episode_gap_s=episode_gap_s, progress=advance)
     write_recording(rec, out, overwrite=overwrite)
