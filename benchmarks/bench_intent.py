@@ -1,9 +1,11 @@
-"""Benchmarks of the intention scenario: one RBF prediction, and the simulated 1 kHz loop's real-time factor.
+"""Benchmarks of the intention scenario: one estimator step (Kalman filter beside the RBF network), and the
+simulated 1 kHz loop's real-time factor.
 
 Run: ``python benchmarks/bench_intent.py`` (one core: numba is single-threaded here; BLAS pinned to 1 thread).
-Targets: one prediction <= 10 us; closed loop >= 500x real time. Each figure is printed with a peer
-measured in the same run: sklearn-style batch ``predict`` of one sample and a naive numpy evaluation
-for the prediction; the same loop run by the Python interpreter (``py_func``) for the closed loop.
+Targets: one Kalman step <= 5 us, one RBF prediction <= 10 us; closed loop >= 1,000x real time. Each figure
+is printed with a peer measured in the same run: the RBF network's step beside the filter's, sklearn-style
+batch ``predict`` of one sample and a naive numpy evaluation for the prediction; the same loop run by the
+Python interpreter (``py_func``) for the closed loop.
 """
 
 from __future__ import annotations
@@ -20,9 +22,11 @@ import timeit  # noqa: E402
 import numpy as np  # noqa: E402
 
 from phri.intent.admittance import admittance_args  # noqa: E402
-from phri.intent.closed_loop import network_args, run_episode, simulate_kernel  # noqa: E402
+from phri.intent.closed_loop import KALMAN, network_args, run_episode, scenario_args, simulate_kernel  # noqa: E402
 from phri.intent.config import IntentConfig  # noqa: E402
 from phri.intent.experiment import collect_round, train_network  # noqa: E402
+from phri.intent.guard import guard_args  # noqa: E402
+from phri.intent.kalman import IntentionKalmanFilter, kalman_args, kalman_step  # noqa: E402
 from phri.intent.motions import random_smooth  # noqa: E402
 from phri.intent.rbf_network import rbf_predict_one  # noqa: E402
 from phri.intent.robot import plant_args  # noqa: E402
@@ -55,16 +59,27 @@ def main() -> None:
     print(f"  predict_one (Python method + kernel)   : {t_one:8.2f} us/prediction   (target <= 10 us)")
     print(f"  sklearn-style predict(X[:1])           : {t_batch:8.2f} us   ratio {t_batch / t_one:6.1f}x slower than predict_one")
     print(f"  naive numpy evaluation                 : {t_naive:8.2f} us   ratio {t_naive / t_one:6.1f}x slower than predict_one")
+    kf = IntentionKalmanFilter()
+    kf.update(1.0, 0.0, 0.0)
+    s_, P_ = np.zeros(3), np.diag([1e-4, 1e-2, 1.0])
+    ka = tuple(kalman_args(cfg.kalman))
+    kalman_step(s_, P_, 1.0, 0.0, 0.0, 0.0, 1e-3, *ka)            # compile
+    t_kstep = per_call_us(lambda: kalman_step(s_, P_, 1.0, 0.0, 0.0, 0.0, 1e-3, *ka), 20000)
+    t_kupd = per_call_us(lambda: kf.update(1.0, 0.0, 0.1), 20000)
+    print("Kalman filter on the limb model (3 states, 1 measurement)")
+    print(f"  compiled kernel (as in the 1 kHz loop) : {t_kstep:8.2f} us/step   ratio {t_kernel / t_kstep:5.1f}x faster than the RBF kernel")
+    print(f"  update(f, x, x') (Python method)       : {t_kupd:8.2f} us/step   (target <= 5 us)   "
+          f"ratio {t_one / t_kupd:5.1f}x faster than RBF predict_one")
 
     sim_s = 60.0
     motion = random_smooth(sim_s, np.random.default_rng(1), rms_speed_m_per_s=0.2, peak_speed_m_per_s=0.4)
-    for name, nw in (("adaptive impedance", None), ("RBF network", net)):
-        run_episode(cfg, motion, np.random.default_rng(0), nw)        # warm (compiled, cached)
+    for name, nw, mode in (("adaptive impedance", None, None), ("RBF network", net, None), ("Kalman filter", None, KALMAN)):
+        run_episode(cfg, motion, np.random.default_rng(0), nw, mode=mode)        # warm (compiled, cached)
         t0 = time.perf_counter()
-        run_episode(cfg, motion, np.random.default_rng(0), nw)
+        run_episode(cfg, motion, np.random.default_rng(0), nw, mode=mode)
         wall = time.perf_counter() - t0
         print(f"closed loop, {name:18s}: {sim_s:.0f} s simulated in {wall * 1e3:7.1f} ms -> "
-              f"{sim_s / wall:8.0f}x real time (target >= 500x; includes drawing the person's impedance)")
+              f"{sim_s / wall:8.0f}x real time (target >= 1,000x; includes drawing the person's impedance)")
     # the interpreter peer: the same kernel body run by Python, on 2 s
     n = 2000
     s = cfg.slide
@@ -73,7 +88,8 @@ def main() -> None:
     adm = admittance_args(cfg.admittance)
     ones = np.ones(n)
     kw = (1, 1e-3, motion.x_m[:n].copy(), motion.v_m_per_s[:n].copy(), motion.a_m_per_s2[:n].copy(), 2 * ones, 20 * ones,
-          500 * ones, 0 * ones, 0 * ones, plant, loop, adm, 0.003, 1.0, 0.0, *network_args(net))
+          500 * ones, 0 * ones, 0 * ones, plant, loop, adm, 0.003, 1.0, 0.0, scenario_args(cfg.scenario, n, 1e-3),
+          kalman_args(cfg.kalman), guard_args(cfg.guard), *network_args(net))
     t0 = time.perf_counter()
     simulate_kernel(*kw)
     t_c = time.perf_counter() - t0
@@ -82,6 +98,20 @@ def main() -> None:
     t_py = time.perf_counter() - t0
     print(f"kernel only, RBF network, 2 s: compiled {n / 1000 / t_c:8.0f}x real time; Python interpreter "
           f"{n / 1000 / t_py:6.1f}x; ratio {t_py / t_c:6.0f}x")
+    # the filter inside the loop: the same kernel in each mode, 60 s, person drawn beforehand
+    n = motion.n_steps
+    ones = np.ones(n)
+    walls = {}
+    for name, mode in (("adaptive impedance", 0), ("Kalman filter", KALMAN), ("RBF network", 1)):
+        kw = (mode, 1e-3, motion.x_m, motion.v_m_per_s, motion.a_m_per_s2, 2 * ones, 20 * ones, 500 * ones, 0 * ones,
+              0 * ones, plant, loop, adm, 0.003, 1.0, 0.0, scenario_args(cfg.scenario, n, 1e-3), kalman_args(cfg.kalman),
+              guard_args(cfg.guard), *network_args(net))
+        simulate_kernel(*kw)
+        walls[name] = min(timeit.repeat(lambda: simulate_kernel(*kw), number=1, repeat=3))
+        print(f"kernel only, {name:18s}, 60 s: {sim_s / walls[name]:8.0f}x real time, {walls[name] / n * 1e6:6.3f} us per tick")
+    extra = (walls["Kalman filter"] - walls["adaptive impedance"]) / n * 1e6
+    extra_rbf = (walls["RBF network"] - walls["adaptive impedance"]) / n * 1e6
+    print(f"in-loop cost beyond adaptive impedance: Kalman filter + guard {extra:6.3f} us/tick, RBF network {extra_rbf:6.3f} us/tick")
 
 
 if __name__ == "__main__":
