@@ -237,7 +237,7 @@ def test_netft_read_log_survives_ctrl_c(files, tmp_path):
 
     log = tmp_path / "read.h5"
     with NetFTSimulator(files["rec"], loop=True) as sim:
-        proc = _phri("netft-read", "netft://%s:%d" % sim.address, "--seconds", "120", "--log", str(log))
+        proc = _phri("netft-read", f"netft://{sim.address[0]}:{sim.address[1]}", "--seconds", "120", "--log", str(log))
         try:
             _wait_for_rows(log, "samples", n=3000)
             proc.send_signal(signal.SIGINT)
