@@ -89,8 +89,9 @@ def _open(path: str | os.PathLike) -> Iterator[Any]:
     try:
         reader = rb.highlevel.AnyReader([p], default_typestore=store)
         reader.open()
-    except (rb.highlevel.AnyReaderError, rb.rosbag1.ReaderError, rb.rosbag2.ReaderError) as exc:
-        raise PhriInputError("BAG", str(p), f"a readable ROS bag ({exc})") from None
+    except (rb.highlevel.AnyReaderError, rb.rosbag1.ReaderError, rb.rosbag2.ReaderError,
+            UnicodeDecodeError, ValueError, OSError) as exc:   # not a bag at all (a pickle, text): one clear error
+        raise PhriInputError("BAG", str(p), f"a readable ROS bag ({type(exc).__name__}: {exc})"[:300]) from None
     try:
         yield reader
     finally:
