@@ -68,8 +68,20 @@ def prepare_length(windows: WindowSet, path: str | os.PathLike, *, n_frames: Seq
 
 def load_length(path: str | os.PathLike, keys: Sequence[str] | None = None
                 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """The arrays (all, or only ``keys``) and the info dict written by :func:`prepare_length`."""
-    with np.load(path, allow_pickle=False) as data:
-        arrays = {k: data[k] for k in data.files if k != "info" and (keys is None or k in keys)}
-        info = json.loads(str(data["info"]))
+    """The arrays (all, or only ``keys``) and the info dict written by :func:`prepare_length`.
+
+    Never unpickles: a file that is not such a cache (a pickle, a truncated or foreign file) is a
+    :class:`~phri.errors.PhriInputError` naming it.
+    """
+    import zipfile
+
+    from phri.errors import PhriInputError
+
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files if k != "info" and (keys is None or k in keys)}
+            info = json.loads(str(data["info"]))
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+        raise PhriInputError("cache", str(path), f"a feature cache .npz written by phri (delete it to recompute; "
+                             f"{type(exc).__name__})") from None
     return arrays, info
