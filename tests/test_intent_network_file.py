@@ -28,7 +28,8 @@ class _Marker:
 
 @pytest.fixture(scope="module")
 def networks():
-    return {"auto-gd-1d": RBFNetworkRegressor(max_centers=8, max_iter=500, random_state=0).fit(X, Y[:, 0]),
+    return {"auto-gd-1d": RBFNetworkRegressor(max_centers=8, max_iter=500, clip_inputs=True, linear_tail=False,
+                                              random_state=0).fit(X, Y[:, 0]),
             "fixed-lstsq-2d": RBFNetworkRegressor(n_centers=12, solver="lstsq", clip_inputs=False,
                                                   random_state=1).fit(X, Y)}
 

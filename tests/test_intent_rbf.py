@@ -50,9 +50,10 @@ def test_gradient_descent_reaches_closed_form(n_outputs):
     ls = RBFNetworkRegressor(solver="lstsq", **kw).fit(X, y)
     np.testing.assert_allclose(gd.centers_, ls.centers_)
     np.testing.assert_allclose(gd.coef_, ls.coef_, rtol=1e-4, atol=1e-5)
-    assert gd.loss_curve_[-1] < 0.1 * gd.loss_curve_[0]
-    Phi = ls._design((X - ls.mean_) / ls.scale_)
-    J_ls = 0.5 * np.sum((Phi @ ls.coef_ + ls.intercept_ - y.reshape(len(y), -1)) ** 2) + 0.5e-3 * np.sum(ls.coef_**2)
+    assert gd.loss_curve_[-1] < 0.5 * gd.loss_curve_[0]
+    Z = (X - ls.mean_) / ls.scale_
+    Phi = ls._design(Z)                                                   # the Gaussians fit what the linear tail leaves
+    J_ls = 0.5 * np.sum((Phi @ ls.coef_ + ls.intercept_ + Z @ ls.tail_ - y.reshape(len(y), -1)) ** 2) + 0.5e-3 * np.sum(ls.coef_**2)
     assert gd.loss_curve_[-1] == pytest.approx(J_ls, rel=1e-6)           # Eq. 10 at its minimum
 
 
@@ -60,14 +61,27 @@ def test_predict_one_matches_batch_and_clamps_outside_data():
     rng = np.random.default_rng(2)
     X = rng.uniform(-1, 1, (200, 3))
     y = X @ [1.0, -2.0, 0.5]
-    net = RBFNetworkRegressor(n_centers=15, solver="lstsq", random_state=0).fit(X, y)
+    net = RBFNetworkRegressor(n_centers=15, solver="lstsq", clip_inputs=True, linear_tail=False, random_state=0).fit(X, y)
     for x in X[:5]:
         assert net.predict_one(x) == pytest.approx(net.predict(x[None])[0], abs=1e-10)
     far = np.array([50.0, 0.0, 0.0])
     edge = np.array([X[:, 0].max(), 0.0, 0.0])
     assert net.predict_one(far) == pytest.approx(net.predict_one(edge), abs=1e-10)
-    free = RBFNetworkRegressor(n_centers=15, solver="lstsq", clip_inputs=False, random_state=0).fit(X, y)
+    free = RBFNetworkRegressor(n_centers=15, solver="lstsq", linear_tail=False, random_state=0).fit(X, y)
     assert free.predict_one(far) == pytest.approx(free.intercept_[0], abs=1e-6)   # every Gaussian vanished
+
+
+@pytest.mark.parametrize("far", [[5.0, 0.0, 0.0], [0.0, -8.0, 3.0]])
+def test_linear_tail_extrapolates_instead_of_freezing(far):
+    rng = np.random.default_rng(2)
+    X = rng.uniform(-1, 1, (300, 3))
+    y = X @ [1.0, -2.0, 0.5] + 0.3 * np.sin(3 * X[:, 0])
+    net = RBFNetworkRegressor(n_centers=15, solver="lstsq", random_state=0).fit(X, y)     # the default: a tail, no clamp
+    far = np.asarray(far)
+    assert net.predict_one(far) == pytest.approx(net.predict(far[None])[0], abs=1e-10)
+    step = net.predict_one(2 * far) - net.predict_one(far)                            # keeps growing with the input
+    assert step == pytest.approx(far @ [1.0, -2.0, 0.5], rel=0.5)
+    assert net.score(X, y) > 0.99
 
 
 def test_standardisation_makes_fit_unit_invariant():

@@ -135,13 +135,13 @@ class RBFNetworkRegressor(RegressorMixin, BaseEstimator):
     solver : {"gd", "lstsq"}, default="gd"
     alpha : float, default=1e-8  (ridge on W, keeps Phi^T Phi invertible)
     max_iter : int, default=20000; tol : float, default=1e-10 (relative change of J)
-    clip_inputs : bool, default=True
-        Clamp each standardised input to its training range before the Gaussians. Outside the data
+    clip_inputs : bool, default=False
+        Clamp each standardised input to its training range before the Gaussians (the former default). Outside the data
         every Gaussian vanishes and the output falls to the bias; in the closed loop that stops the
         robot while the person pushes ever harder (a lock-up the simulation shows). Clamping holds the
         output at its value on the edge of the data instead - which freezes it there (a lock-up too, where
         the force leaves the training range); ``linear_tail`` is the alternative that does not.
-    linear_tail : bool, default=False
+    linear_tail : bool, default=True
         Fit a linear map of the standardised inputs first (ridge least squares) and the Gaussians on its
         residual. Outside the data the Gaussians vanish and the linear part extrapolates: no freeze.
     random_state : int or None
@@ -161,7 +161,7 @@ class RBFNetworkRegressor(RegressorMixin, BaseEstimator):
     """
 
     def __init__(self, *, n_centers="auto", max_centers=30, sigma_rule="dmax", solver="gd", alpha=1e-8,
-                 max_iter=20000, tol=1e-10, clip_inputs=True, linear_tail=False, random_state=None):
+                 max_iter=20000, tol=1e-10, clip_inputs=False, linear_tail=True, random_state=None):
         self.n_centers = n_centers
         self.max_centers = max_centers
         self.sigma_rule = sigma_rule

@@ -44,7 +44,8 @@ ALTERNATIVES: dict[str, Callable[[IntentConfig], IntentConfig]] = {
     "sigma: mean nearest-centre distance": lambda c: _net(c, sigma_rule="nearest"),
     "weights: closed-form least squares": lambda c: _net(c, solver="lstsq"),
     "force low-pass 30 Hz": lambda c: dc.replace(c, sensor=dc.replace(c.sensor, force_cutoff_hz=30.0)),
-    "inputs not clamped to the training range": lambda c: _net(c, clip_inputs=False),
+    "inputs clamped to the training range, no linear tail (the former default)": lambda c: _net(c, clip_inputs=True, linear_tail=False),
+    "no linear tail, no clamp (Eq. 8 as printed)": lambda c: _net(c, linear_tail=False),
     "network command's acceleration fed forward": lambda c: _net(c, acceleration_feedforward=True),
     "no integral term (eta = 0)": lambda c: dc.replace(c, admittance=dc.replace(c.admittance, update_rate=0.0)),
 }
