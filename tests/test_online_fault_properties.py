@@ -1,5 +1,10 @@
 """Fail-safe property of the online classifier: over random corruptions of a real force stream, no decision
-whose window holds a corrupted sample (or spans lost samples) is a state; a clean window after the last one recovers."""
+whose window holds a corrupted sample (or spans lost samples) is a state; a clean window after the last one recovers.
+
+The stream comes with sequence numbers (a sensor's) or without (the API given samples and times only: gaps are
+then seen in the times, at the model's nominal period); the fault range is the simulated sensor's own (580 N in z),
+so a spike a 1,980 N default range would let through is a fault; and a model whose output turns non-finite on
+some windows gives faults there, never a state."""
 
 from __future__ import annotations
 
@@ -10,12 +15,12 @@ from hypothesis import strategies as st
 
 from phri.grinding import simulate, window_dataset
 from phri.models import StateModel
-from phri.online import FAULT_STATE, FaultConfig, OnlineClassifier
-from phri.sensors import SampleBlock
+from phri.online import FAULT_STATE, FaultConfig, OnlineClassifier, fault_config_for
+from phri.sensors import RecordingReplay, SampleBlock
 
 N = 420
-KINDS = ("nan", "inf", "saturate", "status", "duplicate", "swap", "drop", "time_jump")
-CFG = FaultConfig(stale_after_s=0.01, recovery_samples=35)
+KINDS = ("nan", "inf", "saturate", "spike", "status", "duplicate", "swap", "drop", "time_jump", "small_jump")
+SPIKE_N = 1500.0  # beyond the simulated sensor's 580 N in z, within the old default 1,980 N
 
 
 @pytest.fixture(scope="module")
@@ -23,10 +28,12 @@ def setup():
     rec = simulate(n_episodes=3, seed=1)
     model = StateModel(model_params={"n_iterations": 20, "hidden_size": 8, "dense_size": 8}).fit_windows(
         window_dataset(rec, 5, n_windows=300))
-    return rec, OnlineClassifier(model, fault_config=CFG)
+    cfg = fault_config_for(RecordingReplay(rec), FaultConfig(stale_after_s=0.01, recovery_samples=35))
+    assert cfg.wrench_range[2] == 580.0 < SPIKE_N
+    return rec, OnlineClassifier(model, fault_config=cfg)
 
 
-def corrupt(rec, start, events):
+def corrupt(rec, start, events, cfg, with_sequence=True):
     """The received stream (time, wrench, sequence, status) and which received samples are corrupted."""
     t = rec.time_s[start:start + N].copy()
     w = rec.samples[start:start + N].copy()
@@ -40,7 +47,9 @@ def corrupt(rec, start, events):
         elif kind == "inf":
             w[i, axis] = -np.inf
         elif kind == "saturate":
-            w[i, axis] = 1.5 * CFG.wrench_range[axis]
+            w[i, axis] = 1.5 * cfg.wrench_range[axis]
+        elif kind == "spike":
+            w[i, 2] = SPIKE_N * (1 if axis else -1)
         elif kind == "status":
             status[i] = 1 << axis
         elif kind == "duplicate":  # the sample before, again, instead of sample i: i + 1 then follows a gap
@@ -57,23 +66,38 @@ def corrupt(rec, start, events):
             continue
         elif kind == "time_jump":
             t[i:] += 0.02
+        elif kind == "small_jump":  # below the stale limit: without sequence numbers only the nominal period tells
+            t[i:] += (axis + 1) / rec.sample_rate_hz
+            if with_sequence:
+                continue  # the sensor's sequence numbers say nothing was lost: no fault (a clock jump)
         bad[i] = True
     return t[keep], w[keep], seq[keep], status[keep], bad[keep]
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(events=st.lists(st.tuples(st.sampled_from(KINDS), st.integers(0, (N - 4) // 4).map(lambda k: 4 * k + 2),
-                                 st.integers(0, 2)), max_size=5, unique_by=lambda e: e[1]),
-       sizes=st.lists(st.integers(1, 15), min_size=1, max_size=8), start=st.integers(0, 50_000))
-def test_no_corrupted_window_gives_a_state(setup, events, sizes, start):
-    rec, clf = setup
-    clf.reset()
-    t, w, seq, status, bad = corrupt(rec, start, events)
+def stream_decisions(clf, t, w, seq, status, sizes, with_sequence):
     decisions, a, k = [], 0, 0
     while a < t.size:
         b = min(a + sizes[k % len(sizes)], t.size)
-        decisions += clf.update(SampleBlock(t[a:b], w[a:b], seq[a:b], status[a:b], receive_time_s=float(t[b - 1])))
+        if with_sequence:
+            decisions += clf.update(SampleBlock(t[a:b], w[a:b], seq[a:b], status[a:b], receive_time_s=float(t[b - 1])))
+        else:
+            decisions += clf.update(w[a:b], time_s=t[a:b], status=status[a:b], receive_time_s=float(t[b - 1]))
         a, k = b, k + 1
+    return decisions
+
+
+events_st = st.lists(st.tuples(st.sampled_from(KINDS), st.integers(0, (N - 4) // 4).map(lambda k: 4 * k + 2),
+                               st.integers(0, 2)), max_size=5, unique_by=lambda e: e[1])
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(events=events_st, sizes=st.lists(st.integers(1, 15), min_size=1, max_size=8), start=st.integers(0, 50_000),
+       with_sequence=st.booleans())
+def test_no_corrupted_window_gives_a_state(setup, events, sizes, start, with_sequence):
+    rec, clf = setup
+    clf.reset()
+    t, w, seq, status, bad = corrupt(rec, start, events, clf.fault_config, with_sequence)
+    decisions = stream_decisions(clf, t, w, seq, status, sizes, with_sequence)
     T = clf.n_timesteps
     for d in decisions:
         window_bad = d.index < T - 1 or bad[max(0, d.index - T + 1):d.index + 1].any()
@@ -83,5 +107,29 @@ def test_no_corrupted_window_gives_a_state(setup, events, sizes, start):
             assert d.state in clf.label_names_ and d.probabilities is not None
     # recovery: after a full clean window past the last corruption, decisions are states again
     last_bad = np.flatnonzero(bad).max() if bad.any() else -1
-    after = [d for d in decisions if d.index - last_bad >= max(CFG.recovery_samples, T)]
+    after = [d for d in decisions if d.index - last_bad >= max(clf.fault_config.recovery_samples, T)]
     assert all(not d.fault for d in after)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(marks=st.lists(st.integers(0, N - 1), max_size=4, unique=True), sizes=st.lists(st.integers(1, 15), min_size=1,
+       max_size=8), start=st.integers(0, 50_000))
+def test_a_window_the_model_cannot_score_is_a_fault(setup, marks, sizes, start):
+    """The model's output is NaN on windows holding a marked (finite, in-range) sample: those decisions are faults."""
+    rec, clf = setup
+    clf.reset()
+    t, w = rec.time_s[start:start + N], rec.samples[start:start + N].copy()
+    marker = np.float32(123.25)  # finite and inside every range: only the model can object to it
+    w[marks, 0] = marker
+    proba = clf.path_.proba
+    clf.path_.proba = lambda: np.full(len(clf.classes_), np.nan) if (clf.path_.window() == marker).any() else proba()
+    try:
+        decisions = stream_decisions(clf, t, w, None, np.zeros(N, np.uint32), sizes, with_sequence=False)
+    finally:
+        del clf.path_.proba
+    T = clf.n_timesteps
+    for d in decisions:
+        if any(d.index - T < m <= d.index for m in marks) and d.index >= T - 1:
+            assert d.fault and d.stop and d.probabilities is None
+        if not d.fault:
+            assert np.isfinite(d.probabilities).all()
