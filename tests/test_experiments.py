@@ -310,3 +310,26 @@ def test_the_recommended_context_model_is_trained_at_the_training_windows_instan
     assert context["n_train"] == np.count_nonzero(full[arrays["train_episode"]]) <= lstm["n_train"]
     assert context["n_test"] == np.count_nonzero(full[arrays["test_episode"]]) <= lstm["n_test"]
     assert 0 <= context["accuracy"] <= 1 and sum(map(sum, context["confusion"])) == context["n_test"]
+
+
+def test_streamed_cells_score_every_decision_of_the_held_out_passes(tmp_path):
+    import dataclasses
+
+    from phri.experiments.scenarios import side_by_side_markdown
+
+    cfg = ReproduceConfig(table=5, lengths_ms=(5,), protocols=("paper", "episode"), n_episodes=3, n_windows=300,
+                          n_iterations=3, hidden_size=8, selection="paper", models=("lstm", "raw-lstm"),
+                          online_models=("lstm",))
+    results = run_table(cfg, cache_dir=tmp_path / "cache", n_workers=1)
+    streamed = [c for c in results["cells"] if "online" in c]
+    assert [(c["model"], c["protocol"]) for c in streamed] == [("lstm", "episode")]   # held-out passes exist there only
+    online = streamed[0]["online"]
+    arrays, _ = load_length(next((tmp_path / "cache").glob("length_5ms_*.npz")))
+    assert online["n_passes"] == np.unique(arrays["episode"][arrays["test_episode"]]).size >= 1
+    assert 0 <= online["per_decision_accuracy"] <= 1 and online["joins"] >= online["joins_missed"] >= 0
+    assert online["path"].endswith("numba") or online["path"].endswith("numpy")
+    # the streamed cell trained the same network as an unstreamed one: same accuracy on the test windows
+    plain = run_table(dataclasses.replace(cfg, online_models=()), cache_dir=tmp_path / "cache", n_workers=1)
+    assert [c["accuracy"] for c in plain["cells"]] == [c["accuracy"] for c in results["cells"]]
+    md = side_by_side_markdown({"varied": results})
+    assert "per decision %" in md and "| varied | 5 | lstm |" in md

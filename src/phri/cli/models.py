@@ -47,6 +47,9 @@ def reproduce_cmd(
     minirocket_train: int = typer.Option(4000, "--minirocket-train",
                                          help="MiniRocket: training windows drawn (0: all; its ridge CV is O(n p^2))."),
     prefixes: str | None = typer.Option(None, "--prefixes", help="Tables 3-4: k of features 1..k (default 2..13)."),
+    online_models: str | None = typer.Option(None, "--online-models", help="Table 5, episode protocol: models also "
+                                             "streamed over the held-out passes, every 1 ms decision scored "
+                                             "(default: lstm and the recommended model; 'none')."),
     n_workers: int = typer.Option(2, "--n-workers", help="Local worker processes (the machine is shared: 2)."),
     ray: str | None = typer.Option(None, "--ray", help="Run on Ray: auto (a running cluster), ADDRESS, or local."),
     config: str | None = typer.Option(None, "--config", help="Simulator scenarios, comma-separated (varied, "
@@ -75,6 +78,8 @@ def reproduce_cmd(
         kwargs["models"] = ms
     if (ks := _csv(prefixes, int, "--prefixes")) is not None:
         kwargs["prefixes"] = ks
+    if online_models is not None:
+        kwargs["online_models"] = () if online_models == "none" else _csv(online_models, str, "--online-models")
     if batch_size < 0:
         raise PhriInputError("--batch-size", batch_size, "a positive whole number, or 0 for full batch")
     if n_workers < 1:

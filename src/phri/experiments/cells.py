@@ -114,7 +114,7 @@ def _train_at_instants(cell: dict[str, Any]) -> dict[str, Any]:
     n_train = len(getattr(model, "training_instants_", np.flatnonzero(labels[T - 1:] >= 0)))
     return _result(cell, confusion_matrix(arrays["y"][test], predicted, len(info["label_names"])), n_train=n_train,
                    fit_s=fit_s, predict_s=predict_s, n_inputs=None, context_samples=T,
-                   n_iterations_run=int(getattr(model.classifier_, "n_iter_", 0) or 0))
+                   n_iterations_run=int(getattr(model.classifier_, "n_iter_", 0) or 0)), model
 
 
 def _train_with_workflow(cell: dict[str, Any]) -> dict[str, Any]:
@@ -128,23 +128,35 @@ def _train_with_workflow(cell: dict[str, Any]) -> dict[str, Any]:
     fit_s = time.perf_counter() - t0                   # windows, the kind's features, training and the test scores
     return _result(cell, np.asarray(trained.test_scores["confusion"]), n_train=int(trained.train.size), fit_s=fit_s,
                    predict_s=None, n_inputs=None,
-                   n_iterations_run=int(getattr(trained.model.classifier_, "n_iter_", 0) or 0))
+                   n_iterations_run=int(getattr(trained.model.classifier_, "n_iter_", 0) or 0)), trained.model
 
 
-def train_cell(cell: dict[str, Any]) -> dict[str, Any]:
-    """Train one model on one length and protocol; accuracy (a fraction), confusion matrix and timings."""
-    if cell.get("fit") == "instants":
-        return _train_at_instants(cell)
-    if cell.get("fit") == "workflow":
-        return _train_with_workflow(cell)
+def _state_model(cell: dict[str, Any], info: dict[str, Any]):
+    """The :class:`~phri.models.StateModel` a cell trains when it is also streamed (the same network, tested)."""
+    from phri.features import PAPER_SELECTION
+    from phri.models import StateModel
+
+    return StateModel(model=cell["model"], features=cell["features"] or list(PAPER_SELECTION),
+                      channels=list(info["channels"]), n_frames=cell.get("n_frames", 1), window_ms=info["window_ms"],
+                      sample_rate_hz=info["sample_rate_hz"], channel_names=tuple(info["channels"]),
+                      model_params=_params(cell), random_state=cell.get("seed", 0))
+
+
+def _train_on_cache(cell: dict[str, Any]) -> tuple[dict[str, Any], Any]:
     X, arrays, info = _inputs(cell)
     y = arrays["y"]
     train, test = arrays[f"train_{cell['protocol']}"], arrays[f"test_{cell['protocol']}"]
     if cell.get("max_train") and train.size > cell["max_train"]:        # a random draw; the test set stays whole
         train = np.sort(np.random.default_rng(cell.get("seed", 0)).choice(train, cell["max_train"], replace=False))
-    estimator = _estimator(cell)
+    if cell.get("online"):              # a whole StateModel on the raw windows, to stream it afterwards
+        X = load_length(cell["cache"], ["raw"])[0]["raw"]
+        estimator = _state_model(cell, info)
+        fit = lambda: estimator.fit(X[train], y[train], label_names=info["label_names"])  # noqa: E731
+    else:
+        estimator = _estimator(cell)
+        fit = lambda: estimator.fit(X[train], y[train])  # noqa: E731
     t0 = time.perf_counter()
-    estimator.fit(X[train], y[train])
+    fit()
     fit_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     predicted = np.asarray(estimator.predict(X[test]))
@@ -152,10 +164,55 @@ def train_cell(cell: dict[str, Any]) -> dict[str, Any]:
     n_classes = len(info["label_names"]) or int(y.max()) + 1
     out = _result(cell, confusion_matrix(y[test], predicted, n_classes), n_train=int(train.size),
                   n_inputs=list(X.shape[1:]), fit_s=fit_s, predict_s=predict_s,
-                  n_iterations_run=int(getattr(estimator, "n_iter_", 0) or 0))
-    training = getattr(estimator, "training_", None)
+                  n_iterations_run=int(getattr(getattr(estimator, "classifier_", estimator), "n_iter_", 0) or 0))
+    training = getattr(getattr(estimator, "classifier_", estimator), "training_", None)
     if training is not None:    # the optimiser loop alone (fit_s also holds standardisation and set-up)
         out["train_loop_s"] = float(training.duration_s)
+    return out, estimator
+
+
+#: The continuous scores a streamed cell reports (:func:`phri.online.scoring.continuous_scores`).
+ONLINE_KEYS = ("per_decision_accuracy", "accuracy_away_from_transitions", "human_reaction_ms_p50",
+               "human_reaction_ms_p95", "joins", "joins_missed", "false_collaborative_per_min_near",
+               "false_collaborative_per_min_elsewhere", "decision_latency_us_p99", "per_class_recall")
+
+
+def _online(cell: dict[str, Any], model) -> dict[str, Any]:
+    """``model`` on the cell's held-out passes, streamed back to back through the online classifier, every
+    1 ms decision scored."""
+    from phri.io import read_recording
+    from phri.online import OnlineClassifier
+    from phri.online.evaluate import stream_recording
+    from phri.online.scoring import continuous_scores
+    from phri.recording import Recording
+
+    arrays, _ = load_length(cell["cache"], ["episode", f"test_{cell['protocol']}"])
+    held_out = np.unique(arrays["episode"][arrays[f"test_{cell['protocol']}"]])
+    rec = read_recording(cell["recording"])
+    stream = Recording.concatenate([rec.episode_recording(int(e)) for e in held_out])
+    t0 = time.perf_counter()
+    clf = OnlineClassifier(model)
+    trace = stream_recording(clf, stream)
+    scores = continuous_scores(trace, stream.labels, stream.sample_rate_hz, episode=stream.episode)
+    return {**{k: scores[k] for k in ONLINE_KEYS}, "n_passes": int(held_out.size), "n_decisions": trace.n_decisions,
+            "path": clf.path_.name, "stream_s": time.perf_counter() - t0}
+
+
+def train_cell(cell: dict[str, Any]) -> dict[str, Any]:
+    """Train one model on one length and protocol; accuracy (a fraction), confusion matrix and timings.
+
+    With ``"online": True`` (and ``"recording"``) the fitted model is then streamed through the
+    online classifier over the cell's held-out passes and ``result["online"]`` holds the
+    continuous scores (:data:`ONLINE_KEYS`).
+    """
+    if cell.get("fit") == "instants":
+        out, model = _train_at_instants(cell)
+    elif cell.get("fit") == "workflow":
+        out, model = _train_with_workflow(cell)
+    else:
+        out, model = _train_on_cache(cell)
+    if cell.get("online"):
+        out["online"] = _online(cell, model)
     return out
 
 

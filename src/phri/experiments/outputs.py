@@ -17,7 +17,7 @@ import numpy as np
 from phri.experiments.report import heatmap, markdown_table, write_json, write_text
 from phri.experiments.tables import paper_table
 
-__all__ = ["write_outputs", "plot_confusion", "confusion_markdown", "figure8_cell"]
+__all__ = ["confusion_markdown", "figure8_cell", "online_markdown", "plot_confusion", "write_outputs"]
 
 _TITLES = {3: "Table 3 (Group 1: time-domain features 1..k)",
            4: "Table 4 (Group 2: features 1..k + contact dynamics)",
@@ -91,6 +91,27 @@ def _timing_markdown(results: dict[str, Any], protocol: str) -> str:
     return "\n".join(lines)
 
 
+def online_markdown(cells: list[dict[str, Any]]) -> str:
+    """The continuous scores of the streamed cells (``cell["online"]``), one row per scenario, length and model."""
+    def pct(v):
+        return "–" if v is None else f"{100 * v:.1f}"
+
+    def num(v):
+        return "–" if v is None else f"{v:.1f}"
+
+    lines = ["| scenario | ms | model | per decision % | ≥ 50 ms from a change % | human contact p50 / p95 ms | "
+             "joins missed | false collaborative / min: near / elsewhere | latency p99 µs |", "|" + "---|" * 9]
+    for c in cells:
+        if (o := c.get("online")) is None:
+            continue
+        lines.append(f"| {c.get('scenario', '')} | {c['length_ms']:g} | {c['model']} | {pct(o['per_decision_accuracy'])} | "
+                     f"{pct(o['accuracy_away_from_transitions'])} | {num(o['human_reaction_ms_p50'])} / "
+                     f"{num(o['human_reaction_ms_p95'])} | {o['joins_missed']} of {o['joins']} | "
+                     f"{num(o['false_collaborative_per_min_near'])} / {num(o['false_collaborative_per_min_elsewhere'])} | "
+                     f"{num(o['decision_latency_us_p99'])} |")
+    return "\n".join(lines)
+
+
 def _selection_markdown(results: dict[str, Any]) -> str:
     from phri.features import PAPER_SELECTION
 
@@ -122,6 +143,9 @@ def write_outputs(results: dict[str, Any], out_dir: str | os.PathLike) -> dict[s
                                                  column_name=column_name)
         if table == 5:
             md += [f"Fit time and prediction time ({protocol}):", "", _timing_markdown(results, protocol), ""]
+    if any("online" in c for c in results["cells"]):
+        md += ["## Every 1 ms decision of the held-out passes, streamed online (episode protocol)", "",
+               online_markdown(results["cells"]), ""]
     if table == 5 and results["selections"]:
         md += ["## feature selection", "", _selection_markdown(results), ""]
     for protocol in results["config"]["protocols"]:

@@ -27,6 +27,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from phri.experiments.outputs import online_markdown
 from phri.experiments.report import markdown_table, write_text
 from phri.experiments.tables import ReproduceConfig, paper_table, run_table
 
@@ -67,6 +68,10 @@ def side_by_side_markdown(by_scenario: dict[str, dict[str, Any]]) -> str:
         lines += [f"## protocol: {protocol}", "",
                   markdown_table(ordered, ref, row_title="ms", column_name=lambda c: f"{name(c[0])} ({c[1]})",
                                  row_name=lambda L: f"{L:g}"), ""]
+    streamed = [c for r in by_scenario.values() for c in r["cells"] if "online" in c]
+    if streamed:
+        lines += ["## Every 1 ms decision of the held-out passes, streamed online (episode protocol)", "",
+                  online_markdown(streamed), ""]
     return "\n".join(lines)
 
 

@@ -51,6 +51,10 @@ SELECTIONS = ("ours", "paper")
 CACHED_INPUTS = ("features", "raw")
 
 
+def _unique(names) -> tuple[str, ...]:
+    return tuple(dict.fromkeys(names))
+
+
 def _needs_recording(kind) -> bool:
     return kind.fit_recording is not None or kind.reads not in CACHED_INPUTS
 
@@ -110,6 +114,8 @@ class ReproduceConfig:
     selection: str = "ours"                           # Table 5: "ours" (select on the training windows) or "paper"
     models: tuple[str, ...] = dataclasses.field(default_factory=_default_models)  # Table 5
     figure8: bool = True                              # add the Table 5 LSTM cell at 5 ms to Tables 3-4 for Figure 8
+    online_models: tuple[str, ...] = dataclasses.field(default_factory=lambda: _unique(("lstm", DEFAULT_MODEL_KIND)))
+    # Table 5, episode protocol: these models are also streamed over the held-out passes, every 1 ms decision scored
 
     def validate(self) -> ReproduceConfig:
         if self.table not in (3, 4, 5):
@@ -129,6 +135,8 @@ class ReproduceConfig:
             raise PhriInputError("selection", self.selection, f"one of {SELECTIONS}")
         if bad := [m for m in self.models if m not in model_kinds()]:
             raise PhriInputError("models", bad, f"registered model kinds, some of {list(model_kinds())}")
+        if bad := [m for m in self.online_models if m not in model_kinds()]:
+            raise PhriInputError("online_models", bad, f"registered model kinds, some of {list(model_kinds())}")
         if bad := [k for k in self.prefixes if not 1 <= k <= len(TIME_DOMAIN_FEATURES)]:
             raise PhriInputError("prefixes", bad, f"k from 1 to {len(TIME_DOMAIN_FEATURES)}")
         samples_per_step(self.raw_step_ms, 1000.0)       # PhriInputError("raw_step_ms", ...) when negative or NaN
@@ -178,6 +186,8 @@ def _cell(cfg: ReproduceConfig, cache: dict, table: int, length: float, protocol
             "model_params": cfg.model_params(model), "seed": cfg.seed, "cache": str(cache[length])}
     if model == "minirocket" and cfg.minirocket_max_train is not None:
         cell["max_train"] = cfg.minirocket_max_train
+    if _streamed(cfg, table, protocol, model):   # also streamed over the held-out passes, every decision scored
+        cell.update(online=True, recording=str(cache["recording"]))
     kind = model_kind(model)
     if kind.fit_recording is not None:        # trained at the windows' end instants, context from the recording
         cell.update(features=None, recording=str(cache["recording"]), fit="instants")
@@ -217,6 +227,10 @@ def _no_progress(description: str, total: int) -> Iterator[Callable[..., None]]:
     yield lambda n=1, total=None: None
 
 
+def _streamed(cfg: ReproduceConfig, table: int, protocol: str, model: str) -> bool:
+    return table == 5 and protocol == "episode" and model in cfg.online_models
+
+
 def _scenario_tag(cfg: ReproduceConfig) -> str:
     """The scenario's name (a file: its stem) and a hash of its whole simulator config."""
     config = dataclasses.asdict(grinding_config(cfg.scenario))
@@ -233,7 +247,8 @@ def _prepare(cfg: ReproduceConfig, cache_dir: Path, progress) -> dict[Any, Path]
     length_tag = f"{tag}_n{cfg.n_windows}_f{cfg.n_frames}_{'-'.join(cfg.channels)}"
     paths: dict[Any, Path] = {L: cache_dir / f"length_{_length_key(L)}ms_{length_tag}.npz" for L in cfg.lengths_ms}
     missing = [L for L, p in paths.items() if not p.exists()]
-    if cfg.table == 5 and any(_needs_recording(model_kind(m)) for m in cfg.models):
+    if cfg.table == 5 and any(_needs_recording(model_kind(m)) or _streamed(cfg, 5, p, m)
+                              for m in cfg.models for p in cfg.protocols):
         paths["recording"] = cache_dir / f"recording_{tag}.h5"
     if not missing and ("recording" not in paths or paths["recording"].exists()):
         return paths
