@@ -148,7 +148,9 @@ def load_config(cls: type[C], path: str | Path) -> C:
             data = json.loads(p.read_text())
         else:
             raise PhriInputError("config", str(p), "a file ending in .toml or .json")
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
-        raise PhriInputError("config", str(p), f"valid {p.suffix[1:].upper()} ({exc})") from exc
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise PhriInputError("config", str(p), f"valid {p.suffix[1:].upper()} text ({type(exc).__name__}: {exc})"[:300]) from None
+    except RecursionError:  # a JSON nested thousands deep
+        raise PhriInputError("config", str(p), f"valid {p.suffix[1:].upper()} of a sensible depth") from None
     return config_from_mapping(cls, data, where=str(p))
 

@@ -177,7 +177,9 @@ def save_model(estimator: Any, path: str | os.PathLike, *, extra: dict[str, Any]
 def _read_payload(p: Path) -> dict[str, Any]:
     """The file's contents, read with torch's weights-only unpickler; phri's own message when refused."""
     try:
-        payload = torch.load(p, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():   # torch's notes on a foreign file's pickle protocol: phri gives its own error
+            warnings.simplefilter("ignore")
+            payload = torch.load(p, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError:
         # torch's message here advises weights_only=False: never that advice, the file may run code when unpickled
         raise PhriInputError("model file", str(p), f"{_EXPECTED}; this file holds objects other than plain data, "
