@@ -248,3 +248,31 @@ def test_netft_read_log_survives_ctrl_c(files, tmp_path):
     rec = read_recording(log)
     assert rec.n_samples >= 3000 and rec.channels[-1] == "status"
     assert "n_lost_packets" in rec.metadata and rec.metadata["sensor"].startswith("ATI")
+
+
+def test_cli_stream_exits_1_when_the_sensor_goes_silent(files, tmp_path, capsys):
+    short = files["rec"]  # the whole episode (8.6 s), served once: then the sensor is silent
+    with NetFTSimulator(short) as sim:
+        code = run(["grinding", "stream", "-m", str(files["model"]), "-s", f"netft://{sim.address[0]}:{sim.address[1]}",
+                    "--idle-stop-s", "0.5", "--seconds", "60"])
+    captured = capsys.readouterr()
+    assert code == 1 and "went silent" in captured.err and "stale" in captured.out
+
+
+def test_a_sensor_delivering_another_rate_than_it_declares_is_an_error(files):
+    """A 1 kHz sensor read as a 7 kHz one (no calibration file to say so): refused after a second of data."""
+    from phri.errors import PhriInputError
+
+    clf = OnlineClassifier(files["model"])
+    with NetFTSimulator(files["rec"], rate_hz=1000.0, loop=True) as sim, NetFTClient(*sim.address, rate_hz=7000.0) as client:
+        client.start()
+        with pytest.raises(PhriInputError, match="measured 1") as err:
+            run_stream(clf, client, seconds=10.0, idle_stop_s=2.0)
+    assert err.value.field == "source.sample_rate_hz"
+
+
+def test_cli_stream_refuses_an_existing_log_before_loading_the_model(files, tmp_path, capsys):
+    log = tmp_path / "exists.h5"
+    log.write_bytes(b"keep me")
+    code = run(["grinding", "stream", "-m", str(tmp_path / "not-a-model.pt"), "-s", "replay:x.h5", "--log", str(log)])
+    assert code == 2 and "--log" in capsys.readouterr().err and log.read_bytes() == b"keep me"

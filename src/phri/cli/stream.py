@@ -110,6 +110,12 @@ def _positive(field: str, value: float | None, what: str) -> None:
         raise PhriInputError(field, value, what)
 
 
+def _ranges_text(ranges: tuple[float, ...]) -> str:
+    if len(ranges) != 6:
+        return " / ".join(f"{r:g}" for r in ranges)
+    return f"{ranges[0]:g} / {ranges[1]:g} / {ranges[2]:g} N, {ranges[3]:g} / {ranges[4]:g} / {ranges[5]:g} N*m"
+
+
 def _wrench_range(text: str | None) -> tuple[float, ...] | None:
     if text is None:
         return None
@@ -215,7 +221,7 @@ def stream_cmd(
         fc = clf.fault_config
         console.print(f"model {model}: {clf.n_timesteps}-sample window, decision every {hop} samples "
                       f"({1e3 * hop / fs:.3g} ms{rounded}), path {clf.path_.name} (max |p - batch| on the probe "
-                      f"{clf.probe_max_abs_diff_:.1e}); faults: range {list(fc.wrench_range)}, stale after "
+                      f"{clf.probe_max_abs_diff_:.1e}); faults: range {_ranges_text(fc.wrench_range)}, stale after "
                       f"{1e3 * fc.stale_after_s:g} ms{' of sample time' if not realtime else ''}, recovery "
                       f"{fc.recovery_samples} samples", highlight=False)
         meta = {"model": str(model), "source": source, "hop_samples": hop, "path": clf.path_.name,
@@ -241,6 +247,8 @@ def stream_cmd(
 
         write_decisions_bag(run.decisions, log, label_names=clf.label_names_, overwrite=overwrite,
                             start_ns=getattr(getattr(src, "recording", None), "metadata", {}).get("start_time_ns", 0))
+    if not console.is_terminal:
+        console.print()  # the live view's last frame ends without a newline off a terminal
     Console().print(_summary_table(summary, f"stream summary ({source})"))  # the result: stdout
     if log is not None:
         console.print(f"log: {log} ({run.n_samples} samples, {len(run.decisions)} decisions)")
