@@ -1,11 +1,14 @@
 """Grinding simulator and window data set speed, each against a baseline measured in the same run.
 
-    python benchmarks/bench_grinding.py [--episodes 20]
+    python benchmarks/bench_grinding.py [--episodes 40] [--jobs 2] [--repeats 3] [--baseline-rev 42c4f56]
 
-1. Simulation real-time factor at 7 kHz on one core (the issue's target: >= 2,000x),
-   against the same dynamics loop run by the Python interpreter (``integrate.py_func``,
-   the baseline), and the cost of the pieces (dynamics, sensor noise, ...) so the
-   ceiling is visible.
+1. Simulation real-time factor at 7 kHz (the issue's target: >= 2,000x on the 2-core machine) of this tree on
+   one process and on ``--jobs`` processes (``simulate(..., n_jobs=)``, one thread each), against today's loop:
+   the simulator of ``--baseline-rev`` (the commit before the parallel pool and the compiled noise; extracted
+   with ``git archive`` into a temporary folder and run in a subprocess), interleaved, best of ``--repeats``.
+   Printed beside: CPU seconds per simulated second (all processes), the load average, so a shared machine
+   shows; and the pieces (the dynamics loop against the Python interpreter, the compiled Gaussian against
+   numpy's).
 2. The paper-size data set (14,300 balanced windows) at each of the 11 lengths
    (target: <= 30 s in all), against a per-window Python loop doing the same cut.
 """
@@ -19,22 +22,95 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+import json  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from phri.grinding import PAPER_WINDOW_MS, GrindingConfig, simulate, window_dataset  # noqa: E402
-from phri.grinding import dynamics  # noqa: E402
+from phri._signals import standard_normal  # noqa: E402
+from phri.grinding import (  # noqa: E402
+    PAPER_WINDOW_MS,
+    GrindingConfig,
+    dynamics,
+    simulate,
+    window_dataset,
+)
 from phri.windows import _window_starts, window_length  # noqa: E402
 
+#: Run in the baseline tree: warm the JIT, then time one simulation; prints JSON.
+BASELINE_SNIPPET = """
+import json, os, sys, time
+from phri.grinding import simulate
+simulate(n_episodes=1, seed=99)
+t0, c0 = time.perf_counter(), time.process_time()
+rec = simulate(n_episodes=int(sys.argv[1]), seed=0)
+print(json.dumps({"wall": time.perf_counter() - t0, "cpu": time.process_time() - c0, "duration": rec.duration_s}))
+"""
 
-def bench_simulation(n_episodes: int) -> None:
-    simulate(n_episodes=1, seed=99)  # JIT warm-up (cached on disk after the first run)
-    t0 = time.perf_counter()
-    rec = simulate(n_episodes=n_episodes, seed=0)
+
+def _children_cpu() -> float:
+    usage = os.times()
+    return usage.children_user + usage.children_system
+
+
+def time_this_tree(n_episodes: int, n_jobs: int) -> dict:
+    """Wall and CPU time (this process and its pool's children) of one ``simulate`` call."""
+    t0, c0, k0 = time.perf_counter(), time.process_time(), _children_cpu()
+    rec = simulate(n_episodes=n_episodes, seed=0, n_jobs=n_jobs)
     wall = time.perf_counter() - t0
-    factor = rec.duration_s / wall
-    print(f"simulate: {rec.duration_s:.1f} s of 7 kHz data in {wall:.3f} s -> {factor:,.0f}x real time (target >= 2,000x)")
+    cpu = time.process_time() - c0 + _children_cpu() - k0
+    return {"wall": wall, "cpu": cpu, "duration": rec.duration_s}
+
+
+def baseline_tree(rev: str) -> Path | None:
+    """``rev``'s ``src`` extracted into a temporary folder (None without git or the revision)."""
+    root = Path(__file__).resolve().parents[1]
+    folder = Path(tempfile.mkdtemp(prefix="phri-baseline-"))
+    try:
+        archive = subprocess.run(["git", "-C", str(root), "archive", rev, "src"], capture_output=True, check=True)
+        subprocess.run(["tar", "-x", "-C", str(folder)], input=archive.stdout, check=True)
+    except (OSError, subprocess.CalledProcessError) as exc:
+        print(f"  (no baseline: git archive {rev} failed: {exc})")
+        return None
+    return folder / "src"
+
+
+def time_baseline(src: Path, n_episodes: int) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(src))
+    out = subprocess.run([sys.executable, "-c", BASELINE_SNIPPET, str(n_episodes)], env=env, capture_output=True,
+                         text=True, check=True, cwd=src.parent)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def bench_simulation(n_episodes: int, n_jobs: int, repeats: int, rev: str | None) -> None:
+    simulate(n_episodes=2, seed=99, n_jobs=1)  # JIT warm-up (cached on disk after the first run)
+    src = baseline_tree(rev) if rev else None
+    if src is not None:
+        time_baseline(src, 1)                  # the baseline's own JIT compile and cache
+    load_before = os.getloadavg()[0]
+    runs: dict[str, list[dict]] = {"baseline": [], "one": [], "pool": []}
+    for _ in range(repeats):
+        if src is not None:
+            runs["baseline"].append(time_baseline(src, n_episodes))
+        runs["one"].append(time_this_tree(n_episodes, 1))
+        runs["pool"].append(time_this_tree(n_episodes, n_jobs))
+    load_after = os.getloadavg()[0]
+    best = {k: min(v, key=lambda r: r["wall"]) for k, v in runs.items() if v}
+    factor = {k: r["duration"] / r["wall"] for k, r in best.items()}
+    names = {"baseline": f"today's loop ({rev}), 1 process", "one": "this tree, 1 process",
+             "pool": f"this tree, {n_jobs} processes"}
+    print(f"simulate {n_episodes} passes, best of {repeats} (load average {load_before:.1f} -> {load_after:.1f} "
+          f"on {os.cpu_count()} CPUs):")
+    for k, r in best.items():
+        ratio = f"  {factor[k] / factor['baseline']:.2f}x today's" if "baseline" in factor else ""
+        print(f"  {names[k]:32s} {r['duration']:6.1f} s of data in {r['wall']:6.3f} s -> {factor[k]:7,.0f}x real time "
+              f"({r['cpu'] / r['duration'] * 1e3:.2f} CPU ms per simulated s){ratio}")
+    print(f"  {n_jobs} processes vs 1: {factor['pool'] / factor['one']:.2f}x (target: >= 2,000x real time with "
+          f"{n_jobs} processes)")
 
     # The pieces, per simulated second.
     n = 70_000
@@ -52,12 +128,15 @@ def bench_simulation(n_episodes: int) -> None:
     t_python = time.perf_counter() - t0
     print(f"  dynamics loop: numba {t_numba * 1e3:.2f} ms per simulated second, Python interpreter {t_python * 1e3:.0f} ms "
           f"-> {t_python / t_numba:,.0f}x faster")
+    draws = 6 * 7000 * 10
     t0 = time.perf_counter()
-    for _ in range(10):
-        rng.standard_normal((6, 7000), dtype=np.float32)
-    t_noise = (time.perf_counter() - t0) / 10
-    print(f"  sensor noise alone (6 x 7,000 Gaussian draws): {t_noise * 1e3:.2f} ms per simulated second "
-          f"-> caps the simulator at {1 / t_noise:,.0f}x on this CPU")
+    rng.standard_normal(draws, dtype=np.float32)
+    t_numpy = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    standard_normal(draws, rng)
+    t_compiled = time.perf_counter() - t0
+    print(f"  sensor noise (6 x 7,000 Gaussian draws per simulated second): compiled ziggurat {t_compiled / 10 * 1e3:.2f} ms, "
+          f"numpy's float32 {t_numpy / 10 * 1e3:.2f} ms -> {t_numpy / t_compiled:.1f}x")
 
 
 def naive_windows(rec, window_ms: float, n_windows: int, seed: int):
@@ -93,7 +172,12 @@ def bench_windows() -> None:
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--episodes", type=int, default=40)
+    parser.add_argument("--jobs", type=int, default=2, help="processes of the parallel run (default 2: the 2-core machine)")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--baseline-rev", default="42c4f56", help="git revision whose simulator is today's loop ('' for none)")
+    parser.add_argument("--no-windows", action="store_true", help="skip the window data set benchmark")
     args = parser.parse_args()
-    bench_simulation(args.episodes)
-    bench_windows()
+    bench_simulation(args.episodes, args.jobs, args.repeats, args.baseline_rev or None)
+    if not args.no_windows:
+        bench_windows()

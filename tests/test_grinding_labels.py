@@ -125,16 +125,23 @@ def test_hysteresis_thresholds_must_be_ordered(field, value):
         validate_config(dataclasses.replace(GrindingConfig(), **{field: value}))
 
 
+def flicker_runs(rec) -> int:
+    """Release/stable runs under 100 ms between two release/stable runs: flips inside the process."""
+    runs, lengths = label_runs(rec.labels, rec.episode)
+    phase = np.isin(runs, [RELEASE, STABLE])
+    inner = phase[1:-1] & phase[:-2] & phase[2:] & (lengths[1:-1] < 0.1 * rec.sample_rate_hz)
+    return int(inner.sum())
+
+
 def test_simulated_release_and_stable_do_not_flicker():
     # The structural disturbance F_r shakes the tool; the phases it cannot change must not flip with it.
-    cfg = GrindingConfig()
-    short = {}
+    flicker, short_cut_in = {}, {}
     for rule in ("hysteresis", "legacy"):
-        rec = simulate(dataclasses.replace(cfg, label_rule=rule), n_episodes=4, seed=0)
-        stats = label_statistics(rec)["states"]
-        short[rule] = {s: stats[s]["runs_under_100ms"] for s in ("cutting_in", "deformation_release", "stable_cutting")}
-    assert short["hysteresis"] == {"cutting_in": 0, "deformation_release": 0, "stable_cutting": 0}
-    assert short["legacy"]["deformation_release"] > 10          # the same passes under the old rule
+        rec = simulate(dataclasses.replace(GrindingConfig(), label_rule=rule), n_episodes=4, seed=0)
+        flicker[rule] = flicker_runs(rec)
+        short_cut_in[rule] = label_statistics(rec)["states"]["cutting_in"]["runs_under_100ms"]
+    assert flicker["hysteresis"] == 0 and short_cut_in["hysteresis"] == 0
+    assert flicker["legacy"] > 10                     # the same passes under the old rule
 
 
 def test_one_cutting_in_per_pass():

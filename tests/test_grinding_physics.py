@@ -119,7 +119,7 @@ def test_human_force_is_the_shared_limb_law_while_held():
     damping = 2 * cfg.robot_damping_ratio * np.sqrt(cfg.robot_stiffness_n_per_m * cfg.robot_mass_kg)
     out = integrate(dt, cfg.robot_mass_kg, cfg.robot_stiffness_n_per_m, damping, 5e4, 1.0, 2e-6, 10.0, 0.1, 0.6, 5e-4,
                     np.full(n, -5e-3), z, z, z, z, grip, push, k_h, d_h, tremor, -5e-3)
-    x, v, f_h = out[0], out[1], out[6]
+    x, v, f_h = out[0], out[1], out[5]
     expected = grip * (limb_force(0.0, d_h, k_h, 0.0, -v, -5e-3 - push - x) + tremor)
     np.testing.assert_allclose(f_h, expected, rtol=1e-12, atol=1e-12)
     assert np.all(f_h[grip == 0] == 0) and np.all(f_h[t > 0.35] < 0)   # the push holds the tool back against the feed
@@ -138,7 +138,7 @@ def test_idle_system_is_passive():
     per_ms = energy[::7]
     assert np.all(np.diff(per_ms) <= 1e-12 * per_ms[0])
     assert energy[-1] < 1e-6 * energy[0]
-    assert np.all(out[4] == 0)
+    assert np.all(out[3] == 0)
 
 
 def test_sensor_quantisation_and_saturation():

@@ -49,16 +49,6 @@ def _centred_mean(x: np.ndarray, width: int) -> np.ndarray:
     return (c[hi] - c[lo]) / np.maximum(hi - lo, 1)
 
 
-def _trailing_mean(x: np.ndarray, width: int) -> np.ndarray:
-    """Mean over the newest ``width`` samples (fewer at the start): present and past only."""
-    if width <= 1:
-        return x.copy()
-    c = np.concatenate([[0.0], np.cumsum(x)])
-    hi = np.arange(1, x.size + 1)
-    lo = np.maximum(hi - width, 0)
-    return (c[hi] - c[lo]) / (hi - lo)
-
-
 def drop_short_runs(labels: np.ndarray, min_len: int) -> np.ndarray:
     """Mark runs of one label shorter than ``min_len`` samples as unlabelled (returns a copy)."""
     out = labels.copy()
@@ -74,36 +64,50 @@ def drop_short_runs(labels: np.ndarray, min_len: int) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _phase_machine(contact, rate, excess, human, retracting, rate_hi, rate_lo, excess_hi, excess_lo, onset, offset):
-    """One pass of the hysteresis state machine; every input has shape (n,). Returns int64 labels (n,)."""
-    n = contact.shape[0]
+def _phase_machine(sigma, sigma_rate, removal, human, retracting, width, feed_rate, enter, exit_, onset, offset):
+    """The hysteresis state machine over one pass; every input array has shape (n,). Returns int64 labels (n,).
+
+    The two signals are trailing means over ``width`` samples (fewer at the start), kept as running sums.
+    """
+    n = sigma.shape[0]
     out = np.empty(n, dtype=np.int64)
     phase = IDLE          # the process phase underneath a contact
     touching = False      # the person's hysteresis state
+    rate_sum = 0.0
+    removal_sum = 0.0
+    rate_hi, rate_lo = enter * feed_rate, exit_ * feed_rate
     for k in range(n):
-        if not contact[k]:
+        rate_sum += sigma_rate[k]
+        removal_sum += removal[k]
+        if k >= width:
+            rate_sum -= sigma_rate[k - width]
+            removal_sum -= removal[k - width]
+        count = min(k + 1, width)
+        rate = rate_sum / count
+        excess = removal_sum / (count * feed_rate) - 1.0
+        if sigma[k] <= 0.0:
             phase = IDLE
         elif phase == IDLE:
             # First contact: the plunge is a cutting-in while the embedding grows fast enough.
-            if rate[k] > rate_hi:
+            if rate > rate_hi:
                 phase = CUTTING_IN
-            elif excess[k] > excess_hi:
+            elif excess > enter:
                 phase = RELEASE
             else:
                 phase = STABLE
         elif phase == CUTTING_IN:
-            if rate[k] < rate_lo:
-                phase = RELEASE if excess[k] > excess_hi else STABLE
+            if rate < rate_lo:
+                phase = RELEASE if excess > enter else STABLE
         elif phase == RELEASE:
-            if excess[k] < excess_lo:
+            if excess < exit_:
                 phase = STABLE
-        elif excess[k] > excess_hi:   # stable -> release (e.g. after a push the tool springs back in)
+        elif excess > enter:          # stable -> release (e.g. after a push the tool springs back in)
             phase = RELEASE
         f = abs(human[k])
         touching = f > offset if touching else f > onset
         if touching:
             out[k] = COLLABORATIVE
-        elif contact[k] and retracting[k]:
+        elif sigma[k] > 0.0 and retracting[k]:
             out[k] = UNLABELLED
         else:
             out[k] = phase
@@ -119,13 +123,13 @@ def hysteresis_labels(sigma_m: np.ndarray, sigma_rate_m_per_s: np.ndarray, remov
                       feed_rate_m_per_s: float, window_revolutions: float, release_enter_excess: float,
                       release_exit_excess: float, human_contact_onset_n: float, human_contact_offset_n: float) -> np.ndarray:
     """Process-phase labels with hysteresis (the module docstring's ``"hysteresis"`` rule), before dropping short runs."""
-    width = _samples_per(window_revolutions, wheel_speed_rpm, sample_rate_hz)
-    rate = _trailing_mean(np.asarray(sigma_rate_m_per_s, dtype=np.float64), width)
-    excess = _trailing_mean(np.asarray(removal_m_per_s, dtype=np.float64), width) / feed_rate_m_per_s - 1.0
-    return _phase_machine(np.asarray(sigma_m) > 0.0, rate, excess, np.asarray(human_force_n, dtype=np.float64),
-                          np.asarray(retracting, dtype=np.bool_), release_enter_excess * feed_rate_m_per_s,
-                          release_exit_excess * feed_rate_m_per_s, release_enter_excess, release_exit_excess,
-                          human_contact_onset_n, human_contact_offset_n)
+    def f64(a):
+        return np.ascontiguousarray(a, dtype=np.float64)
+
+    return _phase_machine(f64(sigma_m), f64(sigma_rate_m_per_s), f64(removal_m_per_s), f64(human_force_n),
+                          np.ascontiguousarray(retracting, dtype=np.bool_),
+                          max(_samples_per(window_revolutions, wheel_speed_rpm, sample_rate_hz), 1), feed_rate_m_per_s,
+                          release_enter_excess, release_exit_excess, human_contact_onset_n, human_contact_offset_n)
 
 
 def legacy_labels(sigma_m: np.ndarray, sigma_rate_m_per_s: np.ndarray, human_force_n: np.ndarray, retracting: np.ndarray, *,

@@ -137,14 +137,19 @@ def plan_episode(config: GrindingConfig, rng: np.random.Generator) -> EpisodePla
     n = int(np.ceil(t_end / dt))
     t = np.arange(n) * dt
 
+    # first sample at or after each switch time: the phases are index ranges of t
+    i_idle, i_feed, i_retract, i_hold = np.searchsorted(t, [t_idle, t_feed, t_retract, t_retract + config.retract_duration_s])
     v_cmd = np.zeros(n)
-    v_cmd[(t >= t_idle) & (t < t_feed)] = p.approach_speed_m_per_s
-    v_cmd[(t >= t_feed) & (t < t_retract)] = p.feed_rate_m_per_s
-    retracting = (t >= t_retract) & (t < t_retract + config.retract_duration_s)
-    v_cmd[retracting] = -config.retract_speed_m_per_s
-    x_cmd = -p.approach_gap_m + np.concatenate([[0.0], np.cumsum(v_cmd[:-1]) * dt])
+    v_cmd[i_idle:i_feed] = p.approach_speed_m_per_s
+    v_cmd[i_feed:i_retract] = p.feed_rate_m_per_s
+    v_cmd[i_retract:i_hold] = -config.retract_speed_m_per_s
+    x_cmd = np.empty(n)
+    x_cmd[0] = 0.0
+    np.cumsum(v_cmd[:-1] * dt, out=x_cmd[1:])
+    x_cmd += -p.approach_gap_m
     # After the retract the robot holds its (cleared) position.
-    retracting = retracting | (t >= t_retract + config.retract_duration_s)
+    retracting = np.zeros(n, dtype=bool)
+    retracting[i_retract:] = True
 
     weight = np.zeros(n)
     push = np.zeros(n)
@@ -160,13 +165,17 @@ def plan_episode(config: GrindingConfig, rng: np.random.Generator) -> EpisodePla
             start, stop = cursor + gap, cursor + gap + duration + 2 * ramp
             if stop > t_retract - 0.2:
                 break
-            w = _ramp(t, start, stop, ramp)
+            # only the samples of [start, stop] can be held (the ramp is 0 outside)
+            span = slice(*np.searchsorted(t, [start, stop], side="right"))
+            ts = t[span]
+            w = _ramp(ts, start, stop, ramp)
             k_mean = 0.5 * sum(p.person.stiffness_n_per_m)
             # The person's set point: a push of F_push at the mean stiffness, wandering slowly (+-25 %).
-            force = _u(rng, config.human_push_force_n) * (1.0 + 0.25 * np.sin(2 * np.pi * rng.uniform(0.2, 1.0) * (t - start) + rng.uniform(0, 2 * np.pi)))
-            sel = w > 0
-            weight[sel] = np.maximum(weight[sel], w[sel])
-            push[sel] = (w * force / k_mean)[sel]
+            force = _u(rng, config.human_push_force_n) * (1.0 + 0.25 * np.sin(2 * np.pi * rng.uniform(0.2, 1.0) * (ts - start) + rng.uniform(0, 2 * np.pi)))
+            sel = np.flatnonzero(w > 0) + span.start
+            w = w[sel - span.start]
+            weight[sel] = np.maximum(weight[sel], w)
+            push[sel] = w * force[sel - span.start] / k_mean
             angle = np.deg2rad(_u(rng, config.human_lateral_angle_deg))
             azimuth = rng.uniform(0, 2 * np.pi)
             lateral[sel] = np.tan(angle) * np.array([np.cos(azimuth), np.sin(azimuth)])

@@ -23,6 +23,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from phri._signals import noise_state, standard_normal_jit
+
 __all__ = ["digitise", "draw_bias", "sensor_wrench"]
 
 
@@ -78,23 +80,28 @@ def draw_bias(rng: np.random.Generator, *, force_bias_n: float, torque_bias_nm: 
 
 
 @numba.njit(cache=True)
-def _digitise_kernel(wrench, noise, sd, bias, step, limit, out):
+def _digitise_kernel(wrench, state, sd, bias, step, limit, out):
+    inv_step = np.zeros(6)
+    for c in range(6):
+        if step[c] > 0.0:
+            inv_step[c] = 1.0 / step[c]
     for k in range(wrench.shape[0]):
         for c in range(6):
-            v = wrench[k, c] + sd[c] * noise[c, k] + bias[c]
+            v = wrench[k, c] + sd[c] * standard_normal_jit(state) + bias[c]
             if step[c] > 0.0:
-                v = np.round(v / step[c]) * step[c]
+                v = np.round(v * inv_step[c]) * step[c]
             out[k, c] = min(max(v, -limit[c]), limit[c])
 
 
 def digitise(wrench: np.ndarray, rng: np.random.Generator, *, bias: np.ndarray, force_noise_n: float, torque_noise_nm: float,
              force_resolution_n: float, torque_resolution_nm: float, force_range_n: float, torque_range_nm: float) -> np.ndarray:
-    """Add ``bias`` (6,) and white noise, quantise and saturate a wrench (n, 6); returns a new C-ordered (n, 6) array."""
-    n = wrench.shape[0]
-    noise = rng.standard_normal((6, n), dtype=np.float32)
+    """Add ``bias`` (6,) and white noise, quantise and saturate a wrench (n, 6); returns a new C-ordered (n, 6) array.
+
+    The noise is drawn inside the compiled loop (:func:`phri._signals.standard_normal_jit`, seeded from ``rng``).
+    """
     sd = np.array([force_noise_n] * 3 + [torque_noise_nm] * 3)
     step = np.array([force_resolution_n] * 3 + [torque_resolution_nm] * 3)
     limit = np.array([force_range_n, force_range_n, 2.0 * force_range_n] + [torque_range_nm] * 3)
-    out = np.empty((n, 6))
-    _digitise_kernel(np.ascontiguousarray(wrench), noise, sd, np.asarray(bias, dtype=np.float64), step, limit, out)
+    out = np.empty((wrench.shape[0], 6))
+    _digitise_kernel(np.ascontiguousarray(wrench), noise_state(rng), sd, np.asarray(bias, dtype=np.float64), step, limit, out)
     return out

@@ -15,6 +15,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 import phri
+from phri._signals import standard_normal
 from phri.config import config_to_dict, validate_config
 from phri.grinding.config import GrindingConfig
 from phri.grinding.dynamics import integrate
@@ -54,7 +55,7 @@ def _band_limited_noise(n: int, rms: float, sample_rate_hz: float, rng: np.rando
     if rms <= 0.0:
         return np.zeros(n)
     a = np.exp(-2.0 * np.pi * corner_hz / sample_rate_hz)
-    white = rng.standard_normal(n)
+    white = standard_normal(n, rng)
     return lfilter([1.0 - a], [1.0, -a], white) * rms / np.sqrt((1.0 - a) / (1.0 + a))
 
 
@@ -93,7 +94,7 @@ def simulate_episode(config: GrindingConfig, rng: np.random.Generator, *, bias: 
                     config.cutting_speed_exponent, p.feed_rate_m_per_s,
                     plan.x_cmd_m, plan.v_cmd_m_per_s, waveform, ecc_z, disturbance, plan.human_weight, plan.human_push_m,
                     human_k, human_d, human_tremor, float(plan.x_cmd_m[0]))
-    x, v, a, sigma, f_g, f_d, f_h, removal = out
+    _, v, sigma, f_g, f_d, f_h, removal, a = out
     normal = f_g + f_d
     true = sensor_wrench(normal, p.tangential_ratio * normal, f_h, plan.human_lateral, config.tool_mass_kg * a, ecc_x, ecc_z,
                          tool_length_m=config.tool_length_m, contact_offset_m=p.contact_offset_m,
@@ -105,8 +106,7 @@ def simulate_episode(config: GrindingConfig, rng: np.random.Generator, *, bias: 
                       force_resolution_n=config.force_resolution_n, torque_resolution_nm=config.torque_resolution_nm,
                       force_range_n=config.force_range_n, torque_range_nm=config.torque_range_nm)
     labels = state_labels(config, p, sigma, v - removal, removal, f_h, plan.retracting)
-    state = np.stack([x, v, sigma, f_g, f_d, f_h, removal])
-    return GrindingEpisode(plan=plan, wrench=wrench, true_wrench=true, state=state, labels=labels)
+    return GrindingEpisode(plan=plan, wrench=wrench, true_wrench=true, state=out[:7], labels=labels)
 
 
 def recording_bias(config: GrindingConfig, rng: np.random.Generator) -> np.ndarray:
@@ -189,19 +189,19 @@ def simulate(config: GrindingConfig | None = None, *, n_episodes: int = 40, seed
     workers = _n_workers(n_jobs, n_episodes)
     children = np.random.SeedSequence(seed).spawn(n_episodes)
     bias = recording_bias(config, _taring_rng(seed))
-    blocks, labels, episode, times = [], [], [], []
-    t0 = 0.0
-    for k, (block, lab) in enumerate(_episode_blocks(config, children, bias, truth, workers, progress)):
+    blocks, labels = [], []
+    for block, lab in _episode_blocks(config, children, bias, truth, workers, progress):
         blocks.append(block)
         labels.append(lab)
-        episode.append(np.full(lab.size, k, dtype=np.int64))
-        times.append(t0 + np.arange(lab.size) / config.sample_rate_hz)
-        t0 = times[-1][-1] + 1.0 / config.sample_rate_hz
+    lengths = [lab.size for lab in labels]
+    # the passes follow one another at the sample rate: one clock for the whole recording
+    time_s = np.arange(sum(lengths)) / config.sample_rate_hz
+    episode = np.repeat(np.arange(n_episodes, dtype=np.int64), lengths)
     channels = WRENCH_CHANNELS + (TRUTH_CHANNELS if truth else ())
     units = WRENCH_UNITS + (("m", "m/s", "m", "N", "N", "N", "m/s") if truth else ())
     metadata = {"source": "phri.grinding.simulate", "sensor": "simulated ATI Mini45-class F/T (Net F/T)",
                 "simulator_config": config_to_dict(config), "seed": int(seed), "n_episodes": int(n_episodes),
                 "sensor_bias": [float(b) for b in bias], "phri_version": phri.__version__}
     return Recording(samples=np.concatenate(blocks), sample_rate_hz=config.sample_rate_hz, channels=channels, units=units,
-                     time_s=np.concatenate(times), labels=np.concatenate(labels), label_names=GRINDING_STATES,
-                     episode=np.concatenate(episode), metadata=metadata)
+                     time_s=time_s, labels=np.concatenate(labels), label_names=GRINDING_STATES,
+                     episode=episode, metadata=metadata)
