@@ -187,7 +187,7 @@ def arm_kernel(mode, dt, q_init, p_hd, v_hd, a_hd, m_h, c_h, g_h, f_extra, noise
                     PP[i, 0, 0], PP[i, 1, 1], PP[i, 2, 2] = 1e-4, 1e-2, 1.0
                 acc = (vv[i] - v_prev[i]) / dt if k > 0 else 0.0
                 v_prev[i] = vv[i]
-                kalman_step(S[i], PP[i], fm[i], xx[i], vv[i], acc, dt, kf[0], kf[1], kf[2], kf[3], kf[4])
+                kalman_step(S[i], PP[i], fm[i], xx[i], vv[i], acc, dt, kf[0], kf[1], kf[2], kf[3], kf[4], kf[5], kf[6])
                 vd[i] = S[i, 1] + ctl[1] * (S[i, 0] - xx[i])
                 ad[i] = S[i, 2]
         elif mode == 0:

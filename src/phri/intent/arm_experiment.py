@@ -69,7 +69,7 @@ def run_arm_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random
     out = arm_kernel(mode, dt, q0, motion.x_m, motion.v_m_per_s, motion.a_m_per_s2,
                      col("mass_kg"), col("damping_ns_per_m"), col("stiffness_n_per_m"), col("tremor_n"), noise,
                      params, fric, ctl, adm, config.sensor.reference_time_constant_s, config.network.fallback_support,
-                     kalman_args(config.kalman), *network_args(network))
+                     kalman_args(config.kalman, dt), *network_args(network))
     if not np.all(np.isfinite(out)):
         raise PhriInputError("config", "the arm's closed loop diverged", "a stable loop (check M_d, C_d and the gains)")
     return ArmEpisode(np.arange(n) * dt, out[:, 0:2], out[:, 2:4], out[:, 4:6], out[:, 6:8], out[:, 10:12],

@@ -214,7 +214,7 @@ def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
     out = simulate_kernel(mode, dt, motion.x_m, motion.v_m_per_s, motion.a_m_per_s2, person.mass_kg,
                           person.damping_ns_per_m, person.stiffness_n_per_m, person.tremor_n, noise, plant, loop, adm,
                           config.sensor.reference_time_constant_s, f_alpha, config.network.fallback_support,
-                          scenario_args(config.scenario, n, dt), kalman_args(config.kalman), guard_args(config.guard, dt),
+                          scenario_args(config.scenario, n, dt), kalman_args(config.kalman, dt), guard_args(config.guard, dt),
                           *network_args(network))
     if not np.all(np.isfinite(out)):
         k = int(np.argmax(~np.all(np.isfinite(out), axis=1)))

@@ -143,6 +143,8 @@ class KalmanConfig:
     limb: LimbModel = field(default_factory=LimbModel)
     jerk_psd: float = field(default=1e4, metadata=bounds(1e-6, 1e12, "white-jerk spectral density q (m^2/s^5): how fast intentions change"))
     force_noise_n: float = field(default=0.3, metadata=bounds(1e-6, 1e3, "measurement noise RMS (N): sensor noise, tremor and model error"))
+    velocity_decay_s: float = field(default=0.0, metadata=bounds(0.0, 1e4, "the intended velocity decays to rest with this time constant unless the force says otherwise; 0 = never"))
+    acceleration_decay_s: float = field(default=0.05, metadata=bounds(0.0, 1e4, "the same for the intended acceleration (a Singer model; free in the test families, it shortens a release runaway); 0 = never"))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -152,7 +154,7 @@ class GuardConfig:
     still_band_n: float = field(default=0.04, metadata=bounds(0.0, 100.0, "force 'still' band; 2 x the 20 Hz noise of a 0.1 N sensor"))
     dwell_s: float = field(default=0.0, metadata=bounds(0.0, 10.0, "force still this long -> the hand has let go; 0 = off (the default: it brakes a hand that follows well, measured)"))
     hold_decel_m_per_s2: float = field(default=10.0, metadata=bounds(0.01, 1e3, "deceleration to rest after a release"))
-    hold_jerk_m_per_s3: float = field(default=2000.0, metadata=bounds(0.01, 1e6, "the braking ramps up at this jerk"))
+    hold_jerk_m_per_s3: float = field(default=200.0, metadata=bounds(0.01, 1e6, "after a force-only detection the braking ramps up at this jerk"))
     engage_n: float = field(default=0.5, metadata=bounds(0.0, 100.0, "force (from the tared offset) that engages again"))
     tare_s: float = field(default=0.3, metadata=bounds(1e-3, 100.0, "time constant of the offset taring while holding"))
     nis_window_s: float = field(default=0.05, metadata=bounds(1e-3, 10.0, "averaging of the normalised innovation"))

@@ -149,7 +149,7 @@ def fit_residual(config: IntentConfig, seed: int) -> RBFNetworkRegressor:
         Xs.append(np.column_stack([ep.f_measured_n, ep.v_m_per_s, ep.x_m])[:n:step])
         ys.append((ep.v_m_per_s[shift:] - ep.v_ref_m_per_s[:n])[::step])
     net = RBFNetworkRegressor(n_centers=config.network.n_centers or "auto", max_centers=config.network.max_centers,
-                              solver="lstsq", clip_inputs=False, random_state=seed)
+                              solver="lstsq", clip_inputs=False, linear_tail=False, random_state=seed)
     return net.fit(np.concatenate(Xs), np.concatenate(ys))
 
 
@@ -163,7 +163,8 @@ def build_methods(config: IntentConfig, n_tuning_seeds: int = 2, progress: Progr
     retuned, retune_info = retune_admittance(config, tune, progress)
     progress("collecting and training the RBF networks on the tuning seeds")
     recs = [collect_round(config, s, None, 1)[0] for s in tune]
-    paper_net, _ = train_network(config, recs, tune[0])
+    clamp_cfg = dc.replace(config, network=dc.replace(config.network, clip_inputs=True, linear_tail=False))
+    paper_net, _ = train_network(clamp_cfg, recs, tune[0])
     tail_cfg = dc.replace(config, network=dc.replace(config.network, clip_inputs=False, linear_tail=True))
     tail_net, _ = train_network(tail_cfg, recs, tune[0])
     progress("training the residual network under the Kalman filter")
@@ -172,7 +173,7 @@ def build_methods(config: IntentConfig, n_tuning_seeds: int = 2, progress: Progr
                Method(BASELINE, ADMITTANCE, leaky),
                Method("adaptive impedance read in SI (M_d 3 kg, C_d 3 N*s/m)", ADMITTANCE, si),
                Method("admittance, retuned", ADMITTANCE, retuned),
-               Method("RBF network (paper, inputs clamped)", NETWORK, config, paper_net),
+               Method("RBF network (paper, inputs clamped)", NETWORK, clamp_cfg, paper_net),
                Method("RBF network (linear tail, no clamp)", NETWORK, tail_cfg, tail_net),
                Method("Kalman filter", KALMAN, config),
                Method("Kalman filter + RBF residual", RESIDUAL, config, residual)]

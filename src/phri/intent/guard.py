@@ -10,7 +10,9 @@
   (voluntary changes, tremor); a released handle leaves the sensor's offset and noise only. The robot
   decelerates at ``hold_decel_m_per_s2`` and holds still; meanwhile the force offset is tared
   (``g[3]``, the untared offset is subtracted from then on). A (raw) force ``engage_n`` away from the tared
-  offset engages again, the filter restarting at the robot's state.
+  offset engages again, the filter going on from the hold's state. After a grip-switch release the
+  robot brakes at once; after a force-only detection the braking ramps up at ``hold_jerk_m_per_s3`` so
+  that a hand that still holds feels no step.
 * ``SAFE`` (2): the divergence monitor. When the filter's normalised innovation squared, averaged
   over ``nis_window_s``, exceeds ``nis_limit``, or the 20 Hz force exceeds ``divergence_force_n`` (the
   limb is far from the model, or the loop oscillates) the reference comes from a heavily damped
@@ -76,7 +78,7 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
     g[2] += ga[10] * (f - g[2])
     mode = g[0]
     if mode == ENGAGED:
-        nis = kalman_step(s, P, f - g[3], x, v, a, dt, kf[0], kf[1], kf[2], kf[3], kf[4])
+        nis = kalman_step(s, P, f - g[3], x, v, a, dt, kf[0], kf[1], kf[2], kf[3], kf[4], kf[5], kf[6])
         g[5] += ga[5] * (nis - g[5])
         if abs(g[2] - g[4]) < ga[0]:               # still: within the band of where this still run began
             g[1] += 1.0
@@ -84,7 +86,6 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
             g[1], g[4] = 0.0, g[2]
         if grip <= 0.0 or (ga[1] > 0 and g[1] >= ga[1]):
             g[0], g[7], g[3] = HOLD, s[1], g[2]
-            s[2] = 0.0
         elif g[5] > ga[6] or abs(g[2] - g[3]) > ga[12]:
             g[0], g[6], g[7] = SAFE, 0.0, v
             g[5] = 0.0
@@ -94,23 +95,20 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
     if g[0] == HOLD:
         g[3] += ga[4] * (f - g[3])
         vh = g[7]
-        # jerk-limited braking (a still-held hand is felt within a millisecond, before the brake is hard)
-        acc_mag = min(abs(s[2]) + ga[11] * dt, ga[2])
-        dv = acc_mag * dt
-        acc = 0.0
-        if vh > dv:
-            vh, acc = vh - dv, -acc_mag
-        elif vh < -dv:
-            vh, acc = vh + dv, acc_mag
-        else:
-            vh = 0.0
-        g[7] = vh
-        s[0] += dt * vh
-        s[1], s[2] = vh, acc
+        # brake from the present acceleration towards -decel at a limited jerk: no step in the force on a
+        # hand that still holds (it is felt within milliseconds and engages again)
+        target = -ga[2] if vh > 0.0 else (ga[2] if vh < 0.0 else 0.0)
+        step = ga[11] * dt if grip > 0.0 else np.inf      # the switch says the hand is gone: brake at once
+        acc = s[2] + min(max(target - s[2], -step), step)
+        vn = vh + dt * acc
+        if vh != 0.0 and vn * vh <= 0.0:            # at rest: hold still
+            vn, acc = 0.0, 0.0
+        g[7] = vn
+        s[0] += dt * vn
+        s[1], s[2] = vn, acc
         if grip > 0.0 and abs(f - g[3]) > ga[3]:
-            g[0], g[1] = ENGAGED, 0.0
-            _restart(s, P, s[0], vh)
-        return s[0], vh, acc
+            g[0], g[1] = ENGAGED, 0.0                 # the filter goes on from the hold's state and covariance
+        return s[0], vn, acc
     # SAFE: a heavily damped admittance from the robot's velocity, bumpless
     vs, acc, _ = admittance_step(g[7], 0.0, f - g[3], dt, ga[7], ga[8], 0.0, 0.0, 1.0, 0.0)
     g[7] = vs

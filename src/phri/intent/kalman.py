@@ -37,29 +37,36 @@ from phri.intent.config import KalmanConfig, LimbModel
 __all__ = ["IntentionKalmanFilter", "KalmanConfig", "LimbModel", "kalman_args", "kalman_step"]
 
 
-def kalman_args(config: KalmanConfig) -> np.ndarray:
-    """``(M, C, G, q, r)`` as the compiled loops take them (the last five arguments of :func:`kalman_step`)."""
+def kalman_args(config: KalmanConfig, dt_s: float = 1e-3) -> np.ndarray:
+    """``(M, C, G, q, r, rv, ra)`` as the compiled loops take them (the last seven arguments of :func:`kalman_step`)."""
     lm = config.limb
-    return np.array([lm.mass_kg, lm.damping_ns_per_m, lm.stiffness_n_per_m, config.jerk_psd, config.force_noise_n**2])
+    keep = lambda tau: float(np.exp(-dt_s / tau)) if tau > 0 else 1.0  # noqa: E731
+    return np.array([lm.mass_kg, lm.damping_ns_per_m, lm.stiffness_n_per_m, config.jerk_psd, config.force_noise_n**2,
+                     keep(config.velocity_decay_s), keep(config.acceleration_decay_s)])
 
 
 @numba.njit(cache=True, inline="always")
-def kalman_step(s, P, f, x, v, a, dt, mass, damping, stiffness, q, r):
+def kalman_step(s, P, f, x, v, a, dt, mass, damping, stiffness, q, r, rv, ra):
     """One predict + update of the intention filter, in place on ``s`` (3,) and ``P`` (3, 3); no allocation.
 
-    ``f`` measured force (N), ``x, v, a`` the robot's position, velocity, acceleration. Returns the
-    normalised innovation squared (dimensionless, ~1 when the model fits; the divergence monitor's input).
+    ``f`` measured force (N), ``x, v, a`` the robot's position, velocity, acceleration; ``rv``, ``ra`` the
+    per-step retention of the intended velocity and acceleration (1 = the constant-acceleration model).
+    Returns the normalised innovation squared (dimensionless, ~1 when the model fits; the divergence
+    monitor's input).
     """
     h2 = 0.5 * dt * dt
-    # predict: s = F s, P = F P F^T + Q, F the constant-acceleration transition
+    # predict: s = F s, P = F P F^T + Q, F the constant-acceleration transition with decay rv, ra
     s[0] += dt * s[1] + h2 * s[2]
-    s[1] += dt * s[2]
+    s[1] = rv * s[1] + dt * s[2]
+    s[2] *= ra
     for i in range(3):                          # rows: F P
         P[0, i] += dt * P[1, i] + h2 * P[2, i]
-        P[1, i] += dt * P[2, i]
+        P[1, i] = rv * P[1, i] + dt * P[2, i]
+        P[2, i] *= ra
     for i in range(3):                          # columns: (F P) F^T
         P[i, 0] += dt * P[i, 1] + h2 * P[i, 2]
-        P[i, 1] += dt * P[i, 2]
+        P[i, 1] = rv * P[i, 1] + dt * P[i, 2]
+        P[i, 2] *= ra
     d2, d3, d4, d5 = dt * dt, dt * dt * dt, dt**4, dt**5
     P[0, 0] += q * d5 / 20.0
     P[0, 1] += q * d4 / 8.0
@@ -92,7 +99,7 @@ def kalman_step(s, P, f, x, v, a, dt, mass, damping, stiffness, q, r):
 def _update(s, P, prev, f, x, v, dt, params):
     a = (v - prev[0]) / dt if prev[1] > 0.0 else 0.0
     prev[0], prev[1] = v, 1.0
-    prev[2] = kalman_step(s, P, f, x, v, a, dt, params[0], params[1], params[2], params[3], params[4])
+    prev[2] = kalman_step(s, P, f, x, v, a, dt, params[0], params[1], params[2], params[3], params[4], params[5], params[6])
     return s[1]
 
 
@@ -119,7 +126,7 @@ class IntentionKalmanFilter:
         config = KalmanConfig() if config is None else config
         self.config = config
         self.dt_s = dt_s
-        self._params = kalman_args(config)
+        self._params = kalman_args(config, dt_s)
         self._s = np.zeros(3)
         self._P = np.empty((3, 3))
         self._prev = np.zeros(3)
