@@ -44,7 +44,8 @@ def test_splits_are_disjoint_and_cover_the_windows(windows, length_file):
 def test_cached_feature_columns_equal_the_transformer_on_that_subset(windows, length_file):
     arrays, _ = load_length(length_file, ["features_f5"])
     subset = ["slope", "mean", "kurtosis"]
-    direct = FrameFeatures(n_frames=5, features=subset, channel_names=list(windows.channels)).fit_transform(windows.X)
+    direct = FrameFeatures(n_frames=5, features=subset, channels="fz_n", channel_names=list(windows.channels),
+                           sample_rate_hz=windows.sample_rate_hz).fit_transform(windows.X)
     cached = arrays["features_f5"][:, [FEATURE_NAMES.index(f) for f in subset], :]
     np.testing.assert_allclose(cached, direct, rtol=1e-12, atol=1e-12)
 

@@ -234,7 +234,9 @@ def test_pipeline_with_frame_features(n_frames):
     rng = np.random.default_rng(0)
     y = rng.integers(0, 2, 120)
     X = rng.normal(0, 1, (120, 6, 30)) + 2.0 * y[:, None, None]      # the level of every channel tells the class
-    pipe = make_pipeline(FrameFeatures(n_frames=n_frames), small(LSTMClassifier, n_iterations=40))
+    names = ["fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm"]
+    pipe = make_pipeline(FrameFeatures(n_frames=n_frames, channels="fz_n", channel_names=names, sample_rate_hz=7000.0),
+                         small(LSTMClassifier, n_iterations=40))
     pipe.fit(X[:80], y[:80])
     assert pipe[-1].n_timesteps_in_ == n_frames                       # one LSTM step per frame
     assert pipe.score(X[80:], y[80:]) >= 0.9
