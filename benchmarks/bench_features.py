@@ -139,7 +139,7 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
 
     t0 = time.perf_counter()
-    extract_features(synthetic_windows(4, 35, rng), sample_rate_hz=FS)
+    extract_features(synthetic_windows(4, 35, rng), channels="fz_n", sample_rate_hz=FS)
     compile_s = time.perf_counter() - t0
     print(f"phri first call (numba compile or cache load, excluded below): {compile_s:.2f} s")
 
@@ -159,7 +159,7 @@ def main() -> None:
         direct_s = tsfresh_direct(sub[:, 0, :])
         ts_api_s += api_s
         ts_direct_s += direct_s
-        ours = ours_as_tsfresh(extract_features(sub, sample_rate_hz=FS).X, T)
+        ours = ours_as_tsfresh(extract_features(sub, channels="fz_n", sample_rate_hz=FS).X, T)
         scale = np.maximum(np.abs(ts_values), 1e-6 * np.abs(ts_values).max(axis=0))
         worst_rel = max(worst_rel, float(np.max(np.abs(ours - ts_values) / scale)))
         print(f"{ms:>4} {T:>4} {seconds:>16.3f} {api_s / n_ts:>18.2e} {direct_s / n_ts:>21.2e}")

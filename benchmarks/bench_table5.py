@@ -108,7 +108,8 @@ def prediction(args) -> None:
     for L in (min(args.lengths), max(args.lengths)):
         ws = window_dataset(rec, L, n_windows=2000, seed=0)
         raw = np.ascontiguousarray(ws.X[:, [2], :], dtype=np.float32)           # fz_n
-        ff = FrameFeatures(features=list(PAPER_SELECTION), channel_names=list(ws.channels)).fit(ws.X)
+        ff = FrameFeatures(features=list(PAPER_SELECTION), channels="fz_n", channel_names=list(ws.channels),
+                           sample_rate_hz=ws.sample_rate_hz).fit(ws.X)
         feats = ff.transform(ws.X)
         rows = {}
         rows["features (7, fz_n)"] = (_per_window_us(ff.transform, ws.X, 1, 200), _per_window_us(ff.transform, ws.X, 1000, 5))

@@ -93,7 +93,7 @@ def test_contact_features_separate_collaborative_from_cutting_in_on_simulated_da
     """Each of the three beats chance on the simulator's windows (the paper's shuffled-window protocol)."""
     rec = grinding.simulate(grinding.GrindingConfig(), n_episodes=6, seed=0)
     ws = grinding.window_dataset(rec, window_ms=20, n_windows=1000, seed=0)
-    fm = extract_features(ws, features=list(CONTACT_FEATURES))
+    fm = extract_features(ws, channels="fz_n", features=list(CONTACT_FEATURES))
     cutting_in = grinding.GRINDING_STATES.index("cutting_in")
     collaborative = grinding.GRINDING_STATES.index("collaborative")
     pick = np.isin(fm.y, [cutting_in, collaborative])

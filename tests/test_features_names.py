@@ -37,8 +37,8 @@ def test_parse_feature_names_refuses_bad_names(text, fragment):
 def test_pair_columns_equal_the_full_matrix_columns():
     X = np.random.default_rng(0).normal(5.0, 1.0, (7, 6, 35))
     pairs = ("ty_nm:slope", "fx_n:variance", "ty_nm:mean")
-    fm = extract_features(X, channels="all", features=pairs, sample_rate_hz=7000.0)
-    full = extract_features(X, channels="all", sample_rate_hz=7000.0)
+    fm = extract_features(X, features=pairs, channel_names=WRENCH_CHANNELS, sample_rate_hz=7000.0)
+    full = extract_features(X, channel_names=WRENCH_CHANNELS, sample_rate_hz=7000.0)
     assert fm.names == pairs
     for k, name in enumerate(pairs):
         np.testing.assert_array_equal(fm.X[:, k], full.column(name))
@@ -46,7 +46,8 @@ def test_pair_columns_equal_the_full_matrix_columns():
 
 def test_pairs_must_name_a_chosen_channel():
     with pytest.raises(PhriInputError, match="fx_n:mean"):
-        extract_features(np.ones((2, 6, 35)), channels=["fz_n"], features=["fx_n:mean"], sample_rate_hz=7000.0)
+        extract_features(np.ones((2, 6, 35)), channels=["fz_n"], features=["fx_n:mean"], channel_names=WRENCH_CHANNELS,
+                         sample_rate_hz=7000.0)
 
 
 def test_frame_features_take_pairs():

@@ -43,7 +43,7 @@ def assert_stream_equals_batch(x: np.ndarray, T: int, every: int = 1) -> int:
         if not sf.is_ready or (i % every and i % 97 > 3):
             continue
         window = x[i - T + 1:i + 1]
-        batch = extract_features(window[None, None, :], sample_rate_hz=FS).X[0]
+        batch = extract_features(window[None, None, :], channels="fz_n", sample_rate_hz=FS).X[0]
         stream = sf.values()
         tol = 1e-9 * np.maximum(np.abs(batch), 1e-3 * natural_scale(window, T))
         bad = np.abs(stream - batch) > tol
@@ -67,22 +67,22 @@ def test_streaming_equals_batch_for_the_longest_window_after_a_long_run():
         sf.update(x[i])
         if i % 50 == 0:
             window = x[i - T + 1:i + 1]
-            batch = extract_features(window[None, None, :], sample_rate_hz=FS).X[0]
+            batch = extract_features(window[None, None, :], channels="fz_n", sample_rate_hz=FS).X[0]
             np.testing.assert_allclose(sf.values(), batch, rtol=1e-9, atol=0)
 
 
 def test_most_values_match_to_far_better_than_the_tolerance():
     T = 140
     x = 20.0 + np.random.default_rng(5).normal(0.0, 1.0, 5000).cumsum() * 0.05
-    sf = StreamingFeatures(T)
+    sf = StreamingFeatures(T, sample_rate_hz=FS)
     sf.update_many(x)
-    batch = extract_features(x[None, None, -T:]).X[0]
+    batch = extract_features(x[None, None, -T:], channels="fz_n", sample_rate_hz=FS).X[0]
     np.testing.assert_allclose(sf.values(), batch, rtol=1e-11, atol=0)
 
 
 def test_block_and_single_updates_agree_exactly():
     x = force_signal(3000, 35)
-    one, block = StreamingFeatures(35), StreamingFeatures(35)
+    one, block = StreamingFeatures(35, sample_rate_hz=FS), StreamingFeatures(35, sample_rate_hz=FS)
     for v in x:
         one.update(v)
     block.update_many(x[:1234])
@@ -93,9 +93,9 @@ def test_block_and_single_updates_agree_exactly():
 
 def test_feature_subset_and_dict():
     x = force_signal(500, 35)
-    sf = StreamingFeatures(35, features=["slope", "mean"])
+    sf = StreamingFeatures(35, sample_rate_hz=FS, features=["slope", "mean"])
     sf.update_many(x)
-    full = StreamingFeatures(35)
+    full = StreamingFeatures(35, sample_rate_hz=FS)
     full.update_many(x)
     assert sf.names == ("slope", "mean")
     np.testing.assert_array_equal(sf.values(), full.values()[[FEATURE_NAMES.index("slope"), 0]])
@@ -103,7 +103,7 @@ def test_feature_subset_and_dict():
 
 
 def test_values_are_undefined_until_a_window_has_arrived_and_pure_after():
-    sf = StreamingFeatures(10)
+    sf = StreamingFeatures(10, sample_rate_hz=FS)
     sf.update_many(np.arange(9.0))
     assert not sf.is_ready
     with pytest.raises(PhriInputError, match="n_seen"):
@@ -116,7 +116,7 @@ def test_values_are_undefined_until_a_window_has_arrived_and_pure_after():
 
 
 def test_non_finite_samples_are_rejected_and_leave_the_state_alone():
-    sf = StreamingFeatures(5)
+    sf = StreamingFeatures(5, sample_rate_hz=FS)
     sf.update_many(np.arange(6.0))
     before = sf.values()
     with pytest.raises(PhriInputError):
@@ -124,7 +124,7 @@ def test_non_finite_samples_are_rejected_and_leave_the_state_alone():
     with pytest.raises(PhriInputError, match="sample 2 of the block"):
         sf.update_many(np.array([6.0, 7.0, np.inf, 8.0]))
     assert sf.n_seen == 8
-    ref = StreamingFeatures(5)
+    ref = StreamingFeatures(5, sample_rate_hz=FS)
     ref.update_many(np.arange(8.0))
     np.testing.assert_array_equal(sf.values(), ref.values())
     assert not np.array_equal(before, sf.values())
@@ -132,7 +132,7 @@ def test_non_finite_samples_are_rejected_and_leave_the_state_alone():
 
 def test_pickle_and_copy_continue_identically():
     x = force_signal(1000, 35)
-    sf = StreamingFeatures(35)
+    sf = StreamingFeatures(35, sample_rate_hz=FS)
     sf.update_many(x[:600])
     twin = pickle.loads(pickle.dumps(sf))
     deep = copy.deepcopy(sf)
@@ -142,7 +142,7 @@ def test_pickle_and_copy_continue_identically():
     np.testing.assert_array_equal(deep.values(), sf.values())
 
 
-@pytest.mark.parametrize("kwargs", [{"n_timesteps": 0}, {"n_timesteps": 5, "sample_rate_hz": 0.0},
+@pytest.mark.parametrize("kwargs", [{"n_timesteps": 0}, {"n_timesteps": 5, "sample_rate_hz": 0.0}, {"n_timesteps": 5},
                                     {"n_timesteps": 5, "n_subwindows": 0}, {"n_timesteps": 5, "features": ["nope"]}])
 def test_bad_settings_are_rejected(kwargs):
     with pytest.raises(PhriInputError):

@@ -15,8 +15,16 @@ from sklearn.ensemble import RandomForestClassifier
 from sklearn.pipeline import Pipeline
 
 from phri.errors import PhriInputError
-from phri.features import (FEATURE_NAMES, TIME_DOMAIN_FEATURES, FeatureMatrix, FrameFeatures, WindowFeatures,
-                           extract_features, time_domain_features)
+from phri.features import (
+    FEATURE_NAMES,
+    TIME_DOMAIN_FEATURES,
+    FeatureMatrix,
+    FrameFeatures,
+    WindowFeatures,
+    extract_features,
+    time_domain_features,
+)
+from phri.recording import WRENCH_CHANNELS
 from phri.windows import WindowSet
 
 PAPER_ORDER = ["mean", "variance", "average amplitude", "energy", "root mean square", "root square amplitude",
@@ -130,14 +138,19 @@ def test_edge_windows_have_documented_values():
 @settings(max_examples=60, deadline=None)
 @given(arrays(np.float64, st.integers(1, 40), elements=st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)))
 def test_any_finite_window_gives_finite_features(x):
-    F = extract_features(x[None, None, :], channels="fz_n").X
+    F = extract_features(x[None, None, :], channels="fz_n", sample_rate_hz=7000.0).X
     assert np.isfinite(F).all()
     assert F[0, 1] >= 0 and F[0, 3] >= 0 and F[0, 12] >= 0
 
 
 def test_float32_windows_are_computed_in_float64():
     X = np.random.default_rng(3).normal(20.0, 0.01, (20, 1, 140)).astype(np.float32)
-    np.testing.assert_array_equal(extract_features(X).X, extract_features(X.astype(np.float64)).X)
+    np.testing.assert_array_equal(extract_features(X, channels="fz_n", sample_rate_hz=7000.0).X,
+                                  extract_features(X.astype(np.float64), channels="fz_n", sample_rate_hz=7000.0).X)
+
+
+#: Names and rate always come from the data (or are given): never a silent fz_n or 7 kHz.
+NAMED = {"channel_names": WRENCH_CHANNELS, "sample_rate_hz": 7000.0}
 
 
 def _wrench_windows(n=12, T=70, seed=0):
@@ -145,16 +158,28 @@ def _wrench_windows(n=12, T=70, seed=0):
     return rng.normal(0.0, 1.0, (n, 6, T)) + np.array([1, 2, 30, 0.1, 0.2, 0.3])[None, :, None]
 
 
-def test_default_channel_is_the_normal_force_and_all_channels_are_named():
+def test_default_channels_are_all_of_the_data_and_all_channels_are_named():
     X = _wrench_windows()
-    fm = extract_features(X)
+    fm = extract_features(X, channels="fz_n", **NAMED)
     assert fm.channels == ("fz_n",) and fm.names == FEATURE_NAMES
-    np.testing.assert_array_equal(fm.X, extract_features(X[:, 2:3, :], channels="fz_n").X)
-    every = extract_features(X, channels="all")
+    np.testing.assert_array_equal(fm.X, extract_features(X[:, 2:3, :], channels="fz_n", sample_rate_hz=7000.0).X)
+    every = extract_features(X, **NAMED)
     assert every.X.shape == (12, 96) and every.names[0] == "fx_n:mean" and every.names[-1] == "tz_nm:slope_range"
+    np.testing.assert_array_equal(extract_features(X, channels="all", **NAMED).X, every.X)
     np.testing.assert_array_equal(every.select([f"fz_n:{n}" for n in FEATURE_NAMES]).X, fm.X)
-    two = extract_features(X, channels=["fx_n", 5], features=["std", "slope"])
+    two = extract_features(X, channels=["fx_n", 5], features=["std", "slope"], **NAMED)
     assert two.names == ("fx_n:std", "fx_n:slope", "tz_nm:std", "tz_nm:slope")
+
+
+@pytest.mark.parametrize("kwargs, field", [({"sample_rate_hz": 7000.0}, "channel_names"),
+                                           ({"channel_names": WRENCH_CHANNELS}, "sample_rate_hz")])
+def test_an_unnamed_array_or_one_without_a_rate_is_an_error(kwargs, field):
+    with pytest.raises(PhriInputError) as err:
+        extract_features(_wrench_windows(n=2), **kwargs)
+    assert err.value.field == field
+    with pytest.raises(PhriInputError) as err:
+        WindowFeatures(**kwargs).fit(_wrench_windows(n=2))
+    assert err.value.field == field
 
 
 def test_window_set_provenance_is_carried():
@@ -163,6 +188,7 @@ def test_window_set_provenance_is_carried():
                    channels=("fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm"), units=("N",) * 3 + ("N*m",) * 3,
                    label_names=("a", "b"), sample_rate_hz=1000.0, window_ms=70.0, metadata={"seed": 3})
     fm = extract_features(ws)
+    assert fm.channels == ws.channels and fm.n_features == 96     # a window set: all its channels, its rate
     assert isinstance(fm, FeatureMatrix) and fm.y.tolist() == [0, 1, 1, 0] and fm.label_names == ("a", "b")
     assert fm.sample_rate_hz == 1000.0 and fm.window_ms == 70.0 and fm.metadata["windows"]["seed"] == 3
     assert fm.subset(np.array([1, 2])).episode.tolist() == [0, 1]
@@ -174,7 +200,7 @@ def test_window_set_provenance_is_carried():
     ({"n_subwindows": 0}, "n_subwindows"), ({"channel_names": ["a", "b"]}, "channel_names")])
 def test_bad_arguments_name_the_field(kwargs, field):
     with pytest.raises(PhriInputError) as err:
-        extract_features(_wrench_windows(n=2), **kwargs)
+        extract_features(_wrench_windows(n=2), **{"channels": "fz_n", **NAMED, **kwargs})
     assert err.value.field == field
 
 
@@ -182,17 +208,17 @@ def test_non_finite_windows_are_rejected_with_their_index():
     X = _wrench_windows(n=5)
     X[3, 2, 10] = np.nan
     with pytest.raises(PhriInputError, match="index 3"):
-        extract_features(X)
-    extract_features(X, channels="fx_n")  # the bad sample is in another channel
+        extract_features(X, channels="fz_n", **NAMED)
+    extract_features(X, channels="fx_n", **NAMED)  # the bad sample is in another channel
     with pytest.raises(PhriInputError):
-        extract_features(np.zeros((2, 35)))
+        extract_features(np.zeros((2, 35)), **NAMED)
     with pytest.raises(PhriInputError):
         time_domain_features(np.zeros((2, 0)))
 
 
 def test_window_features_transformer():
     X = _wrench_windows()
-    wf = WindowFeatures(features=["mean", "kurtosis", "slope_range"], channels="all").fit(X)
+    wf = WindowFeatures(features=["mean", "kurtosis", "slope_range"], channels="all", **NAMED).fit(X)
     assert wf.transform(X).shape == (12, 18) and wf.get_feature_names_out()[1] == "fx_n:kurtosis"
     assert wf.get_params()["channels"] == "all"
     np.testing.assert_array_equal(clone(wf).fit_transform(X), wf.transform(X))
@@ -203,15 +229,15 @@ def test_window_features_transformer():
 
 def test_frame_features_are_features_of_each_frame_in_time_order():
     X = _wrench_windows(n=3, T=23)
-    out = FrameFeatures(n_frames=4).fit_transform(X)          # frames of 5 samples; the oldest 3 dropped
+    out = FrameFeatures(n_frames=4, channels="fz_n", **NAMED).fit_transform(X)   # frames of 5; the oldest 3 dropped
     assert out.shape == (3, 16, 4)
     for j in range(4):
         frame = X[:, :, 3 + 5 * j: 3 + 5 * (j + 1)]
-        np.testing.assert_array_equal(out[:, :, j], extract_features(frame).X)
-    single = FrameFeatures(n_frames=1).fit_transform(X)
-    np.testing.assert_array_equal(single[:, :, 0], WindowFeatures().fit_transform(X))
+        np.testing.assert_array_equal(out[:, :, j], extract_features(frame, channels="fz_n", **NAMED).X)
+    single = FrameFeatures(n_frames=1, channels="fz_n", **NAMED).fit_transform(X)
+    np.testing.assert_array_equal(single[:, :, 0], WindowFeatures(channels="fz_n", **NAMED).fit_transform(X))
     with pytest.raises(PhriInputError):
-        FrameFeatures(n_frames=24).fit(X)
+        FrameFeatures(n_frames=24, **NAMED).fit(X)
 
 
 def test_transformers_work_in_a_pipeline_and_clone():
@@ -219,12 +245,13 @@ def test_transformers_work_in_a_pipeline_and_clone():
     y = np.repeat([0, 1], 40)
     X = rng.normal(10.0, 1.0, (80, 6, 35))
     X[y == 1, 2, :] += np.linspace(0, 5, 35)  # class 1: the normal force ramps up
-    pipe = Pipeline([("features", WindowFeatures()), ("forest", RandomForestClassifier(n_estimators=20, random_state=0))])
+    pipe = Pipeline([("features", WindowFeatures(channels="fz_n", **NAMED)),
+                     ("forest", RandomForestClassifier(n_estimators=20, random_state=0))])
     pipe.fit(X[::2], y[::2])
     assert pipe.score(X[1::2], y[1::2]) > 0.9
     twin = clone(pipe)
     assert twin.get_params()["features__channels"] == "fz_n"
-    frames = Pipeline([("frames", FrameFeatures(n_frames=5))]).fit(X)
+    frames = Pipeline([("frames", FrameFeatures(n_frames=5, channels="fz_n", **NAMED))]).fit(X)
     assert frames.transform(X).shape == (80, 16, 5)
     twin_frames = clone(frames)
     assert twin_frames.get_params()["frames__n_frames"] == 5

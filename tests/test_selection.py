@@ -14,11 +14,23 @@ from sklearn.pipeline import Pipeline
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from phri.errors import PhriInputError
-from phri.features import (FEATURE_NAMES, PAPER_SELECTION, FeatureMatrix, RandomForestRFE, SpearmanFilter,
-                           WindowFeatures, extract_features, read_features, select_features, spearman_matrix,
-                           write_features)
+from phri.features import (
+    FEATURE_NAMES,
+    PAPER_SELECTION,
+    FeatureMatrix,
+    RandomForestRFE,
+    SpearmanFilter,
+    WindowFeatures,
+    extract_features,
+    read_features,
+    select_features,
+    spearman_matrix,
+    write_features,
+)
+from phri.features.names import parse_feature_names
 from phri.features.selection import redundancy_groups
 from phri.io import write_windows
+from phri.recording import WRENCH_CHANNELS
 from phri.windows import WindowSet
 
 
@@ -97,7 +109,8 @@ def test_selection_in_a_pipeline_from_raw_windows():
     X = rng.normal(10.0, 1.0, (120, 6, 70))
     X[y == 1, 2, :] += np.linspace(0.0, 6.0, 70)
     X[y == 2, 2, :] *= 3.0
-    pipe = Pipeline([("features", WindowFeatures()), ("spearman", SpearmanFilter()),
+    pipe = Pipeline([("features", WindowFeatures(channels="fz_n", channel_names=WRENCH_CHANNELS, sample_rate_hz=7000.0)),
+                     ("spearman", SpearmanFilter()),
                      ("rfe", RandomForestRFE(n_estimators=20)), ("forest", RandomForestClassifier(n_estimators=30, random_state=0))])
     pipe.fit(X[::2], y[::2])
     assert pipe.score(X[1::2], y[1::2]) > 0.9
@@ -121,7 +134,7 @@ def _window_set(n=150, T=70, seed=0):
 
 
 def test_feature_file_round_trip_and_refusals(tmp_path):
-    fm = extract_features(_window_set())
+    fm = extract_features(_window_set(), channels="fz_n")
     path = write_features(fm, tmp_path / "f.h5")
     back = read_features(path)
     np.testing.assert_array_equal(back.X, fm.X)
@@ -140,7 +153,7 @@ def test_feature_file_round_trip_and_refusals(tmp_path):
 
 
 def test_selection_report_beside_the_paper(tmp_path):
-    fm = extract_features(_window_set())
+    fm = extract_features(_window_set(), channels="fz_n")
     report = select_features(fm, n_estimators=20, random_state=0)
     again = select_features(fm, n_estimators=20, random_state=0)
     assert report.selected == again.selected and dict(report.ranking) == dict(again.ranking)
@@ -167,13 +180,20 @@ def test_cli_features_and_select(tmp_path):
     from phri.cli._apps import run
 
     write_windows(_window_set(), tmp_path / "w.h5")
-    assert run(["grinding", "features", str(tmp_path / "w.h5"), "--out", str(tmp_path / "f.h5")]) == 0
+    assert run(["grinding", "features", str(tmp_path / "w.h5"), "--out", str(tmp_path / "f.h5"),
+                "--channel", "fz_n"]) == 0
     fm = read_features(tmp_path / "f.h5")
     assert fm.X.shape == (150, 16) and fm.y.tolist()[:3] == [0, 1, 2]
     assert run(["grinding", "features", str(tmp_path / "w.h5"), "--out", str(tmp_path / "f.h5")]) == 2  # exists
-    assert run(["grinding", "features", str(tmp_path / "w.h5"), "--out", str(tmp_path / "all.h5"), "--channel", "all",
-                "--features", "mean,slope"]) == 0
+    assert run(["grinding", "features", str(tmp_path / "w.h5"), "--out", str(tmp_path / "all.h5"),
+                "--features", "mean,slope"]) == 0                     # default: every channel of the windows
     assert read_features(tmp_path / "all.h5").names[:2] == ("fx_n:mean", "fx_n:slope")
+    assert run(["grinding", "select", str(tmp_path / "all.h5"), "--out-dir", str(tmp_path / "pairs"),
+                "--n-estimators", "10"]) == 0
+    pairs = json.loads((tmp_path / "pairs" / "selection.json").read_text())
+    assert pairs["selected"] and all(":" in n for n in pairs["selected"])
+    assert parse_feature_names(",".join(pairs["selected"]), WRENCH_CHANNELS) == tuple(pairs["selected"])
+    assert next(iter(pairs["axes"])) == "fz_n"                      # only the normal force tells the classes apart
     assert run(["grinding", "select", str(tmp_path / "f.h5"), "--out-dir", str(tmp_path / "sel"),
                 "--n-estimators", "10", "--n-features", "3"]) == 0
     data = json.loads((tmp_path / "sel" / "selection.json").read_text())

@@ -19,7 +19,7 @@ def selection_step(rec, out_dir: Path, seed: int) -> None:
     from phri.grinding import window_dataset
 
     ws = window_dataset(rec, 5, seed=seed)
-    features = extract_features(ws)
+    features = extract_features(ws, channels="fz_n")   # the paper's pipeline: the normal force
     with progress_bar("RF-RFE feature elimination (5 ms)", len(features.names)) as advance:
         report = select_features(features, random_state=seed, callback=lambda done, total: advance(total=total))
     report.write(out_dir / "selection_5ms")

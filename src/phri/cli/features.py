@@ -34,7 +34,8 @@ def _extract_with_progress(ws, channels, features, n_subwindows: int, descriptio
 def features_cmd(
     windows: list[Path] = typer.Argument(..., help="Window file(s) from `phri grinding windows` (.h5)."),
     out: Path = typer.Option(..., "--out", "-o", help="Feature file (.h5); with several window files, a folder."),
-    channel: str = typer.Option("fz_n", help="Channel(s) to compute on: a name, comma-separated names, or 'all'."),
+    channel: str = typer.Option("all", help="Channel(s) to compute on: a name, comma-separated names, or 'all' "
+                                "(default: every channel of the windows; the paper's pipeline: fz_n)."),
     features: str | None = typer.Option(None, help="Comma-separated feature names (default: all 16, paper order)."),
     n_subwindows: int = typer.Option(4, help="Sub-windows of the slope_range feature (Eq. 11)."),
     overwrite: bool = typer.Option(False, help="Replace existing files."),
@@ -109,6 +110,10 @@ def select_cmd(
     table.add_column("paper")
     table.add_row("Spearman groups", "; ".join(f"{r} <- {', '.join(m)}" for r, m in report.groups if m) or "-",
                   "; ".join(f"{r} <- {', '.join(m)}" for r, m in comp["paper_groups"].items()))
-    table.add_row("selected", ", ".join(comp["our_selection"]), ", ".join(comp["paper_selection"]))
+    table.add_row("selected", ", ".join(report.selected), ", ".join(comp["paper_selection"]))
+    axes = report.axes()
+    if len(axes) > 1:
+        table.add_row("axes (selected pairs; best RFE rank)",
+                      "; ".join(f"{c}: {a['selected']} ({a['best_rank']})" for c, a in axes.items()), "fz_n only")
     console.print(table)
     console.print("wrote " + ", ".join(str(p) for p in paths.values()))

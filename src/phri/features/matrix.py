@@ -4,8 +4,9 @@ A batch of windows is ``(n_windows, n_channels, n_timesteps)`` and a feature
 matrix ``(n_windows, n_features)`` (phri's shape convention, :mod:`phri.recording`).
 The 16 features are the 13 time-domain ones (:mod:`phri.features.time_domain`,
 numbered 1-13 as in the paper) followed by the 3 contact-dynamics ones
-(:mod:`phri.features.contact_dynamics`), computed on one channel (default the
-normal force ``fz_n``) or on several.
+(:mod:`phri.features.contact_dynamics`), computed on one channel or on several
+(default: every channel of the data; names and rate come from the data, never a
+silent ``fz_n`` or 7 kHz).
 
 Column names are the bare feature names (``"mean"``, ``"slope"``) for one
 channel and ``"<channel>:<feature>"`` (``"fx_n:mean"``) for several.
@@ -23,7 +24,6 @@ from phri.errors import PhriInputError
 from phri.features.contact_dynamics import CONTACT_FEATURES, N_SUBWINDOWS, contact_features
 from phri.features.names import is_pair, parse_feature_names, split_feature_name
 from phri.features.time_domain import TIME_DOMAIN_FEATURES, time_domain_features
-from phri.recording import WRENCH_CHANNELS
 from phri.windows import WindowSet
 
 __all__ = ["FEATURE_NAMES", "PAPER_SELECTION", "DEFAULT_SAMPLE_RATE_HZ", "FeatureMatrix", "extract_features",
@@ -35,7 +35,7 @@ FEATURE_NAMES: tuple[str, ...] = TIME_DOMAIN_FEATURES + CONTACT_FEATURES
 #: The paper's final selection (Group 3): mean, variance, average amplitude, SD and the 3 contact features.
 PAPER_SELECTION: tuple[str, ...] = ("mean", "variance", "average_amplitude", "std") + CONTACT_FEATURES
 
-#: The simulated sensor's rate (7 kHz), used when a plain array comes without one.
+#: The simulated sensor's rate (7 kHz). Never a default: a rate comes from the data (or is named).
 DEFAULT_SAMPLE_RATE_HZ = 7000.0
 
 
@@ -111,30 +111,34 @@ class FeatureMatrix:
         return f"FeatureMatrix({self.n_windows} windows x {self.n_features} features on {','.join(self.channels) or '?'})"
 
 
-def resolve_channels(channels: str | int | Sequence[str | int], n_channels: int,
+def resolve_channels(channels: str | int | Sequence[str | int] | None, n_channels: int,
                      channel_names: Sequence[str] | None = None) -> tuple[list[int], tuple[str, ...]]:
     """Indices and names of the requested channels of a ``n_channels`` batch.
 
-    ``channels`` is a name, an index, a sequence of them, or ``"all"``.
-    ``channel_names`` default to the wrench ``fx_n .. tz_nm`` for a 6-channel
-    batch; a 1-channel batch without names is taken to be the one channel asked for.
+    ``channels`` is a name, an index, a sequence of them, or ``"all"`` (or ``None``: all).
+    Names come from the data: ``channel_names`` are required, except for a
+    1-channel batch asked for by its name (it is taken to be that channel). An
+    unnamed multi-channel batch is an error, never a silent wrench.
 
-    >>> resolve_channels("fz_n", 6)
+    >>> resolve_channels("fz_n", 6, ["fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm"])
     ([2], ('fz_n',))
     >>> resolve_channels("all", 2, ["fz_n", "x_m"])
     ([0, 1], ('fz_n', 'x_m'))
+    >>> resolve_channels("fz_n", 6)
+    Traceback (most recent call last):
+    ...
+    phri.errors.PhriInputError: channel_names: got None, expected the names of the 6 channels of X (e.g. phri.recording.WRENCH_CHANNELS), or a WindowSet / Recording that carries them
     """
     if channel_names is None:
-        if n_channels == len(WRENCH_CHANNELS):
-            channel_names = WRENCH_CHANNELS
-        elif n_channels == 1 and isinstance(channels, str) and channels != "all":
+        if n_channels == 1 and isinstance(channels, str) and channels != "all":
             channel_names = (channels,)
         else:
-            channel_names = tuple(f"ch{i}" for i in range(n_channels))
+            raise PhriInputError("channel_names", None, f"the names of the {n_channels} channels of X (e.g. "
+                                 "phri.recording.WRENCH_CHANNELS), or a WindowSet / Recording that carries them")
     names = tuple(channel_names)
     if len(names) != n_channels:
         raise PhriInputError("channel_names", list(names), f"{n_channels} names, one per channel of X")
-    if isinstance(channels, str) and channels == "all":
+    if channels is None or (isinstance(channels, str) and channels == "all"):
         return list(range(n_channels)), names
     requested = [channels] if isinstance(channels, (str, int, np.integer)) else list(channels)
     if not requested:
@@ -208,7 +212,7 @@ def check_finite(F: np.ndarray, X: np.ndarray, channels: Sequence[int]) -> None:
     raise PhriInputError("X", f"window {bad_windows[0]} whose features overflow float64", "samples below ~1e75 in magnitude")
 
 
-def extract_features(X: np.ndarray | WindowSet, *, channels: str | int | Sequence[str | int] = "fz_n",
+def extract_features(X: np.ndarray | WindowSet, *, channels: str | int | Sequence[str | int] | None = None,
                      features: Sequence[str] | None = None, sample_rate_hz: float | None = None,
                      channel_names: Sequence[str] | None = None, n_subwindows: int = N_SUBWINDOWS) -> FeatureMatrix:
     """The features of a window batch, as a :class:`FeatureMatrix`.
@@ -217,12 +221,13 @@ def extract_features(X: np.ndarray | WindowSet, *, channels: str | int | Sequenc
     ----------
     X : WindowSet, or array of shape (n_windows, n_channels, n_timesteps)
         A window set carries its channel names, sample rate and labels into the result.
-    channels : channel name(s), index(es) or ``"all"``; default the normal force ``fz_n``.
+    channels : channel name(s), index(es) or ``"all"``; default every channel of the data (the
+        six wrench axes of a grinding window set). The paper's pipeline asks for ``"fz_n"``.
     features : names among :data:`FEATURE_NAMES` (default all 16, in the paper's order), or
         ``"channel:feature"`` pairs (:func:`~phri.features.parse_feature_names`; then exactly those
         columns, in that order, named as given; each pair's channel among ``channels``).
-    sample_rate_hz : the windows' rate (taken from a WindowSet; default 7000 Hz for an array).
-    channel_names : names of an array's channels (default the wrench ``fx_n .. tz_nm`` for 6 channels).
+    sample_rate_hz : the windows' rate (taken from a WindowSet; required for an array).
+    channel_names : names of an array's channels (required for an array of several channels).
     n_subwindows : sub-windows of the ``slope_range`` feature.
     """
     ws = X if isinstance(X, WindowSet) else None
@@ -232,7 +237,9 @@ def extract_features(X: np.ndarray | WindowSet, *, channels: str | int | Sequenc
     X = np.asarray(X)
     if X.ndim != 3 or X.shape[2] < 1 or not np.issubdtype(X.dtype, np.number):
         raise PhriInputError("X", f"array of shape {X.shape} and dtype {X.dtype}", "numbers of shape (n_windows, n_channels, n_timesteps >= 1)")
-    rate = DEFAULT_SAMPLE_RATE_HZ if sample_rate_hz is None else sample_rate_hz
+    rate = sample_rate_hz
+    if rate is None:
+        raise PhriInputError("sample_rate_hz", None, "the windows' rate in samples per second (a WindowSet carries it)")
     if isinstance(rate, bool) or not isinstance(rate, (int, float, np.number)) or not np.isfinite(rate) or rate <= 0:
         raise PhriInputError("sample_rate_hz", sample_rate_hz, "a positive number of samples per second")
     if isinstance(n_subwindows, bool) or not isinstance(n_subwindows, (int, np.integer)) or n_subwindows < 1:

@@ -63,7 +63,7 @@ class SelectionReport:
     >>> rng = np.random.default_rng(0)
     >>> y = np.repeat([0, 1], 30)
     >>> X = rng.normal(5.0, 1.0, (60, 1, 35)) + 3.0 * y[:, None, None]
-    >>> fm = dataclasses.replace(extract_features(X, channels="fz_n"), y=y)
+    >>> fm = dataclasses.replace(extract_features(X, channels="fz_n", sample_rate_hz=7000.0), y=y)
     >>> report = select_features(fm, n_estimators=10)
     >>> report.groups[0]
     ('mean', ('average_amplitude', 'energy', 'rms', 'root_square_amplitude'))
@@ -92,13 +92,26 @@ class SelectionReport:
                 "only_ours": [n for n in FEATURE_NAMES if n in ours - paper],
                 "paper_groups": {k: list(v) for k, v in PAPER_GROUPS.items()}, "our_groups": our_groups}
 
+    def axes(self) -> dict[str, dict[str, int]]:
+        """Which axes matter: per channel of ``channel:feature`` names, the selected pairs and its best RFE rank,
+        most selected first (one channel: ``{}``)."""
+        out: dict[str, dict[str, int]] = {}
+        for name in self.names:
+            channel, _, _ = name.rpartition(":")
+            if channel:
+                row = out.setdefault(channel, {"selected": 0, "best_rank": 10**9})
+                row["selected"] += name in self.selected
+                row["best_rank"] = min(row["best_rank"], int(self.ranking.get(name, 10**9)))
+        return dict(sorted(out.items(), key=lambda kv: (-kv[1]["selected"], kv[1]["best_rank"])))
+
     def to_dict(self) -> dict[str, Any]:
 
         return {"names": list(self.names), "correlation": np.round(self.correlation, 6).tolist(),
                 "groups": [{"representative": r, "members": list(m)} for r, m in self.groups],
                 "spearman_kept": list(self.spearman_kept), "rfe_ranking": dict(self.ranking),
                 "oob_scores": {str(k + 1): s for k, s in enumerate(self.oob_scores)}, "selected": list(self.selected),
-                "paper": self.paper_comparison(), "config": dict(self.config), "timings_s": dict(self.timings_s),
+                "paper": self.paper_comparison(), "axes": self.axes(), "config": dict(self.config),
+                "timings_s": dict(self.timings_s),
                 "versions": versions()}
 
     def markdown(self) -> str:
@@ -123,7 +136,10 @@ class SelectionReport:
             f"Paper ({len(PAPER_SELECTION)}): {', '.join(PAPER_SELECTION)}",
             f"In both: {', '.join(comp['in_both']) or '-'}; only paper: {', '.join(comp['only_paper']) or '-'}; "
             f"only ours: {', '.join(comp['only_ours']) or '-'}", "",
-            f"OOB accuracy by number of RFE-kept features: {oob}", ""])
+            f"OOB accuracy by number of RFE-kept features: {oob}", "",
+            *(["Axes (selected pairs, best RFE rank): "
+               + "; ".join(f"{c} {a['selected']} ({a['best_rank']})" for c, a in self.axes().items()), ""]
+              if len(self.axes()) > 1 else [])])
 
     def write(self, out_dir: str | os.PathLike, *, overwrite: bool = False) -> dict[str, Path]:
         """Write the JSON, markdown and two PNGs into ``out_dir`` (created if missing); returns their paths."""

@@ -42,7 +42,7 @@ from numba import njit
 
 from phri.errors import PhriInputError
 from phri.features.contact_dynamics import N_SUBWINDOWS, subwindow_bounds
-from phri.features.matrix import DEFAULT_SAMPLE_RATE_HZ, FEATURE_NAMES, check_feature_names
+from phri.features.matrix import FEATURE_NAMES, check_feature_names
 from phri.features.time_domain import finish_time_domain
 
 __all__ = ["StreamingFeatures"]
@@ -286,7 +286,7 @@ class StreamingFeatures:
     n_timesteps : int
         Window length in samples (e.g. 140 for 20 ms at 7 kHz).
     sample_rate_hz : float
-        Sample rate, for the contact features (per second).
+        Sample rate, for the contact features (per second); required (it comes from the data).
     features : names among :data:`~phri.features.matrix.FEATURE_NAMES` (default all 16).
     n_subwindows : int
         Sub-windows of ``slope_range``.
@@ -303,7 +303,7 @@ class StreamingFeatures:
     True
     """
 
-    def __init__(self, n_timesteps: int, *, sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ,
+    def __init__(self, n_timesteps: int, *, sample_rate_hz: float | None = None,
                  features: Sequence[str] | None = None, n_subwindows: int = N_SUBWINDOWS):
         if isinstance(n_timesteps, bool) or not isinstance(n_timesteps, (int, np.integer)) or n_timesteps < 1:
             raise PhriInputError("n_timesteps", n_timesteps, "a positive whole number of samples")

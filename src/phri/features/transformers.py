@@ -24,7 +24,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from phri.errors import PhriInputError
 from phri.features.contact_dynamics import N_SUBWINDOWS
-from phri.features.matrix import DEFAULT_SAMPLE_RATE_HZ, extract_features
+from phri.features.matrix import extract_features
 
 __all__ = ["WindowFeatures", "FrameFeatures"]
 
@@ -55,8 +55,8 @@ class WindowsTransformer(TransformerMixin, BaseEstimator):
 class _WindowTransformer(WindowsTransformer):
     """Shared parameters and validation of the two window transformers."""
 
-    def __init__(self, *, features: Sequence[str] | None = None, channels: str | int | Sequence[str | int] = "fz_n",
-                 channel_names: Sequence[str] | None = None, sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ,
+    def __init__(self, *, features: Sequence[str] | None = None, channels: str | int | Sequence[str | int] | None = None,
+                 channel_names: Sequence[str] | None = None, sample_rate_hz: float | None = None,
                  n_subwindows: int = N_SUBWINDOWS):
         self.features = features
         self.channels = channels
@@ -93,19 +93,24 @@ class WindowFeatures(_WindowTransformer):
 
     Parameters
     ----------
-    features : names among :data:`~phri.features.FEATURE_NAMES` (default all 16, paper order).
-    channels : channel name(s), index(es) or ``"all"`` (default the normal force ``fz_n``).
-    channel_names : the input's channel names (default the wrench ``fx_n .. tz_nm`` for 6 channels).
-    sample_rate_hz : the windows' rate, for the contact features (default 7000 Hz).
+    features : names among :data:`~phri.features.FEATURE_NAMES` (default all 16, paper order), or
+        ``channel:feature`` pairs (:func:`~phri.features.parse_feature_names`).
+    channels : channel name(s), index(es) or ``"all"`` (default: every channel).
+    channel_names : the input's channel names (required for several channels: names come from the data).
+    sample_rate_hz : the windows' rate, for the contact features (required).
     n_subwindows : sub-windows of ``slope_range``.
 
     Examples
     --------
     >>> import numpy as np
+    >>> from phri.recording import WRENCH_CHANNELS
     >>> X = np.random.default_rng(0).normal(10.0, 1.0, (4, 6, 35))
-    >>> wf = WindowFeatures(features=["mean", "std", "slope"]).fit(X)
+    >>> wf = WindowFeatures(features=["mean", "std", "slope"], channels="fz_n", channel_names=WRENCH_CHANNELS,
+    ...                     sample_rate_hz=7000.0).fit(X)
     >>> wf.transform(X).shape, list(wf.get_feature_names_out())
     ((4, 3), ['mean', 'std', 'slope'])
+    >>> WindowFeatures(features=["mean"], channel_names=WRENCH_CHANNELS, sample_rate_hz=7000.0).fit(X).transform(X).shape
+    (4, 6)
     """
 
     def fit(self, X, y=None):
@@ -137,16 +142,16 @@ class FrameFeatures(_WindowTransformer):
     Examples
     --------
     >>> import numpy as np
-    >>> X = np.random.default_rng(0).normal(10.0, 1.0, (4, 6, 70))
-    >>> FrameFeatures(n_frames=5).fit_transform(X).shape          # 5 frames of 14 samples
+    >>> X = np.random.default_rng(0).normal(10.0, 1.0, (4, 1, 70))
+    >>> FrameFeatures(n_frames=5, channels="fz_n", sample_rate_hz=7000.0).fit_transform(X).shape   # 5 frames of 14
     (4, 16, 5)
-    >>> FrameFeatures(n_frames=1).fit_transform(X).shape
+    >>> FrameFeatures(n_frames=1, channels="fz_n", sample_rate_hz=7000.0).fit_transform(X).shape
     (4, 16, 1)
     """
 
     def __init__(self, *, n_frames: int = 1, features: Sequence[str] | None = None,
-                 channels: str | int | Sequence[str | int] = "fz_n", channel_names: Sequence[str] | None = None,
-                 sample_rate_hz: float = DEFAULT_SAMPLE_RATE_HZ, n_subwindows: int = N_SUBWINDOWS):
+                 channels: str | int | Sequence[str | int] | None = None, channel_names: Sequence[str] | None = None,
+                 sample_rate_hz: float | None = None, n_subwindows: int = N_SUBWINDOWS):
         super().__init__(features=features, channels=channels, channel_names=channel_names,
                          sample_rate_hz=sample_rate_hz, n_subwindows=n_subwindows)
         self.n_frames = n_frames
