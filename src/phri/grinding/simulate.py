@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Callable
 
 import numpy as np
@@ -131,6 +132,15 @@ def _pool_episode(args) -> tuple[np.ndarray, np.ndarray]:
     return _episode_block(*args)
 
 
+def _pool_episode_to_file(args) -> tuple[str, np.ndarray]:
+    """A pool worker's episode: the samples go to a file in the run's folder (memory-backed where the system has
+    one), the labels (as int8) back through the pipe; a pipe carries the 48+ bytes a sample at a fraction of that."""
+    *job, path = args
+    block, labels = _episode_block(*job)
+    np.save(path, block, allow_pickle=False)
+    return path, labels.astype(np.int8)
+
+
 def _one_thread_worker() -> None:
     from phri._threads import configure_threads
 
@@ -154,20 +164,27 @@ def _episode_blocks(config: GrindingConfig, children, bias: np.ndarray, truth: b
     """Yield each episode's (samples, labels) in episode order, on ``workers`` processes of one thread each."""
     jobs = [(config, child, bias, truth) for child in children]
     if workers == 1:
-        results = map(_pool_episode, jobs)
-        pool = None
-    else:
-        from concurrent.futures import ProcessPoolExecutor
-
-        pool = ProcessPoolExecutor(max_workers=workers, initializer=_one_thread_worker)
-        results = pool.map(_pool_episode, jobs)
-    try:
-        for result in results:
+        for result in map(_pool_episode, jobs):
             yield result
             if progress is not None:
                 progress(1)
-    finally:
-        if pool is not None:
+        return
+    import tempfile
+    from concurrent.futures import ProcessPoolExecutor
+    from pathlib import Path
+
+    shm = Path("/dev/shm")
+    with tempfile.TemporaryDirectory(prefix="phri-simulate-", dir=shm if shm.is_dir() and os.access(shm, os.W_OK) else None) as folder, \
+            ProcessPoolExecutor(max_workers=workers, initializer=_one_thread_worker) as pool:
+        files = [(*job, str(Path(folder) / f"{k}.npy")) for k, job in enumerate(jobs)]
+        try:
+            for path, labels in pool.map(_pool_episode_to_file, files):
+                block = np.load(path, allow_pickle=False)
+                os.unlink(path)
+                yield block, labels.astype(np.int64)
+                if progress is not None:
+                    progress(1)
+        finally:
             pool.shutdown(cancel_futures=True)
 
 
