@@ -186,7 +186,7 @@ def test_phri_import_writes_a_recording(tmp_path, capsys):
     write_wrench_bag(rec, tmp_path / "in.mcap")
     assert run(["import", str(tmp_path / "in.mcap"), "--topic", "/wrench", "-o", str(tmp_path / "rec.h5")]) == 0
     err = capsys.readouterr().err
-    assert "rate 250 Hz estimated from the median step 4 ms" in err
+    assert "rate 250 Hz estimated from the mean step between gaps" in " ".join(err.split())
     back = read_recording(tmp_path / "rec.h5")
     np.testing.assert_array_equal(back.samples, rec.samples)
     assert back.metadata["topic"] == "/wrench"
@@ -228,3 +228,18 @@ def test_stream_replays_a_bag_and_logs_decisions_as_a_bag(tmp_path, capsys):
     first_state = next(t for t, m in msgs if m.status[0].message != "fault")
     assert START_NS + 19_000_000 <= first_state <= START_NS + 2_000_000_000 and msgs[0][0] >= START_NS
     assert "decisions" in capsys.readouterr().err
+
+
+def test_phri_export_then_import_is_the_same_wrench(tmp_path):
+    from phri.cli import run
+    from phri.io import read_recording, write_recording
+
+    rec = _wrench(n=120, rate=7000.0)
+    write_recording(rec, tmp_path / "rec.h5")
+    for form in FORMS:
+        assert run(["export", str(tmp_path / "rec.h5"), "-o", str(tmp_path / form), "--topic", "/ft"]) == 0
+        assert run(["import", str(tmp_path / form), "--topic", "/ft", "-o", str(tmp_path / f"{form}.h5")]) == 0
+        back = read_recording(tmp_path / f"{form}.h5")
+        np.testing.assert_array_equal(back.samples, rec.samples)
+        assert back.sample_rate_hz == 7000.0                         # ns-rounded stamps, the nominal rate back
+    assert run(["export", str(tmp_path / "rec.h5"), "-o", str(tmp_path / "run.bag")]) == 2   # exists already

@@ -1,7 +1,8 @@
-"""``phri import BAG --topic /wrench -o rec.h5``: a ROS bag's wrench topic into a phri recording.
+"""``phri import BAG --topic /wrench -o rec.h5`` and ``phri export REC -o X.bag``: ROS bags in and out.
 
 Thin: the work is :func:`phri.io.rosbag.read_wrench_bag` (header stamps, rate
-estimated from the median step, uneven stamps described). Also holds
+estimated from the mean step between gaps, uneven stamps described) and
+:func:`~phri.io.rosbag.write_wrench_bag`. Also holds
 :func:`warnings_as_notes`, which the data commands use to show phri's warnings
 (a rounded window length, uneven stamps, a CSV without episodes) as one yellow
 line each instead of Python's warning format.
@@ -47,7 +48,10 @@ def import_cmd(
                                                help="Start a new episode at each gap between stamps longer than this, s."),
     overwrite: bool = typer.Option(False, help="Replace OUT if it exists."),
 ) -> None:
-    """Read a ROS bag's WrenchStamped topic (ROS 1 or 2, incl. MCAP) into a recording with its header time stamps."""
+    """Read a ROS bag's WrenchStamped topic (ROS 1 or 2, incl. MCAP) into a recording with its header time stamps.
+
+    The rate is estimated from the stamps and printed; uneven, reordered or repeated stamps are said.
+    """
     from phri.io import write_recording
     from phri.io.rosbag import read_wrench_bag
 
@@ -60,6 +64,29 @@ def import_cmd(
     write_recording(rec, out, overwrite=overwrite)
     ts = rec.metadata["time_stamps"]
     console.print(f"wrote {out}: {rec}")
-    console.print(f"time from the {ts['source']} stamps; rate {rec.sample_rate_hz:.6g} Hz estimated from the median step "
-                  f"{1e3 * ts['median_step_s']:.4g} ms (steps {1e3 * ts['min_step_s']:.4g} to {1e3 * ts['max_step_s']:.4g} ms, "
-                  f"{ts['n_gaps']} longer than 1.5 medians)", highlight=False, soft_wrap=True)
+    console.print(f"time from the {ts['source']} stamps; rate {rec.sample_rate_hz:.9g} Hz estimated from the mean step "
+                  f"between gaps (steps {1e3 * ts['min_step_s']:.4g} to {1e3 * ts['max_step_s']:.4g} ms, median "
+                  f"{1e3 * ts['median_step_s']:.4g} ms; {ts['n_gaps']} gaps longer than 1.5 medians)",
+                  highlight=False, soft_wrap=True)
+
+
+@app.command("export")
+def export_cmd(
+    recording: Path = typer.Argument(..., help="Recording with the wrench channels fx_n .. tz_nm (.h5 or .csv)."),
+    out: Path = typer.Option(..., "--out", "-o", help="Bag to write: X.bag (ROS 1), X.mcap (ROS 2 MCAP file) or a "
+                             "folder (ROS 2 bag)."),
+    topic: str = typer.Option("/wrench", "--topic", "-t", help="Topic of the geometry_msgs/msg/WrenchStamped messages."),
+    frame_id: str = typer.Option("sensor", "--frame-id", help="Header frame id."),
+    overwrite: bool = typer.Option(False, help="Replace OUT if it exists."),
+) -> None:
+    """Write a recording's wrench as a ROS bag topic of WrenchStamped, stamped with its sample times."""
+    from phri.io import read_recording
+    from phri.io.rosbag import write_wrench_bag
+
+    if not recording.exists():
+        raise PhriInputError("RECORDING", str(recording), "an existing .h5 or .csv recording")
+    with warnings_as_notes():
+        rec = read_recording(recording)
+        write_wrench_bag(rec, out, topic=topic, frame_id=frame_id, overwrite=overwrite)
+    console.print(f"wrote {out}: {rec.n_samples} WrenchStamped messages on {topic} "
+                  f"({rec.duration_s:.3g} s at {rec.sample_rate_hz:.6g} Hz)", highlight=False, soft_wrap=True)

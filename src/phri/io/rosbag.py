@@ -10,7 +10,7 @@ A message's time is its **header stamp** (when the sensor measured it), not the
 time the recorder wrote it; ``time="bag"`` takes the recorder's instead (for
 publishers that leave the stamp at zero). Stamps need not be even: the recording
 keeps them as they are (``time_s`` from the first stamp), its nominal rate is
-estimated from the median step, and ``metadata["time_stamps"]`` says how even
+estimated from the mean step between gaps, and ``metadata["time_stamps"]`` says how even
 they were (smallest, median and largest step, steps longer than 1.5 medians,
 messages out of order that were sorted, repeated stamps that were dropped); a
 :class:`BagTimeWarning` says so when they were not even. Windows are cut by
@@ -167,11 +167,15 @@ def _recording_from_stamps(values: np.ndarray, stamps_ns: np.ndarray, source: st
         raise PhriInputError("topic", topic, "messages with at least two distinct time stamps")
     steps = np.diff(stamps_ns) * 1e-9
     median = float(np.median(steps))
-    n_gaps = int(np.sum(steps > 1.5 * median))
+    gap = steps > 1.5 * median
+    n_gaps = int(np.sum(gap))
+    # nominal rate: the mean step between gaps (the median of ns-rounded stamps is biased: 7000.01 Hz for 7 kHz),
+    # in 9 significant digits so that a bag and the recording it came from agree
+    rate = float(f"{1.0 / float(np.mean(steps[~gap])):.9g}")
     episode = np.zeros(stamps_ns.size, dtype=np.int64)
     if episode_gap_s is not None:
         episode[1:] = np.cumsum(steps > episode_gap_s)
-    even = {"source": source, "median_step_s": median, "min_step_s": float(steps.min()), "max_step_s": float(steps.max()),
+    even = {"source": source, "median_step_s": median, "mean_step_s": 1.0 / rate, "min_step_s": float(steps.min()), "max_step_s": float(steps.max()),
             "n_gaps": n_gaps, "n_reordered": n_reordered, "n_repeated_dropped": n_repeated,
             "n_episodes": int(episode[-1]) + 1}
     notes = []
@@ -187,9 +191,10 @@ def _recording_from_stamps(values: np.ndarray, stamps_ns: np.ndarray, source: st
         warnings.warn(f"{topic}: " + "; ".join(notes), BagTimeWarning, stacklevel=3)
     t = (stamps_ns - stamps_ns[0]) * 1e-9
     meta = {"source": f"rosbag:{Path(path).name}", "topic": topic, "msgtype": WRENCH_STAMPED, "frame_id": frames,
-            "start_time_ns": int(stamps_ns[0]), "sample_rate_hz_estimated_from": "median time step",
+            "start_time_ns": int(stamps_ns[0]),
+            "sample_rate_hz_estimated_from": "the mean step between gaps (steps > 1.5 x the median left out)",
             "time_stamps": even}
-    return Recording(values, 1.0 / median, WRENCH_CHANNELS, time_s=t, episode=episode, metadata=meta)
+    return Recording(values, rate, WRENCH_CHANNELS, time_s=t, episode=episode, metadata=meta)
 
 
 # -- writing -------------------------------------------------------------------------------------

@@ -2,7 +2,7 @@
 
 ``open_source("bag:run.bag?topic=/wrench")`` reads the ``geometry_msgs/msg/WrenchStamped``
 messages of the topic (:func:`phri.io.rosbag.read_wrench_bag`: header stamps, rate
-estimated from the median step) and replays them as a
+estimated from the mean step between gaps) and replays them as a
 :class:`~phri.sensors.replay.RecordingReplay`, at the stamps' pace or as fast as asked.
 ``FILE`` is a ROS 1 ``.bag``, a ROS 2 bag folder or an ``.mcap`` file; the query may
 also give ``episode_gap_s``. Needs the optional extra ``ros`` (``pip install 'phri[ros]'``).
