@@ -8,7 +8,13 @@ import pytest
 
 from phri.config import load_config
 from phri.errors import PhriInputError
-from phri.intent.arm2dof import dls_inverse, forward_kinematics, inverse_kinematics, jacobian, manipulability
+from phri.intent.arm2dof import (
+    dls_inverse,
+    forward_kinematics,
+    inverse_kinematics,
+    jacobian,
+    manipulability,
+)
 from phri.intent.closed_loop import CHANNELS, run_episode
 from phri.intent.config import ArmConfig, IntentConfig
 from phri.intent.experiment import collect_round, train_network
@@ -38,7 +44,7 @@ def test_collection_recording_at_50_hz(trained):
 def test_closed_loop_stable_and_follows(trained, use_network):
     _, net, _ = trained
     m = random_smooth(10.0, np.random.default_rng(5), rms_speed_m_per_s=0.15, peak_speed_m_per_s=0.4)
-    rest = lambda a, fill: np.concatenate([a, np.full(3000, fill)])  # noqa: E731  (then 3 s at rest)
+    rest = lambda a, fill: np.concatenate([a, np.full(3000, fill)])
     motion = IntendedMotion(rest(m.x_m, m.x_m[-1]), rest(m.v_m_per_s, 0.0), rest(m.a_m_per_s2, 0.0), 1000.0, "held")
     ep = run_episode(CFG, motion, np.random.default_rng(6), net if use_network else None)
     assert np.all(np.isfinite(ep.x_m)) and np.max(np.abs(ep.x_m)) < CFG.slide.stroke_m

@@ -4,7 +4,12 @@ import numpy as np
 import pytest
 
 from phri.errors import PhriInputError
-from phri.intent.matching import dominant_frequency_hz, estimate_delay_s, match, model_delay_s
+from phri.intent.matching import (
+    dominant_frequency_hz,
+    estimate_delay_s,
+    match,
+    model_delay_s,
+)
 from phri.recording import Recording
 
 

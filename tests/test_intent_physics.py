@@ -8,7 +8,14 @@ import pytest
 from phri.human import limb_force, limb_force_jit
 from phri.intent.admittance import AdaptiveImpedance
 from phri.intent.config import AdmittanceConfig, SlideConfig
-from phri.intent.robot import free_response, friction_n, inner_loop_force, kinetic_energy_j, plant_args, slide_step
+from phri.intent.robot import (
+    free_response,
+    friction_n,
+    inner_loop_force,
+    kinetic_energy_j,
+    plant_args,
+    slide_step,
+)
 
 SLIDE = SlideConfig()
 

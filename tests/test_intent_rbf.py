@@ -7,7 +7,12 @@ import pytest
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from phri.errors import PhriInputError
-from phri.intent.rbf_network import RBFNetworkRegressor, elbow_index, select_n_centers, weighted_mean_radius
+from phri.intent.rbf_network import (
+    RBFNetworkRegressor,
+    elbow_index,
+    select_n_centers,
+    weighted_mean_radius,
+)
 
 
 @parametrize_with_checks([RBFNetworkRegressor(max_centers=6, max_iter=2000, random_state=0),

@@ -40,7 +40,7 @@ __all__ = ["IntentionKalmanFilter", "KalmanConfig", "LimbModel", "kalman_args", 
 def kalman_args(config: KalmanConfig, dt_s: float = 1e-3) -> np.ndarray:
     """``(M, C, G, q, r, rv, ra)`` as the compiled loops take them (the last seven arguments of :func:`kalman_step`)."""
     lm = config.limb
-    keep = lambda tau: float(np.exp(-dt_s / tau)) if tau > 0 else 1.0  # noqa: E731
+    keep = lambda tau: float(np.exp(-dt_s / tau)) if tau > 0 else 1.0
     return np.array([lm.mass_kg, lm.damping_ns_per_m, lm.stiffness_n_per_m, config.jerk_psd, config.force_noise_n**2,
                      keep(config.velocity_decay_s), keep(config.acceleration_decay_s)])
 
