@@ -46,8 +46,10 @@ def main() -> None:
     rbf_predict_one(x, *args, out)                      # compile
 
     def naive():
-        z = np.clip((x - net.mean_) / net.scale_, net.input_low_, net.input_high_)
-        return np.exp(-((z - net.centers_) ** 2).sum(axis=1) / (2 * net.sigma_**2)) @ net.coef_ + net.intercept_
+        z = (x - net.mean_) / net.scale_
+        zc = np.clip(z, net.input_low_, net.input_high_) if net.clip_inputs else z
+        return (np.exp(-((zc - net.centers_) ** 2).sum(axis=1) / (2 * net.sigma_**2)) @ net.coef_ + net.intercept_
+                + z @ net.tail_)
 
     assert np.allclose(naive(), net.predict(x[None]))
     t_kernel = per_call_us(lambda: rbf_predict_one(x, *args, out), 20000)
