@@ -35,6 +35,8 @@ from phri.sensors.base import SampleBlock
 __all__ = ["FAULT_STATE", "Decision", "OnlineClassifier"]
 
 FAULT_STATE = "fault"
+#: A source's rate within this fraction of the model's is taken as the model's (see :meth:`OnlineClassifier.check_source`).
+RATE_RTOL = 0.01
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -164,10 +166,11 @@ class OnlineClassifier:
         """Refuse a source whose rate is not the model's, or that lacks a channel the model reads.
 
         A model sees time through its sample count: a 5 kHz stream in a 7 kHz model's window is a
-        window 1.4 times too long, and its decisions would be wrong without any sign of it.
+        window 1.4 times too long, and its decisions would be wrong without any sign of it. Rates within
+        ``RATE_RTOL`` (1 %) pass: a rate estimated from time stamps (an imported bag) is rarely exact.
         """
         rate = float(source.sample_rate_hz)
-        if not np.isclose(rate, self.sample_rate_hz, rtol=1e-6, atol=0.0):
+        if not np.isclose(rate, self.sample_rate_hz, rtol=RATE_RTOL, atol=0.0):
             raise PhriInputError("source.sample_rate_hz", rate,
                                  f"the model's sample rate, {self.sample_rate_hz:g} Hz (train a model at the source's "
                                  "rate, or resample the recording)")
