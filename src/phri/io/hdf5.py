@@ -14,8 +14,10 @@ Window-set layout (``format = "phri.windows"``)::
     attrs: format, format_version, sample_rate_hz, window_ms, channels, units, label_names, metadata (JSON)
 
 Integrity (format version 2): every dataset is written with HDF5's Fletcher32
-checksum filter, which HDF5 verifies on every read, and the attributes carry
-``attrs_sha256``, a SHA-256 of all other attributes (:func:`seal`).
+checksum filter, which HDF5 verifies on every read, the attributes carry
+``attrs_sha256``, a SHA-256 of all other attributes (:func:`seal`), and the file
+is in the HDF5 1.10 format, whose metadata (object headers: each dataset's type
+and shape) has checksums of its own.
 :func:`open_phri_file` checks the attribute hash and that every dataset has the
 filter; :func:`dataset` turns a failed checksum into a :class:`PhriInputError`.
 A bit flip anywhere in the arrays or the attributes is a clear error, never a
@@ -43,6 +45,9 @@ __all__ = ["dataset", "json_attr", "open_phri_file", "read_hdf5", "read_windows"
 
 FORMAT_VERSION = 2          # 2: Fletcher32 on every dataset and ``attrs_sha256`` (version 1 files load unverified)
 _ATTRS_HASH = "attrs_sha256"
+#: HDF5 1.10 file format: its superblock, object headers and chunk indexes carry their own checksums, so a flip
+#: in a dataset's type or shape is caught too (the 1.8 layout has no metadata checksums).
+_LIBVER = ("v110", "latest")
 
 
 def _attrs_digest(f: h5py.File) -> str:
@@ -84,24 +89,29 @@ def open_phri_file(path: str | os.PathLike, expected_format: str, *, hint: str =
     if not p.is_file():
         raise PhriInputError("path", str(p), "an existing HDF5 file")
     try:
-        f = h5py.File(p, "r", swmr=True)  # swmr: also a log whose writer was killed (phri.online.stream_log)
+        f = h5py.File(p, "r")
     except OSError as exc:
-        raise PhriInputError("path", str(p), f"a readable HDF5 file ({exc})") from exc
-    fmt = f.attrs.get("format")
-    if fmt != expected_format:
-        f.close()
-        raise PhriInputError("format", fmt, f"{expected_format!r} in the file's attributes ({p}){hint}")
+        if "already open for write" not in str(exc):
+            raise PhriInputError("path", str(p), f"a readable HDF5 file ({exc})") from None
+        try:  # a log whose SWMR writer was killed (phri.online.stream_log): readable in SWMR mode. Only then:
+            # SWMR reading retries a failed metadata checksum (100 times, sleeping), slow on a damaged file
+            f = h5py.File(p, "r", swmr=True)
+        except OSError as exc2:
+            raise PhriInputError("path", str(p), f"a readable HDF5 file ({exc2})") from None
     try:
+        fmt = f.attrs.get("format")
+        if fmt != expected_format:
+            raise PhriInputError("format", fmt, f"{expected_format!r} in the file's attributes ({p}){hint}")
         version = int(f.attrs.get("format_version", -1))
         if version > FORMAT_VERSION:
             raise PhriInputError("format_version", version, f"at most {FORMAT_VERSION} (file written by a newer phri)")
         if version >= 2:
             _verify(f, p)
-    except (PhriInputError, TypeError, ValueError, OSError) as exc:
-        f.close()
-        if isinstance(exc, PhriInputError):
+    except BaseException as exc:
+        f.close()  # never left open: HDF5 would hand the stale open file to the next open of this path
+        if isinstance(exc, PhriInputError) or not isinstance(exc, Exception):
             raise
-        raise PhriInputError("format_version", repr(exc)[:80], f"a whole number in a phri file ({p})") from None
+        raise PhriInputError("path", str(p), f"a readable phri file (its attributes: {type(exc).__name__}: {exc})"[:300]) from None
     return f
 
 
@@ -109,23 +119,25 @@ def json_attr(f: h5py.File, name: str, path: Any) -> Any:
     """A JSON-encoded attribute; a missing or malformed one is a :class:`PhriInputError`."""
     try:
         return json.loads(f.attrs[name])
-    except (KeyError, json.JSONDecodeError, TypeError) as exc:
-        raise PhriInputError(name, f.attrs.get(name), f"a JSON attribute in {path}") from exc
+    except (KeyError, json.JSONDecodeError, TypeError, OSError, UnicodeDecodeError, RecursionError) as exc:
+        raise PhriInputError(name, type(exc).__name__, f"a JSON attribute in {path}") from None
 
 
 def dataset(f: h5py.File, name: str, path: Any) -> np.ndarray:
     """A whole dataset; a missing one is a :class:`PhriInputError`."""
-    if name not in f or not isinstance(f[name], h5py.Dataset):
-        raise PhriInputError(name, None, f"a dataset /{name} in {path}")
     try:
+        if name not in f or not isinstance(f[name], h5py.Dataset):
+            raise PhriInputError(name, None, f"a dataset /{name} in {path}")
         return f[name][()]
-    except OSError as exc:  # Fletcher32 mismatch, or a truncated file
+    except (OSError, KeyError, ValueError, RuntimeError) as exc:  # Fletcher32 mismatch, damaged metadata, truncated
+        if isinstance(exc, PhriInputError):
+            raise
         raise PhriInputError(name, str(path), f"a dataset /{name} that matches its checksum: the file is damaged ({exc})") from None
 
 
 def write_hdf5(recording: Recording, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
     """Write ``recording`` to ``path`` (atomic; refuses to replace a file unless ``overwrite``)."""
-    with atomic_path(path, overwrite=overwrite) as tmp, h5py.File(tmp, "w") as f:
+    with atomic_path(path, overwrite=overwrite) as tmp, h5py.File(tmp, "w", libver=_LIBVER) as f:
         f.attrs["format"] = "phri.recording"
         f.attrs["format_version"] = FORMAT_VERSION
         f.attrs["sample_rate_hz"] = recording.sample_rate_hz
@@ -165,7 +177,7 @@ def read_hdf5(path: str | os.PathLike) -> Recording:
 
 def write_windows(windows: WindowSet, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
     """Write a window set to HDF5 (atomic)."""
-    with atomic_path(path, overwrite=overwrite) as tmp, h5py.File(tmp, "w") as f:
+    with atomic_path(path, overwrite=overwrite) as tmp, h5py.File(tmp, "w", libver=_LIBVER) as f:
         f.attrs["format"] = "phri.windows"
         f.attrs["format_version"] = FORMAT_VERSION
         f.attrs["sample_rate_hz"] = windows.sample_rate_hz
