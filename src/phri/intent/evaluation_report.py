@@ -1,8 +1,8 @@
 """``phri intent evaluate``: run the protocol of :mod:`phri.intent.evaluation`, write results and a figure per family.
 
 :func:`run_evaluate` returns the JSON-ready payload (``payload["json"]`` is exactly the ``--json`` object)
-and writes ``results.json``, ``results.md`` and ``intent_<family>.png`` (force and velocity traces of
-seed 0's first episode, method by method) into ``out_dir``.
+and writes ``results.json``, ``results.md``, ``intent_<family>.png`` (force and velocity traces of
+seed 0's first episode, method by method) and, with the safety scenarios, ``intent_release.png`` into ``out_dir``.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from phri.intent.evaluation import (
     families_json,
     family_summary,
 )
-from phri.intent.safety import run_safety
+from phri.intent.safety import release_figure, run_safety
 
 __all__ = ["FIGURE_METHODS", "evaluation_markdown", "family_figure", "run_evaluate"]
 
@@ -60,7 +60,7 @@ def family_figure(path: Path, family: str, episodes: dict) -> None:
     axes[0].legend(fontsize=7, loc="upper right")
     axes[1].legend(fontsize=7, loc="upper right")
     fig.tight_layout()
-    with atomic_path(path) as tmp:
+    with atomic_path(path, overwrite=True) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
 
@@ -136,4 +136,6 @@ def run_evaluate(out_dir: Path, config: IntentConfig | None = None, *, n_seeds: 
         for fam in FAMILIES:
             if kept.get(fam):
                 family_figure(out_dir / f"intent_{_slug(fam)}.png", fam, kept[fam])
+        if with_safety:
+            release_figure(out_dir / "intent_release.png", config)
     return payload

@@ -8,9 +8,9 @@
   the robot has one) drops, or, from the force alone, when the force has been *still* for ``dwell_s``: its
   20 Hz low-pass stays within ``still_band_n`` of its value where the still run began. A hand always moves the force
   (voluntary changes, tremor); a released handle leaves the sensor's offset and noise only. The robot
-  decelerates at ``hold_decel_m_per_s2`` and holds still; meanwhile the force offset is tared
-  (``g[3]``, the untared offset is subtracted from then on). A (raw) force ``engage_n`` away from the tared
-  offset engages again, the filter going on from the hold's state. After a grip-switch release the
+  decelerates at ``hold_decel_m_per_s2`` and holds still where it was; after a grip-switch release the
+  force offset is tared meanwhile (``g[3]``, subtracted from then on). A (raw) force ``engage_n`` away from
+  the force read when the hold began engages again, the filter going on from the hold's state. After a grip-switch release the
   robot brakes at once; after a force-only detection the braking ramps up at ``hold_jerk_m_per_s3`` so
   that a hand that still holds feels no step.
 * ``SAFE`` (2): the divergence monitor. When the filter's normalised innovation squared, averaged
@@ -19,7 +19,7 @@
   admittance (``safe_mass_kg``, ``safe_damping_ns_per_m``) for ``safe_s``; then the filter restarts at
   the robot's state. A second divergence latches the safe mode for the rest of the run.
 
-Guard memory ``g`` (9,): mode, still-tick count, 20 Hz force, tared offset, the force where the still run began, mean NIS,
+Guard memory ``g`` (9,): mode, still-tick count, 20 Hz force, tared offset, the force where the still run (or the hold) began, mean NIS,
 safe-mode ticks, hold/safe velocity, number of divergences.
 
 Examples
@@ -85,7 +85,11 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
         else:
             g[1], g[4] = 0.0, g[2]
         if grip <= 0.0 or (ga[1] > 0 and g[1] >= ga[1]):
-            g[0], g[7], g[3] = HOLD, s[1], g[2]
+            # hold where the robot is; the force at this moment is what "nobody pushes" reads
+            g[0], g[7], g[4] = HOLD, v, g[2]
+            s[0], s[1] = x, v
+            if grip <= 0.0:
+                g[3] = g[2]
         elif g[5] > ga[6] or abs(g[2] - g[3]) > ga[12]:
             g[0], g[6], g[7] = SAFE, 0.0, v
             g[5] = 0.0
@@ -93,7 +97,8 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
         else:
             return s[0], s[1], s[2]
     if g[0] == HOLD:
-        g[3] += ga[4] * (f - g[3])
+        if grip <= 0.0:                             # the switch says nobody holds: tare the offset
+            g[3] += ga[4] * (f - g[3])
         vh = g[7]
         # brake from the present acceleration towards -decel at a limited jerk: no step in the force on a
         # hand that still holds (it is felt within milliseconds and engages again)
@@ -106,7 +111,7 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
         g[7] = vn
         s[0] += dt * vn
         s[1], s[2] = vn, acc
-        if grip > 0.0 and abs(f - g[3]) > ga[3]:
+        if grip > 0.0 and abs(f - g[4]) > ga[3]:
             g[0], g[1] = ENGAGED, 0.0                 # the filter goes on from the hold's state and covariance
         return s[0], vn, acc
     # SAFE: a heavily damped admittance from the robot's velocity, bumpless

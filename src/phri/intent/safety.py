@@ -158,3 +158,35 @@ def run_safety(config: IntentConfig, seeds, n_episodes: int = 1) -> dict:
             "actuator limits (1 m/s, 10 m/s^2, 150 N, 5 ms lag), random smooth": actuator_limits(config, seeds, n_episodes),
             "actuator limits, fast operation (the limits bind)": actuator_limits(config, seeds, n_episodes, "fast operation"),
             "loop beyond the filter (10 ms actuator lag + 5 ms delay)": divergence(config, seeds, n_episodes)}
+
+
+def release_figure(path, config: IntentConfig, seed: int = 0, after_s: float = 2.0) -> None:
+    """Position and velocity around one release (seed ``seed``), method by method -> PNG."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from phri._atomic import atomic_path
+
+    motion, k = _release_motion(seed, 5.0 + after_s)
+    rate = config.control_rate_hz
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    for name, mode, cfg in _release_methods(config):
+        ep = run_episode(_scenario(cfg, release_s=k / rate), motion, np.random.default_rng([seed, 42]), mode=mode)
+        sl = slice(max(k - int(0.3 * rate), 0), min(k + int(after_s * rate), motion.n_steps))
+        t = ep.time_s[sl] - k / rate
+        axes[0].plot(t, 1e3 * (ep.x_m[sl] - ep.x_m[k]), lw=1.0, label=name)
+        axes[1].plot(t, ep.v_m_per_s[sl], lw=1.0, label=name)
+    for ax in axes:
+        ax.axvline(0.0, color="k", lw=0.6)
+    axes[0].axhspan(-10, 10, color="g", alpha=0.1, label="target: within 10 mm")
+    axes[0].set_ylim(-200, 200)
+    axes[0].set_ylabel("travel since release (mm)")
+    axes[1].set_ylabel("robot velocity (m/s)")
+    axes[1].set_xlabel("time since the hand let go (s)")
+    axes[0].set_title(f"handle release at {abs(motion.v_m_per_s[k]):.2f} m/s (seed {seed})")
+    axes[0].legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    with atomic_path(path, overwrite=True) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
