@@ -14,11 +14,19 @@
    behind the sample clock (and its growth, i.e. a backlog), lost packets.
 3. Reaction time on continuous simulated episodes (not used in training): human
    contact (any state -> collaborative) recognised within 10 ms, p95; per-decision
-   accuracy. The model is the default StateModel (the paper's LSTM on the paper's
-   features of fz_n, 5 ms windows), trained here unless --model is given.
+   accuracy.
 
-    python benchmarks/bench_online_latency.py                 # full (60 s loopback)
+Each of 1-3 runs for every model of ``--kinds`` in the same process: ``lstm``, the
+StateModel defaults (the paper's LSTM on the paper's features of fz_n, 5 ms windows;
+fast path: streaming features + compiled LSTM), and ``context``, phri's recommended
+model (:func:`phri.models.context.fit_context_model`: causal context of the six axes
+over 5 ms ... 2 s + MLP; fast path: the O(1) context stream + compiled MLP), each
+trained here on the same episodes unless ``--model`` / ``--context-model`` is given.
+The latency does not depend on how well a model is trained.
+
+    python benchmarks/bench_online_latency.py                 # full (60 s loopback per model)
     python benchmarks/bench_online_latency.py --seconds 10    # shorter loopback
+    python benchmarks/bench_online_latency.py --kinds context --seconds 10
 """
 
 from __future__ import annotations
@@ -53,6 +61,20 @@ def default_model(path: str | None, episodes: int, seed: int):
     model = StateModel().fit_windows(ws)
     return model, {"model": f"StateModel() defaults, trained here on {episodes} episodes (seed {seed}), "
                    f"{ws.n_windows} windows of 5 ms", "train_s": time.perf_counter() - t}
+
+
+def context_model(path: str | None, episodes: int, seed: int):
+    from phri.grinding import simulate
+    from phri.models import load_state_model
+    from phri.models.context import fit_context_model
+
+    if path:
+        return load_state_model(path), {"model": path}
+    t = time.perf_counter()
+    model = fit_context_model(simulate(n_episodes=episodes, seed=seed), n_per_class=4000, seed=seed,
+                              model_params={"n_iterations": 2000, "n_threads": 1})
+    return model, {"model": f"fit_context_model defaults (2,000 iterations), trained here on {episodes} episodes "
+                   f"(seed {seed}), {model.n_features_} features", "train_s": time.perf_counter() - t}
 
 
 def _decision_latency(path, decide, stream: np.ndarray, n_decisions: int) -> np.ndarray:
@@ -153,42 +175,29 @@ def loopback(model, rec_path: str, seconds: float, cpu_sim: int | None) -> dict:
                               "fault_reasons") if k in s}
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=60.0, help="loopback duration")
-    ap.add_argument("--model", help="a StateModel file (default: train the default model here)")
-    ap.add_argument("--train-episodes", type=int, default=12)
-    ap.add_argument("--eval-episodes", type=int, default=6)
-    ap.add_argument("--decisions", type=int, default=20000, help="decisions timed per path")
-    ap.add_argument("--json", help="also write the results here")
-    ap.add_argument("--save-model", help="save the trained default model to this file")
-    args = ap.parse_args()
-
+def run_kind(kind: str, args, test, cpus, cpu) -> dict:
+    """Sections 1-3 for one model kind."""
     import tempfile
 
-    import torch
-
-    from phri.grinding import simulate
     from phri.io import write_recording
     from phri.online import OnlineClassifier
     from phri.online.evaluate import evaluate_online
 
-    torch.set_num_threads(1)
-    cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
-    cpu = pin_one_core()
-    print(f"cores visible {len(cpus)}, this process pinned to cpu {cpu}; load average {os.getloadavg()[0]:.1f}")
-    model, info = default_model(args.model, args.train_episodes, seed=0)
+    if kind == "lstm":
+        model, info = default_model(args.model, args.train_episodes, seed=0)
+    else:
+        model, info = context_model(args.context_model, args.train_episodes, seed=0)
     print(info)
-    if args.save_model and not args.model:
-        model.save(args.save_model, overwrite=True)
-    test = simulate(n_episodes=args.eval_episodes, seed=1000)
-    results = {"model": info, "load_average": os.getloadavg()[0]}
+    if args.save_model and not (args.model if kind == "lstm" else args.context_model):
+        model.save(f"{args.save_model}.{kind}.pt", overwrite=True)
+    results = {"model": info}
 
     # 1. latency
     stream = test.samples
     n = min(args.decisions, (stream.shape[0] - 100) // 7 - 10)
     rows = {}
-    for name, backend in (("fast (streaming + numba LSTM)", "numba"), ("streaming + NumpyLSTM", "numpy"),
+    net = "LSTM" if kind == "lstm" else "MLP"
+    for name, backend in ((f"fast (streaming + numba {net})", "numba"), (f"streaming + Numpy{net}", "numpy"),
                           ("streaming + torch eager", "torch"), ("PyTorch eager (batch features + predict_proba)", "reference")):
         lat = core_latency(model, stream, backend, n if backend != "reference" else min(n, 5000)) * 1e6
         rows[name] = {"p50_us": float(np.percentile(lat, 50)), "p99_us": float(np.percentile(lat, 99))}
@@ -200,7 +209,7 @@ def main() -> None:
     upd = update_latency(model, test, min(n, 20000)) * 1e6
     rows["OnlineClassifier.update of a 7-sample block (fault monitor + features + model)"] = {
         "p50_us": float(np.percentile(upd, 50)), "p99_us": float(np.percentile(upd, 99))}
-    fast = rows["fast (streaming + numba LSTM)"]
+    fast = rows[f"fast (streaming + numba {net})"]
     eager = rows["PyTorch eager (batch features + predict_proba)"]
     print("\n1. decision latency, new sample in -> decision out, one core")
     for name, r in rows.items():
@@ -242,6 +251,41 @@ def main() -> None:
     for row in summary["reaction_time"].values():
         row.pop("times_ms", None)
     results["evaluation"] = summary
+    return results
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=60.0, help="loopback duration")
+    ap.add_argument("--model", help="a StateModel file for the lstm kind (default: train the default model here)")
+    ap.add_argument("--context-model", help="a context StateModel file (default: fit_context_model here)")
+    ap.add_argument("--kinds", default="lstm,context", help="models to time, in this run: lstm, context")
+    ap.add_argument("--train-episodes", type=int, default=12)
+    ap.add_argument("--eval-episodes", type=int, default=6)
+    ap.add_argument("--decisions", type=int, default=20000, help="decisions timed per path")
+    ap.add_argument("--json", help="also write the results here")
+    ap.add_argument("--save-model", help="save each trained model to PREFIX.KIND.pt")
+    args = ap.parse_args()
+
+    import torch
+
+    from phri.grinding import simulate
+
+    torch.set_num_threads(1)
+    cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    cpu = pin_one_core()
+    print(f"cores visible {len(cpus)}, this process pinned to cpu {cpu}; load average {os.getloadavg()[0]:.1f}")
+    test = simulate(n_episodes=args.eval_episodes, seed=1000)
+    results = {"load_average": os.getloadavg()[0], "kinds": {}}
+    for kind in [k.strip() for k in args.kinds.split(",") if k.strip()]:
+        if kind not in ("lstm", "context"):
+            raise SystemExit(f"--kinds: got {kind!r}, expected lstm and/or context")
+        print(f"\n===== {kind} =====")
+        results["kinds"][kind] = run_kind(kind, args, test, cpus, cpu)
+    fast = {k: r["latency"][next(iter(r["latency"]))] for k, r in results["kinds"].items()}
+    if len(fast) == 2:
+        print(f"\ncontext fast path / LSTM fast path, same run: p50 x{fast['context']['p50_us'] / fast['lstm']['p50_us']:.2f}, "
+              f"p99 x{fast['context']['p99_us'] / fast['lstm']['p99_us']:.2f}")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=2, default=str)

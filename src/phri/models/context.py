@@ -50,7 +50,7 @@ __all__ = [
 class ContextMLP(nn.Module):
     """``(batch, n_features, 1)`` standardised features -> ``hidden_sizes`` ReLU layers -> logits ``(batch, n_classes)``."""
 
-    def __init__(self, n_inputs: int, n_classes: int, hidden_sizes: Sequence[int] = (128, 64), dropout: float = 0.0):
+    def __init__(self, n_inputs: int, n_classes: int, hidden_sizes: Sequence[int] = (64, 32), dropout: float = 0.3):
         super().__init__()
         layers: list[nn.Module] = []
         width = n_inputs
@@ -68,7 +68,9 @@ class ContextMLPClassifier(NeuralClassifier):
     """A small MLP on one feature vector per window (``X``: ``(n, n_features, 1)`` or ``(n, n_features)``).
 
     Per-feature standardisation is learnt in ``fit`` (:class:`~phri.models.NeuralClassifier`);
-    training is :func:`phri.models.train_network` (Adam, mini-batches, time-based decay).
+    training is :func:`phri.models.train_network` (Adam, mini-batches, time-based decay). The
+    defaults (two layers of 64 and 32, dropout 0.3) were chosen on 7 of the training passes held
+    out for validation (``docs/models.md``); without dropout the network memorises the passes.
 
     Examples
     --------
@@ -80,7 +82,7 @@ class ContextMLPClassifier(NeuralClassifier):
     1.0
     """
 
-    def __init__(self, *, hidden_sizes: tuple[int, ...] = (128, 64), dropout: float = 0.0, n_iterations: int = 4000,
+    def __init__(self, *, hidden_sizes: tuple[int, ...] = (64, 32), dropout: float = 0.3, n_iterations: int = 4000,
                  learning_rate: float = 3e-3, lr_decay: float = 1e-3, batch_size: int | None = 512,
                  optimizer: str = "adam", clip_grad_norm: float | None = 1.0, early_stopping: bool = False,
                  validation_fraction: float = 0.1, n_iter_no_change: int = 200, random_state: int | None = 0,
@@ -216,7 +218,8 @@ def draw_instants(labels: np.ndarray, first: int, n_per_class: int, *, seed: int
 
 
 def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Sequence[str] | None = None,
-                      features: Sequence[str] = (), n_per_class: int = 8000, model_params: dict[str, Any] | None = None,
+                      features: Sequence[str] = (), n_per_class: int = 40_000,
+                      model_params: dict[str, Any] | None = None,
                       seed: int = 0):
     """A fitted :class:`~phri.models.StateModel` of kind ``"context"`` trained on ``recording`` (labelled).
 
