@@ -60,17 +60,23 @@ def files(tmp_path_factory):
     Xn = rng.uniform(-1, 1, (60, 2))
     save_network(RBFNetworkRegressor(n_centers=4, solver="lstsq", random_state=0).fit(Xn, Xn[:, 0]),
                  folder / "network.npz")
+    ref_windows = read_windows(folder / "windows.h5")
+    ref_proba = clf.predict_proba(X)
+    ref_network = load_network(folder / "network.npz").predict(Xn)
+
+    def same_windows(w):
+        return (bool(np.array_equal(w.X, ref_windows.X)) and np.array_equal(w.y, ref_windows.y)
+                and w.channels == ref_windows.channels and w.metadata == ref_windows.metadata
+                and w.sample_rate_hz == ref_windows.sample_rate_hz and w.window_ms == ref_windows.window_ms)
+
+    def same_model(m):
+        return bool(np.array_equal(m.estimator.predict_proba(X), ref_proba)) and m.extra == {"k": 1}
+
     return {
         "recording": (folder / "rec.h5", read_recording, rec.equals),
-        "windows": (folder / "windows.h5", read_windows,
-                    lambda w, ref=read_windows(folder / "windows.h5"): bool(np.array_equal(w.X, ref.X))
-                    and np.array_equal(w.y, ref.y) and w.channels == ref.channels and w.metadata == ref.metadata
-                    and w.sample_rate_hz == ref.sample_rate_hz and w.window_ms == ref.window_ms),
-        "model": (folder / "model.pt", load_model,
-                  lambda m, ref=clf.predict_proba(X): bool(np.array_equal(m.estimator.predict_proba(X), ref))
-                  and m.extra == {"k": 1}),
-        "network": (folder / "network.npz", load_network,
-                    lambda n, ref=load_network(folder / "network.npz").predict(Xn): bool(np.array_equal(n.predict(Xn), ref))),
+        "windows": (folder / "windows.h5", read_windows, same_windows),
+        "model": (folder / "model.pt", load_model, same_model),
+        "network": (folder / "network.npz", load_network, lambda n: bool(np.array_equal(n.predict(Xn), ref_network))),
     }
 
 
