@@ -95,7 +95,44 @@ def online_scores(model, rec: Recording, *, warm_up_samples: int, hmm_stay: floa
         label = np.where(trace.fault, -1, np.asarray(clf.classes_)[np.nan_to_num(p, nan=0).argmax(axis=1)])
         tr2 = dataclasses.replace(trace, label=label, probabilities=p)
         filtered = continuous_scores(tr2, rec.labels, rec.sample_rate_hz, episode=rec.episode)
-    return scores, filtered, wall
+    return scores, filtered, wall, trace
+
+
+def plot_traces(traces: dict, rec: Recording, path: str, *, start_s: float = 2.0, seconds: float = 16.0) -> None:
+    """Normal force, then true and decided state per model, over ``seconds`` of the held-out stream."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from phri.plots import STATE_COLOURS
+
+    names = list(rec.label_names)
+    fig, axes = plt.subplots(1 + len(traces), 1, figsize=(11, 2.2 + 1.9 * len(traces)), sharex=True)
+    t_all = np.arange(rec.n_samples) / rec.sample_rate_hz
+    a, b = int(start_s * rec.sample_rate_hz), int((start_s + seconds) * rec.sample_rate_hz)
+    axes[0].plot(t_all[a:b], rec.samples[a:b, rec.channel_index("fz_n")], lw=0.4, color="0.3")
+    axes[0].set_ylabel("fz_n [N]")
+    axes[0].set_title("held-out passes: normal force; below, true state (black) and each model's 1 ms decisions",
+                      fontsize=10, loc="left")
+    for ax, (label, tr) in zip(axes[1:], traces.items()):
+        keep = (tr.index >= a) & (tr.index < b)
+        t = tr.index[keep] / rec.sample_rate_hz
+        true = tr.true_label[keep].astype(float)
+        true[true < 0] = np.nan
+        decided = np.where(tr.fault[keep], len(names), tr.label[keep])
+        colours = [STATE_COLOURS[int(k) % len(STATE_COLOURS)] if k < len(names) else "#e31a1c" for k in decided]
+        ax.scatter(t, decided + 0.2, s=2.0, c=colours, marker="|", rasterized=True)
+        ax.step(t, true, where="post", color="black", lw=1.2)
+        ax.set_yticks(range(len(names) + 1), [*names, "FAULT"], fontsize=8)
+        ax.set_ylim(-0.6, len(names) + 0.6)
+        ax.set_title(label, fontsize=9, loc="left")
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time in the held-out stream [s]")
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def main() -> None:
@@ -108,6 +145,7 @@ def main() -> None:
     ap.add_argument("--lstm-iterations", type=int, default=2000)
     ap.add_argument("--hmm", type=float, default=0.995, help="HMM self-transition per decision; 0: no HMM")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--figure", default=None, help="PNG of 16 s of the held-out stream: force, truth, decisions")
     args = ap.parse_args()
     import torch
 
@@ -141,14 +179,19 @@ def main() -> None:
             held = (fresh, fresh, window_dataset(fresh, 5, n_windows=_most_windows(fresh), seed=0))
         source, stream, wins = held
         row = {"balanced_5ms": _balanced(lstm, ctx, source, stream, wins)}
+        traces = {}
         for label, model in (("context", ctx), ("lstm", lstm)):
-            scores, filtered, wall = online_scores(model, stream, warm_up_samples=ctx.n_timesteps_in_, hmm_stay=args.hmm if label == "context" and args.hmm
-                                                   else None)
+            scores, filtered, wall, traces[label] = online_scores(
+                model, stream, warm_up_samples=ctx.n_timesteps_in_,
+                hmm_stay=args.hmm if label == "context" and args.hmm else None)
             row[label] = scores
             row[label]["stream_wall_s"] = wall
             if filtered is not None:
                 row["context+hmm"] = filtered
         results[name] = row
+        if args.figure and name == "held_out":
+            plot_traces({"context (phri's recommended model)": traces["context"],
+                         "lstm (the paper's, fz_n, 5 ms)": traces["lstm"]}, stream, args.figure)
         print(f"[{time.perf_counter() - t0:.0f} s] {name} scored", flush=True)
     _print(results)
     if args.json:
