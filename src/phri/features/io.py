@@ -29,14 +29,14 @@ import h5py
 import numpy as np
 
 from phri._atomic import atomic_path
-from phri.io.hdf5 import dataset, json_attr, open_phri_file
+from phri.io.hdf5 import dataset, json_attr, open_phri_file, seal, write_dataset
 from phri.errors import PhriInputError
 from phri.features.matrix import FeatureMatrix
 
 __all__ = ["read_features", "write_features", "FEATURES_FORMAT"]
 
 FEATURES_FORMAT = "phri.features"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2          # 2: checksums (Fletcher32 per dataset, attributes hash; phri.io.hdf5); 1 still reads
 
 
 def write_features(features: FeatureMatrix, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
@@ -47,7 +47,7 @@ def write_features(features: FeatureMatrix, path: str | os.PathLike, *, overwrit
         return np.full(n, -1, dtype=np.int64) if a is None else np.asarray(a, dtype=np.int64)
 
     with atomic_path(path, overwrite=overwrite) as tmp:
-        with h5py.File(tmp, "w") as f:
+        with h5py.File(tmp, "w", libver=("v110", "latest")) as f:
             f.attrs["format"] = FEATURES_FORMAT
             f.attrs["format_version"] = FORMAT_VERSION
             f.attrs["names"] = json.dumps(list(features.names))
@@ -56,10 +56,11 @@ def write_features(features: FeatureMatrix, path: str | os.PathLike, *, overwrit
             f.attrs["sample_rate_hz"] = math.nan if features.sample_rate_hz is None else float(features.sample_rate_hz)
             f.attrs["window_ms"] = math.nan if features.window_ms is None else float(features.window_ms)
             f.attrs["metadata"] = json.dumps(dict(features.metadata))
-            f.create_dataset("X", data=np.asarray(features.X, dtype=np.float64))
-            f.create_dataset("y", data=_ints(features.y))
-            f.create_dataset("episode", data=_ints(features.episode))
-            f.create_dataset("start", data=_ints(features.start))
+            write_dataset(f, "X", np.asarray(features.X, dtype=np.float64))
+            write_dataset(f, "y", _ints(features.y))
+            write_dataset(f, "episode", _ints(features.episode))
+            write_dataset(f, "start", _ints(features.start))
+            seal(f)  # last: the hash of the attributes; open_phri_file verifies both on read
     return Path(path)
 
 
