@@ -6,8 +6,8 @@
    one process and on ``--jobs`` processes (``simulate(..., n_jobs=)``, one thread each), against today's loop:
    the simulator of ``--baseline-rev`` (the commit before the parallel pool and the compiled noise; extracted
    with ``git archive`` into a temporary folder and run in a subprocess), interleaved, best of ``--repeats``.
-   Printed beside: CPU seconds per simulated second (all processes), the load average, so a shared machine
-   shows; and the pieces (the dynamics loop against the Python interpreter, the compiled Gaussian against
+   Printed beside: the least CPU time per simulated second (all processes; other jobs on a shared machine inflate
+   it less than the wall clock) and the load average, so a shared machine shows; and the pieces (the dynamics loop against the Python interpreter, the compiled Gaussian against
    numpy's).
 2. The paper-size data set (14,300 balanced windows) at each of the 11 lengths
    (target: <= 30 s in all), against a per-window Python loop doing the same cut.
@@ -100,6 +100,7 @@ def bench_simulation(n_episodes: int, n_jobs: int, repeats: int, rev: str | None
         runs["pool"].append(time_this_tree(n_episodes, n_jobs))
     load_after = os.getloadavg()[0]
     best = {k: min(v, key=lambda r: r["wall"]) for k, v in runs.items() if v}
+    cpu = {k: min(r["cpu"] for r in v) for k, v in runs.items() if v}    # least inflated by other jobs
     factor = {k: r["duration"] / r["wall"] for k, r in best.items()}
     names = {"baseline": f"today's loop ({rev}), 1 process", "one": "this tree, 1 process",
              "pool": f"this tree, {n_jobs} processes"}
@@ -108,7 +109,8 @@ def bench_simulation(n_episodes: int, n_jobs: int, repeats: int, rev: str | None
     for k, r in best.items():
         ratio = f"  {factor[k] / factor['baseline']:.2f}x today's" if "baseline" in factor else ""
         print(f"  {names[k]:32s} {r['duration']:6.1f} s of data in {r['wall']:6.3f} s -> {factor[k]:7,.0f}x real time "
-              f"({r['cpu'] / r['duration'] * 1e3:.2f} CPU ms per simulated s){ratio}")
+              f"(best CPU: {cpu[k] / r['duration'] * 1e3:.2f} ms per simulated s, {r['duration'] / cpu[k]:,.0f}x per "
+              f"core-second){ratio}")
     print(f"  {n_jobs} processes vs 1: {factor['pool'] / factor['one']:.2f}x (target: >= 2,000x real time with "
           f"{n_jobs} processes)")
 
@@ -137,6 +139,25 @@ def bench_simulation(n_episodes: int, n_jobs: int, repeats: int, rev: str | None
     t_compiled = time.perf_counter() - t0
     print(f"  sensor noise (6 x 7,000 Gaussian draws per simulated second): compiled ziggurat {t_compiled / 10 * 1e3:.2f} ms, "
           f"numpy's float32 {t_numpy / 10 * 1e3:.2f} ms -> {t_numpy / t_compiled:.1f}x")
+
+
+def profile_simulation(n_episodes: int, top: int = 12) -> None:
+    """Where one process's CPU time goes: cProfile on the CPU clock, each function's own time per sample."""
+    import cProfile
+    import pstats
+
+    simulate(n_episodes=2, seed=99)
+    profiler = cProfile.Profile(time.process_time)
+    profiler.enable()
+    rec = simulate(n_episodes=n_episodes, seed=0)
+    profiler.disable()
+    stats = pstats.Stats(profiler).stats
+    rows = sorted(((tt, f"{Path(file).name}:{name}") for (file, _, name), (_, _, tt, _, _) in stats.items()), reverse=True)
+    total = sum(tt for tt, _ in rows)
+    print(f"profile, 1 process, {n_episodes} passes: {total * 1e9 / rec.n_samples:.0f} CPU ns per sample "
+          f"({rec.duration_s / total:,.0f}x per core-second); own time per sample:")
+    for tt, name in rows[:top]:
+        print(f"  {tt * 1e9 / rec.n_samples:6.1f} ns  {name}")
 
 
 def naive_windows(rec, window_ms: float, n_windows: int, seed: int):
@@ -177,7 +198,10 @@ if __name__ == "__main__":
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--baseline-rev", default="42c4f56", help="git revision whose simulator is today's loop ('' for none)")
     parser.add_argument("--no-windows", action="store_true", help="skip the window data set benchmark")
+    parser.add_argument("--profile", action="store_true", help="also print where one process's CPU time goes")
     args = parser.parse_args()
     bench_simulation(args.episodes, args.jobs, args.repeats, args.baseline_rev or None)
+    if args.profile:
+        profile_simulation(args.episodes)
     if not args.no_windows:
         bench_windows()
