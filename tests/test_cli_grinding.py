@@ -60,3 +60,12 @@ def test_label_stats_json(capsys):
     assert stats["flips_per_min"] > 0 and set(stats["states"]) >= {"stable_cutting", "(unlabelled)"}
     assert run(["grinding", "label-stats", "-n", "1", "--label-rule", "centred"]) == 2
     assert "label_rule" in capsys.readouterr().err
+
+
+def test_label_stats_plot_is_refused_before_work_when_it_exists(tmp_path, capsys):
+    png = tmp_path / "labels.png"
+    assert run(["grinding", "label-stats", "-n", "1", "--plot", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert run(["grinding", "label-stats", "-n", "1", "--plot", str(png)]) == 2
+    assert "overwrite" in capsys.readouterr().err
+    assert run(["grinding", "label-stats", "-n", "1", "--plot", str(png), "--overwrite"]) == 0

@@ -87,11 +87,10 @@ def windows_cmd(
     overwrite: bool = typer.Option(False, help="Replace existing files."),
 ) -> None:
     """Cut recordings into the balanced window data set (HDF5, with config and seed)."""
+    from phri.cli._validate import check_output, check_outputs
     from phri.grinding import window_dataset
     from phri.io import read_recording, write_windows
     from phri.recording import Recording
-
-    from phri.cli._validate import check_output, check_outputs
 
     if len(window_ms) > 1:  # refused before the work
         check_outputs(out, [f"windows_{length:g}ms.h5" for length in window_ms], overwrite=overwrite, field="--out")
@@ -140,14 +139,17 @@ def label_stats_cmd(
     label_rule: str | None = typer.Option(None, "--label-rule", help="Override the config's label_rule: hysteresis or legacy."),
     json_out: bool = typer.Option(False, "--json", help="Print the statistics as one JSON object."),
     plot: Path | None = typer.Option(None, "--plot", help="Also write a PNG of the first pass labelled by both rules (simulated only)."),
+    overwrite: bool = typer.Option(False, help="Replace the --plot file if it exists."),
 ) -> None:
     """Label flips per minute and run lengths per state (median, runs under 100 ms) of a labelled recording."""
     import dataclasses
     import json
 
+    from phri.cli._validate import check_output
     from phri.config import validate_config
     from phri.grinding.label_stats import label_statistics
 
+    check_output(plot, overwrite=overwrite, field="--plot", suffixes=(".png",))   # refused before the work
     if recording is not None:
         from phri.io import read_recording
 
@@ -163,7 +165,7 @@ def label_stats_cmd(
             raise PhriInputError("--plot", str(plot), "no RECORDING: the figure relabels a simulated pass by both rules")
         from phri.grinding.label_stats import plot_label_rules
 
-        plot_label_rules(cfg, plot, seed=seed)
+        plot_label_rules(cfg, plot, seed=seed, overwrite=overwrite)
     stats = label_statistics(rec)
     if json_out:
         print(json.dumps(stats))

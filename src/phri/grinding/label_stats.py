@@ -68,7 +68,7 @@ def label_statistics(recording: Recording) -> dict:
             "states": states}
 
 
-def plot_label_rules(config, path: str | os.PathLike, *, seed: int = 0, episode: int = 0) -> None:
+def plot_label_rules(config, path: str | os.PathLike, *, seed: int = 0, episode: int = 0, overwrite: bool = True) -> None:
     """One simulated pass labelled by both rules, to PNG: panel "episode 0" the legacy rule, "episode 1" hysteresis.
 
     ``config`` is a :class:`~phri.grinding.GrindingConfig`; the pass is episode ``episode`` of
@@ -84,4 +84,4 @@ def plot_label_rules(config, path: str | os.PathLike, *, seed: int = 0, episode:
         Recording(samples=ep.wrench, sample_rate_hz=config.sample_rate_hz, channels=WRENCH_CHANNELS,
                   labels=ep.labels, label_names=GRINDING_STATES, episode=np.full(ep.n_samples, k, dtype=np.int64))
         for k, ep in enumerate(eps)])
-    plot_states(rec, path, channel="fz_n", episodes=[0, 1])
+    plot_states(rec, path, channel="fz_n", episodes=[0, 1], overwrite=overwrite)
