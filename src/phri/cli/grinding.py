@@ -150,6 +150,8 @@ def label_stats_cmd(
     from phri.grinding.label_stats import label_statistics
 
     check_output(plot, overwrite=overwrite, field="--plot", suffixes=(".png",))   # refused before the work
+    if plot is not None and recording is not None:
+        raise PhriInputError("--plot", str(plot), "a simulation (no RECORDING): the figure relabels a simulated pass by both rules")
     if recording is not None:
         from phri.io import read_recording
 
@@ -161,8 +163,6 @@ def label_stats_cmd(
             validate_config(cfg, where="--label-rule")
         rec = simulate_with_progress(cfg, episodes, seed)
     if plot is not None:
-        if recording is not None:
-            raise PhriInputError("--plot", str(plot), "no RECORDING: the figure relabels a simulated pass by both rules")
         from phri.grinding.label_stats import plot_label_rules
 
         plot_label_rules(cfg, plot, seed=seed, overwrite=overwrite)
