@@ -130,3 +130,33 @@ def test_labels_are_mapped_onto_the_models_names_by_name(tmp_path):
 def test_a_state_the_model_does_not_know_is_an_error():
     with pytest.raises(PhriInputError, match=r"recording.label_names: got \['b'\]"):
         RecordingReplay(recording(), realtime=False, label_names=("a", "c"))
+
+
+def test_stream_scores_a_csv_with_labels_in_another_order_as_the_original(tmp_path, capsys):
+    """Row 4 end to end: `stream -s replay:reordered.csv --fast` gives the accuracy of the original file."""
+    import re
+
+    from phri.cli import run
+    from phri.models import StateModel
+    from phri.windows import make_windows
+
+    rng = np.random.default_rng(2)
+    labels = np.repeat(np.tile([0, 1, 2], 4), 150)
+    samples = rng.normal(0, 1, (labels.size, 6))
+    samples[:, 2] += np.array([0.0, 6.0, 12.0])[labels]
+    rec = Recording(samples, 1000.0, WRENCH_CHANNELS, labels=labels, label_names=("idle", "cut", "human"))
+    params = {"n_iterations": 150, "hidden_size": 6, "dense_size": 6, "device": "cpu"}
+    model = StateModel(model_params=params).fit_windows(make_windows(rec, 10.0))
+    model.save(tmp_path / "m.pt")
+    order = np.array([2, 0, 1])                                 # "human" first, then "idle", "cut"
+    rolled = Recording(samples[300:], 1000.0, WRENCH_CHANNELS, labels=labels[300:], label_names=rec.label_names)
+    write_recording(rolled, tmp_path / "original.h5")
+    renamed = Recording(samples[300:], 1000.0, WRENCH_CHANNELS, labels=np.argsort(order)[labels[300:]],
+                        label_names=tuple(np.array(rec.label_names)[order]))
+    write_recording(renamed, tmp_path / "reordered.csv")        # the same states, its names in another order
+    accuracy = {}
+    for name in ("original.h5", "reordered.csv"):
+        assert run(["grinding", "stream", "-m", str(tmp_path / "m.pt"), "-s", f"replay:{tmp_path / name}", "--fast"]) == 0
+        out = capsys.readouterr()
+        accuracy[name] = re.search(r"accuracy vs the replay's labels\D*([\d.]+) %", out.out + out.err).group(1)
+    assert accuracy["original.h5"] == accuracy["reordered.csv"] and float(accuracy["original.h5"]) > 60
