@@ -3,7 +3,7 @@
 Each reader gets a valid file with a few bytes changed (or random text). The properties:
 
 * it raises :class:`~phri.errors.PhriInputError` or returns something (never another exception);
-* for the files that carry checksums (HDF5 recordings and window files, model files, the RBF network's
+* for the files that carry checksums (HDF5 recordings, window and feature files, model files, the RBF network's
   ``.npz``), whatever it returns is exactly what was written: a change that the reader accepts must be one
   that changed nothing that is read (a flipped bit in padding), never a silently different recording or model.
 
@@ -54,6 +54,10 @@ def files(tmp_path_factory):
                     episode=np.repeat([0, 1], 50), metadata={"source": "fuzz"})
     write_recording(rec, folder / "rec.h5")
     write_windows(make_windows(rec, 5.0), folder / "windows.h5")
+    from phri.features import extract_features, read_features, write_features
+
+    write_features(extract_features(make_windows(rec, 5.0)), folder / "features.h5")
+    ref_features = read_features(folder / "features.h5")
     X = rng.normal(size=(20, 3, 4)).astype(np.float32)
     clf = LSTMClassifier(hidden_size=3, dense_size=3, n_iterations=3, device="cpu").fit(X, np.arange(20) % 2)
     save_model(clf, folder / "model.pt", extra={"k": 1})
@@ -75,6 +79,9 @@ def files(tmp_path_factory):
     return {
         "recording": (folder / "rec.h5", read_recording, rec.equals),
         "windows": (folder / "windows.h5", read_windows, same_windows),
+        "features": (folder / "features.h5", read_features,
+                     lambda fm: bool(np.array_equal(fm.X, ref_features.X)) and fm.names == ref_features.names
+                     and np.array_equal(fm.y, ref_features.y) and fm.metadata == ref_features.metadata),
         "model": (folder / "model.pt", load_model, same_model),
         "network": (folder / "network.npz", load_network, lambda n: bool(np.array_equal(n.predict(Xn), ref_network))),
     }
@@ -91,7 +98,7 @@ def check_read(files, kind, tmp_path, changes):
     assert same(result), f"a damaged {kind} file was read as something else: changes {changes}"
 
 
-@pytest.mark.parametrize("kind", ["recording", "windows", "model", "network"])
+@pytest.mark.parametrize("kind", ["recording", "windows", "features", "model", "network"])
 def test_a_damaged_checked_file_is_refused_or_reads_as_written(files, tmp_path, kind):
     size = files[kind][0].stat().st_size
 
