@@ -152,6 +152,8 @@ def test_a_bad_number_is_one_line_naming_the_option(capsys, tmp_path, command, p
     (["grinding", "stream", "-m", "m.pt", "-s", "replay:r.h5", "--idle-stop-s", "-1"], "--idle-stop-s"),
     (["grinding", "stream", "-m", "m.pt", "-s", "replay:r.h5", "--rate-hz", "0"], "--rate-hz"),
     (["netft-sim", "r.h5", "--seconds", "-1"], "--seconds"),
+    (["--threads", "0", "grinding", "simulate", "-o", "x.h5"], "--threads"),        # the root option
+    (["grinding", "simulate", "-o", "x.h5", "--bogus", "3"], "--bogus"),              # an unknown option
 ])
 def test_the_issues_examples(capsys, argv, option):
     """The inputs issue 13 names (row 13), exactly as it gives them."""
