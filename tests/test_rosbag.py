@@ -243,3 +243,39 @@ def test_phri_export_then_import_is_the_same_wrench(tmp_path):
         np.testing.assert_array_equal(back.samples, rec.samples)
         assert back.sample_rate_hz == 7000.0                         # ns-rounded stamps, the nominal rate back
     assert run(["export", str(tmp_path / "rec.h5"), "-o", str(tmp_path / "run.bag")]) == 2   # exists already
+
+
+@pytest.mark.parametrize("form", ["frames.bag", "frames_ros2"])
+def test_array_decode_equals_rosbags_and_mixed_layouts_fall_back(tmp_path, form):
+    from phri.io.rosbag import _decode_each, _decode_wrench, _open
+
+    rec = _wrench(n=60)
+    write_wrench_bag(rec, tmp_path / form, frame_id="f")          # odd string length: CDR padding in play
+    with _open(tmp_path / form) as reader:
+        raws = [raw for _, _, raw in reader.messages()]
+        fast, slow = _decode_wrench(raws, ros1=form.endswith(".bag")), _decode_each(raws, reader)
+    np.testing.assert_array_equal(fast[0], slow[0])
+    np.testing.assert_array_equal(fast[1], slow[1])
+    assert fast[2] == slow[2] == ["f"]
+    # frame ids of two lengths: no common layout, so every message goes through rosbags' deserialiser
+    from rosbags.rosbag1 import Writer as Writer1
+    from rosbags.rosbag2 import Writer as Writer2
+    from rosbags.typesys import Stores, get_typestore
+
+    ros1 = form.endswith(".bag")
+    store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    T, kind = store.types, "geometry_msgs/msg/WrenchStamped"
+    mixed = tmp_path / ("mixed.bag" if ros1 else "mixed_ros2")
+    with (Writer1(mixed) if ros1 else Writer2(mixed, version=9)) as w:
+        conn = w.add_connection("/wrench", kind, typestore=store)
+        for i in range(10):
+            stamp = T["builtin_interfaces/msg/Time"](sec=1, nanosec=i * 1_000_000)
+            fields = {"seq": i} if ros1 else {}
+            header = T["std_msgs/msg/Header"](stamp=stamp, frame_id="a" if i % 2 else "bbb", **fields)
+            v = T["geometry_msgs/msg/Vector3"](x=float(i), y=0.0, z=-float(i))
+            msg = T[kind](header=header, wrench=T["geometry_msgs/msg/Wrench"](force=v, torque=v))
+            w.write(conn, 10**9 + i * 10**6, (store.serialize_ros1 if ros1 else store.serialize_cdr)(msg, kind))
+    with _open(mixed) as reader:
+        assert _decode_wrench([raw for _, _, raw in reader.messages()], ros1=ros1) is None
+    back = read_wrench_bag(mixed)
+    assert back.metadata["frame_id"] == ["a", "bbb"] and back.samples[:, 2].tolist() == [-float(i) for i in range(10)]

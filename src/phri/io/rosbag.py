@@ -125,26 +125,21 @@ def read_wrench_bag(path: str | os.PathLike, topic: str = "/wrench", *, time: st
         if bad := {c.msgtype for c in conns} - {WRENCH_STAMPED}:
             raise PhriInputError("topic", topic, f"a topic of {WRENCH_STAMPED} messages (it holds {sorted(bad)})")
         n = sum(c.msgcount for c in conns)
-        values = np.empty((n, 6))
-        header_ns = np.empty(n, dtype=np.int64)
-        bag_ns = np.empty(n, dtype=np.int64)
-        frames: set[str] = set()
-        i = 0
+        raws, bag_ns = [], []
         for conn, t_ns, raw in reader.messages(connections=conns):
-            msg = reader.deserialize(raw, conn.msgtype)
-            f, m = msg.wrench.force, msg.wrench.torque
-            values[i] = (f.x, f.y, f.z, m.x, m.y, m.z)
-            header_ns[i] = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-            bag_ns[i] = t_ns
-            frames.add(msg.header.frame_id)
-            i += 1
-            if progress is not None and i % 10_000 == 0:
+            raws.append(raw)
+            bag_ns.append(t_ns)
+            if progress is not None and len(raws) % 10_000 == 0:
                 progress(10_000, total=n)
-        if progress is not None and i % 10_000:
-            progress(i % 10_000, total=n)
-    values, header_ns, bag_ns = values[:i], header_ns[:i], bag_ns[:i]
-    if i < 2:
-        raise PhriInputError("topic", topic, f"at least two messages (the bag has {i})")
+        if progress is not None and len(raws) % 10_000:
+            progress(len(raws) % 10_000, total=n)
+        if len(raws) < 2:
+            raise PhriInputError("topic", topic, f"at least two messages (the bag has {len(raws)})")
+        decoded = _decode_wrench(raws, ros1=not reader.is2)
+        if decoded is None or not _agrees(decoded, reader.deserialize(raws[0], WRENCH_STAMPED)):
+            decoded = _decode_each(raws, reader)
+    values, header_ns, frames = decoded
+    bag_ns = np.asarray(bag_ns, dtype=np.int64)
     source = time
     if time == "header" and not np.any(header_ns):
         warnings.warn(f"{topic}: every header stamp is zero (unset by the publisher); using when the bag recorded "
@@ -152,6 +147,60 @@ def read_wrench_bag(path: str | os.PathLike, topic: str = "/wrench", *, time: st
         source = "bag"
     stamps = header_ns if source == "header" else bag_ns
     return _recording_from_stamps(values, stamps, source, topic, path, sorted(frames), episode_gap_s)
+
+
+def _decode_each(raws: list, reader) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Values ``(n, 6)``, header stamps (ns) and frame ids, one message at a time (rosbags' deserialiser)."""
+    values = np.empty((len(raws), 6))
+    header_ns = np.empty(len(raws), dtype=np.int64)
+    frames: set[str] = set()
+    for i, raw in enumerate(raws):
+        msg = reader.deserialize(raw, WRENCH_STAMPED)
+        f, m = msg.wrench.force, msg.wrench.torque
+        values[i] = (f.x, f.y, f.z, m.x, m.y, m.z)
+        header_ns[i] = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        frames.add(msg.header.frame_id)
+    return values, header_ns, sorted(frames)
+
+
+def _decode_wrench(raws: list, *, ros1: bool) -> tuple[np.ndarray, np.ndarray, list[str]] | None:
+    """The same as :func:`_decode_each`, all messages at once, when they share one layout; else ``None``.
+
+    A ``WrenchStamped`` is a header (stamp, ``frame_id`` string) and six float64. ROS 1: ``seq`` u32,
+    ``sec`` u32, ``nsec`` u32, string length u32, the string, the floats. ROS 2 (CDR, little endian):
+    a 4-byte encapsulation header, ``sec`` i32, ``nanosec`` u32, length u32 (with the NUL), the string,
+    padding to 8 bytes (counted after the encapsulation header), the floats. Messages of equal length
+    with the same string length share the layout, and are read as one array (about 40x faster).
+    """
+    size = len(raws[0]) if raws else 0
+    if size < 24 or any(len(r) != size for r in raws):
+        return None
+    buf = np.frombuffer(b"".join(raws), dtype=np.uint8).reshape(len(raws), size)
+    u32 = lambda at: buf[:, at:at + 4].copy().view("<u4")[:, 0]
+    if ros1:
+        sec, nsec, strlen, text_at = u32(4).astype(np.int64), u32(8).astype(np.int64), u32(12), 16
+        floats_at = 16 + int(strlen[0])
+    else:
+        if np.any(buf[:, :2] != (0, 1)):                          # CDR_LE (0x0001) only
+            return None
+        sec, nsec, strlen, text_at = buf[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64), u32(8).astype(np.int64), u32(12), 16
+        end = 16 + int(strlen[0])
+        floats_at = end + (-(end - 4)) % 8
+    if np.any(strlen != strlen[0]) or floats_at + 48 != size:
+        return None
+    values = buf[:, floats_at:floats_at + 48].copy().view("<f8")                   # (n, 6)
+    text = buf[:, text_at:text_at + int(strlen[0])]
+    rows = [text[0]] if np.array_equal(text, np.broadcast_to(text[0], text.shape)) else np.unique(text, axis=0)
+    frames = sorted(bytes(row).rstrip(b"\0").decode("utf-8", "replace") for row in rows)
+    return values, sec * 1_000_000_000 + nsec, frames
+
+
+def _agrees(decoded: tuple[np.ndarray, np.ndarray, list[str]], first) -> bool:
+    """The array decode of the first message equals rosbags' (a guard against a layout it did not expect)."""
+    f, m = first.wrench.force, first.wrench.torque
+    stamp = int(first.header.stamp.sec) * 1_000_000_000 + int(first.header.stamp.nanosec)
+    return (np.array_equal(decoded[0][0], [f.x, f.y, f.z, m.x, m.y, m.z]) and int(decoded[1][0]) == stamp
+            and first.header.frame_id in decoded[2])
 
 
 def _recording_from_stamps(values: np.ndarray, stamps_ns: np.ndarray, source: str, topic: str, path,
