@@ -170,7 +170,8 @@ def _decode_wrench(raws: list, *, ros1: bool) -> tuple[np.ndarray, np.ndarray, l
     ``sec`` u32, ``nsec`` u32, string length u32, the string, the floats. ROS 2 (CDR, little endian):
     a 4-byte encapsulation header, ``sec`` i32, ``nanosec`` u32, length u32 (with the NUL), the string,
     padding to 8 bytes (counted after the encapsulation header), the floats. Messages of equal length
-    with the same string length share the layout, and are read as one array (about 40x faster).
+    with the same string length share the layout, and are read as one array (30-50x faster than rosbags
+    message by message: benchmarks/bench_rosbag.py).
     """
     size = len(raws[0]) if raws else 0
     if size < 24 or any(len(r) != size for r in raws):
