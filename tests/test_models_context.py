@@ -12,7 +12,7 @@ from phri.features.context import (
 )
 from phri.grinding import simulate
 from phri.models import load_state_model, model_kind
-from phri.models.context import CompiledMLP, NumpyMLP, fit_context_model
+from phri.models.context import CompiledMLP, ContextMLPClassifier, NumpyMLP, fit_context_model
 from phri.online import OnlineClassifier
 from phri.online.evaluate import stream_recording
 from phri.recording import WRENCH_CHANNELS
@@ -95,6 +95,21 @@ def test_context_kind_is_registered_savable_and_trained_from_a_recording(fitted)
     assert kind.savable and kind.reads == "context" and kind.fit_recording is fit_context_model
     assert model.input_channels == WRENCH_CHANNELS and model.n_timesteps_in_ == 2100
     assert model.label_names_ == rec.label_names and len(model.training_instants_) > 0
+    prior = np.asarray(model.classifier_.class_prior)               # the stream's class frequencies
+    seen = rec.labels[2099:]
+    np.testing.assert_allclose(prior, [np.mean(seen[seen >= 0] == k) for k in model.classes_])
+
+
+def test_the_class_prior_shifts_the_logits_by_its_log():
+    rng = np.random.default_rng(0)
+    X = np.concatenate([rng.normal(-1, 1.0, (60, 3)), rng.normal(1, 1.0, (60, 3))])
+    y = [0] * 60 + [1] * 60
+    plain = ContextMLPClassifier(hidden_sizes=(4,), n_iterations=30, n_threads=1).fit(X, y)
+    shifted = ContextMLPClassifier(hidden_sizes=(4,), n_iterations=30, n_threads=1, class_prior=[0.9, 0.1]).fit(X, y)
+    d = shifted.logits(X) - plain.logits(X)
+    np.testing.assert_allclose(d[:, 0] - d[:, 1], np.log(9.0), atol=1e-5)
+    with pytest.raises(PhriInputError, match="class_prior"):
+        ContextMLPClassifier(n_iterations=2, class_prior=[1.0, 0.0]).fit(X, y)
 
 
 def test_online_decisions_equal_the_batch_model_on_the_same_stream(fitted):

@@ -82,13 +82,15 @@ class ContextMLPClassifier(NeuralClassifier):
     1.0
     """
 
-    def __init__(self, *, hidden_sizes: tuple[int, ...] = (64, 32), dropout: float = 0.3, n_iterations: int = 4000,
+    def __init__(self, *, hidden_sizes: tuple[int, ...] = (64, 32), dropout: float = 0.3,
+                 class_prior: Sequence[float] | None = None, n_iterations: int = 4000,
                  learning_rate: float = 3e-3, lr_decay: float = 1e-3, batch_size: int | None = 512,
                  optimizer: str = "adam", clip_grad_norm: float | None = 1.0, early_stopping: bool = False,
                  validation_fraction: float = 0.1, n_iter_no_change: int = 200, random_state: int | None = 0,
                  device: str = "auto", n_threads: int | None = None, verbose: bool = False):
         self.hidden_sizes = hidden_sizes
         self.dropout = dropout
+        self.class_prior = class_prior
         self.n_iterations = n_iterations
         self.learning_rate = learning_rate
         self.lr_decay = lr_decay
@@ -102,6 +104,25 @@ class ContextMLPClassifier(NeuralClassifier):
         self.device = device
         self.n_threads = n_threads
         self.verbose = verbose
+
+    def fit(self, X: Any, y: Any) -> ContextMLPClassifier:
+        """Train (:meth:`NeuralClassifier.fit`), then shift the output bias by ``log(class_prior)``.
+
+        A network trained on balanced classes gives posteriors under a uniform prior; adding the log
+        of the classes' frequencies where it will decide (``class_prior``, in ``classes_`` order) to
+        its logits gives the posteriors under that prior - the Bayes decision for per-decision
+        accuracy. It is part of the weights, so every inference path (torch, ONNX, numba) has it.
+        """
+        super().fit(X, y)
+        if self.class_prior is not None:
+            prior = np.asarray(self.class_prior, dtype=np.float64)
+            if prior.shape != self.classes_.shape or not np.all(np.isfinite(prior)) or np.any(prior <= 0):
+                raise PhriInputError("class_prior", self.class_prior,
+                                     f"{self.classes_.size} positive class frequencies, in classes_ order {self.classes_.tolist()}")
+            last = [m for m in self.network_.network.layers if isinstance(m, nn.Linear)][-1]
+            with torch.no_grad():
+                last.bias += torch.as_tensor(np.log(prior / prior.sum()), dtype=last.bias.dtype, device=last.bias.device)
+        return self
 
     def _build_network(self, n_channels: int, n_timesteps: int, n_classes: int) -> tuple[nn.Module, dict[str, Any]]:
         if n_timesteps != 1:
@@ -219,7 +240,7 @@ def draw_instants(labels: np.ndarray, first: int, n_per_class: int, *, seed: int
 
 def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Sequence[str] | None = None,
                       features: Sequence[str] = (), n_per_class: int = 40_000,
-                      model_params: dict[str, Any] | None = None,
+                      model_params: dict[str, Any] | None = None, prior: str = "stream",
                       seed: int = 0):
     """A fitted :class:`~phri.models.StateModel` of kind ``"context"`` trained on ``recording`` (labelled).
 
@@ -232,6 +253,10 @@ def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Se
 
     ``channels``: default every channel of the recording (the six wrench axes);
     ``features``: the 16-feature set on the newest 5 ms, default none (context only).
+    ``prior``: ``"stream"`` (default): the network's output is corrected from the balanced
+    training classes to the classes' frequencies in ``recording`` (labelled samples with a full
+    context; :class:`ContextMLPClassifier` ``class_prior``), the Bayes decision per 1 ms;
+    ``"balanced"``: no correction (``model_params["class_prior"]`` overrides both).
     """
     from phri.models.pipeline import StateModel
     from phri.windows import window_length
@@ -259,6 +284,12 @@ def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Se
     F = causal_context(recording.samples, ends, model.features_)[:, :, None]          # (n, n_features, 1)
     if not np.allclose(F[first], model.network_inputs(probe), rtol=1e-9, atol=1e-9):  # the two computations agree
         raise AssertionError("causal_context differs from the model's features on the same windows")
+    if prior not in ("stream", "balanced"):
+        raise PhriInputError("prior", prior, "'stream' or 'balanced'")
+    if prior == "stream" and "class_prior" not in params:
+        seen = recording.labels[T - 1:]
+        counts = np.array([np.count_nonzero(seen == k) for k in classes], dtype=np.float64)
+        params["class_prior"] = (counts / counts.sum()).tolist()
     model.set_params(model_params=params or None)
     model.classifier_ = model._classifier().fit(F, y)
     model.classes_ = model.classifier_.classes_
