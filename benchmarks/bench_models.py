@@ -2,6 +2,7 @@
 
 Run:  python benchmarks/bench_models.py            (about 3 minutes on an idle 2-core machine)
       python benchmarks/bench_models.py --quick    (smaller, for a smoke test)
+      python benchmarks/bench_models.py --stability  (LSTM-FCN learning-rate stability only, ~6 min a core)
 
 Prints, for each model, the time per window at batch 1 and at batch 1,000 for
 PyTorch eager (the estimator's ``predict_proba`` and the bare module forward),
@@ -12,7 +13,10 @@ of batch 256) on 14,300 windows x 7 features x 1 frame split 3:1, and the
 per-iteration cost of the full-batch reading, LSTM-FCN and the raw-signal LSTM
 (per sample, and 1 ms = 7 samples a step; extrapolated to 2,000, ratio against
 the LSTM's iteration); and the raw LSTM's training step on simulated 40 ms force windows
-with subnormal floats flushed to zero (what ``fit`` does) against the CPU's default, same run.
+with subnormal floats flushed to zero (what ``fit`` does) against the CPU's default, same run; and the
+training time per step on a small set of long windows (200 x 6 x 427) with the "auto" mini-batch against
+the full batch, for LSTM-FCN and the raw LSTM. ``--stability`` runs only LSTM-FCN at batch 32 on 200 simulated
+long windows at three learning rates (the "auto" rate's evidence, docs/models.md).
 The data are synthetic Gaussian classes: timing does not depend on what is learnt.
 """
 
@@ -37,10 +41,16 @@ def _threads_from_argv(default: int = 1) -> int:
 os.environ.setdefault("OPENBLAS_NUM_THREADS", str(_threads_from_argv()))
 os.environ.setdefault("OMP_NUM_THREADS", str(_threads_from_argv()))
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
+import numpy as np
+import torch
 
-from phri.models import LSTMClassifier, LSTMFCNClassifier, NumpyLSTM, RawLSTMClassifier, export_onnx  # noqa: E402
+from phri.models import (
+    LSTMClassifier,
+    LSTMFCNClassifier,
+    NumpyLSTM,
+    RawLSTMClassifier,
+    export_onnx,
+)
 
 N_WINDOWS, N_FEATURES, N_CLASSES = 14_300, 7, 4           # the paper's data set size, Group 3's 7 features
 RAW_CHANNELS, RATE_HZ = 6, 7000.0                          # a wrench at the simulator's 7 kHz
@@ -91,17 +101,17 @@ def bench_prediction(name: str, clf, X: np.ndarray, folder: Path, n_calls: int) 
         xb = X[:batch]
         xt = torch.from_numpy(xb)
         calls = n_calls if batch == 1 else max(5, n_calls // 50)
-        rows = {"torch predict_proba": per_call_s(lambda: clf.predict_proba(xb), calls)}
+        rows = {"torch predict_proba": per_call_s(lambda xb=xb: clf.predict_proba(xb), calls)}
 
-        def forward():
+        def forward(xt=xt):
             with torch.inference_mode():
                 return torch.softmax(net(xt), dim=1)
         rows["torch module forward"] = per_call_s(forward, calls)
         if fast is not None:
-            rows["numpy NumpyLSTM"] = per_call_s((lambda: fast.predict_proba_one(xb[0])) if batch == 1
-                                                 else (lambda: fast.predict_proba(xb)), calls)
+            rows["numpy NumpyLSTM"] = per_call_s((lambda xb=xb: fast.predict_proba_one(xb[0])) if batch == 1
+                                                 else (lambda xb=xb: fast.predict_proba(xb)), calls)
         if session is not None:
-            rows["onnxruntime"] = per_call_s(lambda: session.run(None, {"windows": xb}), calls)
+            rows["onnxruntime"] = per_call_s(lambda xb=xb: session.run(None, {"windows": xb}), calls)
         base = rows["torch predict_proba"]
         print(f"\n{name}, input {X.shape[1]} x {X.shape[2]}, batch {batch}: time per window")
         for label, t in rows.items():
@@ -142,19 +152,67 @@ def bench_subnormals(n_steps: int) -> None:
           f"{flushed * 1e3:.0f} ms: {kept / flushed:.1f}x faster")
 
 
+def bench_long_series(n_steps: int) -> None:
+    """Training time per step on a small set of long windows (200 x 6 x 427, the issue's LSTM-FCN case):
+    the "auto" defaults (mini-batches of 32 at 1.25e-3) against the full batch the old batch_size=256
+    default became on fewer than 256 windows, same run."""
+    from phri.models.training import auto_batch_size, auto_learning_rate
+
+    X, y = raw_windows(200, 427, seed=3)
+    batch = auto_batch_size(len(y), X.shape[2])
+    print(f"\ntraining on a small set of long windows, {X.shape[0]} x {X.shape[1]} x {X.shape[2]}: seconds per "
+          f"step, mean of {n_steps}; auto = batch {batch} at lr {auto_learning_rate(batch, len(y)):.2g}")
+    for label, cls, extra in [("LSTM-FCN", LSTMFCNClassifier, {}),
+                              ("raw LSTM, 1 ms = 7 samples a step", RawLSTMClassifier, {"samples_per_step": 7})]:
+        times = {}
+        for setting, params in (("full batch", {"batch_size": None}), ("auto", {})):
+            est = cls(n_iterations=n_steps, device="cpu", **extra, **params).fit(X, y)
+            times[setting] = est.fit_time_s_ / n_steps
+        print(f"  {label:<34} full batch {times['full batch']:7.3f} s/step   auto {times['auto']:7.3f} s/step   "
+              f"{times['full batch'] / times['auto']:5.1f}x faster a step ({2000 * times['auto'] / 60:.0f} min "
+              f"for 2,000 steps)")
+
+
+def bench_stability(n_steps: int) -> None:
+    """LSTM-FCN at batch 32 (what "auto" picks for 200 long windows) at lr 1e-2, 3.5e-3 and 1.25e-3 ("auto"),
+    two seeds, on 250 simulated 61 ms windows (6 x 427; 200 to train, 50 held out): the loss by tenths of the
+    run and the accuracies. The simulated force, not Gaussian classes: stability depends on what is learnt."""
+    from phri.grinding import simulate, window_dataset
+
+    ws = window_dataset(simulate(n_episodes=8, seed=0), window_ms=61, n_windows=250, seed=0)
+    order = np.random.default_rng(0).permutation(ws.n_windows)
+    train, test = order[:200], order[200:]
+    X = ws.X.astype(np.float32)
+    print(f"\nLSTM-FCN stability, {len(train)} x {X.shape[1]} x {X.shape[2]} simulated windows, {n_steps} steps of "
+          "batch 32: training loss by tenths of the run; accuracy on the training and the 50 held-out windows")
+    for lr in (1e-2, 3.5e-3, 1.25e-3):
+        for seed in (0, 1):
+            clf = LSTMFCNClassifier(n_iterations=n_steps, batch_size=32, learning_rate=lr, random_state=seed,
+                                    device="cpu").fit(X[train], ws.y[train])
+            tenths = [float(np.mean(part)) for part in np.array_split(clf.loss_curve_, 10)]
+            print(f"  lr {lr:<7g} seed {seed}: loss " + " ".join(f"{v:.2f}" for v in tenths)
+                  + f"; train {clf.score(X[train], ws.y[train]):.1%}, held out {clf.score(X[test], ws.y[test]):.1%}",
+                  flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer calls and iterations (smoke test)")
+    parser.add_argument("--stability", action="store_true", help="only the LSTM-FCN learning-rate stability runs "
+                        "(6 trainings of 120 steps on 200 long windows: ~6 min on an idle core)")
     parser.add_argument("--threads", type=int, default=1, help="torch and onnxruntime threads (default 1: one core, "
                         "as the online classifier; stable on a shared machine)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
+    if args.stability:
+        bench_stability(20 if args.quick else 120)
+        return
     n_calls = 60 if args.quick else 300
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), CUDA available: {torch.cuda.is_available()}, "
           f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     X, y = features(N_WINDOWS)
-    X_raw5, y_raw5 = raw_windows(2000, int(round(5e-3 * RATE_HZ)))
-    X_raw40, y_raw40 = raw_windows(2000, int(round(40e-3 * RATE_HZ)))
+    X_raw5, y_raw5 = raw_windows(2000, round(5e-3 * RATE_HZ))
+    X_raw40, y_raw40 = raw_windows(2000, round(40e-3 * RATE_HZ))
 
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -169,9 +227,9 @@ def main() -> None:
         bench_prediction("raw-signal LSTM, 40 ms window", raw40, X_raw40, folder, max(20, n_calls // 10))
 
     # training time: the paper's schedule (2,000 iterations of batch 256) on a 3:1 split of the paper-size problem
-    n_train = int(round(0.75 * N_WINDOWS))
+    n_train = round(0.75 * N_WINDOWS)
     n_it = 200 if args.quick else 2000
-    clf = LSTMClassifier(n_iterations=n_it, device="cpu").fit(X[:n_train], y[:n_train])
+    clf = LSTMClassifier(n_iterations=n_it, batch_size=256, device="cpu").fit(X[:n_train], y[:n_train])
     per_it = clf.fit_time_s_ / n_it
     print(f"\nLSTM training, {n_train} windows x {N_FEATURES} features x 1 frame, {n_it} iterations of batch 256: "
           f"{clf.fit_time_s_:.1f} s ({per_it * 1e3:.2f} ms/iteration); test accuracy "
@@ -180,18 +238,19 @@ def main() -> None:
     for label, est, Xb, yb, k in [
         ("LSTM, full-batch reading (batch_size=None)", LSTMClassifier(n_iterations=10, batch_size=None, device="cpu"),
          X[:n_train], y[:n_train], 10),
-        ("LSTM-FCN (features, batch 256)", LSTMFCNClassifier(n_iterations=k_fcn, device="cpu"), X[:n_train],
+        ("LSTM-FCN (features, batch 256)", LSTMFCNClassifier(n_iterations=k_fcn, batch_size=256, device="cpu"), X[:n_train],
          y[:n_train], k_fcn),
-        ("raw LSTM 5 ms = 35 steps (batch 256)", RawLSTMClassifier(n_iterations=20, device="cpu"), X_raw5, y_raw5, 20),
-        ("raw LSTM 40 ms = 280 steps (batch 256)", RawLSTMClassifier(n_iterations=5, device="cpu"), X_raw40, y_raw40, 5),
+        ("raw LSTM 5 ms = 35 steps (batch 256)", RawLSTMClassifier(n_iterations=20, batch_size=256, device="cpu"), X_raw5, y_raw5, 20),
+        ("raw LSTM 40 ms = 280 steps (batch 256)", RawLSTMClassifier(n_iterations=5, batch_size=256, device="cpu"), X_raw40, y_raw40, 5),
         ("raw LSTM 40 ms = 40 steps of 7 samples (batch 256)",
-         RawLSTMClassifier(n_iterations=20, samples_per_step=7, device="cpu"), X_raw40, y_raw40, 20),
+         RawLSTMClassifier(n_iterations=20, samples_per_step=7, batch_size=256, device="cpu"), X_raw40, y_raw40, 20),
     ]:
         est.fit(Xb, yb)
         t = est.fit_time_s_ / k
         print(f"{label}: {t * 1e3:.1f} ms/iteration over {k} -> {t * 2000:.0f} s for 2,000 "
               f"({t / per_it:.1f}x the LSTM's iteration)")
     bench_subnormals(5 if args.quick else 25)
+    bench_long_series(2 if args.quick else 10)
     print(f"load average at the end: {os.getloadavg()[0]:.2f} (other work on the machine inflates every figure)")
 
 

@@ -12,11 +12,13 @@ from sklearn.utils.estimator_checks import parametrize_with_checks
 from phri.errors import PhriInputError
 from phri.models import LSTMClassifier, LSTMFCNClassifier, RawLSTMClassifier
 
-# tiny networks, one thread: the whole file runs in seconds on a shared 2-core machine
+# tiny networks, one thread, few full-batch steps at 1e-2 (the "auto" defaults take smaller, slower steps on
+# these small sets; test_auto_* below check those): the whole file runs in seconds on a shared 2-core machine
+FAST = {"batch_size": None, "learning_rate": 1e-2, "device": "cpu", "n_threads": 1}
 SMALL = {
-    LSTMClassifier: dict(hidden_size=8, dense_size=8, n_iterations=60, device="cpu", n_threads=1),
-    RawLSTMClassifier: dict(hidden_size=8, dense_size=8, n_iterations=60, device="cpu", n_threads=1),
-    LSTMFCNClassifier: dict(hidden_size=4, filters=(8, 8, 8), n_iterations=60, device="cpu", n_threads=1),
+    LSTMClassifier: dict(hidden_size=8, dense_size=8, n_iterations=60, **FAST),
+    RawLSTMClassifier: dict(hidden_size=8, dense_size=8, n_iterations=60, **FAST),
+    LSTMFCNClassifier: dict(hidden_size=4, filters=(8, 8, 8), n_iterations=60, **FAST),
 }
 ESTIMATORS = list(SMALL)
 
@@ -175,8 +177,8 @@ def test_clone_and_pickle(cls):
     assert again.get_params()["n_iterations"] == 5 and clf.n_iterations == 60
 
 
-@pytest.mark.parametrize("cls,kwargs", [(RawLSTMClassifier, dict(n_iterations=150)),
-                                        (LSTMFCNClassifier, dict(n_iterations=80, dropout=0.2))])
+@pytest.mark.parametrize("cls,kwargs", [(RawLSTMClassifier, {"n_iterations": 150}),
+                                        (LSTMFCNClassifier, {"n_iterations": 80, "dropout": 0.2})])
 def test_learns_sine_vs_noise(cls, kwargs):
     X, y = sine_vs_noise(120, n_timesteps=40, seed=1)
     X_test, y_test = sine_vs_noise(100, n_timesteps=40, seed=2)
@@ -207,10 +209,11 @@ def test_raw_window_normalisation_removes_level():
     np.testing.assert_allclose(centred.predict_proba(X), centred.predict_proba(shifted), atol=1e-5)
 
 
-@pytest.mark.parametrize("bad,field", [(dict(window_normalization="l2"), "window_normalization"),
-                                       (dict(batch_size=0), "batch_size"), (dict(device="tpu"), "device"),
-                                       (dict(n_threads=0), "n_threads"), (dict(samples_per_step=0), "samples_per_step"),
-                                       (dict(samples_per_step=500), "samples_per_step")])
+@pytest.mark.parametrize("bad,field", [({"window_normalization": "l2"}, "window_normalization"),
+                                       ({"batch_size": 0}, "batch_size"), ({"batch_size": "big"}, "batch_size"),
+                                       ({"learning_rate": "fast"}, "learning_rate"), ({"device": "tpu"}, "device"),
+                                       ({"n_threads": 0}, "n_threads"), ({"samples_per_step": 0}, "samples_per_step"),
+                                       ({"samples_per_step": 500}, "samples_per_step")])
 def test_bad_parameters_name_the_field(bad, field):
     X, y = blobs(5, n_classes=2)
     with pytest.raises(PhriInputError) as err:
@@ -241,3 +244,41 @@ def test_pipeline_with_frame_features(n_frames):
     assert pipe[-1].n_timesteps_in_ == n_frames                       # one LSTM step per frame
     assert pipe.score(X[80:], y[80:]) >= 0.9
     np.testing.assert_array_equal(pickle.loads(pickle.dumps(pipe)).predict_proba(X[80:]), pipe.predict_proba(X[80:]))
+
+
+@pytest.mark.parametrize("cls", ESTIMATORS)
+def test_auto_defaults_are_the_papers_schedule_on_a_paper_size_set(cls):
+    X, y = blobs(2700, n_classes=4, n_features=7)          # 10,800 windows of one step, as the paper's 10,725
+    clf = cls(n_iterations=1, device="cpu", n_threads=1, **({"filters": (4, 4, 4)} if cls is LSTMFCNClassifier
+                                                            else {"hidden_size": 4, "dense_size": 4})).fit(X, y)
+    assert (clf.batch_size, clf.learning_rate) == ("auto", "auto")
+    assert (clf.batch_size_, clf.learning_rate_) == (256, 1e-2)
+    assert clf.training_.lr_curve[0] == 1e-2
+
+
+@pytest.mark.parametrize("n_windows, n_timesteps, batch", [(200, 427, 32), (2000, 427, 38), (1000, 7, 125)])
+def test_auto_batch_is_a_mini_batch_on_small_sets_and_long_windows(n_windows, n_timesteps, batch):
+    rng = np.random.default_rng(0)
+    X, y = rng.normal(size=(n_windows, 1, n_timesteps)).astype(np.float32), np.arange(n_windows) % 2
+    clf = small(LSTMFCNClassifier, n_iterations=1, filters=(2, 2, 2), batch_size="auto", learning_rate="auto").fit(X, y)
+    assert clf.batch_size_ == batch < n_windows            # never one full batch a step
+    assert clf.learning_rate_ == pytest.approx(1e-2 * batch / 256)   # the rate falls with the batch
+    assert clf.training_.lr_curve[0] == pytest.approx(clf.learning_rate_)
+
+
+def test_given_batch_and_rate_are_used_as_given():
+    X, y = blobs(20, n_classes=2)
+    clf = small(LSTMClassifier, n_iterations=2, batch_size=8, learning_rate=3e-3).fit(X, y)
+    assert (clf.batch_size_, clf.learning_rate_) == (8, 3e-3)
+    auto_rate = small(LSTMClassifier, n_iterations=2, batch_size=8, learning_rate="auto").fit(X, y)
+    assert auto_rate.learning_rate_ == pytest.approx(1e-2 * 8 / 256)
+
+
+def test_auto_defaults_learn_a_small_set_of_long_windows():
+    """200 windows of 400 samples: mini-batches of 32 at 1.25e-3 learn it, loss falling, no full-batch step."""
+    X, y = sine_vs_noise(100, n_timesteps=400, seed=3)
+    X_test, y_test = sine_vs_noise(50, n_timesteps=400, seed=4)
+    clf = small(LSTMFCNClassifier, n_iterations=120, dropout=0.2, batch_size="auto", learning_rate="auto").fit(X, y)
+    assert clf.batch_size_ == 32
+    assert clf.score(X_test, y_test) >= 0.95
+    assert clf.loss_curve_[-20:].mean() < 0.5 * clf.loss_curve_[:20].mean()

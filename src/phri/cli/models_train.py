@@ -49,7 +49,8 @@ def train_cmd(
     n_frames: int = typer.Option(1, "--n-frames", help="Frames per window, each an LSTM step."),
     raw_step_ms: float = typer.Option(1.0, "--raw-step-ms", help="raw-lstm: ms of signal a step (0: one sample)."),
     iterations: int = typer.Option(2000, "--iterations", help="Optimiser steps."),
-    batch_size: int = typer.Option(256, "--batch-size", help="Mini-batch size; 0 = full batch."),
+    batch_size: int | None = typer.Option(None, "--batch-size", help="Mini-batch size; 0 = full batch; default: "
+                                          "auto, 256 or fewer on small sets and long windows (docs/models.md)."),
     n_windows: int | None = typer.Option(None, "--n-windows", help="Windows drawn from the recordings (default "
                                          "14,300, or the most the data allow if fewer)."),
     balance: bool = typer.Option(True, "--balance/--no-balance", help="Draw the same number of windows per class "
@@ -73,7 +74,7 @@ def train_cmd(
         raise PhriInputError("--protocol", protocol, " or ".join(TRAIN_PROTOCOLS))
     if window_ms <= 0:
         raise PhriInputError("--window-ms", window_ms, "a positive length in ms")
-    if iterations < 1 or batch_size < 0:
+    if iterations < 1 or (batch_size or 0) < 0:
         raise PhriInputError("--iterations/--batch-size", (iterations, batch_size), "iterations >= 1, batch size >= 0")
     if n_windows is not None and n_windows < 1:
         raise PhriInputError("--n-windows", n_windows, "a positive whole number (or leave it out: as many as fit)")
@@ -87,8 +88,8 @@ def train_cmd(
                                 channels=None if channels.strip() == "all" else channels, n_frames=n_frames,
                                 raw_step_ms=raw_step_ms, n_windows=n_windows, balance=balance, protocol=protocol,
                                 seed=seed, log=lambda line: console.print(line, highlight=False, soft_wrap=True),
-                                model_params={"n_iterations": iterations, "batch_size": batch_size or None,
-                                              "verbose": True})
+                                model_params={"n_iterations": iterations, "verbose": True,
+                                              "batch_size": "auto" if batch_size is None else (batch_size or None)})
         if run.test_scores is not None:
             print_scores(run.test_scores, f"held-out test ({protocol})")
         sm = run.model

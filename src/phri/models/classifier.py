@@ -30,10 +30,26 @@ from phri.errors import PhriInputError
 from phri.models._numeric import EPS, WINDOW_NORMALIZATIONS, softmax, window_normalize
 from phri.models.lstm import LSTMNetwork
 from phri.models.lstm_fcn import LSTMFCNNetwork
-from phri.models.training import TrainingConfig, flush_denormals, resolve_device, seeded_torch, train_network
+from phri.models.training import (
+    AUTO,
+    PAPER_BATCH_SIZE,
+    TrainingConfig,
+    auto_batch_size,
+    auto_learning_rate,
+    flush_denormals,
+    resolve_device,
+    seeded_torch,
+    train_network,
+)
 
-__all__ = ["LSTMClassifier", "LSTMFCNClassifier", "RawLSTMClassifier", "NeuralClassifier", "Preprocess",
-           "ClassifierNetwork"]
+__all__ = [
+    "ClassifierNetwork",
+    "LSTMClassifier",
+    "LSTMFCNClassifier",
+    "NeuralClassifier",
+    "Preprocess",
+    "RawLSTMClassifier",
+]
 
 _TRAINING_PARAMS = ("n_iterations", "learning_rate", "lr_decay", "batch_size", "optimizer", "clip_grad_norm",
                     "early_stopping", "validation_fraction", "n_iter_no_change")
@@ -106,9 +122,21 @@ class NeuralClassifier(ClassifierMixin, BaseEstimator):
     def _network_from_kwargs(self, kwargs: dict[str, Any]) -> nn.Module:
         raise NotImplementedError
 
-    def _training_config(self, seed: int) -> TrainingConfig:
-        return TrainingConfig(**{name: getattr(self, name) for name in _TRAINING_PARAMS}, seed=seed,
-                              progress=bool(self.verbose))
+    def _training_config(self, seed: int, n_windows: int, n_timesteps: int) -> TrainingConfig:
+        """The training settings, ``"auto"`` batch size and learning rate resolved for this training set."""
+        settings = {name: getattr(self, name) for name in _TRAINING_PARAMS}
+        held_out = self.validation_fraction if self.early_stopping else 0.0   # early stopping's validation part
+        n_train = n_windows - (round(held_out * n_windows) if isinstance(held_out, numbers.Real) else 0)
+        if settings["batch_size"] == AUTO:
+            settings["batch_size"] = auto_batch_size(max(n_train, 1), n_timesteps)
+        if settings["learning_rate"] == AUTO:
+            batch = settings["batch_size"]
+            if batch is None:
+                batch = n_train
+            elif isinstance(batch, bool) or not isinstance(batch, numbers.Integral):
+                batch = PAPER_BATCH_SIZE   # TrainingConfig.check refuses it, naming batch_size
+            settings["learning_rate"] = auto_learning_rate(max(min(int(batch), n_train), 1), max(n_train, 1))
+        return TrainingConfig(**settings, seed=seed, progress=bool(self.verbose))
 
     def fit(self, X: Any, y: Any) -> NeuralClassifier:
         """Learn the standardisation, build the network for ``X``'s shape and train it; returns ``self``."""
@@ -128,7 +156,7 @@ class NeuralClassifier(ClassifierMixin, BaseEstimator):
         scale[scale < 1e-12] = 1.0                                  # a constant channel passes through centred
         device = resolve_device(self.device)
         seed = int(check_random_state(self.random_state).randint(np.iinfo(np.int32).max))
-        config = self._training_config(seed)
+        config = self._training_config(seed, X.shape[0], X.shape[2])
         with seeded_torch(seed, n_threads=self.n_threads, device=device):
             network, self._network_kwargs_ = self._build_network(self.n_channels_in_, self.n_timesteps_in_,
                                                                  self.classes_.size)
@@ -137,6 +165,7 @@ class NeuralClassifier(ClassifierMixin, BaseEstimator):
         self.network_ = model.eval()
         self.device_ = str(device)
         self.training_ = result
+        self.batch_size_, self.learning_rate_ = config.batch_size, config.learning_rate   # "auto" resolved
         self.n_iter_ = result.n_iterations
         self.loss_curve_ = result.loss_curve
         self.fit_time_s_ = result.duration_s
@@ -205,7 +234,10 @@ class LSTMClassifier(NeuralClassifier):
     ``n_features`` inputs (``n_frames=1``, or a 2-D matrix, is one step holding
     the whole feature vector). Training defaults are the paper's (cross-entropy,
     lr 1e-2 with time-based decay 1e-4, 2,000 iterations) with our choices where
-    it is silent (Adam, mini-batches of 256, gradient-norm clipping at 1); see
+    it is silent (Adam, mini-batches of 256, gradient-norm clipping at 1). The
+    defaults ``batch_size="auto"``, ``learning_rate="auto"`` are exactly that on
+    a paper-size set, and smaller batches at a proportionally smaller rate on small
+    sets or long windows (``batch_size_``, ``learning_rate_`` after ``fit``); see
     :mod:`phri.models.training`.
 
     Examples
@@ -222,7 +254,7 @@ class LSTMClassifier(NeuralClassifier):
     """
 
     def __init__(self, *, hidden_size: int = 64, dense_size: int = 32, dropout: float = 0.0, n_iterations: int = 2000,
-                 learning_rate: float = 1e-2, lr_decay: float = 1e-4, batch_size: int | None = 256,
+                 learning_rate: float | str = "auto", lr_decay: float = 1e-4, batch_size: int | str | None = "auto",
                  optimizer: str = "adam", clip_grad_norm: float | None = 1.0, early_stopping: bool = False,
                  validation_fraction: float = 0.1, n_iter_no_change: int = 200, random_state: int | None = 0,
                  device: str = "auto", n_threads: int | None = None, verbose: bool = False):
@@ -278,8 +310,8 @@ class RawLSTMClassifier(LSTMClassifier):
     """
 
     def __init__(self, *, hidden_size: int = 64, dense_size: int = 32, dropout: float = 0.0, samples_per_step: int = 1,
-                 window_normalization: str = "none", n_iterations: int = 2000, learning_rate: float = 1e-2,
-                 lr_decay: float = 1e-4, batch_size: int | None = 256, optimizer: str = "adam",
+                 window_normalization: str = "none", n_iterations: int = 2000, learning_rate: float | str = "auto",
+                 lr_decay: float = 1e-4, batch_size: int | str | None = "auto", optimizer: str = "adam",
                  clip_grad_norm: float | None = 1.0, early_stopping: bool = False, validation_fraction: float = 0.1,
                  n_iter_no_change: int = 200,
                  random_state: int | None = 0, device: str = "auto", n_threads: int | None = None,
@@ -321,8 +353,8 @@ class LSTMFCNClassifier(NeuralClassifier):
 
     def __init__(self, *, hidden_size: int = 8, dropout: float = 0.8, filters: tuple[int, ...] = (128, 256, 128),
                  kernels: tuple[int, ...] = (8, 5, 3), attention: bool = True, dimension_shuffle: bool = True,
-                 n_iterations: int = 2000, learning_rate: float = 1e-2, lr_decay: float = 1e-4,
-                 batch_size: int | None = 256, optimizer: str = "adam", clip_grad_norm: float | None = 1.0,
+                 n_iterations: int = 2000, learning_rate: float | str = "auto", lr_decay: float = 1e-4,
+                 batch_size: int | str | None = "auto", optimizer: str = "adam", clip_grad_norm: float | None = 1.0,
                  early_stopping: bool = False, validation_fraction: float = 0.1, n_iter_no_change: int = 200,
                  random_state: int | None = 0,
                  device: str = "auto", n_threads: int | None = None, verbose: bool = False):

@@ -16,6 +16,29 @@ estimators (an LSTM at lr 1e-2 otherwise diverges now and then).
 ``batch_size=None`` trains on the whole training set in every step, where an
 iteration is also an epoch, the other reading of "2,000 iterations".
 
+**The estimators' defaults are ``batch_size="auto"`` and ``learning_rate="auto"``**
+(:func:`auto_batch_size`, :func:`auto_learning_rate`), so that small sets and
+long windows train stably and in bounded time, and the paper-size problem keeps
+the paper's schedule exactly:
+
+* batch: 256 windows, but no more than an eighth of the training set and no
+  more than 16,384 window samples a step (``16384 // n_timesteps``), and never
+  below 32 windows unless the set is smaller: a set of more than 32 windows gets
+  mini-batches, not one full batch a step (LSTM-FCN on 200 windows x 427 samples
+  took 3.7 s a step full-batch), and a long window's step, whose cost grows as
+  batch x length, stays bounded;
+* learning rate: the paper's 1e-2 at batch 256 (and above, and for a full batch),
+  scaled in proportion to smaller batches (1.25e-3 at 32): a smaller batch's
+  gradient is noisier. LSTM-FCN on 200 simulated 61 ms windows (6 x 427), 120
+  steps of 32, two seeds: at 1e-2 the loss rose on the way (0.59 -> 0.69 and
+  0.63 -> 0.75 between tenths) and ended at 0.52 / 0.57, held-out accuracy
+  70 / 66 %; at 3.5e-3 0.44 / 0.48, 70 / 68 %; at 1.25e-3 0.42 / 0.41, 72 / 80 %
+  (``python benchmarks/bench_models.py --stability``; the per-step time on a long
+  series is in the same script's output).
+
+On the paper's 10,725 training windows of 1 to 35 steps this is batch 256 at
+lr 1e-2, unchanged; a number given for either is used as given.
+
 Early stopping, when asked, holds out a stratified ``validation_fraction`` of
 the *training* windows given to :func:`train_network` (never the test set),
 scores it every ``eval_every`` iterations, stops after ``n_iter_no_change``
@@ -37,8 +60,11 @@ from phri.config import bounds, validate_config
 from phri.errors import PhriInputError
 
 __all__ = [
+    "AUTO",
     "TrainingConfig",
     "TrainingResult",
+    "auto_batch_size",
+    "auto_learning_rate",
     "flush_denormals",
     "learning_rate_at",
     "resolve_device",
@@ -47,6 +73,43 @@ __all__ = [
 ]
 
 OPTIMIZERS = ("adam", "sgd")
+
+
+AUTO = "auto"
+PAPER_BATCH_SIZE = 256       # our reading of the paper's unnamed batch size
+PAPER_LEARNING_RATE = 1e-2   # the paper's, at PAPER_BATCH_SIZE
+MIN_AUTO_BATCH = 32
+SAMPLES_PER_BATCH = 16_384   # batch x window length a default step may hold
+STEPS_PER_EPOCH = 8          # a default batch is at most this fraction (1/8) of the training set
+
+
+def auto_batch_size(n_windows: int, n_timesteps: int) -> int:
+    """The default mini-batch for ``n_windows`` training windows of ``n_timesteps`` samples (module docstring).
+
+    >>> auto_batch_size(10_725, 1), auto_batch_size(10_725, 35), auto_batch_size(200, 427), auto_batch_size(20, 5)
+    (256, 256, 32, 20)
+    >>> auto_batch_size(10_725, 280), auto_batch_size(1_000, 7)
+    (58, 125)
+    """
+    by_set = max(MIN_AUTO_BATCH, -(-n_windows // STEPS_PER_EPOCH))
+    by_length = max(MIN_AUTO_BATCH, SAMPLES_PER_BATCH // max(n_timesteps, 1))
+    return max(1, min(PAPER_BATCH_SIZE, by_set, by_length, n_windows))
+
+
+def auto_learning_rate(batch_size: int, n_windows: int) -> float:
+    """The default learning rate for mini-batches of ``batch_size`` drawn from ``n_windows`` training windows.
+
+    The paper's 1e-2 from batch 256 up, and for a full batch (every window in every step: no sampling noise);
+    below 256, in proportion to the batch, as its gradient is noisier.
+
+    >>> auto_learning_rate(256, 10_725), auto_learning_rate(32, 200), auto_learning_rate(1024, 10_725)
+    (0.01, 0.00125, 0.01)
+    >>> auto_learning_rate(150, 150)
+    0.01
+    """
+    if batch_size >= n_windows:
+        return PAPER_LEARNING_RATE
+    return PAPER_LEARNING_RATE * min(batch_size, PAPER_BATCH_SIZE) / PAPER_BATCH_SIZE
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,7 +141,8 @@ class TrainingConfig:
     def check(self) -> None:
         if self.batch_size is not None and (isinstance(self.batch_size, bool) or not isinstance(self.batch_size, int)
                                             or self.batch_size < 1):
-            raise PhriInputError("batch_size", self.batch_size, "a positive whole number, or None for full batch")
+            raise PhriInputError("batch_size", self.batch_size,
+                                 "a positive whole number, 'auto' (the estimators' default), or None for full batch")
         if self.early_stopping and not 0.0 < self.validation_fraction < 1.0:
             raise PhriInputError("validation_fraction", self.validation_fraction, "a fraction in (0, 1)")
 
