@@ -3,6 +3,7 @@
 Run:  python benchmarks/bench_models.py            (about 3 minutes on an idle 2-core machine)
       python benchmarks/bench_models.py --quick    (smaller, for a smoke test)
       python benchmarks/bench_models.py --stability  (LSTM-FCN learning-rate stability only, ~6 min a core)
+      python benchmarks/bench_models.py --long-series  (training time per step on 200 x 6 x 427 windows only)
 
 Prints, for each model, the time per window at batch 1 and at batch 1,000 for
 PyTorch eager (the estimator's ``predict_proba`` and the bare module forward),
@@ -198,6 +199,8 @@ def bench_stability(n_steps: int) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer calls and iterations (smoke test)")
+    parser.add_argument("--long-series", action="store_true", help="only the per-step training time on 200 long "
+                        "windows (auto mini-batch vs full batch)")
     parser.add_argument("--stability", action="store_true", help="only the LSTM-FCN learning-rate stability runs "
                         "(6 trainings of 120 steps on 200 long windows: ~6 min on an idle core)")
     parser.add_argument("--threads", type=int, default=1, help="torch and onnxruntime threads (default 1: one core, "
@@ -206,6 +209,9 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     if args.stability:
         bench_stability(20 if args.quick else 120)
+        return
+    if args.long_series:
+        bench_long_series(2 if args.quick else 10)
         return
     n_calls = 60 if args.quick else 300
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), CUDA available: {torch.cuda.is_available()}, "
