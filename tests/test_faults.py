@@ -50,8 +50,10 @@ def streams(draw, with_corruptions=True):
     # blocks of at most 20 samples (20 ms), so that arrival gaps of clean data stay under STALE_S
     edges = sorted(cuts | set(range(20, n, 20)))
     corrupted: set[int] = set()
+    # one event per sample: two at the same sample can undo each other (a time moved back, then a gap added
+    # from there, leaves that sample in order and the gap after it)
     events = draw(st.lists(st.tuples(st.sampled_from(KINDS), st.integers(1, n - 1), st.integers(0, 5), st.floats(0, 1)),
-                           max_size=6 if with_corruptions else 0))
+                           max_size=6 if with_corruptions else 0, unique_by=lambda e: e[1]))
     for kind, i, axis, u in events:
         axis %= 6
         if kind == "nan":
