@@ -173,7 +173,7 @@ def test_a_killed_sweep_resumes_with_only_the_unfinished_cells(tmp_path, monkeyp
     from phri.experiments.store import open_out_dir
 
     cfg = ReproduceConfig(**TINY_T3)                               # 2 prefixes x 2 protocols = 4 cells
-    settings = {"configs": [dataclasses.asdict(cfg)]}
+    settings = {"configs": [cfg.settings()]}
     real, calls = tables.train_cell, []
 
     def killed_after_two(cell):
@@ -200,9 +200,11 @@ def test_a_killed_sweep_resumes_with_only_the_unfinished_cells(tmp_path, monkeyp
     fresh = run_table(cfg, cache_dir=tmp_path / "cache", n_workers=1)      # no store: all four trained again
     assert [c["accuracy"] for c in resumed["cells"]] == [c["accuracy"] for c in fresh["cells"]]
     assert len(calls) == 6
-    with pytest.raises(PhriInputError, match="n_iterations"):      # other settings: refused, naming the field
-        open_out_dir(tmp_path / "out", {"configs": [dataclasses.asdict(dataclasses.replace(cfg, n_iterations=4))]},
+    with pytest.raises(PhriInputError, match=r"configs\.0\.n_iterations \(3 there, 4 now\)"):   # named, short
+        open_out_dir(tmp_path / "out", {"configs": [dataclasses.replace(cfg, n_iterations=4).settings()]},
                      resume=True)
+    # Table 5's model settings do not decide a Table 3 run: another default model kind does not block a resume
+    open_out_dir(tmp_path / "out", {"configs": [dataclasses.replace(cfg, models=("lstm",)).settings()]}, resume=True)
 
 
 def test_an_existing_out_dir_is_refused_and_overwrite_removes_the_old_figures(tmp_path):

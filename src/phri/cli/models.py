@@ -91,8 +91,7 @@ def reproduce_cmd(
                           selection=selection, figure8=figure8, **kwargs)
     configs = [dataclasses.replace(cfg, scenario=s).validate() for s in scenarios]
     # before any work: an out-dir holding another run is refused (or replaced / resumed)
-    store = open_out_dir(out_dir, {"configs": [dataclasses.asdict(c) for c in configs]}, overwrite=overwrite,
-                         resume=resume)
+    store = open_out_dir(out_dir, {"configs": [c.settings() for c in configs]}, overwrite=overwrite, resume=resume)
     by_scenario = run_scenarios(cfg, scenarios, cache_dir=cache_dir or out_dir / "cache",
                                 backend="ray" if ray else "local", n_workers=n_workers, ray_address=ray,
                                 progress=progress_bar, store=store)

@@ -71,15 +71,15 @@ class CellStore:
         return len(list(self.folder.glob("*.json"))) if self.folder.is_dir() else 0
 
 
-def _differences(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:
-    out = []
-    for key in sorted(set(old) | set(new)):
-        a, b = old.get(key), new.get(key)
-        if isinstance(a, dict) and isinstance(b, dict):
-            out += _differences(a, b, f"{prefix}{key}.")
-        elif a != b:
-            out.append(f"{prefix}{key} ({a!r} there, {b!r} now)")
-    return out
+def _differences(old: Any, new: Any, prefix: str = "") -> list[str]:
+    """``path (old there, new now)`` for each leaf that differs; dicts by key, lists of dicts by position."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        return [d for key in sorted(set(old) | set(new)) for d in _differences(old.get(key), new.get(key),
+                                                                                f"{prefix}{key}.")]
+    if (isinstance(old, list) and isinstance(new, list) and len(old) == len(new)
+            and all(isinstance(v, dict) for v in old + new)):
+        return [d for i, (a, b) in enumerate(zip(old, new)) for d in _differences(a, b, f"{prefix}{i}.")]
+    return [] if old == new else [f"{prefix.rstrip('.')} ({old!r} there, {new!r} now)"]
 
 
 def _remove_old_outputs(out: Path) -> None:

@@ -147,6 +147,14 @@ class ReproduceConfig:
         grinding_config(self.scenario)                   # PhriInputError("config", ...) for an unknown scenario
         return self
 
+    def settings(self) -> dict[str, Any]:
+        """The fields that decide this table's cells, JSON-ready (what ``--resume`` compares): Table 5's model
+        settings are left out of Tables 3-4, the feature prefixes out of Table 5."""
+        table5_only = ("models", "online_models", "selection", "minirocket_max_train", "raw_step_ms",
+                       "recommended_iterations")
+        skip = ("prefixes", "figure8") if self.table == 5 else table5_only
+        return {k: v for k, v in dataclasses.asdict(self).items() if k not in skip}
+
     def model_params(self, model: str) -> dict[str, Any]:
         """The estimator parameters of ``model``'s cells: the run's settings that the kind takes
         (:meth:`phri.models.ModelKind.estimator_params`; the LSTM-FCN keeps its own 8 cells). A kind
