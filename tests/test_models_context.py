@@ -12,7 +12,12 @@ from phri.features.context import (
 )
 from phri.grinding import simulate
 from phri.models import load_state_model, model_kind
-from phri.models.context import CompiledMLP, ContextMLPClassifier, NumpyMLP, fit_context_model
+from phri.models.context import (
+    CompiledMLP,
+    ContextMLPClassifier,
+    NumpyMLP,
+    fit_context_model,
+)
 from phri.online import OnlineClassifier
 from phri.online.evaluate import stream_recording
 from phri.recording import WRENCH_CHANNELS
@@ -143,3 +148,20 @@ def test_model_file_round_trip_runs_online(fitted, tmp_path):
     X = np.stack([rec.samples[i - 2099:i + 1].T for i in (2099, 9000, 15_000)]).astype(np.float32)
     np.testing.assert_array_equal(loaded.predict_proba(X), model.predict_proba(X))
     assert OnlineClassifier(path).path_.name == "streaming+numba"
+
+
+def test_train_state_model_trains_a_recording_kind_and_evaluate_scores_every_decision():
+    from phri.models.workflow import evaluate_state_model, train_state_model
+
+    rec = simulate(n_episodes=4, seed=3)
+    said = []
+    run = train_state_model(rec, 5, model="context", protocol="episode", n_windows=1000, seed=0, log=said.append,
+                            model_params={"n_iterations": 40, "hidden_sizes": (8,), "n_threads": 1})
+    assert run.model.model == "context" and run.model.window_ms == 2000.0
+    assert run.test_scores["n_windows"] == run.test.size > 0 and any("trained from the recording" in s for s in said)
+    held = np.unique(run.windows.episode[run.test])
+    n_train_samples = int(np.isin(rec.episode, held, invert=True).sum())
+    assert run.model.training_instants_.max() < n_train_samples          # drawn from the other episodes' stream
+    result = evaluate_state_model(run.model, rec, hop_ms=10.0)
+    labelled = rec.labels[np.arange(13_999, rec.n_samples, 70)] >= 0
+    assert result["n_windows"] == int(labelled.sum())

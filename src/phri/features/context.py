@@ -43,7 +43,6 @@ from phri.errors import PhriInputError
 from phri.features.matrix import check_feature_names, extract_features, resolve_channels
 from phri.features.streaming import StreamingFeatures
 from phri.features.transformers import WindowsTransformer
-from phri.windows import window_length
 
 __all__ = [
     "CONTEXT_LADDER_MS",
@@ -68,8 +67,10 @@ _TINY = 1e-9
 def context_horizons(context_ms: float, sample_rate_hz: float) -> np.ndarray:
     """Horizon lengths in samples, shortest first: the ladder below ``context_ms``, then ``context_ms``.
 
-    >>> context_horizons(2000.0, 7000.0).tolist()
-    [35, 140, 700, 3500, 14000]
+    At a low rate a horizon shorter than one sample becomes one sample, and equal ones merge:
+
+    >>> context_horizons(2000.0, 7000.0).tolist(), context_horizons(2000.0, 47.6).tolist()
+    ([35, 140, 700, 3500, 14000], [1, 5, 24, 95])
     """
     if not isinstance(context_ms, (int, float, np.number)) or isinstance(context_ms, bool) or \
             not context_ms > 2 * SHORT_WINDOW_MS:
@@ -78,13 +79,16 @@ def context_horizons(context_ms: float, sample_rate_hz: float) -> np.ndarray:
             not sample_rate_hz > 0:
         raise PhriInputError("sample_rate_hz", sample_rate_hz, "the data's rate in samples per second")
     ms = [h for h in CONTEXT_LADDER_MS if h < context_ms] + [float(context_ms)]
-    return np.array([window_length(h, float(sample_rate_hz)) for h in ms], dtype=np.int64)
+    n = sorted({max(1, round(h * 1e-3 * float(sample_rate_hz))) for h in ms})     # distinct, >= 1 sample
+    if len(n) < 2:
+        raise PhriInputError("context_ms", context_ms, f"a context of at least 2 samples at {sample_rate_hz:g} Hz")
+    return np.array(n, dtype=np.int64)
 
 
 def context_feature_names(channel_names: Sequence[str], horizons: np.ndarray, sample_rate_hz: float,
                           features: Sequence[str] = ()) -> tuple[str, ...]:
     """Column names, channel by channel (the kernel's layout), then the short-window 16-set pairs."""
-    ms = [f"{1e3 * n / sample_rate_hz:g}ms" for n in horizons]
+    ms = [f"{1e3 * n / sample_rate_hz:.4g}ms" for n in horizons]
     per = ([f"mean_{h}" for h in ms] + [f"std_{h}" for h in ms] + [f"level_vs_{h}" for h in ms[1:]]
            + [f"spread_vs_{h}" for h in ms[1:]])
     return tuple(f"{c}:{p}" for c in channel_names for p in per) + tuple(

@@ -258,8 +258,8 @@ def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Se
     context; :class:`ContextMLPClassifier` ``class_prior``), the Bayes decision per 1 ms;
     ``"balanced"``: no correction (``model_params["class_prior"]`` overrides both).
     """
+    from phri.features.context import context_horizons
     from phri.models.pipeline import StateModel
-    from phri.windows import window_length
 
     if recording.labels is None:
         raise PhriInputError("recording", "unlabelled", "a labelled recording")
@@ -269,7 +269,7 @@ def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Se
     model = StateModel(model="context", features=list(features), channels=chans, window_ms=float(context_ms),
                        sample_rate_hz=float(recording.sample_rate_hz), channel_names=names,
                        model_params={**params, "n_iterations": 1}, random_state=seed)
-    T = window_length(float(context_ms), float(recording.sample_rate_hz))
+    T = int(context_horizons(float(context_ms), float(recording.sample_rate_hz))[-1])
     ends = draw_instants(recording.labels, T - 1, int(n_per_class), seed=seed)
     y = recording.labels[ends]
     classes, first = np.unique(y, return_index=True)

@@ -32,7 +32,7 @@ from sklearn.base import BaseEstimator, TransformerMixin
 from phri._registry import Registry
 
 __all__ = ["FeatureSet", "RawChannels", "StreamContext", "StreamFeatures", "feature_set", "feature_sets",
-           "register_feature_set", "registered_feature_set"]
+           "predict_at_instants", "register_feature_set", "registered_feature_set"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,12 +48,17 @@ class FeatureSet:
         sample, or ``None`` where this model's settings have none (then the online
         classifier transforms the ring buffer's window)
     description : one line for the docs
+    at_instants : ``at_instants(model, samples, ends) -> (len(ends), n_inputs, n_steps)``: the network's
+        inputs at the instants ``ends`` of one continuous stream ``samples`` ``(n, channels)``, as the
+        window ending at each would give, without materialising the windows (sets whose window is long:
+        ``"context"``); ``None``: cut the windows
     """
 
     name: str
     build: Callable[[Any], Any]
     streaming: Callable[[Any], Any] | None = None
     description: str = ""
+    at_instants: Callable[[Any, Any, Any], Any] | None = None
 
 
 _SETS: Registry[FeatureSet] = Registry("feature set", field="reads")
@@ -169,7 +174,23 @@ def _context_features(model):
                            features=() if model.features is None else list(model.features))
 
 
+def _context_at_instants(model, samples, ends):
+    from phri.features.context import causal_context
+
+    return causal_context(samples, ends, model.features_)[:, :, None]
+
+
+def predict_at_instants(model, samples: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """A fitted model's decisions at the instants ``ends`` of the stream ``samples`` ``(n, model's channels)``
+    (the windows ending there: :attr:`FeatureSet.at_instants` where the set has it, else cut)."""
+    at = feature_set(model.kind.reads).at_instants
+    if at is not None:
+        return model.classifier_.predict(at(model, samples, np.asarray(ends)))
+    T = int(model.n_timesteps_in_)
+    return model.predict(np.stack([np.asarray(samples)[e - T + 1:e + 1].T for e in ends]).astype(np.float32))
+
+
 register_feature_set(FeatureSet(
-    name="context", build=_context_features, streaming=StreamContext,
+    name="context", build=_context_features, streaming=StreamContext, at_instants=_context_at_instants,
     description="causal multi-scale context at the newest sample: level and spread over 5 ms ... the window, "
                 "and the newest level relative to each (phri.features.context)"))

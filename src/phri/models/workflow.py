@@ -28,6 +28,7 @@ from phri.errors import PhriInputError
 from phri.features import PAPER_SELECTION, parse_feature_names
 from phri.features.matrix import resolve_channels
 from phri.features.names import is_pair, split_feature_name
+from phri.models.feature_sets import predict_at_instants
 from phri.models.metrics import classification_scores
 from phri.models.pipeline import StateModel
 from phri.models.registry import DEFAULT_MODEL_KIND, model_kind
@@ -134,15 +135,42 @@ def train_state_model(recording: Recording, window_ms: float, *, model: str = DE
         train, test = split_indices(ws, protocol, seed=seed)
         say(f"protocol {protocol}: {train.size} windows train, {test.size} held out for the test scores "
             "(--protocol none: train on all)")
-    sm = StateModel(model=model, features=names, channels=chans[0] if len(chans) == 1 else chans, n_frames=n_frames,
-                    raw_step_ms=raw_step_ms, model_params=model_params, random_state=seed).fit_windows(ws.subset(train))
+    kind = model_kind(model)
+    if kind.fit_recording is not None:
+        # A kind trained from the recording (the context model: 2 s of history behind each instant): it learns
+        # from the training windows' episodes as one stream and is scored at the held-out windows' newest samples.
+        sm, test = _fit_from_recording(kind, recording, ws, train, test, protocol, chans, features, model_params,
+                                       seed, say)
+        predict_test = (lambda: predict_at_instants(sm, recording.samples, ws.start[test] + ws.n_timesteps - 1))
+    else:
+        sm = StateModel(model=model, features=names, channels=chans[0] if len(chans) == 1 else chans,
+                        n_frames=n_frames, raw_step_ms=raw_step_ms, model_params=model_params,
+                        random_state=seed).fit_windows(ws.subset(train))
+        predict_test = (lambda: sm.predict(ws.X[test]))
     info: dict[str, Any] = {"protocol": protocol, "seed": seed, "n_windows": int(ws.n_windows), "balance": bool(balance),
                             "n_train": int(train.size), "window_samples": int(ws.n_timesteps)}
     scores = None
     if test.size:
-        scores = classification_scores(ws.y[test], sm.predict(ws.X[test]), list(sm.label_names_))
+        scores = classification_scores(ws.y[test], predict_test(), list(sm.label_names_))
         info["test"] = scores
     return TrainedStateModel(model=sm, info=info, test_scores=scores, windows=ws, train=train, test=test)
+
+
+def _fit_from_recording(kind, recording: Recording, ws: WindowSet, train: np.ndarray, test: np.ndarray, protocol: str,
+                        chans: tuple[str, ...], features, model_params, seed: int, say) -> tuple[StateModel, np.ndarray]:
+    """``kind.fit_recording`` on the training part (``episode``: the training windows' episodes back to back;
+    otherwise the whole recording); the held-out windows that have the model's full history behind them."""
+    source = recording
+    if protocol == "episode":
+        source = Recording.concatenate([recording.episode_recording(int(e)) for e in np.unique(ws.episode[train])])
+    short = () if features is None else tuple(parse_feature_names(features, chans))
+    sm = kind.fit_recording(source, channels=chans, features=short, model_params=model_params, seed=seed)
+    full = ws.start[test] + ws.n_timesteps >= sm.n_timesteps_in_
+    if not full.all():
+        say(f"test: {int((~full).sum())} held-out windows without {sm.window_ms:g} ms of history behind them left out")
+    say(f"{kind.name}: trained from the recording ({len(sm.training_instants_)} instants, "
+        f"{sm.window_ms:g} ms of context); --window-ms sets the held-out windows it is scored on")
+    return sm, test[full]
 
 
 def evaluate_state_model(model: StateModel, recording: Recording, *, hop_ms: float | None = None,
@@ -160,6 +188,17 @@ def evaluate_state_model(model: StateModel, recording: Recording, *, hop_ms: flo
     if unknown := [n for n in (recording.label_names or ()) if n not in known]:
         raise PhriInputError("label_names", unknown, f"states the model knows: {known}")
     bound = model.bind_recording(recording, resample=resample)
+    if model.kind.fit_recording is not None:       # a long-context model: every hop's newest sample (default 1 ms)
+        hop = max(1, round((1.0 if hop_ms is None else hop_ms) * 1e-3 * bound.sample_rate_hz))
+        ends = np.arange(model.n_timesteps_in_ - 1, bound.n_samples, hop)
+        ends = ends[bound.labels[ends] >= 0]
+        if ends.size == 0:
+            raise PhriInputError("recording", f"{recording.n_samples} samples",
+                                 f"labelled samples after the first {model.window_ms:g} ms (the model's history)")
+        y = np.array([known.index(recording.label_names[k]) for k in bound.labels[ends]])
+        result = classification_scores(y, predict_at_instants(model, bound.samples, ends), known)
+        result["window_ms"] = model.window_ms
+        return result
     ws = make_windows(bound, model.window_ms, hop_ms=hop_ms)
     if ws.n_windows == 0:
         raise PhriInputError("recording", f"{recording.n_samples} samples",
