@@ -102,6 +102,7 @@ def test_online_demo(files, tmp_path):
     assert 0 < summary["n_samples_received"] <= summary["n_samples_sent"]
     assert summary["n_samples_received"] + summary["lost_packets"] <= summary["n_samples_sent"]
     assert summary["time_to_fault_ms"] is not None and summary["time_to_fault_ms"] >= 0.0
+    assert summary["fault_range"] == [290.0, 290.0, 580.0, 10.0, 10.0, 10.0]  # the simulated sensor's, not a default
     assert json.loads((tmp_path / "demo" / "online_demo.json").read_text())["seed"] == summary["seed"]
     assert (tmp_path / "demo" / "online_timeline.png").exists()
 

@@ -16,11 +16,11 @@ import json
 import os
 from pathlib import Path
 
-
 from phri._atomic import atomic_path
 from phri.models.metrics import accuracy
 from phri.online.classifier import OnlineClassifier
 from phri.online.evaluate import DecisionTrace, human_contact_summary, reaction_times
+from phri.online.faults import FaultConfig, fault_config_for
 from phri.online.runner import run_stream
 from phri.online.timeline import plot_timeline
 from phri.recording import Recording
@@ -36,14 +36,23 @@ def online_demo(model_path: str | os.PathLike, recording: Recording, out_dir: st
     summary: input rate, latency, lag, lost packets, accuracy, reaction times per
     transition (median / p95, ms), human-contact reactions and the time to fault.
     """
-    from phri.sensors import FaultInjection, NetFTClient, NetFTSimulator
+    from phri.models import load_state_model
+    from phri.sensors import (
+        FaultInjection,
+        NetFTClient,
+        NetFTSimulator,
+        sensor_range_of,
+    )
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    clf = OnlineClassifier(model_path)
     rec = recording
+    model = load_state_model(model_path)
+    # the monitor's range is the recorded sensor's (the simulated one saturates at 580 N in z), not a default
+    base = FaultConfig(recovery_samples=max(FaultConfig().recovery_samples, int(model.n_timesteps_in_)))
+    clf = OnlineClassifier(model, fault_config=fault_config_for(sensor_range_of(rec.metadata) or {}, base))
     seed = rec.metadata.get("seed")
-    n_rows = int(round(seconds * rec.sample_rate_hz))
+    n_rows = round(seconds * rec.sample_rate_hz)
     if rec.n_samples > n_rows:
         rec = dataclasses.replace(rec, samples=rec.samples[:n_rows], time_s=rec.time_s[:n_rows],
                                   episode=rec.episode[:n_rows], labels=rec.labels[:n_rows])
@@ -71,7 +80,7 @@ def online_demo(model_path: str | os.PathLike, recording: Recording, out_dir: st
         "stable_decisions": int(stable_decisions), "reaction_time": reaction,
         "human_contact": human_contact_summary(reaction),
         "time_to_fault_ms": (1e3 * (faulted[0].index - fault_at) / rec.sample_rate_hz) if faulted else None,
-        "fault_reasons": stats["fault_reasons"],
+        "fault_reasons": stats["fault_reasons"], "fault_range": list(clf.fault_config.wrench_range),
     }
     with atomic_path(out / "online_demo.json", overwrite=True) as tmp:
         tmp.write_text(json.dumps(summary, indent=2, default=str))

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -115,7 +116,8 @@ def fault_config_for(source, config: FaultConfig | None = None, **overrides) -> 
 
     The range is the source's ``sensor_range`` (a mapping channel -> largest magnitude it can measure,
     e.g. the simulated sensor's saturation or a Net F/T calibration's rated range), where it has one;
-    axes it does not name keep ``config``'s range.
+    ``source`` may also be that mapping itself (:func:`phri.sensors.sensor_range_of` of a recording's
+    metadata). Axes it does not name keep ``config``'s range.
 
     >>> class Source:
     ...     sensor_range = {"fx_n": 290.0, "fy_n": 290.0, "fz_n": 580.0}
@@ -123,7 +125,7 @@ def fault_config_for(source, config: FaultConfig | None = None, **overrides) -> 
     (290.0, 290.0, 580.0, 60.0, 60.0, 60.0)
     """
     config = config or FaultConfig()
-    sensor = getattr(source, "sensor_range", None) or {}
+    sensor = (source if isinstance(source, Mapping) else getattr(source, "sensor_range", None)) or {}
     if sensor and len(config.wrench_range) == len(WRENCH_CHANNELS):
         wrench = tuple(float(sensor.get(ch, r)) for ch, r in zip(WRENCH_CHANNELS, config.wrench_range))
         overrides = {"wrench_range": wrench, **overrides}
