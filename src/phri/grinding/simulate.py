@@ -134,7 +134,7 @@ def _pool_episode(args) -> tuple[np.ndarray, np.ndarray]:
 
 def _pool_episode_to_file(args) -> tuple[str, np.ndarray]:
     """A pool worker's episode: the samples go to a file in the run's folder (memory-backed where the system has
-    one), the labels (as int8) back through the pipe; a pipe carries the 48+ bytes a sample at a fraction of that."""
+    one), the labels (as int8) back through the result pipe, which moved the 48+ bytes a sample far slower."""
     *job, path = args
     block, labels = _episode_block(*job)
     np.save(path, block, allow_pickle=False)
