@@ -19,19 +19,23 @@ __all__ = ["noise_state", "standard_normal", "standard_normal_jit", "sum_of_sinu
 
 @numba.njit(cache=True)
 def _sum_of_sinusoids(n, dt, freqs_hz, amps, phases_rad):
-    out = np.zeros(n)
-    for i in range(freqs_hz.shape[0]):
-        step = 2.0 * np.pi * freqs_hz[i] * dt
-        cs, sn = np.cos(step), np.sin(step)
-        re, im = np.cos(phases_rad[i]), np.sin(phases_rad[i])
-        a = amps[i]
-        for k in range(n):
+    m = freqs_hz.shape[0]
+    step = 2.0 * np.pi * freqs_hz * dt
+    cs, sn = np.cos(step), np.sin(step)
+    re, im = np.empty(m), np.empty(m)
+    out = np.empty(n)
+    # Samples outer, components inner: each sample's sum stays in a register (one pass over ``out``),
+    # added in component order as before.
+    for k in range(n):
+        total = 0.0
+        for i in range(m):
             if k % 1024 == 0:
                 # Exact restart: no drift of amplitude or phase.
-                angle = phases_rad[i] + step * k
-                re, im = np.cos(angle), np.sin(angle)
-            out[k] += a * re
-            re, im = re * cs - im * sn, re * sn + im * cs
+                angle = phases_rad[i] + step[i] * k
+                re[i], im[i] = np.cos(angle), np.sin(angle)
+            total += amps[i] * re[i]
+            re[i], im[i] = re[i] * cs[i] - im[i] * sn[i], re[i] * sn[i] + im[i] * cs[i]
+        out[k] = total
     return out
 
 
