@@ -52,6 +52,16 @@ print(json.dumps({"wall": time.perf_counter() - t0, "cpu": time.process_time() -
 """
 
 
+def best_of(run, repeats: int) -> float:
+    """The shortest wall time of ``repeats`` calls of ``run()`` (the least disturbed by other jobs)."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
 def _children_cpu() -> float:
     usage = os.times()
     return usage.children_user + usage.children_system
@@ -121,9 +131,7 @@ def bench_simulation(n_episodes: int, n_jobs: int, repeats: int, rev: str | None
     args = (1 / 7000, 8.0, 3e5, 930.0, 5e4, 1.2, 2.5e-6, 10.5, 0.05, 0.6, 6e-4, np.linspace(-1e-3, 5e-3, n),
             np.full(n, 6e-4), rng.standard_normal(n), z, z, z, z, z, z, z, -1e-3)
     dynamics.integrate(*args)
-    t0 = time.perf_counter()
-    dynamics.integrate(*args)
-    t_numba = (time.perf_counter() - t0) / 10
+    t_numba = best_of(lambda: dynamics.integrate(*args), repeats) / 10
     m = 7000
     t0 = time.perf_counter()
     dynamics.integrate.py_func(*(a[:m] if isinstance(a, np.ndarray) else a for a in args))
@@ -131,12 +139,8 @@ def bench_simulation(n_episodes: int, n_jobs: int, repeats: int, rev: str | None
     print(f"  dynamics loop: numba {t_numba * 1e3:.2f} ms per simulated second, Python interpreter {t_python * 1e3:.0f} ms "
           f"-> {t_python / t_numba:,.0f}x faster")
     draws = 6 * 7000 * 10
-    t0 = time.perf_counter()
-    rng.standard_normal(draws, dtype=np.float32)
-    t_numpy = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    standard_normal(draws, rng)
-    t_compiled = time.perf_counter() - t0
+    t_numpy = best_of(lambda: rng.standard_normal(draws, dtype=np.float32), repeats)
+    t_compiled = best_of(lambda: standard_normal(draws, rng), repeats)
     print(f"  sensor noise (6 x 7,000 Gaussian draws per simulated second): compiled ziggurat {t_compiled / 10 * 1e3:.2f} ms, "
           f"numpy's float32 {t_numpy / 10 * 1e3:.2f} ms -> {t_numpy / t_compiled:.1f}x")
 
