@@ -213,7 +213,8 @@ def permuted_model():
     rec = labelled_recording()
     order = ["tz_nm", "fx_n", "ty_nm", "fy_n", "tx_nm", "fz_n"]
     ws = make_windows(rec.select(order), 20.0)
-    params = {"n_iterations": 60, "hidden_size": 8, "dense_size": 8, "device": "cpu", "n_threads": 1}
+    params = {"n_iterations": 60, "hidden_size": 8, "dense_size": 8, "batch_size": None, "learning_rate": 1e-2,
+              "device": "cpu", "n_threads": 1}          # full batch: a small, fixed training
     return StateModel(model_params=params).fit_windows(ws), order
 
 

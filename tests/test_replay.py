@@ -145,7 +145,8 @@ def test_stream_scores_a_csv_with_labels_in_another_order_as_the_original(tmp_pa
     samples = rng.normal(0, 1, (labels.size, 6))
     samples[:, 2] += np.array([0.0, 6.0, 12.0])[labels]
     rec = Recording(samples, 1000.0, WRENCH_CHANNELS, labels=labels, label_names=("idle", "cut", "human"))
-    params = {"n_iterations": 150, "hidden_size": 6, "dense_size": 6, "device": "cpu"}
+    params = {"n_iterations": 150, "hidden_size": 6, "dense_size": 6, "batch_size": None, "learning_rate": 1e-2,
+              "device": "cpu"}
     model = StateModel(model_params=params).fit_windows(make_windows(rec, 10.0))
     model.save(tmp_path / "m.pt")
     order = np.array([2, 0, 1])                                 # "human" first, then "idle", "cut"
