@@ -135,16 +135,21 @@ def dataset(f: h5py.File, name: str, path: Any) -> np.ndarray:
         raise PhriInputError(name, str(path), f"a dataset /{name} that matches its checksum: the file is damaged ({exc})") from None
 
 
+def _write_attrs(f: h5py.File, fmt: str, data: Recording | WindowSet) -> None:
+    """The attributes a recording and a window set share (format, rate, channels, units, label names, metadata)."""
+    f.attrs["format"] = fmt
+    f.attrs["format_version"] = FORMAT_VERSION
+    f.attrs["sample_rate_hz"] = data.sample_rate_hz
+    f.attrs["channels"] = json.dumps(list(data.channels))
+    f.attrs["units"] = json.dumps(list(data.units))
+    f.attrs["label_names"] = json.dumps(None if data.label_names is None else list(data.label_names))
+    f.attrs["metadata"] = json.dumps(dict(data.metadata))
+
+
 def write_hdf5(recording: Recording, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
     """Write ``recording`` to ``path`` (atomic; refuses to replace a file unless ``overwrite``)."""
     with atomic_path(path, overwrite=overwrite) as tmp, h5py.File(tmp, "w", libver=_LIBVER) as f:
-        f.attrs["format"] = "phri.recording"
-        f.attrs["format_version"] = FORMAT_VERSION
-        f.attrs["sample_rate_hz"] = recording.sample_rate_hz
-        f.attrs["channels"] = json.dumps(list(recording.channels))
-        f.attrs["units"] = json.dumps(list(recording.units))
-        f.attrs["label_names"] = json.dumps(None if recording.label_names is None else list(recording.label_names))
-        f.attrs["metadata"] = json.dumps(dict(recording.metadata))
+        _write_attrs(f, "phri.recording", recording)
         write_dataset(f, "samples", recording.samples)
         write_dataset(f, "time_s", recording.time_s)
         write_dataset(f, "episode", recording.episode)
@@ -178,14 +183,8 @@ def read_hdf5(path: str | os.PathLike) -> Recording:
 def write_windows(windows: WindowSet, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
     """Write a window set to HDF5 (atomic)."""
     with atomic_path(path, overwrite=overwrite) as tmp, h5py.File(tmp, "w", libver=_LIBVER) as f:
-        f.attrs["format"] = "phri.windows"
-        f.attrs["format_version"] = FORMAT_VERSION
-        f.attrs["sample_rate_hz"] = windows.sample_rate_hz
+        _write_attrs(f, "phri.windows", windows)
         f.attrs["window_ms"] = windows.window_ms
-        f.attrs["channels"] = json.dumps(list(windows.channels))
-        f.attrs["units"] = json.dumps(list(windows.units))
-        f.attrs["label_names"] = json.dumps(None if windows.label_names is None else list(windows.label_names))
-        f.attrs["metadata"] = json.dumps(dict(windows.metadata))
         write_dataset(f, "X", windows.X)
         for name in ("y", "episode", "start"):
             write_dataset(f, name, getattr(windows, name))
