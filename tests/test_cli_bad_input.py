@@ -285,3 +285,22 @@ def test_an_existing_output_is_refused_before_any_work(capsys, tmp_path, valid, 
     assert field in one_error_line(capsys, filled)
     assert script.read_text() == "print('a script')\n"
     assert all(names[k].read_text() == "precious" for k in ("exists", "exists_json", "exists_png"))
+
+
+def test_an_unexpected_error_is_one_line_and_exit_1_the_traceback_only_when_asked(capsys, tmp_path, monkeypatch):
+    """A bug (not bad input) never shows a user a traceback: one line, exit 1; PHRI_DEBUG=1 re-raises it."""
+    import phri.grinding
+
+    def bug(*args, **kwargs):
+        raise RuntimeError("something phri got wrong")
+
+    monkeypatch.setattr(phri.grinding, "simulate", bug)
+    argv = ["grinding", "simulate", "-n", "1", "-o", str(tmp_path / "r.h5")]
+    assert run(argv) == 1
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if line.strip() and "started" not in line]
+    assert lines[-1].startswith("internal error: RuntimeError: something phri got wrong")
+    assert "Traceback" not in captured.err + captured.out
+    monkeypatch.setenv("PHRI_DEBUG", "1")
+    with pytest.raises(RuntimeError, match="something phri got wrong"):
+        run(argv)

@@ -97,8 +97,16 @@ def run(argv: list[str] | None = None) -> int:
         if type(exc).__name__ == "Abort":
             console.print("Aborted!")
             return 1
-        if not (hasattr(exc, "exit_code") and hasattr(exc, "format_message")):   # not a click usage error
+        if hasattr(exc, "exit_code") and hasattr(exc, "format_message"):   # a click usage error
+            console.print(f"[bold red]error:[/] {usage_line(exc)}", highlight=False, soft_wrap=True)
+            return exc.exit_code
+        import os
+
+        if os.environ.get("PHRI_DEBUG", "").strip() not in ("", "0"):
             raise
-        console.print(f"[bold red]error:[/] {usage_line(exc)}", highlight=False, soft_wrap=True)
-        return exc.exit_code
+        # a bug, not bad input: one line and exit 1 for the user; the traceback with PHRI_DEBUG=1
+        console.print(f"[bold red]internal error:[/] {type(exc).__name__}: {' '.join(str(exc).split())[:300]} "
+                      "(a bug in phri: run again with PHRI_DEBUG=1 for the traceback, and report it)",
+                      highlight=False, soft_wrap=True)
+        return 1
     return code if isinstance(code, int) else 0
