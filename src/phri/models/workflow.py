@@ -163,7 +163,9 @@ def _fit_from_recording(kind, recording: Recording, ws: WindowSet, train: np.nda
     source = recording
     if protocol == "episode":
         source = Recording.concatenate([recording.episode_recording(int(e)) for e in np.unique(ws.episode[train])])
-    short = () if features is None else tuple(parse_feature_names(features, chans))
+    # its own context features, plus (when named) features of the 16-set on the newest 5 ms of each channel read
+    short = () if features is None else tuple(dict.fromkeys(split_feature_name(n)[1]
+                                                            for n in parse_feature_names(features, chans)))
     sm = kind.fit_recording(source, channels=chans, features=short, model_params=model_params, seed=seed)
     full = ws.start[test] + ws.n_timesteps >= sm.n_timesteps_in_
     if not full.all():
