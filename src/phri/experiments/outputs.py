@@ -130,6 +130,7 @@ def write_outputs(results: dict[str, Any], out_dir: str | os.PathLike) -> dict[s
     paper = paper_table(table)
     labels = _label_names(results)
     written = {"results": write_json(results, out / "results.json")}
+    scenario = f", scenario {results['scenario']}" if results.get("scenario") else ""
     column_name = (lambda k: f"1-{k}") if table in (3, 4) else str
     md = [f"# {_TITLES[table]}", "", "Accuracy in % on the test windows: ours (paper's).", ""]
     for protocol, ours in results["tables"].items():
@@ -138,7 +139,8 @@ def write_outputs(results: dict[str, Any], out_dir: str | os.PathLike) -> dict[s
         md += [f"## protocol: {protocol}", "", markdown_table(ours, ref, row_title="ms", column_name=column_name,
                                                                row_name=lambda L: f"{L:g}"), ""]
         written[f"heatmap_{protocol}"] = heatmap(ours, ref, out / f"table{table}_{protocol}.png",
-                                                 title=f"{_TITLES[table]}, protocol {protocol}", row_label="window [ms]",
+                                                 title=f"{_TITLES[table]}, protocol {protocol}{scenario}",
+                                                 row_label="window [ms]",
                                                  column_label="features" if table in (3, 4) else "model",
                                                  column_name=column_name)
         if table == 5:
@@ -152,7 +154,7 @@ def write_outputs(results: dict[str, Any], out_dir: str | os.PathLike) -> dict[s
         cell = figure8_cell(results, protocol)
         if cell is None:
             continue
-        title = f"Figure 8: LSTM, selected features, {cell['length_ms']:g} ms, protocol {protocol} " \
+        title = f"Figure 8: LSTM, selected features, {cell['length_ms']:g} ms, protocol {protocol}{scenario} " \
                 f"(accuracy {100 * cell['accuracy']:.1f} %)"
         written[f"figure8_{protocol}"] = plot_confusion(cell["confusion"], labels, out / f"figure8_{protocol}.png",
                                                         title=title)
