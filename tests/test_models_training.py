@@ -11,8 +11,6 @@ from phri.models import LSTMNetwork, TrainingConfig, learning_rate_at, train_net
 from phri.models.training import _validation_split, seeded_torch
 
 
-
-
 def data(n=60, seed=0):
     rng = np.random.default_rng(seed)
     X = rng.normal(0, 1, (n, 3, 1)).astype(np.float32)
@@ -20,8 +18,11 @@ def data(n=60, seed=0):
     return X, y
 
 
-def net():
-    return LSTMNetwork(3, 2, hidden_size=4, dense_size=4)
+def net(seed=0):
+    """A tiny network with seeded weights (the global RNG's state would make each test depend on the ones before)."""
+    with torch.random.fork_rng():
+        torch.manual_seed(seed)
+        return LSTMNetwork(3, 2, hidden_size=4, dense_size=4)
 
 
 def test_defaults_are_the_papers_schedule():
@@ -83,7 +84,7 @@ def test_early_stopping_stops_and_restores_best():
     assert result.best_iteration == result.validation_iterations[np.argmin(result.validation_loss)]
     assert result.n_iterations - result.best_iteration >= 50
     # the restored weights are the best ones: re-scoring the validation part gives the best loss again
-    train_idx, val_idx = _validation_split(y, 0.25, seed=cfg.seed)
+    _train_idx, val_idx = _validation_split(y, 0.25, seed=cfg.seed)
     with torch.no_grad():
         loss = torch.nn.functional.cross_entropy(network(torch.from_numpy(X[val_idx])), torch.from_numpy(y[val_idx]))
     assert float(loss) == pytest.approx(result.validation_loss.min(), rel=1e-5)
@@ -94,9 +95,9 @@ def test_no_validation_without_early_stopping():
     assert result.validation_loss.size == 0 and result.best_iteration is None and not result.stopped_early
 
 
-@pytest.mark.parametrize("kwargs,field", [(dict(batch_size=0), "batch_size"), (dict(n_iterations=0), "n_iterations"),
-                                          (dict(optimizer="rmsprop"), "optimizer"),
-                                          (dict(early_stopping=True, validation_fraction=0.0), "validation_fraction")])
+@pytest.mark.parametrize("kwargs,field", [({"batch_size": 0}, "batch_size"), ({"n_iterations": 0}, "n_iterations"),
+                                          ({"optimizer": "rmsprop"}, "optimizer"),
+                                          ({"early_stopping": True, "validation_fraction": 0.0}, "validation_fraction")])
 def test_bad_config_names_the_field(kwargs, field):
     with pytest.raises(PhriInputError) as err:
         train_network(net(), *data(), TrainingConfig(**kwargs))

@@ -39,6 +39,7 @@ class Command:
     line: int
     text: str
     skip: str | None = None
+    block: int = 0          # the fenced block's first line: commands of one block depend on each other
 
     @property
     def id(self) -> str:
@@ -110,6 +111,8 @@ def skip_reason(command: str) -> str | None:
         return "the demo takes minutes, over this test's budget (PHRI_README_DEMO=1 runs it)"
     if words[0] in ("python", "python3") and len(words) > 1 and words[1].startswith("benchmarks/"):
         return "a benchmark (timings; test_benchmark_options checks its script and flags)"
+    if "<<" in command and words[0] in ("python", "python3"):
+        return "a Python script at full size (PHRI_SMALL is the command line's); its phri imports are checked"
     return None
 
 
@@ -118,10 +121,20 @@ def shell_commands(path: Path) -> list[Command]:
     for lang, start, body in fenced_blocks(path):
         if lang not in SHELL_LANGS:
             continue
-        pending, first = "", start
+        pending, first, heredoc = "", start, None
         prompted = lang == "console" and any(line.lstrip().startswith("$ ") for line in body)
         for offset, raw in enumerate(body):
+            if heredoc is not None:                            # a here-document's body is part of its command
+                pending += raw + "\n"
+                if raw.strip() == heredoc:
+                    commands.append(Command(path.name, first, pending.rstrip(), skip_reason(pending), start))
+                    pending, heredoc = "", None
+                continue
             line = strip_comment(raw)
+            marker = re.search(r"<<-?\s*['\"]?(\w+)['\"]?", line)
+            if marker and not pending:
+                first, pending, heredoc = start + offset, line + "\n", marker.group(1)
+                continue
             if prompted:                                       # `$ command` lines, the others are output
                 if not line.lstrip().startswith("$ ") and not pending:
                     continue                                   # console output, not a command
@@ -133,7 +146,7 @@ def shell_commands(path: Path) -> list[Command]:
                 continue
             text, pending = (pending + line).strip(), ""
             for part in split_and(text):
-                commands.append(Command(path.name, first, part, skip_reason(part)))
+                commands.append(Command(path.name, first, part, skip_reason(part), start))
     return commands
 
 
@@ -141,8 +154,11 @@ COMMANDS = [c for page in PAGES for c in shell_commands(page)]
 
 
 def python_blocks() -> list[tuple[str, int, str]]:
+    """Python code blocks, and the bodies of ``python - <<'X'`` here-documents in shell blocks."""
+    scripts = [(c.page, c.line, c.text.split("\n", 1)[1].rsplit("\n", 1)[0]) for c in COMMANDS
+               if "<<" in c.text and c.text.split()[0] in ("python", "python3") and "\n" in c.text]
     return [(p.name, start, textwrap.dedent("\n".join(body))) for p in PAGES for lang, start, body in fenced_blocks(p)
-            if lang in ("python", "py", "pycon")]
+            if lang in ("python", "py", "pycon")] + scripts
 
 
 def inline_phri_commands() -> list[tuple[str, str]]:
@@ -246,6 +262,9 @@ def test_shell_command_runs_as_written(index, runner):
     if command.skip:
         pytest.skip(command.skip)
     result = runner.through(index)
+    skipped_before = [c for c in COMMANDS[:index] if c.block == command.block and c.page == command.page and c.skip]
+    if result.returncode != 0 and skipped_before and "exist" in result.stderr:
+        pytest.skip(f"reads what the skipped command at {command.page} line {skipped_before[-1].line} writes")
     assert result.returncode == 0, (f"{command.page} line {command.line}: `{command.text}` exited "
                                     f"{result.returncode}\n{(result.stdout + result.stderr)[-3000:]}")
 
