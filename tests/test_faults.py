@@ -266,3 +266,32 @@ def test_without_host_stale_only_the_sample_clock_judges_staleness():
     monitor = FaultMonitor(FaultConfig(recovery_samples=2, host_stale=False))
     monitor.update(SampleBlock(np.array([0.0, 0.5]), np.zeros((2, 6)), np.arange(2), np.zeros(2, np.uint32), 0.0))
     assert monitor.predict() is FaultReason.STALE
+
+
+def test_late_but_intact_data_recovers_after_late_recovery_samples_not_a_window():
+    """A host hiccup (blocks arrive late, every sample present and in time) damaged no window: the monitor is a
+    fault while the stream stalls and healthy again after ``late_recovery_samples``; a gap in sample time (data
+    missing) still needs the whole window."""
+    cfg = FaultConfig(stale_after_s=STALE_S, wrench_range=RANGE, recovery_samples=40, late_recovery_samples=5)
+    monitor = FaultMonitor(cfg)
+    monitor.update(block(range(100)))
+    assert monitor.predict() is None
+    assert monitor.state(now_s=99 / RATE_HZ + 2 * STALE_S).reason is FaultReason.STALE  # stalled: a fault
+    late = block(range(100, 110), receive=109 / RATE_HZ + 2 * STALE_S)
+    monitor.update(late)
+    assert monitor.healthy_.tolist() == [False] * 5 + [True] * 5  # the late sample, then 5 clean ones
+    assert monitor.counts_[FaultReason.STALE] == 1
+
+    gapped = FaultMonitor(cfg)
+    gapped.update(block(range(100)))
+    t = (np.arange(100, 150) / RATE_HZ) + 2 * STALE_S  # 100 ms of samples missing in sample time
+    gapped.update(block(range(100, 150), time_s=t))
+    assert not gapped.healthy_[:40].any() and gapped.healthy_[40:].all()
+
+
+def test_late_recovery_is_capped_at_the_window():
+    cfg = FaultConfig(stale_after_s=STALE_S, wrench_range=RANGE, recovery_samples=3, late_recovery_samples=70)
+    monitor = FaultMonitor(cfg)
+    monitor.update(block(range(10)))
+    monitor.update(block(range(10, 15), receive=14 / RATE_HZ + 2 * STALE_S))
+    assert monitor.healthy_.tolist() == [False, False, False, True, True]

@@ -24,7 +24,12 @@ Recovery rule: the monitor reports healthy at a sample only when that sample and
 the ``recovery_samples - 1`` before it are all clean (a full clean window after
 the last fault; at start-up, after the first ``recovery_samples`` samples). With
 ``recovery_samples`` at least the classifier's window length, no window holding
-a faulty sample, or spanning a gap, is ever classified. ``stop`` is requested
+a faulty sample, or spanning a gap, is ever classified. One exception: data that
+arrived *late* (host-clock staleness only: every sample present, in order, in
+time, within range) damaged no window, so after it the monitor is healthy again
+once ``late_recovery_samples`` clean samples (10 ms at 7 kHz by default) have
+passed, not a whole window; a model with a 2 s context is not blind for 2 s after
+every host hiccup. A stall is still a fault while it lasts. ``stop`` is requested
 whenever the monitor is not healthy; with ``latch_stop`` it stays requested after
 recovery until :meth:`FaultMonitor.acknowledge` is called.
 """
@@ -61,7 +66,8 @@ class FaultReason(str, enum.Enum):
 
 # per-sample fault code: 0 = clean, k = _CODES[k]; a sample with several faults gets the lowest code
 _CODES = (None, FaultReason.NON_FINITE, FaultReason.SENSOR_STATUS, FaultReason.SATURATED, FaultReason.OUT_OF_ORDER,
-          FaultReason.SEQUENCE_GAP, FaultReason.STALE)
+          FaultReason.SEQUENCE_GAP, FaultReason.STALE, FaultReason.STALE)
+_LATE = 7  # stale by host arrival time only: the samples themselves are intact
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,6 +96,9 @@ class FaultConfig:
         default=(660.0, 660.0, 1980.0, 60.0, 60.0, 60.0),
         metadata=bounds(0.0, None, "rated range per axis, N for Fx Fy Fz and N*m for Tx Ty Tz"))
     recovery_samples: int = dataclasses.field(default=70, metadata=bounds(1, 10**7, "at least the classifier window"))
+    late_recovery_samples: int = dataclasses.field(
+        default=70, metadata=bounds(1, 10**7, "after late (host-stale) but intact data: 10 ms at 7 kHz; "
+                                              "capped at recovery_samples"))
     latch_stop: bool = False
     host_stale: bool = True
 
@@ -191,6 +200,8 @@ class FaultMonitor:
         self._last_sequence: int | None = None
         self._last_receive: float | None = None
         self._clean = 0
+        self._clean_hard = 0  # clean samples since the last fault other than late arrival
+        self._clean_late = 10**9  # clean samples since the last late arrival
         self._reason: FaultReason | None = FaultReason.NO_DATA
         self._latched = False
         self.n_samples_ = 0
@@ -227,10 +238,11 @@ class FaultMonitor:
         last_finite = np.maximum.accumulate(np.where(finite_t, np.arange(n + 1), 0))
         with np.errstate(invalid="ignore"):
             dt = t - tt[last_finite[:-1]]  # to the newest finite time before each sample; NaN compares False
-            code[dt > cfg.stale_after_s] = 6
         if (cfg.host_stale and self._last_receive is not None and n
                 and block.receive_time_s - self._last_receive > cfg.stale_after_s):
-            code[0] = 6
+            code[0] = _LATE
+        with np.errstate(invalid="ignore"):
+            code[dt > cfg.stale_after_s] = 6  # a gap in sample time: more severe than late arrival
         prev_seq = np.concatenate([[seq[0] - 1 if self._last_sequence is None else self._last_sequence], seq[:-1]]) if n else seq
         step = seq - prev_seq
         code[step > 1] = 5
@@ -251,14 +263,22 @@ class FaultMonitor:
         idx = np.arange(n)
         last_bad = np.maximum.accumulate(np.where(faulty, idx, -1))
         clean = np.where(last_bad >= 0, idx - last_bad, self._clean + idx + 1)  # clean run ending at each sample
-        self.healthy_ = clean >= self.config.recovery_samples
+        hard = faulty & (code != _LATE)
+        last_hard = np.maximum.accumulate(np.where(hard, idx, -1))
+        clean_hard = np.where(last_hard >= 0, idx - last_hard, self._clean_hard + idx + 1)
+        last_late = np.maximum.accumulate(np.where(code == _LATE, idx, -1))
+        clean_late = np.where(last_late >= 0, idx - last_late, self._clean_late + idx + 1)
+        late_needed = min(self.config.late_recovery_samples, self.config.recovery_samples)
+        self.healthy_ = (clean_hard >= self.config.recovery_samples) & (clean_late >= late_needed)
         if faulty.any():
             for k, count in enumerate(np.bincount(code, minlength=len(_CODES))[1:], start=1):
                 self.counts_[_CODES[k]] += int(count)
             self._reason = _CODES[int(code[last_bad[-1]])]
             self._latched = self._latched or self.config.latch_stop
         self._clean = int(clean[-1])
-        if self._clean >= self.config.recovery_samples:
+        self._clean_hard = int(clean_hard[-1])
+        self._clean_late = int(min(clean_late[-1], 10**9))
+        if self.healthy_[-1]:
             self._reason = None
         t = np.asarray(block.time_s, dtype=np.float64)
         finite = np.flatnonzero(np.isfinite(t))
