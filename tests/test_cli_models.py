@@ -31,7 +31,9 @@ def test_train_then_evaluate_round_trip(recording_file, tmp_path, capsys):
         args += ["--onnx", str(onnx)]
     assert run(args) == 0
     sm = load_state_model(model)
-    assert sm.label_names_ == NAMES and sm.window_ms == 5 and sm.model == "lstm"
+    # no --model on a stream of 9 s passes: phri's recommended context model (2 s of causal context), ONNX too
+    assert sm.label_names_ == NAMES and sm.model == "context" and sm.window_ms == 2000
+    assert sm.file_extra_["training_run"]["window_samples"] == 35     # scored at the newest sample of 5 ms windows
     test = sm.file_extra_["training_run"]["test"]
     assert sum(map(sum, test["confusion"])) == test["n_windows"] > 0
     if importlib.util.find_spec("onnx") and importlib.util.find_spec("onnxruntime"):
@@ -108,8 +110,25 @@ def test_evaluate_needs_only_the_channels_the_model_reads(recording_file, tmp_pa
 
 def test_default_channels_are_all_the_recording_has(recording_file, tmp_path, capsys):
     model = tmp_path / "all.pt"
-    assert run(["grinding", "train", str(recording_file), "-l", "5", "-o", str(model), *FAST]) == 0
+    assert run(["grinding", "train", str(recording_file), "-l", "5", "-o", str(model), *FAST, "--model", "lstm"]) == 0
     sm = load_state_model(model)
     assert sm.input_channels == ("fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm")
     assert sm.n_features_ == 6 * 7                                   # the paper's seven features on every channel
     assert "(all the recording has)" in capsys.readouterr().err
+
+
+def test_no_model_named_follows_the_data(recording_file, tmp_path, capsys):
+    """No --model: the recommended context model on a stream (episodes >= its 2 s context), the paper's LSTM on
+    short instances; either way the choice is said."""
+    from phri.io import read_recording
+    from phri.models.workflow import choose_model_kind
+
+    rec = read_recording(recording_file)
+    assert choose_model_kind(rec)[0] == "context"
+    short = dataclasses.replace(rec, episode=(np.arange(rec.n_samples) // 700).astype(np.int64))   # 100 ms instances
+    kind, why = choose_model_kind(short)
+    assert kind == "lstm" and "shorter" in why
+    model = tmp_path / "ctx.pt"
+    assert run(["grinding", "train", str(recording_file), "-l", "5", "-o", str(model), *FAST]) == 0
+    assert load_state_model(model).model == "context"
+    assert "model: context (phri's recommended" in " ".join(capsys.readouterr().err.split())

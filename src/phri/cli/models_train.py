@@ -40,15 +40,17 @@ def train_cmd(
     window_ms: float = typer.Option(..., "--window-ms", "-l", help="Window length in ms (rounded to whole samples, "
                                     "said when it is not one)."),
     out: Path = typer.Option(..., "--out", "-o", help="Model file to write."),
-    model: str | None = typer.Option(None, "--model", "-m", help="A registered model kind: lstm (default), lstm-fcn, "
-                                     "raw-lstm, ..."),
+    model: str | None = typer.Option(None, "--model", "-m", help="A registered model kind: context (phri's "
+                                     "recommended; the default on streams whose episodes are >= its 2 s context), "
+                                     "lstm (the paper's; the default on shorter instances), lstm-fcn, raw-lstm, ..."),
     features: str | None = typer.Option(None, help="'all', feature names (on every channel read) or channel:feature "
                                         "pairs as 'phri grinding select' writes (default the paper's selection)."),
     channels: str = typer.Option("all", help="Comma-separated channel(s) the features (or raw-lstm) read, or 'all' "
                                  "(every channel of the recording)."),
     n_frames: int = typer.Option(1, "--n-frames", help="Frames per window, each an LSTM step."),
     raw_step_ms: float = typer.Option(1.0, "--raw-step-ms", help="raw-lstm: ms of signal a step (0: one sample)."),
-    iterations: int = typer.Option(2000, "--iterations", help="Optimiser steps."),
+    iterations: int | None = typer.Option(None, "--iterations", help="Optimiser steps (default: the kind's own, "
+                                          "2,000 for the LSTMs, 4,000 for context)."),
     batch_size: int | None = typer.Option(None, "--batch-size", help="Mini-batch size; 0 = full batch; default: "
                                           "auto, 256 or fewer on small sets and long windows (docs/models.md)."),
     n_windows: int | None = typer.Option(None, "--n-windows", help="Windows drawn from the recordings (default "
@@ -64,17 +66,15 @@ def train_cmd(
     """Train a state classifier on labelled recordings and save it as one model file."""
     from phri.cli.imports import warnings_as_notes
     from phri.models import model_kinds
-    from phri.models.registry import DEFAULT_MODEL_KIND
     from phri.models.workflow import TRAIN_PROTOCOLS, read_labelled, train_state_model
 
-    model = model or DEFAULT_MODEL_KIND
-    if model not in model_kinds(savable=True):
+    if model is not None and model not in model_kinds(savable=True):
         raise PhriInputError("--model", model, f"one of {model_kinds(savable=True)}")
     if protocol not in TRAIN_PROTOCOLS:
         raise PhriInputError("--protocol", protocol, " or ".join(TRAIN_PROTOCOLS))
     if window_ms <= 0:
         raise PhriInputError("--window-ms", window_ms, "a positive length in ms")
-    if iterations < 1 or (batch_size or 0) < 0:
+    if (iterations is not None and iterations < 1) or (batch_size or 0) < 0:
         raise PhriInputError("--iterations/--batch-size", (iterations, batch_size), "iterations >= 1, batch size >= 0")
     if n_windows is not None and n_windows < 1:
         raise PhriInputError("--n-windows", n_windows, "a positive whole number (or leave it out: as many as fit)")
@@ -88,16 +88,27 @@ def train_cmd(
                                 channels=None if channels.strip() == "all" else channels, n_frames=n_frames,
                                 raw_step_ms=raw_step_ms, n_windows=n_windows, balance=balance, protocol=protocol,
                                 seed=seed, log=lambda line: console.print(line, highlight=False, soft_wrap=True),
-                                model_params={"n_iterations": iterations, "verbose": True,
-                                              "batch_size": "auto" if batch_size is None else (batch_size or None)})
+                                model_params={"verbose": True,
+                                              **({} if iterations is None else {"n_iterations": iterations}),
+                                              **({} if batch_size is None else {"batch_size": batch_size or None})})
         if run.test_scores is not None:
             print_scores(run.test_scores, f"held-out test ({protocol})")
         sm = run.model
         sm.save(out, overwrite=overwrite, extra={"training_run": {"recordings": [str(p) for p in recording], **run.info}})
-    console.print(f"wrote {out}: {model}, {run.windows!r}, labels {list(sm.label_names_)}", highlight=False,
+    console.print(f"wrote {out}: {sm.model}, {run.windows!r}, labels {list(sm.label_names_)}", highlight=False,
                   soft_wrap=True)
     if onnx is not None:
-        _export(sm, onnx, run.windows.X[:64], overwrite)
+        _export(sm, onnx, _model_windows(sm, rec, run), overwrite)
+
+
+def _model_windows(sm, rec, run):
+    """Up to 64 windows of the model's own length (a context model reads 2 s, not the --window-ms windows)."""
+    if sm.n_timesteps_in_ == run.windows.n_timesteps:
+        return run.windows.X[:64]
+    from phri.windows import make_windows
+
+    bound = sm.bind_recording(rec)
+    return make_windows(bound, sm.window_ms, hop_ms=sm.window_ms / 4, labelling="last").X[:64]
 
 
 def _export(sm, path: Path, X, overwrite: bool) -> None:

@@ -35,10 +35,16 @@ from phri.errors import PhriInputError
 from phri.models.feature_sets import feature_set
 
 __all__ = ["ModelKind", "register_model_kind", "unregister_model_kind", "model_kind", "model_kinds",
-           "registered_model_kind", "DEFAULT_MODEL_KIND"]
+           "registered_model_kind", "DEFAULT_MODEL_KIND", "FALLBACK_MODEL_KIND"]
 
-#: The kind ``phri grinding train --model`` and :func:`phri.models.workflow.train_state_model` use when none is named.
-DEFAULT_MODEL_KIND = "lstm"
+#: phri's recommended kind: what ``phri grinding train`` and :func:`phri.models.workflow.train_state_model` use when
+#: none is named and the data suit it (episodes at least as long as its context; otherwise
+#: :data:`FALLBACK_MODEL_KIND`, said in the log: :func:`phri.models.workflow.choose_model_kind`). The paper's LSTM is
+#: ``"lstm"``.
+DEFAULT_MODEL_KIND = "context"
+#: The kind used when none is named and the recording's episodes are shorter than the recommended kind's context
+#: (short labelled instances, e.g. a classification data set of 300 ms segments): the paper's LSTM on one window.
+FALLBACK_MODEL_KIND = "lstm"
 
 #: A one-window predictor: ``predict_proba_one(x) -> (n_classes,)`` float64, for ``x`` the network's input of one
 #: window (``(n_features, n_frames)`` or ``(channels, n_timesteps)``).

@@ -31,7 +31,7 @@ from phri.features.names import is_pair, split_feature_name
 from phri.models.feature_sets import predict_at_instants
 from phri.models.metrics import classification_scores
 from phri.models.pipeline import StateModel
-from phri.models.registry import DEFAULT_MODEL_KIND, model_kind
+from phri.models.registry import DEFAULT_MODEL_KIND, FALLBACK_MODEL_KIND, model_kind
 from phri.recording import Recording
 from phri.windows import (
     PROTOCOLS,
@@ -46,6 +46,7 @@ __all__ = [
     "DEFAULT_N_WINDOWS",
     "TRAIN_PROTOCOLS",
     "TrainedStateModel",
+    "choose_model_kind",
     "evaluate_state_model",
     "read_labelled",
     "train_state_model",
@@ -92,13 +93,32 @@ def _channels_read(channels: str | Sequence[str] | None, recording: Recording) -
     return resolve_channels(channels, recording.n_channels, recording.channels)[1]
 
 
-def train_state_model(recording: Recording, window_ms: float, *, model: str = DEFAULT_MODEL_KIND,
+def choose_model_kind(recording: Recording) -> tuple[str, str]:
+    """The kind to train when none is named, and why: phri's recommended :data:`DEFAULT_MODEL_KIND` (the causal
+    context model) when the recording's median episode is at least as long as its context, otherwise
+    :data:`FALLBACK_MODEL_KIND` (the paper's LSTM on one window): a context longer than the episodes would reach
+    into the episode before (short labelled instances are not a stream).
+    """
+    from phri.models.context import CONTEXT_MS
+
+    _, counts = np.unique(recording.episode, return_counts=True)
+    median_s = float(np.median(counts)) / recording.sample_rate_hz
+    if median_s * 1e3 >= CONTEXT_MS:
+        return DEFAULT_MODEL_KIND, (f"{DEFAULT_MODEL_KIND} (phri's recommended; episodes of median {median_s:.3g} s "
+                                    f">= its {CONTEXT_MS:g} ms context; --model lstm for the paper's)")
+    return FALLBACK_MODEL_KIND, (f"{FALLBACK_MODEL_KIND} (episodes of median {median_s:.3g} s are shorter than the "
+                                 f"recommended {DEFAULT_MODEL_KIND} model's {CONTEXT_MS:g} ms context)")
+
+
+def train_state_model(recording: Recording, window_ms: float, *, model: str | None = None,
                       features: str | Sequence[str] | None = None, channels: str | Sequence[str] | None = None,
                       n_frames: int = 1, raw_step_ms: float = 1.0, model_params: dict[str, Any] | None = None,
                       n_windows: int | None = None, balance: bool = True, protocol: str = "paper", seed: int = 0,
                       log: Callable[[str], None] | None = None) -> TrainedStateModel:
     """Fit a :class:`StateModel` on windows of ``recording`` and score it on a held-out part.
 
+    ``model``: a registered kind; default :func:`choose_model_kind` (phri's recommended context model on
+    streams, the paper's LSTM on short instances), said through ``log``.
     ``channels``: what the model reads, default all the recording's channels (``"all"``); with
     ``channel:feature`` names in ``features`` and no ``channels``, the channels those name.
     ``features``: ``"all"``, names, or ``channel:feature`` pairs (:func:`phri.features.parse_feature_names`,
@@ -110,6 +130,9 @@ def train_state_model(recording: Recording, window_ms: float, *, model: str = DE
     ``seed`` seeds the window draw, the split and the network. ``log(line)`` hears each derived default.
     """
     say = log or (lambda line: None)
+    if model is None:
+        model, why = choose_model_kind(recording)
+        say(f"model: {why}")
     model_kind(model)                                     # PhriInputError naming the registered kinds
     if protocol not in TRAIN_PROTOCOLS:
         raise PhriInputError("protocol", protocol, f"one of {TRAIN_PROTOCOLS}")
