@@ -60,7 +60,7 @@ def test_a_cell_trains_the_network_a_state_model_would(windows, length_file, mod
     result = train_cell(cell)
     arrays, _ = load_length(length_file)
     train, test = arrays["train_episode"], arrays["test_episode"]
-    sm = StateModel(model=model, model_params=dict(TINY, device="cpu"), random_state=3).fit_windows(
+    sm = StateModel(model=model, channels="fz_n", model_params=dict(TINY, device="cpu"), random_state=3).fit_windows(
         windows.subset(train))
     if model == "raw-lstm":
         assert sm.classifier_.samples_per_step == 7                 # StateModel's default: 1 ms a step at 7 kHz
@@ -142,13 +142,15 @@ def test_sweep_on_a_local_ray_instance(optional_module):
 def test_demo_reduced_table5_prints_ours_beside_the_paper(tmp_path, capsys):
     from phri.cli.demo import DEMO_LENGTHS_MS, table5_step
 
-    results = table5_step(tmp_path / "t5", 3, 0, False, n_windows=300, n_iterations=3, hidden_size=8)
+    by = table5_step(tmp_path / "t5", 3, 0, False, scenarios=("varied",), n_windows=300, n_iterations=3,
+                     hidden_size=8, recommended_iterations=3)
+    results = by["varied"]
     for protocol in ("paper", "episode"):
         assert sorted(results["tables"][protocol]) == sorted(float(L) for L in DEMO_LENGTHS_MS)
-    assert {c["model"] for c in results["cells"]} == {"lstm", "lstm-fcn", "raw-lstm"}
+    assert {c["model"] for c in results["cells"]} == {"lstm", "context"}   # the paper's LSTM, phri's recommended
     printed = capsys.readouterr().err                           # phri's console writes to stderr
     assert "(97.0)" in printed and "(98.5)" in printed         # the paper's LSTM at 5 and 40 ms beside ours
-    assert (tmp_path / "t5" / "table5.md").exists() and (tmp_path / "t5" / "figure8_episode.png").exists()
+    assert list((tmp_path / "t5").rglob("table5.md")) and list((tmp_path / "t5").rglob("figure8_episode*.png"))
 
 
 def test_max_train_draws_that_many_training_windows_and_keeps_the_test_set(length_file):

@@ -215,7 +215,7 @@ def permuted_model():
     ws = make_windows(rec.select(order), 20.0)
     params = {"n_iterations": 60, "hidden_size": 8, "dense_size": 8, "batch_size": None, "learning_rate": 1e-2,
               "device": "cpu", "n_threads": 1}          # full batch: a small, fixed training
-    return StateModel(model_params=params).fit_windows(ws), order
+    return StateModel(channels="fz_n", model_params=params).fit_windows(ws), order
 
 
 def test_the_model_file_records_its_contract_and_loads_it(tmp_path, permuted_model):

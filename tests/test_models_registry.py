@@ -90,7 +90,8 @@ def test_refit_forgets_the_previous_label_names():
     rng = np.random.default_rng(0)
     params = {"n_iterations": 5, "hidden_size": 4, "dense_size": 4}
     X = rng.normal(size=(60, 6, 35))
-    sm = StateModel(model_params=params, channel_names=("fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm"))
+    sm = StateModel(model_params=params, channel_names=("fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm"),
+                    sample_rate_hz=7000.0)
     sm.fit(X[:40], np.arange(40) % 2, label_names=("a", "b"))
     assert sm.label_names_ == ("a", "b")
     sm.fit(X, np.arange(60) % 3, label_names=("x", "y", "z"))
@@ -155,3 +156,17 @@ def test_refit_after_fit_windows_does_not_keep_the_old_names(recording, tmp_path
     sm.fit(ws.X[keep], ws.y[keep])
     assert sm.label_names_ == ("0", "1", "2")
     assert load_state_model(sm.save(tmp_path / "refit.pt")).label_names_ == ("0", "1", "2")
+
+
+def test_a_bare_array_needs_its_channel_names_and_rate():
+    """No silent fz_n / 7 kHz / wrench-axes default: a bare array's names and rate must be given; the default
+    channels are all of them."""
+    X = np.random.default_rng(0).normal(size=(40, 6, 35))
+    y = np.arange(40) % 2
+    params = {"n_iterations": 3, "hidden_size": 4, "dense_size": 4}
+    with pytest.raises(PhriInputError, match="channel_names"):
+        StateModel(model_params=params, sample_rate_hz=7000.0).fit(X, y)
+    with pytest.raises(PhriInputError, match="sample_rate_hz"):
+        StateModel(model_params=params, channel_names=list("abcdef")).fit(X, y)
+    sm = StateModel(model_params=params, channel_names=list("abcdef"), sample_rate_hz=1000.0).fit(X, y)
+    assert sm.input_channels == tuple("abcdef") and sm.n_features_ == 6 * 7

@@ -62,13 +62,15 @@ class StateModel(ClassifierMixin, BaseEstimator):
         ``"lstm-fcn"``, ``"raw-lstm"`` (no feature extraction), or one you registered.
     features : feature names (default the paper's selection: mean, variance, average amplitude,
         SD and the three contact-dynamics features); ignored by kinds that read raw windows.
-    channels : the channel(s) the features are computed on (default the normal force ``fz_n``);
-        a raw kind reads these channels' samples.
+    channels : the channel(s) the features are computed on (default: every channel of the windows; the
+        paper's pipeline is ``channels="fz_n"``); a raw kind reads these channels' samples.
     n_frames : frames per window, each a step of the LSTM (1: one step holding the whole vector).
     raw_step_ms : raw kinds that read several samples a step (``samples_per_step``, the raw LSTM):
         signal per step (default 1 ms, 7 samples at 7 kHz; 0: one sample a step). Every sample is
         read either way (:func:`phri.models.group_steps`); ``model_params["samples_per_step"]`` overrides it.
-    window_ms, sample_rate_hz, channel_names : the windows' geometry, recorded for online use.
+    window_ms, sample_rate_hz, channel_names : the windows' geometry, recorded for online use; always from the
+        data (:meth:`fit_windows` takes them from the window set). :meth:`fit` on a bare array needs
+        ``channel_names`` and ``sample_rate_hz``: there is no silent ``fz_n`` / 7 kHz / wrench-axes default.
     model_params : keyword arguments of the classifier (e.g. ``{"n_iterations": 500}``).
     random_state : seed of the network's initialisation and training.
 
@@ -82,9 +84,9 @@ class StateModel(ClassifierMixin, BaseEstimator):
     """
 
     def __init__(self, *, model: str = "lstm", features: Sequence[str] | None = PAPER_SELECTION,
-                 channels: str | Sequence[str] = "fz_n", n_frames: int = 1, raw_step_ms: float = 1.0,
+                 channels: str | Sequence[str] | None = None, n_frames: int = 1, raw_step_ms: float = 1.0,
                  window_ms: float | None = None,
-                 sample_rate_hz: float = 7000.0, channel_names: Sequence[str] | None = None,
+                 sample_rate_hz: float | None = None, channel_names: Sequence[str] | None = None,
                  model_params: dict[str, Any] | None = None, random_state: int | None = 0):
         self.model = model
         self.features = features
@@ -120,12 +122,16 @@ class StateModel(ClassifierMixin, BaseEstimator):
 
     def _resolve_channels(self, n_channels: int) -> None:
         """Set ``channel_names_`` (the windows' channels) and ``channel_index_`` (those the model reads)."""
-        names = list(self.channel_names) if self.channel_names is not None else None
-        wanted = [self.channels] if isinstance(self.channels, str) else list(self.channels)
-        if names is None:
-            from phri.recording import WRENCH_CHANNELS
-
-            names = list(WRENCH_CHANNELS) if n_channels == 6 else [str(i) for i in range(n_channels)]
+        if self.channel_names is None:
+            raise PhriInputError("channel_names", None, f"the names of the windows' {n_channels} channels (fit_windows "
+                                 "takes them from the window set; a bare array is never assumed to be the wrench axes)")
+        names = list(self.channel_names)
+        if len(names) != n_channels:
+            raise PhriInputError("channel_names", names, f"one name per channel of the windows ({n_channels})")
+        if self.channels is None or self.channels == "all":
+            wanted = list(names)
+        else:
+            wanted = [self.channels] if isinstance(self.channels, str) else list(self.channels)
         missing = [c for c in wanted if c not in names]
         if missing:
             raise PhriInputError("channels", missing, f"channels of the windows {names}")
@@ -148,6 +154,10 @@ class StateModel(ClassifierMixin, BaseEstimator):
         X = np.asarray(X)
         if X.ndim != 3:
             raise PhriInputError("X", f"array of shape {X.shape}", "windows (n_windows, n_channels, n_timesteps)")
+        self.kind                                                      # an unknown kind is the first error
+        if self.sample_rate_hz is None or not float(self.sample_rate_hz) > 0:
+            raise PhriInputError("sample_rate_hz", self.sample_rate_hz, "the windows' sample rate in Hz, from the data "
+                                 "(fit_windows takes it from the window set)")
         for name in [k for k in vars(self) if k.endswith("_") and not k.startswith("__")]:
             delattr(self, name)  # a refit starts from nothing (sklearn's contract)
         self._resolve_channels(X.shape[1])
@@ -185,8 +195,10 @@ class StateModel(ClassifierMixin, BaseEstimator):
         Examples
         --------
         >>> import numpy as np
-        >>> m = StateModel(model="raw-lstm", channels="fz_n", model_params={"n_iterations": 2, "hidden_size": 2,
-        ...                "dense_size": 2}).fit(np.random.default_rng(0).normal(size=(8, 6, 7)), [0, 1] * 4)
+        >>> wrench = ["fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm"]
+        >>> m = StateModel(model="raw-lstm", channels="fz_n", channel_names=wrench, sample_rate_hz=7000.0,
+        ...                model_params={"n_iterations": 2, "hidden_size": 2, "dense_size": 2}
+        ...                ).fit(np.random.default_rng(0).normal(size=(8, 6, 7)), [0, 1] * 4)
         >>> m.input_channels, m.bind(["time", "fz_n", "fx_n"], 7000.0).tolist()
         (('fz_n',), [2, -1, 1, -1, -1, -1])
         >>> m.bind(["fx_n", "fy_n"])
@@ -300,8 +312,14 @@ def _state_model(file) -> StateModel:
     accepted = set(StateModel().get_params(deep=False))
     if unknown := sorted(set(params) - accepted):
         raise PhriInputError("params", unknown, f"StateModel parameters ({sorted(accepted)})")
+    if params.get("channel_names") is None:      # a file fitted on a bare array before names were required:
+        from phri.recording import WRENCH_CHANNELS   # it was taken as the six wrench axes then; say so once loaded
+
+        params["channel_names"] = list(WRENCH_CHANNELS)
+    params.setdefault("channels", "fz_n")          # files from before the default became every channel
+    params.setdefault("sample_rate_hz", 7000.0)
     model = StateModel(**params)
-    probe = np.zeros((1, len(params["channel_names"] or [0] * 6), file.extra["n_timesteps"]))
+    probe = np.zeros((1, len(params["channel_names"]), file.extra["n_timesteps"]))
     model._resolve_channels(probe.shape[1])
     model.n_timesteps_in_ = file.extra["n_timesteps"]
     model.features_ = feature_set(model.kind.reads).build(model).fit(probe)
