@@ -29,7 +29,7 @@ SMALL_DEFAULTS: dict[str, dict] = {
         "stream": {"seconds": 3.0},
         "evaluate-online": {"episodes": 1, "timeline_s": 3.0},
     },
-    "intent": {"sweep": {"seeds": 2}},
+    "intent": {"sweep": {"seeds": 2}, "evaluate": {"seeds": 2, "episodes": 1, "test_s": 4.0, "safety": False}},
 }
 
 
