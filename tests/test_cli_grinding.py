@@ -69,3 +69,16 @@ def test_label_stats_plot_is_refused_before_work_when_it_exists(tmp_path, capsys
     assert run(["grinding", "label-stats", "-n", "1", "--plot", str(png)]) == 2
     assert "overwrite" in capsys.readouterr().err
     assert run(["grinding", "label-stats", "-n", "1", "--plot", str(png), "--overwrite"]) == 0
+
+
+def test_windows_defaults_follow_the_data(tmp_path, capsys):
+    """Small data: the default --n-windows is the most the smallest class allows (said), not a failing 14,300;
+    `--channels all` is every channel, not a channel named 'all'."""
+    csv = tmp_path / "small.csv"
+    rows = [f"{i / 100},{i // 30},{np.sin(i)},{np.cos(i)},{'a' if (i // 30) % 2 else 'b'}\n" for i in range(300)]
+    csv.write_text("time_s,episode,fx_n,fz_n,label\n" + "".join(rows))
+    out = tmp_path / "w.h5"
+    assert run(["grinding", "windows", str(csv), "-o", str(out), "-l", "50", "--channels", "all"]) == 0
+    ws = read_windows(out)
+    assert ws.channels == ("fx_n", "fz_n") and 0 < ws.n_windows < 14_300
+    assert "the most the data allow" in " ".join(capsys.readouterr().err.split())

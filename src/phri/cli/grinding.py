@@ -79,10 +79,11 @@ def windows_cmd(
     recording: list[Path] = typer.Argument(..., help="Labelled recording file(s) (.h5 or .csv)."),
     out: Path = typer.Option(..., "--out", "-o", help="Window file (.h5); with several --window-ms, a folder."),
     window_ms: list[float] = typer.Option([5.0], "--window-ms", "-l", help="Window length(s) in ms (repeatable)."),
-    n_windows: int = typer.Option(14_300, help="Windows in total, balanced over the classes."),
+    n_windows: int | None = typer.Option(None, help="Windows in total, balanced over the classes (default: the "
+                                         "paper's 14,300, or the most the data allow if fewer, said)."),
     seed: int = typer.Option(0, help="Random seed of the draw."),
     labelling: str = typer.Option("pure", help="'pure': drop windows that straddle a change; 'last': label by the newest sample."),
-    channels: str | None = typer.Option(None, help="Comma-separated channels to keep (default: all)."),
+    channels: str | None = typer.Option(None, help="Comma-separated channels to keep, or 'all' (the default)."),
     no_balance: bool = typer.Option(False, "--no-balance", help="Draw windows without class balancing."),
     overwrite: bool = typer.Option(False, help="Replace existing files."),
 ) -> None:
@@ -97,13 +98,22 @@ def windows_cmd(
     else:
         check_output(out, overwrite=overwrite, field="--out", suffixes=(".h5", ".hdf5"))
     rec = Recording.concatenate([read_recording(p) for p in recording])
-    chans = None if channels is None else [c.strip() for c in channels.split(",") if c.strip()]
+    chans = None if channels is None or channels.strip() == "all" else [c.strip() for c in channels.split(",")
+                                                                        if c.strip()]
     many = len(window_ms) > 1
     if many:
         out.mkdir(parents=True, exist_ok=True)
     with progress_bar("building window sets", len(window_ms)) as advance:
         for length in window_ms:
-            ws = window_dataset(rec, length, n_windows=n_windows, seed=seed, channels=chans, labelling=labelling,
+            count = n_windows
+            if count is None:
+                from phri.models.workflow import DEFAULT_N_WINDOWS
+                from phri.windows import max_windows
+
+                count = min(DEFAULT_N_WINDOWS, max_windows(rec, length, balance=not no_balance, labelling=labelling))
+                if count < DEFAULT_N_WINDOWS:
+                    console.print(f"{length:g} ms: {count} windows, the most the data allow", highlight=False)
+            ws = window_dataset(rec, length, n_windows=count, seed=seed, channels=chans, labelling=labelling,
                                 balance=not no_balance)
             target = out / f"windows_{length:g}ms.h5" if many else out
             write_windows(ws, target, overwrite=overwrite)
