@@ -1,6 +1,7 @@
 """phri._threads: one thread per pool worker, the physical cores otherwise, overridable."""
 
 import os
+import sys
 
 import pytest
 import torch
@@ -16,6 +17,8 @@ LIBRARY_ENVS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "N
 def restore_threads(monkeypatch):
     """Every test leaves torch's thread count and the environment as it found them."""
     for var in LIBRARY_ENVS:
+        if var == "NUMBA_NUM_THREADS" and "numba" in sys.modules:
+            continue      # numba refuses another value than its launched pool's at the next compile
         monkeypatch.delenv(var, raising=False)
     before = torch.get_num_threads()
     yield
@@ -30,7 +33,22 @@ def test_physical_cores_is_within_the_usable_cpus():
 def test_default_is_the_physical_core_count_and_reaches_torch_and_the_environment():
     n = configure_threads()
     assert n == physical_cores() == torch.get_num_threads()
-    assert all(os.environ[var] == str(n) for var in LIBRARY_ENVS[:4])
+    assert all(os.environ[var] == str(n) for var in LIBRARY_ENVS[:3])
+    if "numba" not in sys.modules:                          # once numba is loaded, only set_num_threads changes it
+        assert os.environ["NUMBA_NUM_THREADS"] == str(n)
+
+
+def test_numba_keeps_compiling_after_any_thread_setting():
+    """numba re-reads NUMBA_NUM_THREADS at every compile and refuses a value other than its launched pool's:
+    configure_threads never changes that variable once numba is loaded (this failed in CI on a doctest)."""
+    import numba
+
+    numba.njit(lambda x: x + 1)(1)                         # numba loaded, its pool sized
+    before = os.environ.get("NUMBA_NUM_THREADS")
+    for n in (1, 3, None):
+        configure_threads(n)
+        assert os.environ.get("NUMBA_NUM_THREADS") == before
+        assert numba.njit(lambda x: x * 2)(2) == 4          # a fresh compile still works
 
 
 @pytest.mark.parametrize("n", [1, 3])

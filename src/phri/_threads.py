@@ -94,9 +94,13 @@ def configure_threads(n: int | None = None, *, worker: bool = False) -> int:
         chosen = _parse(os.environ["OMP_NUM_THREADS"], "OMP_NUM_THREADS")
     else:
         chosen = physical_cores()
-    for var in _LIBRARY_ENVS:
-        os.environ[var] = str(chosen)
     numba = sys.modules.get("numba")
+    for var in _LIBRARY_ENVS:
+        if var == "NUMBA_NUM_THREADS" and numba is not None:
+            # numba re-reads this variable at every compile and refuses a value other than the size its thread
+            # pool was launched with: once numba is loaded, only set_num_threads below may change its count
+            continue
+        os.environ[var] = str(chosen)
     if numba is not None:
         # numba's pool is sized when it loads (NUMBA_NUM_THREADS then); it can only shrink below that
         numba.set_num_threads(max(1, min(chosen, numba.config.NUMBA_NUM_THREADS)))
