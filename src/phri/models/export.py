@@ -181,7 +181,7 @@ def _read_payload(p: Path) -> dict[str, Any]:
             warnings.simplefilter("ignore")
             payload = torch.load(p, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError:
-        # torch's message here advises weights_only=False: never that advice, the file may run code when unpickled
+        # torch's own message here suggests turning safe loading off: phri never gives that advice
         raise PhriInputError("model file", str(p), f"{_EXPECTED}; this file holds objects other than plain data, "
                              "so phri refuses to read it (reading it could run code from the file)") from None
     except Exception as exc:  # noqa: BLE001 - any unreadable file is the same user error
