@@ -68,12 +68,52 @@ def test_constant_signal_has_no_spread_and_a_step_raises_the_level(cf):
     names = list(cf.get_feature_names_out())
     flat = np.full((1, 6, 1400), 5.0, dtype=np.float32)
     f = dict(zip(names, cf.transform(flat)[0, :, 0]))
-    assert f["fz_n:mean_200ms"] == pytest.approx(5.0) and f["fz_n:std_200ms"] == 0.0
-    assert f["fz_n:level_vs_200ms"] == 0.0 and f["fz_n:spread_vs_20ms"] == 0.0
+    # the trend layout is scale-free: the three forces of 5 N share the scale sqrt(3 * 25)
+    assert f["fz_n:rmean_200ms"] == pytest.approx(5.0 / np.sqrt(75.0)) and f["fz_n:rstd_200ms"] == 0.0
+    assert f["fz_n:level_vs_200ms"] == 0.0 and f["fz_n:spread_vs_20ms"] == 0.0 and f["fz_n:level_20ms_vs_200ms"] == 0.0
+    assert f["fz_n:excess_20ms_100ms_200ms"] == 0.0 and f["fz_n:steady_20ms_100ms_200ms"] == pytest.approx(5.0 / (5.0 + 0.01 * np.sqrt(75.0)))
     step = flat.copy()
     step[:, 2, -35:] = 7.0                                      # the newest 5 ms rise by 2 N
     g = dict(zip(names, cf.transform(step)[0, :, 0]))
     assert g["fz_n:level_vs_200ms"] > g["fz_n:level_vs_100ms"] > 0 and g["fx_n:level_vs_200ms"] == 0.0
+    assert g["fz_n:rmean_5ms"] > g["fz_n:rmean_200ms"] > f["fz_n:rmean_200ms"]
+
+
+def test_levels_layout_keeps_the_absolute_levels():
+    old = ContextFeatures(channel_names=list(WRENCH_CHANNELS), sample_rate_hz=RATE, context_ms=200.0,
+                          layout="levels").fit(np.zeros((1, 6, 1400)))
+    flat = np.full((1, 6, 1400), 5.0, dtype=np.float32)
+    f = dict(zip(old.get_feature_names_out(), old.transform(flat)[0, :, 0]))
+    assert len(f) == 6 * 14 and f["fz_n:mean_200ms"] == pytest.approx(5.0) and f["fz_n:std_200ms"] == 0.0
+    assert f["fz_n:level_vs_200ms"] == 0.0
+    with pytest.raises(PhriInputError, match="layout"):
+        ContextFeatures(channel_names=list(WRENCH_CHANNELS), sample_rate_hz=RATE, layout="x").fit(np.zeros((1, 6, 14_000)))
+
+
+def test_the_decay_ratio_increases_with_tau_so_the_table_inverts_it():
+    from phri.features.context import _decay_tables
+
+    table = _decay_tables(context_horizons(2000.0, RATE), RATE)
+    assert table.shape[0] == 2 and np.all(np.diff(table, axis=1) > 0)
+    # the limit of a slow decay: R -> (a - b) / (b - c)
+    assert table[1, -1] == pytest.approx((0.1 - 0.5) / (0.5 - 2.0), rel=1e-2)
+
+
+@pytest.mark.parametrize("tau_s", [0.3, 1.0, 3.0])
+def test_decay_extrapolation_recovers_the_steady_force_of_an_exponential_release(tau_s):
+    """F = F* + u exp(-t / tau): the trailing means of 100, 500 and 2,000 ms give F*, tau and the excess u / F*."""
+    cf = ContextFeatures(channel_names=["fz_n"], sample_rate_hz=1000.0).fit(np.zeros((1, 1, 2000)))
+    t = np.arange(2600) / 1000.0
+    steady, u0 = 20.0, 15.0
+    x = (steady + u0 * np.exp(-t / tau_s))[None, None, :]
+    f = dict(zip(cf.get_feature_names_out(), cf.transform(x[:, :, -2000:])[0, :, 0]))
+    true_excess = u0 * np.exp(-t[-1] / tau_s) / steady
+    tag = "100ms_500ms_2000ms"
+    assert f[f"fz_n:log_tau_{tag}"] == pytest.approx(np.log(tau_s), abs=0.02)
+    assert f[f"fz_n:excess_{tag}"] == pytest.approx(true_excess, rel=0.02, abs=1e-4)
+    window = x[0, 0, -2000:]
+    floor = 0.01 * np.sqrt(window.mean() ** 2 + window.var())     # 1 % of the channel's scale
+    assert f[f"fz_n:steady_{tag}"] * (abs(window.mean()) + floor) == pytest.approx(steady, rel=0.01)
 
 
 def test_names_and_rate_come_from_the_data():
@@ -148,6 +188,33 @@ def test_model_file_round_trip_runs_online(fitted, tmp_path):
     X = np.stack([rec.samples[i - 2099:i + 1].T for i in (2099, 9000, 15_000)]).astype(np.float32)
     np.testing.assert_array_equal(loaded.predict_proba(X), model.predict_proba(X))
     assert OnlineClassifier(path).path_.name == "streaming+numba"
+
+
+def test_a_context_file_from_before_the_trend_layout_loads_with_the_levels_layout(tmp_path):
+    """Files written before ``feature_params`` existed computed the levels layout; they must load as such."""
+    import json
+
+    import torch
+
+    from phri.models.export import content_hash
+
+    rec = simulate(n_episodes=2, seed=0)
+    old = fit_context_model(rec, context_ms=300.0, n_per_class=100, feature_params={"layout": "levels"},
+                            model_params={"n_iterations": 5, "hidden_sizes": (4,), "n_threads": 1})
+    path = old.save(tmp_path / "old.pt")
+    payload = torch.load(path, weights_only=True)
+    extra = json.loads(payload["extra"])
+    del extra["params"]["feature_params"]                        # as the earlier phri wrote it
+    payload["extra"] = json.dumps(extra)
+    payload["sha256"] = content_hash(payload)
+    torch.save(payload, tmp_path / "before.pt")
+    loaded = load_state_model(tmp_path / "before.pt")
+    assert loaded.features_.layout == "levels"
+    X = np.stack([rec.samples[i - 2099:i + 1].T for i in (2099, 5000)]).astype(np.float32)
+    np.testing.assert_allclose(loaded.predict_proba(X), old.predict_proba(X), atol=1e-6)
+    with pytest.raises(PhriInputError, match="feature_params"):
+        fit_context_model(rec, context_ms=300.0, n_per_class=50, feature_params={"horizons": 3},
+                          model_params={"n_iterations": 2, "hidden_sizes": (4,), "n_threads": 1})
 
 
 def test_train_state_model_trains_a_recording_kind_and_evaluate_scores_every_decision():

@@ -19,7 +19,7 @@ SMALL_ENV = "PHRI_SMALL"
 #: test (the README's commands in CI). Only defaults change: an option given on the command line wins.
 #: Keys: command path, then the command function's parameter names.
 SMALL_DEFAULTS: dict[str, dict] = {
-    "demo": {"episodes": 6},
+    "demo": {"episodes": 6, "train_passes": 6},
     "grinding": {
         "simulate": {"episodes": 4},
         "windows": {"n_windows": 500},

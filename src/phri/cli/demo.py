@@ -104,18 +104,21 @@ def table5_step(out_dir: Path, episodes: int, seed: int, full: bool, scenarios: 
     return by
 
 
-def recommended_step(out_dir: Path, recordings: dict, seed: int) -> Path:
+def recommended_step(out_dir: Path, recordings: dict, seed: int, train_passes: int = 0) -> Path:
     """phri's recommended context model beside the paper's LSTM on every 1 ms decision of held-out passes.
 
-    For each scenario: both trained on the training passes of the episode split, the held-out passes streamed back
-    to back through ``OnlineClassifier``, scored by ``phri.online.scoring``. Returns the varied context model file.
+    For each scenario: both trained on the same passes - ``train_passes`` passes of another simulated recording
+    (seed + 2: other set-ups, another taring), or with 0 the training passes of the episode split - and the held-out
+    passes of the split streamed back to back through ``OnlineClassifier``, scored by ``phri.online.scoring``.
+    Returns the varied context model file.
     """
     import dataclasses
 
     import numpy as np
     from rich.table import Table
 
-    from phri.grinding import window_dataset
+    from phri.cli.grinding import simulate_with_progress
+    from phri.grinding import scenario_config, window_dataset
     from phri.models import StateModel
     from phri.models.context import fit_context_model
     from phri.online import OnlineClassifier
@@ -138,11 +141,18 @@ def recommended_step(out_dir: Path, recordings: dict, seed: int) -> Path:
         ws = window_dataset(rec, 5, seed=seed)
         train, test = split_indices(ws, "episode", seed=seed)
         held = passes(rec, np.unique(ws.episode[test]))
-        console.print(f"{scenario}: training the context model and the paper's LSTM on "
-                      f"{np.unique(ws.episode[train]).size} passes ...")
+        if train_passes:
+            training = simulate_with_progress(scenario_config(scenario), train_passes, seed + 2)
+            train_ws = window_dataset(training, 5, seed=seed)
+            where = f"{train_passes} passes of another recording (seed {seed + 2})"
+        else:
+            training, train_ws = passes(rec, np.unique(ws.episode[train])), ws.subset(train)
+            where = f"the {np.unique(ws.episode[train]).size} training passes of the split"
+        console.print(f"{scenario}: training the context model and the paper's LSTM on {where}; scoring on the "
+                      f"{np.unique(ws.episode[test]).size} held-out passes ...")
         models = {
-            "context (phri)": fit_context_model(passes(rec, np.unique(ws.episode[train])), seed=seed),
-            "lstm (paper)": StateModel(channels="fz_n", random_state=seed).fit_windows(ws.subset(train)),
+            "context (phri)": fit_context_model(training, seed=seed),
+            "lstm (paper)": StateModel(channels="fz_n", random_state=seed).fit_windows(train_ws),
         }
         for name, model in models.items():
             summary, _ = evaluate_online(OnlineClassifier(model), held, failures=())
@@ -233,6 +243,10 @@ def demo_cmd(
     out_dir: Path = typer.Option(Path("phri-demo"), "--out-dir", "-o", help="Folder for the demo's files."),
     episodes: int = typer.Option(40, "--episodes", "-n", help="Simulated grinding passes."),
     seed: int = typer.Option(0, help="Random seed."),
+    train_passes: int = typer.Option(
+        240, "--train-passes", min=0,
+        help="Passes of another simulated recording that the recommended model and the paper's LSTM are both "
+             "trained on before scoring every decision of the held-out passes (0: the split's training passes)."),
     full: bool = typer.Option(False, "--full",
                               help="Run the whole Table 5 (11 lengths, every model, both protocols, both scenarios; "
                                    "hours on 2 cores; resumable with phri grinding reproduce --resume)."),
@@ -267,7 +281,8 @@ def demo_cmd(
     console.print(f"figure: {figure}")
     model_step(rec, out_dir, seed)
     paper_setup = simulate_with_progress(scenario_config("paper-setup"), episodes, seed)
-    context_path = recommended_step(out_dir / "recommended", {"varied": rec, "paper-setup": paper_setup}, seed)
+    context_path = recommended_step(out_dir / "recommended", {"varied": rec, "paper-setup": paper_setup}, seed,
+                                    train_passes)
     table5_step(out_dir / "table5", episodes, seed, full)
     online_step(context_path, out_dir / "online")
     intent_step(out_dir / "intent")

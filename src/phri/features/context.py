@@ -7,14 +7,38 @@ channel and per horizon ``h`` (the newest ``N_h`` samples; horizons
 :func:`context_horizons`: 5, 20, 100, 500 ms and the context length, default
 2,000 ms):
 
-* ``mean_<h>ms``, ``std_<h>ms`` - the mean and (population) standard deviation;
-* for every horizon but the shortest, ``level_vs_<h>ms = (mean_5 - mean_h) / (|mean_h| + std_h + 1e-9)``
-  (the newest level relative to the slower average, unitless: the force relative
-  to the pass's steady force) and ``spread_vs_<h>ms = std_5 / (std_h + 1e-9)``.
+Two layouts (``layout``):
 
-Both are bounded by ``sqrt(N_h / N_5)`` (the newest samples are a part of the longer
-horizon), so no feature explodes on a quiet signal. Optionally the 16-feature
-set (:mod:`phri.features.matrix`) on the newest 5 ms, named ``channel:feature``.
+``"trend"`` (default, phri's recommended model): scale-free, per channel
+
+* ``level_vs_<h>ms = (mean_5 - mean_h) / (|mean_h| + std_h + 1e-9)`` for every horizon but the shortest
+  (the newest level relative to each slower average) and ``spread_vs_<h>ms = std_5 / (std_h + 1e-9)``;
+* ``level_<a>ms_vs_<b>ms``, the same for every pair of horizons ``a < b`` above 5 ms (the trend at
+  several lags: a decaying force has them all positive, a flat one none);
+* ``rmean_<h>ms``, ``rstd_<h>ms``: the mean and SD over each horizon divided by the channel group's
+  magnitude over the longest horizon, ``sqrt(sum over the group's channels of mean_L^2 + std_L^2)``
+  (group: channels of one unit, so forces share one scale and torques another);
+* for each three consecutive horizons ``a < b < c`` above 5 ms, an exponential-decay extrapolation:
+  if the channel approaches a steady value ``F*`` as ``F* + u exp(-t/tau)``, its trailing means are
+  ``M_h = F* + u f_h(tau)`` with ``f_h(tau) = (exp(h/tau) - 1) / (h/tau)``, so the ratio
+  ``R = (M_a - M_b) / (M_b - M_c)`` depends on ``tau`` alone (monotone; inverted by a table); then
+  ``u = (M_a - M_b) / (f_a - f_b)`` and ``F* = M_a - u f_a``. Features ``decay_ratio`` (``R``, clipped
+  to +-2), ``log_tau`` (s), ``excess = u / (|F*| + 0.01 s_g)`` (clipped to -2 ... 5: the removal excess
+  ``F/F* - 1`` of a deformation release, estimated before the force has settled) and
+  ``steady = F* / (|M_c| + 0.01 s_g)`` (clipped to +-5), ``s_g`` the group's scale (above). On a flat or rising signal they saturate, which
+  says "not a decay".
+
+``"levels"`` (the first layout; model files from before the trend layout load with it): per channel
+``mean_<h>ms``, ``std_<h>ms`` (absolute, in the channel's unit), ``level_vs_<h>ms`` and ``spread_vs_<h>ms``.
+
+Every feature is bounded on a quiet signal (the newest samples are a part of each longer horizon, so a
+ratio of a shorter to a longer horizon is at most ``sqrt(N_long / N_short)``). Optionally the
+16-feature set (:mod:`phri.features.matrix`) on the newest 5 ms, named ``channel:feature``.
+
+Why the trend layout: the absolute levels let the network read "a high force" as "release" (a pass
+with a high steady force was called release throughout, one with a low force stable), and release
+ends at a threshold on the force relative to the pass's own ``F*``, which only the shape of the decay
+tells before it has settled. Measured against the levels layout in docs/models.md.
 
 Two implementations that agree to ~1e-12 (tested to 1e-9):
 
@@ -33,6 +57,7 @@ direct sum to ~1e-30 relative and never needs recomputing.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -46,6 +71,7 @@ from phri.features.transformers import WindowsTransformer
 
 __all__ = [
     "CONTEXT_LADDER_MS",
+    "CONTEXT_LAYOUTS",
     "CONTEXT_MS",
     "SHORT_WINDOW_MS",
     "ContextFeatures",
@@ -62,6 +88,10 @@ CONTEXT_LADDER_MS: tuple[float, ...] = (5.0, 20.0, 100.0, 500.0)
 #: The default context length (the longest horizon), ms.
 CONTEXT_MS = 2000.0
 _TINY = 1e-9
+#: The feature layouts (module docstring); the first is the default.
+CONTEXT_LAYOUTS: tuple[str, ...] = ("trend", "levels")
+#: The decay-time grid of the exponential extrapolation, s (log-spaced).
+_LOG_TAU = np.linspace(np.log(10 ** -2.5), np.log(10 ** 2.5), 400)
 
 
 def context_horizons(context_ms: float, sample_rate_hz: float) -> np.ndarray:
@@ -85,14 +115,59 @@ def context_horizons(context_ms: float, sample_rate_hz: float) -> np.ndarray:
     return np.array(n, dtype=np.int64)
 
 
+def _triples(n_horizons: int) -> list[tuple[int, int, int]]:
+    """The consecutive horizon triples of the decay extrapolation (the 5 ms horizon left out: too noisy)."""
+    return [(k, k + 1, k + 2) for k in range(1, n_horizons - 2)]
+
+
+def _per_channel(ms: list[str], layout: str) -> list[str]:
+    if layout == "levels":
+        return ([f"mean_{h}" for h in ms] + [f"std_{h}" for h in ms] + [f"level_vs_{h}" for h in ms[1:]]
+                + [f"spread_vs_{h}" for h in ms[1:]])
+    n = len(ms)
+    names = [f"level_vs_{h}" for h in ms[1:]] + [f"spread_vs_{h}" for h in ms[1:]]
+    names += [f"level_{ms[a]}_vs_{ms[b]}" for a in range(1, n) for b in range(a + 1, n)]
+    names += [f"rmean_{h}" for h in ms] + [f"rstd_{h}" for h in ms]
+    for a, b, c in _triples(n):
+        tag = f"{ms[a]}_{ms[b]}_{ms[c]}"
+        names += [f"decay_ratio_{tag}", f"log_tau_{tag}", f"excess_{tag}", f"steady_{tag}"]
+    return names
+
+
 def context_feature_names(channel_names: Sequence[str], horizons: np.ndarray, sample_rate_hz: float,
-                          features: Sequence[str] = ()) -> tuple[str, ...]:
-    """Column names, channel by channel (the kernel's layout), then the short-window 16-set pairs."""
+                          features: Sequence[str] = (), layout: str = "trend") -> tuple[str, ...]:
+    """Column names, channel by channel (the kernel's layout), then the short-window 16-set pairs.
+
+    >>> context_feature_names(["fz_n"], np.array([35, 140, 700]), 7000.0, layout="levels")[:3]
+    ('fz_n:mean_5ms', 'fz_n:mean_20ms', 'fz_n:mean_100ms')
+    >>> len(context_feature_names(["fz_n"], context_horizons(2000.0, 7000.0), 7000.0))
+    32
+    """
     ms = [f"{1e3 * n / sample_rate_hz:.4g}ms" for n in horizons]
-    per = ([f"mean_{h}" for h in ms] + [f"std_{h}" for h in ms] + [f"level_vs_{h}" for h in ms[1:]]
-           + [f"spread_vs_{h}" for h in ms[1:]])
+    per = _per_channel(ms, layout)
     return tuple(f"{c}:{p}" for c in channel_names for p in per) + tuple(
         f"{c}:{f}" for c in channel_names for f in features)
+
+
+def _decay_tables(horizons: np.ndarray, sample_rate_hz: float) -> np.ndarray:
+    """``R(tau)`` on :data:`_LOG_TAU` for each triple, ``(n_triples, grid)``, increasing in ``tau`` (tested)."""
+    tau = np.exp(_LOG_TAU)
+    h = horizons / float(sample_rate_hz)
+    f = [np.expm1(hk / tau) / (hk / tau) for hk in h]
+    rows = [(f[a] - f[b]) / (f[b] - f[c]) for a, b, c in _triples(h.size)]
+    return np.array(rows).reshape(len(rows), _LOG_TAU.size)
+
+
+def _groups(names: Sequence[str]) -> np.ndarray:
+    """A group id per channel: channels of one unit share a scale (a channel without a unit is its own)."""
+    from phri.recording import unit_of
+
+    ids: dict[str, int] = {}
+    out = []
+    for k, name in enumerate(names):
+        unit = unit_of(name) or f"#{k}"
+        out.append(ids.setdefault(unit, len(ids)))
+    return np.array(out, dtype=np.int64)
 
 
 # -- compiled kernels ----------------------------------------------------------------------------------
@@ -107,25 +182,105 @@ def _add(s, k, x):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _finish(sums, N, out, o):  # pragma: no cover - compiled
-    """Features of one channel from its sums ``(n_h, 4)`` (S1 hi, lo, S2 hi, lo) into ``out[o:]``."""
-    nh = N.size
-    mean = np.empty(nh)
-    std = np.empty(nh)
-    for h in range(nh):
-        n = float(N[h])
-        hi1, lo1 = sums[h, 0] + sums[h, 1], 0.0
-        lo1 = sums[h, 1] - (hi1 - sums[h, 0])        # renormalised: hi1 = round(S1)
-        m = hi1 / n
-        var = ((sums[h, 2] - hi1 * m) + (sums[h, 3] - lo1 * m)) / n
-        mean[h] = m + lo1 / n
-        std[h] = np.sqrt(var) if var > 0.0 else 0.0
-    for h in range(nh):
-        out[o + h] = mean[h]
-        out[o + nh + h] = std[h]
-    for h in range(1, nh):
-        out[o + 2 * nh + h - 1] = (mean[0] - mean[h]) / (abs(mean[h]) + std[h] + 1e-9)
-        out[o + 3 * nh - 1 + h - 1] = std[0] / (std[h] + 1e-9)
+def _moments(sums, N, mean, std):  # pragma: no cover - compiled
+    """Mean and SD per (channel, horizon) from the double-double sums ``(nc, n_h, 4)`` (S1 hi, lo, S2 hi, lo)."""
+    for j in range(sums.shape[0]):
+        for h in range(N.size):
+            n = float(N[h])
+            s = sums[j, h]
+            hi1 = s[0] + s[1]
+            lo1 = s[1] - (hi1 - s[0])                   # renormalised: hi1 = round(S1)
+            m = hi1 / n
+            var = ((s[2] - hi1 * m) + (s[3] - lo1 * m)) / n
+            mean[j, h] = m + lo1 / n
+            std[j, h] = np.sqrt(var) if var > 0.0 else 0.0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _clip(x, lo, hi):  # pragma: no cover - compiled
+    return min(max(x, lo), hi)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _f(h, tau):  # pragma: no cover - compiled
+    x = h / tau
+    return 1.0 + 0.5 * x if x < 1e-9 else math.expm1(min(x, 700.0)) / x
+
+
+@njit(cache=True, nogil=True)
+def _log_tau(table, grid, r):  # pragma: no cover - compiled
+    """Invert the increasing ``table`` (``R`` on ``grid`` of log tau) at ``r``, clipped to its range, linearly."""
+    G = table.size
+    if r <= table[0]:
+        return grid[0]
+    if r >= table[G - 1]:
+        return grid[G - 1]
+    lo, hi = 0, G - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if table[mid] <= r:
+            lo = mid
+        else:
+            hi = mid
+    w = (r - table[lo]) / (table[hi] - table[lo])
+    return grid[lo] + w * (grid[hi] - grid[lo])
+
+
+@njit(cache=True, nogil=True)
+def _values(sums, N, hs, trend, group, tables, grid, out):  # pragma: no cover - compiled
+    """Every channel's features from its running sums into ``out`` (the layout of ``context_feature_names``)."""
+    nc, nh = sums.shape[0], N.size
+    mean = np.empty((nc, nh))
+    std = np.empty((nc, nh))
+    _moments(sums, N, mean, std)
+    L = nh - 1
+    ref = np.zeros(nc)
+    if trend:
+        for g in range(nc):
+            acc = 0.0
+            for j in range(nc):
+                if group[j] == g:
+                    acc += mean[j, L] * mean[j, L] + std[j, L] * std[j, L]
+            for j in range(nc):
+                if group[j] == g:
+                    ref[j] = np.sqrt(acc) + 1e-9
+    o = 0
+    for j in range(nc):
+        m, sd = mean[j], std[j]
+        if not trend:
+            for h in range(nh):
+                out[o + h] = m[h]
+                out[o + nh + h] = sd[h]
+            o += 2 * nh
+        for h in range(1, nh):
+            out[o + h - 1] = (m[0] - m[h]) / (abs(m[h]) + sd[h] + 1e-9)
+            out[o + nh - 1 + h - 1] = sd[0] / (sd[h] + 1e-9)
+        o += 2 * (nh - 1)
+        if not trend:
+            continue
+        for a in range(1, nh):
+            for b in range(a + 1, nh):
+                out[o] = (m[a] - m[b]) / (abs(m[b]) + sd[b] + 1e-9)
+                o += 1
+        for h in range(nh):
+            out[o + h] = m[h] / ref[j]
+            out[o + nh + h] = sd[h] / ref[j]
+        o += 2 * nh
+        for k in range(tables.shape[0]):
+            a, b, c = k + 1, k + 2, k + 3
+            num = m[a] - m[b]
+            den = m[b] - m[c]
+            r = num / den if abs(den) > 1e-12 else 0.0
+            tau = np.exp(_log_tau(tables[k], grid, r))
+            fa, fb = _f(hs[a], tau), _f(hs[b], tau)
+            u = num / (fa - fb)
+            steady = m[a] - u * fa
+            out[o] = _clip(r, -2.0, 2.0)
+            out[o + 1] = np.log(tau)
+            floor = 0.01 * ref[j]                      # 1 % of the group's scale: no division by ~0
+            out[o + 2] = _clip(u / (abs(steady) + floor), -2.0, 5.0)
+            out[o + 3] = _clip(steady / (abs(m[c]) + floor), -5.0, 5.0)
+            o += 4
 
 
 @njit(cache=True, nogil=True)
@@ -151,14 +306,7 @@ def _push(x_t, cidx, buf, sums, N, ist):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _values(sums, N, out):  # pragma: no cover - compiled
-    per = 4 * N.size - 2
-    for j in range(sums.shape[0]):
-        _finish(sums[j], N, out, j * per)
-
-
-@njit(cache=True, nogil=True)
-def _window_features(X, cidx, N, out):  # pragma: no cover - compiled
+def _window_features(X, cidx, N, hs, trend, group, tables, grid, out):  # pragma: no cover - compiled
     """Batch: direct double-double sums over the newest ``N_h`` samples of each window ``X`` ``(n, C, T)``."""
     T = X.shape[2]
     sums = np.zeros((cidx.size, N.size, 4))
@@ -171,11 +319,11 @@ def _window_features(X, cidx, N, out):  # pragma: no cover - compiled
                     x = np.float64(X[w, cidx[j], t])
                     _add(s, 0, x)
                     _add(s, 2, x * x)
-        _values(sums, N, out[w])
+        _values(sums, N, hs, trend, group, tables, grid, out[w])
 
 
 @njit(cache=True, nogil=True)
-def _features_at(x_t, cidx, N, ends, out):  # pragma: no cover - compiled
+def _features_at(x_t, cidx, N, hs, trend, group, tables, grid, ends, out):  # pragma: no cover - compiled
     """One streaming pass over ``x_t`` ``(C_all, n)``; the features at each instant of sorted ``ends``."""
     W = N[N.size - 1]
     buf = np.zeros((W, cidx.size))
@@ -186,7 +334,7 @@ def _features_at(x_t, cidx, N, ends, out):  # pragma: no cover - compiled
         e = ends[k] + 1
         _push(x_t[:, done:e], cidx, buf, sums, N, ist)
         done = e
-        _values(sums, N, out[k])
+        _values(sums, N, hs, trend, group, tables, grid, out[k])
 
 
 # -- batch ---------------------------------------------------------------------------------------------
@@ -212,24 +360,29 @@ class ContextFeatures(WindowsTransformer):
     channels : the channels to compute on (names, indices or ``"all"``, the default)
     context_ms : the longest horizon; windows must hold at least that many samples (the newest are used)
     features : names of the 16-feature set computed on the newest 5 ms of each channel (default none)
+    layout : ``"trend"`` (default) or ``"levels"`` (module docstring)
 
     Examples
     --------
     >>> import numpy as np
     >>> X = np.random.default_rng(0).normal(10.0, 1.0, (2, 2, 1400))
     >>> cf = ContextFeatures(channel_names=["fz_n", "fy_n"], sample_rate_hz=7000.0, context_ms=200.0).fit(X)
-    >>> cf.transform(X).shape, list(cf.get_feature_names_out()[:4])
-    ((2, 28, 1), ['fz_n:mean_5ms', 'fz_n:mean_20ms', 'fz_n:mean_100ms', 'fz_n:mean_200ms'])
+    >>> cf.transform(X).shape, list(cf.get_feature_names_out()[:2])
+    ((2, 42, 1), ['fz_n:level_vs_20ms', 'fz_n:level_vs_100ms'])
+    >>> old = ContextFeatures(channel_names=["fz_n", "fy_n"], sample_rate_hz=7000.0, context_ms=200.0, layout="levels")
+    >>> old.fit(X).transform(X).shape, list(old.get_feature_names_out()[:2])
+    ((2, 28, 1), ['fz_n:mean_5ms', 'fz_n:mean_20ms'])
     """
 
     def __init__(self, *, channel_names: Sequence[str] | None = None, sample_rate_hz: float | None = None,
                  channels: str | Sequence[str | int] = "all", context_ms: float = CONTEXT_MS,
-                 features: Sequence[str] = ()):
+                 features: Sequence[str] = (), layout: str = "trend"):
         self.channel_names = channel_names
         self.sample_rate_hz = sample_rate_hz
         self.channels = channels
         self.context_ms = context_ms
         self.features = features
+        self.layout = layout
 
     def fit(self, X, y=None) -> ContextFeatures:
         X = np.asarray(X)
@@ -240,12 +393,18 @@ class ContextFeatures(WindowsTransformer):
         if X.shape[2] < self.horizons_[-1]:
             raise PhriInputError("X", f"windows of {X.shape[2]} samples",
                                  f"at least the context length, {self.horizons_[-1]} samples ({self.context_ms:g} ms)")
+        if self.layout not in CONTEXT_LAYOUTS:
+            raise PhriInputError("layout", self.layout, f"one of {CONTEXT_LAYOUTS}")
         self.index_ = np.array(index, dtype=np.int64)
         self.chosen_names_ = names
+        rate = float(self.sample_rate_hz)
+        self.kernel_args_ = (self.horizons_, self.horizons_ / rate, self.layout == "trend", _groups(names),
+                             _decay_tables(self.horizons_, rate), _LOG_TAU)
         self.n_channels_in_ = X.shape[1]
         self.n_timesteps_in_ = X.shape[2]
-        self.feature_names_out_ = np.array(context_feature_names(names, self.horizons_, float(self.sample_rate_hz),
-                                                                 self.short_features_), dtype=object)
+        self.feature_names_out_ = np.array(context_feature_names(names, self.horizons_, rate, self.short_features_,
+                                                                 self.layout), dtype=object)
+        self.n_context_features_ = len(self.feature_names_out_) - len(names) * len(self.short_features_)
         return self
 
     def transform(self, X) -> np.ndarray:
@@ -254,11 +413,10 @@ class ContextFeatures(WindowsTransformer):
         if X.ndim != 3 or X.shape[1] != self.n_channels_in_ or X.shape[2] < self.horizons_[-1]:
             raise PhriInputError("X", f"array of shape {X.shape}", f"windows of {self.n_channels_in_} channels and at "
                                  f"least {self.horizons_[-1]} samples, as in fit")
-        n_ctx = len(self.index_) * (4 * self.horizons_.size - 2)
         out = np.empty((X.shape[0], len(self.feature_names_out_)))
-        _window_features(X, self.index_, self.horizons_, out)
+        _window_features(X, self.index_, *self.kernel_args_, out)
         if self.short_features_:
-            out[:, n_ctx:] = _short_features(X[:, :, X.shape[2] - self.horizons_[0]:], self)
+            out[:, self.n_context_features_:] = _short_features(X[:, :, X.shape[2] - self.horizons_[0]:], self)
         return out[:, :, None]
 
 
@@ -284,12 +442,12 @@ def causal_context(samples: np.ndarray, ends: np.ndarray, cf: ContextFeatures) -
     order = np.argsort(ends, kind="stable")
     out = np.empty((ends.size, len(cf.feature_names_out_)))
     sorted_out = np.empty_like(out)
-    _features_at(x, cf.index_, cf.horizons_, ends[order], sorted_out)
+    _features_at(x, cf.index_, *cf.kernel_args_, ends[order], sorted_out)
     out[order] = sorted_out
     if cf.short_features_:
         n0 = int(cf.horizons_[0])
         short = np.stack([x[:, e - n0 + 1:e + 1] for e in ends]) if ends.size else np.zeros((0, x.shape[0], n0))
-        out[:, len(cf.index_) * (4 * cf.horizons_.size - 2):] = _short_features(short, cf)
+        out[:, cf.n_context_features_:] = _short_features(short, cf)
     return out
 
 
@@ -318,7 +476,8 @@ class ContextStream:
         self._buf = np.zeros((int(self.horizons[-1]), self.index.size))
         self._sums = np.zeros((self.index.size, self.horizons.size, 4))
         self._ist = np.zeros(2, np.int64)
-        self._n_ctx = self.index.size * (4 * self.horizons.size - 2)
+        self._n_ctx = cf.n_context_features_
+        self._args = cf.kernel_args_[1:]
         self._out = np.empty(len(cf.feature_names_out_))
         self._short = [StreamingFeatures(int(self.horizons[0]), sample_rate_hz=float(cf.sample_rate_hz),
                                          features=list(cf.short_features_)) for _ in self.index] \
@@ -345,7 +504,7 @@ class ContextStream:
     def values(self) -> np.ndarray:
         """The features at the newest sample, ``(n_features,)`` (a new array)."""
         out = self._out
-        _values(self._sums, self.horizons, out)
+        _values(self._sums, self.horizons, *self._args, out)
         if self._short:
             out[self._n_ctx:] = np.concatenate([s.values() for s in self._short])
         return out.copy()

@@ -240,7 +240,8 @@ def draw_instants(labels: np.ndarray, first: int, n_per_class: int, *, seed: int
 
 def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Sequence[str] | None = None,
                       features: Sequence[str] = (), n_per_class: int = 40_000,
-                      model_params: dict[str, Any] | None = None, prior: str = "stream",
+                      model_params: dict[str, Any] | None = None, feature_params: dict[str, Any] | None = None,
+                      prior: str = "stream",
                       seed: int = 0):
     """A fitted :class:`~phri.models.StateModel` of kind ``"context"`` trained on ``recording`` (labelled).
 
@@ -252,7 +253,9 @@ def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Se
     computes on the window ending there and to the online twin.
 
     ``channels``: default every channel of the recording (the six wrench axes);
-    ``features``: the 16-feature set on the newest 5 ms, default none (context only).
+    ``features``: the 16-feature set on the newest 5 ms, default none (context only);
+    ``feature_params``: settings of :class:`~phri.features.context.ContextFeatures` (``{"layout": "levels"}``
+    for the first layout; default the trend layout).
     ``prior``: ``"stream"`` (default): the network's output is corrected from the balanced
     training classes to the classes' frequencies in ``recording`` (labelled samples with a full
     context; :class:`ContextMLPClassifier` ``class_prior``), the Bayes decision per 1 ms;
@@ -268,7 +271,7 @@ def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Se
     params = dict(model_params or {})
     model = StateModel(model="context", features=list(features), channels=chans, window_ms=float(context_ms),
                        sample_rate_hz=float(recording.sample_rate_hz), channel_names=names,
-                       model_params={**params, "n_iterations": 1}, random_state=seed)
+                       model_params={**params, "n_iterations": 1}, feature_params=feature_params, random_state=seed)
     T = int(context_horizons(float(context_ms), float(recording.sample_rate_hz))[-1])
     ends = draw_instants(recording.labels, T - 1, int(n_per_class), seed=seed)
     y = recording.labels[ends]

@@ -30,6 +30,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
 
 from phri._registry import Registry
+from phri.errors import PhriInputError
 
 __all__ = ["FeatureSet", "RawChannels", "StreamContext", "StreamFeatures", "feature_set", "feature_sets",
            "predict_at_instants", "register_feature_set", "registered_feature_set"]
@@ -133,8 +134,15 @@ class StreamFeatures:
         return np.concatenate([s.values() for s in self.streams])[self.pick][:, None]
 
 
+def _no_feature_params(model, name: str) -> None:
+    if model.feature_params:
+        raise PhriInputError("feature_params", model.feature_params, f"none for the {name!r} feature set (it takes no settings)")
+
+
 def _frame_features(model):
     from phri.features import FrameFeatures
+
+    _no_feature_params(model, "features")
 
     return FrameFeatures(features=None if model.features is None else list(model.features), channels=model.channels,
                          channel_names=None if model.channel_names is None else list(model.channel_names),
@@ -146,7 +154,7 @@ register_feature_set(FeatureSet(
     streaming=lambda model: StreamFeatures(model) if model.n_frames == 1 else None,
     description="the selected features of each of n_frames frames (13 time-domain + 3 contact-dynamics)"))
 register_feature_set(FeatureSet(
-    name="raw", build=lambda model: RawChannels(index=list(model.channel_index_)),
+    name="raw", build=lambda model: _no_feature_params(model, "raw") or RawChannels(index=list(model.channel_index_)),
     description="the raw samples of the chosen channels"))
 
 
@@ -169,7 +177,10 @@ def _context_features(model):
     from phri.features.context import ContextFeatures
 
     context_ms = model.window_ms if model.window_ms is not None else 1e3 * model.n_timesteps_in_ / model.sample_rate_hz
-    return ContextFeatures(channel_names=list(model.channel_names_), sample_rate_hz=float(model.sample_rate_hz),
+    params = dict(model.feature_params or {})
+    if unknown := sorted(set(params) - {"layout"}):
+        raise PhriInputError("feature_params", unknown, "the context feature set's settings: 'layout'")
+    return ContextFeatures(**params, channel_names=list(model.channel_names_), sample_rate_hz=float(model.sample_rate_hz),
                            channels=[model.channel_names_[i] for i in model.channel_index_], context_ms=context_ms,
                            features=() if model.features is None else list(model.features))
 

@@ -72,6 +72,8 @@ class StateModel(ClassifierMixin, BaseEstimator):
         data (:meth:`fit_windows` takes them from the window set). :meth:`fit` on a bare array needs
         ``channel_names`` and ``sample_rate_hz``: there is no silent ``fz_n`` / 7 kHz / wrench-axes default.
     model_params : keyword arguments of the classifier (e.g. ``{"n_iterations": 500}``).
+    feature_params : keyword arguments of the feature set's transformer, for the sets that take any (the
+        ``context`` kind: ``{"layout": "levels"}``, :class:`~phri.features.context.ContextFeatures`); ``None``: its defaults.
     random_state : seed of the network's initialisation and training.
 
     Examples
@@ -87,7 +89,8 @@ class StateModel(ClassifierMixin, BaseEstimator):
                  channels: str | Sequence[str] | None = None, n_frames: int = 1, raw_step_ms: float = 1.0,
                  window_ms: float | None = None,
                  sample_rate_hz: float | None = None, channel_names: Sequence[str] | None = None,
-                 model_params: dict[str, Any] | None = None, random_state: int | None = 0):
+                 model_params: dict[str, Any] | None = None, feature_params: dict[str, Any] | None = None,
+                 random_state: int | None = 0):
         self.model = model
         self.features = features
         self.channels = channels
@@ -97,6 +100,7 @@ class StateModel(ClassifierMixin, BaseEstimator):
         self.sample_rate_hz = sample_rate_hz
         self.channel_names = channel_names
         self.model_params = model_params
+        self.feature_params = feature_params
         self.random_state = random_state
 
     # -- pieces ---------------------------------------------------------------------------
@@ -318,6 +322,8 @@ def _state_model(file) -> StateModel:
         params["channel_names"] = list(WRENCH_CHANNELS)
     params.setdefault("channels", "fz_n")          # files from before the default became every channel
     params.setdefault("sample_rate_hz", 7000.0)
+    if "feature_params" not in params and model_kind(params.get("model", "lstm")).reads == "context":
+        params["feature_params"] = {"layout": "levels"}   # context files from before the trend layout
     model = StateModel(**params)
     probe = np.zeros((1, len(params["channel_names"]), file.extra["n_timesteps"]))
     model._resolve_channels(probe.shape[1])
