@@ -83,6 +83,7 @@ RULES: dict[str, Rule] = {
     "batch_size": Rule(0, note="0 = full batch"),
     "raw_step_ms": Rule(0, note="0 = one sample a step"),
     "minirocket_train": Rule(0, note="0 = all training windows"),
+    "train_passes": Rule(0, note="0 = the split's training passes"),
     "drop_probability": FRACTION,
     "threshold": Rule(0, 1, low_open=True),
     "tol": NON_NEGATIVE,

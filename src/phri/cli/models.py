@@ -38,12 +38,14 @@ def reproduce_cmd(
     episodes: int = typer.Option(40, "--episodes", help="Simulated grinding episodes."),
     seed: int = typer.Option(0, help="Seed of simulation, windows, splits and networks."),
     n_windows: int = typer.Option(14_300, "--n-windows", help="Balanced windows per length."),
-    iterations: int = typer.Option(2000, "--iterations", help="Optimiser steps per training."),
+    iterations: int = typer.Option(2000, "--iterations", help="Optimiser steps per training of the paper's networks."),
+    recommended_iterations: int | None = typer.Option(
+        None, "--recommended-iterations", help="Optimiser steps of the recommended context model (default: its own, 4,000)."),
     batch_size: int = typer.Option(256, "--batch-size", help="Mini-batch size; 0 = full batch (step = epoch)."),
     n_frames: int = typer.Option(1, "--n-frames", help="Frames per window fed to the LSTM as steps (1: one vector)."),
     raw_step_ms: float = typer.Option(1.0, "--raw-step-ms", help="Raw LSTM: ms of signal a step (0: one sample)."),
     selection: str = typer.Option("ours", help="Table 5 features: ours (selected on the training windows) or paper."),
-    models: str | None = typer.Option(None, "--models", help="Table 5 models (default lstm,lstm-fcn,raw-lstm,minirocket)."),
+    models: str | None = typer.Option(None, "--models", help="Table 5 models (default lstm,lstm-fcn,raw-lstm,minirocket,context)."),
     minirocket_train: int = typer.Option(4000, "--minirocket-train",
                                          help="MiniRocket: training windows drawn (0: all; its ridge CV is O(n p^2))."),
     prefixes: str | None = typer.Option(None, "--prefixes", help="Tables 3-4: k of features 1..k (default 2..13)."),
@@ -88,7 +90,7 @@ def reproduce_cmd(
     cfg = ReproduceConfig(table=table, protocols=_protocols(protocol), n_episodes=episodes, seed=seed,
                           n_windows=n_windows, n_iterations=iterations, batch_size=batch_size or None,
                           n_frames=n_frames, raw_step_ms=raw_step_ms, minirocket_max_train=minirocket_train or None,
-                          selection=selection, figure8=figure8, **kwargs)
+                          selection=selection, figure8=figure8, recommended_iterations=recommended_iterations, **kwargs)
     configs = [dataclasses.replace(cfg, scenario=s).validate() for s in scenarios]
     # before any work: an out-dir holding another run is refused (or replaced / resumed)
     store = open_out_dir(out_dir, {"configs": [c.settings() for c in configs]}, overwrite=overwrite, resume=resume)
