@@ -57,7 +57,6 @@ direct sum to ~1e-30 relative and never needs recomputing.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -65,6 +64,10 @@ from numba import njit
 from sklearn.utils.validation import check_is_fitted
 
 from phri.errors import PhriInputError
+from phri.features.decay import LOG_TAU as _LOG_TAU
+from phri.features.decay import decay_features
+from phri.features.decay import decay_tables as _decay_tables
+from phri.features.decay import triples as _triples
 from phri.features.matrix import check_feature_names, extract_features, resolve_channels
 from phri.features.streaming import StreamingFeatures
 from phri.features.transformers import WindowsTransformer
@@ -90,8 +93,6 @@ CONTEXT_MS = 2000.0
 _TINY = 1e-9
 #: The feature layouts (module docstring); the first is the default.
 CONTEXT_LAYOUTS: tuple[str, ...] = ("trend", "levels")
-#: The decay-time grid of the exponential extrapolation, s (log-spaced).
-_LOG_TAU = np.linspace(np.log(10 ** -2.5), np.log(10 ** 2.5), 400)
 
 
 def context_horizons(context_ms: float, sample_rate_hz: float) -> np.ndarray:
@@ -113,11 +114,6 @@ def context_horizons(context_ms: float, sample_rate_hz: float) -> np.ndarray:
     if len(n) < 2:
         raise PhriInputError("context_ms", context_ms, f"a context of at least 2 samples at {sample_rate_hz:g} Hz")
     return np.array(n, dtype=np.int64)
-
-
-def _triples(n_horizons: int) -> list[tuple[int, int, int]]:
-    """The consecutive horizon triples of the decay extrapolation (the 5 ms horizon left out: too noisy)."""
-    return [(k, k + 1, k + 2) for k in range(1, n_horizons - 2)]
 
 
 def _per_channel(ms: list[str], layout: str) -> list[str]:
@@ -147,15 +143,6 @@ def context_feature_names(channel_names: Sequence[str], horizons: np.ndarray, sa
     per = _per_channel(ms, layout)
     return tuple(f"{c}:{p}" for c in channel_names for p in per) + tuple(
         f"{c}:{f}" for c in channel_names for f in features)
-
-
-def _decay_tables(horizons: np.ndarray, sample_rate_hz: float) -> np.ndarray:
-    """``R(tau)`` on :data:`_LOG_TAU` for each triple, ``(n_triples, grid)``, increasing in ``tau`` (tested)."""
-    tau = np.exp(_LOG_TAU)
-    h = horizons / float(sample_rate_hz)
-    f = [np.expm1(hk / tau) / (hk / tau) for hk in h]
-    rows = [(f[a] - f[b]) / (f[b] - f[c]) for a, b, c in _triples(h.size)]
-    return np.array(rows).reshape(len(rows), _LOG_TAU.size)
 
 
 def _groups(names: Sequence[str]) -> np.ndarray:
@@ -194,36 +181,6 @@ def _moments(sums, N, mean, std):  # pragma: no cover - compiled
             var = ((s[2] - hi1 * m) + (s[3] - lo1 * m)) / n
             mean[j, h] = m + lo1 / n
             std[j, h] = np.sqrt(var) if var > 0.0 else 0.0
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _clip(x, lo, hi):  # pragma: no cover - compiled
-    return min(max(x, lo), hi)
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _f(h, tau):  # pragma: no cover - compiled
-    x = h / tau
-    return 1.0 + 0.5 * x if x < 1e-9 else math.expm1(min(x, 700.0)) / x
-
-
-@njit(cache=True, nogil=True)
-def _log_tau(table, grid, r):  # pragma: no cover - compiled
-    """Invert the increasing ``table`` (``R`` on ``grid`` of log tau) at ``r``, clipped to its range, linearly."""
-    G = table.size
-    if r <= table[0]:
-        return grid[0]
-    if r >= table[G - 1]:
-        return grid[G - 1]
-    lo, hi = 0, G - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if table[mid] <= r:
-            lo = mid
-        else:
-            hi = mid
-    w = (r - table[lo]) / (table[hi] - table[lo])
-    return grid[lo] + w * (grid[hi] - grid[lo])
 
 
 @njit(cache=True, nogil=True)
@@ -266,20 +223,8 @@ def _values(sums, N, hs, trend, group, tables, grid, out):  # pragma: no cover -
             out[o + h] = m[h] / ref[j]
             out[o + nh + h] = sd[h] / ref[j]
         o += 2 * nh
-        for k in range(tables.shape[0]):
-            a, b, c = k + 1, k + 2, k + 3
-            num = m[a] - m[b]
-            den = m[b] - m[c]
-            r = num / den if abs(den) > 1e-12 else 0.0
-            tau = np.exp(_log_tau(tables[k], grid, r))
-            fa, fb = _f(hs[a], tau), _f(hs[b], tau)
-            u = num / (fa - fb)
-            steady = m[a] - u * fa
-            out[o] = _clip(r, -2.0, 2.0)
-            out[o + 1] = np.log(tau)
-            floor = 0.01 * ref[j]                      # 1 % of the group's scale: no division by ~0
-            out[o + 2] = _clip(u / (abs(steady) + floor), -2.0, 5.0)
-            out[o + 3] = _clip(steady / (abs(m[c]) + floor), -5.0, 5.0)
+        for k in range(tables.shape[0]):            # 1 % of the group's scale: no division by ~0
+            decay_features(m[k + 1], m[k + 2], m[k + 3], hs[k + 1], hs[k + 2], tables[k], grid, 0.01 * ref[j], out, o)
             o += 4
 
 
