@@ -69,7 +69,7 @@ def main() -> None:
     kf = IntentionKalmanFilter()
     kf.update(1.0, 0.0, 0.0)
     s_, P_ = np.zeros(3), np.diag([1e-4, 1e-2, 1.0])
-    ka = tuple(kalman_args(cfg.kalman))
+    ka = tuple(kalman_args(cfg.kalman))[:7]
     kalman_step(s_, P_, 1.0, 0.0, 0.0, 0.0, 1e-3, *ka)            # compile
     t_kstep = per_call_us(lambda: kalman_step(s_, P_, 1.0, 0.0, 0.0, 0.0, 1e-3, *ka), 20000)
     t_kupd = per_call_us(lambda: kf.update(1.0, 0.0, 0.1), 20000)

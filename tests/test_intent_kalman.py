@@ -49,7 +49,7 @@ def test_class_and_kernel_agree_step_for_step():
     kf = IntentionKalmanFilter()
     kf.reset(0.0)
     s, P = np.zeros(3), np.diag([1e-4, 1e-2, 1.0])
-    args = kalman_args(KalmanConfig())
+    args = kalman_args(KalmanConfig())[:7]      # the last two (a coloured-noise state) are not kalman_step's
     v_prev = 0.0
     for k in range(200):
         f, x, v = rng.normal(0, 2), rng.normal(0, 0.01), rng.normal(0, 0.1)

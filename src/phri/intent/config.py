@@ -153,6 +153,10 @@ class KalmanConfig:
     model_masses_kg: tuple[float, ...] = field(default=(), metadata=bounds(0.0, 100.0, "a bank of filters, one per assumed limb mass, the best-explaining in command (phri.intent.control.multiple_model); empty = one filter on limb.mass_kg"))
     model_nis_time_s: float = field(default=0.1, metadata=bounds(1e-3, 100.0, "averaging of each model's NIS for the choice"))
     model_switch_ratio: float = field(default=0.5, metadata=bounds(1e-3, 1.0, "a model takes over below this fraction of the commanding model's NIS"))
+    identify_handle: bool = field(default=False, metadata={"doc": "identify the handle's mass beyond the force sensor before each episode, from an unheld commissioning run (phri.intent.control.handle), and give the filter the hand's force"})
+    noise_state: bool = field(default=False, metadata={"doc": "a fourth state for the force sensor's coloured noise, its first-order model estimated at rest in the commissioning run (phri.intent.control.sensor_noise)"})
+    handle_mass_kg: float = field(default=0.0, metadata=bounds(0.0, 100.0, "a known handle mass beyond the force sensor (used when identify_handle is off); the filter adds it times the low-passed robot acceleration to the measured force; 0 = none"))
+    handle_cutoff_hz: float = field(default=1.0, metadata=bounds(0.01, 1e4, "first-order low-pass on the acceleration that multiplies the handle's mass (unfiltered it destabilises a stiff grip)"))
     acceleration_cutoff_hz: float = field(default=0.0, metadata=bounds(0.0, 1e4, "first-order low-pass on the differenced robot acceleration the filter uses; 0 = off"))
 
 
@@ -175,6 +179,7 @@ class GuardConfig:
     divergence_mass_factor: float = field(default=1.0, metadata=bounds(0.0, 1.0, "after each divergence the filter restarts with its limb mass times this (a divergence of the filter's tracking loop says the mass term feeds a contact resonance back); 1 = unchanged"))
     restart_calm_n: float = field(default=0.0, metadata=bounds(0.0, 1e5, "the filter restarts from the safe mode only once the 20 Hz force is within this of the offset (a restart into a loaded hand re-triggers at once); 0 = no condition"))
     latch_divergences: int = field(default=2, metadata=bounds(0, 10**6, "this many divergences latch the safe mode for the rest of the run; 0 = never (the filter restarts after every safe_s)"))
+    running_tare_s: float = field(default=0.0, metadata=bounds(0.0, 1e5, "while engaged, the offset follows the force with this time constant (a person guiding a transparent robot pushes nothing on average, a drifting sensor bias does); 0 = off"))
 
 
 @dataclasses.dataclass(frozen=True)

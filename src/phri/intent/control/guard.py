@@ -46,7 +46,7 @@ import numpy as np
 
 from phri.intent.control.admittance import admittance_step
 from phri.intent.config import GuardConfig
-from phri.intent.control.kalman import kalman_step
+from phri.intent.control.kalman import filter_step
 
 __all__ = ["ENGAGED", "HOLD", "SAFE", "GuardConfig", "guard_args", "guarded_estimate"]
 
@@ -60,16 +60,20 @@ def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
                      1.0 - np.exp(-dt_s / c.tare_s), 1.0 - np.exp(-dt_s / c.nis_window_s), c.nis_limit,
                      c.safe_mass_kg, c.safe_damping_ns_per_m, round(c.safe_s / dt_s),
                      1.0 - np.exp(-2 * np.pi * 20.0 * dt_s), c.hold_jerk_m_per_s3,
-                     c.divergence_force_n, float(c.latch_divergences), c.divergence_mass_factor, c.restart_calm_n])
+                     c.divergence_force_n, float(c.latch_divergences), c.divergence_mass_factor, c.restart_calm_n,
+                     dt_s / c.running_tare_s if c.running_tare_s > 0 else 0.0])
 
 
 @numba.njit(cache=True, inline="always")
-def _restart(s, P, x, v):
+def _restart(s, P, x, v, kf):
     s[0], s[1], s[2] = x, v, 0.0
-    for i in range(3):
-        for j in range(3):
+    n = s.shape[0]
+    for i in range(n):
+        for j in range(n):
             P[i, j] = 0.0
     P[0, 0], P[1, 1], P[2, 2] = 1e-4, 1e-2, 1.0
+    if n > 3:                                    # the coloured noise: keep its estimate, its stationary variance
+        P[3, 3] = kf[8] / (1.0 - kf[7] * kf[7]) if kf[7] < 1.0 else kf[8]
 
 
 @numba.njit(cache=True)
@@ -83,8 +87,10 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
     g[2] += ga[10] * (f - g[2])
     mode = g[0]
     if mode == ENGAGED:
+        if ga[16] > 0.0:                            # the running tare: a steady force is the sensor's drift
+            g[3] += ga[16] * (f - g[3])
         mass = kf[0] if ga[14] >= 1.0 else kf[0] * ga[14] ** g[8]     # the mass after g[8] divergences
-        nis = kalman_step(s, P, f - g[3], x, v, a, dt, mass, kf[1], kf[2], kf[3], kf[4], kf[5], kf[6])
+        nis = filter_step(s, P, f - g[3], x, v, a, dt, mass, kf)
         g[5] += ga[5] * (nis - g[5])
         if g.shape[0] > 9:
             g[9] = nis
@@ -133,5 +139,5 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
     calm = ga[15] <= 0.0 or abs(g[2] - g[3]) < ga[15]
     if (ga[13] <= 0.0 or g[8] < ga[13]) and g[6] >= ga[9] and calm:   # latch_divergences divergences latch the safe mode
         g[0], g[1] = ENGAGED, 0.0
-        _restart(s, P, x, vs)
+        _restart(s, P, x, vs, kf)
     return s[0], vs, acc

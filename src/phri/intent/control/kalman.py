@@ -34,15 +34,33 @@ import numpy as np
 
 from phri.intent.config import KalmanConfig, LimbModel
 
-__all__ = ["IntentionKalmanFilter", "KalmanConfig", "LimbModel", "kalman_args", "kalman_step"]
+__all__ = ["IntentionKalmanFilter", "KalmanConfig", "LimbModel", "filter_step", "kalman_args", "kalman_step",
+           "kalman_step_coloured"]
 
 
-def kalman_args(config: KalmanConfig, dt_s: float = 1e-3) -> np.ndarray:
-    """``(M, C, G, q, r, rv, ra)`` as the compiled loops take them (the last seven arguments of :func:`kalman_step`)."""
+def kalman_args(config: KalmanConfig, dt_s: float = 1e-3, *, coloured_rms_n: float = 0.0,
+                coloured_time_s: float = 0.0) -> np.ndarray:
+    """``(M, C, G, q, r, rv, ra, phi, qb)`` as the compiled loops take them: the first seven are the last seven
+    arguments of :func:`kalman_step`; ``phi``, ``qb`` the coloured-noise state's per-tick retention and drive
+    variance (:func:`kalman_step_coloured`; both 0 without one)."""
     lm = config.limb
     keep = lambda tau: float(np.exp(-dt_s / tau)) if tau > 0 else 1.0
+    phi = keep(coloured_time_s) if coloured_time_s > 0 and coloured_rms_n > 0 else 0.0
+    qb = coloured_rms_n**2 * (1.0 - phi * phi) if phi > 0 else 0.0
     return np.array([lm.mass_kg, lm.damping_ns_per_m, lm.stiffness_n_per_m, config.jerk_psd, config.force_noise_n**2,
-                     keep(config.velocity_decay_s), keep(config.acceleration_decay_s)])
+                     keep(config.velocity_decay_s), keep(config.acceleration_decay_s), phi, qb])
+
+
+@numba.njit(cache=True, inline="always")
+def _add_jerk_noise(P, q, dt):
+    """``P += Q``: white jerk of density ``q`` over one tick on the (position, velocity, acceleration) block."""
+    d2, d3, d4, d5 = dt * dt, dt * dt * dt, dt**4, dt**5
+    P[0, 0] += q * d5 / 20.0
+    P[0, 1] += q * d4 / 8.0
+    P[0, 2] += q * d3 / 6.0
+    P[1, 1] += q * d3 / 3.0
+    P[1, 2] += q * d2 / 2.0
+    P[2, 2] += q * dt
 
 
 @numba.njit(cache=True, inline="always")
@@ -67,13 +85,7 @@ def kalman_step(s, P, f, x, v, a, dt, mass, damping, stiffness, q, r, rv, ra):
         P[i, 0] += dt * P[i, 1] + h2 * P[i, 2]
         P[i, 1] = rv * P[i, 1] + dt * P[i, 2]
         P[i, 2] *= ra
-    d2, d3, d4, d5 = dt * dt, dt * dt * dt, dt**4, dt**5
-    P[0, 0] += q * d5 / 20.0
-    P[0, 1] += q * d4 / 8.0
-    P[0, 2] += q * d3 / 6.0
-    P[1, 1] += q * d3 / 3.0
-    P[1, 2] += q * d2 / 2.0
-    P[2, 2] += q * dt
+    _add_jerk_noise(P, q, dt)
     P[1, 0], P[2, 0], P[2, 1] = P[0, 1], P[0, 2], P[1, 2]
     # update with z = [G, C, M] . s
     innovation = f + stiffness * x + damping * v + mass * a - (stiffness * s[0] + damping * s[1] + mass * s[2])
@@ -96,6 +108,57 @@ def kalman_step(s, P, f, x, v, a, dt, mass, damping, stiffness, q, r, rv, ra):
 
 
 @numba.njit(cache=True)
+def kalman_step_coloured(s, P, f, x, v, a, dt, mass, damping, stiffness, q, r, rv, ra, phi, qb):
+    """:func:`kalman_step` with a fourth state, the sensor's coloured noise ``b`` (N), on ``s`` (4,), ``P`` (4, 4).
+
+    ``b`` is first order (Gauss-Markov): ``b_{k+1} = phi b_k + w``, ``Var(w) = qb``; the measurement is
+    ``z = [G, C, M, 1] . s + white``, so a force the noise model explains moves the noise state, not the intention.
+    Returns the normalised innovation squared.
+    """
+    h2 = 0.5 * dt * dt
+    s[0] += dt * s[1] + h2 * s[2]
+    s[1] = rv * s[1] + dt * s[2]
+    s[2] *= ra
+    s[3] *= phi
+    for i in range(4):                          # rows: F P
+        P[0, i] += dt * P[1, i] + h2 * P[2, i]
+        P[1, i] = rv * P[1, i] + dt * P[2, i]
+        P[2, i] *= ra
+        P[3, i] *= phi
+    for i in range(4):                          # columns: (F P) F^T
+        P[i, 0] += dt * P[i, 1] + h2 * P[i, 2]
+        P[i, 1] = rv * P[i, 1] + dt * P[i, 2]
+        P[i, 2] *= ra
+        P[i, 3] *= phi
+    _add_jerk_noise(P, q, dt)
+    P[3, 3] += qb
+    P[1, 0], P[2, 0], P[2, 1] = P[0, 1], P[0, 2], P[1, 2]
+    innovation = f + stiffness * x + damping * v + mass * a - (stiffness * s[0] + damping * s[1] + mass * s[2] + s[3])
+    ph0 = P[0, 0] * stiffness + P[0, 1] * damping + P[0, 2] * mass + P[0, 3]
+    ph1 = P[1, 0] * stiffness + P[1, 1] * damping + P[1, 2] * mass + P[1, 3]
+    ph2 = P[2, 0] * stiffness + P[2, 1] * damping + P[2, 2] * mass + P[2, 3]
+    ph3 = P[3, 0] * stiffness + P[3, 1] * damping + P[3, 2] * mass + P[3, 3]
+    S = stiffness * ph0 + damping * ph1 + mass * ph2 + ph3 + r
+    ph = (ph0, ph1, ph2, ph3)
+    for i in range(4):
+        s[i] += ph[i] / S * innovation
+    for i in range(4):
+        for j in range(i, 4):
+            P[i, j] -= ph[i] * ph[j] / S
+            P[j, i] = P[i, j]
+    return innovation * innovation / S
+
+
+@numba.njit(cache=True, inline="always")
+def filter_step(s, P, f, x, v, a, dt, mass, kf):
+    """One tick of the filter of row ``kf`` (:func:`kalman_args`) with limb mass ``mass``: the three-state
+    :func:`kalman_step`, or :func:`kalman_step_coloured` where ``s`` carries the coloured-noise state."""
+    if s.shape[0] > 3:
+        return kalman_step_coloured(s, P, f, x, v, a, dt, mass, kf[1], kf[2], kf[3], kf[4], kf[5], kf[6], kf[7], kf[8])
+    return kalman_step(s, P, f, x, v, a, dt, mass, kf[1], kf[2], kf[3], kf[4], kf[5], kf[6])
+
+
+@numba.njit(cache=True)
 def _update(s, P, prev, f, x, v, dt, params):
     a = (v - prev[0]) / dt if prev[1] > 0.0 else 0.0
     prev[0], prev[1] = v, 1.0
@@ -103,9 +166,10 @@ def _update(s, P, prev, f, x, v, dt, params):
     return s[1]
 
 
-def initial_covariance() -> np.ndarray:
-    """Prior covariance of the intention: 1 cm, 0.1 m/s, 1 m/s^2 (the intention starts at the handle, at rest)."""
-    return np.diag([1e-4, 1e-2, 1.0])
+def initial_covariance(n_states: int = 3, coloured_variance_n2: float = 0.0) -> np.ndarray:
+    """Prior covariance of the intention: 1 cm, 0.1 m/s, 1 m/s^2 (the intention starts at the handle, at rest);
+    with ``n_states = 4`` the coloured noise's stationary variance (N^2) as the fourth."""
+    return np.diag([1e-4, 1e-2, 1.0, coloured_variance_n2][:n_states])
 
 
 class IntentionKalmanFilter:

@@ -38,15 +38,16 @@ import numpy as np
 
 from phri.intent.config import KalmanConfig
 from phri.intent.control.guard import guarded_estimate
-from phri.intent.control.kalman import initial_covariance, kalman_args, kalman_step
+from phri.intent.control.kalman import filter_step, initial_covariance, kalman_args
 
 __all__ = ["kalman_bank", "bank_state", "bank_estimate"]
 
 
-def kalman_bank(config: KalmanConfig, dt_s: float = 1e-3) -> np.ndarray:
-    """(n_models, 7) rows of :func:`~phri.intent.control.kalman.kalman_args`, one per ``model_masses_kg`` (or the
-    single ``limb.mass_kg`` when that is empty); the starting model is the one nearest ``limb.mass_kg``."""
-    row = kalman_args(config, dt_s)
+def kalman_bank(config: KalmanConfig, dt_s: float = 1e-3, **noise) -> np.ndarray:
+    """(n_models, 9) rows of :func:`~phri.intent.control.kalman.kalman_args` (``noise``: its coloured-noise
+    keywords), one per ``model_masses_kg`` (or the single ``limb.mass_kg`` when that is empty); the starting
+    model is the one nearest ``limb.mass_kg``."""
+    row = kalman_args(config, dt_s, **noise)
     masses = config.model_masses_kg or (config.limb.mass_kg,)
     bank = np.repeat(row[None, :], len(masses), axis=0)
     bank[:, 0] = masses
@@ -54,11 +55,14 @@ def kalman_bank(config: KalmanConfig, dt_s: float = 1e-3) -> np.ndarray:
 
 
 def bank_state(bank: np.ndarray, x0: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(S (m, 3), PP (m, 3, 3), guard memory (9,), mm (m + 1,))`` at rest at ``x0``."""
+    """``(S (m, n), PP (m, n, n), guard memory (9,), mm (m + 1,))`` at rest at ``x0``; ``n`` = 4 where the bank
+    has a coloured-noise state (``phi > 0``), else 3."""
     m = bank.shape[0]
-    S = np.zeros((m, 3))
+    phi, qb = float(bank[0, 7]), float(bank[0, 8])
+    n = 4 if phi > 0.0 else 3
+    S = np.zeros((m, n))
     S[:, 0] = x0
-    PP = np.repeat(initial_covariance()[None], m, axis=0)
+    PP = np.repeat(initial_covariance(n, qb / (1.0 - phi * phi) if 0.0 < phi < 1.0 else qb)[None], m, axis=0)
     mm = np.zeros(m + 1)
     mm[-1] = 0 if m == 1 else int(np.argmin(np.abs(bank[:, 0] - np.median(bank[:, 0]))))
     return S, PP, np.zeros(10), mm
@@ -77,8 +81,7 @@ def bank_estimate(S, PP, g, mm, f, x, v, a, grip, dt, bank, ga, nis_alpha, switc
     if m > 1:
         for i in range(m):
             if i != j:
-                nis = kalman_step(S[i], PP[i], f - g[3], x, v, a, dt, bank[i, 0], bank[i, 1], bank[i, 2], bank[i, 3],
-                                  bank[i, 4], bank[i, 5], bank[i, 6])
+                nis = filter_step(S[i], PP[i], f - g[3], x, v, a, dt, bank[i, 0], bank[i])
                 mm[i] += nis_alpha * (nis - mm[i])
     g[9] = -1.0
     x_d, v_d, a_d = guarded_estimate(S[j], PP[j], g, f, x, v, a, grip, dt, bank[j], ga)

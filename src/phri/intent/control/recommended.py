@@ -19,6 +19,17 @@ A person the 1 kg filter holds (every nominal person) never sees the step. Chose
 (:mod:`phri.intent.experiments.tuning`), never on the scored ones. :func:`first_recommended_config` is the first
 pass's method (the second divergence latched the safe mode), kept as a row.
 
+Third pass (issue 19, (b)): the worst-episode lags of 11-13 ms were the handle's inertia. The sensor reads the
+hand's force minus the force that accelerates the 0.2-0.6 kg handle beyond it; a filter that zeroes the *measured*
+force leaves the hand carrying the handle, and a compliant limb gives way under it. So the handle's mass is
+identified once, unheld (:mod:`~phri.intent.control.handle`), and the filter reads the hand's force (the measured
+force plus that mass times the robot's acceleration, low-passed at 1 Hz so that it stays off the contact
+resonance). And the sensor's drifting bias (0-1 N over an episode) was the largest part of the force left: a
+person guiding a transparent robot pushes nothing on average, so while engaged the guard's offset follows the
+force with a 1 s time constant (a running tare). A fourth filter state for the coloured noise, its model estimated
+at rest (``handle-noise``), was measured and changed nothing (``docs/intent.md``).
+:func:`second_recommended_config` is the second pass's method, kept as a row.
+
 The passivity layer (:mod:`~phri.intent.control.passivity`) bounds the energy the loop can give the person,
 whatever the person; the guard (:mod:`~phri.intent.control.guard`) handles release and divergence.
 
@@ -26,8 +37,10 @@ Examples
 --------
 >>> from phri.intent.config import IntentConfig
 >>> cfg = recommended_config(IntentConfig())
->>> cfg.kalman.limb.mass_kg, cfg.passivity.enabled, cfg.guard.divergence_mass_factor
-(1.0, True, 0.5)
+>>> cfg.kalman.limb.mass_kg, cfg.passivity.enabled, cfg.guard.divergence_mass_factor, cfg.kalman.identify_handle
+(1.0, True, 0.5, True)
+>>> cfg.guard.running_tare_s, cfg.kalman.handle_cutoff_hz
+(1.0, 1.0)
 """
 
 from __future__ import annotations
@@ -36,11 +49,13 @@ import dataclasses as dc
 
 from phri.intent.config import IntentConfig
 
-__all__ = ["FIRST_RECOMMENDED", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "first_recommended_config",
-           "recommended_config", "variant_config"]
+__all__ = ["FIRST_RECOMMENDED", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "SECOND_RECOMMENDED", "first_recommended_config",
+           "recommended_config", "second_recommended_config", "variant_config"]
 
 #: its row name in every table
-RECOMMENDED = "intention filter, recommended (1 kg limb, mass step on divergence, guard, passivity layer)"
+RECOMMENDED = "intention filter, recommended (1 kg limb, handle identified, running tare, mass step on divergence, guard, passivity layer)"
+#: the second pass's recommended method (the handle's inertia left to the hand), kept as a row
+SECOND_RECOMMENDED = "intention filter, second pass (1 kg limb, mass step on divergence, guard, passivity layer)"
 #: the first pass's recommended method, kept as a row
 FIRST_RECOMMENDED = "intention filter, first recommended (1 kg limb, guard latching, passivity layer)"
 #: the filter's nominal limb mass: the lower edge of the literature range (1-3 kg)
@@ -54,9 +69,15 @@ def first_recommended_config(config: IntentConfig) -> IntentConfig:
                       passivity=dc.replace(config.passivity, enabled=True))
 
 
-def recommended_config(config: IntentConfig) -> IntentConfig:
+def second_recommended_config(config: IntentConfig) -> IntentConfig:
     """:func:`first_recommended_config` with the guard's mass step (variant ``mass-step-short`` of :func:`variant_config`)."""
     return variant_config(first_recommended_config(config), "mass-step-short")
+
+
+def recommended_config(config: IntentConfig) -> IntentConfig:
+    """:func:`second_recommended_config` with the handle identified and its inertia taken off the hand, and the
+    running tare (variant ``handle-tare``)."""
+    return variant_config(first_recommended_config(config), "handle-tare")
 
 
 def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
@@ -67,7 +88,13 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     same, restarting only once the force is calm (below half the divergence trigger). ``mass-step``: as
     ``recover-calm`` and each divergence halves the filter's limb mass; the third latches.
     ``mass-step-short``: as ``mass-step`` with 0.3 s in the safe mode and a restart below 3/4 of the trigger
-    (the recommended method).
+    (the second pass's method). ``handle``: as ``mass-step-short``, and the handle's mass beyond the force sensor
+    is identified before each episode (:mod:`~phri.intent.control.handle`) and its inertia, at the robot's
+    acceleration low-passed at 1 Hz, added to the measured force. ``handle-noise``: as
+    ``handle``, and the filter carries the sensor's coloured noise as a fourth state, its model estimated at rest
+    in the same commissioning run (:mod:`~phri.intent.control.sensor_noise`). ``handle-tare``: as ``handle``, and
+    while engaged the guard's offset follows the force with a 1 s time constant (``GuardConfig.running_tare_s``;
+    the recommended method).
     """
     g = config.guard
     if variant == "recommended":
@@ -79,7 +106,17 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     if variant == "mass-step":
         return dc.replace(config, guard=dc.replace(g, divergence_mass_factor=0.5, latch_divergences=3,
                                                    restart_calm_n=0.5 * g.divergence_force_n))
-    if variant == "mass-step-short":
-        return dc.replace(config, guard=dc.replace(g, divergence_mass_factor=0.5, latch_divergences=3, safe_s=0.3,
-                                                   restart_calm_n=0.75 * g.divergence_force_n))
-    raise ValueError(f"variant: got {variant!r}, expected one of recommended, recover, recover-calm, mass-step, mass-step-short")
+    if variant in ("mass-step-short", "handle", "handle-noise", "handle-tare"):
+        config = dc.replace(config, guard=dc.replace(g, divergence_mass_factor=0.5, latch_divergences=3, safe_s=0.3,
+                                                     restart_calm_n=0.75 * g.divergence_force_n))
+        if variant != "mass-step-short":
+            config = dc.replace(config, kalman=dc.replace(config.kalman, identify_handle=True, handle_cutoff_hz=1.0,
+                                                          noise_state=variant == "handle-noise"))
+        if variant == "handle-tare":
+            config = dc.replace(config, guard=dc.replace(config.guard, running_tare_s=1.0))
+        return config
+    raise ValueError(f"variant: got {variant!r}, expected one of {', '.join(VARIANT_NAMES)}")
+
+
+#: the variants :func:`variant_config` knows
+VARIANT_NAMES = ("recommended", "recover", "recover-calm", "mass-step", "mass-step-short", "handle", "handle-noise", "handle-tare")

@@ -29,6 +29,7 @@ from phri.human import human_profile
 from phri.intent.control.admittance import admittance_args, admittance_step, variable_admittance_step
 from phri.intent.config import IntentConfig, ScenarioConfig
 from phri.intent.control.guard import guard_args
+from phri.intent.control.commissioning import commission
 from phri.intent.control.multiple_model import bank_estimate, bank_state, kalman_bank
 from phri.intent.control.network_reference import network_reference_step, network_trust
 from phri.intent.control.passivity import passivity_args, passivity_state, passivity_step
@@ -57,7 +58,8 @@ Plant = namedtuple("Plant", ["mass", "viscous", "coulomb", "stiction", "stribeck
 #: the inner loop (Eq. 3-4) and the reference shaping: gains, adaptation, the network's acceleration feed-forward
 #: (0/1), its 3 ms command smoothing, the force low-pass (alpha, 1 = off), the network fallback support and the
 #: low-pass (alpha, 1 = off) on the acceleration the filter sees
-Loop = namedtuple("Loop", ["gain", "gamma", "adapt", "model_error", "accel_ff", "ref_tc", "f_alpha", "fallback", "a_alpha"])
+Loop = namedtuple("Loop", ["gain", "gamma", "adapt", "model_error", "accel_ff", "ref_tc", "f_alpha", "fallback", "a_alpha",
+                           "handle_mass", "handle_alpha"])
 #: the outer loops' parameter arrays: adaptive impedance (:func:`~phri.intent.control.admittance.admittance_args`),
 #: the filter bank (:func:`~phri.intent.control.multiple_model.kalman_bank`, its NIS averaging and switch ratio), the guard
 #: (:func:`~phri.intent.control.guard.guard_args`) and the passivity layer
@@ -76,7 +78,7 @@ LoopState = namedtuple("LoopState", ["st", "s", "P", "g", "mm", "theta", "f_hist
 RIGID, REALISTIC, EXTERNAL = 0, 1, 2
 # scalar state st: x, v, x_d, v_d, a_d, omega, v_adm, support, f_filt, u_act, v_prev, x_res, x_meas, v_meas,
 # a_filter, a (true), x_res
-_N_ST = 16
+_N_ST = 17
 N_OUT = 10
 
 
@@ -118,6 +120,10 @@ def simulate_kernel(k0, k1, mode, kind, dt, rigid, real, sensor, plant, loop, ct
         a_rob = (vq - vm) / dt if k > 0 else 0.0
         xm, vm = xq, vq
         a_f = a_rob if loop.a_alpha >= 1.0 else a_f + loop.a_alpha * (a_rob - a_f)
+        f_hand = f_filt
+        if loop.handle_mass > 0.0:                    # the hand's force: the handle's inertia beyond the sensor added
+            st[16] += loop.handle_alpha * (a_rob - st[16])          # back, at the low-passed acceleration
+            f_hand = f_filt + loop.handle_mass * st[16]
         if mode == 0:
             v_d, a_d, omega = admittance_step(v_d, omega, f_filt, dt, adm[0], adm[1], adm[2], adm[3], adm[4], adm[5])
             x_d = x_d + dt * v_d
@@ -133,7 +139,7 @@ def simulate_kernel(k0, k1, mode, kind, dt, rigid, real, sensor, plant, loop, ct
             x_d = x_d + dt * v_d
         else:
             grip = 1.0 if (scen.grip_switch <= 0.0 or k < release_k) else 0.0
-            x_d, v_d, a_d = bank_estimate(s, P, g, state.mm, f_filt, xq, vq, a_f, grip, dt, ctl.kf, ctl.guard,
+            x_d, v_d, a_d = bank_estimate(s, P, g, state.mm, f_hand, xq, vq, a_f, grip, dt, ctl.kf, ctl.guard,
                                           ctl.nis_alpha, ctl.switch_ratio)
             if mode == 3 and g[0] == 0.0:           # (s, P: the bank; the residual rides on the model in command)
                 z[0], z[1], z[2] = f_filt - g[3], vq, xq
@@ -146,14 +152,17 @@ def simulate_kernel(k0, k1, mode, kind, dt, rigid, real, sensor, plant, loop, ct
         active = 0.0
         if ctl.passivity[0] > 0.0:
             runs = state.tank[2]
-            x_d, v_d, a_d = passivity_step(state.tank, f_filt - g[3], vq, xq, x_d, v_d, a_d, dt, ctl.passivity)
+            x_d, v_d, a_d = passivity_step(state.tank, f_hand - g[3], vq, xq, x_d, v_d, a_d, dt, ctl.passivity)
             active = 1.0 if state.tank[2] > runs else 0.0
         if scen.v_max > 0.0:                          # the drive's velocity and acceleration limits
             v_d = min(max(v_d, -scen.v_max), scen.v_max)
         if scen.a_max > 0.0:
             a_d = min(max(a_d, -scen.a_max), scen.a_max)
         ff = a_d if (mode != 1 or loop.accel_ff > 0.0) else 0.0
-        u = inner_loop_force(xq, vq, x_d, v_d, ff, f_filt, theta, loop.gain, loop.gamma, plant.smoothing, loop.adapt,
+        f_cancel = f_filt
+        if mode >= 2 and s.shape[1] > 3 and g[0] == 0.0:   # the filter's coloured-noise estimate is not the hand's
+            f_cancel = f_filt - s[int(state.mm[-1]), 3]
+        u = inner_loop_force(xq, vq, x_d, v_d, ff, f_cancel, theta, loop.gain, loop.gamma, plant.smoothing, loop.adapt,
                              nominal, dt)
         if scen.u_max > 0.0:
             u = min(max(u, -scen.u_max), scen.u_max)
@@ -234,7 +243,8 @@ def loop_args(config: IntentConfig, dt: float) -> tuple[Plant, Loop, Controllers
     loop = Loop(float(s.loop_gain_ns_per_m), float(s.position_gain_per_s), float(s.adaptation_rate), float(s.model_error),
                 float(config.network.acceleration_feedforward), float(config.sensor.reference_time_constant_s),
                 _cutoff_alpha(config.sensor.force_cutoff_hz, dt), float(config.network.fallback_support),
-                _cutoff_alpha(config.kalman.acceleration_cutoff_hz, dt))
+                _cutoff_alpha(config.kalman.acceleration_cutoff_hz, dt), float(config.kalman.handle_mass_kg),
+                _cutoff_alpha(config.kalman.handle_cutoff_hz, dt))
     k = config.kalman
     ctl = Controllers(admittance_args(config.admittance, dt), kalman_bank(k, dt), guard_args(config.guard, dt),
                       passivity_args(config.passivity), float(1.0 - np.exp(-dt / k.model_nis_time_s)), float(k.model_switch_ratio))
@@ -317,6 +327,11 @@ def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
     else:
         kind, rigid, real, sensor, rejected = draw_episode(config, motion, rng, population or config.population)
     plant, loop, ctl = loop_args(config, dt)
+    found = commission(config.kalman, sensor, dt)     # the commissioning run, before the person takes the handle
+    loop = loop._replace(handle_mass=found.handle_mass_kg)
+    if found.coloured_rms_n > 0.0:
+        ctl = ctl._replace(kf=kalman_bank(config.kalman, dt, coloured_rms_n=found.coloured_rms_n,
+                                          coloured_time_s=found.coloured_time_s))
     scen = scenario_args(config.scenario, n, dt)
     net = Network(*network_args(network))
     state = initial_state(n, float(motion.x_m[0]), scen, ctl, config, real)

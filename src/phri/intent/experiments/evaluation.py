@@ -28,7 +28,14 @@ from collections.abc import Callable
 import numpy as np
 
 from phri.errors import PhriInputError
-from phri.intent.control.recommended import FIRST_RECOMMENDED, RECOMMENDED, first_recommended_config, recommended_config
+from phri.intent.control.recommended import (
+    FIRST_RECOMMENDED,
+    RECOMMENDED,
+    SECOND_RECOMMENDED,
+    first_recommended_config,
+    recommended_config,
+    second_recommended_config,
+)
 from phri.intent.experiments.closed_loop import (
     ADMITTANCE,
     KALMAN,
@@ -191,6 +198,7 @@ def build_methods(config: IntentConfig, n_tuning_seeds: int = 2, progress: Progr
                Method("Kalman filter", KALMAN, config),
                Method("Kalman filter + RBF residual", RESIDUAL, config, residual),
                Method(FIRST_RECOMMENDED, KALMAN, first_recommended_config(config)),
+               Method(SECOND_RECOMMENDED, KALMAN, second_recommended_config(config)),
                Method(RECOMMENDED, KALMAN, recommended_config(config))]
     info = {"tuning_seeds": tune, "retuned_admittance": retune_info, "variable_admittance": variable_info,
             "omega_leak_s": OMEGA_LEAK_S,
@@ -321,7 +329,7 @@ def evaluate_arm(config: IntentConfig, seeds, n_episodes: int, progress: Progres
     methods = (("adaptive impedance (paper's Eq. 7, per cm)", config, False), (BASELINE, leaky, False),
                *(((TUNED, tuned, False),) if tuned is not None else ()),
                ("Kalman filter", config, True), (FIRST_RECOMMENDED, first_recommended_config(config), True),
-               (RECOMMENDED, recommended_config(config), True))
+               (SECOND_RECOMMENDED, second_recommended_config(config), True), (RECOMMENDED, recommended_config(config), True))
     rows: dict = {name: [] for name, _, _ in methods}
     progress(f"{ARM_FAMILY}: {len(methods)} methods x {len(seeds)} seeds x {n_episodes} episodes")
     for seed in seeds:

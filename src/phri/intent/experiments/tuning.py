@@ -5,7 +5,7 @@ estimator (:data:`VARIANTS`) on the tuning seeds ``TUNING_SEED_BASE + 100 + i`` 
 evaluation's own tuning seeds ``TUNING_SEED_BASE + i``, so that the evaluation's tuned peers are not reused),
 in the families that showed the misses, on the realistic population, and prints per family the mean |f|, the
 worst episode's mean |f|, the guard's fallback fraction (mean, worst episode), the passivity layer's active
-fraction, the peak force and the episodes above the fragile item's 10 N. Each alternative in ``docs/intent.md``
+fraction, the peak force, the episodes above the fragile item's 10 N and the worst episode's lag. Each alternative in ``docs/intent.md``
 was measured once with this command; the choice was made on these figures alone.
 
 Examples
@@ -23,9 +23,10 @@ import json
 import numpy as np
 
 from phri.intent.config import IntentConfig
-from phri.intent.control.recommended import first_recommended_config, variant_config
+from phri.intent.control.recommended import VARIANT_NAMES, first_recommended_config, variant_config
 from phri.intent.experiments.closed_loop import KALMAN, run_episode
 from phri.intent.experiments.evaluation import FAMILIES, TUNING_SEED_BASE, family_motions
+from phri.intent.experiments.matching import estimate_delay_s
 
 __all__ = ["SCREEN_SEED_BASE", "VARIANTS", "screen"]
 
@@ -33,7 +34,7 @@ __all__ = ["SCREEN_SEED_BASE", "VARIANTS", "screen"]
 SCREEN_SEED_BASE = TUNING_SEED_BASE + 100
 #: the variants measured (see :func:`phri.intent.control.recommended.variant_config`; "recommended" is the first
 #: pass's recommended method, "today" today's filter)
-VARIANTS = ("recommended", "recover", "recover-calm", "mass-step", "mass-step-short", "today")
+VARIANTS = (*VARIANT_NAMES, "today")
 
 
 def screen(variant: str, seeds, families=("fast operation", "back-and-forth"), n_episodes: int = 2,
@@ -52,7 +53,8 @@ def screen(variant: str, seeds, families=("fast operation", "back-and-forth"), n
                 f = np.abs(ep.f_n)
                 rows.append({"seed": seed, "episode": i, "mean_f": float(np.mean(f)), "peak_f": float(np.max(f)),
                              "fallback": float(np.mean(ep.guard_mode == 2)),
-                             "passivity": float(np.mean(ep.passivity_active))})
+                             "passivity": float(np.mean(ep.passivity_active)),
+                             "lag_ms": 1e3 * estimate_delay_s(ep.v_intended_m_per_s, ep.v_m_per_s, ep.rate_hz, 0.5)})
         worst = max(rows, key=lambda r: r["mean_f"])
         out[fam] = {"mean_abs_force_n": float(np.mean([r["mean_f"] for r in rows])),
                     "worst_episode": worst,
@@ -61,6 +63,7 @@ def screen(variant: str, seeds, families=("fast operation", "back-and-forth"), n
                     "passivity_mean": float(np.mean([r["passivity"] for r in rows])),
                     "peak_force_n": max(r["peak_f"] for r in rows),
                     "over_10_n": sum(r["peak_f"] > 10.0 for r in rows), "n_episodes": len(rows),
+                    "lag_ms_worst_episode": max((r["lag_ms"] for r in rows), key=abs),
                     "episodes_falling_back": [(r["seed"], r["episode"]) for r in rows if r["fallback"] > 0.0]}
     return out
 

@@ -29,7 +29,7 @@ import numpy as np
 
 from phri.config import bounds
 
-__all__ = ["SensorDraw", "SensorTrace", "force_noise", "draw_sensor", "ideal_sensor"]
+__all__ = ["SensorDraw", "SensorTrace", "force_noise", "draw_sensor", "ideal_sensor", "unheld_excitation"]
 
 #: what the compiled loop needs of the sensor for one episode: the additive force error (n,), the encoder's
 #: quantum (m; 0 = exact position and velocity) and the handle's mass beyond the sensor (kg)
@@ -78,3 +78,24 @@ def draw_sensor(draw: SensorDraw, n: int, dt_s: float, rng: np.random.Generator)
 def ideal_sensor(noise_n: np.ndarray) -> SensorTrace:
     """The nominal loop's sensor: the given white noise, exact encoder, no handle mass beyond the sensor."""
     return SensorTrace(np.ascontiguousarray(noise_n, dtype=float), 0.0, 0.0)
+
+
+def unheld_excitation(sensor: SensorTrace, dt_s: float, *, rest_s: float = 2.0, amplitude_m: float = 0.05,
+                      frequency_hz: float = 2.0, duration_s: float = 3.0) -> tuple[np.ndarray, np.ndarray]:
+    """What the robot measures in a commissioning run with nobody holding the handle: ``rest_s`` at rest, then
+    ``duration_s`` of ``amplitude_m (1 - cos(2 pi frequency_hz t))``; ``(f_meas (n,), encoder position (n,))``.
+    The run of :func:`phri.intent.control.handle.identify_handle_mass` and
+    :func:`phri.intent.control.sensor_noise.coloured_noise_at_rest`.
+
+    The force is the handle's inertia plus a stretch of this sensor's own error (its first ``rest_s + duration_s``:
+    the same white and coloured noise and drift the episode sees); the position is quantised to the encoder's quantum.
+    """
+    n_rest, n = int(round(rest_s / dt_s)), int(round((rest_s + duration_s) / dt_s))
+    t = np.maximum(np.arange(n) - n_rest, 0) * dt_s
+    w = 2.0 * np.pi * frequency_hz
+    x = amplitude_m * (1.0 - np.cos(w * t))           # from rest with no step in the velocity
+    a = amplitude_m * w * w * np.cos(w * t) * (np.arange(n) >= n_rest)
+    error = np.resize(sensor.noise_n, n)
+    q = sensor.quantum_m
+    xq = np.floor(x / q + 0.5) * q if q > 0.0 else x
+    return -sensor.handle_mass_kg * a + error, xq

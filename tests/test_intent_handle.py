@@ -1,0 +1,99 @@
+"""The handle beyond the force sensor: its mass identified unheld, and its inertia taken off the hand."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+import pytest
+
+from phri.errors import PhriInputError
+from phri.intent.config import IntentConfig
+from phri.intent.control.handle import _low_pass, identify_handle_mass
+from phri.intent.control.recommended import recommended_config, second_recommended_config
+from phri.intent.experiments.closed_loop import KALMAN, draw_episode, run_episode
+from phri.intent.experiments.matching import estimate_delay_s
+from phri.intent.experiments.motions import reaching
+from phri.intent.plant.sensor import SensorDraw, draw_sensor, unheld_excitation
+
+
+def test_the_handle_mass_is_identified_from_what_the_robot_measures():
+    rng = np.random.default_rng(3)
+    for _ in range(10):                 # realistic sensors: white + coloured noise, drift, a 0.1-1 um encoder
+        sensor = draw_sensor(SensorDraw(), 5000, 1e-3, rng)
+        f, x = unheld_excitation(sensor, 1e-3)
+        assert identify_handle_mass(f, x, 1e-3) == pytest.approx(sensor.handle_mass_kg, abs=0.02)
+    nothing = draw_sensor(dc.replace(SensorDraw(), handle_mass_kg=(0.0, 0.0)), 5000, 1e-3, rng)
+    assert identify_handle_mass(*unheld_excitation(nothing, 1e-3), 1e-3) < 0.02      # no handle: (about) nothing
+
+
+@pytest.mark.parametrize("f, x", [(np.zeros(5), np.zeros(5)), (np.zeros(20), np.zeros(21)), (np.full(20, np.nan), np.zeros(20))])
+def test_bad_identification_input_is_one_error_naming_the_signals(f, x):
+    with pytest.raises(PhriInputError, match="f_n/x_m"):
+        identify_handle_mass(f, x, 1e-3)
+
+
+def _episodes(cfg, n=4):
+    cfg = dc.replace(cfg, population="realistic")
+    out = []
+    for i in range(n):              # screening-style seeds, not the scored 0..7
+        motion = reaching(8.0, np.random.default_rng([10200, i]), amplitude_m=0.25)
+        handle = draw_episode(cfg, motion, np.random.default_rng([10200, 1, i]), "realistic")[3].handle_mass_kg
+        out.append((run_episode(cfg, motion, np.random.default_rng([10200, 1, i]), mode=KALMAN), handle))
+    return out
+
+
+def test_the_hand_no_longer_carries_the_handle_and_follows_with_less_lag():
+    base = IntentConfig()
+    before, after = _episodes(second_recommended_config(base)), _episodes(recommended_config(base))
+    lp = lambda s: _low_pass(s, 1.0 - np.exp(-2 * np.pi * 2.0 * 1e-3))      # the reaches' band, below 2 Hz
+    ratios = []
+    for (b, m_h), (a, _) in zip(before, after):
+        # the hand's force regressed on the handle's acceleration: about the handle's mass when the measured
+        # force is zeroed (the hand accelerates the handle), less once the filter reads the hand's force
+        carried_b = np.polyfit(lp(np.gradient(b.v_m_per_s, 1e-3)), lp(b.f_n), 1)[0]
+        carried_a = np.polyfit(lp(np.gradient(a.v_m_per_s, 1e-3)), lp(a.f_n), 1)[0]
+        assert carried_b == pytest.approx(m_h, rel=0.25)
+        ratios.append(carried_a / carried_b)
+    assert max(ratios) < 0.9 and np.mean(ratios) < 0.75
+    lag = lambda eps: np.mean([estimate_delay_s(e.v_intended_m_per_s, e.v_m_per_s, 1000.0, 0.5) for e, _ in eps])
+    assert lag(after) < lag(before) - 1e-3
+    force = lambda eps: np.mean([np.mean(np.abs(e.f_n)) for e, _ in eps])
+    assert force(after) < force(before)
+
+
+
+def test_the_coloured_noise_state_is_the_three_state_filter_when_it_has_no_noise_to_carry():
+    from phri.intent.config import KalmanConfig
+    from phri.intent.control.kalman import filter_step, initial_covariance, kalman_args
+
+    rng = np.random.default_rng(4)
+    k3 = kalman_args(KalmanConfig())
+    k4 = kalman_args(KalmanConfig(), coloured_rms_n=1e-12, coloured_time_s=0.02)    # a noise state with no noise
+    s3, P3 = np.zeros(3), initial_covariance(3)
+    s4, P4 = np.zeros(4), initial_covariance(4, 0.0)
+    for _ in range(500):
+        f, x, v, a = rng.normal(0, 2), rng.normal(0, 0.01), rng.normal(0, 0.1), rng.normal(0, 1)
+        nis3 = filter_step(s3, P3, f, x, v, a, 1e-3, k3[0], k3)
+        nis4 = filter_step(s4, P4, f, x, v, a, 1e-3, k4[0], k4)
+        assert nis4 == pytest.approx(nis3, rel=1e-6)
+    np.testing.assert_allclose(s4[:3], s3, rtol=1e-6, atol=1e-12)
+    assert abs(s4[3]) < 1e-9
+
+
+def test_the_running_tare_keeps_a_drifting_sensor_bias_from_moving_the_robot():
+    from phri.intent.config import GuardConfig, KalmanConfig
+    from phri.intent.control.guard import guard_args, guarded_estimate
+    from phri.intent.control.kalman import initial_covariance, kalman_args
+
+    kf = kalman_args(KalmanConfig())
+    drift = np.linspace(0.0, 1.0, 10000)            # 0 -> 1 N over 10 s on a still handle, nobody pushing
+    end = {}
+    for tare_s in (0.0, 1.0):
+        ga = guard_args(GuardConfig(dwell_s=0.0, running_tare_s=tare_s))
+        s, P, g = np.zeros(3), initial_covariance(), np.zeros(9)
+        for f in drift:
+            x_d, _, _ = guarded_estimate(s, P, g, f, 0.0, 0.0, 0.0, 1.0, 1e-3, kf, ga)
+        end[tare_s] = x_d
+    assert end[0.0] == pytest.approx(1.0 / 800.0, rel=0.1)     # the bias read as a push: G = 800 N/m, 1.25 mm
+    assert abs(end[1.0]) < 0.15 * end[0.0]                    # the tare follows it: about slope x 1 s / G
