@@ -26,6 +26,7 @@ import numba  # noqa: E402
 
 from phri.intent.config import IntentConfig  # noqa: E402
 from phri.intent.control.guard import guard_args  # noqa: E402
+from phri.intent.control.commissioning import commission  # noqa: E402
 from phri.intent.control.kalman import IntentionKalmanFilter, kalman_args, kalman_step  # noqa: E402
 from phri.intent.control.multiple_model import bank_estimate, bank_state, kalman_bank  # noqa: E402
 from phri.intent.control.passivity import passivity_args, passivity_state, passivity_step  # noqa: E402
@@ -94,11 +95,14 @@ def main() -> None:
     S, PP, g, mm = bank_state(bank, 0.0)
     tank = passivity_state(pa)
     nis_alpha = float(1.0 - np.exp(-1e-3 / rcfg.kalman.model_nis_time_s))
-    step = lambda: recommended_step(S, PP, g, mm, tank, 0.3, 0.0, 0.01, 0.0, 1e-3, bank, ga, pa, nis_alpha, 0.5)  # noqa: E731
+    lp = np.zeros(1)
+    h_alpha = float(1.0 - np.exp(-2 * np.pi * rcfg.kalman.handle_cutoff_hz * 1e-3))
+    step = lambda: recommended_step(S, PP, g, mm, tank, lp, 0.3, 0.0, 0.01, 0.0, 1e-3, bank, ga, pa, nis_alpha, 0.5,  # noqa: E731
+                                    0.4, h_alpha)
     step()
     t_rec = per_call_us(step, 20000)
-    print("recommended estimator step (guarded filter + passivity layer), one compiled call")
-    print(f"  filter + guard + passivity             : {t_rec:8.2f} us/step   (target <= 5 us)   "
+    print("recommended estimator step (handle inertia added back, guarded filter, passivity layer), one compiled call")
+    print(f"  handle + filter + guard + passivity    : {t_rec:8.2f} us/step   (target <= 5 us)   "
           f"ratio {t_rec / t_kernel:5.2f}x the RBF network's compiled step")
 
     # the interpreter peer: the same kernel body run by Python, on 2 s
@@ -134,6 +138,7 @@ def kernel_call(cfg: IntentConfig, motion, mode: int, network):
     dt = 1e-3
     kind, rigid, real, sensor, _ = draw_episode(cfg, motion, np.random.default_rng(0), cfg.population)
     plant, loop, ctl = loop_args(cfg, dt)
+    loop = loop._replace(handle_mass=commission(cfg.kalman, sensor, dt).handle_mass_kg)    # as run_episode
     scen = scenario_args(cfg.scenario, motion.n_steps, dt)
     net = Network(*network_args(network))
     f_ext = np.zeros(motion.n_steps)
@@ -145,9 +150,11 @@ def kernel_call(cfg: IntentConfig, motion, mode: int, network):
 
 
 @numba.njit(cache=True)
-def recommended_step(S, PP, g, mm, tank, f, x, v, a, dt, bank, ga, pa, nis_alpha, ratio):
-    x_d, v_d, a_d = bank_estimate(S, PP, g, mm, f, x, v, a, 1.0, dt, bank, ga, nis_alpha, ratio)
-    return passivity_step(tank, f, v, x, x_d, v_d, a_d, dt, pa)
+def recommended_step(S, PP, g, mm, tank, lp, f, x, v, a, dt, bank, ga, pa, nis_alpha, ratio, handle_mass, handle_alpha):
+    lp[0] += handle_alpha * (a - lp[0])               # as the 1 kHz loop: the hand's force, the handle added back
+    f_hand = f + handle_mass * lp[0]
+    x_d, v_d, a_d = bank_estimate(S, PP, g, mm, f_hand, x, v, a, 1.0, dt, bank, ga, nis_alpha, ratio)
+    return passivity_step(tank, f_hand, v, x, x_d, v_d, a_d, dt, pa)
 
 
 if __name__ == "__main__":

@@ -24,10 +24,9 @@ hand's force minus the force that accelerates the 0.2-0.6 kg handle beyond it; a
 force leaves the hand carrying the handle, and a compliant limb gives way under it. So the handle's mass is
 identified once, unheld (:mod:`~phri.intent.control.handle`), and the filter reads the hand's force (the measured
 force plus that mass times the robot's acceleration, low-passed at 1 Hz so that it stays off the contact
-resonance). And the sensor's drifting bias (0-1 N over an episode) was the largest part of the force left: a
-person guiding a transparent robot pushes nothing on average, so while engaged the guard's offset follows the
-force with a 1 s time constant (a running tare). A fourth filter state for the coloured noise, its model estimated
-at rest (``handle-noise``), was measured and changed nothing (``docs/intent.md``).
+resonance). Measured and not taken (``docs/intent.md``): a fourth filter state for the coloured noise, its model
+estimated at rest (``handle-noise``: no change), and a running tare of the drifting bias (``handle-tare``: 4-12 %
+less force on the realistic people, but a release without the grip switch runs 3x further on the nominal ones).
 :func:`second_recommended_config` is the second pass's method, kept as a row.
 
 The passivity layer (:mod:`~phri.intent.control.passivity`) bounds the energy the loop can give the person,
@@ -40,7 +39,7 @@ Examples
 >>> cfg.kalman.limb.mass_kg, cfg.passivity.enabled, cfg.guard.divergence_mass_factor, cfg.kalman.identify_handle
 (1.0, True, 0.5, True)
 >>> cfg.guard.running_tare_s, cfg.kalman.handle_cutoff_hz
-(1.0, 1.0)
+(0.0, 1.0)
 """
 
 from __future__ import annotations
@@ -53,7 +52,7 @@ __all__ = ["FIRST_RECOMMENDED", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "SECO
            "recommended_config", "second_recommended_config", "variant_config"]
 
 #: its row name in every table
-RECOMMENDED = "intention filter, recommended (1 kg limb, handle identified, running tare, mass step on divergence, guard, passivity layer)"
+RECOMMENDED = "intention filter, recommended (1 kg limb, handle identified, mass step on divergence, guard, passivity layer)"
 #: the second pass's recommended method (the handle's inertia left to the hand), kept as a row
 SECOND_RECOMMENDED = "intention filter, second pass (1 kg limb, mass step on divergence, guard, passivity layer)"
 #: the first pass's recommended method, kept as a row
@@ -75,9 +74,8 @@ def second_recommended_config(config: IntentConfig) -> IntentConfig:
 
 
 def recommended_config(config: IntentConfig) -> IntentConfig:
-    """:func:`second_recommended_config` with the handle identified and its inertia taken off the hand, and the
-    running tare (variant ``handle-tare``)."""
-    return variant_config(first_recommended_config(config), "handle-tare")
+    """:func:`second_recommended_config` with the handle identified and its inertia taken off the hand (variant ``handle``)."""
+    return variant_config(first_recommended_config(config), "handle")
 
 
 def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
@@ -90,11 +88,10 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     ``mass-step-short``: as ``mass-step`` with 0.3 s in the safe mode and a restart below 3/4 of the trigger
     (the second pass's method). ``handle``: as ``mass-step-short``, and the handle's mass beyond the force sensor
     is identified before each episode (:mod:`~phri.intent.control.handle`) and its inertia, at the robot's
-    acceleration low-passed at 1 Hz, added to the measured force. ``handle-noise``: as
+    acceleration low-passed at 1 Hz, added to the measured force (the recommended method). ``handle-noise``: as
     ``handle``, and the filter carries the sensor's coloured noise as a fourth state, its model estimated at rest
     in the same commissioning run (:mod:`~phri.intent.control.sensor_noise`). ``handle-tare``: as ``handle``, and
-    while engaged the guard's offset follows the force with a 1 s time constant (``GuardConfig.running_tare_s``;
-    the recommended method).
+    while engaged the guard's offset follows the force with a 1 s time constant (``GuardConfig.running_tare_s``).
     """
     g = config.guard
     if variant == "recommended":
