@@ -105,3 +105,21 @@ def test_a_divergence_restarts_the_filter_with_half_the_mass_and_it_holds():
     assert np.any(rec.guard_mode == SAFE) and np.all(rec.guard_mode[-2000:] == 0)          # recovered, engaged
     assert np.mean(np.abs(rec.f_n[-2000:])) < 0.2 * np.mean(np.abs(first.f_n[-2000:]))
     assert np.mean(rec.guard_mode == SAFE) < 0.6 * np.mean(first.guard_mode == SAFE)       # 42 % against 82 % of 6 s
+
+
+def test_a_heavy_rigid_person_steps_the_filter_mass_up_not_down():
+    """5-8 kg rigidly on the handle: the 1 kg filter's loop alternates from tick to tick; the guard reads that
+    as a mass term too small, doubles it and holds the person, where halving it (the second pass) cannot."""
+    from phri.intent.control.recommended import recommended_config, second_recommended_config
+    from phri.intent.experiments.safety import FAR_PERSON
+
+    base = IntentConfig()
+    far = dc.replace(base, human=dc.replace(base.human, **FAR_PERSON), population="nominal",
+                     collection=dc.replace(base.collection, test_s=8.0))
+    out = {}
+    for name, cfg in (("second pass", second_recommended_config(far)), ("recommended", recommended_config(far))):
+        eps = [run_episode(cfg, m, np.random.default_rng([seed, 44]), mode=KALMAN)
+               for seed in range(2) for m in family_motions("random smooth", far, np.random.default_rng([seed, 43]), 1)]
+        out[name] = (np.mean([np.mean(np.abs(e.f_n)) for e in eps]), np.mean([np.mean(e.guard_mode == 2) for e in eps]))
+    assert out["second pass"][1] > 0.8                       # halving the mass: the safe mode latches
+    assert out["recommended"][1] < 0.1 and out["recommended"][0] < 0.2 * out["second pass"][0]

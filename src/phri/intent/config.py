@@ -179,6 +179,7 @@ class GuardConfig:
     divergence_mass_factor: float = field(default=1.0, metadata=bounds(0.0, 1.0, "after each divergence the filter restarts with its limb mass times this (a divergence of the filter's tracking loop says the mass term feeds a contact resonance back); 1 = unchanged"))
     restart_calm_n: float = field(default=0.0, metadata=bounds(0.0, 1e5, "the filter restarts from the safe mode only once the 20 Hz force is within this of the offset (a restart into a loaded hand re-triggers at once); 0 = no condition"))
     latch_divergences: int = field(default=2, metadata=bounds(0, 10**6, "this many divergences latch the safe mode for the rest of the run; 0 = never (the filter restarts after every safe_s)"))
+    divergence_step_up: float = field(default=1.0, metadata=bounds(1.0, 100.0, "a divergence whose force alternates from tick to tick (the filter's mass term below the mass rigidly on the handle: a heavy rigid limb) multiplies the mass by this instead of divergence_mass_factor; 1 = never up"))
     running_tare_s: float = field(default=0.0, metadata=bounds(0.0, 1e5, "while engaged, the offset follows the force with this time constant (a person guiding a transparent robot pushes nothing on average, a drifting sensor bias does); 0 = off"))
 
 

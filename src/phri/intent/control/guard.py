@@ -24,8 +24,11 @@
   rigidly with the handle, and a divergence of the tracking loop is the sign that it exceeds that mass (a stiff
   grip on a light handle: the term feeds the contact resonance back).
 
-Guard memory ``g`` (9,) or (10,): mode, still-tick count, 20 Hz force, tared offset, the force where the still run (or the hold) began, mean NIS,
-safe-mode ticks, hold/safe velocity, number of divergences (and, with a tenth entry, the last NIS).
+Guard memory ``g`` (9,), (10,) or (:data:`N_MEMORY`,): mode, still-tick count, 20 Hz force, tared offset, the force where the still run (or the hold) began, mean NIS,
+safe-mode ticks, hold/safe velocity, number of divergences (with a tenth entry, the last NIS; with all fifteen,
+the log of the mass factor so far, the last two forces and the 20 Hz means of the squared one- and two-tick
+force differences: a divergence whose force alternates from tick to tick steps the mass up by
+``divergence_step_up``, any other one down by ``divergence_mass_factor``).
 
 Examples
 --------
@@ -48,9 +51,11 @@ from phri.intent.control.admittance import admittance_step
 from phri.intent.config import GuardConfig
 from phri.intent.control.kalman import filter_step
 
-__all__ = ["ENGAGED", "HOLD", "SAFE", "GuardConfig", "guard_args", "guarded_estimate"]
+__all__ = ["ENGAGED", "HOLD", "N_MEMORY", "SAFE", "GuardConfig", "guard_args", "guarded_estimate"]
 
 ENGAGED, HOLD, SAFE = 0, 1, 2
+#: the full guard memory: with it the mass steps by the divergence's kind (``divergence_step_up``)
+N_MEMORY = 15
 
 
 def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
@@ -61,7 +66,7 @@ def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
                      c.safe_mass_kg, c.safe_damping_ns_per_m, round(c.safe_s / dt_s),
                      1.0 - np.exp(-2 * np.pi * 20.0 * dt_s), c.hold_jerk_m_per_s3,
                      c.divergence_force_n, float(c.latch_divergences), c.divergence_mass_factor, c.restart_calm_n,
-                     dt_s / c.running_tare_s if c.running_tare_s > 0 else 0.0])
+                     dt_s / c.running_tare_s if c.running_tare_s > 0 else 0.0, c.divergence_step_up])
 
 
 @numba.njit(cache=True, inline="always")
@@ -85,11 +90,18 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
     :func:`guard_args`.
     """
     g[2] += ga[10] * (f - g[2])
+    if g.shape[0] >= N_MEMORY:                      # how fast the force moves: one- and two-tick differences
+        g[13] += ga[10] * ((f - g[11]) ** 2 - g[13])
+        g[14] += ga[10] * ((f - g[12]) ** 2 - g[14])
+        g[12], g[11] = g[11], f
     mode = g[0]
     if mode == ENGAGED:
         if ga[16] > 0.0:                            # the running tare: a steady force is the sensor's drift
             g[3] += ga[16] * (f - g[3])
-        mass = kf[0] if ga[14] >= 1.0 else kf[0] * ga[14] ** g[8]     # the mass after g[8] divergences
+        if g.shape[0] >= N_MEMORY:                  # the mass after the divergences so far (g[10]: its log factor)
+            mass = kf[0] * np.exp(g[10])
+        else:
+            mass = kf[0] if ga[14] >= 1.0 else kf[0] * ga[14] ** g[8]
         nis = filter_step(s, P, f - g[3], x, v, a, dt, mass, kf)
         g[5] += ga[5] * (nis - g[5])
         if g.shape[0] > 9:
@@ -108,6 +120,14 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
             g[0], g[6], g[7] = SAFE, 0.0, v
             g[5] = 0.0
             g[8] += 1.0
+            if g.shape[0] >= N_MEMORY:
+                # a force alternating tick to tick (two-tick differences far below one-tick ones) says the mass
+                # term is too small for what moves rigidly with the handle; a slower oscillation, too large
+                alternating = g[14] < 0.5 * g[13]          # above about 380 Hz at 1 kHz (white noise: 1)
+                if alternating and ga[17] > 1.0:
+                    g[10] += np.log(ga[17])
+                elif ga[14] < 1.0:
+                    g[10] += np.log(max(ga[14], 1e-12))
         else:
             return s[0], s[1], s[2]
     if g[0] == SAFE and grip <= 0.0:                # the switch says the hand is gone, in the safe mode too:

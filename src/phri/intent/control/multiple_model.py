@@ -11,7 +11,7 @@ averaged over ``nis_time_s``, is lowest by a margin (``switch_ratio``) drives th
 single filter, bit for bit. This is the "multiple models" family of adaptive estimation (Magill 1965; the
 interacting-multiple-model filters of Blom & Bar-Shalom 1988 mix rather than switch).
 
-The guard memory here has 10 entries (the tenth: the commanding model's last NIS). Memory ``mm`` (n_models + 1,): the averaged NIS per model, then the index of the model in command.
+The guard memory here has the full N_MEMORY entries (the tenth: the commanding model's last NIS). Memory ``mm`` (n_models + 1,): the averaged NIS per model, then the index of the model in command.
 
 Examples
 --------
@@ -37,7 +37,7 @@ import numba
 import numpy as np
 
 from phri.intent.config import KalmanConfig
-from phri.intent.control.guard import guarded_estimate
+from phri.intent.control.guard import N_MEMORY, guarded_estimate
 from phri.intent.control.kalman import filter_step, initial_covariance, kalman_args
 
 __all__ = ["kalman_bank", "bank_state", "bank_estimate"]
@@ -65,7 +65,7 @@ def bank_state(bank: np.ndarray, x0: float) -> tuple[np.ndarray, np.ndarray, np.
     PP = np.repeat(initial_covariance(n, qb / (1.0 - phi * phi) if 0.0 < phi < 1.0 else qb)[None], m, axis=0)
     mm = np.zeros(m + 1)
     mm[-1] = 0 if m == 1 else int(np.argmin(np.abs(bank[:, 0] - np.median(bank[:, 0]))))
-    return S, PP, np.zeros(10), mm
+    return S, PP, np.zeros(N_MEMORY), mm
 
 
 @numba.njit(cache=True)

@@ -27,6 +27,9 @@ force plus that mass times the robot's acceleration, low-passed at 1 Hz so that 
 resonance). Measured and not taken (``docs/intent.md``): a fourth filter state for the coloured noise, its model
 estimated at rest (``handle-noise``: no change), and a running tare of the drifting bias (``handle-tare``: 4-12 %
 less force on the realistic people, but a release without the grip switch runs 3x further on the nominal ones).
+A heavy rigid person (5-8 kg on the handle) makes the 1 kg filter's loop alternate from tick to tick, the
+opposite sign of error to the stiff grip's 30-60 Hz oscillation: such a divergence doubles the mass instead
+(``GuardConfig.divergence_step_up = 2``); on the screened and scored populations it never fires.
 :func:`second_recommended_config` is the second pass's method, kept as a row.
 
 The passivity layer (:mod:`~phri.intent.control.passivity`) bounds the energy the loop can give the person,
@@ -38,8 +41,8 @@ Examples
 >>> cfg = recommended_config(IntentConfig())
 >>> cfg.kalman.limb.mass_kg, cfg.passivity.enabled, cfg.guard.divergence_mass_factor, cfg.kalman.identify_handle
 (1.0, True, 0.5, True)
->>> cfg.guard.running_tare_s, cfg.kalman.handle_cutoff_hz
-(0.0, 1.0)
+>>> cfg.guard.running_tare_s, cfg.kalman.handle_cutoff_hz, cfg.guard.divergence_step_up
+(0.0, 1.0, 2.0)
 """
 
 from __future__ import annotations
@@ -52,7 +55,7 @@ __all__ = ["FIRST_RECOMMENDED", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "SECO
            "recommended_config", "second_recommended_config", "variant_config"]
 
 #: its row name in every table
-RECOMMENDED = "intention filter, recommended (1 kg limb, handle identified, mass step on divergence, guard, passivity layer)"
+RECOMMENDED = "intention filter, recommended (1 kg limb, handle identified, mass step up or down on divergence, guard, passivity layer)"
 #: the second pass's recommended method (the handle's inertia left to the hand), kept as a row
 SECOND_RECOMMENDED = "intention filter, second pass (1 kg limb, mass step on divergence, guard, passivity layer)"
 #: the first pass's recommended method, kept as a row
@@ -74,8 +77,9 @@ def second_recommended_config(config: IntentConfig) -> IntentConfig:
 
 
 def recommended_config(config: IntentConfig) -> IntentConfig:
-    """:func:`second_recommended_config` with the handle identified and its inertia taken off the hand (variant ``handle``)."""
-    return variant_config(first_recommended_config(config), "handle")
+    """:func:`second_recommended_config` with the handle identified and its inertia taken off the hand, and the mass
+    stepped up after a divergence that alternates from tick to tick (variant ``handle-up``)."""
+    return variant_config(first_recommended_config(config), "handle-up")
 
 
 def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
@@ -88,10 +92,12 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     ``mass-step-short``: as ``mass-step`` with 0.3 s in the safe mode and a restart below 3/4 of the trigger
     (the second pass's method). ``handle``: as ``mass-step-short``, and the handle's mass beyond the force sensor
     is identified before each episode (:mod:`~phri.intent.control.handle`) and its inertia, at the robot's
-    acceleration low-passed at 1 Hz, added to the measured force (the recommended method). ``handle-noise``: as
+    acceleration low-passed at 1 Hz, added to the measured force. ``handle-noise``: as
     ``handle``, and the filter carries the sensor's coloured noise as a fourth state, its model estimated at rest
     in the same commissioning run (:mod:`~phri.intent.control.sensor_noise`). ``handle-tare``: as ``handle``, and
     while engaged the guard's offset follows the force with a 1 s time constant (``GuardConfig.running_tare_s``).
+    ``handle-up``: as ``handle``, and a divergence whose force alternates from tick to tick doubles the mass
+    instead of halving it (``GuardConfig.divergence_step_up``: a heavy rigid limb; the recommended method).
     """
     g = config.guard
     if variant == "recommended":
@@ -103,7 +109,7 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     if variant == "mass-step":
         return dc.replace(config, guard=dc.replace(g, divergence_mass_factor=0.5, latch_divergences=3,
                                                    restart_calm_n=0.5 * g.divergence_force_n))
-    if variant in ("mass-step-short", "handle", "handle-noise", "handle-tare"):
+    if variant in ("mass-step-short", "handle", "handle-noise", "handle-tare", "handle-up"):
         config = dc.replace(config, guard=dc.replace(g, divergence_mass_factor=0.5, latch_divergences=3, safe_s=0.3,
                                                      restart_calm_n=0.75 * g.divergence_force_n))
         if variant != "mass-step-short":
@@ -111,9 +117,12 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
                                                           noise_state=variant == "handle-noise"))
         if variant == "handle-tare":
             config = dc.replace(config, guard=dc.replace(config.guard, running_tare_s=1.0))
+        if variant == "handle-up":
+            config = dc.replace(config, guard=dc.replace(config.guard, divergence_step_up=2.0))
         return config
     raise ValueError(f"variant: got {variant!r}, expected one of {', '.join(VARIANT_NAMES)}")
 
 
 #: the variants :func:`variant_config` knows
-VARIANT_NAMES = ("recommended", "recover", "recover-calm", "mass-step", "mass-step-short", "handle", "handle-noise", "handle-tare")
+VARIANT_NAMES = ("recommended", "recover", "recover-calm", "mass-step", "mass-step-short", "handle", "handle-noise", "handle-tare",
+                 "handle-up")

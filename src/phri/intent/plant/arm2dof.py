@@ -38,6 +38,7 @@ from phri.human import limb_force_jit
 from phri.intent.control.admittance import admittance_step
 from phri.intent.control.network_reference import network_reference_step, network_trust
 from phri.intent.config import ArmConfig
+from phri.intent.control.guard import N_MEMORY
 from phri.intent.control.multiple_model import bank_estimate
 from phri.intent.control.passivity import passivity_step
 from phri.intent.plant.person import realistic_force
@@ -189,7 +190,7 @@ def arm_kernel(mode, kind, dt, q_init, people, reals, noise, handle_mass, arm, c
     nm = ctl.kf.shape[0]
     S = np.zeros((2, nm, 3))
     PP = np.zeros((2, nm, 3, 3))
-    G = np.zeros((2, 10))
+    G = np.zeros((2, N_MEMORY))
     MM = np.zeros((2, nm + 1))
     if nm > 1:
         MM[:, nm] = np.argmin(np.abs(ctl.kf[:, 0] - np.median(ctl.kf[:, 0])))
