@@ -97,3 +97,18 @@ def test_the_running_tare_keeps_a_drifting_sensor_bias_from_moving_the_robot():
         end[tare_s] = x_d
     assert end[0.0] == pytest.approx(1.0 / 800.0, rel=0.1)     # the bias read as a push: G = 800 N/m, 1.25 mm
     assert abs(end[1.0]) < 0.15 * end[0.0]                    # the tare follows it: about slope x 1 s / G
+
+
+def test_the_robot_lags_as_the_replayed_limb_and_the_handle_inertia_carries_it():
+    """lag_mechanism: the person's limb replayed under the force it felt lags as the robot did (the robot follows
+    the hand); under the second pass most of that lag comes from the handle's inertia, none from the rest."""
+    from phri.intent.experiments.lag_mechanism import decompose_lag
+
+    base = IntentConfig()
+    base = dc.replace(base, collection=dc.replace(base.collection, test_s=8.0))
+    for seed in (10201, 10202):
+        r = decompose_lag(second_recommended_config(base), "reaching", seed, 0)
+        limb = r["limb_lag_ms"]
+        assert limb["whole contact force"] == pytest.approx(r["robot_lag_ms"], abs=1.0)
+        assert limb["handle inertia only"] > 0.75 * limb["whole contact force"] > 2.0
+        assert abs(limb["the rest"]) < 0.5
