@@ -1,9 +1,11 @@
 """Human intention estimation in physical HRI: phri's recommended estimator and Liu & Hao's RBF network.
 
 A person holds the handle of a one-axis slide (and, beyond the paper, the end point of a planar two-link arm).
-phri's recommended estimator (:mod:`~phri.intent.control.recommended`) is a Kalman filter on a 1 kg limb model,
-inside its release/divergence guard (which restarts it with half the mass after a divergence) and a passivity
-layer; the paper's pipeline (adaptive impedance control,
+phri's recommended estimator (:mod:`~phri.intent.control.recommended`) is a Kalman filter on a 1 kg limb model
+reading the hand's force (the handle beyond the force sensor identified once, unheld:
+:mod:`~phri.intent.control.commissioning`), inside its release/divergence guard (which restarts it with half the
+mass after a divergence, or twice the mass after one that alternates from tick to tick) and a passivity layer;
+the paper's pipeline (adaptive impedance control,
 Eq. 6-7, collects data; the data are matched; an RBF network, Eq. 8-10, learns the intended velocity) is the
 reproduction. The package follows the loop, in three layers:
 
@@ -13,12 +15,14 @@ reproduction. The package follows the loop, in three layers:
 * :mod:`phri.intent.control`: :mod:`~phri.intent.control.admittance`, :mod:`~phri.intent.control.rbf_network`,
   :mod:`~phri.intent.control.network_file`, :mod:`~phri.intent.control.network_reference`,
   :mod:`~phri.intent.control.kalman`, :mod:`~phri.intent.control.multiple_model`, :mod:`~phri.intent.control.guard`,
-  :mod:`~phri.intent.control.passivity`, :mod:`~phri.intent.control.recommended`;
+  :mod:`~phri.intent.control.passivity`, :mod:`~phri.intent.control.handle`, :mod:`~phri.intent.control.sensor_noise`,
+  :mod:`~phri.intent.control.commissioning`, :mod:`~phri.intent.control.recommended`;
 * :mod:`phri.intent.experiments`: :mod:`~phri.intent.experiments.closed_loop`, :mod:`~phri.intent.experiments.motions`,
   :mod:`~phri.intent.experiments.matching`, :mod:`~phri.intent.experiments.experiment` (the paper reproduction),
   :mod:`~phri.intent.experiments.arm_experiment`, :mod:`~phri.intent.experiments.evaluation` and
   :mod:`~phri.intent.experiments.evaluation_report` (the protocol behind ``phri intent evaluate``),
-  :mod:`~phri.intent.experiments.safety`, :mod:`~phri.intent.experiments.report`, :mod:`~phri.intent.experiments.sweep`.
+  :mod:`~phri.intent.experiments.safety`, :mod:`~phri.intent.experiments.report`, :mod:`~phri.intent.experiments.sweep`,
+  :mod:`~phri.intent.experiments.tuning` (the screening) and :mod:`~phri.intent.experiments.lag_mechanism`.
 
 The workflows behind ``phri intent collect | train | compare | sweep | evaluate`` are :func:`run_collect`,
 :func:`run_train`, :func:`run_compare`, :func:`run_sweep` and :func:`run_evaluate`. Units and choices:
