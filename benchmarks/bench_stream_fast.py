@@ -27,9 +27,11 @@ import os
 import time
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--episodes", type=int, default=4, help="unseen episodes replayed (about 8.5 s of data each)")
+def one_core_setup(doc: str, *, episodes: int, what: str):
+    """The command line (``--episodes``, ``--iterations``, ``--repeats``), one core, one thread, and the
+    benchmark's 5 ms LSTM: ``(args, model)``. Shared with bench_evaluate_online.py."""
+    parser = argparse.ArgumentParser(description=doc.split("\n")[0])
+    parser.add_argument("--episodes", type=int, default=episodes, help=f"unseen episodes {what} (about 8.5 s of data each)")
     parser.add_argument("--iterations", type=int, default=100, help="training steps of the benchmark model")
     parser.add_argument("--repeats", type=int, default=3, help="runs of each loop; the best is reported")
     args = parser.parse_args()
@@ -38,19 +40,25 @@ def main() -> None:
     from phri._threads import configure_threads
 
     configure_threads(1)
+    from phri.grinding import simulate, window_dataset
+    from phri.models import StateModel
 
+    model = StateModel(model="lstm", channels="fz_n", model_params={"n_iterations": args.iterations}).fit_windows(
+        window_dataset(simulate(n_episodes=4, seed=0), 5, n_windows=2000))
+    return args, model
+
+
+def main() -> None:
+    args, model = one_core_setup(__doc__, episodes=4, what="replayed")
     from rich.console import Console
     from rich.live import Live
 
     from phri.cli.stream import _EmptyRun, _View
-    from phri.grinding import simulate, window_dataset
-    from phri.models import StateModel
+    from phri.grinding import simulate
     from phri.online import OnlineClassifier
     from phri.online.runner import FAST_BLOCK_S, run_stream
     from phri.sensors import RecordingReplay
 
-    model = StateModel(model="lstm", channels="fz_n", model_params={"n_iterations": args.iterations}).fit_windows(
-        window_dataset(simulate(n_episodes=4, seed=0), 5, n_windows=2000))
     test = simulate(n_episodes=args.episodes, seed=1000)
     fs = test.sample_rate_hz
     loops = {"before (1 ms blocks, host-clock staleness)": (7, True),

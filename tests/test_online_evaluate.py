@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from phri.errors import PhriInputError
+from phri.recording import WRENCH_CHANNELS
 from phri.grinding import simulate, window_dataset
 from phri.models import StateModel
 from phri.online import Decision, OnlineClassifier
@@ -146,6 +147,50 @@ def test_stream_recording_resets_and_repeats(classifier, episode):
     common, ia, ib = np.intersect1d(a.index, b.index, return_indices=True)
     assert common.size > 0.4 * a.n_decisions
     np.testing.assert_allclose(a.probabilities[ia], b.probabilities[ib], rtol=0, atol=1e-12, equal_nan=True)
+
+
+def _direct_decisions(classifier, recording, block_size):
+    """The reference: the pass's wrench fed to ``classifier.update`` block by block, each block arriving at
+    its newest sample's time (what ``stream_recording`` did before it went through a StreamSession)."""
+    from phri.sensors.base import SampleBlock
+    from phri.sensors.replay import _continuous_time
+
+    classifier.reset()
+    t, w = _continuous_time(recording), recording.select(WRENCH_CHANNELS).samples
+    out = []
+    for a in range(0, recording.n_samples, block_size):
+        b = min(a + block_size, recording.n_samples)
+        out.extend(classifier.update(SampleBlock(time_s=t[a:b], samples=w[a:b], sequence=np.arange(a, b),
+                                                 status=np.zeros(b - a, np.uint32), receive_time_s=float(t[b - 1]))))
+    return out
+
+
+@pytest.mark.parametrize("block_size", [7, 10])
+def test_the_session_path_decides_as_a_direct_classifier_loop(classifier, episode, block_size, monkeypatch):
+    import dataclasses as dc
+
+    from phri.online import session
+
+    n = 9000                                       # 1.3 s of a pass, with a fault in it
+    short = dc.replace(episode, samples=episode.samples[:n].copy(), time_s=episode.time_s[:n],
+                       labels=episode.labels[:n], episode=episode.episode[:n])
+    short.samples[4000, 2] = 10 * classifier.fault_config.wrench_range[2]   # a saturated sample
+    used, session_run = [], session.StreamSession.run
+    monkeypatch.setattr(session.StreamSession, "run", lambda self, **kw: used.append(self) or session_run(self, **kw))
+    trace = stream_recording(classifier, short, block_size=block_size)
+    assert len(used) == 1 and used[0].log is None                   # it went through one StreamSession, no log
+    direct = _direct_decisions(classifier, short, block_size)
+    assert trace.n_decisions == len(direct) > 1000
+    for k, d in enumerate(direct):                                  # decision for decision
+        assert (trace.index[k], trace.time_s[k], trace.label[k], trace.fault[k], trace.source[k]) == \
+            (d.index, d.time_s, d.label, d.fault, d.source)
+        if d.probabilities is None:
+            assert np.isnan(trace.probabilities[k]).all()
+        else:
+            np.testing.assert_array_equal(trace.probabilities[k], d.probabilities)
+    assert trace.fault.any() and not trace.fault.all()
+    np.testing.assert_array_equal(trace.true_label, short.labels[[d.index for d in direct]])
+    assert np.all(trace.latency_s > 0) and trace.latency_s.size == trace.n_decisions
 
 
 def test_evaluate_online_cli_prints_one_json_object_and_refuses_old_results_before_work(classifier, tmp_path, capsys,

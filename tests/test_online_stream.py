@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-import phri.cli.stream  # noqa: F401  (registers `phri grinding stream` / `evaluate-online`)
+import phri.cli  # noqa: F401  (registers `phri stream` and `phri grinding evaluate-online`)
 from phri.cli._apps import run
 from phri.grinding import simulate, window_dataset
 from phri.models import StateModel
@@ -97,8 +97,13 @@ def test_cli_evaluate_online_writes_json_and_png(files, tmp_path):
     assert (out / "timeline.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_online_demo(files, tmp_path):
+def test_online_demo(files, tmp_path, monkeypatch):
+    from phri.online import session
+
+    used, session_run = [], session.StreamSession.run
+    monkeypatch.setattr(session.StreamSession, "run", lambda self, **kw: used.append(self) or session_run(self, **kw))
     summary = online_demo(files["model"], simulate(n_episodes=1, seed=1000), tmp_path / "demo", seconds=1.5)
+    assert len(used) == 1                      # the demo streams through the session, like `phri stream`
     assert 0 < summary["n_samples_received"] <= summary["n_samples_sent"]
     assert summary["n_samples_received"] + summary["lost_packets"] <= summary["n_samples_sent"]
     assert summary["time_to_fault_ms"] is not None and summary["time_to_fault_ms"] >= 0.0

@@ -1,7 +1,9 @@
-"""``phri grinding simulate | label-stats``: simulated grinding data and its label statistics."""
+"""``phri grinding simulate | label-stats | evaluate-online``: simulated grinding data, its label statistics, and
+the online classifier scored on simulated passes (:func:`phri.online.results.run_online_evaluation`)."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import typer
@@ -127,4 +129,75 @@ def label_stats_table(stats):
     for name, s in stats["states"].items():
         table.add_row(name, f"{100 * s['share']:.1f} %", str(s["runs"]), f"{s['median_run_ms']:.0f} ms",
                       str(s["runs_under_100ms"]), f"{100 * s['time_in_runs_under_100ms']:.1f} %")
+    return table
+
+
+@grinding_app.command("evaluate-online")
+def evaluate_online_cmd(
+    model: Path = typer.Option(..., "--model", "-m", help="State model file."),
+    episodes: int = typer.Option(40, "--episodes", "-n", help="Simulated passes, streamed back to back (>= 40 for per-minute figures)."),
+    seed: int = typer.Option(1000, help="Simulator seed (use one the model was not trained on)."),
+    out_dir: Path = typer.Option(..., "--out-dir", "-o", help="Folder for results.json and timeline.png."),
+    config: str | None = typer.Option(None, "--config", help="Simulator scenario (varied, paper-setup) or a "
+                                      "TOML/JSON file of GrindingConfig overrides (default: varied)."),
+    stable: int = typer.Option(3, help="Consecutive correct decisions that make a reaction 'stable'."),
+    timeline_s: float = typer.Option(20.0, help="Seconds of the run drawn in the timeline."),
+    resample: bool = typer.Option(False, "--resample", help="A simulated sensor at another rate than the model's "
+                                  "(e.g. a 1 kHz sensor in --config) is resampled onto the model's grid (else refused)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the results as one JSON object on stdout."),
+    overwrite: bool = typer.Option(False, help="Replace results.json and timeline.png in OUT_DIR."),
+) -> None:
+    """Every 1 ms decision scored on continuous simulated passes: accuracy, human-contact reaction, false contacts."""
+    from phri.grinding.ceiling import causal_ceiling_release_stable
+    from phri.online.results import RESULT_FILES, run_online_evaluation
+
+    if episodes < 1:
+        raise PhriInputError("--episodes", episodes, "a positive whole number")
+    grinding_config = load_grinding_config(config)
+    scenario = config or "varied"
+    with console.status("streaming the episodes through the online classifier"):
+        summary = run_online_evaluation(model, lambda: simulate_with_progress(grinding_config, episodes, seed),
+                                        out_dir, stable_decisions=stable, timeline_s=timeline_s,
+                                        scenario=scenario, resample=resample,
+                                        causal_ceiling=causal_ceiling_release_stable,
+                                        run={"episodes": episodes, "seed": seed, "scenario": scenario},
+                                        title=f"{model.name} on {episodes} episodes ({scenario}), seed {seed}",
+                                        overwrite=overwrite)
+    if as_json:
+        typer.echo(json.dumps(summary))
+    else:
+        console.print(_online_scores_table(summary, f"online evaluation: {episodes} continuous episodes "
+                                                    f"({scenario}), seed {seed}"))
+    console.print("wrote " + " and ".join(str(out_dir / n) for n in RESULT_FILES))
+
+
+def _online_scores_table(summary: dict, title: str):
+    from rich.table import Table
+
+    def pct(v):
+        return "-" if v is None else f"{100 * v:.1f} %"
+
+    def num(v, unit=""):
+        return "-" if v is None else f"{v:.1f}{unit}"
+
+    table = Table(title=title)
+    table.add_column("measure")
+    table.add_column("value", justify="right")
+    table.add_row("per-decision accuracy (every decision; a fault is wrong)", pct(summary["per_decision_accuracy"]))
+    table.add_row(f"  >= {summary['away_from_transitions_ms']:g} ms from any true change",
+                  pct(summary["accuracy_away_from_transitions"]))
+    table.add_row("  non-fault decisions (coverage)", f"{pct(summary['accuracy'])} ({pct(summary['coverage'])})")
+    table.add_row("human contact: reaction p50 / p95",
+                  f"{num(summary['human_reaction_ms_p50'])} / {num(summary['human_reaction_ms_p95'], ' ms')}")
+    table.add_row("  joins missed", f"{summary['joins_missed']} of {summary['joins']}")
+    table.add_row("false collaborative / min of robot-only grinding: near a contact / elsewhere",
+                  f"{num(summary['false_collaborative_per_min_near'])} / "
+                  f"{num(summary['false_collaborative_per_min_elsewhere'])}")
+    table.add_row("recall per state", ", ".join(f"{k} {pct(v)}" for k, v in summary["per_class_recall"].items()))
+    table.add_row("decision latency p50 / p99 (whole update, this host)",
+                  f"{num(summary['decision_latency_us_p50'])} / {num(summary['decision_latency_us_p99'], ' us')}")
+    for key, row in summary["reaction_time"].items():
+        table.add_row(f"  reaction {key} (n {row['n']}, missed {row['missed']})",
+                      f"{num(row['median_ms'])} / {num(row['p95_ms'], ' ms')}")
+    table.add_row("time to fault", ", ".join(f"{k} {num(v)} ms" for k, v in summary["time_to_fault_ms"].items()))
     return table

@@ -1,13 +1,11 @@
-"""``phri stream`` (online state recognition on any source) and ``phri grinding evaluate-online``.
+"""``phri stream``: online state recognition on any source.
 
-Thin: the work is :func:`phri.online.session.open_stream_session` and
-:func:`phri.online.results.run_online_evaluation`; this module parses the options and shows the
-live view and the summary.
+Thin: the work is :func:`phri.online.session.open_stream_session`; this module parses the options and
+shows the live view and the summary.
 """
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
@@ -205,81 +203,3 @@ class _EmptyRun:
     n_samples = 0
     lost_packets = 0
     malformed_packets = 0
-
-
-@grinding_app.command("evaluate-online")
-def evaluate_online_cmd(
-    model: Path = typer.Option(..., "--model", "-m", help="State model file."),
-    episodes: int = typer.Option(40, "--episodes", "-n", help="Simulated passes, streamed back to back (>= 40 for per-minute figures)."),
-    seed: int = typer.Option(1000, help="Simulator seed (use one the model was not trained on)."),
-    out_dir: Path = typer.Option(..., "--out-dir", "-o", help="Folder for results.json and timeline.png."),
-    config: str | None = typer.Option(None, "--config", help="Simulator scenario (varied, paper-setup) or a "
-                                      "TOML/JSON file of GrindingConfig overrides (default: varied)."),
-    stable: int = typer.Option(3, help="Consecutive correct decisions that make a reaction 'stable'."),
-    timeline_s: float = typer.Option(20.0, help="Seconds of the run drawn in the timeline."),
-    resample: bool = typer.Option(False, "--resample", help="A simulated sensor at another rate than the model's "
-                                  "(e.g. a 1 kHz sensor in --config) is resampled onto the model's grid (else refused)."),
-    as_json: bool = typer.Option(False, "--json", help="Print the results as one JSON object on stdout."),
-    overwrite: bool = typer.Option(False, help="Replace results.json and timeline.png in OUT_DIR."),
-) -> None:
-    """Every 1 ms decision scored on continuous simulated passes: accuracy, human-contact reaction, false contacts."""
-    from phri.cli.grinding import load_grinding_config, simulate_with_progress
-    from phri.grinding.ceiling import causal_ceiling_release_stable
-    from phri.models import load_state_model
-    from phri.online.results import RESULT_FILES, run_online_evaluation
-
-    if episodes < 1:
-        raise PhriInputError("--episodes", episodes, "a positive whole number")
-    if not model.is_file():  # before the simulation
-        raise PhriInputError("--model", str(model), "an existing model file")
-    if not overwrite and (existing := [str(out_dir / n) for n in RESULT_FILES if (out_dir / n).exists()]):
-        raise PhriInputError("--out-dir", str(out_dir), f"a folder without {existing} (or --overwrite)")
-    fitted = load_state_model(model)   # a file that is not a model is refused before the simulation
-    rec = simulate_with_progress(load_grinding_config(config), episodes, seed)
-    scenario = config or "varied"
-    with console.status("streaming the episodes through the online classifier"):
-        summary = run_online_evaluation(fitted, rec, out_dir, stable_decisions=stable, timeline_s=timeline_s,
-                                        scenario=scenario, resample=resample,
-                                        causal_ceiling=causal_ceiling_release_stable,
-                                        run={"model": str(model), "episodes": episodes, "seed": seed,
-                                             "scenario": scenario},
-                                        title=f"{model.name} on {episodes} episodes ({scenario}), seed {seed}",
-                                        overwrite=overwrite)
-    if as_json:
-        typer.echo(json.dumps(summary))
-    else:
-        console.print(_online_scores_table(summary, f"online evaluation: {episodes} continuous episodes "
-                                                    f"({scenario}), seed {seed}"))
-    console.print("wrote " + " and ".join(str(out_dir / n) for n in RESULT_FILES))
-
-
-def _online_scores_table(summary: dict, title: str):
-    from rich.table import Table
-
-    def pct(v):
-        return "-" if v is None else f"{100 * v:.1f} %"
-
-    def num(v, unit=""):
-        return "-" if v is None else f"{v:.1f}{unit}"
-
-    table = Table(title=title)
-    table.add_column("measure")
-    table.add_column("value", justify="right")
-    table.add_row("per-decision accuracy (every decision; a fault is wrong)", pct(summary["per_decision_accuracy"]))
-    table.add_row(f"  >= {summary['away_from_transitions_ms']:g} ms from any true change",
-                  pct(summary["accuracy_away_from_transitions"]))
-    table.add_row("  non-fault decisions (coverage)", f"{pct(summary['accuracy'])} ({pct(summary['coverage'])})")
-    table.add_row("human contact: reaction p50 / p95",
-                  f"{num(summary['human_reaction_ms_p50'])} / {num(summary['human_reaction_ms_p95'], ' ms')}")
-    table.add_row("  joins missed", f"{summary['joins_missed']} of {summary['joins']}")
-    table.add_row("false collaborative / min of robot-only grinding: near a contact / elsewhere",
-                  f"{num(summary['false_collaborative_per_min_near'])} / "
-                  f"{num(summary['false_collaborative_per_min_elsewhere'])}")
-    table.add_row("recall per state", ", ".join(f"{k} {pct(v)}" for k, v in summary["per_class_recall"].items()))
-    table.add_row("decision latency p50 / p99 (whole update, this host)",
-                  f"{num(summary['decision_latency_us_p50'])} / {num(summary['decision_latency_us_p99'], ' us')}")
-    for key, row in summary["reaction_time"].items():
-        table.add_row(f"  reaction {key} (n {row['n']}, missed {row['missed']})",
-                      f"{num(row['median_ms'])} / {num(row['p95_ms'], ' ms')}")
-    table.add_row("time to fault", ", ".join(f"{k} {num(v)} ms" for k, v in summary["time_to_fault_ms"].items()))
-    return table

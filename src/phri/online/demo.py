@@ -3,7 +3,8 @@
 :func:`online_demo` serves a labelled recording (the demo: freshly simulated grinding) with
 :class:`~phri.sensors.netft_sim.NetFTSimulator` on 127.0.0.1 (an ephemeral port) at the
 recording's rate, reads it back with :class:`~phri.sensors.netft.NetFTClient`
-over RDT/UDP into an :class:`~phri.online.OnlineClassifier`, and scores the
+over RDT/UDP into an :class:`~phri.online.OnlineClassifier` (a :class:`~phri.online.session.StreamSession`,
+the workflow of ``phri stream``), and scores the
 decisions against the episode's labels (mapped through the RDT sequence numbers).
 One status-word fault is injected at 80 % of the stream, so the run also shows
 the time to fault over the real chain and the recovery after a clean window.
@@ -21,7 +22,7 @@ from phri.models.metrics import accuracy
 from phri.online.classifier import OnlineClassifier
 from phri.online.evaluate import DecisionTrace, human_contact_summary, reaction_times
 from phri.online.faults import FaultConfig, fault_config_for
-from phri.online.runner import run_stream
+from phri.online.session import StreamSession
 from phri.online.timeline import plot_timeline
 from phri.recording import Recording
 
@@ -62,7 +63,7 @@ def online_demo(model_path: str | os.PathLike, recording: Recording, out_dir: st
                          on_stream_start=lambda t, sample, seq: start.update(sample=sample, seq=seq))
     with sim, NetFTClient(*sim.address, rate_hz=rec.sample_rate_hz) as client:
         client.start()
-        run = run_stream(clf, client, seconds=seconds + 3.0, idle_stop_s=0.5)
+        run = StreamSession(clf, client, seconds=seconds + 3.0, idle_stop_s=0.5).run().run
     first_sample, first_seq = start.get("sample", 0), start.get("seq", 1)
     rows = [first_sample + d.sequence - first_seq for d in run.decisions]
     decisions = [dataclasses.replace(d, index=int(min(max(r, 0), rec.n_samples - 1))) for d, r in zip(run.decisions, rows)]

@@ -10,11 +10,12 @@ away from transitions, human-contact reaction and missed joins, false
 transition), the decision latency, and the time to fault: :func:`time_to_fault`
 injects a sensor failure and measures the time from it to the first fault decision.
 
-Blocks get ``receive_time_s`` equal to their newest sample's time: the host clock
-is simulated, so the scores do not depend on the machine's speed. The decision
-latency is the one thing measured on the host: the wall time of the
-``OnlineClassifier.update`` call that produced each decision (fault monitor,
-features, model), on whatever core the process runs.
+Each pass streams through a :class:`~phri.online.session.StreamSession` (the workflow of ``phri stream``:
+:func:`~phri.online.runner.run_stream`), from a replay of the pass on a simulated host clock: every block
+gets ``receive_time_s`` equal to its newest sample's time, so the scores do not depend on the machine's
+speed. The decision latency is the one thing measured on the host: the wall time from the block leaving
+the source to its decisions being handed on (the ``OnlineClassifier.update`` call: fault monitor,
+features, model; and the loop's bookkeeping of that block), on whatever core the process runs.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from phri.online.scoring import (
 )
 from phri.online.intervals import DEFAULT_RESAMPLES, bootstrap_ci95
 from phri.recording import UNLABELLED, WRENCH_CHANNELS, Recording
-from phri.sensors.base import SampleBlock
+from phri.sensors.base import SampleBlock, SourceStats
 
 __all__ = [
     "DEFAULT_TEST_PASSES",
@@ -115,30 +116,84 @@ def _arrays(recording: Recording) -> tuple[np.ndarray, np.ndarray, np.ndarray, n
             np.arange(n, dtype=np.int64), np.zeros(n, np.uint32))
 
 
-def _blocks(time_s, wrench, sequence, status, block_size: int) -> Iterator[SampleBlock]:
-    for a in range(0, sequence.size, block_size):
-        b = min(a + block_size, sequence.size)
-        yield SampleBlock(time_s=time_s[a:b], samples=wrench[a:b], sequence=sequence[a:b], status=status[a:b],
-                          receive_time_s=float(time_s[b - 1]))
+class _SampleClockReplay:
+    """A pass's wrench as a sample source on a simulated host clock: a block arrives at its newest sample's time.
+
+    As fast as it is read (``realtime`` False); ``read_done_s`` is the host time (``perf_counter``) the newest
+    block left :meth:`read_block`, from which :class:`_HandedOnLatency` measures each decision's latency.
+    """
+
+    realtime = False
+    channels = WRENCH_CHANNELS
+
+    def __init__(self, time_s, wrench, sequence, status, *, sample_rate_hz: float, block_size: int):
+        self._arrays = (time_s, wrench, sequence, status)
+        self.sample_rate_hz = float(sample_rate_hz)
+        self.block_size = int(block_size)
+        self._next = 0
+        self.read_done_s = 0.0
+
+    @property
+    def exhausted(self) -> bool:
+        return self._next >= self._arrays[2].size
+
+    def read_block(self, timeout_s: float | None = None) -> SampleBlock | None:
+        if self.exhausted:
+            return None
+        time_s, wrench, sequence, status = self._arrays
+        a = self._next
+        b = self._next = min(a + self.block_size, sequence.size)
+        block = SampleBlock(time_s=time_s[a:b], samples=wrench[a:b], sequence=sequence[a:b], status=status[a:b],
+                            receive_time_s=float(time_s[b - 1]))
+        self.read_done_s = time.perf_counter()
+        return block
+
+    def stats(self) -> SourceStats:
+        return SourceStats(n_samples=self._next)
+
+    def close(self) -> None:
+        self._next = self._arrays[2].size
+
+    def __iter__(self) -> Iterator[SampleBlock]:
+        while (block := self.read_block()) is not None:
+            yield block
+
+
+class _HandedOnLatency:
+    """A decision sink that keeps, per decision, the host seconds from its block leaving the source to here."""
+
+    def __init__(self, source: _SampleClockReplay):
+        self.source = source
+        self.latency_s: list[float] = []
+
+    def publish(self, block: SampleBlock, decisions: Sequence) -> None:
+        dt = time.perf_counter() - self.source.read_done_s
+        self.latency_s.extend([dt] * len(decisions))
+
+    def close(self) -> None:
+        pass
 
 
 def stream_recording(classifier: OnlineClassifier, recording: Recording, *, block_size: int = 7) -> DecisionTrace:
     """Stream ``recording`` (its episodes back to back) through ``classifier`` (reset first) in blocks.
 
-    Each decision's ``latency_s`` in the trace is the wall time of the ``update`` call that
-    produced it (the block's samples in, its decisions out): with the simulated host
-    clock, the classifier's own latency (arrival to decision) would be meaningless.
+    The stream is a :class:`~phri.online.session.StreamSession` on a replay of the recording's wrench whose
+    blocks arrive at their newest sample's time (no log). Each decision's ``latency_s`` in the trace is the
+    wall time from its block leaving the replay to its decisions reaching the session's sinks (the
+    ``update`` call that produced it, and the loop's bookkeeping): with the simulated host clock, the
+    classifier's own latency (arrival to decision) would be meaningless.
     """
+    from phri.online.session import StreamSession
+
     classifier.reset()
-    decisions, latency = [], []
-    for block in _blocks(*_arrays(recording), block_size):
-        t0 = time.perf_counter()
-        new = classifier.update(block)
-        dt = time.perf_counter() - t0
-        decisions.extend(new)
-        latency.extend([dt] * len(new))
-    return DecisionTrace.from_decisions(decisions, recording.labels, recording.label_names or classifier.label_names_,
-                                        classifier.hop_s, len(classifier.classes_), latency_s=np.array(latency))
+    source = _SampleClockReplay(*_arrays(recording), sample_rate_hz=recording.sample_rate_hz, block_size=block_size)
+    latency = _HandedOnLatency(source)
+    result = StreamSession(classifier, source, idle_stop_s=None, sinks=[latency]).run()
+    if result.sink_errors:  # the latency sink cannot fail; if it did, the latencies would be misaligned
+        raise RuntimeError(f"the latency sink failed: {result.sink_errors}")
+    return DecisionTrace.from_decisions(result.run.decisions, recording.labels,
+                                        recording.label_names or classifier.label_names_, classifier.hop_s,
+                                        len(classifier.classes_), latency_s=np.array(latency.latency_s))
 
 
 def time_to_fault(classifier: OnlineClassifier, recording: Recording, failure: str, *, at_s: float | None = None,
@@ -160,8 +215,12 @@ def time_to_fault(classifier: OnlineClassifier, recording: Recording, failure: s
     t, w, seq, st = t[warm:], w[warm:], seq[warm:], st[warm:]
     at -= warm
     t_fail = float(t[at])
+
+    def replay(*arrays) -> _SampleClockReplay:
+        return _SampleClockReplay(*arrays, sample_rate_hz=recording.sample_rate_hz, block_size=block_size)
+
     if failure == "stale":  # the stream stops before sample `at`
-        for block in _blocks(t[:at], w[:at], seq[:at], st[:at], block_size):
+        for block in replay(t[:at], w[:at], seq[:at], st[:at]):
             classifier.update(block)
         last = float(t[at - 1])
         for step in range(1, 100_000):
@@ -179,7 +238,7 @@ def time_to_fault(classifier: OnlineClassifier, recording: Recording, failure: s
         keep = np.ones(seq.size, bool)
         keep[at:at + gap_samples] = False
         t, w, seq, st = t[keep], w[keep], seq[keep], st[keep]
-    for block in _blocks(t, w, seq, st, block_size):
+    for block in replay(t, w, seq, st):
         for d in classifier.update(block):
             if d.fault and d.time_s >= t_fail:
                 return d.time_s - t_fail

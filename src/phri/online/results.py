@@ -56,6 +56,10 @@ def run_online_evaluation(model, recording, out_dir: str | os.PathLike, *,
     """Score ``model`` (a model file, or a fitted ``StateModel``) online on ``recording``; write
     ``results.json`` and ``timeline.png``.
 
+    ``recording``: a labelled :class:`~phri.recording.Recording`, or a function of no arguments that returns
+    one (a simulation: called only once the model file is read and the outputs are free, so bad input is
+    refused before that work).
+
     ``causal_ceiling``: the scenario's oracle (see :func:`phri.online.evaluate.evaluate_online`).
     ``resample``: a recording at another rate is resampled onto the model's grid (else refused).
     ``scenario`` names the targets the figures are judged against (:data:`phri.online.scoring.TARGETS`).
@@ -79,7 +83,9 @@ def run_online_evaluation(model, recording, out_dir: str | os.PathLike, *,
     outputs = [out_dir / name for name in RESULT_FILES]
     if not overwrite and (existing := [str(p) for p in outputs if p.exists()]):
         raise PhriInputError("--out-dir", str(out_dir), f"a folder without {existing} (or --overwrite)")
-    clf = OnlineClassifier(model)
+    clf = OnlineClassifier(model)       # a file that is not a model is refused here, before the recording is made
+    if callable(recording):
+        recording = recording()
     start = time.perf_counter()
     summary, trace = evaluate_online(clf, recording, stable_decisions=stable_decisions, scenario=scenario,
                                      resample=resample, causal_ceiling=causal_ceiling)
