@@ -185,5 +185,10 @@ def test_issue22_commands_work_on_a_three_channel_100hz_csv_with_default_options
     assert rec.channels == ("a", "b", "c", "status") and rec.sample_rate_hz == 100
     # two seconds of a real-time replay: about 200 samples (the host may lag a little, never run ahead)
     assert 150 <= rec.n_samples <= 200
-    np.testing.assert_allclose(rec.select(("a", "b", "c")).samples, read_recording(tmp_path / "other.csv")
-                               .select(("a", "b", "c")).samples[:rec.n_samples])
+    other = read_recording(tmp_path / "other.csv")
+    np.testing.assert_allclose(rec.select(("a", "b", "c")).samples, other.select(("a", "b", "c")).samples[:rec.n_samples])
+    # the replay's true labels come along: the recording can be evaluated on (and trained on)
+    assert [rec.label_names[k] for k in rec.labels] == [other.label_names[k] for k in other.labels[:rec.n_samples]]
+    capsys.readouterr()
+    assert run(["evaluate", "m.pt", "r.h5"]) == 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["n_windows"] > 0

@@ -427,10 +427,14 @@ def test_record_any_scheme_keeps_the_samples(files, tmp_path, capsys):
     assert copy.n_samples == 3500 and copy.channels[-1] == "status"       # 0.5 s of data at 7 kHz
     np.testing.assert_array_equal(copy.select(files["rec"].channels[:6]).samples, files["rec"].samples[:3500, :6])
     assert copy.metadata["source"] == f"replay:{files['recording']}" and copy.metadata["scheme"] == "replay"
+    # the replay's true labels are kept, by name (a recorded replay can be trained and evaluated on)
+    assert copy.label_names == files["rec"].label_names
+    np.testing.assert_array_equal(copy.labels, files["rec"].labels[:3500])
     assert "samples" in capsys.readouterr().out
     csv = tmp_path / "copy.csv"
     assert run(["record", f"replay:{out}", "--fast", "-o", str(csv)]) == 0   # a recording of a recording, to CSV
     again = read_recording(csv)
     assert again.channels == copy.channels and again.n_samples == copy.n_samples
+    assert [again.label_names[k] for k in again.labels] == [copy.label_names[k] for k in copy.labels]
     assert run(["record", f"replay:{out}", "--fast", "-o", str(csv)]) == 2   # never replaces unasked
     assert run(["record", "serial:/dev/x", "-o", str(tmp_path / "x.h5")]) == 2

@@ -2,7 +2,9 @@
 
 :func:`record_source` opens a source by its URL (any registered scheme: ``replay:``, ``netft://``,
 ``bag:``, a plug-in; :func:`phri.sensors.open_source`) and writes its samples as a phri recording: the
-source's channels plus its ``status`` word, time from 0 at the first sample. An ``.h5`` file is written
+source's channels plus its ``status`` word, time from 0 at the first sample, and the true labels of a
+source that has them (a replay of a labelled recording: its label names and each sample's label, so a
+recorded replay can be trained and evaluated on). An ``.h5`` file is written
 as the samples come (flushed every 0.5 s; Ctrl-C or a crash keeps it, :class:`RecordingLog`), a ``.csv``
 at the end. The metadata say where the data came from (the URL, the options, a Net F/T's calibration)
 and the sensor's range where the source knows it (the fault monitor's range when it is replayed).
@@ -79,6 +81,15 @@ def _metadata(url: str, source: SampleSource, options: Mapping[str, Any]) -> dic
     return meta
 
 
+def _label_names(source: SampleSource) -> tuple[str, ...] | None:
+    """The names a source's block ``labels`` index: a replay's recording's (``None``: the source has no labels)."""
+    names = getattr(source, "label_names", None)
+    recording = getattr(source, "recording", None)
+    if names is None and recording is not None and getattr(recording, "labels", None) is not None:
+        names = recording.label_names
+    return None if names is None else tuple(str(n) for n in names)
+
+
 def record_source(url: str, *, seconds: float | None = None, out: str | os.PathLike | None = None,
                   overwrite: bool = False, realtime: bool = True, idle_stop_s: float | None = 2.0,
                   source_options: Mapping[str, Any] | None = None,
@@ -125,6 +136,7 @@ def record_source(url: str, *, seconds: float | None = None, out: str | os.PathL
     try:
         rate = float(source.sample_rate_hz)
         meta = _metadata(url, source, options)
+        label_names = _label_names(source)
         incremental = path is not None and path.suffix.lower() != ".csv"
         blocks: list = []
         n = 0
@@ -146,7 +158,7 @@ def record_source(url: str, *, seconds: float | None = None, out: str | os.PathL
                     if incremental:
                         if writer is None:
                             writer = RecordingLog(path, sample_rate_hz=rate, channels=block.channels, units=block.units,
-                                                  metadata=meta, overwrite=overwrite)
+                                                  metadata=meta, overwrite=overwrite, label_names=label_names)
                         writer.append(block)
                     else:
                         blocks.append(block)
@@ -170,6 +182,7 @@ def record_source(url: str, *, seconds: float | None = None, out: str | os.PathL
     if path is not None and not incremental:
         from phri.io import write_recording
 
-        write_recording(record_blocks(blocks, rate, metadata={**meta, **stats}), path, overwrite=overwrite)
+        write_recording(record_blocks(blocks, rate, metadata={**meta, **stats}, label_names=label_names), path,
+                        overwrite=overwrite)
     return RecordResult(n_samples=n, elapsed_s=elapsed, stats=stats, out=path, interrupted=interrupted, source=url,
                         sample_rate_hz=rate)

@@ -31,6 +31,7 @@ import numpy as np
 
 from phri._atomic import atomic_path, check_target
 from phri.errors import PhriInputError
+from phri.recording import UNLABELLED
 
 __all__ = ["LOG_FORMAT", "AppendLog", "RecordingLog", "StreamLog", "read_stream_log"]
 
@@ -195,6 +196,8 @@ class RecordingLog:
 
     Time starts at 0 at the first sample; a sample whose time is not after every earlier one (out of
     order) is left out, since a recording's time must increase (``metadata["n_out_of_order_dropped"]``).
+    With ``label_names`` the blocks' ``labels`` (indices into them; -1 unlabelled, also for a block without
+    labels) are kept as the recording's labels: a recorded replay can be trained and evaluated on.
 
     >>> import tempfile, pathlib
     >>> from phri.io import read_recording
@@ -210,11 +213,16 @@ class RecordingLog:
 
     def __init__(self, path: str | os.PathLike, *, sample_rate_hz: float, channels: Sequence[str],
                  units: Sequence[str], metadata: Mapping[str, Any] | None = None, overwrite: bool = False,
-                 flush_s: float = 0.5):
+                 flush_s: float = 0.5, label_names: Sequence[str] | None = None):
         self.metadata = dict(metadata or {})
-        self.log = AppendLog(path, {"samples": ("f8", (len(channels) + 1,)), "time_s": ("f8", ()), "episode": ("i8", ())},
+        self.labelled = label_names is not None
+        columns = {"samples": ("f8", (len(channels) + 1,)), "time_s": ("f8", ()), "episode": ("i8", ())}
+        if self.labelled:
+            columns["labels"] = ("i8", ())
+        self.log = AppendLog(path, columns,
                              attrs={"format": "phri.recording", "format_version": 1, "sample_rate_hz": float(sample_rate_hz),
-                                    "channels": [*channels, "status"], "units": [*units, ""], "label_names": None,
+                                    "channels": [*channels, "status"], "units": [*units, ""],
+                                    "label_names": None if label_names is None else [str(n) for n in label_names],
                                     "metadata": self.metadata},
                              overwrite=overwrite, flush_s=flush_s)
         self.path = self.log.path
@@ -232,7 +240,11 @@ class RecordingLog:
         self._newest = max(self._newest, float(t.max()))
         self.n_out_of_order += int((~keep).sum())
         samples = np.column_stack([block.samples, np.asarray(block.status, np.float64)])[keep]
-        self.log.append({"samples": samples, "time_s": t[keep] - self._t0, "episode": np.zeros(int(keep.sum()), np.int64)})
+        rows = {"samples": samples, "time_s": t[keep] - self._t0, "episode": np.zeros(int(keep.sum()), np.int64)}
+        if self.labelled:
+            labels = block.labels if getattr(block, "labels", None) is not None else np.full(t.size, UNLABELLED)
+            rows["labels"] = np.asarray(labels, np.int64)[keep]
+        self.log.append(rows)
 
     def close(self, metadata: Mapping[str, Any] | None = None, *, complete: bool = True) -> Path:
         meta = {**self.metadata, **(metadata or {}), "n_out_of_order_dropped": self.n_out_of_order}

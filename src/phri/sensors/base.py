@@ -20,13 +20,13 @@ import inspect
 import re
 import types
 import time
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from phri.errors import PhriInputError
-from phri.recording import WRENCH_CHANNELS, WRENCH_UNITS, Recording, unit_of
+from phri.recording import UNLABELLED, WRENCH_CHANNELS, WRENCH_UNITS, Recording, unit_of
 
 __all__ = [
     "PLUGIN_GROUP",
@@ -175,12 +175,14 @@ def iter_blocks(source: SampleSource, *, timeout_s: float = 0.1, idle_stop_s: fl
             return
 
 
-def record_blocks(blocks: Iterable[SampleBlock], sample_rate_hz: float, *, metadata: Mapping[str, Any] | None = None) -> Recording:
+def record_blocks(blocks: Iterable[SampleBlock], sample_rate_hz: float, *, metadata: Mapping[str, Any] | None = None,
+                  label_names: Sequence[str] | None = None) -> Recording:
     """The samples of ``blocks`` as a :class:`~phri.recording.Recording`, with the status word as a channel.
 
     The channels are the blocks' plus ``status``; time starts at 0 at the first sample.
     A sample whose time is not after every earlier one (out of order) is left out, since a
-    recording's time must increase; ``metadata["n_out_of_order_dropped"]`` counts them.
+    recording's time must increase; ``metadata["n_out_of_order_dropped"]`` counts them. With
+    ``label_names``, the blocks' ``labels`` (indices into them; -1 where a block has none) are the labels.
 
     >>> import numpy as np
     >>> b = SampleBlock(np.array([1.0, 1.001, 1.0005]), np.ones((3, 6)), np.array([0, 2, 1]), np.zeros(3, np.uint32), 0.0)
@@ -198,8 +200,13 @@ def record_blocks(blocks: Iterable[SampleBlock], sample_rate_hz: float, *, metad
     keep = np.r_[True, time_s[1:] > np.maximum.accumulate(time_s)[:-1]]
     samples = np.concatenate([b.samples for b in blocks])[keep]
     status = np.concatenate([b.status for b in blocks])[keep].astype(np.float64)
+    labels = None
+    if label_names is not None:
+        labels = np.concatenate([np.full(b.n_samples, UNLABELLED, np.int64) if b.labels is None
+                                 else np.asarray(b.labels, np.int64) for b in blocks])[keep]
     return Recording(np.column_stack([samples, status]), sample_rate_hz, (*first.channels, "status"),
-                     units=(*first.units, ""), time_s=time_s[keep] - time_s[0],
+                     units=(*first.units, ""), time_s=time_s[keep] - time_s[0], labels=labels,
+                     label_names=None if label_names is None else tuple(label_names),
                      metadata={**(metadata or {}), "n_out_of_order_dropped": int((~keep).sum())})
 
 
