@@ -25,3 +25,24 @@ def test_top_level_help_reads_no_model_registry():
             "heavy = [m for m in %r if m in sys.modules]; print('heavy=' + ','.join(heavy), file=sys.stderr)" % (HEAVY,))
     err = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stderr.strip()
     assert err.splitlines()[-1] == "heavy=", f"phri --help / phri stream --help loaded {err}"
+
+
+def test_every_help_lists_the_registries_without_torch():
+    """``phri train --help`` lists the model kinds by name (``phri.models.registry.BUILT_IN_KINDS``): neither
+    torch nor scikit-learn is imported for it, nor for any other command's help."""
+    code = ("import sys; from phri.cli import run; run(['train', '--help']); run(['record', '--help']); "
+            "heavy = [m for m in %r if m in sys.modules]; print('heavy=' + ','.join(heavy), file=sys.stderr)" % (HEAVY,))
+    result = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
+    assert result.stderr.strip().splitlines()[-1] == "heavy=", f"phri train --help loaded {result.stderr}"
+    assert "lstm, lstm-fcn, raw-lstm" in " ".join(result.stdout.replace("│", " ").split())
+
+
+def test_the_built_in_kinds_declared_facts_match_the_kinds():
+    from phri.models import model_kind
+    from phri.models.registry import BUILT_IN_KINDS
+
+    for name, (target, savable) in BUILT_IN_KINDS.items():
+        kind = model_kind(name)                     # imports phri.models.kinds
+        assert kind.name == name and kind.savable == savable, name
+        module, attr = target.split(":")
+        assert getattr(sys.modules[module], attr) is kind

@@ -11,8 +11,7 @@ command line's ``--help`` do not load numpy and numba.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from phri._lazy import lazy_names
 
 from phri.errors import PhriInputError
 
@@ -25,14 +24,4 @@ _LAZY = {"Recording": "phri.recording", "UNLABELLED": "phri.recording", "WRENCH_
 __all__ = ["PhriInputError", "Recording", "WindowSet", "UNLABELLED", "WRENCH_CHANNELS", "make_windows",
            "sample_windows", "episode_split", "shuffled_split", "__version__"]
 
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'phri' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_names("phri", globals(), _LAZY)

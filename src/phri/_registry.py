@@ -16,6 +16,16 @@ to load is a :class:`PluginError` naming its entry point, package and cause, rai
 Traceback (most recent call last):
 ...
 phri.errors.PhriInputError: colour: got 'blue', expected a registered colour, one of ['red']
+
+An item can be registered by name only, ``"module:attr"`` (as an entry point names it), with the few
+facts a listing needs: its module is imported on the first :meth:`Registry.get` (or :meth:`Registry.values`),
+so listing names (``--help``) never imports it.
+
+>>> _ = r.register_lazy("sep", "os:sep", length=1)
+>>> r.names(), r.fact("sep", "length"), "sep" in r._items and isinstance(r._items["sep"], _Lazy)
+(('red', 'sep'), 1, True)
+>>> r.get("sep") == __import__("os").sep
+True
 """
 
 from __future__ import annotations
@@ -59,6 +69,25 @@ def reset_plugins(group: str) -> None:
     _LOADED.pop(group, None)
 
 
+class _Lazy:
+    """An item registered by ``"module:attr"``, built on first use; ``facts`` answer :meth:`Registry.fact` till then."""
+
+    __slots__ = ("target", "facts")
+
+    def __init__(self, target: str, facts: dict[str, Any]):
+        self.target = target
+        self.facts = facts
+
+    def resolve(self) -> Any:
+        import importlib
+
+        module, _, attr = self.target.partition(":")
+        obj: Any = importlib.import_module(module)
+        for part in attr.split(".") if attr else ():
+            obj = getattr(obj, part)
+        return obj
+
+
 class Registry(Generic[T]):
     """Items by name, in registration order; errors name ``field`` and the registered names."""
 
@@ -80,6 +109,30 @@ class Registry(Generic[T]):
         self._items[name] = item
         return item
 
+    def register_lazy(self, name: str, target: str, **facts: Any) -> None:
+        """Register ``name`` as ``"module:attr"``, imported on first use; ``facts`` (e.g. ``savable=True``)
+        answer :meth:`fact` without importing it (a test should check they match the item)."""
+        if name in self._items:
+            raise PhriInputError("name", name, f"a {self.what} name not registered yet")
+        if not isinstance(target, str) or ":" not in target:
+            raise PhriInputError("target", target, "'module:attr', as an entry point names an object")
+        self._items[name] = _Lazy(target, dict(facts))  # type: ignore[assignment]
+
+    def _resolved(self, name: str) -> T:
+        item = self._items[name]
+        if isinstance(item, _Lazy):
+            item = self._items[name] = item.resolve()
+        return item
+
+    def fact(self, name: str, key: str) -> Any:
+        """``key`` of the item ``name``: a lazy item's declared fact (not imported), else the item's attribute."""
+        if name not in self._items:
+            return getattr(self.get(name), key)
+        item = self._items[name]
+        if isinstance(item, _Lazy) and key in item.facts:
+            return item.facts[key]
+        return getattr(self._resolved(name), key)
+
     def unregister(self, name: str) -> None:
         self.get(name)
         del self._items[name]
@@ -93,13 +146,18 @@ class Registry(Generic[T]):
         finally:
             self._items.pop(name, None)
 
-    def get(self, name: str) -> T:
-        if name not in self._items:
-            self._load()
+    def _has(self, name: Any) -> bool:
         try:
-            return self._items[name]
-        except (KeyError, TypeError):
-            raise PhriInputError(self.field, name, f"a registered {self.what}, one of {sorted(self._items)}") from None
+            return name in self._items
+        except TypeError:                               # an unhashable name is no registered one
+            return False
+
+    def get(self, name: str) -> T:
+        if not self._has(name):
+            self._load()
+            if not self._has(name):
+                raise PhriInputError(self.field, name, f"a registered {self.what}, one of {sorted(self._items)}")
+        return self._resolved(name)
 
     def names(self) -> tuple[str, ...]:
         self._load()
@@ -107,4 +165,4 @@ class Registry(Generic[T]):
 
     def values(self) -> tuple[T, ...]:
         self._load()
-        return tuple(self._items.values())
+        return tuple(self._resolved(name) for name in list(self._items))

@@ -9,7 +9,6 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import numpy as np
 import typer
 
 from phri.cli._apps import app, console, grinding_app
@@ -34,6 +33,7 @@ class _View:
         self._mark = (time.perf_counter(), 0)
 
     def table(self, run):
+        import numpy as np
         from rich.table import Table
 
         d = run.decisions[-1] if run.decisions else None
@@ -109,6 +109,8 @@ def _summary_table(summary: dict, title: str):
 
 
 def _wrench_range(text: str | None) -> tuple[float, ...] | None:
+    import numpy as np   # here, not at the top: `phri --help` and every command's --help load no numpy
+
     if text is None:
         return None
     try:
@@ -160,6 +162,7 @@ def stream_cmd(
     input (also: nothing arrived, a rate that is not the model's), 1 when every decision was a fault or
     the source went silent, 130 on Ctrl-C (the log is kept).
     """
+    import numpy as np
     from rich.console import Console
     from rich.live import Live
 

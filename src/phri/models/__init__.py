@@ -6,21 +6,34 @@ estimator, one model file); :mod:`~phri.models.registry` declares each model kin
 once (:func:`register_model_kind`). See ``docs/models.md`` for the architectures,
 the training schedule, the model file and ONNX export, and ``docs/architecture.md``
 for adding a model kind.
+
+The names below are imported on first use (PEP 562): ``import phri.models.registry`` (the kind names, for
+``--help``) loads neither torch nor scikit-learn.
 """
 
-from phri.models._steps import group_steps, samples_per_step
-from phri.models.classifier import LSTMClassifier, LSTMFCNClassifier, NeuralClassifier, RawLSTMClassifier
-from phri.models.export import ModelFile, export_onnx, load_model, onnx_max_abs_diff, save_model
-from phri.models import kinds as _kinds  # noqa: F401 - registers the built-in model kinds
-from phri.models.feature_sets import FeatureSet, feature_set, feature_sets, register_feature_set, registered_feature_set
-from phri.models.lstm import LSTMNetwork
-from phri.models.lstm_fcn import AttentionLSTM, LSTMFCNNetwork
-from phri.models.metrics import accuracy, classification_scores, confusion_matrix
-from phri.models.numpy_inference import NumpyLSTM
-from phri.models.pipeline import StateModel, load_state_model
-from phri.models.registry import (ModelKind, model_kind, model_kinds, register_model_kind, registered_model_kind,
-                                  unregister_model_kind)
-from phri.models.training import TrainingConfig, TrainingResult, learning_rate_at, train_network
+from __future__ import annotations
+
+from phri._lazy import lazy_names
+
+_LAZY = {
+    "group_steps": "phri.models._steps", "samples_per_step": "phri.models._steps",
+    "LSTMClassifier": "phri.models.classifier", "LSTMFCNClassifier": "phri.models.classifier",
+    "NeuralClassifier": "phri.models.classifier", "RawLSTMClassifier": "phri.models.classifier",
+    "ModelFile": "phri.models.export", "export_onnx": "phri.models.export", "load_model": "phri.models.export",
+    "onnx_max_abs_diff": "phri.models.export", "save_model": "phri.models.export",
+    "FeatureSet": "phri.models.feature_sets", "feature_set": "phri.models.feature_sets",
+    "feature_sets": "phri.models.feature_sets", "register_feature_set": "phri.models.feature_sets",
+    "registered_feature_set": "phri.models.feature_sets",
+    "LSTMNetwork": "phri.models.lstm", "AttentionLSTM": "phri.models.lstm_fcn", "LSTMFCNNetwork": "phri.models.lstm_fcn",
+    "accuracy": "phri.models.metrics", "classification_scores": "phri.models.metrics",
+    "confusion_matrix": "phri.models.metrics", "NumpyLSTM": "phri.models.numpy_inference",
+    "StateModel": "phri.models.pipeline", "load_state_model": "phri.models.pipeline",
+    "ModelKind": "phri.models.registry", "model_kind": "phri.models.registry", "model_kinds": "phri.models.registry",
+    "register_model_kind": "phri.models.registry", "registered_model_kind": "phri.models.registry",
+    "unregister_model_kind": "phri.models.registry",
+    "TrainingConfig": "phri.models.training", "TrainingResult": "phri.models.training",
+    "learning_rate_at": "phri.models.training", "train_network": "phri.models.training",
+}
 
 __all__ = ["LSTMClassifier", "LSTMFCNClassifier", "RawLSTMClassifier", "NeuralClassifier", "LSTMNetwork",
            "LSTMFCNNetwork", "AttentionLSTM", "NumpyLSTM", "TrainingConfig", "TrainingResult", "learning_rate_at",
@@ -29,3 +42,5 @@ __all__ = ["LSTMClassifier", "LSTMFCNClassifier", "RawLSTMClassifier", "NeuralCl
            "register_model_kind", "registered_model_kind", "unregister_model_kind", "accuracy",
            "classification_scores", "confusion_matrix", "FeatureSet", "feature_set", "feature_sets",
            "register_feature_set", "registered_feature_set"]
+
+__getattr__, __dir__ = lazy_names("phri.models", globals(), _LAZY)

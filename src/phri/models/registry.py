@@ -32,7 +32,6 @@ from typing import Any
 
 from phri._registry import Registry
 from phri.errors import PhriInputError
-from phri.models.feature_sets import feature_set
 
 __all__ = ["PLUGIN_GROUP", "ModelKind", "register_model_kind", "unregister_model_kind", "model_kind", "model_kinds",
            "registered_model_kind", "DEFAULT_MODEL_KIND", "FALLBACK_MODEL_KIND"]
@@ -95,6 +94,7 @@ class ModelKind:
     trusted: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        from phri.models.feature_sets import feature_set     # scikit-learn: not for listing the kind names
         from phri.models.persistence import STORES, store_for
 
         feature_set(self.reads)                                 # PhriInputError naming the registered sets
@@ -167,6 +167,19 @@ def _install(obj: Any) -> None:
 
 _KINDS: Registry[ModelKind] = Registry("model kind", field="model", plugins=PLUGIN_GROUP, install=_install)
 
+#: The built-in kinds, registered by name: where each is defined (``"module:attr"``, imported on its first
+#: use, as an entry point names it) and whether the model file stores it (so that listing the kinds, e.g.
+#: ``phri train --help``, imports neither their modules nor torch; a test checks these facts).
+BUILT_IN_KINDS: dict[str, tuple[str, bool]] = {
+    "lstm": ("phri.models.kinds:LSTM", True),
+    "lstm-fcn": ("phri.models.kinds:LSTM_FCN", True),
+    "raw-lstm": ("phri.models.kinds:RAW_LSTM", True),
+    "minirocket": ("phri.models.kinds:MINIROCKET", False),
+    "context": ("phri.models.kinds:CONTEXT", True),
+}
+for _name, (_target, _savable) in BUILT_IN_KINDS.items():
+    _KINDS.register_lazy(_name, _target, savable=_savable)
+
 
 def register_model_kind(kind: ModelKind, *, replace: bool = False) -> ModelKind:
     """Add ``kind`` to the registry (``replace=True`` to redefine a name); returns it."""
@@ -192,4 +205,4 @@ def model_kind(name: str) -> ModelKind:
 
 def model_kinds(*, savable: bool | None = None) -> tuple[str, ...]:
     """Names of the registered kinds in registration order (``savable=True``: those the model file stores)."""
-    return tuple(k.name for k in _KINDS.values() if savable is None or k.savable == savable)
+    return tuple(name for name in _KINDS.names() if savable is None or _KINDS.fact(name, "savable") == savable)
