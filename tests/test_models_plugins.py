@@ -104,7 +104,9 @@ def test_every_registered_kind_trains_saves_loads_and_streams(installed_plugin, 
         trace = stream_recording(clf, _prefix(episode, 16_100), block_size=7)     # 2.3 s: past the 2 s context
         assert trace.n_decisions > 10, name
         walked.append(name)
-    assert "logreg" in walked and {"lstm", "lstm-fcn", "raw-lstm", "context"} <= set(walked)
+    built_in = {"lstm", "lstm-fcn", "raw-lstm", "context"} | ({"minirocket"} if model_kind("minirocket").available else set())
+    assert "logreg" in walked and built_in <= set(walked)   # minirocket where aeon is installed (its own test
+    #                                                         in test_models_persistence.py says when it is not)
 
 
 def _netft_url(recording, tmp_path, stack):

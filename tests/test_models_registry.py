@@ -92,11 +92,11 @@ def test_refit_forgets_the_previous_label_names():
 def test_the_built_in_kinds_declare_their_store_and_fast_paths():
     # the list of kinds is not pinned (a plug-in adds to it): test_models_plugins walks whatever is registered
     assert {"lstm", "lstm-fcn", "raw-lstm", "context"} <= set(model_kinds(savable=True))
-    assert {model_kind(k).store for k in model_kinds(savable=True)} <= {"torch", "skops"}
+    assert {model_kind(k).store for k in model_kinds(savable=True)} <= {"torch", "arrays", "skops"}
     assert model_kind("lstm").store == model_kind("context").store == "torch"
     assert list(model_kind("lstm").online) == ["numba", "numpy", "torch"]
     assert list(model_kind("context").online) == ["numba", "numpy", "torch"]
-    assert not model_kind("minirocket").savable and model_kind("minirocket").store is None   # a factory
+    assert model_kind("minirocket").savable and model_kind("minirocket").store == "arrays"   # plain arrays
 
 
 def test_registry_errors_name_the_field():

@@ -105,7 +105,7 @@ def content_hash(payload: dict[str, Any]) -> str:
         h.update(key.encode() + b"\0")
         if key == "companions":      # models saved beside the main one: each by its own hash
             h.update(json.dumps({name: content_hash(value[name]) for name in value}, sort_keys=True).encode())
-        elif key == "state_dict":
+        elif key in ("state_dict", "arrays"):      # tensors: the torch store's weights, the arrays store's arrays
             for name in sorted(value):
                 t = value[name].detach().cpu().contiguous().reshape(-1)  # 0-d tensors too
                 h.update(f"{name}|{t.dtype}|{tuple(value[name].shape)}|".encode())

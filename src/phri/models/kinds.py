@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from phri.models.classifier import LSTMClassifier, LSTMFCNClassifier, RawLSTMClassifier
 from phri.models.context import MLP_PATHS, ContextMLPClassifier, fit_context_model
-from phri.models.minirocket import minirocket
+from phri.models.minirocket import MiniRocketClassifier
 from phri.models.one_window import LSTM_PATHS, torch_network
 from phri.models.registry import ModelKind
 
@@ -27,8 +27,8 @@ RAW_LSTM = ModelKind(
     name="raw-lstm", estimator=RawLSTMClassifier, reads="raw", online=LSTM_PATHS,
     description="the paper's Table 5 baseline: the same LSTM on the raw samples, no feature extraction")
 MINIROCKET = ModelKind(
-    name="minirocket", estimator=minirocket, reads="raw", savable=False, extra="aeon",
-    description="aeon's MiniRocket on the raw samples (the peer of the Table 5 runs; not stored in model files)")
+    name="minirocket", estimator=MiniRocketClassifier, reads="raw", extra="aeon",
+    description="aeon's MiniRocket on the raw samples (the peer of the Table 5 runs; stored as plain arrays)")
 CONTEXT = ModelKind(
     name="context", estimator=ContextMLPClassifier, reads="context", online=MLP_PATHS,
     fit_recording=fit_context_model,

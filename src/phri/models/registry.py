@@ -174,7 +174,7 @@ BUILT_IN_KINDS: dict[str, tuple[str, bool]] = {
     "lstm": ("phri.models.kinds:LSTM", True),
     "lstm-fcn": ("phri.models.kinds:LSTM_FCN", True),
     "raw-lstm": ("phri.models.kinds:RAW_LSTM", True),
-    "minirocket": ("phri.models.kinds:MINIROCKET", False),
+    "minirocket": ("phri.models.kinds:MINIROCKET", True),
     "context": ("phri.models.kinds:CONTEXT", True),
 }
 for _name, (_target, _savable) in BUILT_IN_KINDS.items():
