@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-import phri.cli.stream  # noqa: F401  (registers `phri grinding stream` / `evaluate-online`)
+import phri.cli  # noqa: F401  (registers `phri stream` and `phri grinding evaluate-online`)
 from phri.cli._apps import run
 from phri.grinding import simulate, window_dataset
 from phri.models import StateModel
@@ -97,8 +97,13 @@ def test_cli_evaluate_online_writes_json_and_png(files, tmp_path):
     assert (out / "timeline.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_online_demo(files, tmp_path):
+def test_online_demo(files, tmp_path, monkeypatch):
+    from phri.online import session
+
+    used, session_run = [], session.StreamSession.run
+    monkeypatch.setattr(session.StreamSession, "run", lambda self, **kw: used.append(self) or session_run(self, **kw))
     summary = online_demo(files["model"], simulate(n_episodes=1, seed=1000), tmp_path / "demo", seconds=1.5)
+    assert len(used) == 1                      # the demo streams through the session, like `phri stream`
     assert 0 < summary["n_samples_received"] <= summary["n_samples_sent"]
     assert summary["n_samples_received"] + summary["lost_packets"] <= summary["n_samples_sent"]
     assert summary["time_to_fault_ms"] is not None and summary["time_to_fault_ms"] >= 0.0
@@ -422,10 +427,14 @@ def test_record_any_scheme_keeps_the_samples(files, tmp_path, capsys):
     assert copy.n_samples == 3500 and copy.channels[-1] == "status"       # 0.5 s of data at 7 kHz
     np.testing.assert_array_equal(copy.select(files["rec"].channels[:6]).samples, files["rec"].samples[:3500, :6])
     assert copy.metadata["source"] == f"replay:{files['recording']}" and copy.metadata["scheme"] == "replay"
+    # the replay's true labels are kept, by name (a recorded replay can be trained and evaluated on)
+    assert copy.label_names == files["rec"].label_names
+    np.testing.assert_array_equal(copy.labels, files["rec"].labels[:3500])
     assert "samples" in capsys.readouterr().out
     csv = tmp_path / "copy.csv"
     assert run(["record", f"replay:{out}", "--fast", "-o", str(csv)]) == 0   # a recording of a recording, to CSV
     again = read_recording(csv)
     assert again.channels == copy.channels and again.n_samples == copy.n_samples
+    assert [again.label_names[k] for k in again.labels] == [copy.label_names[k] for k in copy.labels]
     assert run(["record", f"replay:{out}", "--fast", "-o", str(csv)]) == 2   # never replaces unasked
     assert run(["record", "serial:/dev/x", "-o", str(tmp_path / "x.h5")]) == 2
