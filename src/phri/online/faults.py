@@ -56,10 +56,11 @@ import enum
 from collections.abc import Mapping
 
 import numpy as np
+from numba import njit
 
 from phri.config import bounds, validate_config
 from phri.errors import PhriInputError
-from phri.online._fault_kernel import block_verdict
+from phri.online import _fault_kernel as _k
 from phri.recording import WRENCH_CHANNELS
 
 __all__ = ["FaultConfig", "FaultMonitor", "FaultReason", "FaultState", "fault_config_for"]
@@ -225,22 +226,40 @@ class FaultMonitor:
 
     def reset(self) -> None:
         """Forget everything: the monitor starts again in ``no_data``."""
-        self._last_time: float | None = None  # newest finite sample time
-        self._last_sequence: int | None = None
-        self._last_receive: float | None = None
-        self._last_values: np.ndarray | None = None  # the newest sample's values (frozen check)
-        self._frozen_since: float = np.nan  # time of the first sample of the current bit-identical run
-        self._offset: float | None = None  # offset host - sensor clock of fresh data (see the module doc)
-        self._clean = 0
-        self._clean_hard = 0  # clean samples since the last fault other than late arrival
-        self._clean_late = 10**9  # clean samples since the last late arrival
+        # the stream's state, advanced in place by the compiled rules (phri.online._fault_kernel's layout)
+        self._fstate = np.full(_k.N_FLOAT_STATE, np.nan)
+        self._istate = np.zeros(_k.N_INT_STATE, dtype=np.int64)
+        self._istate[_k.I_CLEAN_LATE] = 10**9  # clean samples since the last late arrival: none yet
+        self._last_values = np.full(0, np.nan)  # the newest sample's values (frozen check); sized on first use
         self._reason: FaultReason | None = FaultReason.NO_DATA
         self._latched = False
         self.n_samples_ = 0
-        self.counts_ = {reason: 0 for reason in dict.fromkeys(_CODES[1:])}
-        self.healthy_ = np.zeros(0, dtype=bool)  # per sample of the last block: healthy at that sample?
+        self._counts = np.zeros(len(_CODES), dtype=np.int64)  # per code, since the start
+        self._block_counts = np.zeros(len(_CODES), dtype=np.int64)  # per code, in the newest block
+        self._code = np.zeros(0, dtype=np.int8)  # per sample of the newest block (a buffer: its first _n_last)
+        self._healthy = np.zeros(0, dtype=bool)
+        self._n_last = 0
         self.age_s_ = np.nan  # age of the last block's newest sample on arrival (NaN: not judged)
         self._ranges: dict[tuple[str, ...], np.ndarray] = {}
+        cfg = self.config
+        self._cfg = np.array([cfg.stale_after_s, float(cfg.host_stale), 1e-3 * cfg.max_data_age_ms,
+                              1e-6 * cfg.clock_drift_ppm, 1e-3 * cfg.frozen_after_ms, cfg.recovery_samples,
+                              min(cfg.late_recovery_samples, cfg.recovery_samples)], dtype=np.float64)
+
+    @property
+    def counts_(self) -> dict[FaultReason, int]:
+        """Faulty samples per reason since the start (a new dict)."""
+        out = {reason: 0 for reason in dict.fromkeys(_CODES[1:])}
+        for k in range(1, len(_CODES)):
+            out[_CODES[k]] += int(self._counts[k])
+        return out
+
+    @property
+    def healthy_(self) -> np.ndarray:
+        """Per sample of the newest block: healthy at that sample? (a read-only view)."""
+        view = self._healthy[:self._n_last]
+        view.flags.writeable = False
+        return view
 
     def _range(self, channels: tuple[str, ...]) -> np.ndarray:
         r = self._ranges.get(channels)
@@ -253,71 +272,124 @@ class FaultMonitor:
         self._latched = False
 
     # -- learning ---------------------------------------------------------------------------
-    def _verdict(self, block) -> tuple:
-        """The compiled rules on ``block`` given the stream so far (pure): see :func:`block_verdict`."""
-        cfg = self.config
-        n_channels = block.samples.shape[1]
-        last_values = self._last_values if self._last_values is not None and self._last_values.size == n_channels \
-            else np.full(n_channels, np.nan)
-        return block_verdict(
-            np.ascontiguousarray(block.time_s, dtype=np.float64), np.ascontiguousarray(block.samples, dtype=np.float64),
-            np.ascontiguousarray(block.sequence, dtype=np.int64), np.ascontiguousarray(block.status, dtype=np.int64),
-            float(block.receive_time_s), self._range(block.channels),
-            np.nan if self._last_time is None else self._last_time,
-            0 if self._last_sequence is None else self._last_sequence, self._last_sequence is not None,
-            np.nan if self._last_receive is None else self._last_receive, last_values, self._frozen_since,
-            np.nan if self._offset is None else self._offset, self._clean, self._clean_hard, self._clean_late,
-            cfg.stale_after_s, cfg.host_stale, 1e-3 * cfg.max_data_age_ms, 1e-6 * cfg.clock_drift_ppm,
-            1e-3 * cfg.frozen_after_ms, cfg.recovery_samples, min(cfg.late_recovery_samples, cfg.recovery_samples))
+    def _buffers(self, n: int, n_channels: int) -> None:
+        """Room for a block of ``n`` samples (grown, never shrunk: the steady state allocates nothing)."""
+        if self._code.size < n:
+            size = max(n, 2 * self._code.size, 64)
+            self._code = np.zeros(size, dtype=np.int8)
+            self._healthy = np.zeros(size, dtype=bool)
+        if self._last_values.size != n_channels:
+            self._last_values = np.full(n_channels, np.nan)
 
     def sample_faults(self, block) -> np.ndarray:
         """Fault code of each sample of ``block`` given the stream so far (0 = clean); pure.
 
         Codes index ``_CODES``; use :meth:`update` to also advance the monitor.
         """
-        if block.n_samples == 0:
+        n = block.n_samples
+        if n == 0:
             return np.zeros(0, dtype=np.int8)
-        return self._verdict(block)[0]
+        n_channels = block.samples.shape[1]
+        last = self._last_values.copy() if self._last_values.size == n_channels else np.full(n_channels, np.nan)
+        code = np.zeros(n, dtype=np.int8)
+        _k.block_verdict(*_block_arrays(block), float(block.receive_time_s), self._range(tuple(block.channels)), last,
+                         self._fstate.copy(), self._istate.copy(), self._cfg, code, np.zeros(n, dtype=bool),
+                         np.zeros(len(_CODES), dtype=np.int64))
+        return code
 
     def update(self, block) -> None:
         """Take the samples of ``block`` (a :class:`~phri.sensors.base.SampleBlock`); in place."""
         n = block.n_samples
         if n == 0:
             return
-        code, healthy, counts, clean, clean_hard, clean_late, since, offset, last_time = self._verdict(block)
-        self.healthy_ = healthy
+        t, w, seq, status = _block_arrays(block)
+        self.update_arrays(t, w, seq, status, block.receive_time_s, block.channels)
+
+    def update_arrays(self, time_s, samples, sequence, status, receive_time_s: float, channels) -> None:
+        """:meth:`update` of a block given as its arrays (``time_s`` ``(n,)`` float64, ``samples`` float64 with
+        at least ``n`` rows, ``sequence`` and ``status`` integer; ``n >= 1``). Allocates nothing once the
+        monitor has seen a block this long with these channels (the online classifier's 1 ms path)."""
+        n = time_s.shape[0]
+        self._buffers(n, samples.shape[1])
+        counts = self._block_counts
+        _k.block_verdict(time_s, samples, sequence, status, receive_time_s, self._range(channels), self._last_values,
+                         self._fstate, self._istate, self._cfg, self._code, self._healthy, counts)
+        self._n_last = n
         if counts[0] != n:
-            for k in range(1, len(_CODES)):
-                if counts[k]:
-                    self.counts_[_CODES[k]] += int(counts[k])
-            self._reason = _CODES[int(code[np.flatnonzero(code)[-1]])]
+            _accumulate(self._counts, counts)
+            self._reason = _CODES[_last_fault(self._code, n)]
             self._latched = self._latched or self.config.latch_stop
-        self._clean, self._clean_hard, self._clean_late = int(clean), int(clean_hard), int(clean_late)
-        if healthy[-1]:
+        if self._healthy[n - 1]:
             self._reason = None
-        self._frozen_since = float(since)
-        self._last_values = np.array(block.samples[-1], dtype=np.float64)
-        if not np.isnan(last_time):
-            self._last_time = float(last_time)
-        if not np.isnan(offset):
-            self._offset = float(offset)
-            if self._last_time is not None:
-                self.age_s_ = float(block.receive_time_s) - self._last_time - self._offset
-        self._last_sequence = int(block.sequence[-1])
-        self._last_receive = float(block.receive_time_s)
+        offset, last_time = self._fstate[_k.F_OFFSET], self._fstate[_k.F_LAST_TIME]
+        if offset == offset and last_time == last_time:  # neither is NaN (a comparison: np.isnan's ufunc allocates)
+            self.age_s_ = receive_time_s - last_time - offset
         self.n_samples_ += n
+
+    def newest_block_reason(self) -> FaultReason | None:
+        """The gravest reason among the newest block's faulty samples (``None``: none faulty), in the order of
+        :class:`FaultReason`'s docstring."""
+        return _CODES[_gravest(self._block_counts)]
+
+    @property
+    def reason_(self) -> FaultReason | None:
+        """The newest fault's reason after the newest sample (``None`` once healthy); :meth:`state` without
+        ``now_s``, without building a :class:`FaultState`."""
+        return self._reason
+
+    @property
+    def stop_(self) -> bool:
+        """The stop request after the newest sample (a fault, or a latched stop)."""
+        return self._reason is not None or self._latched
 
     # -- prediction (pure) --------------------------------------------------------------------
     def state(self, now_s: float | None = None) -> FaultState:
         """The verdict after the newest sample; with ``now_s`` (host clock) also checks for staleness."""
         reason = self._reason
-        if (now_s is not None and self.config.host_stale and self._last_receive is not None
-                and now_s - self._last_receive > self.config.stale_after_s):
+        last_receive = self._fstate[_k.F_LAST_RECEIVE]
+        if (now_s is not None and self.config.host_stale and not np.isnan(last_receive)
+                and now_s - last_receive > self.config.stale_after_s):
             reason = FaultReason.STALE
         fault = reason is not None
-        return FaultState(fault=fault, stop=fault or self._latched, reason=reason, clean_samples=self._clean,
-                          time_s=self._last_time)
+        last_time = self._fstate[_k.F_LAST_TIME]
+        return FaultState(fault=fault, stop=fault or self._latched, reason=reason,
+                          clean_samples=int(self._istate[_k.I_CLEAN]),
+                          time_s=None if np.isnan(last_time) else float(last_time))
 
     def predict(self, now_s: float | None = None) -> FaultReason | None:
         """The current fault reason, ``None`` when healthy."""
         return self.state(now_s).reason
+
+
+def _block_arrays(block) -> tuple:
+    """A block's arrays as the compiled rules take them (no copy where they already are)."""
+    return (np.ascontiguousarray(block.time_s, dtype=np.float64), np.ascontiguousarray(block.samples, dtype=np.float64),
+            np.ascontiguousarray(block.sequence, dtype=np.int64), np.ascontiguousarray(block.status))
+
+
+@njit(cache=True, nogil=True)
+def _accumulate(total, counts):  # pragma: no cover - compiled
+    for k in range(total.shape[0]):
+        total[k] += counts[k]
+
+
+@njit(cache=True, nogil=True)
+def _last_fault(code, n):  # pragma: no cover - compiled
+    """The code of the newest faulty sample among ``code[:n]`` (0: none)."""
+    for i in range(n - 1, -1, -1):
+        if code[i] != 0:
+            return code[i]
+    return 0
+
+
+# the gravest code present in a block: _CODES's reasons in their first-listed order (7 and 9 are both stale)
+_RANK = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8, 7], dtype=np.int64)
+
+
+@njit(cache=True, nogil=True)
+def _gravest(counts):  # pragma: no cover - compiled
+    best, rank = 0, 100
+    for k in range(1, counts.shape[0]):
+        if counts[k] > 0 and _RANK[k] < rank:
+            best, rank = k, _RANK[k]
+    return best

@@ -3,16 +3,36 @@
 The online classifier keeps the model's window of the stream here. Each sample is
 written twice, at ``i`` and ``i + n_timesteps`` of a buffer twice the window long,
 so that the newest window is always the contiguous slice ``[head, head + T)``: a
-read is a view, with no copy and no wrap-around arithmetic.
+read is a view, with no copy and no wrap-around arithmetic. Appending is compiled and
+allocates nothing (:meth:`RingBuffer.extend_range`: rows of a caller's buffer, no slice).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from phri.errors import PhriInputError
 
 __all__ = ["RingBuffer"]
+
+_HEAD, _SEEN = 0, 1  # the state array: position of the oldest sample of the window, samples seen
+
+
+@njit(cache=True, nogil=True)
+def _extend(buf, state, samples, start, stop):  # pragma: no cover - compiled
+    """Rows ``start:stop`` of ``samples`` ``(n, channels)`` into ``buf`` ``(channels, 2 T)``, oldest first."""
+    T = buf.shape[1] // 2
+    h = state[_HEAD]
+    first = max(start, stop - T)  # older rows would be overwritten in this same call
+    for i in range(first, stop):
+        for j in range(buf.shape[0]):
+            v = samples[i, j]
+            buf[j, h] = v
+            buf[j, h + T] = v
+        h = h + 1 if h + 1 < T else 0
+    state[_HEAD] = h
+    state[_SEEN] += stop - start
 
 
 class RingBuffer:
@@ -40,47 +60,36 @@ class RingBuffer:
         self.n_timesteps = int(n_timesteps)
         self.n_channels = int(n_channels)
         self._buf = np.zeros((self.n_channels, 2 * self.n_timesteps), dtype=dtype)  # (channels, 2 T)
-        self._head = 0  # position of the oldest sample of the window
-        self.n_seen = 0
+        self._state = np.zeros(2, dtype=np.int64)  # head, n_seen
 
     def reset(self) -> None:
         self._buf[:] = 0
-        self._head = 0
-        self.n_seen = 0
+        self._state[:] = 0
+
+    @property
+    def n_seen(self) -> int:
+        """Samples appended since the start (or the last :meth:`reset`)."""
+        return int(self._state[_SEEN])
 
     @property
     def is_full(self) -> bool:
-        return self.n_seen >= self.n_timesteps
+        return bool(self._state[_SEEN] >= self.n_timesteps)
 
     def extend(self, samples: np.ndarray) -> None:
         """Append ``samples`` ``(n, n_channels)``, oldest first."""
-        T = self.n_timesteps
-        n = n_new = samples.shape[0]
-        if n >= T:
-            samples = samples[n - T:]
-            n = T
-        h = self._head
-        block = samples.T  # (channels, n)
-        split = min(n, T - h)  # samples that fit before the end of the first copy
-        buf = self._buf
-        buf[:, h:h + split] = block[:, :split]
-        buf[:, h + T:h + T + split] = block[:, :split]
-        if split < n:
-            buf[:, :n - split] = block[:, split:]
-            buf[:, T:T + n - split] = block[:, split:]
-        self._head = (h + n) % T
-        self.n_seen += n_new
+        self.extend_range(samples, 0, samples.shape[0])
+
+    def extend_range(self, samples: np.ndarray, start: int, stop: int) -> None:
+        """Append rows ``start:stop`` of ``samples`` ``(n, n_channels)``, oldest first; allocates nothing."""
+        _extend(self._buf, self._state, samples, start, stop)
 
     def append(self, sample: np.ndarray) -> None:
         """Append one sample ``(n_channels,)``."""
-        h = self._head
-        self._buf[:, h] = sample
-        self._buf[:, h + self.n_timesteps] = sample
-        self._head = h + 1 if h + 1 < self.n_timesteps else 0
-        self.n_seen += 1
+        self.extend_range(np.asarray(sample)[None], 0, 1)
 
     def window(self) -> np.ndarray:
         """The newest ``n_timesteps`` samples ``(n_channels, n_timesteps)``, oldest first (a read-only view)."""
-        view = self._buf[:, self._head:self._head + self.n_timesteps]
+        h = int(self._state[_HEAD])
+        view = self._buf[:, h:h + self.n_timesteps]
         view.flags.writeable = False
         return view
