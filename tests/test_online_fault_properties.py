@@ -125,10 +125,16 @@ def test_a_window_the_model_cannot_score_is_a_fault(setup, marks, sizes, start):
     w[marks, 0] = marker
     proba = clf.path_.proba
     clf.path_.proba = lambda: np.full(len(clf.classes_), np.nan) if (clf.path_.window() == marker).any() else proba()
+
+    def proba_into(out):  # the classifier's own call (the allocation-free form of proba)
+        out[:] = clf.path_.proba()
+        return out
+
+    clf.path_.proba_into = proba_into
     try:
         decisions = stream_decisions(clf, t, w, None, np.zeros(N, np.uint32), sizes, with_sequence=False)
     finally:
-        del clf.path_.proba
+        del clf.path_.proba, clf.path_.proba_into
     T = clf.n_timesteps
     for d in decisions:
         if any(d.index - T < m <= d.index for m in marks) and d.index >= T - 1:

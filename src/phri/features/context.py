@@ -229,10 +229,11 @@ def _values(sums, N, hs, trend, group, tables, grid, out):  # pragma: no cover -
 
 
 @njit(cache=True, nogil=True)
-def _push(x_t, cidx, buf, sums, N, ist):  # pragma: no cover - compiled
-    """Append samples ``x_t`` ``(n_all_channels, n)``: running sums per (horizon, channel); ring ``buf`` ``(W, C)``."""
+def _push(x_t, start, stop, cidx, buf, sums, N, ist):  # pragma: no cover - compiled
+    """Append samples ``x_t[:, start:stop]`` (``x_t`` ``(n_all_channels, n)``): running sums per (horizon,
+    channel); ring ``buf`` ``(W, C)``."""
     W = buf.shape[0]
-    for i in range(x_t.shape[1]):
+    for i in range(start, stop):
         pos = ist[0]
         seen = ist[1]
         for j in range(cidx.size):
@@ -277,7 +278,7 @@ def _features_at(x_t, cidx, N, hs, trend, group, tables, grid, ends, out):  # pr
     done = 0
     for k in range(ends.size):
         e = ends[k] + 1
-        _push(x_t[:, done:e], cidx, buf, sums, N, ist)
+        _push(x_t, done, e, cidx, buf, sums, N, ist)
         done = e
         _values(sums, N, hs, trend, group, tables, grid, out[k])
 
@@ -442,14 +443,22 @@ class ContextStream:
 
     def push(self, samples_t: np.ndarray) -> None:
         """``samples_t``: ``(n_channels, n)``, every channel of the stream, oldest sample first."""
-        _push(samples_t, self.index, self._buf, self._sums, self.horizons, self._ist)
-        for k, s in zip(self.index, self._short):
-            s.update_many(samples_t[k])
+        self.push_range(samples_t, 0, samples_t.shape[1])
+
+    def push_range(self, samples_t: np.ndarray, start: int, stop: int) -> None:
+        """:meth:`push` of ``samples_t[:, start:stop]``; allocates nothing without short features (the default)."""
+        _push(samples_t, start, stop, self.index, self._buf, self._sums, self.horizons, self._ist)
+        if self._short:
+            for k, s in zip(self.index, self._short):
+                s.update_many(samples_t[k, start:stop])
 
     def values(self) -> np.ndarray:
         """The features at the newest sample, ``(n_features,)`` (a new array)."""
-        out = self._out
+        return self.values_into(self._out).copy()
+
+    def values_into(self, out: np.ndarray) -> np.ndarray:
+        """:meth:`values` into ``out`` ``(n_features,)`` float64; allocates nothing without short features."""
         _values(self._sums, self.horizons, *self._args, out)
         if self._short:
             out[self._n_ctx:] = np.concatenate([s.values() for s in self._short])
-        return out.copy()
+        return out

@@ -161,6 +161,22 @@ def _push_block(xs, F, I):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
+def _push_rows(x_t, channel, start, stop, F, I):  # pragma: no cover - compiled
+    """Append ``x_t[channel, start:stop]``; returns the index of the first non-finite one, or -1."""
+    T, buf, f, sub, bounds, ist, dq_val, dq_idx, _ = _unpack(F, I)
+    for j in range(start, stop):
+        if not _push(np.float64(x_t[channel, j]), T, buf, f, sub, bounds, ist, dq_val, dq_idx):
+            return j
+    return -1
+
+
+@njit(cache=True, nogil=True)
+def _values_at(F, I, fs, out, k):  # pragma: no cover - compiled
+    """All 16 features into ``out[16 k:16 (k + 1)]``."""
+    _values(F, I, fs, out[16 * k:16 * (k + 1)])
+
+
+@njit(cache=True, nogil=True)
 def _push_one(x, F, I):  # pragma: no cover - compiled
     T, buf, f, sub, bounds, ist, dq_val, dq_idx, _ = _unpack(F, I)
     return _push(x, T, buf, f, sub, bounds, ist, dq_val, dq_idx)
@@ -359,6 +375,21 @@ class StreamingFeatures:
         bad = _push_block(xs, self._F, self._I)
         if bad >= 0:
             raise PhriInputError("x", float(xs[bad]), f"a finite sample (sample {bad} of the block; the samples before it were kept)")
+
+    def update_range(self, samples_t: np.ndarray, channel: int, start: int, stop: int) -> None:
+        """:meth:`update_many` of ``samples_t[channel, start:stop]`` (``samples_t`` ``(n_channels, n)``); allocates
+        nothing (the online classifier's path)."""
+        bad = _push_rows(samples_t, channel, start, stop, self._F, self._I)
+        if bad >= 0:
+            raise PhriInputError("x", float(samples_t[channel, bad]), f"a finite sample (sample {bad} of the block; "
+                                 "the samples before it were kept)")
+
+    def all_values_into(self, out: np.ndarray, k: int = 0) -> None:
+        """All 16 features (:data:`~phri.features.matrix.FEATURE_NAMES` order, not :attr:`names`) into
+        ``out[16 k:16 (k + 1)]``; allocates nothing."""
+        if self._I[_SEEN] < self.n_timesteps:
+            raise PhriInputError("n_seen", self.n_seen, f"at least n_timesteps = {self.n_timesteps} samples before features are defined")
+        _values_at(self._F, self._I, self.sample_rate_hz, out, k)
 
     def values(self) -> np.ndarray:
         """The features of the current window, in :attr:`names` order (a new array; no side effects)."""

@@ -20,10 +20,11 @@ _EPS = EPS
 
 
 @njit(cache=True, nogil=True)
-def _forward(x, mean, scale, norm, spp, w_cat, b, w_dense, b_dense, w_out, b_out, out):  # pragma: no cover - compiled
+def _forward(x, mean, scale, norm, spp, w_cat, b, w_dense, b_dense, w_out, b_out, xs, h, c, z, dense,
+             out):  # pragma: no cover - compiled
+    """``xs`` ``(C, T)``, ``h``, ``c`` ``(H,)``, ``z`` ``(4 H,)``, ``dense`` ``(D,)``: scratch (nothing allocated)."""
     C, T = x.shape
     H = w_cat.shape[1] // 4
-    xs = np.empty((C, T))
     for j in range(C):
         mu = 0.0
         sd = 0.0
@@ -41,9 +42,8 @@ def _forward(x, mean, scale, norm, spp, w_cat, b, w_dense, b_dense, w_out, b_out
             if norm == 2:
                 v = v / sd
             xs[j, t] = (v - mean[j]) / scale[j]
-    h = np.zeros(H)
-    c = np.zeros(H)
-    z = np.empty(4 * H)
+    h[:] = 0.0
+    c[:] = 0.0
     first = T % spp                     # the oldest T mod spp samples are dropped (phri.models.lstm.group_steps)
     for step in range(T // spp):
         for q in range(4 * H):
@@ -65,18 +65,17 @@ def _forward(x, mean, scale, norm, spp, w_cat, b, w_dense, b_dense, w_out, b_out
             c[k] = f_g * c[k] + i_g * g_g
             h[k] = o_g * np.tanh(c[k])
     D = w_dense.shape[1]
-    d = np.empty(D)
     for q in range(D):
         s = b_dense[q]
         for k in range(H):
             s += h[k] * w_dense[k, q]
-        d[q] = s if s > 0.0 else 0.0
+        dense[q] = s if s > 0.0 else 0.0
     K = w_out.shape[1]
     zmax = -np.inf
     for q in range(K):
         s = b_out[q]
         for k in range(D):
-            s += d[k] * w_out[k, q]
+            s += dense[k] * w_out[k, q]
         out[q] = s
         zmax = max(zmax, s)
     total = 0.0
@@ -111,9 +110,19 @@ class CompiledLSTM:
                       c(net.b, dtype=np.float64), c(net.w_dense, dtype=np.float64), c(net.b_dense, dtype=np.float64),
                       c(net.w_out, dtype=np.float64), c(net.b_out, dtype=np.float64))
         self.n_classes = net.w_out.shape[1]
+        H, D = net.w_cat.shape[1] // 4, net.w_dense.shape[1]
+        self._scratch = (np.zeros(H), np.zeros(H), np.empty(4 * H), np.empty(D))
+        self._xs = np.empty((0, 0))  # (channels, timesteps) of the window; sized on first use
 
     def predict_proba_one(self, window: np.ndarray) -> np.ndarray:
         """Probabilities ``(n_classes,)`` of one window ``(channels, timesteps)`` (float64)."""
-        out = np.empty(self.n_classes)
-        _forward(np.asarray(window, dtype=np.float64), *self._args, out)
+        return self.predict_proba_into(np.asarray(window, dtype=np.float64), np.empty(self.n_classes))
+
+    def predict_proba_into(self, window: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """:meth:`predict_proba_one` into ``out`` ``(n_classes,)``; allocates nothing after the first window of
+        this shape (``window`` float32 or float64)."""
+        if self._xs.shape != window.shape:
+            self._xs = np.empty(window.shape)
+        h, c, z, d = self._scratch
+        _forward(window, *self._args, self._xs, h, c, z, d, out)
         return out

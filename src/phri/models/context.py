@@ -162,48 +162,62 @@ class NumpyMLP:
 
 
 @njit(cache=True, nogil=True)
-def _mlp_forward(x, mean, scale, flat, shapes, out):  # pragma: no cover - compiled
-    """Layers packed in ``flat`` (W row-major then b, per layer; ``shapes`` (n_layers, 2) = (out, in))."""
+def _mlp_forward(x, mean, scale, flat, shapes, scratch, out):  # pragma: no cover - compiled
+    """Layers packed in ``flat`` (W row-major then b, per layer; ``shapes`` (n_layers, 2) = (out, in));
+    ``scratch`` ``(2, widest layer)``: the layers' values, alternating rows (nothing allocated); ``x`` the
+    features, flat or ``(n_features, 1)`` (C-contiguous)."""
+    x = x.reshape(x.size)                   # a view
     n_in = x.size
-    h = np.empty(n_in)
+    a = 0                                   # the row of scratch holding the current layer's input
     for i in range(n_in):
-        h[i] = (x[i] - mean[i]) / scale[i]
+        scratch[a, i] = (x[i] - mean[i]) / scale[i]
     o = 0
     n_layers = shapes.shape[0]
+    n_out = n_in
     for k in range(n_layers):
         n_out, n_in = shapes[k, 0], shapes[k, 1]
-        z = np.empty(n_out)
         for r in range(n_out):
             acc = flat[o + n_out * n_in + r]
             base = o + r * n_in
             for c in range(n_in):
-                acc += flat[base + c] * h[c]
-            z[r] = acc if k == n_layers - 1 or acc > 0.0 else 0.0
+                acc += flat[base + c] * scratch[a, c]
+            scratch[1 - a, r] = acc if k == n_layers - 1 or acc > 0.0 else 0.0
         o += n_out * n_in + n_out
-        h = z
-    m = h.max()
+        a = 1 - a
+    m = -np.inf
+    for r in range(n_out):
+        m = max(m, scratch[a, r])
     total = 0.0
-    for r in range(h.size):
-        out[r] = np.exp(h[r] - m)
+    for r in range(n_out):
+        out[r] = np.exp(scratch[a, r] - m)
         total += out[r]
-    for r in range(h.size):
+    for r in range(n_out):
         out[r] /= total
 
 
 class CompiledMLP:
-    """:class:`NumpyMLP`'s arithmetic compiled with numba for one window (the fast path)."""
+    """:class:`NumpyMLP`'s arithmetic compiled with numba for one window (the fast path).
+
+    :meth:`predict_proba_into` allocates nothing (the online classifier's 1 ms path).
+    """
 
     def __init__(self, estimator: Any):
         ref = NumpyMLP(estimator)
         self.mean, self.scale = ref.mean, ref.scale
         self.flat = np.concatenate([np.concatenate([W.ravel(), b]) for W, b in zip(ref.weights, ref.biases)])
         self.shapes = np.array([W.shape for W in ref.weights], dtype=np.int64)
-        self._out = np.empty(int(self.shapes[-1, 0]))
+        self.n_classes = int(self.shapes[-1, 0])
+        self._scratch = np.empty((2, int(self.shapes.max())))
+        self._out = np.empty(self.n_classes)
 
     def predict_proba_one(self, x: np.ndarray) -> np.ndarray:
-        _mlp_forward(np.ascontiguousarray(x, dtype=np.float64).ravel(), self.mean, self.scale, self.flat, self.shapes,
-                     self._out)
-        return self._out.copy()
+        return self.predict_proba_into(np.ascontiguousarray(x, dtype=np.float64).ravel(), self._out).copy()
+
+    def predict_proba_into(self, x: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Probabilities of the features ``x`` (``(n_features,)`` or ``(n_features, 1)``, float64, C-contiguous)
+        into ``out`` ``(n_classes,)``."""
+        _mlp_forward(x, self.mean, self.scale, self.flat, self.shapes, self._scratch, out)
+        return out
 
 
 def _torch(estimator: Any):

@@ -27,6 +27,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+from numba import njit
 from sklearn.base import BaseEstimator, TransformerMixin
 
 from phri._registry import Registry
@@ -117,6 +118,8 @@ class StreamFeatures:
             k = wanted.index(channel) if channel else 0
             pick.append(k * len(FEATURE_NAMES) + FEATURE_NAMES.index(feature))
         self.pick = np.array(pick, dtype=np.int64)
+        self.n_features = self.pick.size
+        self._all = np.empty(len(self.streams) * len(FEATURE_NAMES))  # every feature of every channel
 
     def reset(self) -> None:
         for s in self.streams:
@@ -124,14 +127,35 @@ class StreamFeatures:
 
     def push(self, samples_t: np.ndarray) -> None:
         """``samples_t``: ``(n_channels, n)``, every channel of the stream."""
-        for k, s in zip(self.channels, self.streams):
-            s.update_many(samples_t[k])
+        self.push_range(samples_t, 0, samples_t.shape[1])
+
+    def push_range(self, samples_t: np.ndarray, start: int, stop: int) -> None:
+        """:meth:`push` of ``samples_t[:, start:stop]``; allocates nothing."""
+        k = 0
+        while k < len(self.streams):  # (not zip: an iterator object per call)
+            self.streams[k].update_range(samples_t, self.channels[k], start, stop)
+            k += 1
+
+    def values_into(self, out: np.ndarray) -> np.ndarray:
+        """:meth:`values` into ``out`` ``(n_features,)`` float64 (flat); allocates nothing."""
+        k = 0
+        while k < len(self.streams):
+            self.streams[k].all_values_into(self._all, k)
+            k += 1
+        _take(self._all, self.pick, out)
+        return out
 
     def values(self) -> np.ndarray:
         """The network's input of the newest window, ``(n_features, 1)``."""
         if len(self.streams) == 1:
             return self.streams[0].values()[self.pick][:, None]
         return np.concatenate([s.values() for s in self.streams])[self.pick][:, None]
+
+
+@njit(cache=True, nogil=True)
+def _take(values, pick, out):  # pragma: no cover - compiled
+    for i in range(pick.size):
+        out[i] = values[pick[i]]
 
 
 def _no_feature_params(model, name: str) -> None:
@@ -167,10 +191,16 @@ class StreamContext:
         self.stream = ContextStream(model.features_)
         self.reset = self.stream.reset
         self.push = self.stream.push
+        self.push_range = self.stream.push_range
+        self.n_features = len(model.features_.feature_names_out_)
 
     def values(self) -> np.ndarray:
         """The network's input at the newest sample, ``(n_features, 1)``."""
         return self.stream.values()[:, None]
+
+    def values_into(self, out: np.ndarray) -> np.ndarray:
+        """:meth:`values` into ``out`` ``(n_features,)`` float64 (flat); allocates nothing."""
+        return self.stream.values_into(out)
 
 
 def _context_features(model):

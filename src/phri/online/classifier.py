@@ -26,9 +26,11 @@ import os
 import time
 
 import numpy as np
+from numba import njit
 
 from phri.errors import PhriInputError
-from phri.models.contact_detector import fused_label
+from phri.online import _update_kernel as _uk
+from phri.online.decision_buffer import REASONS, DecisionBuffer, write_decision
 from phri.online.fast_path import make_path
 from phri.online.faults import FaultConfig, FaultMonitor, FaultReason
 from phri.sensors.base import SampleBlock
@@ -80,6 +82,24 @@ class Decision:
     reason: FaultReason | None
     latency_s: float
     source: str = ""
+
+
+_START_UP, _CONTACT = 2, 3  # source codes (OnlineClassifier.sources_)
+
+
+@njit(cache=True, nogil=True)
+def _newest_finite(t, newest):  # pragma: no cover - compiled
+    for i in range(t.size - 1, -1, -1):
+        if np.isfinite(t[i]):
+            newest[0] = t[i]
+            return
+
+
+@njit(cache=True, nogil=True)
+def _copy_row(values, codes, probabilities, row, to_values, to_codes, to_probabilities):  # pragma: no cover - compiled
+    to_values[0, :] = values[row, :]
+    to_codes[0, :] = codes[row, :]
+    to_probabilities[0, :] = probabilities[row, :]
 
 
 class OnlineClassifier:
@@ -168,6 +188,16 @@ class OnlineClassifier:
         self._human = self.state_names_.index("collaborative") if "collaborative" in self.state_names_ else -1
         self._quiet = np.array([n in ("idle", "cutting_in") for n in self.state_names_])  # no contact claimed there
         self._idle = self.state_names_.index("idle") if "idle" in self.state_names_ else -2
+        if self.contact_detector_ is None:
+            self._detector_columns = np.zeros(0, dtype=np.int64)
+        # the codes of DecisionBuffer: each class's label, each source, each fault reason
+        self._labels = np.array([int(c) if isinstance(c, (int, np.integer)) else k for k, c in enumerate(self.classes_)],
+                                dtype=np.int64)
+        self.sources_ = ("", str(self.model.model), START_UP_SOURCE, "contact_detector")
+        self._source_main = 1
+        self._reason_code = {r: k for k, r in enumerate(REASONS)}
+        self._identity = np.arange(len(self.channels_), dtype=np.int64)
+        self._p = np.zeros(len(self.classes_))  # the newest probabilities
         self.reset()
 
     # -- state ----------------------------------------------------------------------------
@@ -177,19 +207,64 @@ class OnlineClassifier:
         self.path_.reset()
         if self.start_up_path_ is not None:
             self.start_up_path_.reset()
-        self._since_fault = 0  # samples since the newest unhealthy one (the main window is clean from its length on)
         if self.contact_detector_ is not None:
             self.contact_detector_.reset()
-        self._tool_quiet = True  # the newest decision's state is idle or cutting in (or none yet)
-        self._last = np.zeros(self.path_.ring.n_channels, dtype=np.float32)  # newest finite value per channel
-        self._decision: Decision | None = None
-        self._sequence = -1
-        self._time: float | None = None  # newest finite sample time
-        self._healthy = False
-        self.n_samples_ = 0
-        self.n_decisions_ = 0
-        self.n_fault_decisions_ = 0
-        self.n_model_faults_ = 0
+        n_channels = self.path_.ring.n_channels
+        self._last = np.zeros(n_channels, dtype=np.float32)  # newest finite value per channel
+        # the stream's counters and flags, advanced in place (phri.online._update_kernel's layout)
+        self._cst = np.zeros(_uk.N_STATE, dtype=np.int64)
+        self._cst[_uk.SEQUENCE] = -1
+        self._cst[_uk.QUIET] = 1  # the newest decision's state is idle or cutting in (or none yet)
+        self._time = np.full(1, np.nan)  # newest finite sample time
+        self._decision: Decision | None = None  # the newest Decision object, where one was made
+        self._newest = DecisionBuffer(1, len(self.classes_), state_names=self.state_names_, sources=self.sources_)
+        self._own = DecisionBuffer(64, len(self.classes_), state_names=self.state_names_, sources=self.sources_)
+        self._grow(0)
+
+    def _grow(self, n: int) -> None:
+        """Room for a block of ``n`` samples (grown, never shrunk: once grown, nothing is allocated)."""
+        size = getattr(self, "_capacity", 0)
+        if n <= size and size:
+            return
+        size = max(n, 2 * size, 64)
+        n_channels = self.path_.ring.n_channels
+        self._capacity = size
+        self._w_monitor = np.zeros((size, n_channels))                   # (samples, channels) as they came
+        self._w32 = np.zeros((size, n_channels), dtype=np.float32)      # rounded, non-finite values held
+        self._w32_t = self._w32.T                                       # (channels, samples): the features' view
+        self._w_det = np.zeros((size, self._detector_columns.size))     # the contact detector's channels
+        self._det_views: dict[tuple[int, int], np.ndarray] = {}         # (start, stop) -> rows of _w_det
+        self._points = np.zeros(size + 2, dtype=np.int64)
+        self._since = np.zeros(size + 2, dtype=np.int64)
+
+    def __setstate__(self, state: dict) -> None:
+        # pickle copies each array on its own: the views of the block buffers are made again
+        self.__dict__.update(state)
+        self._w32_t = self._w32.T
+        self._det_views = {}
+
+    @property
+    def n_samples_(self) -> int:
+        """Samples received since the start (or the last :meth:`reset`)."""
+        return int(self._cst[_uk.N_SEEN])
+
+    @property
+    def n_decisions_(self) -> int:
+        return int(self._cst[_uk.N_DECISIONS])
+
+    @property
+    def n_fault_decisions_(self) -> int:
+        return int(self._cst[_uk.N_FAULT_DECISIONS])
+
+    @property
+    def n_model_faults_(self) -> int:
+        """Decisions where the model's probabilities were not finite (each a ``model_output`` fault)."""
+        return int(self._cst[_uk.N_MODEL_FAULTS])
+
+    def decision_buffer(self, capacity: int = 4096) -> DecisionBuffer:
+        """A :class:`~phri.online.decision_buffer.DecisionBuffer` for :meth:`update_into` with this model's
+        states and sources."""
+        return DecisionBuffer(capacity, len(self.classes_), state_names=self.state_names_, sources=self.sources_)
 
     @property
     def hop_s(self) -> float:
@@ -245,11 +320,11 @@ class OnlineClassifier:
         So a jump without sequence numbers is a ``sequence_gap`` fault, not a window spanning the gap.
         A time that is not finite or not after the previous one counts one step (the monitor flags it).
         """
-        prev = np.nan if self._time is None else self._time
+        prev = float(self._time[0])
         with np.errstate(invalid="ignore"):
             steps = np.rint(np.diff(np.concatenate([[prev], t])) * self.sample_rate_hz)
             steps = np.where(np.isfinite(steps) & (steps >= 1), steps, 1).astype(np.int64)
-        return self._sequence + np.cumsum(steps)
+        return int(self._cst[_uk.SEQUENCE]) + np.cumsum(steps)
 
     def update(self, X, time_s=None, *, sequence=None, status=0, receive_time_s=None) -> list[Decision]:
         """Take a :class:`~phri.sensors.base.SampleBlock`, or samples ``(n, 6)`` / one ``(6,)`` with ``time_s``.
@@ -260,101 +335,131 @@ class OnlineClassifier:
         ``receive_time_s`` (host arrival time, for the stale rule) to ``time.perf_counter()`` now.
 
         Returns the decisions the new samples produced (one per hop boundary, plus
-        one at the first faulty sample); :meth:`predict` gives the newest.
+        one at the first faulty sample); :meth:`predict` gives the newest. The convenience form of
+        :meth:`update_into` (the same decisions, as new objects).
         """
         block = self._as_block(X, time_s, sequence, status, receive_time_s)
-        n = block.n_samples
-        if n == 0:
-            return []
-        monitor = self.monitor
-        reason_before = monitor.state().reason
-        counts_before = dict(monitor.counts_)
-        monitor.update(block)
-        healthy = monitor.healthy_
-        reason = reason_before
-        if monitor.counts_ != counts_before:  # faults in this block: the newest, or (recovered within it) the gravest
-            reason = monitor.state().reason or next(r for r, c in monitor.counts_.items() if c > counts_before[r])
-        w = np.asarray(block.samples, dtype=np.float32)
-        if not np.isfinite(w).all():  # never let a NaN/inf into the window: hold the last finite value
-            w = w.copy()
-            for i in range(n):
-                bad = ~np.isfinite(w[i])
-                w[i, bad] = self._last[bad] if i == 0 else w[i - 1, bad]
-        self._last = w[-1].copy()
-        start = self.n_samples_
-        hop = self.hop_samples
-        first = (-start - 1) % hop  # offset of the first hop boundary in this block
-        points = list(range(first, n, hop))
-        onset = np.flatnonzero(~healthy)
-        if onset.size and (self._healthy if onset[0] == 0 else healthy[onset[0] - 1]):
-            points = sorted(set(points) | {int(onset[0])})  # a fault is reported at once
-        out = []
-        done = 0
-        stop_latched = self.fault_config.latch_stop and monitor.state().stop  # a latched stop outlives the fault
-        detector, short = self.contact_detector_, self.start_up_path_
-        bad = np.flatnonzero(~healthy)
-        for i in points:
-            self._push(w[done:i + 1])
-            done = i + 1
-            j = np.searchsorted(bad, i, side="right")
-            since = i - int(bad[j - 1]) if j else self._since_fault + i + 1  # clean samples ending at i
-            source = self.model.model
-            path = self.path_
-            if short is not None and since < self.n_timesteps:
-                path, source = short, START_UP_SOURCE
-            p = path.proba() if healthy[i] else None
-            if p is not None and np.isfinite(p).all():
-                if detector is None:
-                    k = int(np.argmax(p))
-                else:
-                    phase = fused_label(p, False, self._human)   # the model's process phase under any contact
-                    k = self._human if detector.contact else phase
-                    source = "contact_detector" if k == self._human else source
-                    # the detector's gate: idle or cutting in without a contact; with one, only the model's own
-                    # confident idle (the tool off the part) - under a push the runner-up phase means nothing, and
-                    # a held contact must not gate itself
-                    self._tool_quiet = bool(self._quiet[phase]) if not detector.contact else \
-                        bool(self._idle >= 0 and p[self._idle] > 0.5)
-                label = self.classes_[k]
-                d = Decision(float(block.time_s[i]), start + i, int(block.sequence[i]), self.state_names_[k],
-                             int(label) if isinstance(label, (int, np.integer)) else k, p, False, stop_latched, None,
-                             time.perf_counter() - block.receive_time_s, source)
-            else:  # bad data, or a model whose output is not finite (NaN weights, overflow): never a guess
-                why = reason or FaultReason.NO_DATA
-                if p is not None:
-                    why = FaultReason.MODEL_OUTPUT
-                    self.n_model_faults_ += 1
-                d = Decision(float(block.time_s[i]), start + i, int(block.sequence[i]), FAULT_STATE, -1, None, True,
-                             True, why, time.perf_counter() - block.receive_time_s)
-                self.n_fault_decisions_ += 1
-                self._tool_quiet = True  # after a fault the detector relearns the pass before it claims contact
-            out.append(d)
-        if done < n:
-            self._push(w[done:])
-        self._since_fault = n - 1 - int(bad[-1]) if bad.size else self._since_fault + n
-        self.n_samples_ += n
-        self._sequence = int(block.sequence[-1])
-        finite_t = np.flatnonzero(np.isfinite(block.time_s))
-        if finite_t.size:
-            self._time = float(block.time_s[finite_t[-1]])
-        self._healthy = bool(healthy[-1])
-        self.n_decisions_ += len(out)
+        own = self._own
+        if own.capacity < self.max_decisions(block.n_samples):
+            own = self._own = self.decision_buffer(2 * self.max_decisions(block.n_samples))
+        own.clear()
+        self.update_into(block, own)
+        out = own.decisions()
         if out:
             self._decision = out[-1]
         return out
 
-    def _push(self, w: np.ndarray) -> None:
-        """Samples into every consumer of the stream: the main path, the start-up path, the contact detector."""
-        self.path_.push(w)
+    def max_decisions(self, n_samples: int) -> int:
+        """The most decisions a block of ``n_samples`` can produce (its hop boundaries and one fault onset)."""
+        return n_samples // self.hop_samples + 2
+
+    def update_into(self, block: SampleBlock, out: DecisionBuffer, true_labels=None) -> int:
+        """:meth:`update` writing the decisions into ``out`` (from row ``out.n`` on); returns how many.
+
+        The real-time form: once a block of this length has been seen (warm-up), a
+        :class:`~phri.sensors.base.SampleBlock` whose arrays are float64 / int64 (the sources' own) goes
+        through the fault rules, the features, the network and into ``out`` without allocating, on the
+        streaming paths (:attr:`~phri.online.fast_path.InferencePath.allocation_free`; see
+        docs/online.md, "What allocation-free covers"). ``true_labels`` (``(n,)``, optional): each decision's
+        sample's label goes into ``out``'s true-label column (-1 without). ``out`` needs room for
+        :meth:`max_decisions` of the block (``PhriInputError`` otherwise, before anything changed).
+        """
+        if not isinstance(block, SampleBlock):
+            raise PhriInputError("block", type(block).__name__, "a SampleBlock (update() takes bare samples)")
+        n = block.n_samples
+        if out.free < n // self.hop_samples + 2:
+            raise PhriInputError("out", f"a DecisionBuffer with {out.free} free rows",
+                                 f"room for {self.max_decisions(n)} decisions (a block of {n} samples)")
+        if n == 0:
+            return 0
+        cols = self._binding(block.channels)
+        if cols is None:
+            cols = self._identity
+        if n > self._capacity:
+            self._grow(n)
+        _uk.prepare(block.samples, cols, n, self._last, self._w_monitor, self._w32, self._detector_columns,
+                    self._w_det)
+        monitor = self.monitor
+        reason = monitor.reason_
+        monitor.update_arrays(block.time_s, self._w_monitor, block.sequence, block.status, block.receive_time_s,
+                              self.channels_)
+        healthy = monitor._healthy
+        counts = monitor._block_counts
+        if counts[0] != n:  # faults in this block: the newest, or (recovered within it) the gravest
+            reason = monitor.reason_ or monitor.newest_block_reason()
+        cst = self._cst
+        start = cst[_uk.N_SEEN]
+        n_points = _uk.decision_points(healthy, n, self.hop_samples, cst, self._points, self._since)
+        stop_latched = self.fault_config.latch_stop and monitor.stop_  # a latched stop outlives the fault
+        detector, short = self.contact_detector_, self.start_up_path_
+        receive = block.receive_time_s
+        p_buf = self._p
+        done = 0
+        q = 0
+        while q < n_points:  # (not a for loop over range(): a range object per block)
+            i = self._points[q]
+            self._push(done, i + 1)
+            done = i + 1
+            source = self._source_main
+            path = self.path_
+            if short is not None and self._since[q] < self.n_timesteps:
+                path, source = short, _START_UP
+            if healthy[i]:
+                path.proba_into(p_buf)
+                _uk.choose(p_buf, detector is not None, detector is not None and detector.contact, self._human,
+                           self._quiet, self._idle, cst)
+                k = cst[_uk.CHOSEN]
+            else:
+                k = -1
+            if k >= 0:
+                if detector is not None and k == self._human:
+                    source = _CONTACT
+                write_decision(out.values, out.codes, out.probabilities, out.n, block.time_s[i], start + i,
+                               block.sequence[i], k, self._labels[k], p_buf, stop_latched, -1, source,
+                               time.perf_counter() - receive, -1 if true_labels is None else true_labels[i])
+            else:  # bad data, or a model whose output is not finite (NaN weights, overflow): never a guess
+                why = reason or FaultReason.NO_DATA
+                if healthy[i]:
+                    why = FaultReason.MODEL_OUTPUT
+                    cst[_uk.N_MODEL_FAULTS] += 1
+                write_decision(out.values, out.codes, out.probabilities, out.n, block.time_s[i], start + i,
+                               block.sequence[i], -1, -1, p_buf, True, self._reason_code[why], 0,
+                               time.perf_counter() - receive, -1 if true_labels is None else true_labels[i])
+                cst[_uk.N_FAULT_DECISIONS] += 1
+                cst[_uk.QUIET] = 1  # after a fault the detector relearns the pass before it claims contact
+            out.n += 1
+            q += 1
+        if done < n:
+            self._push(done, n)
+        cst[_uk.SEQUENCE] = block.sequence[n - 1]
+        _newest_finite(block.time_s, self._time)
+        cst[_uk.N_DECISIONS] += n_points
+        if n_points:
+            self._decision = None
+            _copy_row(out.values, out.codes, out.probabilities, out.n - 1, self._newest.values, self._newest.codes,
+                      self._newest.probabilities)
+            self._newest.n = 1
+        return n_points
+
+    def _push(self, start: int, stop: int) -> None:
+        """Rows ``start:stop`` of the block into every consumer of the stream: the main path, the start-up path,
+        the contact detector."""
+        self.path_.push_range(self._w32, start, stop, self._w32_t)
         if self.start_up_path_ is not None:
-            self.start_up_path_.push(w)
+            self.start_up_path_.push_range(self._w32, start, stop, self._w32_t)
         if self.contact_detector_ is not None:
-            self.contact_detector_.push(w[:, self._detector_columns], self._tool_quiet)
+            key = (start, stop)
+            rows = self._det_views.get(key)
+            if rows is None:
+                rows = self._det_views[key] = self._w_det[start:stop]
+            self.contact_detector_.push(rows, self._cst[_uk.QUIET] == 1)
 
     # -- prediction (pure) ----------------------------------------------------------------
     def predict(self, now_s: float | None = None) -> Decision | None:
         """The newest decision (``None`` before the first); with ``now_s`` (host clock,
         ``time.perf_counter``) a stream silent for longer than ``stale_after_s`` gives a stale fault."""
+        if self._decision is None and self._newest.n:
+            self._decision = self._newest.decision(0)
         d = self._decision
         if now_s is None or d is None:
             return d

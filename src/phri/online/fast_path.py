@@ -82,6 +82,23 @@ class InferencePath:
             if network not in builders:
                 raise PhriInputError("network", network, f"one of {[*builders, 'reference']} for model {model.model!r}")
             self._predictor = builders[network](model.classifier_)
+        # the allocation-free decision (proba_into): streaming features and a predictor that write into buffers
+        self._into = (stream is not None and hasattr(stream, "values_into")
+                      and hasattr(self._predictor, "predict_proba_into"))
+        if self._into:
+            self._x = np.empty((stream.n_features, 1))  # the network's input (n_features, 1 frame)
+            self._x_flat = self._x.reshape(-1)           # the same memory, flat (a view made once)
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if self._into:  # pickle copies each array on its own: the flat view is made again
+            self._x_flat = self._x.reshape(-1)
+
+    @property
+    def allocation_free(self) -> bool:
+        """Whether :meth:`push_range` and :meth:`proba_into` allocate nothing (streaming features and a compiled
+        network; other paths copy the window or call the batch model)."""
+        return self._into
 
     def reset(self) -> None:
         self.ring.reset()
@@ -94,9 +111,17 @@ class InferencePath:
 
     def push(self, samples: np.ndarray) -> None:
         """Append finite float32 samples ``(n, n_channels)``, oldest first."""
-        self.ring.extend(samples)
+        self.push_range(samples, 0, samples.shape[0], samples.T)
+
+    def push_range(self, samples: np.ndarray, start: int, stop: int, samples_t: np.ndarray) -> None:
+        """:meth:`push` of rows ``start:stop`` of ``samples``; ``samples_t`` is ``samples.T`` (a view the caller
+        keeps, so that nothing is allocated here)."""
+        self.ring.extend_range(samples, start, stop)
         if self._stream is not None:
-            self._stream.push(np.ascontiguousarray(samples.T))
+            if hasattr(self._stream, "push_range"):
+                self._stream.push_range(samples_t, start, stop)
+            else:
+                self._stream.push(np.ascontiguousarray(samples_t[:, start:stop]))
 
     def window(self) -> np.ndarray:
         """The ring buffer's window ``(n_channels, n_timesteps)``."""
@@ -113,6 +138,14 @@ class InferencePath:
         if self._predictor is None:
             return self.model.predict_proba(self.ring.window()[None])[0]
         return self._predictor.predict_proba_one(self.inputs())
+
+    def proba_into(self, out: np.ndarray) -> np.ndarray:
+        """:meth:`proba` into ``out`` ``(n_classes,)``; allocates nothing where :attr:`allocation_free`."""
+        if self._into:
+            self._stream.values_into(self._x_flat)
+            return self._predictor.predict_proba_into(self._x, out)
+        out[:] = self.proba()
+        return out
 
 
 def _streaming_twin(model):

@@ -1,0 +1,100 @@
+"""Issue 20, part 7: a 1 ms block through OnlineClassifier.update_into allocates nothing after warm-up.
+
+Measured with phri.online.alloc_probe (sys.getallocatedblocks and tracemalloc, the probe's own loop
+subtracted). On main (before update_into) the same 1,000 updates through update() kept ~2.3 KB and 10 blocks
+and peaked ~16 KB above the start (a Decision, its probability array and numpy temporaries per decision),
+so the bounds below fail there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from phri.grinding import simulate
+from phri.models import StateModel
+from phri.models.context import fit_context_model
+from phri.grinding import window_dataset
+from phri.online import OnlineClassifier
+from phri.online.alloc_probe import allocations
+from phri.sensors import SampleBlock
+
+TINY = {"n_iterations": 30, "hidden_sizes": (8,), "n_threads": 1}
+
+
+@pytest.fixture(scope="module")
+def recording():
+    return simulate(n_episodes=3, seed=21)
+
+
+@pytest.fixture(scope="module")
+def context_model(recording):
+    return fit_context_model(recording, n_per_class=300, model_params=TINY, seed=0)
+
+
+@pytest.fixture(scope="module")
+def lstm_model(recording):
+    params = {"n_iterations": 20, "hidden_size": 8, "dense_size": 8}
+    return StateModel(model="lstm", channels="fz_n", model_params=params).fit_windows(
+        window_dataset(recording, 5, n_windows=300))
+
+
+def one_ms_blocks(recording, n_blocks):
+    w, t = recording.samples, recording.time_s
+    return [SampleBlock(t[7 * k:7 * k + 7], w[7 * k:7 * k + 7], np.arange(7 * k, 7 * k + 7), np.zeros(7, np.uint32),
+                        float(t[7 * k + 6])) for k in range(n_blocks)]
+
+
+def measure(clf, blocks, n_warm, n):
+    buf = clf.decision_buffer(16)
+    for block in blocks[:n_warm]:
+        buf.clear()
+        clf.update_into(block, buf)
+    it = iter(blocks[n_warm:])
+
+    def step():
+        buf.clear()
+        clf.update_into(next(it), buf)
+
+    return allocations(step, n)
+
+
+@pytest.mark.parametrize("kind", ["context", "lstm"])
+def test_a_1ms_block_allocates_nothing_after_warm_up(kind, recording, context_model, lstm_model):
+    model = context_model if kind == "context" else lstm_model
+    clf = OnlineClassifier(model, contact_detector=False)
+    assert clf.path_.allocation_free and (clf.start_up_path_ is None or clf.start_up_path_.allocation_free)
+    blocks = one_ms_blocks(recording, 3000 + 1100)
+    got = measure(clf, blocks, 3000, 1000)
+    assert clf.monitor.predict() is None  # healthy decisions were timed, model and all
+    # nothing kept; the transient peak is a few small objects (numba's call of a kernel), not one per decision
+    assert got["net_blocks"] <= 2 and got["net_bytes"] <= 256, got
+    assert got["peak_bytes"] <= 2048, got
+
+
+def test_the_decisions_are_those_of_update(recording, context_model):
+    blocks = one_ms_blocks(recording, 600)
+    a, b = OnlineClassifier(context_model), OnlineClassifier(context_model)
+    buf = b.decision_buffer(1000)
+    want = [d for block in blocks for d in a.update(block)]
+    for block in blocks:
+        b.update_into(block, buf)
+    got = buf.decisions()
+    assert len(got) == len(want) > 500 and any(d.fault for d in want) and any(not d.fault for d in want)
+    for x, y in zip(got, want):
+        assert (x.index, x.state, x.fault, x.reason, x.source, x.stop) == (y.index, y.state, y.fault, y.reason,
+                                                                          y.source, y.stop)
+        assert (x.probabilities is None) == (y.probabilities is None)
+        if x.probabilities is not None:
+            np.testing.assert_array_equal(x.probabilities, y.probabilities)
+    assert b.predict().index == a.predict().index == want[-1].index
+
+
+def test_a_full_buffer_is_refused_before_anything_changes(recording, context_model):
+    from phri.errors import PhriInputError
+
+    clf = OnlineClassifier(context_model)
+    block = one_ms_blocks(recording, 1)[0]
+    with pytest.raises(PhriInputError, match="out"):
+        clf.update_into(block, clf.decision_buffer(1))
+    assert clf.n_samples_ == 0 and clf.monitor.n_samples_ == 0
