@@ -125,30 +125,69 @@ def onnx_latency(model, stream: np.ndarray, n_decisions: int, folder: str) -> np
                              stream, n_decisions)
 
 
-def update_latency(model, rec, n_blocks: int, *, gc_paused: bool = False, **options) -> np.ndarray:
+def one_ms_blocks(rec, n_blocks: int) -> list:
+    from phri.sensors import SampleBlock
+
+    w, t = rec.samples, rec.time_s
+    return [SampleBlock(t[7 * k:7 * k + 7], w[7 * k:7 * k + 7], np.arange(7 * k, 7 * k + 7), np.zeros(7, np.uint32),
+                        float(t[7 * k + 6])) for k in range(n_blocks)]
+
+
+def update_latency(model, rec, n_blocks: int, *, gc_paused: bool = False, into: bool = False,
+                   **options) -> np.ndarray:
     """Seconds of each whole ``OnlineClassifier.update`` of a 7-sample (1 ms) block: fault monitor, features,
-    model, the Decision; with ``gc_paused`` inside :func:`phri.online.realtime.gc_paused`, as ``run_stream`` runs.
-    ``options`` go to the ``OnlineClassifier`` (e.g. ``contact_detector=False``)."""
+    model, the Decision objects; with ``into``, ``update_into`` (the same, into a preallocated DecisionBuffer:
+    what ``run_stream`` runs); with ``gc_paused`` inside :func:`phri.online.realtime.gc_paused`, as
+    ``run_stream`` runs. ``options`` go to the ``OnlineClassifier`` (e.g. ``contact_detector=False``)."""
     import contextlib
 
     from phri.online import OnlineClassifier
     from phri.online.realtime import collect_when_idle
     from phri.online.realtime import gc_paused as paused
-    from phri.sensors import SampleBlock
 
     clf = OnlineClassifier(model, **options)
     out = np.empty(n_blocks)
-    w, t = rec.samples, rec.time_s
-    blocks = [SampleBlock(t[7 * k:7 * k + 7], w[7 * k:7 * k + 7], np.arange(7 * k, 7 * k + 7), np.zeros(7, np.uint32),
-                          t[7 * k + 6]) for k in range(n_blocks)]
+    blocks = one_ms_blocks(rec, n_blocks)
+    buf = clf.decision_buffer(16)
     with paused() if gc_paused else contextlib.nullcontext():
         for k, block in enumerate(blocks):
             t0 = time.perf_counter()
-            clf.update(block)
+            if into:
+                buf.clear()
+                clf.update_into(block, buf)
+            else:
+                clf.update(block)
             out[k] = time.perf_counter() - t0
             if gc_paused:
                 collect_when_idle()  # between decisions, as the stream loop does while it waits
     return out[clf.fault_config.recovery_samples // 7 + 1:]
+
+
+def update_allocations(model, rec, n_blocks: int, *, into: bool, **options) -> dict:
+    """What ``n_blocks`` updates of 1 ms blocks allocate after a warm-up of as many (:mod:`phri.online.alloc_probe`),
+    per decision."""
+    from phri.online import OnlineClassifier
+    from phri.online.alloc_probe import allocations
+
+    clf = OnlineClassifier(model, **options)
+    blocks = one_ms_blocks(rec, 2 * n_blocks + 60)
+    buf = clf.decision_buffer(16)
+
+    def step(block):
+        if into:
+            buf.clear()
+            clf.update_into(block, buf)
+        else:
+            clf.update(block)
+
+    for block in blocks[:n_blocks]:
+        step(block)
+    it = iter(blocks[n_blocks:])
+    before = clf.n_decisions_
+    got = allocations(lambda: step(next(it)), n_blocks)
+    n_decisions = max(1, clf.n_decisions_ - before)
+    return {**got, "n_decisions": n_decisions, "net_blocks_per_decision": got["net_blocks"] / n_decisions,
+            "net_bytes_per_decision": got["net_bytes"] / n_decisions}
 
 
 def _serve(path: str, seconds: float, conn, cpu: int | None) -> None:
@@ -220,13 +259,14 @@ def run_kind(kind: str, args, test, cpus, cpu) -> dict:
     if lat is not None:
         lat *= 1e6
         rows["streaming + ONNX Runtime"] = {"p50_us": float(np.percentile(lat, 50)), "p99_us": float(np.percentile(lat, 99))}
-    for gc_paused, label in ((False, "gc on"), (True, "gc paused, as run_stream")):
-        upd = update_latency(model, test, min(n, 20000), gc_paused=gc_paused) * 1e6
-        rows[f"whole OnlineClassifier.update of a 1 ms block (monitor + features + model), {label}"] = {
+    for gc_paused, into, label in ((False, False, "update(), gc on"), (True, False, "update(), gc paused"),
+                                   (True, True, "update_into(), gc paused, as run_stream")):
+        upd = update_latency(model, test, min(n, 20000), gc_paused=gc_paused, into=into) * 1e6
+        rows[f"whole update of a 1 ms block (monitor + features + model), {label}"] = {
             "p50_us": float(np.percentile(upd, 50)), "p99_us": float(np.percentile(upd, 99)),
             "max_us": float(upd.max())}
     if getattr(model, "contact_detector_", None) or getattr(model, "start_up_model_", None):  # their cost, same run
-        bare = update_latency(model, test, min(n, 20000), gc_paused=True, contact_detector=False,
+        bare = update_latency(model, test, min(n, 20000), gc_paused=True, into=True, contact_detector=False,
                               start_up_model=False) * 1e6
         rows["  the same without the contact detector and the start-up model"] = {
             "p50_us": float(np.percentile(bare, 50)), "p99_us": float(np.percentile(bare, 99)),
@@ -239,10 +279,22 @@ def run_kind(kind: str, args, test, cpus, cpu) -> dict:
     print(f"   fast path p99 {fast['p99_us']:.1f} us vs target 50 us: {'met' if fast['p99_us'] <= 50 else 'NOT met'}; "
           f"PyTorch-eager / fast: p50 x{eager['p50_us'] / fast['p50_us']:.1f}, p99 x{eager['p99_us'] / fast['p99_us']:.1f}; "
           f"torch-eager-on-streaming-features / fast: p50 x{rows['streaming + torch eager']['p50_us'] / fast['p50_us']:.1f}")
-    whole = rows["whole OnlineClassifier.update of a 1 ms block (monitor + features + model), gc paused, as run_stream"]
-    print(f"   whole update p99 {whole['p99_us']:.1f} us (load average {os.getloadavg()[0]:.1f}) vs targets 150 us idle, "
-          f"1000 us at load 8; whole / fast path p99 x{whole['p99_us'] / fast['p99_us']:.1f}")
+    whole = rows["whole update of a 1 ms block (monitor + features + model), update_into(), gc paused, as run_stream"]
+    old = rows["whole update of a 1 ms block (monitor + features + model), update(), gc paused"]
+    print(f"   whole update (update_into) p99 {whole['p99_us']:.1f} us (load average {os.getloadavg()[0]:.1f}) vs targets "
+          f"150 us idle, 1000 us at load 8; whole / fast path p99 x{whole['p99_us'] / fast['p99_us']:.1f}; "
+          f"update() / update_into(): p50 x{old['p50_us'] / whole['p50_us']:.2f}, p99 x{old['p99_us'] / whole['p99_us']:.2f}")
     results["latency"] = rows
+    n_alloc = min(n, 2000)
+    allocs = {name: update_allocations(model, test, n_alloc, into=into, contact_detector=det)
+              for name, into, det in (("update()", False, True), ("update_into()", True, True),
+                                      ("update_into(), no contact detector", True, False))}
+    print(f"   allocations over {n_alloc} updates of 1 ms blocks after as many warm-up ones (tracemalloc, "
+          f"sys.getallocatedblocks; load average {os.getloadavg()[0]:.1f}):")
+    for name, a in allocs.items():
+        print(f"   {name:<40s} blocks kept {a['net_blocks']:+d} ({a['net_blocks_per_decision']:+.4f} per decision), "
+              f"bytes kept {a['net_bytes']:+d}, transient peak {a['peak_bytes']} B, {a['n_decisions']} decisions")
+    results["allocations"] = allocs
     if args.publish:  # the same whole update with decision sinks publishing, against it without, in this run
         from bench_sinks import publish_latency
         results["publish"] = publish_latency(model, test, args.publish, n_blocks=min(n, 20000))

@@ -107,6 +107,9 @@ def _summary_table(summary: dict, title: str):
     if "accuracy" in summary:
         table.add_row("accuracy vs the replay's labels", f"{100 * summary['accuracy']:.1f} %")
     table.add_row("ended", END_TEXT.get(summary["end_reason"], summary["end_reason"]))
+    if rt := summary.get("real_time"):  # what the OS had in effect during the run (--rt)
+        table.add_row("real time", f"{rt['scheduler']} {rt['priority']}, cpus {rt['cpus']}, memory locked "
+                                   f"{rt['memory_locked_kb']} kB, gc {rt['gc']}")
     return table
 
 
@@ -151,6 +154,10 @@ def stream_cmd(
     stale_after_ms: float | None = typer.Option(None, help="Stale fault after this long without a sample, ms (default 10)."),
     recovery_ms: float | None = typer.Option(None, help="Clean data needed after a fault, ms (default max(10 ms, window))."),
     latch_stop: bool = typer.Option(False, help="Keep the stop request after recovery (until acknowledged)."),
+    rt: str = typer.Option("off", "--rt", help="Real-time scheduling: on (pin to a core, SCHED_FIFO, lock memory "
+                           "as far as granted; a notice for the rest), required (refuse to run without SCHED_FIFO "
+                           "and locked memory), off (docs/online.md, 'Running real-time')."),
+    cpu: int | None = typer.Option(None, "--cpu", help="--rt: the core to pin to (default: the last one allowed)."),
 ) -> None:
     """Recognise the state live: a decision every hop, a fault and a stop request on bad data.
 
@@ -165,8 +172,11 @@ def stream_cmd(
     from rich.console import Console
     from rich.live import Live
 
+    from phri.online.realtime import RealtimeSettings, realtime as real_time
     from phri.online.runner import sigint_stops
     from phri.online.session import StreamSettings, open_stream_session
+
+    rt_settings = RealtimeSettings(mode=rt, cpu=cpu)
 
     settings = StreamSettings(hop_ms=hop_ms, realtime=realtime, seconds=seconds, idle_stop_s=idle_stop_s,
                               backend=backend, stale_after_ms=stale_after_ms, recovery_ms=recovery_ms,
@@ -179,8 +189,10 @@ def stream_cmd(
                              source_options=options) as session:
         console.print(session.describe(), highlight=False)
         view = _View(session.classifier, source, realtime)
-        with sigint_stops() as interrupted, \
+        with real_time(rt_settings) as granted, sigint_stops() as interrupted, \
                 Live(view.table(_EmptyRun()), console=console, auto_refresh=False, transient=False) as live:
+            if granted["refused"]:
+                console.print(f"real-time: {granted['refused']} (going on without it)", highlight=False)
             result = session.run(on_block=view.on_block(live), stop_when=interrupted)
             live.update(view.table(result.run), refresh=True)
     run = result.run

@@ -83,6 +83,20 @@ class Decision:
     latency_s: float
     source: str = ""
 
+    def __eq__(self, other) -> bool:
+        """Equal fields (probabilities element by element): a decision read back from a
+        :class:`~phri.online.decision_buffer.DecisionBuffer` equals the one handed to a sink."""
+        if not isinstance(other, Decision):
+            return NotImplemented
+        fields = ("time_s", "index", "sequence", "state", "label", "fault", "stop", "reason", "latency_s", "source")
+        if any(getattr(self, f) != getattr(other, f) for f in fields):
+            return False
+        a, b = self.probabilities, other.probabilities
+        return (a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b))
+
+    def __hash__(self) -> int:
+        return hash((self.index, self.sequence, self.state, self.time_s))
+
 
 _START_UP, _CONTACT = 2, 3  # source codes (OnlineClassifier.sources_)
 
@@ -96,7 +110,9 @@ def _newest_finite(t, newest):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _copy_row(values, codes, probabilities, row, to_values, to_codes, to_probabilities):  # pragma: no cover - compiled
+def _copy_row(values, codes, probabilities, count, to_values, to_codes, to_probabilities):  # pragma: no cover - compiled
+    """The newest written row (``count[0] - 1``) into row 0 of the ``to_`` arrays."""
+    row = count[0] - 1
     to_values[0, :] = values[row, :]
     to_codes[0, :] = codes[row, :]
     to_probabilities[0, :] = probabilities[row, :]
@@ -414,7 +430,7 @@ class OnlineClassifier:
             if k >= 0:
                 if detector is not None and k == self._human:
                     source = _CONTACT
-                write_decision(out.values, out.codes, out.probabilities, out.n, block.time_s[i], start + i,
+                write_decision(out.values, out.codes, out.probabilities, out.count, block.time_s[i], start + i,
                                block.sequence[i], k, self._labels[k], p_buf, stop_latched, -1, source,
                                time.perf_counter() - receive, -1 if true_labels is None else true_labels[i])
             else:  # bad data, or a model whose output is not finite (NaN weights, overflow): never a guess
@@ -422,12 +438,11 @@ class OnlineClassifier:
                 if healthy[i]:
                     why = FaultReason.MODEL_OUTPUT
                     cst[_uk.N_MODEL_FAULTS] += 1
-                write_decision(out.values, out.codes, out.probabilities, out.n, block.time_s[i], start + i,
+                write_decision(out.values, out.codes, out.probabilities, out.count, block.time_s[i], start + i,
                                block.sequence[i], -1, -1, p_buf, True, self._reason_code[why], 0,
                                time.perf_counter() - receive, -1 if true_labels is None else true_labels[i])
                 cst[_uk.N_FAULT_DECISIONS] += 1
                 cst[_uk.QUIET] = 1  # after a fault the detector relearns the pass before it claims contact
-            out.n += 1
             q += 1
         if done < n:
             self._push(done, n)
@@ -436,7 +451,7 @@ class OnlineClassifier:
         cst[_uk.N_DECISIONS] += n_points
         if n_points:
             self._decision = None
-            _copy_row(out.values, out.codes, out.probabilities, out.n - 1, self._newest.values, self._newest.codes,
+            _copy_row(out.values, out.codes, out.probabilities, out.count, self._newest.values, self._newest.codes,
                       self._newest.probabilities)
             self._newest.n = 1
         return n_points

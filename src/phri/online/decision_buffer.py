@@ -30,9 +30,12 @@ TIME_S, LATENCY_S = 0, 1
 
 
 @njit(cache=True, nogil=True)
-def write_decision(values, codes, probabilities, row, time_s, index, sequence, state, label, p, stop, reason, source,
+def write_decision(values, codes, probabilities, count, time_s, index, sequence, state, label, p, stop, reason, source,
                    latency_s, true_label):  # pragma: no cover - compiled
-    """One decision into ``row``; ``state < 0`` is a fault (``p`` ignored, probabilities NaN)."""
+    """One decision into the next free row, ``count[0]`` (then one more); ``state < 0`` is a fault (``p``
+    ignored, probabilities NaN)."""
+    row = count[0]
+    count[0] = row + 1
     values[row, TIME_S] = time_s
     values[row, LATENCY_S] = latency_s
     codes[row, INDEX] = index
@@ -61,9 +64,8 @@ class DecisionBuffer:
     Examples
     --------
     >>> buf = DecisionBuffer(4, 2, state_names=("idle", "grinding"), sources=("", "context"))
-    >>> write_decision(buf.values, buf.codes, buf.probabilities, 0, 0.001, 6, 6, 1, 1, np.array([0.2, 0.8]),
+    >>> write_decision(buf.values, buf.codes, buf.probabilities, buf.count, 0.001, 6, 6, 1, 1, np.array([0.2, 0.8]),
     ...                False, -1, 1, 2e-5, -1)
-    >>> buf.n = 1
     >>> d = buf.decision(0)
     >>> d.state, d.probabilities.tolist(), d.source, len(buf), buf.free
     ('grinding', [0.2, 0.8], 'context', 1, 3)
@@ -78,7 +80,16 @@ class DecisionBuffer:
         self.values = np.zeros((self.capacity, 2))
         self.codes = np.zeros((self.capacity, 9), dtype=np.int64)
         self.probabilities = np.full((self.capacity, int(n_classes)), np.nan)
-        self.n = 0
+        self.count = np.zeros(1, dtype=np.int64)  # rows written (an array: the writer counts without boxing ints)
+
+    @property
+    def n(self) -> int:
+        """Rows written."""
+        return int(self.count[0])
+
+    @n.setter
+    def n(self, value: int) -> None:
+        self.count[0] = value
 
     def __len__(self) -> int:
         return self.n
@@ -90,7 +101,7 @@ class DecisionBuffer:
 
     def clear(self) -> None:
         """Forget the decisions (the memory stays)."""
-        self.n = 0
+        self.count[0] = 0
 
     def decision(self, row: int):
         """The :class:`~phri.online.classifier.Decision` of ``row`` (a new object)."""

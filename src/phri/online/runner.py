@@ -21,7 +21,7 @@ import os
 import signal
 import time
 from collections import Counter
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -29,8 +29,10 @@ import numpy as np
 from phri.errors import PhriInputError
 from phri.models.metrics import accuracy
 from phri.online.classifier import Decision, OnlineClassifier
+from phri.online.decision_buffer import REASON, REASONS, TRUE_LABEL
+from phri.online.decision_log import DecisionLog, FloatLog
 from phri.online.faults import FaultReason
-from phri.online.realtime import collect_when_idle, gc_paused
+from phri.online.realtime import WARM_UP_BLOCKS, collect_when_idle, freeze_after_warm_up, gc_paused, in_effect
 from phri.online.stream_log import LOG_FORMAT, StreamLog, read_stream_log
 from phri.recording import WRENCH_CHANNELS
 from phri.sensors.base import SampleBlock, SampleSource
@@ -54,6 +56,7 @@ RATE_TOLERANCE = 0.2
 #: Samples per block, as a time, for a replay faster than real time: decisions do not depend on how the
 #: stream is cut into blocks, and a longer block spreads the per-block work (fault checks) over more samples.
 FAST_BLOCK_S = 0.01
+_STALE = REASONS.index(FaultReason.STALE)
 
 
 @dataclasses.dataclass
@@ -67,10 +70,11 @@ class StreamRun:
     (0, 0.0)
     """
 
-    decisions: list[Decision] = dataclasses.field(default_factory=list)
-    true_labels: list[int] = dataclasses.field(default_factory=list)  # per decision; -1 where unknown
+    # a list, or (run_stream with an OnlineClassifier) a DecisionLog: preallocated chunks read as Decisions
+    decisions: Sequence[Decision] = dataclasses.field(default_factory=list)
+    true_labels: list[int] = dataclasses.field(default_factory=list)  # per decision; -1 where unknown (at the end)
     blocks: list = dataclasses.field(default_factory=list)
-    lag_s: list[float] = dataclasses.field(default_factory=list)
+    lag_s: Sequence[float] = dataclasses.field(default_factory=list)  # a list, or a FloatLog (as decisions)
     n_samples: int = 0
     n_blocks: int = 0
     n_stale_polls: int = 0
@@ -83,6 +87,7 @@ class StreamRun:
     realtime: bool = True  # False: a replay faster than real time (no lag, a speed instead)
     sample_rate_hz: float = 0.0
     end_reason: str = ""  # one of END_REASONS
+    real_time: dict = dataclasses.field(default_factory=dict)  # what was in effect, from the OS (realtime.in_effect)
 
     @property
     def n_state_decisions(self) -> int:
@@ -111,7 +116,7 @@ class StreamRun:
                "data_s": data_s, "elapsed_s": self.elapsed_s, "active_s": self.active_s,
                "latency_us": _pcts(lat), "lost_packets": self.lost_packets,
                "malformed_packets": self.malformed_packets, "states": dict(states), "fault_reasons": dict(reasons),
-               "stale_polls": self.n_stale_polls}
+               "stale_polls": self.n_stale_polls, "real_time": dict(self.real_time)}
         if self.realtime:  # host time and sample time run together: rate and lag mean something
             lag = np.array(self.lag_s) * 1e3
             out.update(input_rate_hz=self.input_rate_hz, lag_ms=_pcts(lag),
@@ -170,6 +175,13 @@ def run_stream(classifier: OnlineClassifier, source: SampleSource, *, seconds: f
     idle_since = start
     anchor: tuple[float, float] | None = None
     rate_checked = not realtime
+    # a classifier with update_into (OnlineClassifier) keeps its decisions in the run's preallocated chunks
+    chunked = hasattr(classifier, "update_into") and hasattr(classifier, "max_decisions")
+    if chunked:
+        run.decisions, run.lag_s = DecisionLog.for_classifier(classifier), FloatLog()
+    wants_objects = log is not None or on_decisions is not None or on_block is not None
+    stale_recorded = False  # the newest decision is a silent stream's stale fault
+    run.real_time = in_effect()
     try:
         while True:
             if source.exhausted:
@@ -189,9 +201,11 @@ def run_stream(classifier: OnlineClassifier, source: SampleSource, *, seconds: f
                 d = classifier.predict(now_s=now)
                 if d is not None and d.reason is FaultReason.STALE:
                     run.n_stale_polls += 1
-                    if not run.decisions or run.decisions[-1].reason is not FaultReason.STALE:
+                    if not stale_recorded:
+                        stale_recorded = True
                         run.decisions.append(d)  # the stream went silent: one stale fault decision (stop)
-                        run.true_labels.append(-1)
+                        if not chunked:
+                            run.true_labels.append(-1)
                         if log is not None:
                             log.append(None, [d], [-1])
                         if on_decisions is not None:
@@ -203,22 +217,37 @@ def run_stream(classifier: OnlineClassifier, source: SampleSource, *, seconds: f
                     break
                 continue
             idle_since = now
-            out = classifier.update(block)
-            done = time.perf_counter()
+            if chunked:  # the allocation-free path: decisions straight into the run's preallocated rows
+                rows = run.decisions.room(classifier.max_decisions(block.n_samples))
+                first_row = rows.n
+                n_new = classifier.update_into(block, rows, block.labels)
+                done = time.perf_counter()
+                # Decision objects only for whoever reads them as they come (a log, sinks, a live view)
+                out = rows.decisions(first_row, first_row + n_new) if n_new and wants_objects else ()
+                labels = rows.codes[first_row:first_row + n_new, TRUE_LABEL].tolist() if out else ()
+                if n_new:  # the newest decision: a stale fault?
+                    stale_recorded = bool(rows.codes[rows.n - 1, REASON] == _STALE)
+            else:
+                out = classifier.update(block)
+                done = time.perf_counter()
+                run.decisions.extend(out)
+                if block.labels is not None:
+                    first = classifier.n_samples_ - block.n_samples
+                    labels = [int(block.labels[d.index - first]) for d in out]
+                else:
+                    labels = [-1] * len(out)
+                run.true_labels.extend(labels)
+                stale_recorded = out[-1].reason is FaultReason.STALE if out else stale_recorded
             if anchor is None:
                 anchor = (done, float(block.time_s[-1]))
                 run.first_block_s, run.blocks_first_n = now, block.n_samples
             run.last_block_s = now
             run.lag_s.append((done - anchor[0]) - (float(block.time_s[-1]) - anchor[1]))
-            run.decisions.extend(out)
-            if block.labels is not None:
-                first = classifier.n_samples_ - block.n_samples
-                labels = [int(block.labels[d.index - first]) for d in out]
-            else:
-                labels = [-1] * len(out)
-            run.true_labels.extend(labels)
             run.n_samples += block.n_samples
             run.n_blocks += 1
+            if run.n_blocks == WARM_UP_BLOCKS:  # what the warm-up allocated, out of the collector's sight too
+                freeze_after_warm_up()
+                run.real_time = in_effect()
             if keep_stream:
                 run.blocks.append(block)
             if log is not None:
@@ -235,6 +264,8 @@ def run_stream(classifier: OnlineClassifier, source: SampleSource, *, seconds: f
         run.end_reason = "interrupted"
     run.elapsed_s = time.perf_counter() - start
     run.lost_packets, run.malformed_packets = _source_counters(source)
+    if chunked:
+        run.true_labels = run.decisions.true_labels().tolist()
     return run
 
 
