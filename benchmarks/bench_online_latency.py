@@ -139,28 +139,38 @@ def update_latency(model, rec, n_blocks: int, *, gc_paused: bool = False, into: 
     model, the Decision objects; with ``into``, ``update_into`` (the same, into a preallocated DecisionBuffer:
     what ``run_stream`` runs); with ``gc_paused`` inside :func:`phri.online.realtime.gc_paused`, as
     ``run_stream`` runs. ``options`` go to the ``OnlineClassifier`` (e.g. ``contact_detector=False``)."""
+    return update_latencies(model, rec, n_blocks, {"": (into, options)}, gc_paused=gc_paused)[""]
+
+
+def update_latencies(model, rec, n_blocks: int, variants: dict, *, gc_paused: bool = False) -> dict:
+    """:func:`update_latency` of several ``variants`` (name -> (into, classifier options)), interleaved: each block
+    goes to every variant's classifier in turn (the order rotating), so that they share the machine's load."""
     import contextlib
 
     from phri.online import OnlineClassifier
     from phri.online.realtime import collect_when_idle
     from phri.online.realtime import gc_paused as paused
 
-    clf = OnlineClassifier(model, **options)
-    out = np.empty(n_blocks)
+    runs = [(name, into, OnlineClassifier(model, **options)) for name, (into, options) in variants.items()]
+    bufs = [clf.decision_buffer(16) for _, _, clf in runs]
+    out = {name: np.empty(n_blocks) for name in variants}
     blocks = one_ms_blocks(rec, n_blocks)
-    buf = clf.decision_buffer(16)
     with paused() if gc_paused else contextlib.nullcontext():
         for k, block in enumerate(blocks):
-            t0 = time.perf_counter()
-            if into:
-                buf.clear()
-                clf.update_into(block, buf)
-            else:
-                clf.update(block)
-            out[k] = time.perf_counter() - t0
+            for j in range(len(runs)):
+                v = (j + k) % len(runs)
+                name, into, clf = runs[v]
+                t0 = time.perf_counter()
+                if into:
+                    bufs[v].clear()
+                    clf.update_into(block, bufs[v])
+                else:
+                    clf.update(block)
+                out[name][k] = time.perf_counter() - t0
             if gc_paused:
                 collect_when_idle()  # between decisions, as the stream loop does while it waits
-    return out[clf.fault_config.recovery_samples // 7 + 1:]
+    skip = runs[0][2].fault_config.recovery_samples // 7 + 1
+    return {name: x[skip:] for name, x in out.items()}
 
 
 def update_allocations(model, rec, n_blocks: int, *, into: bool, **options) -> dict:
@@ -259,9 +269,12 @@ def run_kind(kind: str, args, test, cpus, cpu) -> dict:
     if lat is not None:
         lat *= 1e6
         rows["streaming + ONNX Runtime"] = {"p50_us": float(np.percentile(lat, 50)), "p99_us": float(np.percentile(lat, 99))}
-    for gc_paused, into, label in ((False, False, "update(), gc on"), (True, False, "update(), gc paused"),
-                                   (True, True, "update_into(), gc paused, as run_stream")):
-        upd = update_latency(model, test, min(n, 20000), gc_paused=gc_paused, into=into) * 1e6
+    whole_rows = {"update(), gc on": update_latency(model, test, min(n, 20000))}
+    whole_rows.update(update_latencies(model, test, min(n, 20000), {  # the old API and the allocation-free one
+        "update() (Decision objects), gc paused": (False, {}),
+        "update_into(), gc paused, as run_stream": (True, {})}, gc_paused=True))
+    for label, upd in whole_rows.items():
+        upd = upd * 1e6
         rows[f"whole update of a 1 ms block (monitor + features + model), {label}"] = {
             "p50_us": float(np.percentile(upd, 50)), "p99_us": float(np.percentile(upd, 99)),
             "max_us": float(upd.max())}
@@ -280,7 +293,7 @@ def run_kind(kind: str, args, test, cpus, cpu) -> dict:
           f"PyTorch-eager / fast: p50 x{eager['p50_us'] / fast['p50_us']:.1f}, p99 x{eager['p99_us'] / fast['p99_us']:.1f}; "
           f"torch-eager-on-streaming-features / fast: p50 x{rows['streaming + torch eager']['p50_us'] / fast['p50_us']:.1f}")
     whole = rows["whole update of a 1 ms block (monitor + features + model), update_into(), gc paused, as run_stream"]
-    old = rows["whole update of a 1 ms block (monitor + features + model), update(), gc paused"]
+    old = rows["whole update of a 1 ms block (monitor + features + model), update() (Decision objects), gc paused"]
     print(f"   whole update (update_into) p99 {whole['p99_us']:.1f} us (load average {os.getloadavg()[0]:.1f}) vs targets "
           f"150 us idle, 1000 us at load 8; whole / fast path p99 x{whole['p99_us'] / fast['p99_us']:.1f}; "
           f"update() / update_into(): p50 x{old['p50_us'] / whole['p50_us']:.2f}, p99 x{old['p99_us'] / whole['p99_us']:.2f}")

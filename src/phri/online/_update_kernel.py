@@ -93,3 +93,21 @@ def choose(p, detector, contact, human, quiet, idle, cst):  # pragma: no cover -
         cst[QUIET] = 1 if idle >= 0 and p[idle] > 0.5 else 0
     else:
         cst[QUIET] = 1 if quiet[phase] else 0
+
+
+@njit(cache=True, nogil=True)
+def newest_finite(t, newest):  # pragma: no cover - compiled
+    """The newest finite time of ``t`` into ``newest[0]`` (unchanged where none is)."""
+    for i in range(t.size - 1, -1, -1):
+        if np.isfinite(t[i]):
+            newest[0] = t[i]
+            return
+
+
+@njit(cache=True, nogil=True)
+def copy_row(values, codes, probabilities, count, to_values, to_codes, to_probabilities):  # pragma: no cover - compiled
+    """The newest written row (``count[0] - 1``) into row 0 of the ``to_`` arrays."""
+    row = count[0] - 1
+    to_values[0, :] = values[row, :]
+    to_codes[0, :] = codes[row, :]
+    to_probabilities[0, :] = probabilities[row, :]

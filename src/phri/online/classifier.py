@@ -26,10 +26,10 @@ import os
 import time
 
 import numpy as np
-from numba import njit
 
 from phri.errors import PhriInputError
 from phri.online import _update_kernel as _uk
+from phri.online.decision import FAULT_STATE, START_UP_SOURCE, Decision
 from phri.online.decision_buffer import REASONS, DecisionBuffer, write_decision
 from phri.online.fast_path import make_path
 from phri.online.faults import FaultConfig, FaultMonitor, FaultReason
@@ -37,85 +37,11 @@ from phri.sensors.base import SampleBlock
 
 __all__ = ["FAULT_STATE", "START_UP_SOURCE", "Decision", "OnlineClassifier"]
 
-FAULT_STATE = "fault"
-#: ``Decision.source`` of a decision the start-up model made.
-START_UP_SOURCE = "start_up"
 #: A source's rate within this fraction of the model's is taken as the model's (see :meth:`OnlineClassifier.check_source`).
 RATE_RTOL = 0.01
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
-class Decision:
-    """One output of the online classifier.
-
-    Attributes
-    ----------
-    time_s : time of the newest sample used (the source's clock), s
-    index : stream position of that sample (0 = first sample received)
-    sequence : its sequence number
-    state : a label name of the model, or ``"fault"``
-    label : the class (index into the model's label names), -1 on fault
-    probabilities : ``(n_classes,)`` in ``classes`` order; ``None`` on fault
-    fault, stop : fault output and stop request
-    reason : :class:`~phri.online.faults.FaultReason` of a fault decision
-    latency_s : host time from the block's arrival to this decision
-    source : which model made it: the state model's kind (``"context"``, ``"lstm"``, ...), ``"start_up"`` (the
-        start-up model, while the main window is not clean), ``"contact_detector"`` (the human-contact detector
-        said contact), ``""`` on a fault
-
-    Examples
-    --------
-    >>> d = Decision(time_s=0.001, index=6, sequence=6, state=FAULT_STATE, label=-1, probabilities=None, fault=True,
-    ...              stop=True, reason=FaultReason.NO_DATA, latency_s=0.0)
-    >>> d.stop, d.reason.value
-    (True, 'no_data')
-    """
-
-    time_s: float
-    index: int
-    sequence: int
-    state: str
-    label: int
-    probabilities: np.ndarray | None
-    fault: bool
-    stop: bool
-    reason: FaultReason | None
-    latency_s: float
-    source: str = ""
-
-    def __eq__(self, other) -> bool:
-        """Equal fields (probabilities element by element): a decision read back from a
-        :class:`~phri.online.decision_buffer.DecisionBuffer` equals the one handed to a sink."""
-        if not isinstance(other, Decision):
-            return NotImplemented
-        fields = ("time_s", "index", "sequence", "state", "label", "fault", "stop", "reason", "latency_s", "source")
-        if any(getattr(self, f) != getattr(other, f) for f in fields):
-            return False
-        a, b = self.probabilities, other.probabilities
-        return (a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b))
-
-    def __hash__(self) -> int:
-        return hash((self.index, self.sequence, self.state, self.time_s))
-
-
 _START_UP, _CONTACT = 2, 3  # source codes (OnlineClassifier.sources_)
-
-
-@njit(cache=True, nogil=True)
-def _newest_finite(t, newest):  # pragma: no cover - compiled
-    for i in range(t.size - 1, -1, -1):
-        if np.isfinite(t[i]):
-            newest[0] = t[i]
-            return
-
-
-@njit(cache=True, nogil=True)
-def _copy_row(values, codes, probabilities, count, to_values, to_codes, to_probabilities):  # pragma: no cover - compiled
-    """The newest written row (``count[0] - 1``) into row 0 of the ``to_`` arrays."""
-    row = count[0] - 1
-    to_values[0, :] = values[row, :]
-    to_codes[0, :] = codes[row, :]
-    to_probabilities[0, :] = probabilities[row, :]
 
 
 class OnlineClassifier:
@@ -447,11 +373,11 @@ class OnlineClassifier:
         if done < n:
             self._push(done, n)
         cst[_uk.SEQUENCE] = block.sequence[n - 1]
-        _newest_finite(block.time_s, self._time)
+        _uk.newest_finite(block.time_s, self._time)
         cst[_uk.N_DECISIONS] += n_points
         if n_points:
             self._decision = None
-            _copy_row(out.values, out.codes, out.probabilities, out.count, self._newest.values, self._newest.codes,
+            _uk.copy_row(out.values, out.codes, out.probabilities, out.count, self._newest.values, self._newest.codes,
                       self._newest.probabilities)
             self._newest.n = 1
         return n_points

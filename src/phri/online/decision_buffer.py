@@ -18,6 +18,7 @@ import numpy as np
 from numba import njit
 
 from phri.errors import PhriInputError
+from phri.online.decision import FAULT_STATE, Decision
 from phri.online.faults import FaultReason
 
 __all__ = ["REASONS", "DecisionBuffer"]
@@ -105,8 +106,6 @@ class DecisionBuffer:
 
     def decision(self, row: int):
         """The :class:`~phri.online.classifier.Decision` of ``row`` (a new object)."""
-        from phri.online.classifier import FAULT_STATE, Decision
-
         if not -self.n <= row < self.n:
             raise IndexError(f"decision {row} of {self.n}")
         row = row % self.n
