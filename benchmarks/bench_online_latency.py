@@ -364,6 +364,9 @@ def main() -> None:
     ap.add_argument("--publish", action="append", metavar="URL",
                     help="also time the update with publish to this decision sink (repeatable; bench_sinks.py)")
     ap.add_argument("--latency-only", action="store_true", help="section 1 only (no loopback, no evaluation)")
+    ap.add_argument("--rt", default="off", choices=("off", "on", "required"),
+                    help="run under phri.online.realtime.realtime: SCHED_FIFO and locked memory on the pinned core "
+                         "(as phri stream --rt); what was in effect is printed")
     args = ap.parse_args()
 
     import torch
@@ -376,11 +379,16 @@ def main() -> None:
     print(f"cores visible {len(cpus)}, this process pinned to cpu {cpu}; load average {os.getloadavg()[0]:.1f}")
     test = simulate(n_episodes=args.eval_episodes, seed=1000)
     results = {"load_average": os.getloadavg()[0], "kinds": {}}
-    for kind in [k.strip() for k in args.kinds.split(",") if k.strip()]:
-        if kind not in ("lstm", "context"):
-            raise SystemExit(f"--kinds: got {kind!r}, expected lstm and/or context")
-        print(f"\n===== {kind} =====")
-        results["kinds"][kind] = run_kind(kind, args, test, cpus, cpu)
+    from phri.online.realtime import RealtimeSettings, in_effect, realtime
+
+    with realtime(RealtimeSettings(mode=args.rt, cpu=cpu)) as granted:
+        results["real_time"] = {**in_effect(), "refused": granted["refused"]}
+        print(f"real time: {results['real_time']}")
+        for kind in [k.strip() for k in args.kinds.split(",") if k.strip()]:
+            if kind not in ("lstm", "context"):
+                raise SystemExit(f"--kinds: got {kind!r}, expected lstm and/or context")
+            print(f"\n===== {kind} =====")
+            results["kinds"][kind] = run_kind(kind, args, test, cpus, cpu)
     fast = {k: r["latency"][next(iter(r["latency"]))] for k, r in results["kinds"].items()}
     if len(fast) == 2:
         print(f"\ncontext fast path / LSTM fast path, same run: p50 x{fast['context']['p50_us'] / fast['lstm']['p50_us']:.2f}, "
