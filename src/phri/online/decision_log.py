@@ -14,7 +14,9 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
-from phri.online.decision_buffer import REASONS, TRUE_LABEL, DecisionBuffer, write_decision
+from phri.online.decision import FAULT_STATE
+from phri.online.decision_buffer import (FAULT, LABEL, LATENCY_S, REASON, REASONS, STATE, TRUE_LABEL,
+                                          DecisionBuffer, write_decision)
 
 __all__ = ["DecisionLog", "FloatLog"]
 
@@ -32,8 +34,8 @@ class DecisionLog(Sequence):
     ...     log.append(Decision(time_s=i / 1000, index=i, sequence=i, state="grinding", label=1,
     ...                         probabilities=np.array([0.3, 0.7]), fault=False, stop=False, reason=None,
     ...                         latency_s=1e-5, source="context"), true_label=1)
-    >>> len(log), log[-1].index, log.n_chunks, log.true_labels().tolist()
-    (3, 2, 2, [1, 1, 1])
+    >>> len(log), log[-1].index, log.n_chunks, log.true_labels().tolist(), log.columns()["state"].tolist()
+    (3, 2, 2, [1, 1, 1], ['grinding', 'grinding', 'grinding'])
     """
 
     def __init__(self, *, n_classes: int, state_names, sources, chunk: int = CHUNK):
@@ -103,9 +105,23 @@ class DecisionLog(Sequence):
 
     __hash__ = None  # mutable, as a list
 
+    def _column(self, array: str, column: int) -> np.ndarray:
+        parts = [getattr(c, array)[:c.n, column] for c in self._chunks]
+        return np.concatenate(parts) if parts else np.zeros(0, np.float64 if array == "values" else np.int64)
+
     def true_labels(self) -> np.ndarray:
         """Each decision's true label (-1 where unknown) ``(n,)``."""
-        return np.concatenate([c.codes[:c.n, TRUE_LABEL] for c in self._chunks] or [np.zeros(0, np.int64)])
+        return self._column("codes", TRUE_LABEL)
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The fields a summary reads, one array each (no Decision objects): ``latency_s``, ``fault``, ``label``,
+        ``state`` (names, ``"fault"`` on a fault), ``reason`` (``FaultReason`` values, ``""`` where none)."""
+        state, reason = self._column("codes", STATE), self._column("codes", REASON)
+        fault = self._column("codes", FAULT).astype(bool)
+        names = np.array([*self.state_names, FAULT_STATE], dtype=object)
+        values = np.array([r.value for r in REASONS] + [""], dtype=object)
+        return {"latency_s": self._column("values", LATENCY_S), "fault": fault, "label": self._column("codes", LABEL),
+                "state": names[np.where(fault, len(self.state_names), state)], "reason": values[reason]}
 
 
 class FloatLog(Sequence):

@@ -92,7 +92,7 @@ class StreamRun:
     @property
     def n_state_decisions(self) -> int:
         """Decisions that gave a state (not a fault)."""
-        return sum(not d.fault for d in self.decisions)
+        return int((~_columns(self.decisions)["fault"]).sum())
 
     @property
     def active_s(self) -> float:
@@ -107,9 +107,10 @@ class StreamRun:
 
     def summary(self) -> dict:
         """JSON-ready totals: rates, latency percentiles, lag (live) or speed (faster than real time), states and faults."""
-        lat = np.array([d.latency_s for d in self.decisions]) * 1e6
-        states = Counter(d.state for d in self.decisions)
-        reasons = Counter(d.reason.value for d in self.decisions if d.fault and d.reason is not None)
+        cols = _columns(self.decisions)
+        lat = cols["latency_s"] * 1e6
+        states = Counter(cols["state"].tolist())
+        reasons = Counter(r for r, f in zip(cols["reason"].tolist(), cols["fault"].tolist()) if f and r)
         data_s = self.n_samples / self.sample_rate_hz if self.sample_rate_hz > 0 else 0.0
         out = {"n_samples": self.n_samples, "n_blocks": self.n_blocks, "n_decisions": len(self.decisions),
                "n_state_decisions": self.n_state_decisions, "end_reason": self.end_reason, "realtime": self.realtime,
@@ -127,11 +128,21 @@ class StreamRun:
         else:  # faster than real time: how much faster, measured over the whole loop
             out["speed_x_realtime"] = data_s / self.elapsed_s if self.elapsed_s > 0 else None
         y = np.array(self.true_labels)
-        scored = np.array([not d.fault for d in self.decisions]) & (y >= 0) if y.size else y
+        scored = ~cols["fault"] & (y >= 0) if y.size else y
         if y.size and scored.any():
-            got = np.array([d.label for d in self.decisions])
-            out["accuracy"] = accuracy(y[scored], got[scored])
+            out["accuracy"] = accuracy(y[scored], cols["label"][scored])
         return out
+
+
+def _columns(decisions) -> dict[str, np.ndarray]:
+    """:meth:`DecisionLog.columns` of ``decisions``, also of a list of Decision objects."""
+    if hasattr(decisions, "columns"):
+        return decisions.columns()
+    return {"latency_s": np.array([d.latency_s for d in decisions], dtype=float),
+            "fault": np.array([d.fault for d in decisions], dtype=bool),
+            "label": np.array([d.label for d in decisions], dtype=np.int64),
+            "state": np.array([d.state for d in decisions], dtype=object),
+            "reason": np.array(["" if d.reason is None else d.reason.value for d in decisions], dtype=object)}
 
 
 def _pcts(x: np.ndarray) -> dict:
