@@ -15,7 +15,7 @@ from phri.grinding import simulate
 from phri.models import StateModel
 from phri.models.context import fit_context_model
 from phri.grinding import window_dataset
-from phri.online import OnlineClassifier
+from phri.online import FaultConfig, OnlineClassifier
 from phri.online.alloc_probe import allocations
 from phri.sensors import SampleBlock
 
@@ -98,3 +98,22 @@ def test_a_full_buffer_is_refused_before_anything_changes(recording, context_mod
     with pytest.raises(PhriInputError, match="out"):
         clf.update_into(block, clf.decision_buffer(1))
     assert clf.n_samples_ == 0 and clf.monitor.n_samples_ == 0
+
+
+def test_run_stream_keeps_its_decisions_in_preallocated_chunks(recording, context_model):
+    from phri.online.decision_log import CHUNK, DecisionLog, FloatLog
+    from phri.online.runner import run_stream
+    from phri.sensors import RecordingReplay
+
+    part = recording.episode_recording(0)
+    sample_clock = FaultConfig(recovery_samples=14000, host_stale=False)  # a fast replay: no host-time faults
+    run = run_stream(OnlineClassifier(context_model, fault_config=sample_clock),
+                     RecordingReplay(part, realtime=False, block_size=7))
+    assert isinstance(run.decisions, DecisionLog) and isinstance(run.lag_s, FloatLog)
+    assert len(run.decisions) > CHUNK and run.decisions.n_chunks == -(-len(run.decisions) // CHUNK)
+    assert len(run.lag_s) == run.n_blocks
+    # the same decisions as the convenience API gives, block by block, with the replay's labels
+    clf = OnlineClassifier(context_model, fault_config=sample_clock)
+    want = [d for block in RecordingReplay(part, realtime=False, block_size=7) for d in clf.update(block)]
+    assert [(d.index, d.state, d.fault) for d in run.decisions] == [(d.index, d.state, d.fault) for d in want]
+    assert run.true_labels == [int(part.labels[d.index]) for d in want]

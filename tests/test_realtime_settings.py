@@ -81,3 +81,25 @@ def test_the_stream_summary_says_what_was_in_effect():
     got = run.summary()["real_time"]
     assert got["gc"] == "paused" and got["gc_frozen_objects"] > 0  # frozen again after the warm-up blocks
     assert run.n_blocks > rt.WARM_UP_BLOCKS
+
+
+@linux
+def test_stream_rt_required_refuses_to_start_when_refused(monkeypatch, tmp_path, capsys):
+    import phri.cli.stream  # noqa: F401  (registers the command)
+    from phri.cli._apps import run
+    from phri.grinding import simulate, window_dataset
+    from phri.io import write_recording
+    from phri.models import StateModel
+
+    rec = simulate(n_episodes=1, seed=4).episode_recording(0)
+    model = StateModel(model="lstm", model_params={"n_iterations": 5, "hidden_size": 4, "dense_size": 4}).fit_windows(
+        window_dataset(simulate(n_episodes=2, seed=0), 5, n_windows=200))
+    write_recording(rec, tmp_path / "e.h5")
+    argv = ["stream", "--model", str(model.save(tmp_path / "m.pt")), "--source", f"replay:{tmp_path / 'e.h5'}",
+            "--fast", "--seconds", "1"]
+    refuse(monkeypatch)
+    before = sorted(os.sched_getaffinity(0))
+    assert run([*argv, "--rt", "required"]) == 2
+    assert "--rt" in capsys.readouterr().err and sorted(os.sched_getaffinity(0)) == before
+    assert run([*argv, "--rt", "on", "--cpu", str(before[0])]) == 0  # refused: a notice, and the stream runs
+    assert "real-time: SCHED_FIFO" in capsys.readouterr().err

@@ -97,6 +97,7 @@ COMMAND_RULES: dict[tuple[str, str], Rule] = {
     ("netft-sim", "rate_hz"): Rule(0, note="0 = as fast as possible"),
     ("plot", "episodes"): ANY,
     ("simulate", "jobs"): Rule(1, also=(-1,), note="-1 = one per core"),
+    ("stream", "cpu"): Rule(0, note="a core number"),
 }
 
 

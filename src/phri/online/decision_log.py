@@ -44,6 +44,7 @@ class DecisionLog(Sequence):
         self.sources = tuple(sources)
         self.chunk = int(chunk)
         self._chunks: list[DecisionBuffer] = []
+        self._n_before = 0  # decisions in the chunks before the newest (those are never written again)
 
     @classmethod
     def for_classifier(cls, classifier, chunk: int = CHUNK) -> DecisionLog:
@@ -57,6 +58,7 @@ class DecisionLog(Sequence):
     def room(self, n_rows: int) -> DecisionBuffer:
         """The newest chunk, with at least ``n_rows`` free (a new chunk when it has fewer: the only allocation)."""
         if not self._chunks or self._chunks[-1].free < n_rows:
+            self._n_before += self._chunks[-1].n if self._chunks else 0
             self._chunks.append(DecisionBuffer(max(self.chunk, n_rows), self.n_classes, state_names=self.state_names,
                                                sources=self.sources))
         return self._chunks[-1]
@@ -74,13 +76,15 @@ class DecisionLog(Sequence):
                        float(decision.latency_s), int(true_label))
 
     def __len__(self) -> int:
-        return sum(c.n for c in self._chunks)
+        return self._n_before + self._chunks[-1].n if self._chunks else 0
 
     def _locate(self, i: int) -> tuple[DecisionBuffer, int]:
         n = len(self)
         if not -n <= i < n:
             raise IndexError(f"decision {i} of {n}")
         i %= n
+        if i >= self._n_before:  # the newest chunk: where a live view reads
+            return self._chunks[-1], i - self._n_before
         for c in self._chunks:
             if i < c.n:
                 return c, i
@@ -130,8 +134,8 @@ class FloatLog(Sequence):
     >>> lag = FloatLog(chunk=2)
     >>> for x in (0.5, 1.5, 2.5):
     ...     lag.append(x)
-    >>> len(lag), lag[-1], np.asarray(lag).tolist(), bool(FloatLog())
-    (3, 2.5, [0.5, 1.5, 2.5], False)
+    >>> len(lag), lag[-1], lag[1], np.asarray(lag).tolist(), bool(FloatLog())
+    (3, 2.5, 1.5, [0.5, 1.5, 2.5], False)
     """
 
     def __init__(self, chunk: int = CHUNK):
@@ -158,4 +162,10 @@ class FloatLog(Sequence):
         return out if dtype is None else out.astype(dtype)
 
     def __getitem__(self, i):
-        return np.asarray(self)[i].tolist() if isinstance(i, slice) else float(np.asarray(self)[i])
+        if isinstance(i, slice):
+            return np.asarray(self)[i].tolist()
+        n = len(self)
+        if not -n <= i < n:
+            raise IndexError(f"value {i} of {n}")
+        i %= n  # chunks before the newest are full: chunk i // chunk, row i % chunk
+        return float(self._chunks[i // self.chunk][i % self.chunk])
