@@ -117,3 +117,21 @@ def test_run_stream_keeps_its_decisions_in_preallocated_chunks(recording, contex
     want = [d for block in RecordingReplay(part, realtime=False, block_size=7) for d in clf.update(block)]
     assert [(d.index, d.state, d.fault) for d in run.decisions] == [(d.index, d.state, d.fault) for d in want]
     assert run.true_labels == [int(part.labels[d.index]) for d in want]
+
+
+def test_a_block_in_another_channel_order_with_an_extra_channel_decides_the_same(recording, context_model):
+    from phri.recording import WRENCH_CHANNELS
+
+    blocks = one_ms_blocks(recording, 300)
+    order = [5, 2, 0, 4, 1, 3]
+    plain, bound = OnlineClassifier(context_model), OnlineClassifier(context_model)
+    a, b = plain.decision_buffer(1000), bound.decision_buffer(1000)
+    for block in blocks:
+        plain.update_into(block, a)
+        extra = np.column_stack([block.samples[:, order], np.full(block.n_samples, 7.0)])
+        moved = SampleBlock(block.time_s, extra, block.sequence, block.status, block.receive_time_s,
+                            channels=tuple(WRENCH_CHANNELS[k] for k in order) + ("temperature_c",))
+        bound.update_into(moved, b)
+    assert a.n == b.n > 250
+    np.testing.assert_array_equal(a.codes[:a.n, :8], b.codes[:b.n, :8])
+    np.testing.assert_array_equal(a.probabilities[:a.n], b.probabilities[:b.n])
