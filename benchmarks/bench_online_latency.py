@@ -263,6 +263,8 @@ def run_kind(kind: str, args, test, cpus, cpu) -> dict:
     for name, backend in ((f"fast (streaming + numba {net})", "numba"), (f"streaming + Numpy{net}", "numpy"),
                           ("streaming + torch eager", "torch"), ("PyTorch eager (batch features + predict_proba)", "reference")):
         lat = core_latency(model, stream, backend, n if backend != "reference" else min(n, 5000)) * 1e6
+        if backend == "numba":
+            fast_samples = lat
         rows[name] = {"p50_us": float(np.percentile(lat, 50)), "p99_us": float(np.percentile(lat, 99))}
     with tempfile.TemporaryDirectory() as d:
         lat = onnx_latency(model, stream, n, d)
@@ -273,6 +275,8 @@ def run_kind(kind: str, args, test, cpus, cpu) -> dict:
     whole_rows.update(update_latencies(model, test, min(n, 20000), {  # the old API and the allocation-free one
         "update() (Decision objects), gc paused": (False, {}),
         "update_into(), gc paused, as run_stream": (True, {})}, gc_paused=True))
+    results["samples_us"] = {"fast path (features + model)": fast_samples,
+                             **{label: x * 1e6 for label, x in whole_rows.items()}}  # for --figure (not in --json)
     for label, upd in whole_rows.items():
         upd = upd * 1e6
         rows[f"whole update of a 1 ms block (monitor + features + model), {label}"] = {
@@ -350,6 +354,26 @@ def run_kind(kind: str, args, test, cpus, cpu) -> dict:
     return results
 
 
+def latency_figure(samples: dict, path: str, real_time: dict, load: float):
+    """One panel per model kind: the share of decisions slower than x (log-log), per path."""
+    import matplotlib.pyplot as plt
+
+    from phri.plots import save_figure
+
+    fig, axes = plt.subplots(1, len(samples), figsize=(6.5 * len(samples), 4.2), squeeze=False)
+    for ax, (kind, rows) in zip(axes[0], samples.items()):
+        for label, x in rows.items():
+            x = np.sort(x)
+            ax.loglog(x, 1.0 - np.arange(x.size) / x.size, label=label)
+        ax.axvline(50, color="grey", ls=":", lw=1)
+        ax.axvline(150, color="grey", ls="--", lw=1)
+        ax.axvline(1000, color="black", ls="--", lw=1)
+        ax.set(title=f"{kind}: 1 ms blocks, {real_time['scheduler']}, load {load:.1f}", xlabel="latency, us",
+               ylabel="share of decisions slower")
+        ax.legend(fontsize=7)
+    return save_figure(fig, path)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="loopback duration")
@@ -364,6 +388,7 @@ def main() -> None:
     ap.add_argument("--publish", action="append", metavar="URL",
                     help="also time the update with publish to this decision sink (repeatable; bench_sinks.py)")
     ap.add_argument("--latency-only", action="store_true", help="section 1 only (no loopback, no evaluation)")
+    ap.add_argument("--figure", help="also draw the latency distributions (fast path, whole update) to this PNG")
     ap.add_argument("--rt", default="off", choices=("off", "on", "required"),
                     help="run under phri.online.realtime.realtime: SCHED_FIFO and locked memory on the pinned core "
                          "(as phri stream --rt); what was in effect is printed")
@@ -393,6 +418,9 @@ def main() -> None:
     if len(fast) == 2:
         print(f"\ncontext fast path / LSTM fast path, same run: p50 x{fast['context']['p50_us'] / fast['lstm']['p50_us']:.2f}, "
               f"p99 x{fast['context']['p99_us'] / fast['lstm']['p99_us']:.2f}")
+    samples = {kind: r.pop("samples_us") for kind, r in results["kinds"].items()}
+    if args.figure:
+        print(f"figure: {latency_figure(samples, args.figure, results['real_time'], results['load_average'])}")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=2, default=str)
