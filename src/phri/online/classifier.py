@@ -299,9 +299,9 @@ class OnlineClassifier:
         """:meth:`update` writing the decisions into ``out`` (from row ``out.n`` on); returns how many.
 
         The real-time form: once a block of this length has been seen (warm-up), a
-        :class:`~phri.sensors.base.SampleBlock` whose arrays are float64 / int64 (the sources' own) goes
-        through the fault rules, the features, the network and into ``out`` without allocating, on the
-        streaming paths (:attr:`~phri.online.fast_path.InferencePath.allocation_free`; see
+        :class:`~phri.sensors.base.SampleBlock` goes through the fault rules, the features, the network and
+        into ``out`` without allocating (its arrays as they are: other dtypes than the sources' compile their
+        own kernel version once), on the streaming paths (:attr:`~phri.online.fast_path.InferencePath.allocation_free`; see
         docs/online.md, "What allocation-free covers"). ``true_labels`` (``(n,)``, optional): each decision's
         sample's label goes into ``out``'s true-label column (-1 without). ``out`` needs room for
         :meth:`max_decisions` of the block (``PhriInputError`` otherwise, before anything changed).
