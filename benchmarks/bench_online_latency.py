@@ -125,30 +125,79 @@ def onnx_latency(model, stream: np.ndarray, n_decisions: int, folder: str) -> np
                              stream, n_decisions)
 
 
-def update_latency(model, rec, n_blocks: int, *, gc_paused: bool = False, **options) -> np.ndarray:
+def one_ms_blocks(rec, n_blocks: int) -> list:
+    from phri.sensors import SampleBlock
+
+    w, t = rec.samples, rec.time_s
+    return [SampleBlock(t[7 * k:7 * k + 7], w[7 * k:7 * k + 7], np.arange(7 * k, 7 * k + 7), np.zeros(7, np.uint32),
+                        float(t[7 * k + 6])) for k in range(n_blocks)]
+
+
+def update_latency(model, rec, n_blocks: int, *, gc_paused: bool = False, into: bool = False,
+                   **options) -> np.ndarray:
     """Seconds of each whole ``OnlineClassifier.update`` of a 7-sample (1 ms) block: fault monitor, features,
-    model, the Decision; with ``gc_paused`` inside :func:`phri.online.realtime.gc_paused`, as ``run_stream`` runs.
-    ``options`` go to the ``OnlineClassifier`` (e.g. ``contact_detector=False``)."""
+    model, the Decision objects; with ``into``, ``update_into`` (the same, into a preallocated DecisionBuffer:
+    what ``run_stream`` runs); with ``gc_paused`` inside :func:`phri.online.realtime.gc_paused`, as
+    ``run_stream`` runs. ``options`` go to the ``OnlineClassifier`` (e.g. ``contact_detector=False``)."""
+    return update_latencies(model, rec, n_blocks, {"": (into, options)}, gc_paused=gc_paused)[""]
+
+
+def update_latencies(model, rec, n_blocks: int, variants: dict, *, gc_paused: bool = False) -> dict:
+    """:func:`update_latency` of several ``variants`` (name -> (into, classifier options)), interleaved: each block
+    goes to every variant's classifier in turn (the order rotating), so that they share the machine's load."""
     import contextlib
 
     from phri.online import OnlineClassifier
     from phri.online.realtime import collect_when_idle
     from phri.online.realtime import gc_paused as paused
-    from phri.sensors import SampleBlock
 
-    clf = OnlineClassifier(model, **options)
-    out = np.empty(n_blocks)
-    w, t = rec.samples, rec.time_s
-    blocks = [SampleBlock(t[7 * k:7 * k + 7], w[7 * k:7 * k + 7], np.arange(7 * k, 7 * k + 7), np.zeros(7, np.uint32),
-                          t[7 * k + 6]) for k in range(n_blocks)]
+    runs = [(name, into, OnlineClassifier(model, **options)) for name, (into, options) in variants.items()]
+    bufs = [clf.decision_buffer(16) for _, _, clf in runs]
+    out = {name: np.empty(n_blocks) for name in variants}
+    blocks = one_ms_blocks(rec, n_blocks)
     with paused() if gc_paused else contextlib.nullcontext():
         for k, block in enumerate(blocks):
-            t0 = time.perf_counter()
-            clf.update(block)
-            out[k] = time.perf_counter() - t0
+            for j in range(len(runs)):
+                v = (j + k) % len(runs)
+                name, into, clf = runs[v]
+                t0 = time.perf_counter()
+                if into:
+                    bufs[v].clear()
+                    clf.update_into(block, bufs[v])
+                else:
+                    clf.update(block)
+                out[name][k] = time.perf_counter() - t0
             if gc_paused:
                 collect_when_idle()  # between decisions, as the stream loop does while it waits
-    return out[clf.fault_config.recovery_samples // 7 + 1:]
+    skip = runs[0][2].fault_config.recovery_samples // 7 + 1
+    return {name: x[skip:] for name, x in out.items()}
+
+
+def update_allocations(model, rec, n_blocks: int, *, into: bool, **options) -> dict:
+    """What ``n_blocks`` updates of 1 ms blocks allocate after a warm-up of as many (:mod:`phri.online.alloc_probe`),
+    per decision."""
+    from phri.online import OnlineClassifier
+    from phri.online.alloc_probe import allocations
+
+    clf = OnlineClassifier(model, **options)
+    blocks = one_ms_blocks(rec, 2 * n_blocks + 60)
+    buf = clf.decision_buffer(16)
+
+    def step(block):
+        if into:
+            buf.clear()
+            clf.update_into(block, buf)
+        else:
+            clf.update(block)
+
+    for block in blocks[:n_blocks]:
+        step(block)
+    it = iter(blocks[n_blocks:])
+    before = clf.n_decisions_
+    got = allocations(lambda: step(next(it)), n_blocks)
+    n_decisions = max(1, clf.n_decisions_ - before)
+    return {**got, "n_decisions": n_decisions, "net_blocks_per_decision": got["net_blocks"] / n_decisions,
+            "net_bytes_per_decision": got["net_bytes"] / n_decisions}
 
 
 def _serve(path: str, seconds: float, conn, cpu: int | None) -> None:
@@ -214,19 +263,27 @@ def run_kind(kind: str, args, test, cpus, cpu) -> dict:
     for name, backend in ((f"fast (streaming + numba {net})", "numba"), (f"streaming + Numpy{net}", "numpy"),
                           ("streaming + torch eager", "torch"), ("PyTorch eager (batch features + predict_proba)", "reference")):
         lat = core_latency(model, stream, backend, n if backend != "reference" else min(n, 5000)) * 1e6
+        if backend == "numba":
+            fast_samples = lat
         rows[name] = {"p50_us": float(np.percentile(lat, 50)), "p99_us": float(np.percentile(lat, 99))}
     with tempfile.TemporaryDirectory() as d:
         lat = onnx_latency(model, stream, n, d)
     if lat is not None:
         lat *= 1e6
         rows["streaming + ONNX Runtime"] = {"p50_us": float(np.percentile(lat, 50)), "p99_us": float(np.percentile(lat, 99))}
-    for gc_paused, label in ((False, "gc on"), (True, "gc paused, as run_stream")):
-        upd = update_latency(model, test, min(n, 20000), gc_paused=gc_paused) * 1e6
-        rows[f"whole OnlineClassifier.update of a 1 ms block (monitor + features + model), {label}"] = {
+    whole_rows = {"update(), gc on": update_latency(model, test, min(n, 20000))}
+    whole_rows.update(update_latencies(model, test, min(n, 20000), {  # the old API and the allocation-free one
+        "update() (Decision objects), gc paused": (False, {}),
+        "update_into(), gc paused, as run_stream": (True, {})}, gc_paused=True))
+    results["samples_us"] = {"fast path (features + model)": fast_samples,
+                             **{label: x * 1e6 for label, x in whole_rows.items()}}  # for --figure (not in --json)
+    for label, upd in whole_rows.items():
+        upd = upd * 1e6
+        rows[f"whole update of a 1 ms block (monitor + features + model), {label}"] = {
             "p50_us": float(np.percentile(upd, 50)), "p99_us": float(np.percentile(upd, 99)),
             "max_us": float(upd.max())}
     if getattr(model, "contact_detector_", None) or getattr(model, "start_up_model_", None):  # their cost, same run
-        bare = update_latency(model, test, min(n, 20000), gc_paused=True, contact_detector=False,
+        bare = update_latency(model, test, min(n, 20000), gc_paused=True, into=True, contact_detector=False,
                               start_up_model=False) * 1e6
         rows["  the same without the contact detector and the start-up model"] = {
             "p50_us": float(np.percentile(bare, 50)), "p99_us": float(np.percentile(bare, 99)),
@@ -239,10 +296,22 @@ def run_kind(kind: str, args, test, cpus, cpu) -> dict:
     print(f"   fast path p99 {fast['p99_us']:.1f} us vs target 50 us: {'met' if fast['p99_us'] <= 50 else 'NOT met'}; "
           f"PyTorch-eager / fast: p50 x{eager['p50_us'] / fast['p50_us']:.1f}, p99 x{eager['p99_us'] / fast['p99_us']:.1f}; "
           f"torch-eager-on-streaming-features / fast: p50 x{rows['streaming + torch eager']['p50_us'] / fast['p50_us']:.1f}")
-    whole = rows["whole OnlineClassifier.update of a 1 ms block (monitor + features + model), gc paused, as run_stream"]
-    print(f"   whole update p99 {whole['p99_us']:.1f} us (load average {os.getloadavg()[0]:.1f}) vs targets 150 us idle, "
-          f"1000 us at load 8; whole / fast path p99 x{whole['p99_us'] / fast['p99_us']:.1f}")
+    whole = rows["whole update of a 1 ms block (monitor + features + model), update_into(), gc paused, as run_stream"]
+    old = rows["whole update of a 1 ms block (monitor + features + model), update() (Decision objects), gc paused"]
+    print(f"   whole update (update_into) p99 {whole['p99_us']:.1f} us (load average {os.getloadavg()[0]:.1f}) vs targets "
+          f"150 us idle, 1000 us at load 8; whole / fast path p99 x{whole['p99_us'] / fast['p99_us']:.1f}; "
+          f"update() / update_into(): p50 x{old['p50_us'] / whole['p50_us']:.2f}, p99 x{old['p99_us'] / whole['p99_us']:.2f}")
     results["latency"] = rows
+    n_alloc = min(n, 2000)
+    allocs = {name: update_allocations(model, test, n_alloc, into=into, contact_detector=det)
+              for name, into, det in (("update()", False, True), ("update_into()", True, True),
+                                      ("update_into(), no contact detector", True, False))}
+    print(f"   allocations over {n_alloc} updates of 1 ms blocks after as many warm-up ones (tracemalloc, "
+          f"sys.getallocatedblocks; load average {os.getloadavg()[0]:.1f}):")
+    for name, a in allocs.items():
+        print(f"   {name:<40s} blocks kept {a['net_blocks']:+d} ({a['net_blocks_per_decision']:+.4f} per decision), "
+              f"bytes kept {a['net_bytes']:+d}, transient peak {a['peak_bytes']} B, {a['n_decisions']} decisions")
+    results["allocations"] = allocs
     if args.publish:  # the same whole update with decision sinks publishing, against it without, in this run
         from bench_sinks import publish_latency
         results["publish"] = publish_latency(model, test, args.publish, n_blocks=min(n, 20000))
@@ -285,6 +354,26 @@ def run_kind(kind: str, args, test, cpus, cpu) -> dict:
     return results
 
 
+def latency_figure(samples: dict, path: str, real_time: dict, load: float):
+    """One panel per model kind: the share of decisions slower than x (log-log), per path."""
+    import matplotlib.pyplot as plt
+
+    from phri.plots import save_figure
+
+    fig, axes = plt.subplots(1, len(samples), figsize=(6.5 * len(samples), 4.2), squeeze=False)
+    for ax, (kind, rows) in zip(axes[0], samples.items()):
+        for label, x in rows.items():
+            x = np.sort(x)
+            ax.loglog(x, 1.0 - np.arange(x.size) / x.size, label=label)
+        ax.axvline(50, color="grey", ls=":", lw=1)
+        ax.axvline(150, color="grey", ls="--", lw=1)
+        ax.axvline(1000, color="black", ls="--", lw=1)
+        ax.set(title=f"{kind}: 1 ms blocks, {real_time['scheduler']}, load {load:.1f}", xlabel="latency, us",
+               ylabel="share of decisions slower")
+        ax.legend(fontsize=7)
+    return save_figure(fig, path)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="loopback duration")
@@ -299,6 +388,10 @@ def main() -> None:
     ap.add_argument("--publish", action="append", metavar="URL",
                     help="also time the update with publish to this decision sink (repeatable; bench_sinks.py)")
     ap.add_argument("--latency-only", action="store_true", help="section 1 only (no loopback, no evaluation)")
+    ap.add_argument("--figure", help="also draw the latency distributions (fast path, whole update) to this PNG")
+    ap.add_argument("--rt", default="off", choices=("off", "on", "required"),
+                    help="run under phri.online.realtime.realtime: SCHED_FIFO and locked memory on the pinned core "
+                         "(as phri stream --rt); what was in effect is printed")
     args = ap.parse_args()
 
     import torch
@@ -311,15 +404,23 @@ def main() -> None:
     print(f"cores visible {len(cpus)}, this process pinned to cpu {cpu}; load average {os.getloadavg()[0]:.1f}")
     test = simulate(n_episodes=args.eval_episodes, seed=1000)
     results = {"load_average": os.getloadavg()[0], "kinds": {}}
-    for kind in [k.strip() for k in args.kinds.split(",") if k.strip()]:
-        if kind not in ("lstm", "context"):
-            raise SystemExit(f"--kinds: got {kind!r}, expected lstm and/or context")
-        print(f"\n===== {kind} =====")
-        results["kinds"][kind] = run_kind(kind, args, test, cpus, cpu)
+    from phri.online.realtime import RealtimeSettings, in_effect, realtime
+
+    with realtime(RealtimeSettings(mode=args.rt, cpu=cpu)) as granted:
+        results["real_time"] = {**in_effect(), "refused": granted["refused"]}
+        print(f"real time: {results['real_time']}")
+        for kind in [k.strip() for k in args.kinds.split(",") if k.strip()]:
+            if kind not in ("lstm", "context"):
+                raise SystemExit(f"--kinds: got {kind!r}, expected lstm and/or context")
+            print(f"\n===== {kind} =====")
+            results["kinds"][kind] = run_kind(kind, args, test, cpus, cpu)
     fast = {k: r["latency"][next(iter(r["latency"]))] for k, r in results["kinds"].items()}
     if len(fast) == 2:
         print(f"\ncontext fast path / LSTM fast path, same run: p50 x{fast['context']['p50_us'] / fast['lstm']['p50_us']:.2f}, "
               f"p99 x{fast['context']['p99_us'] / fast['lstm']['p99_us']:.2f}")
+    samples = {kind: r.pop("samples_us") for kind, r in results["kinds"].items()}
+    if args.figure:
+        print(f"figure: {latency_figure(samples, args.figure, results['real_time'], results['load_average'])}")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=2, default=str)
