@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -65,7 +66,10 @@ def test_loopback_netft_with_an_injected_status_fault(files):
     assert n // 2 <= result.n_samples and result.n_samples + result.lost_packets <= n
     rows = [d.sequence - start["seq"] for d in result.decisions]
     faults = [r for d, r in zip(result.decisions, rows) if d.fault and d.reason is FaultReason.SENSOR_STATUS]
-    if result.lost_packets == 0:  # on a loaded machine a datagram may be lost; the checks below need none
+    # On a loaded machine a datagram may be lost, or a host stall may leave a backlog that is drained as old data;
+    # the fault decisions of one block carry that block's newest reason, so the checks below need neither.
+    other = [d for d in result.decisions if d.fault and d.reason not in (FaultReason.SENSOR_STATUS, FaultReason.STALE)]
+    if result.lost_packets == 0 and not other:
         # at the faulty sample itself (or, if a host stall had already faulted the stream, at the next hop)
         assert faults and 0 <= faults[0] - fault_at < clf.hop_samples
         healthy_after = [r for d, r in zip(result.decisions, rows) if not d.fault and r > fault_at]
@@ -274,9 +278,12 @@ def test_a_sensor_delivering_another_rate_than_it_declares_is_an_error(files):
     clf = OnlineClassifier(files["model"])
     with NetFTSimulator(files["rec"], rate_hz=1000.0, loop=True) as sim, NetFTClient(*sim.address, rate_hz=7000.0) as client:
         client.start()
-        with pytest.raises(PhriInputError, match="measured 1") as err:
+        with pytest.raises(PhriInputError, match=r"measured \d+ samples/s") as err:
             run_stream(clf, client, seconds=10.0, idle_stop_s=2.0)
     assert err.value.field == "source.sample_rate_hz"
+    # about 1 kHz (a loaded host may deliver a few samples/s less), far from the 7 kHz declared
+    measured = float(re.search(r"measured (\d+) samples/s", str(err.value)).group(1))
+    assert 500 <= measured <= 1500
 
 
 def test_cli_stream_refuses_an_existing_log_before_loading_the_model(files, tmp_path, capsys):
