@@ -88,3 +88,49 @@ def test_fusion_gives_contact_to_the_detector_alone():
     p = np.array([0.1, 0.2, 0.1, 0.2, 0.4])
     assert fused_label(p, True, 4) == 4 and fused_label(p, False, 4) in (1, 3)
     assert fused_label(p, False, -1) == 4          # a model without a human state: its own argmax
+
+
+def _ramped_push(release_ratio: float) -> int:
+    """The sample where a 5 N push, falling linearly to 0 over 0.2 s, is released (the class doctest's signals)."""
+    rng = np.random.default_rng(0)
+    n = 14000
+    fz = 20 + 2 * np.sin(2 * np.pi * 250 * np.arange(n) / 7000)
+    w = np.stack([0.4 * fz, 0.05 * fz, -0.006 * fz, 0.05 * fz, 0 * fz], 1)
+    x = np.column_stack([fz, w]) + rng.normal(0, [0.05, 0.05, 0.05, 1e-3, 1e-3, 1e-3], (n, 6))
+    push = np.zeros(n)
+    push[7000:9000] = 5.0
+    push[9000:10400] = np.linspace(5.0, 0.0, 1400)
+    x[:, 0] += push
+    x[:, 3] += 0.05 * push                       # the lever arm's torque about x
+    cfg = ContactDetectorConfig(threshold=60.0, release_ratio=release_ratio)
+    got = ContactDetector(cfg).run(x)
+    assert got[7100:9000].all() and not got[:7000].any()
+    return int(7000 + np.argmin(got[7000:]))
+
+
+def test_a_release_ratio_lets_go_earlier_on_a_falling_push_and_is_validated():
+    plain, ratio = _ramped_push(0.0), _ramped_push(0.25)
+    # d2 grows as the push's square: a quarter of the onset's statistic is about half its force
+    assert 9000 < ratio < plain <= 10400 + int(0.01 * FS)
+    with pytest.raises(PhriInputError, match="release_ratio"):
+        ContactDetector(ContactDetectorConfig(release_ratio=1.5))
+    # a model file from before these settings loads with them at their defaults
+    old = {k: v for k, v in ContactDetector().to_dict().items() if k not in ("tail_drift", "release_ratio")}
+    assert ContactDetector.from_dict(old).config == ContactDetectorConfig()
+
+
+def test_the_letting_go_tail_neither_refires_nor_teaches_the_robot_only_statistics(pushes):
+    """A release level well above the drift: without the tail rule the hand's tail is learnt as robot-only
+    grinding (and the next pushes are missed or re-fired); with it each push is one held contact."""
+    x = pushes.select(list(DETECTOR_CHANNELS)).samples
+    touch = pushes.labels == 4
+    held = {}
+    for tail in (False, True):
+        cfg = ContactDetectorConfig(release_level=150.0, release_ratio=0.0, tail_drift=tail)
+        got = ContactDetector(cfg).run(x, gate(pushes))
+        held[tail] = got[touch].mean()
+        if tail:    # the tail does not re-fire: no contact begins in the 100 ms after a push has ended
+            starts = np.flatnonzero(got[1:] & ~got[:-1]) + 1
+            for f in np.flatnonzero(~touch[1:] & touch[:-1]) + 1:
+                assert not np.any((starts > f) & (starts < f + int(0.1 * FS)))
+    assert held[True] > 0.95 and held[True] > held[False] + 0.05

@@ -23,7 +23,13 @@ The detector, per sample (O(1), compiled):
   the unbalance's ripple (``fx`` and ``ty`` together) and each axis's noise into one scale;
 * a CUSUM ``S = max(0, S + d2 - drift)`` for a lasting shift (Page 1954; the change-point detector of
   Haddadin et al. 2017's survey, on a residual): contact from ``S > threshold``; contact ends after
-  ``release_ms`` with ``d2 < release_level``.
+  ``release_ms`` with ``d2 < release_level``;
+* after a release, the hand's letting-go tail (``drift < d2 < release_level``: the force still falling
+  towards zero) must not re-fire the CUSUM: until ``d2`` is back below ``drift`` (robot-only again)
+  the CUSUM's drift is ``release_level`` (``tail_drift``), so only a statistic rising above the
+  release level again - a new press - accumulates. Without it a release level above ``drift``
+  re-fires within a few ms of every release, which is what kept the calibrated release level low
+  (40: the detector held contact until the push was down to 0.2-0.5 N, past the label's 0.5 N).
 
 ``drift``, ``threshold`` and ``release_level`` are calibrated at train time (:func:`calibrate_detector`)
 on the training stream: the smallest threshold whose false alarms on robot-only grinding stay below
@@ -56,7 +62,14 @@ _REFRESH = 7  # samples between inversions of C
 class ContactDetectorConfig:
     """The detector's settings (SI units in the names; ``drift``, ``threshold``, ``release_level`` in units of the
     whitened residual's squared distance, whose mean is 5 on robot-only grinding). :func:`calibrate_detector` sets
-    ``threshold`` and ``release_level``; the defaults are what it chose on 20 ``varied`` passes (seed 5)."""
+    ``threshold`` and ``release_level``; the defaults are what it chose on 20 ``varied`` passes (seed 5).
+
+    ``tail_drift``: after a release the CUSUM's drift is the release level until the statistic is back at
+    robot-only grinding (at most ``holdoff_s``), and the robot-only statistics do not learn from that tail.
+    ``release_ratio``: each contact's release level is at least this share of its statistic at the onset;
+    the statistic grows as the push's square, and the ground truth's contact begins at 1 N and ends at
+    0.5 N (``phri.grinding``'s hysteresis), so ``(0.5 / 1)^2 = 0.25`` releases a push where the labels do,
+    whatever the pass's lever arm (which scales the statistic, not the ratio). 0 switches it off."""
 
     sample_rate_hz: float = 7000.0
     adapt_s: float = 0.5
@@ -69,6 +82,8 @@ class ContactDetectorConfig:
     release_level: float = 40.0
     release_ms: float = 3.0
     holdoff_s: float = 0.25
+    tail_drift: bool = True
+    release_ratio: float = 0.25
 
     def check(self) -> None:
         for name in ("sample_rate_hz", "adapt_s", "fast_adapt_s", "smooth_ms", "noise_s", "baseline_s", "drift", "threshold",
@@ -76,6 +91,8 @@ class ContactDetectorConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
                 raise PhriInputError(f"contact_detector.{name}", v, "a positive finite number")
+        if not (isinstance(self.release_ratio, (int, float)) and 0.0 <= self.release_ratio < 1.0):
+            raise PhriInputError("contact_detector.release_ratio", self.release_ratio, "a number in [0, 1)")
 
 
 def _alpha(seconds: float, rate_hz: float) -> float:
@@ -85,18 +102,20 @@ def _alpha(seconds: float, rate_hz: float) -> float:
 def _new_state() -> dict[str, np.ndarray]:
     return {"reg": np.zeros(3 + 2 * _N),              # weight, fz, fz^2, y (5), fz y (5)
             "z": np.zeros(_N), "m": np.zeros(_N), "C": np.eye(_N) * 1e-6, "Ci": np.eye(_N) * 1e6,
-            "scal": np.zeros(6)}                # S, contact, quiet count, samples since refresh, noise weight, hold-off left
+            "scal": np.zeros(9)}   # S, contact, quiet count, samples since refresh, noise weight, hold-off left, in a tail,
+    #                                 tail samples left, this contact's release level
 
 
 @njit(cache=True, nogil=True)
-def _run(x, fast, a_slow, a_fast, a_z, a_n, a_b, drift, threshold, release_level, release_n, holdoff_n, reg, z, m, C, Ci, scal,
-         out_contact, out_d2):  # pragma: no cover - compiled
+def _run(x, fast, a_slow, a_fast, a_z, a_n, a_b, drift, threshold, release_level, release_n, holdoff_n, tail_drift,
+         release_ratio, reg, z, m, C, Ci, scal, out_contact, out_d2):  # pragma: no cover - compiled
     """x (n, 6) in DETECTOR_CHANNELS order; fast (n,) bool; state arrays updated in place.
 
     ``reg``: the weighted sums of the regression of ``y`` on ``fz``: weight, ``fz``, ``fz^2``, ``y`` (5), ``fz y`` (5).
     """
     n = x.shape[0]
     S, contact, quiet, since, warm, hold = scal[0], scal[1] > 0.5, scal[2], scal[3], scal[4], scal[5]
+    tail, tail_left, level = scal[6] > 0.5, scal[7], scal[8]
     d = np.empty(_N)
     for k in range(n):
         u = x[k, 0]
@@ -127,17 +146,25 @@ def _run(x, fast, a_slow, a_fast, a_z, a_n, a_b, drift, threshold, release_level
         if quick:               # idle, cutting in, or just after: the pass's ratios are being learnt; no contact claimed
             S = 0.0
             contact = False
+            tail = False
         elif not contact:
-            S = max(0.0, S + d2 - drift)
+            if tail:
+                tail_left -= 1.0
+                if d2 < drift or tail_left <= 0.0:
+                    tail = False    # the statistic is back at robot-only grinding (or hold-off over): the hand has let go
+            S = max(0.0, S + d2 - (max(drift, level) if tail else drift))
             if S > threshold:
                 contact = True
                 quiet = 0.0
+                level = max(release_level, release_ratio * d2)   # relative to this push's own statistic at onset
         else:
-            quiet = quiet + 1.0 if d2 < release_level else 0.0
+            quiet = quiet + 1.0 if d2 < level else 0.0
             if quiet >= release_n:
                 contact = False
                 S = 0.0
-        if not contact:
+                tail = tail_drift
+                tail_left = holdoff_n
+        if not contact and not tail:    # robot-only grinding: the letting-go tail is still the person's force
             a = a_fast if quick else a_slow
             reg[0] += a * (1.0 - reg[0])
             reg[1] += a * (u - reg[1])
@@ -167,6 +194,7 @@ def _run(x, fast, a_slow, a_fast, a_z, a_n, a_b, drift, threshold, release_level
         out_contact[k] = contact
         out_d2[k] = d2
     scal[0], scal[1], scal[2], scal[3], scal[4], scal[5] = S, 1.0 if contact else 0.0, quiet, since, warm, hold
+    scal[6], scal[7], scal[8] = 1.0 if tail else 0.0, tail_left, level
 
 
 class ContactDetector:
@@ -231,7 +259,7 @@ class ContactDetector:
     def _step(self, x, fast, out_c, out_d) -> None:
         s, (a_slow, a_fast, a_z, a_n, a_b), c = self._s, self._a, self.config
         _run(x, fast, a_slow, a_fast, a_z, a_n, a_b, c.drift, c.threshold, c.release_level, self._release_n,
-             self._holdoff_n,
+             self._holdoff_n, bool(c.tail_drift), float(c.release_ratio),
              s["reg"], s["z"], s["m"], s["C"], s["Ci"], s["scal"], out_c, out_d)
 
     def run(self, samples: np.ndarray, fast: np.ndarray | None = None, *, return_d2: bool = False):
@@ -252,7 +280,7 @@ class ContactDetector:
         known = {f.name for f in dataclasses.fields(ContactDetectorConfig)}
         if not isinstance(data, dict) or (unknown := sorted(set(data) - known)):
             raise PhriInputError("contact_detector", data, f"a mapping of {sorted(known)}")
-        return cls(ContactDetectorConfig(**{k: float(v) for k, v in data.items()}))
+        return cls(ContactDetectorConfig(**{k: (bool(v) if k == "tail_drift" else float(v)) for k, v in data.items()}))
 
 
 def detect_contact(samples: np.ndarray, fast: np.ndarray | None, config: ContactDetectorConfig) -> np.ndarray:
