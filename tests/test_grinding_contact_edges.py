@@ -1,0 +1,47 @@
+"""phri.grinding.contact_edges: false contacts near a push placed at its edges, and the figure of one push."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from phri.errors import PhriInputError
+from phri.grinding.contact_edges import contact_edge_errors, plot_contact_edges
+from phri.online import Decision
+from phri.online.evaluate import DecisionTrace
+
+NAMES = ("idle", "cutting_in", "deformation_release", "stable_cutting", "collaborative")
+
+
+def _trace(decided, labels):
+    ds = [Decision(i / 1e3, i, i, NAMES[k], k, None, False, False, None, 0.0) for i, k in enumerate(decided)]
+    return DecisionTrace.from_decisions(ds, labels, NAMES, 1e-3, 5)
+
+
+@pytest.fixture()
+def push():
+    labels = np.array([3] * 200 + [4] * 100 + [3] * 200)
+    force = np.r_[np.linspace(0, 0.99, 200), np.full(100, 5.0), np.linspace(0.49, 0, 200)]
+    # early by 5, late by 7, and a separate 4-decision re-trigger 50 ms after the end
+    decided = [3] * 195 + [4] * 112 + [3] * 43 + [4] * 4 + [3] * 146
+    return _trace(decided, labels), labels, force
+
+
+def test_edges_are_split_before_and_after_and_a_retrigger_is_separate(push):
+    trace, labels, force = push
+    e = contact_edge_errors(trace, labels, force, 1000.0)
+    assert (e["false_near_decisions"], e["before_onset"], e["after_end"]) == (16, 5, 11)
+    assert (e["attached"], e["separate"]) == (12, 4)
+    lo, mid, hi = e["before_onset_force_n_p10_p50_p90"]
+    assert 0.9 < lo <= mid <= hi < 1.0                  # just under the labels' 1 N onset
+    assert max(e["after_end_force_n_p10_p50_p90"]) < 0.5   # under the 0.5 N end
+    # a perfect detector has nothing near its edges
+    assert contact_edge_errors(_trace(labels.tolist(), labels), labels, force, 1000.0)["false_near_decisions"] == 0
+
+
+def test_the_figure_is_a_png_written_whole(push, tmp_path):
+    trace, labels, force = push
+    out = plot_contact_edges(trace, labels, force, 1000.0, tmp_path / "edges.png")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(PhriInputError, match="does not exist yet"):
+        plot_contact_edges(trace, labels, force, 1000.0, out)
