@@ -116,14 +116,14 @@ def plot_contact_edges(trace, labels: np.ndarray, f_human_n: np.ndarray, sample_
         ax.axhline(offset_n, color="#e31a1c", ls=":", lw=1, label=f"label end {offset_n:g} N")
         sel = (trace.index >= lo) & (trace.index < hi)
         td = (trace.index[sel] - edge) * 1e3 / sample_rate_hz
-        top = max(2.5 * onset_n, 1.2 * float(force[lo:hi].max()) if hi > lo else 1.0)
+        top = min(4 * onset_n, max(2.5 * onset_n, 1.2 * float(force[lo:hi].max()) if hi > lo else 1.0))
         ax.fill_between(td, 0, top, where=trace.true_label[sel] == human, step="post", color="#33a02c", alpha=0.18,
-                        label="labelled collaborative")
+                        label="labelled collaborative (full height)")
         ax.fill_between(td, 0, 0.5 * top, where=trace.label[sel] == human, step="post", color="#ff7f00", alpha=0.35,
-                        label="decided collaborative")
+                        label="decided collaborative (lower half)")
         ax.scatter(td[false[sel]], np.full(int(false[sel].sum()), 0.05 * top), marker="|", color="#e31a1c", s=40,
                    label="false (near a push)")
-        ax.set_ylim(0, min(top, 4 * onset_n))
+        ax.set_ylim(0, top)
         ax.set_xlabel(f"ms from the labelled {title}")
         ax.set_title(f"push {k + 1}: {title}", fontsize=10, loc="left")
         ax.grid(alpha=0.3)
