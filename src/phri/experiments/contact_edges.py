@@ -10,7 +10,7 @@ one push's two edges.
 
 Run as a module on a model file and fresh passes (``truth`` is simulated alongside)::
 
-    python -m phri.grinding.contact_edges MODEL --seed 3000 --episodes 10 --plot edges.png
+    python -m phri.experiments.contact_edges MODEL --seed 3000 --episodes 10 --plot edges.png
 """
 
 from __future__ import annotations
@@ -138,7 +138,7 @@ def plot_contact_edges(trace, labels: np.ndarray, f_human_n: np.ndarray, sample_
 
 
 def main(argv: list[str] | None = None) -> dict:
-    """``python -m phri.grinding.contact_edges MODEL [--seed S] [--episodes N] [--config SCENARIO] [--plot PNG]``."""
+    """``python -m phri.experiments.contact_edges MODEL [--seed S] [--episodes N] [--config SCENARIO] [--plot PNG]``."""
     import argparse
 
     from phri.grinding.config import scenario_config
@@ -147,7 +147,7 @@ def main(argv: list[str] | None = None) -> dict:
     from phri.online import OnlineClassifier
     from phri.online.evaluate import stream_recording
 
-    ap = argparse.ArgumentParser(prog="python -m phri.grinding.contact_edges", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m phri.experiments.contact_edges", description=__doc__.splitlines()[0])
     ap.add_argument("model")
     ap.add_argument("--seed", type=int, default=3000)
     ap.add_argument("--episodes", type=int, default=10)

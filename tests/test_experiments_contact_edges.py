@@ -1,4 +1,4 @@
-"""phri.grinding.contact_edges: false contacts near a push placed at its edges, and the figure of one push."""
+"""phri.experiments.contact_edges: false contacts near a push placed at its edges, and the figure of one push."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from phri.errors import PhriInputError
-from phri.grinding.contact_edges import contact_edge_errors, plot_contact_edges
+from phri.experiments.contact_edges import contact_edge_errors, plot_contact_edges
 from phri.online import Decision
 from phri.online.evaluate import DecisionTrace
 
