@@ -278,3 +278,30 @@ def test_a_source_at_another_rate_is_refused(model, recording):
         run_stream(clf, RecordingReplay(rec5k, realtime=False))
     assert err.value.value == 5000.0 and "7000 Hz" in str(err.value)
     assert clf.n_samples_ == 0  # refused before a single decision
+
+
+def _compiled_signatures() -> dict[str, int]:
+    """How many specialisations each compiled kernel of the decision path holds."""
+    import importlib
+
+    out = {}
+    for name in ("phri.online._fault_kernel", "phri.online._update_kernel", "phri.online.faults",
+                 "phri.online.ring_buffer", "phri.models._lstm_kernel"):
+        module = importlib.import_module(name)
+        for attr, f in vars(module).items():
+            if hasattr(f, "signatures") and hasattr(f, "py_func"):
+                out[f"{name}.{attr}"] = len(f.signatures)
+    return out
+
+
+def test_a_warmed_up_classifier_compiles_nothing_at_its_first_blocks(model, recording):
+    """A fresh install compiles at first use: the constructor's warm-up does it, never a live sensor's first block."""
+    clf = OnlineClassifier(model)
+    before = _compiled_signatures()
+    blocks = list(iter_blocks(RecordingReplay(recording.episode_recording(0), realtime=False, block_size=7)))[:300]
+    bad = blocks[150]
+    blocks[150] = dataclasses.replace(bad, samples=np.where(np.arange(bad.n_samples)[:, None] == 3, np.nan, bad.samples))
+    for b in blocks:
+        clf.update(b)
+    assert clf.n_fault_decisions_ > 0  # the fault path ran too
+    assert _compiled_signatures() == before

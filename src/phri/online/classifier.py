@@ -21,6 +21,7 @@ effects. Memory is O(window).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import os
 import time
@@ -62,6 +63,8 @@ class OnlineClassifier:
     contact_detector : fuse the model file's human-contact detector (:mod:`phri.models.contact_detector`),
         where it has one: ``collaborative`` exactly while the detector says contact, otherwise the model's
         most probable other state (default True)
+    warm_up : compile the decision path now (:meth:`warm_up`, on a copy), so that a live sensor's first
+        blocks do not wait for numba (default True)
 
     Incoming samples are rounded to float32, as :class:`~phri.windows.WindowSet`
     stores training windows, so an online decision sees exactly the batch window.
@@ -88,7 +91,8 @@ class OnlineClassifier:
     """
 
     def __init__(self, model, *, hop_samples: int | None = None, fault_config: FaultConfig | None = None,
-                 backend: str = "auto", contact_detector: bool = True, start_up_model: bool = True):
+                 backend: str = "auto", contact_detector: bool = True, start_up_model: bool = True,
+                 warm_up: bool = True):
         if isinstance(model, (str, os.PathLike)):
             from phri.models import load_state_model
             model = load_state_model(model)
@@ -141,6 +145,8 @@ class OnlineClassifier:
         self._identity = np.arange(len(self.channels_), dtype=np.int64)
         self._p = np.zeros(len(self.classes_))  # the newest probabilities
         self.reset()
+        if warm_up:  # compiled now, not inside a live sensor's first blocks
+            self.warm_up()
 
     # -- state ----------------------------------------------------------------------------
     def reset(self) -> None:
@@ -290,6 +296,29 @@ class OnlineClassifier:
         if out:
             self._decision = out[-1]
         return out
+
+    def warm_up(self, *, n_hops: int = 16) -> None:
+        """Compile the decision path before a live stream: a copy decides on a synthetic stream; this one is untouched.
+
+        numba compiles a kernel at its first call (or loads it from its cache); on a fresh install that is
+        seconds inside the first blocks, where a live sensor's data would pile up. A copy of this classifier
+        takes a window and ``n_hops`` hops of small random forces on an even clock, then one non-finite
+        sample and its recovery, so every compiled step it would run (faults, features, network, detector)
+        is ready before the first real sample.
+        """
+        twin = copy.deepcopy(self)
+        twin.reset()
+        hop, clean = self.hop_samples, self.n_timesteps + n_hops * self.hop_samples
+        recovered = clean + self.fault_config.recovery_samples + n_hops * hop
+        n = recovered + self.fault_config.recovery_samples + 2 * hop  # the last block: a fault and its recovery
+        X = np.random.default_rng(0).normal(0.0, 0.5, (n, len(self.channels_)))
+        X[[clean, recovered]] = np.nan
+        t = np.arange(n) / self.sample_rate_hz
+        for a in [*range(0, recovered, hop), recovered]:
+            b = min(a + hop, recovered) if a < recovered else n
+            twin.update(SampleBlock(time_s=t[a:b].copy(), samples=X[a:b].copy(), sequence=np.arange(a, b),
+                                    status=np.zeros(b - a, np.uint32), receive_time_s=float(t[b - 1]),
+                                    channels=self.channels_))
 
     def max_decisions(self, n_samples: int) -> int:
         """The most decisions a block of ``n_samples`` can produce (its hop boundaries and one fault onset)."""

@@ -43,12 +43,18 @@ __all__ = [
 ]
 
 
+#: The fields of a :class:`SampleBlock` with their dtype (each C-contiguous).
+_BLOCK_DTYPES = (("time_s", np.float64), ("samples", np.float64), ("sequence", np.int64), ("status", np.uint32))
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class SampleBlock:
     """Consecutive samples from a source.
 
     Attributes
     ----------
+    Each array is made a writable, C-contiguous array of that dtype (a copy only where the source's was not).
+
     time_s : float64, shape (n,)
         Sample times on the source's clock, seconds (sensor: from the sequence number and the rate).
     samples : float64, shape (n, n_channels)
@@ -94,6 +100,12 @@ class SampleBlock:
         if len(shape) != 2 or shape[1] != len(self.channels):
             raise PhriInputError("samples", f"array of shape {shape}",
                                  f"(n, {len(self.channels)}): one column per channel of {list(self.channels)}")
+        # one memory layout and dtype per field, whatever the source: the compiled decision path is specialised
+        # once (and warmed up before the stream, OnlineClassifier.warm_up), never again at a live block
+        for name, dtype in _BLOCK_DTYPES:
+            a = getattr(self, name)
+            if not (isinstance(a, np.ndarray) and a.dtype == dtype and a.flags.c_contiguous and a.flags.writeable):
+                object.__setattr__(self, name, np.ascontiguousarray(a, dtype=dtype))
         if self.units is None:
             units = WRENCH_UNITS if self.channels == WRENCH_CHANNELS else tuple(unit_of(ch) for ch in self.channels)
             object.__setattr__(self, "units", units)
