@@ -26,7 +26,9 @@ on the same host compares it with its own ``clock_gettime(CLOCK_MONOTONIC)`` to 
 
 The socket is non-blocking and connected to the receiver. Each decision is one ``send`` in
 :meth:`UdpSink.publish`, on the decision thread, nothing queued or batched: a stop request leaves
-with its decision. A full socket buffer (a slow receiver) drops that datagram and an ICMP "port
+with its decision. The datagram is written into one buffer the sink keeps (:meth:`UdpSink.encode`:
+the magic and version once, the rest with one ``struct.pack_into``); the send is what costs (a
+system call that also wakes the receiver), the packing about a microsecond. A full socket buffer (a slow receiver) drops that datagram and an ICMP "port
 unreachable" (no receiver) is only counted; neither delays nor stops the stream (``stats()``).
 """
 
@@ -142,7 +144,10 @@ class UdpSink:
             raise PhriInputError("labels", len(labels), f"at most {_MAX_CLASSES} states (a uint8 in the datagram)")
         self.address = (host, port)
         self.n_classes = len(labels)
-        self._packet = struct.Struct(HEADER.format + f"{self.n_classes}f")
+        # one datagram buffer, reused: the magic and version written once, the rest by one pack_into per decision
+        self._buffer = bytearray(HEADER.size + 4 * self.n_classes)
+        self._buffer[:5] = MAGIC + bytes([VERSION])
+        self._pack_into = struct.Struct(f"<BhQqqddfBBH{self.n_classes}f").pack_into  # HEADER from offset 5 on
         self._nan = (math.nan,) * self.n_classes
         try:
             family = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0][0]
@@ -151,6 +156,7 @@ class UdpSink:
             self._sock.connect(self.address)
         except OSError as exc:
             raise PhriInputError("publish", f"udp://{host}:{port}", f"a reachable UDP address ({exc})") from None
+        self._send = self._sock.send
         self._sequence = 0
         self.n_sent = 0
         self.n_dropped = 0  # the socket buffer was full: a slow receiver (or a flooded link)
@@ -158,22 +164,26 @@ class UdpSink:
         self.n_errors = 0
         self._closed = False
 
+    def encode(self, block: SampleBlock | None, d) -> bytearray:
+        """Decision ``d`` as the next datagram of the feed (layout: the module docstring), in the sink's own
+        buffer: valid until the next call. ``block`` is the block ``d`` came from (its arrival time)."""
+        p = d.probabilities
+        reason = d.reason
+        self._pack_into(self._buffer, 5, (STOP if d.stop else 0) | (FAULT if d.fault else 0), d.label, self._sequence,
+                        d.index, d.sequence, d.time_s,
+                        block.receive_time_s + d.latency_s if block is not None else time.perf_counter(),
+                        d.latency_s * 1e6, 0 if reason is None else FAULT_CODES[reason], self.n_classes, 0,
+                        *(self._nan if p is None else p.tolist()))
+        self._sequence += 1
+        return self._buffer
+
     def publish(self, block: SampleBlock | None, decisions: Sequence) -> None:
         """One datagram per decision, each sent at once; never blocks, never raises on the network."""
         if self._closed:
             raise RuntimeError("publish on a closed UdpSink")
         for d in decisions:
-            p = d.probabilities
-            probs = self._nan if p is None else p.tolist()
-            reason = d.reason
-            decided = block.receive_time_s + d.latency_s if block is not None else time.perf_counter()
-            data = self._packet.pack(MAGIC, VERSION, (STOP if d.stop else 0) | (FAULT if d.fault else 0), d.label,
-                                     self._sequence, d.index,
-                                     d.sequence, d.time_s, decided, d.latency_s * 1e6,
-                                     0 if reason is None else FAULT_CODES[reason], self.n_classes, 0, *probs)
-            self._sequence += 1
             try:
-                self._sock.send(data)
+                self._send(self.encode(block, d))
                 self.n_sent += 1
             except BlockingIOError:
                 self.n_dropped += 1
