@@ -199,9 +199,9 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
         got[url] = parent.recv() if parent.poll(30) else None
         proc.join(5)
     for url, sink in zip(urls, sinks):
+        sink.close()  # the live view drains its ring first: its stats are then complete
         if hasattr(sink, "stats"):
             got[url] = {"sink": sink.stats(), "receiver": got.get(url)}
-        sink.close()
     skip = published.fault_config.recovery_samples // 7 + 1
     alone, both, per_sink = alone[skip:] * 1e6, both[skip:] * 1e6, per_sink[skip:] * 1e6
     pct = lambda x: {"p50_us": float(np.percentile(x, 50)), "p99_us": float(np.percentile(x, 99))}  # noqa: E731

@@ -211,8 +211,8 @@ def test_a_websocket_client_subscribes_and_receives_wrench_state_and_true_labels
     client.start()
     assert client.subscribed.wait(30) and client.error is None
     deadline = time.monotonic() + 10
-    while not all(ch.has_sinks() for ch in sink.topics._channels.values()) and time.monotonic() < deadline:
-        time.sleep(0.01)  # the server has taken the subscriptions
+    while sink.subscribed_topics() != set(TOPICS) and time.monotonic() < deadline:
+        time.sleep(0.01)  # the server has taken the subscriptions (and the view process has seen them)
     clf, decisions, blocks = drive(model, rec, n, [sink])
     deadline, count = time.monotonic() + 10, -1
     while count != len(client.messages) and time.monotonic() < deadline:  # until nothing more comes
@@ -221,7 +221,11 @@ def test_a_websocket_client_subscribes_and_receives_wrench_state_and_true_labels
     client.stop.set()
     client.join(10)
     sink.close()
+    stats = sink.stats()
     assert client.error is None and client.subprotocol == "foxglove.sdk.v1"
+    # the view process got every decision through its ring and published the thinned ones
+    assert stats["queued"] == len(decisions) and stats["lost"] == 0
+    assert stats["published"] + stats["skipped"] == len(decisions)
     # the advertised channels: the documented topics, JSON with the documented JSON schemas
     want = schemas(clf.state_names_, WRENCH_CHANNELS)
     assert {c["topic"]: (c["encoding"], c["schemaEncoding"], json.loads(c["schema"]))

@@ -6,7 +6,8 @@ URL schemes (:func:`open_sink`, :func:`register_sink`, plug-ins through the entr
 imports them, so the built-in schemes are always there:
 
 * ``udp://HOST:PORT`` - :mod:`~phri.online.sinks.udp`, one datagram per decision for a controller;
-* ``foxglove://HOST:PORT`` - :mod:`~phri.online.sinks.foxglove_server`, a live Foxglove WebSocket server;
+* ``foxglove://HOST:PORT`` - :mod:`~phri.online.sinks.foxglove_server`, a live Foxglove WebSocket server in a
+  process of its own, fed through a shared-memory ring (:mod:`~phri.online.sinks.records`);
 * ``mcap:FILE`` - :mod:`~phri.online.sinks.mcap_log`, an MCAP log written as it goes.
 
 The last two publish the topics of :mod:`~phri.online.sinks.topics` and need the extra ``live``

@@ -187,7 +187,8 @@ class StreamCursor:
     """Where each decision's sample lies in the block it came from (for the block's wrench and true label).
 
     A decision's ``index`` counts samples from the stream's start; the cursor counts the samples of the
-    blocks it was shown. Where that disagrees (a block not shown to the sink) the sequence number finds it.
+    blocks it was shown. Where that disagrees (a block not shown to the sink) the sequence number finds it:
+    first as an offset from the block's first sequence number, else by search.
 
     >>> import numpy as np
     >>> from types import SimpleNamespace as D
@@ -207,8 +208,10 @@ class StreamCursor:
         for d in decisions:
             i = d.index - first
             if not (0 <= i < n and block.sequence[i] == d.sequence):
-                hit = np.flatnonzero(block.sequence == d.sequence)
-                i = int(hit[-1]) if hit.size else -1
+                i = d.sequence - int(block.sequence[0]) if n else -1  # a block not shown: consecutive numbers
+                if not (0 <= i < n and block.sequence[i] == d.sequence):
+                    hit = np.flatnonzero(block.sequence == d.sequence)
+                    i = int(hit[-1]) if hit.size else -1
             out.append(i)
         self.n_samples = first + n
         return out

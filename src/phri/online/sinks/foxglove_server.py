@@ -1,24 +1,39 @@
 """The live view, ``foxglove://HOST:PORT``: a Foxglove WebSocket server publishing the decisions' topics.
 
-The server is foxglove-sdk's (``foxglove.start_server``, in its own ``foxglove.Context``, so nothing else
-in the process shares its channels). It binds ``127.0.0.1`` unless the URL names another interface
-(``foxglove://0.0.0.0:8765`` listens on every one); the port defaults to 8765, and 0 takes a free one
-(:attr:`FoxgloveSink.port` says which). It shows at most ``view_rate_hz`` (100) decisions per second
-of sample time, and every fault and change of state at once (the log keeps every decision). The topics and their schemas are those of
-:mod:`phri.online.sinks.topics`. A client that reads too slowly loses the oldest messages (the SDK's
-per-client backlog); the decision thread never waits for one. The SDK speaks the WebSocket
-subprotocol ``foxglove.sdk.v1`` (the renamed ``foxglove.websocket.v1``, the same messages). Its I/O
-runs on one thread of its own (``TOKIO_WORKER_THREADS``, default here 1, not one per core).
+The server is foxglove-sdk's (``foxglove.start_server``), and it runs in a process of its own, the
+*view process*, forked when the sink opens: the decision thread only packs each decision into a
+shared-memory ring (:class:`~phri.online.sinks.records.RecordRing`, one ``struct.pack_into`` per
+decision, nothing at all while no client is subscribed) and never formats, logs, locks or waits.
+The view process reads the ring every ``poll_s`` (5 ms), thins the decisions to ``view_rate_hz`` (100)
+per second of sample time, every fault and change of state kept, formats the messages of
+:mod:`phri.online.sinks.topics` and logs them to the server; its Python never takes the decision
+thread's interpreter lock. A view process more than the ring's ``capacity`` (8,192 decisions, 8 s at
+1 kHz) behind loses the oldest (counted); a client that reads too slowly loses the oldest messages (the
+SDK's per-client backlog).
+
+The view process ignores Ctrl-C (the stream closes the sink, which drains the ring and stops the
+server), drops a real-time scheduling class it inherited, runs the SDK's I/O on one thread
+(``TOKIO_WORKER_THREADS``, default here 1) and exits when the stream's process does (its control pipe
+closes). It inherits the CPU affinity of the thread that opens the sink: open it before pinning the
+decision thread to its core. It needs ``os.fork`` (Linux, macOS). The server binds ``127.0.0.1``
+unless the URL names another interface (``foxglove://0.0.0.0:8765`` listens on every one); the port
+defaults to 8765, and 0 takes a free one (:attr:`FoxgloveSink.port` says which). The SDK speaks the
+WebSocket subprotocol ``foxglove.sdk.v1`` (the renamed ``foxglove.websocket.v1``, the same messages).
 """
 
 from __future__ import annotations
 
+import json
 import os
+import select
+import signal
+import time
 from collections.abc import Sequence
 
 from phri.errors import PhriInputError
 from phri.online.sinks.base import register_sink, require
-from phri.online.sinks.topics import DecisionTopics
+from phri.online.sinks.records import DecisionRecords, RecordRing
+from phri.online.sinks.topics import TOPICS, DecisionTopics
 from phri.online.sinks.udp import parse_host_port
 from phri.sensors.base import SampleBlock
 
@@ -27,10 +42,11 @@ __all__ = ["DEFAULT_PORT", "DEFAULT_VIEW_RATE_HZ", "FoxgloveSink", "open_foxglov
 DEFAULT_PORT = 8765
 #: Decisions per second of sample time the live view shows (plots need no more; every change is shown anyway).
 DEFAULT_VIEW_RATE_HZ = 100.0
+_START_TIMEOUT_S = 60.0
 
 
 class FoxgloveSink:
-    """A Foxglove WebSocket server on ``host:port`` with the decisions' topics.
+    """A Foxglove WebSocket server on ``host:port`` with the decisions' topics, served by a view process.
 
     Parameters
     ----------
@@ -40,33 +56,49 @@ class FoxgloveSink:
     name : the server's name, shown in Foxglove
     view_rate_hz : most decisions per second of sample time published (default 100; ``None``: every
         one). Faults, the decision after one and every change of state, stop request or true state
-        are always published at once; the others are thinned to this rate (the MCAP log keeps all)
+        are always published; the others are thinned to this rate (the MCAP log keeps all)
+    capacity : decisions the ring holds for the view process (the oldest are lost beyond)
+    poll_s : how often the view process reads the ring, s
+
+    :attr:`view_pid` is the view process's id.
 
     Examples
     --------
     >>> sink = FoxgloveSink(port=0, labels=("idle", "cutting"), channels=("fz_n",))
-    >>> sink.port > 0, sink.url.startswith("ws://127.0.0.1:")
-    (True, True)
-    >>> sink.close()
+    >>> sink.port > 0, sink.url.startswith("ws://127.0.0.1:"), sink.subscribed_topics()
+    (True, True, set())
+    >>> sink.close(); sink.stats()
+    {'queued': 0, 'published': 0, 'skipped': 0, 'lost': 0}
     """
 
     def __init__(self, host: str = "127.0.0.1", port: int = DEFAULT_PORT, *, labels: Sequence[str],
-                 channels: Sequence[str], name: str = "phri", view_rate_hz: float | None = DEFAULT_VIEW_RATE_HZ):
-        # the SDK's I/O runtime (tokio) would start one thread per core: one serves a live view, and the
-        # decision thread keeps its core (set TOKIO_WORKER_THREADS before the first server to choose)
-        os.environ.setdefault("TOKIO_WORKER_THREADS", "1")
-        foxglove = require("foxglove")
+                 channels: Sequence[str], name: str = "phri", view_rate_hz: float | None = DEFAULT_VIEW_RATE_HZ,
+                 capacity: int = 8192, poll_s: float = 0.005):
+        require("foxglove")
         if view_rate_hz is not None and not view_rate_hz > 0:
             raise PhriInputError("view_rate_hz", view_rate_hz, "a positive rate in Hz, or None for every decision")
-        self.context = foxglove.Context()
-        try:
-            self.server = foxglove.start_server(name=name, host=host, port=port, context=self.context)
-        except Exception as exc:  # the SDK raises a RuntimeError: address in use, unknown interface
-            raise PhriInputError("publish", f"foxglove://{host}:{port}", f"an address the server can bind ({exc})") from None
+        if not hasattr(os, "fork"):
+            raise PhriInputError("publish", f"foxglove://{host}:{port}", "a host with os.fork (Linux, macOS)")
         self.host = host
-        self.port = int(self.server.port)
-        self.topics = DecisionTopics(self.context, labels=labels, channels=channels,
-                                     min_interval_s=0.0 if view_rate_hz is None else 1.0 / view_rate_hz)
+        self.ring = RecordRing(DecisionRecords(labels=labels, channels=channels), capacity=capacity)
+        control_r, self._control = os.pipe()
+        self._reply, reply_w = os.pipe()
+        view = {"host": host, "port": port, "name": name, "labels": list(labels), "channels": list(channels),
+                "min_interval_s": 0.0 if view_rate_hz is None else 1.0 / view_rate_hz, "poll_s": float(poll_s)}
+        self._pid = self.view_pid = os.fork()
+        if self._pid == 0:  # the view process: never returns
+            os.close(self._control)
+            os.close(self._reply)
+            _serve(self.ring, control_r, reply_w, view)
+        os.close(control_r)
+        os.close(reply_w)
+        started = self._message(_START_TIMEOUT_S)
+        if "port" not in started:
+            self._end()
+            raise PhriInputError("publish", f"foxglove://{host}:{port}",
+                                 f"an address the server can bind ({started.get('error', 'no view process')})")
+        self.port = int(started["port"])
+        self._view_stats = {"published": 0, "skipped": 0, "lost": 0}
         self._closed = False
 
     @property
@@ -74,23 +106,114 @@ class FoxgloveSink:
         """What to open in Foxglove (Open connection -> Foxglove WebSocket)."""
         return f"ws://{self.host}:{self.port}"
 
+    def subscribed_topics(self) -> set[str]:
+        """The topics a client has subscribed to (as the view process saw them at its last poll)."""
+        mask = self.ring.subscribed
+        return {topic for k, topic in enumerate(TOPICS) if mask >> k & 1}
+
+    def stats(self) -> dict[str, int]:
+        """Decisions put in the ring (``queued``); after :meth:`close`, what the view process did with them:
+        ``published``, ``skipped`` (thinned to the view rate), ``lost`` (the ring overran)."""
+        return {"queued": self.ring.n_written, **self._view_stats}
+
     def publish(self, block: SampleBlock | None, decisions: Sequence) -> None:
-        """The decisions' messages to every subscribed client (none subscribed: nothing is sent)."""
+        """The decisions into the view process's ring (nothing while no client is subscribed); never waits."""
         if self._closed:
             raise RuntimeError("publish on a closed FoxgloveSink")
-        self.topics.publish(block, decisions)
+        self.ring.put(block, decisions)
+
+    def _message(self, timeout_s: float) -> dict:
+        """The view process's next message (one JSON line), or ``{}`` when none comes in ``timeout_s``."""
+        data, deadline = b"", time.monotonic() + timeout_s
+        while not data.endswith(b"\n"):
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([self._reply], [], [], left)[0]:
+                return {}
+            chunk = os.read(self._reply, 4096)
+            if not chunk:
+                return {}
+            data += chunk
+        return json.loads(data)
+
+    def _end(self) -> None:
+        """Wait for the view process (killed if it does not finish); close the pipes and the ring."""
+        deadline = time.monotonic() + 10.0
+        while os.waitpid(self._pid, os.WNOHANG) == (0, 0):
+            if time.monotonic() > deadline:
+                os.kill(self._pid, signal.SIGKILL)
+                os.waitpid(self._pid, 0)
+                break
+            time.sleep(0.01)
+        for fd in (self._control, self._reply):
+            os.close(fd)
+        self.ring.close()
 
     def close(self) -> None:
+        """Drain the ring into the server, stop it and the view process (:meth:`stats` then says what it did)."""
         if not self._closed:
             self._closed = True
-            self.topics.close()
-            self.server.stop()
+            try:
+                os.write(self._control, b"c")
+            except OSError:
+                pass
+            self._view_stats.update(self._message(30.0))
+            self._end()
 
     def __enter__(self) -> FoxgloveSink:
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _serve(ring: RecordRing, control: int, reply: int, view: dict) -> None:
+    """The view process: the server, and the ring read into it every ``poll_s`` until told to stop."""
+    code = 0
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the stream's: it closes the sink
+        if hasattr(os, "sched_setscheduler"):
+            try:  # a real-time class inherited from the decision thread is not the view's
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            except OSError:
+                pass
+        # the SDK's I/O runtime (tokio) would start one thread per core: one serves a live view
+        os.environ.setdefault("TOKIO_WORKER_THREADS", "1")
+        import foxglove
+
+        context = foxglove.Context()
+        try:
+            server = foxglove.start_server(name=view["name"], host=view["host"], port=view["port"], context=context)
+        except Exception as exc:  # the SDK raises a RuntimeError: address in use, unknown interface
+            os.write(reply, (json.dumps({"error": str(exc)}) + "\n").encode())
+            return
+        topics = DecisionTopics(context, labels=view["labels"], channels=view["channels"],
+                                min_interval_s=view["min_interval_s"])
+        os.write(reply, (json.dumps({"port": int(server.port)}) + "\n").encode())
+        n_published = 0
+        while True:
+            told = select.select([control], [], [], view["poll_s"])[0]
+            ring.subscribed = topics.subscribed()
+            records = ring.take()
+            if records:
+                topics.publish_records(records)
+                n_published += len(records)
+            if told:  # b"c": close (drain what came, then stop); b"": the stream's process is gone
+                break
+        records = ring.take()
+        topics.publish_records(records)
+        n_published += len(records)
+        topics.close()
+        server.stop()
+        os.write(reply, (json.dumps({"published": n_published - topics.n_skipped, "skipped": topics.n_skipped,
+                                     "lost": ring.n_lost}) + "\n").encode())
+    except BaseException as exc:  # noqa: BLE001 - the view process must end here, whatever happened
+        code = 1
+        try:
+            os.write(reply, (json.dumps({"error": f"{type(exc).__name__}: {exc}"}) + "\n").encode())
+        except OSError:
+            pass
+    finally:
+        os._exit(code)  # never the parent's atexit handlers, buffers or finalisers
 
 
 def open_foxglove(url: str, *, labels: Sequence[str], channels: Sequence[str], sample_rate_hz: float,

@@ -30,9 +30,10 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
-from phri.online.sinks.base import StreamCursor
+from phri.online.sinks.records import FAULT, HAS_SAMPLE, STOP, DecisionRecords
+from phri.online.sinks.udp import FAULT_CODES
 from phri.sensors.base import SampleBlock
 
 __all__ = ["TOPICS", "DecisionTopics", "schemas"]
@@ -76,12 +77,14 @@ def schemas(labels: Sequence[str], channels: Sequence[str]) -> dict[str, dict]:
 class DecisionTopics:
     """The channels of :data:`TOPICS` in ``context`` (a ``foxglove.Context``), and what each decision puts on them.
 
-    Messages are formatted from templates made once: a decision costs one string format and one
-    ``log`` per topic on the decision thread, and nothing for a topic that no client subscribed to
-    and no file takes. ``publish`` never raises for lack of a receiver. With ``min_interval_s`` (the
-    live view) a decision is published only if it is a fault, follows one, changes the decided state,
-    the stop request or the true state, or comes ``min_interval_s`` of sample time after the last one
-    published: every change reaches the timeline, the plots are thinned.
+    A block's decisions become records first (:class:`~phri.online.sinks.records.DecisionRecords`: the
+    MCAP log in :meth:`publish`; the live view reads them from its ring in another process and calls
+    :meth:`publish_records`). Messages are formatted from templates made once: a record costs one string
+    format and one ``log`` per topic, and nothing for a topic that no client subscribed to and no file
+    takes. ``publish`` never raises for lack of a receiver. With ``min_interval_s`` (the live view) a
+    decision is published only if it is a fault, follows one, changes the decided state, the stop request
+    or the true state, or comes ``min_interval_s`` of sample time after the last one published: every
+    change reaches the timeline, the plots are thinned.
 
     Examples
     --------
@@ -105,17 +108,17 @@ class DecisionTopics:
         foxglove = require("foxglove")
         self.labels = tuple(labels)
         self.channels = tuple(channels)
+        self.records = DecisionRecords(labels=self.labels, channels=self.channels)
         self._channels = {topic: foxglove.Channel(topic, schema=schema, context=context)
                           for topic, schema in schemas(self.labels, self.channels).items()}
         self._names = [json.dumps(name) for name in self.labels]
-        self._states = dict(zip(self.labels, self._names))
+        self._reasons = {code: reason.value for reason, code in FAULT_CODES.items()}
+        self._n = len(self.labels)
         # one %-format per message (%.7g: a float32's digits, what the classifier sees; repr is 3x slower)
         self._wrench = '"sequence":%d,' + ",".join(f"{json.dumps(ch)}:%.7g" for ch in self.channels) + "}"
         self._state = ('"state":%s,"label":%d,"stop":%s,"fault":false,"reason":"","latency_us":%.2f,"probabilities":{'
                        + ",".join(f"{n}:%.6g" for n in self._names) + "}}")
         self._fault = '"state":"fault","label":-1,"stop":true,"fault":true,"reason":"%s","latency_us":%.2f}'
-        self._columns: dict[tuple[str, ...], list[int]] = {}
-        self._cursor = StreamCursor()
         self._faulted = False
         self.n_fault_decisions = 0
         self.min_interval_s = float(min_interval_s)
@@ -123,87 +126,75 @@ class DecisionTopics:
         self._shown = (None, None, None)  # (state, stop, true state) of the newest decision published
         self.n_skipped = 0
 
-    def _skip(self, d, truth: int) -> bool:
+    def subscribed(self) -> int:
+        """A bit per topic of :data:`TOPICS` (in order) that a client subscribed to or a file takes."""
+        return sum(1 << k for k, channel in enumerate(self._channels.values()) if channel.has_sinks())
+
+    def _skip(self, label: int, stop: bool, fault: bool, truth: int, time_s: float) -> bool:
         """Thinned out (``min_interval_s``): a decision that changes nothing shown, too soon after the last one."""
-        shown = (d.label, d.stop, truth)
-        if d.fault or self._faulted or shown != self._shown or d.time_s >= self._next_s:
-            self._shown, self._next_s = shown, d.time_s + self.min_interval_s
+        shown = (label, stop, truth)
+        if fault or self._faulted or shown != self._shown or time_s >= self._next_s:
+            self._shown, self._next_s = shown, time_s + self.min_interval_s
             return False
         self.n_skipped += 1
         return True
 
-    def _wrench_columns(self, block: SampleBlock) -> list[int] | None:
-        """Columns of ``block`` in this sink's channel order (``None``: the same channels)."""
-        if block.channels == self.channels:
-            return None
-        cols = self._columns.get(block.channels)
-        if cols is None:
-            cols = self._columns[block.channels] = [block.channels.index(ch) if ch in block.channels else -1
-                                                    for ch in self.channels]
-        return cols
-
-    def _wrench_message(self, head: str, d, values: list[float]) -> bytes:
+    def _wrench_message(self, head: str, sequence: int, values: Sequence[float]) -> bytes:
         if all(map(math.isfinite, values)):
-            return (head + self._wrench % (d.sequence, *values)).encode()
+            return (head + self._wrench % (sequence, *values)).encode()
         # JSON has no NaN: a non-finite sample (a fault) is null
-        msg = {**json.loads(head[:-1] + "}"), "sequence": d.sequence,
+        msg = {**json.loads(head[:-1] + "}"), "sequence": sequence,
                **{ch: v if math.isfinite(v) else None for ch, v in zip(self.channels, values)}}
         return json.dumps(msg, separators=(",", ":")).encode()
 
     def messages(self, block: SampleBlock | None, decisions: Sequence) -> dict[str, list[bytes]]:
         """The messages of ``decisions`` per topic (what :meth:`publish` logs), without logging them."""
         out: dict[str, list[bytes]] = {topic: [] for topic in TOPICS}
-        self._each(block, decisions, lambda topic, msg, ns: out[topic].append(msg), set(TOPICS))
+        self._each(self.records.make(block, decisions), lambda topic, msg, ns: out[topic].append(msg), set(TOPICS))
         return out
 
     def publish(self, block: SampleBlock | None, decisions: Sequence) -> None:
-        """Log the messages of ``decisions`` on the channels, each at its sample time.
+        """Log the messages of ``decisions`` on the channels, each at its sample time."""
+        self.publish_records(self.records.make(block, decisions))
+
+    def publish_records(self, records: Sequence[tuple]) -> None:
+        """Log the messages of these records (:class:`~phri.online.sinks.records.DecisionRecords`).
 
         A topic nobody takes (no client subscribed, no file) is not even formatted."""
-        channels = self._channels
-        wanted = {topic for topic, channel in channels.items() if channel.has_sinks()}
-        if wanted:
-            self._each(block, decisions, lambda topic, msg, ns: channels[topic].log(msg, log_time=ns), wanted)
-        elif block is not None:
-            self._cursor.rows(block, ())
+        logs = {topic: channel.base.log for topic, channel in self._channels.items() if channel.has_sinks()}
+        if logs:  # the SDK's own log, without its Python wrapper's checks: the messages are JSON bytes
+            self._each(records, lambda topic, msg, ns: logs[topic](msg, ns), set(logs))
 
-    def _each(self, block, decisions, emit, wanted: set[str]) -> None:
-        rows = self._cursor.rows(block, decisions) if block is not None else [-1] * len(decisions)
-        wrench = "/phri/wrench" in wanted and block is not None
-        truth = "/phri/truth" in wanted and block is not None and block.labels is not None
+    def _each(self, records: Sequence[tuple], emit: Callable[[str, bytes, int], None], wanted: set[str]) -> None:
+        wrench, truth = "/phri/wrench" in wanted, "/phri/truth" in wanted
         state, faults = "/phri/state" in wanted, "/phri/faults" in wanted
-        if wrench:
-            samples = block.samples.tolist()  # the block's rows as Python floats, once
-            cols = self._wrench_columns(block)
-        labelled = block is not None and block.labels is not None
-        for d, row in zip(decisions, rows):
-            if self.min_interval_s and self._skip(d, int(block.labels[row]) if labelled and row >= 0 else -1):
+        n = self._n
+        for r in records:
+            index, sequence, time_s, latency_s, label, flags, code, k = r[:8]
+            stop, fault = bool(flags & STOP), bool(flags & FAULT)
+            if self.min_interval_s and self._skip(label, stop, fault, k, time_s):
                 continue
-            ns = int(d.time_s * 1e9) if d.time_s > 0 else 0
-            head = '{"timestamp":{"sec":%d,"nsec":%d},"index":%d,' % (ns // 1_000_000_000, ns % 1_000_000_000, d.index)
-            if wrench and row >= 0:
-                values = samples[row] if cols is None else [samples[row][c] if c >= 0 else math.nan for c in cols]
-                emit("/phri/wrench", self._wrench_message(head, d, values), ns)
+            ns = int(time_s * 1e9) if time_s > 0 else 0
+            head = '{"timestamp":{"sec":%d,"nsec":%d},"index":%d,' % (ns // 1_000_000_000, ns % 1_000_000_000, index)
+            if wrench and flags & HAS_SAMPLE:
+                emit("/phri/wrench", self._wrench_message(head, sequence, r[8 + n:]), ns)
             if state:
-                if d.fault:
-                    msg = head + self._fault % (d.reason.value, d.latency_s * 1e6)
+                if fault:
+                    msg = head + self._fault % (self._reasons.get(code, ""), latency_s * 1e6)
                 else:  # probabilities finite: a non-finite model output is a fault decision
-                    name = self._states.get(d.state) or self._states.setdefault(d.state, json.dumps(d.state))
-                    msg = head + self._state % (name, d.label, "true" if d.stop else "false", d.latency_s * 1e6,
-                                                *d.probabilities.tolist())
+                    msg = head + self._state % (self._names[label], label, "true" if stop else "false",
+                                                latency_s * 1e6, *r[8:8 + n])
                 emit("/phri/state", msg.encode(), ns)
-            if d.fault or self._faulted:
-                self.n_fault_decisions += d.fault
-                self._faulted = d.fault
+            if fault or self._faulted:
+                self.n_fault_decisions += fault
+                self._faulted = fault
                 if faults:
                     emit("/phri/faults", ('%s"fault":%s,"stop":%s,"reason":"%s","n_fault_decisions":%d}' % (
-                        head, "true" if d.fault else "false", "true" if d.stop else "false",
-                        "" if d.reason is None else d.reason.value, self.n_fault_decisions)).encode(), ns)
-            if truth and row >= 0:
-                k = int(block.labels[row])
-                if 0 <= k < len(self.labels):
-                    emit("/phri/truth", ('%s"state":%s,"label":%d,"agrees":%s}' % (
-                        head, self._names[k], k, "true" if k == d.label else "false")).encode(), ns)
+                        head, "true" if fault else "false", "true" if stop else "false",
+                        self._reasons.get(code, ""), self.n_fault_decisions)).encode(), ns)
+            if truth and 0 <= k < n:
+                emit("/phri/truth", ('%s"state":%s,"label":%d,"agrees":%s}' % (
+                    head, self._names[k], k, "true" if k == label else "false")).encode(), ns)
 
     def close(self) -> None:
         for channel in self._channels.values():
