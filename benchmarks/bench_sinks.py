@@ -110,8 +110,8 @@ def _foxglove_client(url: str, conn, busy: int | None) -> None:
     conn.send(asyncio.run(run()))
 
 
-def _raw_send_latency(ctx, busy_core, n: int, size: int) -> np.ndarray:
-    """Seconds per bare ``send`` of a ``size``-byte datagram to a reader in another process (the floor of a UDP sink)."""
+def start_udp_reader(ctx, busy_core) -> tuple[int, object, object]:
+    """A UDP reader in another process on a free port, ready: (port, its pipe, the process)."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
@@ -119,6 +119,12 @@ def _raw_send_latency(ctx, busy_core, n: int, size: int) -> np.ndarray:
     proc = ctx.Process(target=_udp_receiver, args=(port, child, busy_core), daemon=True)
     proc.start()
     parent.poll(60) and parent.recv()
+    return port, parent, proc
+
+
+def _raw_send_latency(ctx, busy_core, n: int, size: int) -> np.ndarray:
+    """Seconds per bare ``send`` of a ``size``-byte datagram to a reader in another process (the floor of a UDP sink)."""
+    port, parent, proc = start_udp_reader(ctx, busy_core)
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     tx.setblocking(False)
     tx.connect(("127.0.0.1", port))
@@ -194,6 +200,7 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
                 n_decisions += len(out)
     raw = _raw_send_latency(ctx, busy_core, n_blocks, 56 + 4 * len(common["labels"])) if receivers and any(udp) else None
     got = {}
+    time.sleep(0.5)  # the live view's process has read its ring (every 5 ms) and sent the last messages
     for url, proc, parent in children:  # the receivers report before the sinks close
         parent.send("stop")
         got[url] = parent.recv() if parent.poll(30) else None
@@ -250,6 +257,21 @@ def plot_latency(result: dict, urls: list[str], path: str) -> None:
     plt.close(fig)
 
 
+def bench_model(path: str | None):
+    """One torch thread, this process pinned to one core, the model (``path``, or the paper's LSTM trained here).
+    Returns the model and the core."""
+    import torch
+
+    from bench_online_latency import default_model, pin_one_core
+
+    torch.set_num_threads(1)
+    cpu = pin_one_core()
+    print(f"this process pinned to cpu {cpu}; load average {os.getloadavg()[0]:.1f}")
+    model, info = default_model(path, 12, seed=0)
+    print(info)
+    return model, cpu
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--publish", action="append", required=True, help="a sink URL (repeatable)")
@@ -259,16 +281,9 @@ def main() -> None:
     ap.add_argument("--json", help="also write the results here")
     ap.add_argument("--figure", help="also draw the latency distributions (PNG)")
     args = ap.parse_args()
-    import torch
-
-    from bench_online_latency import default_model, pin_one_core
     from phri.grinding import simulate
 
-    torch.set_num_threads(1)
-    cpu = pin_one_core()
-    print(f"this process pinned to cpu {cpu}; load average {os.getloadavg()[0]:.1f}")
-    model, info = default_model(args.model, 12, seed=0)
-    print(info)
+    model, _ = bench_model(args.model)
     result = publish_latency(model, simulate(n_episodes=2, seed=1000), args.publish, n_blocks=args.blocks,
                              receivers=not args.no_receivers)
     result["load_average"] = os.getloadavg()[0]

@@ -12,7 +12,7 @@ thread's interpreter lock. A view process more than the ring's ``capacity`` (8,1
 SDK's per-client backlog).
 
 The view process ignores Ctrl-C (the stream closes the sink, which drains the ring and stops the
-server), drops a real-time scheduling class it inherited, runs the SDK's I/O on one thread
+server), drops a real-time scheduling class it inherited and runs at nice +10, runs the SDK's I/O on one thread
 (``TOKIO_WORKER_THREADS``, default here 1) and exits when the stream's process does (its control pipe
 closes). It inherits the CPU affinity of the thread that opens the sink: open it before pinning the
 decision thread to its core. It needs ``os.fork`` (Linux, macOS). The server binds ``127.0.0.1``
@@ -176,6 +176,7 @@ def _serve(ring: RecordRing, control: int, reply: int, view: dict) -> None:
                 os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
             except OSError:
                 pass
+        os.nice(10)  # where it shares a core with the stream, the stream goes first
         # the SDK's I/O runtime (tokio) would start one thread per core: one serves a live view
         os.environ.setdefault("TOKIO_WORKER_THREADS", "1")
         import foxglove

@@ -73,17 +73,24 @@ class DecisionRecords:
 
     def make(self, block: SampleBlock | None, decisions: Sequence) -> list[tuple]:
         """The records of ``decisions`` (``block`` None: a silent source's stale fault, no sample)."""
-        rows = self.cursor.rows(block, decisions) if block is not None else [-1] * len(decisions)
-        labels = None if block is None else block.labels
+        if block is None:
+            rows, labels = [-1] * len(decisions), None
+        else:
+            rows, labels = self.cursor.rows(block, decisions), block.labels
+        nan, codes = self._nan_probabilities, FAULT_CODES
         out = []
         for d, row in zip(decisions, rows):
-            p = d.probabilities
-            flags = (STOP if d.stop else 0) | (FAULT if d.fault else 0) | (HAS_SAMPLE if row >= 0 else 0)
+            if row >= 0:
+                flags, values, truth = HAS_SAMPLE, self._values(block, row), -1 if labels is None else int(labels[row])
+            else:
+                flags, values, truth = 0, self._no_sample, -1
+            if d.stop:
+                flags |= STOP
+            if d.fault:
+                flags |= FAULT
+            p, reason = d.probabilities, d.reason
             out.append((d.index, d.sequence, d.time_s, d.latency_s, d.label, flags,
-                        0 if d.reason is None else FAULT_CODES[d.reason],
-                        int(labels[row]) if labels is not None and row >= 0 else -1,
-                        *(self._nan_probabilities if p is None else p.tolist()),
-                        *(self._values(block, row) if row >= 0 else self._no_sample)))
+                        0 if reason is None else codes[reason], truth, *(nan if p is None else p.tolist()), *values))
         return out
 
 

@@ -1,0 +1,173 @@
+"""Decision sinks, part by part: what one decision costs the decision thread in each step of a sink's ``publish``.
+
+Real decisions of the paper's LSTM on a simulated stream, one core; every row is the median and p99 of
+single calls (ns timer), the rows compared interleaved decision by decision, against the peers in the same run:
+
+* UDP: the probabilities' ``tolist``, the datagram built the old way (``Struct.pack`` of a new bytes object)
+  and the sink's way (``pack_into`` its buffer), a bare ``socket.send`` to a reader in another process,
+  and the whole ``UdpSink.publish`` (interleaved with the bare send, the CPU kept busy 200 us after each);
+* the live view: formatting a decision's four topics and logging them to a Foxglove server with a
+  subscribed client, on the decision thread (what the sink did before its view process), against the
+  sink's part now, ``RecordRing.put`` (one record per decision into shared memory), and with nobody
+  subscribed.
+
+    python benchmarks/bench_sink_parts.py --model lstm.pt
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import multiprocessing as mp
+import os
+import socket
+import struct
+import time
+
+import numpy as np
+
+
+def _row(name: str, ns: np.ndarray, peer: float | None = None) -> dict:
+    r = {"p50_us": float(np.percentile(ns, 50)) / 1e3, "p99_us": float(np.percentile(ns, 99)) / 1e3}
+    ratio = f"   x{r['p50_us'] / peer:5.2f} of the peer's p50" if peer else ""
+    print(f"   {name:<66s} p50 {r['p50_us']:7.2f} us   p99 {r['p99_us']:7.2f} us{ratio}")
+    return r
+
+
+def _calls(fns: dict, pairs, *, repeat: int = 1, busy_us: float = 0.0) -> dict[str, np.ndarray]:
+    """ns of each call of each ``fn(block, decision)`` of ``fns``, interleaved decision by decision (their order
+    rotating), so that every one sees the same machine; ``busy_us`` of spinning after each call (an update)."""
+    out, clock, names = {name: [] for name in fns}, time.perf_counter_ns, list(fns)
+    for r in range(repeat):
+        for k, (block, d) in enumerate(pairs):
+            shift = (k + r) % len(names)
+            for name in names[shift:] + names[:shift]:
+                t0 = clock()
+                fns[name](block, d)
+                out[name].append(clock() - t0)
+                if busy_us:
+                    until = clock() + busy_us * 1e3
+                    while clock() < until:
+                        pass
+    return {name: np.array(v, dtype=float) for name, v in out.items()}
+
+
+def _stop(parent, proc) -> None:
+    """Stop a receiver process of bench_sinks (it answers with what it got)."""
+    parent.send("stop")
+    parent.recv()
+    proc.join(5)
+
+
+def decisions(model, n_blocks: int):
+    """(block, decision) of ``n_blocks`` 1 ms blocks of a simulated stream, after the start-up."""
+    from phri.grinding import simulate
+    from phri.online import OnlineClassifier
+    from phri.sensors import SampleBlock
+
+    rec = simulate(n_episodes=2, seed=1000)
+    clf = OnlineClassifier(model)
+    clf = OnlineClassifier(model, fault_config=dataclasses.replace(clf.fault_config, host_stale=False))
+    w, t, pairs = rec.samples, rec.time_s, []
+    for k in range(min(n_blocks, w.shape[0] // 7 - 1)):
+        a = 7 * k
+        block = SampleBlock(t[a:a + 7], w[a:a + 7], np.arange(a, a + 7), np.zeros(7, np.uint32), t[a + 6])
+        pairs.extend((block, d) for d in clf.update(block))
+    skip = clf.fault_config.recovery_samples // 7 + 1
+    return clf.state_names_, rec.channels, pairs[skip:]
+
+
+def udp_parts(labels, pairs, busy_core) -> dict:
+    from bench_sinks import start_udp_reader
+
+    from phri.online.sinks.udp import FAULT_CODES, HEADER, MAGIC, VERSION, UdpSink
+
+    n = len(labels)
+    packet, nan = struct.Struct(HEADER.format + f"{n}f"), (math.nan,) * n
+
+    def old_pack(block, d):  # the sink before: a new bytes object per decision
+        p, reason = d.probabilities, d.reason
+        return packet.pack(MAGIC, VERSION, (1 if d.stop else 0) | (2 if d.fault else 0), d.label, 0, d.index,
+                           d.sequence, d.time_s, block.receive_time_s + d.latency_s, d.latency_s * 1e6,
+                           0 if reason is None else FAULT_CODES[reason], n, 0, *(nan if p is None else p.tolist()))
+
+    port, parent, proc = start_udp_reader(mp.get_context("spawn"), busy_core)
+    sink = UdpSink("127.0.0.1", port, labels=labels)
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    tx.setblocking(False)
+    tx.connect(("127.0.0.1", port))
+    data = bytes(HEADER.size + 4 * n)
+    print(f"\nUDP sink ({len(pairs)} decisions, {HEADER.size + 4 * n}-byte datagrams; a reader in another process)")
+    ns = _calls({"timer": lambda b, d: None, "tolist": lambda b, d: d.probabilities.tolist(), "old_pack": old_pack,
+                 "encode": sink.encode}, pairs, repeat=3)
+    out = {"timer": _row("empty call (the timer)", ns["timer"]),
+           "tolist": _row("probabilities.tolist()", ns["tolist"]),
+           "old_pack": _row("datagram, the old way: Struct.pack -> new bytes", ns["old_pack"])}
+    out["encode"] = _row("datagram, the sink's way: pack_into its buffer (UdpSink.encode)", ns["encode"],
+                         out["old_pack"]["p50_us"])
+    ns = _calls({"bare_send": lambda b, d: tx.send(data), "publish": lambda b, d: sink.publish(b, (d,))}, pairs,
+                busy_us=200)
+    out["bare_send"] = _row("bare socket.send of the datagram (200 us busy after each)", ns["bare_send"])
+    out["publish"] = _row("UdpSink.publish (encode + send), interleaved with the bare send", ns["publish"],
+                          out["bare_send"]["p50_us"])
+    sink.close()
+    tx.close()
+    _stop(parent, proc)
+    return out
+
+
+def view_parts(labels, channels, pairs, busy_core) -> dict:
+    import foxglove
+    from bench_sinks import _foxglove_client
+
+    from phri.online.sinks.records import DecisionRecords, RecordRing
+    from phri.online.sinks.topics import DecisionTopics
+
+    os.environ.setdefault("TOKIO_WORKER_THREADS", "1")
+    context = foxglove.Context()
+    server = foxglove.start_server(port=0, context=context)
+    topics = DecisionTopics(context, labels=labels, channels=channels)  # every decision: the cost per published one
+    ctx = mp.get_context("spawn")
+    parent, child = ctx.Pipe()
+    proc = ctx.Process(target=_foxglove_client, args=(f"ws://127.0.0.1:{server.port}", child, busy_core), daemon=True)
+    proc.start()
+    parent.recv()
+    deadline = time.monotonic() + 10
+    while not topics.subscribed() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    print("\nlive view, the decision thread's part per decision (a Foxglove client subscribed to every topic)")
+    ring, unwatched = (RecordRing(DecisionRecords(labels=labels, channels=channels)) for _ in range(2))
+    ring.subscribed = 1
+    ns = _calls({"format_and_log": lambda b, d: topics.publish(b, (d,)), "ring_put": lambda b, d: ring.put(b, (d,)),
+                 "unwatched": lambda b, d: unwatched.put(b, (d,))}, pairs)
+    out = {"format_and_log": _row("format the four topics and log them to the server, on this thread",
+                                  ns["format_and_log"])}
+    out["ring_put"] = _row("RecordRing.put: one record into shared memory (the sink now)", ns["ring_put"],
+                           out["format_and_log"]["p50_us"])
+    out["ring_put_unwatched"] = _row("RecordRing.put with nobody subscribed", ns["unwatched"],
+                                     out["format_and_log"]["p50_us"])
+    unwatched.close()
+    ring.close()
+    _stop(parent, proc)
+    topics.close()
+    server.stop()
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", help="a StateModel file (default: the paper's LSTM trained here)")
+    ap.add_argument("--blocks", type=int, default=5000)
+    args = ap.parse_args()
+    from bench_sinks import bench_model
+
+    model, cpu = bench_model(args.model)
+    labels, channels, pairs = decisions(model, args.blocks)
+    udp_parts(labels, pairs, cpu)
+    view_parts(labels, channels, pairs, cpu)
+    print(f"load average at the end {os.getloadavg()[0]:.1f}")
+
+
+if __name__ == "__main__":
+    main()
