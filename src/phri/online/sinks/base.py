@@ -204,14 +204,15 @@ class StreamCursor:
     def rows(self, block: SampleBlock, decisions: Sequence) -> list[int]:
         """The row of ``block`` that each decision was made at (-1: not in it); then move past the block."""
         first, n = self.n_samples, block.n_samples
+        self.n_samples = first + n
+        sequence = block.sequence.item  # a Python int: comparing numpy scalars costs more than the rest
         out = []
         for d in decisions:
             i = d.index - first
-            if not (0 <= i < n and block.sequence[i] == d.sequence):
-                i = d.sequence - int(block.sequence[0]) if n else -1  # a block not shown: consecutive numbers
-                if not (0 <= i < n and block.sequence[i] == d.sequence):
+            if not (0 <= i < n and sequence(i) == d.sequence):
+                i = d.sequence - sequence(0) if n else -1  # a block not shown: consecutive numbers
+                if not (0 <= i < n and sequence(i) == d.sequence):
                     hit = np.flatnonzero(block.sequence == d.sequence)
                     i = int(hit[-1]) if hit.size else -1
             out.append(i)
-        self.n_samples = first + n
         return out

@@ -81,7 +81,7 @@ class DecisionRecords:
         out = []
         for d, row in zip(decisions, rows):
             if row >= 0:
-                flags, values, truth = HAS_SAMPLE, self._values(block, row), -1 if labels is None else int(labels[row])
+                flags, values, truth = HAS_SAMPLE, self._values(block, row), -1 if labels is None else labels.item(row)
             else:
                 flags, values, truth = 0, self._no_sample, -1
             if d.stop:
