@@ -67,6 +67,37 @@ def test_stream_publish_udp_delivers_every_decision_in_order(files, tmp_path):
     assert [g.stop for g in got] == decided["stop"].astype(bool).tolist()
 
 
+def test_stream_publish_udp_and_foxglove_the_done_when_command(files, tmp_path):
+    """``phri stream -m model.pt -s replay:rec.h5 --publish udp://... --publish foxglove://...`` in real time: the
+    reader gets every decision in order, a Foxglove client sees the topics (the view process serves them)."""
+    from foxglove_client import FoxgloveClient
+
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+    rx.setblocking(False)
+    with socket.socket() as probe:  # a free TCP port for the server
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    client = FoxgloveClient(f"ws://127.0.0.1:{port}", connect_within_s=60)
+    client.start()  # connects as soon as the stream's server is up, subscribes to every topic
+    log = tmp_path / "run.h5"
+    code = run(["stream", "-m", str(files / "m.pt"), "-s", f"replay:{files / 'replay.h5'}", "--log", str(log),
+                "--publish", f"udp://127.0.0.1:{rx.getsockname()[1]}", "--publish", f"foxglove://127.0.0.1:{port}"])
+    client.stop.set()
+    client.join(10)
+    got = _drain(rx)
+    rx.close()
+    assert code == 0 and client.error is None
+    decided = read_stream_log(log)["decisions"]
+    assert [g.sequence for g in got] == list(range(len(decided["label"])))  # 100 %, in order
+    assert [g.state for g in got] == decided["label"].tolist()
+    seen = {topic for topic, _, _ in client.messages}
+    assert {"/phri/wrench", "/phri/state", "/phri/truth"} <= seen      # a replay of a labelled recording
+    indices = [m["index"] for topic, _, m in client.messages if topic == "/phri/state"]
+    assert indices == sorted(indices) and set(indices) <= set(decided["index"].tolist())
+
+
 def test_stream_log_mcap_holds_the_live_topics(files, tmp_path):
     path = tmp_path / "run.mcap"
     assert run(["stream", "-m", str(files / "m.pt"), "-s", f"replay:{files / 'replay.h5'}", "--fast",

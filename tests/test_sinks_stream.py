@@ -6,7 +6,6 @@ and checks what a receiver got against the decisions returned in-process.
 
 from __future__ import annotations
 
-import asyncio
 import dataclasses
 import json
 import math
@@ -14,7 +13,6 @@ import socket
 import subprocess
 import sys
 import textwrap
-import threading
 import time
 
 import numpy as np
@@ -30,6 +28,7 @@ from phri.sensors import RecordingReplay, iter_blocks
 
 websockets = pytest.importorskip("websockets")
 pytest.importorskip("foxglove")
+from foxglove_client import FoxgloveClient  # noqa: E402 (tests/foxglove_client.py)
 
 
 @pytest.fixture(scope="module")
@@ -159,50 +158,6 @@ def _same_wrench(message: dict, sample: np.ndarray) -> bool:
 
 
 # -- Foxglove WebSocket -------------------------------------------------------------------------
-class FoxgloveClient(threading.Thread):
-    """A Foxglove WebSocket client (``websockets``) that subscribes to every advertised channel."""
-
-    def __init__(self, url: str):
-        super().__init__(daemon=True)
-        self.url = url
-        self.advertised: dict[int, dict] = {}
-        self.messages: list[tuple[str, int, dict]] = []
-        self.subprotocol = None
-        self.subscribed = threading.Event()
-        self.stop = threading.Event()
-        self.error: BaseException | None = None
-
-    def run(self) -> None:
-        try:
-            asyncio.run(self._run())
-        except BaseException as exc:  # reported by the test
-            self.error = exc
-            self.subscribed.set()
-
-    async def _run(self) -> None:
-        # foxglove-sdk 0.30 speaks foxglove.sdk.v1, the renamed foxglove.websocket.v1: offer both
-        async with websockets.connect(self.url, subprotocols=["foxglove.websocket.v1", "foxglove.sdk.v1"]) as ws:
-            self.subprotocol = ws.subprotocol
-            subscriptions = {}
-            while len(self.advertised) < len(TOPICS):
-                msg = json.loads(await asyncio.wait_for(ws.recv(), 10))
-                if msg["op"] == "advertise":
-                    self.advertised.update({c["id"]: c for c in msg["channels"]})
-            for sub_id, channel_id in enumerate(self.advertised):
-                subscriptions[sub_id] = self.advertised[channel_id]["topic"]
-            await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
-                {"id": s, "channelId": c} for s, c in enumerate(self.advertised)]}))
-            self.subscribed.set()
-            while not self.stop.is_set():
-                try:
-                    data = await asyncio.wait_for(ws.recv(), 0.2)
-                except asyncio.TimeoutError:
-                    continue
-                if isinstance(data, bytes) and data[0] == 1:  # messageData: op, subscription id, log time, payload
-                    sub_id, log_time = int.from_bytes(data[1:5], "little"), int.from_bytes(data[5:13], "little")
-                    self.messages.append((subscriptions[sub_id], log_time, json.loads(data[13:])))
-
-
 def test_a_websocket_client_subscribes_and_receives_wrench_state_and_true_labels_thinned_to_the_view_rate(stream):
     model, rec, n = stream
     clf0 = OnlineClassifier(model)
