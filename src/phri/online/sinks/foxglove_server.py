@@ -15,7 +15,8 @@ The view process ignores Ctrl-C (the stream closes the sink, which drains the ri
 server), drops a real-time scheduling class it inherited and runs at nice +10, runs the SDK's I/O on one thread
 (``TOKIO_WORKER_THREADS``, default here 1) and exits when the stream's process does (its control pipe
 closes). It inherits the CPU affinity of the thread that opens the sink: open it before pinning the
-decision thread to its core. It needs ``os.fork`` (Linux, macOS). The server binds ``127.0.0.1``
+decision thread to its core. It needs ``os.fork`` (Linux, macOS); it freezes the objects it inherits
+(``gc.freeze``), so that the stream's memory stays shared with it, not copied. The server binds ``127.0.0.1``
 unless the URL names another interface (``foxglove://0.0.0.0:8765`` listens on every one); the port
 defaults to 8765, and 0 takes a free one (:attr:`FoxgloveSink.port` says which). The SDK speaks the
 WebSocket subprotocol ``foxglove.sdk.v1`` (the renamed ``foxglove.websocket.v1``, the same messages).
@@ -23,6 +24,7 @@ WebSocket subprotocol ``foxglove.sdk.v1`` (the renamed ``foxglove.websocket.v1``
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import select
@@ -111,9 +113,10 @@ class FoxgloveSink:
         mask = self.ring.subscribed
         return {topic for k, topic in enumerate(TOPICS) if mask >> k & 1}
 
-    def stats(self) -> dict[str, int]:
+    def stats(self) -> dict[str, int | str]:
         """Decisions put in the ring (``queued``); after :meth:`close`, what the view process did with them:
-        ``published``, ``skipped`` (thinned to the view rate), ``lost`` (the ring overran)."""
+        ``published``, ``skipped`` (thinned to the view rate), ``lost`` (the ring overran), and ``error``
+        (a message) if the view process failed."""
         return {"queued": self.ring.n_written, **self._view_stats}
 
     def publish(self, block: SampleBlock | None, decisions: Sequence) -> None:
@@ -170,6 +173,7 @@ def _serve(ring: RecordRing, control: int, reply: int, view: dict) -> None:
     """The view process: the server, and the ring read into it every ``poll_s`` until told to stop."""
     code = 0
     try:
+        gc.freeze()  # the stream's objects, inherited: never traversed here, so their pages stay shared
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the stream's: it closes the sink
         if hasattr(os, "sched_setscheduler"):
             try:  # a real-time class inherited from the decision thread is not the view's
