@@ -2,8 +2,9 @@
 
 Two online classifiers of the same model take the same 1 ms blocks (7 samples), interleaved block by
 block (their order alternating), on one core, by wall clock and by the thread's CPU time: one alone, the other followed by ``publish`` to every
-sink of ``--publish``. The Foxglove server's own I/O threads (tokio, started when the sink opens) may
-run on every core, as in a deployment that pins only the decision thread. A live receiver for each sink runs in another process on another core: a
+sink of ``--publish``. The sinks open while this process is pinned, as a deployment pins its stream and
+then opens them: the live view's process then takes the other cores (``foxglove_server``). A live
+receiver for each sink runs in another process on another core: a
 Foxglove WebSocket client subscribed to every topic, a UDP reader counting datagrams (``--no-receivers``:
 none, for the absent-receiver case: UDP sends to a port where nothing listens). Prints p50 / p99 of
 each, the p99 difference (target <= 20 us) and what the receivers got.
@@ -18,7 +19,6 @@ each, the p99 difference (target <= 20 us) and what the receivers got.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import json
 import multiprocessing as mp
@@ -37,21 +37,6 @@ def _other_core(busy: int | None) -> None:
             os.sched_setaffinity(0, {free[-1]})
     except (AttributeError, OSError):
         pass
-
-
-@contextlib.contextmanager
-def _all_cores():
-    """Threads started inside may run on every core (this thread is pinned again afterwards)."""
-    try:
-        mine = os.sched_getaffinity(0)
-        os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
-    except (AttributeError, OSError):
-        yield
-        return
-    try:
-        yield
-    finally:
-        os.sched_setaffinity(0, mine)
 
 
 def _udp_receiver(port: int, conn, busy: int | None) -> None:
@@ -157,8 +142,7 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
     plain, published = classifier(), classifier()
     common = {"labels": published.state_names_, "channels": rec.channels, "sample_rate_hz": rec.sample_rate_hz}
     udp = [u.startswith("udp:") for u in urls]
-    with _all_cores():  # the server's I/O threads start here: they run beside the decision thread, not on its core
-        opened = {u: open_sink(u, **common, overwrite=True) for u, is_udp in zip(urls, udp) if not is_udp}
+    opened = {u: open_sink(u, **common, overwrite=True) for u, is_udp in zip(urls, udp) if not is_udp}
     ctx = mp.get_context("spawn")
     children = []
     busy_core = next(iter(os.sched_getaffinity(0))) if hasattr(os, "sched_getaffinity") else None

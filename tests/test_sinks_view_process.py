@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import textwrap
@@ -112,3 +113,19 @@ def test_an_open_sink_publishes_nothing_until_a_client_subscribes():
     assert sink.stats() == {"queued": 0, "published": 0, "skipped": 0, "lost": 0}
     with pytest.raises(RuntimeError, match="closed"):
         sink.publish(None, [])
+
+
+@pytest.mark.skipif(len(getattr(os, "sched_getaffinity", lambda _: ())(0)) < 2, reason="needs two CPUs")
+def test_the_view_process_keeps_off_the_core_the_stream_is_pinned_to():
+    everywhere = os.sched_getaffinity(0)
+    stream_core = min(everywhere)
+    os.sched_setaffinity(0, {stream_core})  # the stream pinned first, then the sink opened
+    try:
+        sink = FoxgloveSink(port=0, labels=("a",), channels=("fz_n",))
+    finally:
+        os.sched_setaffinity(0, everywhere)
+    try:
+        view_cores = os.sched_getaffinity(sink.view_pid)
+    finally:
+        sink.close()
+    assert view_cores and stream_core not in view_cores

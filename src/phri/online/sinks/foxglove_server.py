@@ -14,8 +14,9 @@ SDK's per-client backlog).
 The view process ignores Ctrl-C (the stream closes the sink, which drains the ring and stops the
 server), drops a real-time scheduling class it inherited and runs at nice +10, runs the SDK's I/O on one thread
 (``TOKIO_WORKER_THREADS``, default here 1) and exits when the stream's process does (its control pipe
-closes). It inherits the CPU affinity of the thread that opens the sink: open it before pinning the
-decision thread to its core. It needs ``os.fork`` (Linux, macOS); it freezes the objects it inherits
+closes). It runs on the CPUs the stream's process is not pinned to when the sink opens (on any, if the
+stream is not pinned): pin the stream to its core first, then open the sink, and the view keeps off
+that core. It needs ``os.fork`` (Linux, macOS); it freezes the objects it inherits
 (``gc.freeze``), so that the stream's memory stays shared with it, not copied. The server binds ``127.0.0.1``
 unless the URL names another interface (``foxglove://0.0.0.0:8765`` listens on every one); the port
 defaults to 8765, and 0 takes a free one (:attr:`FoxgloveSink.port` says which). The SDK speaks the
@@ -169,6 +170,19 @@ class FoxgloveSink:
         self.close()
 
 
+def _off_the_stream_cores() -> None:
+    """Move this (view) process to the CPUs its stream is not pinned to, if there are any: its wakeups on the
+    decision thread's core would cost the decision thread (measured: the UDP send's median 7 -> 12 us)."""
+    if not hasattr(os, "sched_setaffinity"):
+        return
+    others = set(range(os.cpu_count() or 1)) - os.sched_getaffinity(0)
+    if others:
+        try:
+            os.sched_setaffinity(0, others)
+        except OSError:  # none of them in this process's cpuset: stay where the stream may run
+            pass
+
+
 def _serve(ring: RecordRing, control: int, reply: int, view: dict) -> None:
     """The view process: the server, and the ring read into it every ``poll_s`` until told to stop."""
     code = 0
@@ -180,6 +194,7 @@ def _serve(ring: RecordRing, control: int, reply: int, view: dict) -> None:
                 os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
             except OSError:
                 pass
+        _off_the_stream_cores()
         os.nice(10)  # where it shares a core with the stream, the stream goes first
         # the SDK's I/O runtime (tokio) would start one thread per core: one serves a live view
         os.environ.setdefault("TOKIO_WORKER_THREADS", "1")
