@@ -137,17 +137,20 @@ class FoxgloveSink:
             if not chunk:
                 return {}
             data += chunk
-        return json.loads(data)
+        return json.loads(data.split(b"\n", 1)[0])
 
     def _end(self) -> None:
         """Wait for the view process (killed if it does not finish); close the pipes and the ring."""
         deadline = time.monotonic() + 10.0
-        while os.waitpid(self._pid, os.WNOHANG) == (0, 0):
-            if time.monotonic() > deadline:
-                os.kill(self._pid, signal.SIGKILL)
-                os.waitpid(self._pid, 0)
-                break
-            time.sleep(0.01)
+        try:
+            while os.waitpid(self._pid, os.WNOHANG) == (0, 0):
+                if time.monotonic() > deadline:
+                    os.kill(self._pid, signal.SIGKILL)
+                    os.waitpid(self._pid, 0)
+                    break
+                time.sleep(0.01)
+        except ChildProcessError:  # reaped already (SIGCHLD ignored by the program)
+            pass
         for fd in (self._control, self._reply):
             os.close(fd)
         self.ring.close()
