@@ -174,8 +174,8 @@ class FoxgloveSink:
 
 
 def _off_the_stream_cores() -> None:
-    """Move this (view) process to the CPUs its stream is not pinned to, if there are any: its wakeups on the
-    decision thread's core would cost the decision thread (measured: the UDP send's median 7 -> 12 us)."""
+    """Move this (view) process to the CPUs its stream is not pinned to, if there are any: on the decision
+    thread's core it costs the decision thread's tail (benchmarks/bench_view_process.py)."""
     if not hasattr(os, "sched_setaffinity"):
         return
     others = set(range(os.cpu_count() or 1)) - os.sched_getaffinity(0)
