@@ -2,8 +2,9 @@
 
 Two online classifiers of the same model take the same 1 ms blocks (7 samples), interleaved block by
 block (their order alternating), on one core, by wall clock and by the thread's CPU time: one alone, the other followed by ``publish`` to every
-sink of ``--publish``. The Foxglove server's own I/O threads (tokio, started when the sink opens) may
-run on every core, as in a deployment that pins only the decision thread. A live receiver for each sink runs in another process on another core: a
+sink of ``--publish``. The sinks open while this process is pinned, as a deployment pins its stream and
+then opens them: the live view's process then takes the other cores (``foxglove_server``). A live
+receiver for each sink runs in another process on another core: a
 Foxglove WebSocket client subscribed to every topic, a UDP reader counting datagrams (``--no-receivers``:
 none, for the absent-receiver case: UDP sends to a port where nothing listens). Prints p50 / p99 of
 each, the p99 difference (target <= 20 us) and what the receivers got.
@@ -18,7 +19,6 @@ each, the p99 difference (target <= 20 us) and what the receivers got.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import json
 import multiprocessing as mp
@@ -37,21 +37,6 @@ def _other_core(busy: int | None) -> None:
             os.sched_setaffinity(0, {free[-1]})
     except (AttributeError, OSError):
         pass
-
-
-@contextlib.contextmanager
-def _all_cores():
-    """Threads started inside may run on every core (this thread is pinned again afterwards)."""
-    try:
-        mine = os.sched_getaffinity(0)
-        os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
-    except (AttributeError, OSError):
-        yield
-        return
-    try:
-        yield
-    finally:
-        os.sched_setaffinity(0, mine)
 
 
 def _udp_receiver(port: int, conn, busy: int | None) -> None:
@@ -110,8 +95,8 @@ def _foxglove_client(url: str, conn, busy: int | None) -> None:
     conn.send(asyncio.run(run()))
 
 
-def _raw_send_latency(ctx, busy_core, n: int, size: int) -> np.ndarray:
-    """Seconds per bare ``send`` of a ``size``-byte datagram to a reader in another process (the floor of a UDP sink)."""
+def start_udp_reader(ctx, busy_core) -> tuple[int, object, object]:
+    """A UDP reader in another process on a free port, ready: (port, its pipe, the process)."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
@@ -119,6 +104,12 @@ def _raw_send_latency(ctx, busy_core, n: int, size: int) -> np.ndarray:
     proc = ctx.Process(target=_udp_receiver, args=(port, child, busy_core), daemon=True)
     proc.start()
     parent.poll(60) and parent.recv()
+    return port, parent, proc
+
+
+def _raw_send_latency(ctx, busy_core, n: int, size: int) -> np.ndarray:
+    """Seconds per bare ``send`` of a ``size``-byte datagram to a reader in another process (the floor of a UDP sink)."""
+    port, parent, proc = start_udp_reader(ctx, busy_core)
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     tx.setblocking(False)
     tx.connect(("127.0.0.1", port))
@@ -151,8 +142,7 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
     plain, published = classifier(), classifier()
     common = {"labels": published.state_names_, "channels": rec.channels, "sample_rate_hz": rec.sample_rate_hz}
     udp = [u.startswith("udp:") for u in urls]
-    with _all_cores():  # the server's I/O threads start here: they run beside the decision thread, not on its core
-        opened = {u: open_sink(u, **common, overwrite=True) for u, is_udp in zip(urls, udp) if not is_udp}
+    opened = {u: open_sink(u, **common, overwrite=True) for u, is_udp in zip(urls, udp) if not is_udp}
     ctx = mp.get_context("spawn")
     children = []
     busy_core = next(iter(os.sched_getaffinity(0))) if hasattr(os, "sched_getaffinity") else None
@@ -194,14 +184,15 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
                 n_decisions += len(out)
     raw = _raw_send_latency(ctx, busy_core, n_blocks, 56 + 4 * len(common["labels"])) if receivers and any(udp) else None
     got = {}
+    time.sleep(0.5)  # the live view's process has read its ring (every 5 ms) and sent the last messages
     for url, proc, parent in children:  # the receivers report before the sinks close
         parent.send("stop")
         got[url] = parent.recv() if parent.poll(30) else None
         proc.join(5)
     for url, sink in zip(urls, sinks):
+        sink.close()  # the live view drains its ring first: its stats are then complete
         if hasattr(sink, "stats"):
             got[url] = {"sink": sink.stats(), "receiver": got.get(url)}
-        sink.close()
     skip = published.fault_config.recovery_samples // 7 + 1
     alone, both, per_sink = alone[skip:] * 1e6, both[skip:] * 1e6, per_sink[skip:] * 1e6
     pct = lambda x: {"p50_us": float(np.percentile(x, 50)), "p99_us": float(np.percentile(x, 99))}  # noqa: E731
@@ -250,6 +241,21 @@ def plot_latency(result: dict, urls: list[str], path: str) -> None:
     plt.close(fig)
 
 
+def bench_model(path: str | None):
+    """One torch thread, this process pinned to one core, the model (``path``, or the paper's LSTM trained here).
+    Returns the model and the core."""
+    import torch
+
+    from bench_online_latency import default_model, pin_one_core
+
+    torch.set_num_threads(1)
+    cpu = pin_one_core()
+    print(f"this process pinned to cpu {cpu}; load average {os.getloadavg()[0]:.1f}")
+    model, info = default_model(path, 12, seed=0)
+    print(info)
+    return model, cpu
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--publish", action="append", required=True, help="a sink URL (repeatable)")
@@ -259,16 +265,9 @@ def main() -> None:
     ap.add_argument("--json", help="also write the results here")
     ap.add_argument("--figure", help="also draw the latency distributions (PNG)")
     args = ap.parse_args()
-    import torch
-
-    from bench_online_latency import default_model, pin_one_core
     from phri.grinding import simulate
 
-    torch.set_num_threads(1)
-    cpu = pin_one_core()
-    print(f"this process pinned to cpu {cpu}; load average {os.getloadavg()[0]:.1f}")
-    model, info = default_model(args.model, 12, seed=0)
-    print(info)
+    model, _ = bench_model(args.model)
     result = publish_latency(model, simulate(n_episodes=2, seed=1000), args.publish, n_blocks=args.blocks,
                              receivers=not args.no_receivers)
     result["load_average"] = os.getloadavg()[0]

@@ -187,7 +187,8 @@ class StreamCursor:
     """Where each decision's sample lies in the block it came from (for the block's wrench and true label).
 
     A decision's ``index`` counts samples from the stream's start; the cursor counts the samples of the
-    blocks it was shown. Where that disagrees (a block not shown to the sink) the sequence number finds it.
+    blocks it was shown. Where that disagrees (a block not shown to the sink) the sequence number finds it:
+    first as an offset from the block's first sequence number, else by search.
 
     >>> import numpy as np
     >>> from types import SimpleNamespace as D
@@ -203,12 +204,15 @@ class StreamCursor:
     def rows(self, block: SampleBlock, decisions: Sequence) -> list[int]:
         """The row of ``block`` that each decision was made at (-1: not in it); then move past the block."""
         first, n = self.n_samples, block.n_samples
+        self.n_samples = first + n
+        sequence = block.sequence.item  # a Python int: comparing numpy scalars costs more than the rest
         out = []
         for d in decisions:
             i = d.index - first
-            if not (0 <= i < n and block.sequence[i] == d.sequence):
-                hit = np.flatnonzero(block.sequence == d.sequence)
-                i = int(hit[-1]) if hit.size else -1
+            if not (0 <= i < n and sequence(i) == d.sequence):
+                i = d.sequence - sequence(0) if n else -1  # a block not shown: consecutive numbers
+                if not (0 <= i < n and sequence(i) == d.sequence):
+                    hit = np.flatnonzero(block.sequence == d.sequence)
+                    i = int(hit[-1]) if hit.size else -1
             out.append(i)
-        self.n_samples = first + n
         return out
