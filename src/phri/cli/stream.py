@@ -186,14 +186,15 @@ def stream_cmd(
         raise PhriInputError("--rate-hz", rate_hz, "a positive RDT output rate in Hz")
     options = {"rate_hz": rate_hz, "calibration": calibration, "counts_per_force": counts_per_force,
                "counts_per_torque": counts_per_torque}
-    with open_stream_session(model, source, settings, log=log, overwrite=overwrite, publish=publish,
-                             source_options=options) as session:
+    # pinned before the session opens: a sink's helper process (the live view) then keeps off the stream's core
+    with real_time(rt_settings) as granted, open_stream_session(model, source, settings, log=log, overwrite=overwrite,
+                                                                publish=publish, source_options=options) as session:
+        if granted["refused"]:
+            console.print(f"real-time: {granted['refused']} (going on without it)", highlight=False)
         console.print(session.describe(), highlight=False)
         view = _View(session.classifier, source, realtime)
-        with real_time(rt_settings) as granted, sigint_stops() as interrupted, \
+        with sigint_stops() as interrupted, \
                 Live(view.table(_EmptyRun()), console=console, auto_refresh=False, transient=False) as live:
-            if granted["refused"]:
-                console.print(f"real-time: {granted['refused']} (going on without it)", highlight=False)
             result = session.run(on_block=view.on_block(live), stop_when=interrupted)
             live.update(view.table(result.run), refresh=True)
     run = result.run
