@@ -59,10 +59,11 @@ def measure(clf, blocks, n_warm, n):
     return allocations(step, n)
 
 
-@pytest.mark.parametrize("kind", ["context", "lstm"])
-def test_a_1ms_block_allocates_nothing_after_warm_up(kind, recording, context_model, lstm_model):
+@pytest.mark.parametrize("kind, detector", [("context", False), ("context", True), ("lstm", False)])
+def test_a_1ms_block_allocates_nothing_after_warm_up(kind, detector, recording, context_model, lstm_model):
     model = context_model if kind == "context" else lstm_model
-    clf = OnlineClassifier(model, contact_detector=False)
+    clf = OnlineClassifier(model, contact_detector=detector)
+    assert (clf.contact_detector_ is not None) == detector  # the detector's step (a 4.4 kB peak before its scratch)
     assert clf.path_.allocation_free and (clf.start_up_path_ is None or clf.start_up_path_.allocation_free)
     blocks = one_ms_blocks(recording, 3000 + 1100)
     got = measure(clf, blocks, 3000, 1000)

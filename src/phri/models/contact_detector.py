@@ -102,21 +102,60 @@ def _alpha(seconds: float, rate_hz: float) -> float:
 def _new_state() -> dict[str, np.ndarray]:
     return {"reg": np.zeros(3 + 2 * _N),              # weight, fz, fz^2, y (5), fz y (5)
             "z": np.zeros(_N), "m": np.zeros(_N), "C": np.eye(_N) * 1e-6, "Ci": np.eye(_N) * 1e6,
-            "scal": np.zeros(9)}   # S, contact, quiet count, samples since refresh, noise weight, hold-off left, in a tail,
-    #                                 tail samples left, this contact's release level
+            # S, contact, quiet count, samples since refresh, noise weight, hold-off left, in a tail,
+            # tail samples left, this contact's release level
+            "scal": np.zeros(9),
+            "d": np.zeros(_N), "R": np.zeros((_N, _N))}  # scratch of the compiled step: nothing allocated per block
 
 
 @njit(cache=True, nogil=True)
-def _run(x, fast, a_slow, a_fast, a_z, a_n, a_b, drift, threshold, release_level, release_n, holdoff_n, tail_drift,
-         release_ratio, reg, z, m, C, Ci, scal, out_contact, out_d2):  # pragma: no cover - compiled
+def _invert_into(A, out):  # pragma: no cover - compiled
+    """``out = inv(A)`` by Gauss-Jordan elimination with partial pivoting, in place (``A`` is overwritten)."""
+    n = A.shape[0]
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = 1.0 if i == j else 0.0
+    for col in range(n):
+        p = col
+        for r in range(col + 1, n):
+            if abs(A[r, col]) > abs(A[p, col]):
+                p = r
+        if p != col:
+            for j in range(n):
+                A[col, j], A[p, j] = A[p, j], A[col, j]
+                out[col, j], out[p, j] = out[p, j], out[col, j]
+        inv_pivot = 1.0 / A[col, col]
+        for j in range(n):
+            A[col, j] *= inv_pivot
+            out[col, j] *= inv_pivot
+        for r in range(n):
+            if r != col:
+                f = A[r, col]
+                if f != 0.0:
+                    for j in range(n):
+                        A[r, j] -= f * A[col, j]
+                        out[r, j] -= f * out[col, j]
+
+
+#: The order of ``_run``'s ``const`` array.
+_CONSTANTS = ("a_slow", "a_fast", "a_z", "a_n", "a_b", "drift", "threshold", "release_level", "release_n", "holdoff_n",
+              "tail_drift", "release_ratio")
+
+
+@njit(cache=True, nogil=True)
+def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, out_contact, out_d2):  # pragma: no cover - compiled
     """x (n, 6) in DETECTOR_CHANNELS order; fast (n,) bool; state arrays updated in place.
 
-    ``reg``: the weighted sums of the regression of ``y`` on ``fz``: weight, ``fz``, ``fz^2``, ``y`` (5), ``fz y`` (5).
+    ``const``: the detector's constants in :data:`_CONSTANTS` order (one array: a call with few arguments
+    is one the dispatcher boxes little for). ``reg``: the weighted sums of the regression of ``y`` on
+    ``fz``: weight, ``fz``, ``fz^2``, ``y`` (5), ``fz y`` (5). ``d`` (5,) and ``R`` (5, 5): scratch.
     """
+    a_slow, a_fast, a_z, a_n, a_b = const[0], const[1], const[2], const[3], const[4]
+    drift, threshold, release_level, release_n, holdoff_n = const[5], const[6], const[7], const[8], const[9]
+    tail_drift, release_ratio = const[10] > 0.5, const[11]
     n = x.shape[0]
     S, contact, quiet, since, warm, hold = scal[0], scal[1] > 0.5, scal[2], scal[3], scal[4], scal[5]
     tail, tail_left, level = scal[6] > 0.5, scal[7], scal[8]
-    d = np.empty(_N)
     for k in range(n):
         u = x[k, 0]
         w, su, suu = reg[0], reg[1], reg[2]
@@ -184,13 +223,13 @@ def _run(x, fast, a_slow, a_fast, a_z, a_n, a_b, drift, threshold, release_level
             since += 1.0
             if since >= _REFRESH:
                 since = 0.0
-                R = C.copy()
+                R[:, :] = C
                 tr = 0.0
                 for i in range(_N):
                     tr += R[i, i]
                 for i in range(_N):
                     R[i, i] += 1e-6 * tr / _N + 1e-18
-                Ci[:, :] = np.linalg.inv(R)
+                _invert_into(R, Ci)
         out_contact[k] = contact
         out_d2[k] = d2
     scal[0], scal[1], scal[2], scal[3], scal[4], scal[5] = S, 1.0 if contact else 0.0, quiet, since, warm, hold
@@ -228,13 +267,19 @@ class ContactDetector:
                    _alpha(c.baseline_s, r))
         self._release_n = max(1.0, round(c.release_ms * 1e-3 * r))
         self._holdoff_n = float(round(c.holdoff_s * r))
+        # the compiled step's constant arguments, made once (a block's push then builds no Python objects of its own)
+        self._const = np.array([*self._a, c.drift, c.threshold, c.release_level, self._release_n, self._holdoff_n,
+                                float(bool(c.tail_drift)), c.release_ratio], dtype=np.float64)
         self.reset()
 
     def reset(self) -> None:
         self._s = _new_state()
+        s = self._s
+        self._state = (s["reg"], s["z"], s["m"], s["C"], s["Ci"], s["scal"], s["d"], s["R"])
         self._buf_c = np.zeros(64, np.bool_)
         self._buf_d = np.zeros(64)
         self._buf_f = np.zeros(64, np.bool_)
+        self._views: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}  # n -> the buffers' first n rows
 
     @property
     def contact(self) -> bool:
@@ -249,18 +294,19 @@ class ContactDetector:
             self._buf_c = np.zeros(n, np.bool_)
             self._buf_d = np.zeros(n)
             self._buf_f = np.zeros(n, np.bool_)
+            self._views = {}
+        views = self._views.get(n)
+        if views is None:
+            views = self._views[n] = (self._buf_f[:n], self._buf_c[:n], self._buf_d[:n])
+        f, out_c, out_d = views
         if isinstance(fast, (bool, np.bool_)):          # the online classifier's case: one gate for the block
-            f = self._buf_f[:n]
-            f[:] = fast
+            f.fill(fast)
         else:
             f = np.ascontiguousarray(np.broadcast_to(np.asarray(fast, np.bool_), (n,)))
-        self._step(x, f, self._buf_c, self._buf_d)
+        self._step(x, f, out_c, out_d)
 
     def _step(self, x, fast, out_c, out_d) -> None:
-        s, (a_slow, a_fast, a_z, a_n, a_b), c = self._s, self._a, self.config
-        _run(x, fast, a_slow, a_fast, a_z, a_n, a_b, c.drift, c.threshold, c.release_level, self._release_n,
-             self._holdoff_n, bool(c.tail_drift), float(c.release_ratio),
-             s["reg"], s["z"], s["m"], s["C"], s["Ci"], s["scal"], out_c, out_d)
+        _run(x, fast, self._const, *self._state, out_c, out_d)
 
     def run(self, samples: np.ndarray, fast: np.ndarray | None = None, *, return_d2: bool = False):
         """The contact estimate ``(n,)`` of every sample of a whole stream (from a fresh state; the state stays)."""
