@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import gc
 import json
+import math
 import os
 import select
 import signal
@@ -45,6 +46,9 @@ __all__ = ["DEFAULT_PORT", "DEFAULT_VIEW_RATE_HZ", "FoxgloveSink", "open_foxglov
 DEFAULT_PORT = 8765
 #: Decisions per second of sample time the live view shows (plots need no more; every change is shown anyway).
 DEFAULT_VIEW_RATE_HZ = 100.0
+#: The view process lowers the ring's subscription word only after no client has watched for this long (a
+#: client's subscriptions may lapse for a poll while it resubscribes; the decisions then still reach the ring).
+UNSUBSCRIBE_AFTER_S = 1.0
 _START_TIMEOUT_S = 60.0
 
 
@@ -212,10 +216,14 @@ def _serve(ring: RecordRing, control: int, reply: int, view: dict) -> None:
         topics = DecisionTopics(context, labels=view["labels"], channels=view["channels"],
                                 min_interval_s=view["min_interval_s"])
         os.write(reply, (json.dumps({"port": int(server.port)}) + "\n").encode())
-        n_published = 0
+        n_published, watched_s = 0, -math.inf
         while True:
             told = select.select([control], [], [], view["poll_s"])[0]
-            ring.subscribed = topics.subscribed()
+            mask, now = topics.subscribed(), time.monotonic()
+            if mask or now - watched_s > UNSUBSCRIBE_AFTER_S:  # a subscription at once, its end only when it lasts
+                ring.subscribed = mask
+            if mask:
+                watched_s = now
             records = ring.take()
             if records:
                 topics.publish_records(records)
