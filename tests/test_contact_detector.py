@@ -138,7 +138,7 @@ def test_the_letting_go_tail_neither_refires_nor_teaches_the_robot_only_statisti
 
 def test_the_in_place_inverse_is_numpys():
     """The detector's 5 x 5 covariance is inverted in place (no allocation per block): the same as np.linalg.inv."""
-    from phri.models.contact_detector import _invert_into
+    from phri._linalg import invert_into
 
     rng = np.random.default_rng(1)
     for _ in range(100):
@@ -146,9 +146,9 @@ def test_the_in_place_inverse_is_numpys():
         a = b @ b.T + 1e-6 * np.trace(b @ b.T) * np.eye(5)  # SPD with the detector's regularisation
         want = np.linalg.inv(a)
         got = np.zeros((5, 5))
-        _invert_into(a.copy(), got)
+        invert_into(a.copy(), got)
         np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-9 * np.abs(want).max())
     perm = np.eye(5)[[1, 0, 2, 4, 3]]  # a zero on the diagonal: the partial pivoting is needed
     got = np.zeros((5, 5))
-    _invert_into(perm.copy(), got)
+    invert_into(perm.copy(), got)
     np.testing.assert_allclose(got, perm.T)

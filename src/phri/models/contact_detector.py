@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from phri._linalg import invert_into
 from phri.errors import PhriInputError
 
 __all__ = ["CALIBRATION_PASSES", "DETECTOR_CHANNELS", "ContactDetector", "ContactDetectorConfig", "calibrate_detector",
@@ -106,35 +107,6 @@ def _new_state() -> dict[str, np.ndarray]:
             # tail samples left, this contact's release level
             "scal": np.zeros(9),
             "d": np.zeros(_N), "R": np.zeros((_N, _N))}  # scratch of the compiled step: nothing allocated per block
-
-
-@njit(cache=True, nogil=True)
-def _invert_into(A, out):  # pragma: no cover - compiled
-    """``out = inv(A)`` by Gauss-Jordan elimination with partial pivoting, in place (``A`` is overwritten)."""
-    n = A.shape[0]
-    for i in range(n):
-        for j in range(n):
-            out[i, j] = 1.0 if i == j else 0.0
-    for col in range(n):
-        p = col
-        for r in range(col + 1, n):
-            if abs(A[r, col]) > abs(A[p, col]):
-                p = r
-        if p != col:
-            for j in range(n):
-                A[col, j], A[p, j] = A[p, j], A[col, j]
-                out[col, j], out[p, j] = out[p, j], out[col, j]
-        inv_pivot = 1.0 / A[col, col]
-        for j in range(n):
-            A[col, j] *= inv_pivot
-            out[col, j] *= inv_pivot
-        for r in range(n):
-            if r != col:
-                f = A[r, col]
-                if f != 0.0:
-                    for j in range(n):
-                        A[r, j] -= f * A[col, j]
-                        out[r, j] -= f * out[col, j]
 
 
 #: The order of ``_run``'s ``const`` array.
@@ -229,7 +201,7 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, out_contact, out_d2):  # 
                     tr += R[i, i]
                 for i in range(_N):
                     R[i, i] += 1e-6 * tr / _N + 1e-18
-                _invert_into(R, Ci)
+                invert_into(R, Ci)
         out_contact[k] = contact
         out_d2[k] = d2
     scal[0], scal[1], scal[2], scal[3], scal[4], scal[5] = S, 1.0 if contact else 0.0, quiet, since, warm, hold
