@@ -21,7 +21,6 @@ effects. Memory is O(window).
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import os
 import time
@@ -30,22 +29,21 @@ import numpy as np
 
 from phri.errors import PhriInputError
 from phri.online import _update_kernel as _uk
+from phri.online.block_input import RATE_RTOL, ChannelBinding, as_block, check_rate  # noqa: F401 (RATE_RTOL: its old home)
 from phri.online.decision import FAULT_STATE, START_UP_SOURCE, Decision
 from phri.online.decision_buffer import REASONS, DecisionBuffer, write_decision
 from phri.online.fast_path import make_path
 from phri.online.faults import FaultConfig, FaultMonitor, FaultReason
+from phri.online.stream_counters import StreamCounters
+from phri.online.warm_up import warm_up as _warm_up
 from phri.sensors.base import SampleBlock
 
 __all__ = ["FAULT_STATE", "START_UP_SOURCE", "Decision", "OnlineClassifier"]
 
-#: A source's rate within this fraction of the model's is taken as the model's (see :meth:`OnlineClassifier.check_source`).
-RATE_RTOL = 0.01
-
-
 _START_UP, _CONTACT = 2, 3  # source codes (OnlineClassifier.sources_)
 
 
-class OnlineClassifier:
+class OnlineClassifier(StreamCounters):
     """The state of the newest window of a wrench stream, every ``hop_samples``; a fault, never a guess, on bad data.
 
     Parameters
@@ -119,7 +117,7 @@ class OnlineClassifier:
         self.path_, self.probe_max_abs_diff_ = make_path(model, backend)
         self.start_up_path_ = None if start_up is None else make_path(start_up, backend)[0]
         self.channels_ = tuple(model.channel_names_)
-        self._bindings: dict[tuple[str, ...], np.ndarray | None] = {self.channels_: None}
+        self._binding = ChannelBinding(self.channels_)  # a block's columns by its channels' names
         self.classes_ = np.asarray(model.classes_)
         self.label_names_ = tuple(model.label_names_)
         self.state_names_ = [self.label_names_[int(c)] if isinstance(c, (int, np.integer)) and 0 <= c < len(self.label_names_)
@@ -191,24 +189,6 @@ class OnlineClassifier:
         self._w32_t = self._w32.T
         self._det_views = {}
 
-    @property
-    def n_samples_(self) -> int:
-        """Samples received since the start (or the last :meth:`reset`)."""
-        return int(self._cst[_uk.N_SEEN])
-
-    @property
-    def n_decisions_(self) -> int:
-        return int(self._cst[_uk.N_DECISIONS])
-
-    @property
-    def n_fault_decisions_(self) -> int:
-        return int(self._cst[_uk.N_FAULT_DECISIONS])
-
-    @property
-    def n_model_faults_(self) -> int:
-        """Decisions where the model's probabilities were not finite (each a ``model_output`` fault)."""
-        return int(self._cst[_uk.N_MODEL_FAULTS])
-
     def decision_buffer(self, capacity: int = 4096) -> DecisionBuffer:
         """A :class:`~phri.online.decision_buffer.DecisionBuffer` for :meth:`update_into` with this model's
         states and sources."""
@@ -219,60 +199,10 @@ class OnlineClassifier:
         return self.hop_samples / self.sample_rate_hz
 
     def check_source(self, source) -> None:
-        """Refuse a source whose rate is not the model's, or that lacks a channel the model reads.
-
-        A model sees time through its sample count: a 5 kHz stream in a 7 kHz model's window is a
-        window 1.4 times too long, and its decisions would be wrong without any sign of it. Rates within
-        ``RATE_RTOL`` (1 %) pass: a rate estimated from time stamps (an imported bag) is rarely exact.
-        """
-        rate = float(source.sample_rate_hz)
-        if not np.isclose(rate, self.sample_rate_hz, rtol=RATE_RTOL, atol=0.0):
-            raise PhriInputError("source.sample_rate_hz", rate,
-                                 f"the model's sample rate, {self.sample_rate_hz:g} Hz (train a model at the source's "
-                                 "rate, or resample the recording)")
-        self._binding(tuple(source.channels))
-
-    def _binding(self, channels: tuple[str, ...]) -> np.ndarray | None:
-        """Columns of a block with ``channels`` that give the model's channels in its order (``None``: as is)."""
-        if channels not in self._bindings:
-            missing = [ch for ch in self.channels_ if ch not in channels]
-            if missing:
-                raise PhriInputError("channels", list(channels), f"the model's channels {list(self.channels_)} "
-                                     f"(missing {missing})")
-            self._bindings[channels] = np.array([channels.index(ch) for ch in self.channels_])
-        return self._bindings[channels]
-
-    def _as_block(self, X, time_s, sequence, status, receive_time_s) -> SampleBlock:
-        if isinstance(X, SampleBlock):
-            index = self._binding(tuple(X.channels))
-            if index is None:
-                return X
-            return dataclasses.replace(X, samples=X.samples[:, index], channels=self.channels_, units=None)
-        w = np.asarray(X, dtype=np.float64)
-        if w.ndim == 1:
-            w = w[None]
-        if w.ndim != 2 or w.shape[1] != self.path_.ring.n_channels:
-            raise PhriInputError("X", f"array of shape {np.shape(X)}", f"a SampleBlock, or samples (n, {self.path_.ring.n_channels})")
-        if time_s is None:
-            raise PhriInputError("time_s", None, "the samples' times in s (or pass a SampleBlock)")
-        n = w.shape[0]
-        t = np.broadcast_to(np.asarray(time_s, dtype=np.float64), (n,))
-        seq = self._sequence_from_time(t) if sequence is None else np.broadcast_to(np.asarray(sequence, np.int64), (n,))
-        st = np.broadcast_to(np.asarray(status, dtype=np.uint32), (n,))
-        arrived = time.perf_counter() if receive_time_s is None else float(receive_time_s)
-        return SampleBlock(time_s=t, samples=w, sequence=seq, status=st, receive_time_s=arrived, channels=self.channels_)
-
-    def _sequence_from_time(self, t: np.ndarray) -> np.ndarray:
-        """Sequence numbers from the sample times at the nominal rate: a time jump of k periods is a step of k.
-
-        So a jump without sequence numbers is a ``sequence_gap`` fault, not a window spanning the gap.
-        A time that is not finite or not after the previous one counts one step (the monitor flags it).
-        """
-        prev = float(self._time[0])
-        with np.errstate(invalid="ignore"):
-            steps = np.rint(np.diff(np.concatenate([[prev], t])) * self.sample_rate_hz)
-            steps = np.where(np.isfinite(steps) & (steps >= 1), steps, 1).astype(np.int64)
-        return int(self._cst[_uk.SEQUENCE]) + np.cumsum(steps)
+        """Refuse a source whose rate is not the model's (within ``RATE_RTOL``, 1 %; why:
+        :func:`~phri.online.block_input.check_rate`), or that lacks a channel the model reads."""
+        check_rate(source.sample_rate_hz, self.sample_rate_hz)
+        self._binding.columns(tuple(source.channels))
 
     def update(self, X, time_s=None, *, sequence=None, status=0, receive_time_s=None) -> list[Decision]:
         """Take a :class:`~phri.sensors.base.SampleBlock`, or samples ``(n, 6)`` / one ``(6,)`` with ``time_s``.
@@ -286,7 +216,9 @@ class OnlineClassifier:
         one at the first faulty sample); :meth:`predict` gives the newest. The convenience form of
         :meth:`update_into` (the same decisions, as new objects).
         """
-        block = self._as_block(X, time_s, sequence, status, receive_time_s)
+        block = as_block(X, time_s, sequence, status, receive_time_s, binding=self._binding,
+                         n_channels=self.path_.ring.n_channels, sample_rate_hz=self.sample_rate_hz,
+                         last_time_s=float(self._time[0]), last_sequence=int(self._cst[_uk.SEQUENCE]))
         own = self._own
         if own.capacity < self.max_decisions(block.n_samples):
             own = self._own = self.decision_buffer(2 * self.max_decisions(block.n_samples))
@@ -304,21 +236,9 @@ class OnlineClassifier:
         seconds inside the first blocks, where a live sensor's data would pile up. A copy of this classifier
         takes a window and ``n_hops`` hops of small random forces on an even clock, then one non-finite
         sample and its recovery, so every compiled step it would run (faults, features, network, detector)
-        is ready before the first real sample.
+        is ready before the first real sample (:func:`phri.online.warm_up.warm_up`).
         """
-        twin = copy.deepcopy(self)
-        twin.reset()
-        hop, clean = self.hop_samples, self.n_timesteps + n_hops * self.hop_samples
-        recovered = clean + self.fault_config.recovery_samples + n_hops * hop
-        n = recovered + self.fault_config.recovery_samples + 2 * hop  # the last block: a fault and its recovery
-        X = np.random.default_rng(0).normal(0.0, 0.5, (n, len(self.channels_)))
-        X[[clean, recovered]] = np.nan
-        t = np.arange(n) / self.sample_rate_hz
-        for a in [*range(0, recovered, hop), recovered]:
-            b = min(a + hop, recovered) if a < recovered else n
-            twin.update(SampleBlock(time_s=t[a:b].copy(), samples=X[a:b].copy(), sequence=np.arange(a, b),
-                                    status=np.zeros(b - a, np.uint32), receive_time_s=float(t[b - 1]),
-                                    channels=self.channels_))
+        _warm_up(self, n_hops=n_hops)
 
     def max_decisions(self, n_samples: int) -> int:
         """The most decisions a block of ``n_samples`` can produce (its hop boundaries and one fault onset)."""
@@ -343,7 +263,7 @@ class OnlineClassifier:
                                  f"room for {self.max_decisions(n)} decisions (a block of {n} samples)")
         if n == 0:
             return 0
-        cols = self._binding(block.channels)
+        cols = self._binding.columns(block.channels)
         if cols is None:
             cols = self._identity
         if n > self._capacity:
