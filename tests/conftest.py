@@ -55,3 +55,22 @@ def small_recording() -> Recording:
     labels = np.repeat([0, 1, -1, 2], 15)
     return Recording(rng.normal(size=(n, 6)), 7000.0, WRENCH_CHANNELS, labels=labels, label_names=("a", "b", "c"),
                      episode=np.repeat([0, 1], 30), metadata={"source": "test", "seed": 0, "nested": {"k": [1, 2]}})
+
+
+@pytest.fixture(scope="session")
+def online_files(tmp_path_factory) -> dict:
+    """A small LSTM model file (5 ms windows, 7 kHz) and one simulated episode to stream into it, as a recording
+    (``"rec"``) and an HDF5 file (``"recording"``); shared by the stream tests (``tests/test_online_stream*.py``,
+    ``tests/test_online_session.py``), which only read them."""
+    from phri.grinding import window_dataset
+    from phri.io import write_recording
+    from phri.models import StateModel
+
+    d = tmp_path_factory.mktemp("online")
+    rec = simulate(n_episodes=3, seed=0)
+    m = StateModel(model="lstm", model_params={"n_iterations": 40, "hidden_size": 8, "dense_size": 8}).fit_windows(
+        window_dataset(rec, 5, n_windows=500))
+    short = simulate(n_episodes=1, seed=4)
+    short = short.episode_recording(0)
+    write_recording(short, d / "episode.h5")
+    return {"model": m.save(d / "model.pt"), "recording": d / "episode.h5", "rec": short, "dir": d}
