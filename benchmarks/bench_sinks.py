@@ -5,12 +5,16 @@ block (their order alternating), on one core, by wall clock and by the thread's 
 sink of ``--publish``. The sinks open while this process is pinned, as a deployment pins its stream and
 then opens them: the live view's process then takes the other cores (``foxglove_server``). A live
 receiver for each sink runs in another process on another core: a
-Foxglove WebSocket client subscribed to every topic, a UDP reader counting datagrams (``--no-receivers``:
+Foxglove WebSocket client subscribed to every topic, a UDP reader counting datagrams and timing each
+one's age on arrival (its arrival minus the decision's time in it, both ``CLOCK_MONOTONIC``: what the
+feed's sender process, or the inline send, adds before a controller has the decision) (``--no-receivers``:
 none, for the absent-receiver case: UDP sends to a port where nothing listens). Prints p50 / p99 of
-each, the p99 difference (target <= 20 us) and what the receivers got.
+each, the p99 difference (target <= 20 us) and what the receivers got. ``udp://...?send=inline`` times
+the feed sent from the decision thread instead of its sender process (the peer of the default).
 
     python benchmarks/bench_sinks.py --publish udp://127.0.0.1:9870 --publish foxglove://127.0.0.1:8766
     python benchmarks/bench_sinks.py --publish udp://127.0.0.1:9870 --no-receivers
+    python benchmarks/bench_sinks.py --publish "udp://127.0.0.1:9870?send=inline" --publish foxglove://127.0.0.1:8766
     python benchmarks/bench_sinks.py --publish udp://127.0.0.1:9870 --publish foxglove://127.0.0.1:8766 \
         --publish mcap:/tmp/bench.mcap
     python benchmarks/bench_online_latency.py --kinds lstm --seconds 5 --publish udp://127.0.0.1:9870 ...
@@ -24,6 +28,7 @@ import json
 import multiprocessing as mp
 import os
 import socket
+import struct
 import time
 
 import numpy as np
@@ -49,6 +54,7 @@ def _udp_receiver(port: int, conn, busy: int | None) -> None:
     n, last = 0, -1
     in_order = True
     stopping = False
+    ages = []  # arrival here minus the decision's time in the datagram (both CLOCK_MONOTONIC): the feed's delay
     while True:
         stopping = stopping or conn.poll()
         try:
@@ -57,10 +63,13 @@ def _udp_receiver(port: int, conn, busy: int | None) -> None:
             if stopping:  # asked to stop and nothing more came for 0.1 s
                 break
             continue
+        ages.append(time.perf_counter() - struct.unpack_from("<d", data, 40)[0])
         seq = int.from_bytes(data[8:16], "little")
         in_order &= seq > last
         n, last = n + 1, seq
-    conn.send({"datagrams": n, "in_order": bool(in_order), "last_sequence": last})
+    age = np.array(ages) * 1e6 if ages else np.full(1, np.nan)
+    conn.send({"datagrams": n, "in_order": bool(in_order), "last_sequence": last,
+               "age_p50_us": round(float(np.percentile(age, 50)), 1), "age_p99_us": round(float(np.percentile(age, 99)), 1)})
 
 
 def _foxglove_client(url: str, conn, busy: int | None) -> None:
@@ -133,6 +142,7 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
     """Whole-update latency (us) without and with ``publish`` to the sinks of ``urls``, interleaved, one core."""
     from phri.online import OnlineClassifier
     from phri.online.sinks import open_sink
+    from phri.online.sinks.udp import parse_host_port
     from phri.sensors import SampleBlock
 
     def classifier():
@@ -150,7 +160,7 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
         if not receivers or not (is_udp or url.startswith("foxglove:")):
             continue  # an mcap: log has no receiver
         parent, child = ctx.Pipe()
-        target, arg = (_udp_receiver, int(url.rsplit(":", 1)[1])) if is_udp else (_foxglove_client, opened[url].url)
+        target, arg = (_udp_receiver, parse_host_port(url, "udp")[1]) if is_udp else (_foxglove_client, opened[url].url)
         proc = ctx.Process(target=target, args=(arg, child, busy_core), daemon=True)
         proc.start()
         if not parent.poll(60) or parent.recv() != "ready":

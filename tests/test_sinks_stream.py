@@ -23,6 +23,7 @@ from phri.models import StateModel
 from phri.online import OnlineClassifier
 from phri.online.sinks import open_sink, read_datagram, read_mcap_log
 from phri.online.sinks.topics import TOPICS, schemas
+from phri.online.sinks.udp_sender import process_sender_supported
 from phri.recording import WRENCH_CHANNELS
 from phri.sensors import RecordingReplay, iter_blocks
 
@@ -86,6 +87,11 @@ def _receiver(rcvbuf: int = 1 << 20) -> socket.socket:
     return rx
 
 
+SEND_MODES = [pytest.param("process", marks=pytest.mark.skipif(not process_sender_supported(),
+                                                                reason="no sender process on this host")),
+              "inline"]
+
+
 def _drain(rx: socket.socket, into: list) -> None:
     while True:
         try:
@@ -94,12 +100,14 @@ def _drain(rx: socket.socket, into: list) -> None:
             return
 
 
-def test_a_udp_reader_gets_every_decision_in_order_with_its_state_and_stop_flag(stream):
+@pytest.mark.parametrize("send", SEND_MODES)
+def test_a_udp_reader_gets_every_decision_in_order_with_its_state_and_stop_flag(stream, send):
     model, rec, n = stream
     clf0 = OnlineClassifier(model)
     rx = _receiver()
     got: list = []
-    sink = open_sink(f"udp://127.0.0.1:{rx.getsockname()[1]}", **_common(clf0, rec))
+    sink = open_sink(f"udp://127.0.0.1:{rx.getsockname()[1]}?send={send}", **_common(clf0, rec))
+    assert sink.send == send
     clf, decisions, _ = drive(model, rec, n, [sink], after_block=lambda: _drain(rx, got))
     deadline = time.monotonic() + 5.0
     while len(got) < len(decisions) and time.monotonic() < deadline:
@@ -128,7 +136,8 @@ def test_a_udp_reader_gets_every_decision_in_order_with_its_state_and_stop_flag(
     assert all(0 < g.decision_time_s <= time.perf_counter() for g in got)
 
 
-def test_a_dead_receiver_costs_no_decision(stream):
+@pytest.mark.parametrize("send", SEND_MODES)
+def test_a_dead_receiver_costs_no_decision(stream, send):
     model, rec, n = stream
     _, reference, _ = drive(model, rec, n, [])
     port_socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -137,17 +146,19 @@ def test_a_dead_receiver_costs_no_decision(stream):
     port_socket.close()  # nothing listens there now: each send may come back as "port unreachable"
     slow = _receiver(rcvbuf=1024)  # bound, never read: its buffer fills at once
     clf0 = OnlineClassifier(model)
-    dead = open_sink(f"udp://127.0.0.1:{dead_port}", **_common(clf0, rec))
-    full = open_sink(f"udp://127.0.0.1:{slow.getsockname()[1]}", **_common(clf0, rec))
+    dead = open_sink(f"udp://127.0.0.1:{dead_port}?send={send}", **_common(clf0, rec))
+    full = open_sink(f"udp://127.0.0.1:{slow.getsockname()[1]}?send={send}", **_common(clf0, rec))
     _, decisions, _ = drive(model, rec, n, [dead, full])
     assert [(d.index, d.state, d.stop) for d in decisions] == [(d.index, d.state, d.stop) for d in reference]
-    for sink in (dead, full):
-        stats = sink.stats()
-        assert sum(stats.values()) == len(decisions)  # every decision was handed to the socket, none raised
-    assert dead.stats()["refused"] > 0
-    dead.close()
+    dead.close()  # a sender process sends what is left, then reports its counts
     full.close()
     slow.close()
+    for sink in (dead, full):
+        stats = sink.stats()
+        assert (stats["send"], stats["lost"], stats["sender_died"]) == (send, 0, 0)
+        # every decision was handed to the socket, none raised
+        assert sum(stats[k] for k in ("sent", "dropped", "refused", "errors")) == len(decisions)
+    assert dead.stats()["refused"] > 0
 
 
 def _same_wrench(message: dict, sample: np.ndarray) -> bool:

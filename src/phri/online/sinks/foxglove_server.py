@@ -25,17 +25,16 @@ WebSocket subprotocol ``foxglove.sdk.v1`` (the renamed ``foxglove.websocket.v1``
 
 from __future__ import annotations
 
-import gc
 import json
 import math
 import os
 import select
-import signal
 import time
 from collections.abc import Sequence
 
 from phri.errors import PhriInputError
 from phri.online.sinks.base import register_sink, require
+from phri.online.sinks.forked import can_fork, detach_from_stream, end_process, settle_child
 from phri.online.sinks.records import DecisionRecords, RecordRing
 from phri.online.sinks.topics import TOPICS, DecisionTopics
 from phri.online.sinks.udp import parse_host_port
@@ -84,7 +83,7 @@ class FoxgloveSink:
         require("foxglove")
         if view_rate_hz is not None and not view_rate_hz > 0:
             raise PhriInputError("view_rate_hz", view_rate_hz, "a positive rate in Hz, or None for every decision")
-        if not hasattr(os, "fork"):
+        if not can_fork():
             raise PhriInputError("publish", f"foxglove://{host}:{port}", "a host with os.fork (Linux, macOS)")
         self.host = host
         self.ring = RecordRing(DecisionRecords(labels=labels, channels=channels), capacity=capacity)
@@ -97,6 +96,7 @@ class FoxgloveSink:
             os.close(self._control)
             os.close(self._reply)
             _serve(self.ring, control_r, reply_w, view)
+        settle_child(self._pid)
         os.close(control_r)
         os.close(reply_w)
         started = self._message(_START_TIMEOUT_S)
@@ -145,16 +145,7 @@ class FoxgloveSink:
 
     def _end(self) -> None:
         """Wait for the view process (killed if it does not finish); close the pipes and the ring."""
-        deadline = time.monotonic() + 10.0
-        try:
-            while os.waitpid(self._pid, os.WNOHANG) == (0, 0):
-                if time.monotonic() > deadline:
-                    os.kill(self._pid, signal.SIGKILL)
-                    os.waitpid(self._pid, 0)
-                    break
-                time.sleep(0.01)
-        except ChildProcessError:  # reaped already (SIGCHLD ignored by the program)
-            pass
+        end_process(self._pid)
         for fd in (self._control, self._reply):
             os.close(fd)
         self.ring.close()
@@ -177,32 +168,11 @@ class FoxgloveSink:
         self.close()
 
 
-def _off_the_stream_cores() -> None:
-    """Move this (view) process to the CPUs its stream is not pinned to, if there are any: on the decision
-    thread's core it costs the decision thread's tail (benchmarks/bench_view_process.py)."""
-    if not hasattr(os, "sched_setaffinity"):
-        return
-    others = set(range(os.cpu_count() or 1)) - os.sched_getaffinity(0)
-    if others:
-        try:
-            os.sched_setaffinity(0, others)
-        except OSError:  # none of them in this process's cpuset: stay where the stream may run
-            pass
-
-
 def _serve(ring: RecordRing, control: int, reply: int, view: dict) -> None:
     """The view process: the server, and the ring read into it every ``poll_s`` until told to stop."""
     code = 0
     try:
-        gc.freeze()  # the stream's objects, inherited: never traversed here, so their pages stay shared
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the stream's: it closes the sink
-        if hasattr(os, "sched_setscheduler"):
-            try:  # a real-time class inherited from the decision thread is not the view's
-                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-            except OSError:
-                pass
-        _off_the_stream_cores()
-        os.nice(10)  # where it shares a core with the stream, the stream goes first
+        detach_from_stream(nice=10)  # where it shares a core with the stream, the stream goes first
         # the SDK's I/O runtime (tokio) would start one thread per core: one serves a live view
         os.environ.setdefault("TOKIO_WORKER_THREADS", "1")
         import foxglove

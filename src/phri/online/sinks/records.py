@@ -12,7 +12,7 @@ write counter; it never waits and never allocates a slot: a reader that falls mo
 ``capacity`` records behind loses the oldest (counted, ``n_lost``). Each record carries its own
 number, so a reader skips a slot the writer has lapped. The counter and the records are plain
 stores: a reader sees them in order on x86-64 (total store order); the ring carries the live view
-only, never the controller's feed.
+only (the controller's feed has its own, :class:`~phri.online.sinks.udp_sender.DatagramRing`).
 """
 
 from __future__ import annotations

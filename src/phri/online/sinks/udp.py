@@ -24,12 +24,22 @@ offset  bytes  type         field
 ``decision_time_s`` is Python's ``time.perf_counter()``: ``CLOCK_MONOTONIC`` on Linux, so a reader
 on the same host compares it with its own ``clock_gettime(CLOCK_MONOTONIC)`` to know a decision's age.
 
-The socket is non-blocking and connected to the receiver. Each decision is one ``send`` in
-:meth:`UdpSink.publish`, on the decision thread, nothing queued or batched: a stop request leaves
-with its decision. The datagram is written into one buffer the sink keeps (:meth:`UdpSink.encode`:
-the magic and version once, the rest with one ``struct.pack_into``); the send is what costs (a
-system call that also wakes the receiver), the packing about a microsecond. A full socket buffer (a slow receiver) drops that datagram and an ICMP "port
-unreachable" (no receiver) is only counted; neither delays nor stops the stream (``stats()``).
+The socket is non-blocking and connected to the receiver. Each decision is one datagram, never
+merged, batched or held back: a stop request leaves with its decision. Where it goes out from is the
+URL's ``send`` option:
+
+* ``send=process`` (the default where it can run, x86-64 with ``os.fork``, and the stream is pinned to
+  its CPUs with others left, as ``phri stream --cpu N`` does): the decision thread writes the datagram
+  into a shared-memory ring and a sender process on another core sends it as it appears
+  (:mod:`~phri.online.sinks.udp_sender`); the decision thread makes no system call for the feed. The
+  sender busy-waits while decisions flow: it needs a core of its own, or the datagrams wait for the
+  scheduler (``docs/deploy.md`` has the figures).
+* ``send=inline`` (``udp://HOST:PORT?send=inline``; the default elsewhere): one ``send`` per decision in
+  :meth:`UdpSink.publish`, on the decision thread, a system call that also wakes the receiver.
+
+Either way the datagram is packed by one ``struct.pack_into`` into a buffer the sink keeps (the magic
+and version written once). A full socket buffer (a slow receiver) drops that datagram and an ICMP
+"port unreachable" (no receiver) is only counted; neither delays nor stops the stream (``stats()``).
 """
 
 from __future__ import annotations
@@ -39,16 +49,19 @@ import math
 import socket
 import struct
 import time
+import warnings
 from collections.abc import Sequence
-from urllib.parse import urlsplit
+from urllib.parse import parse_qs, urlsplit
 
 from phri.errors import PhriInputError
 from phri.online.faults import FaultReason
 from phri.online.sinks.base import register_sink
+from phri.online.sinks.udp_sender import (DatagramRing, SenderProcess, process_sender_by_default,
+                                          process_sender_supported)
 from phri.sensors.base import SampleBlock
 
-__all__ = ["FAULT_CODES", "HEADER", "MAGIC", "VERSION", "DecisionDatagram", "UdpSink", "open_udp", "parse_host_port",
-           "read_datagram"]
+__all__ = ["FAULT_CODES", "HEADER", "MAGIC", "SEND_MODES", "VERSION", "DecisionDatagram", "UdpSink", "open_udp",
+           "parse_host_port", "read_datagram"]
 
 MAGIC = b"PHRD"
 VERSION = 1
@@ -63,6 +76,10 @@ FAULT_CODES: dict[FaultReason, int] = {
 }
 _REASONS = {code: reason for reason, code in FAULT_CODES.items()}
 _MAX_CLASSES = 255
+#: Where a datagram is sent from: "process" (a sender process, via shared memory), "inline" (the decision thread).
+SEND_MODES = ("auto", "process", "inline")
+#: The decision thread checks that the sender process runs every this many datagrams (a power of two).
+_ALIVE_EVERY = 256
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,11 +141,15 @@ class UdpSink:
     ----------
     host, port : the receiver (a controller); the socket is connected to it and non-blocking
     labels : the state names, in probability order (their number is ``n_classes``)
+    send : ``"process"`` (a sender process on another core sends each datagram as it is written),
+        ``"inline"`` (the decision thread sends it), or ``"auto"``: the first where it can run and the stream is
+        pinned with CPUs left for it (:func:`~phri.online.sinks.udp_sender.process_sender_by_default`), else the
+        second. :attr:`send` says which runs.
 
     Examples
     --------
     >>> import socket
-    >>> rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); rx.bind(("127.0.0.1", 0))
+    >>> rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); rx.bind(("127.0.0.1", 0)); rx.settimeout(5)
     >>> from phri.online import Decision
     >>> import numpy as np
     >>> sink = UdpSink("127.0.0.1", rx.getsockname()[1], labels=("idle", "cutting"))
@@ -137,16 +158,21 @@ class UdpSink:
     >>> got = read_datagram(rx.recv(2048)); sink.close(); rx.close()
     >>> got.sequence, got.state, got.probabilities, round(got.latency_us, 3)
     (0, 1, (0.25, 0.75), 8.0)
+    >>> sink.stats()["sent"]
+    1
     """
 
-    def __init__(self, host: str, port: int, *, labels: Sequence[str]):
+    def __init__(self, host: str, port: int, *, labels: Sequence[str], send: str = "auto"):
         if len(labels) > _MAX_CLASSES:
             raise PhriInputError("labels", len(labels), f"at most {_MAX_CLASSES} states (a uint8 in the datagram)")
+        if send not in SEND_MODES:
+            raise PhriInputError("send", send, f"one of {', '.join(SEND_MODES)}")
+        if send == "process" and not process_sender_supported():
+            raise PhriInputError("send", send, "inline on this host (a sender process needs x86-64, os.fork and a "
+                                               "second CPU)")
         self.address = (host, port)
         self.n_classes = len(labels)
-        # one datagram buffer, reused: the magic and version written once, the rest by one pack_into per decision
-        self._buffer = bytearray(HEADER.size + 4 * self.n_classes)
-        self._buffer[:5] = MAGIC + bytes([VERSION])
+        size = HEADER.size + 4 * self.n_classes
         self._pack_into = struct.Struct(f"<BhQqqddfBBH{self.n_classes}f").pack_into  # HEADER from offset 5 on
         self._nan = (math.nan,) * self.n_classes
         try:
@@ -158,46 +184,102 @@ class UdpSink:
             raise PhriInputError("publish", f"udp://{host}:{port}", f"a reachable UDP address ({exc})") from None
         self._send = self._sock.send
         self._sequence = 0
-        self.n_sent = 0
-        self.n_dropped = 0  # the socket buffer was full: a slow receiver (or a flooded link)
-        self.n_refused = 0  # ICMP port unreachable: nothing listening
-        self.n_errors = 0
+        self._counts = dict.fromkeys(("sent", "dropped", "refused", "errors"), 0)  # the inline sends'
+        self.n_sender_died = 0
+        self._ring = self._sender = None
+        # one datagram buffer, reused: the magic and version written once, the rest by one pack_into per decision
+        self._buffer = bytearray(size)
+        self._buffer[:5] = MAGIC + bytes([VERSION])
+        if send == "process" or (send == "auto" and process_sender_by_default()):
+            self._ring = DatagramRing(size=size, prefix=MAGIC + bytes([VERSION]))
+            self._sender = SenderProcess(self._ring, self._sock)
+        self.send = "process" if self._sender is not None else "inline"
         self._closed = False
 
-    def encode(self, block: SampleBlock | None, d) -> bytearray:
-        """Decision ``d`` as the next datagram of the feed (layout: the module docstring), in the sink's own
-        buffer: valid until the next call. ``block`` is the block ``d`` came from (its arrival time)."""
+    def _encode_into(self, buffer, block: SampleBlock | None, d) -> None:
         p = d.probabilities
         reason = d.reason
-        self._pack_into(self._buffer, 5, (STOP if d.stop else 0) | (FAULT if d.fault else 0), d.label, self._sequence,
+        self._pack_into(buffer, 5, (STOP if d.stop else 0) | (FAULT if d.fault else 0), d.label, self._sequence,
                         d.index, d.sequence, d.time_s,
                         block.receive_time_s + d.latency_s if block is not None else time.perf_counter(),
                         d.latency_s * 1e6, 0 if reason is None else FAULT_CODES[reason], self.n_classes, 0,
                         *(self._nan if p is None else p.tolist()))
         self._sequence += 1
+
+    def encode(self, block: SampleBlock | None, d) -> bytearray:
+        """Decision ``d`` as the next datagram of the feed (layout: the module docstring), in the sink's own
+        buffer: valid until the next call. ``block`` is the block ``d`` came from (its arrival time)."""
+        self._encode_into(self._buffer, block, d)
         return self._buffer
 
     def publish(self, block: SampleBlock | None, decisions: Sequence) -> None:
         """One datagram per decision, each sent at once; never blocks, never raises on the network."""
         if self._closed:
             raise RuntimeError("publish on a closed UdpSink")
+        if self._sender is not None:
+            ring, first = self._ring, self._sequence
+            for d in decisions:
+                self._encode_into(ring.slot(self._sequence), block, d)
+            ring.commit(self._sequence)
+            if (first ^ self._sequence) >= _ALIVE_EVERY and not self._sender.alive():
+                self._sender_died()
+            return
         for d in decisions:
-            try:
-                self._send(self.encode(block, d))
-                self.n_sent += 1
-            except BlockingIOError:
-                self.n_dropped += 1
-            except ConnectionRefusedError:
-                self.n_refused += 1
-            except OSError:
-                self.n_errors += 1
+            self._send_now(self.encode(block, d))
 
-    def stats(self) -> dict[str, int]:
-        """Datagrams sent, dropped (full buffer), refused (no receiver) and failed otherwise."""
-        return {"sent": self.n_sent, "dropped": self.n_dropped, "refused": self.n_refused, "errors": self.n_errors}
+    def _send_now(self, data) -> None:
+        counts = self._counts
+        try:
+            self._send(data)
+            counts["sent"] += 1
+        except BlockingIOError:
+            counts["dropped"] += 1
+        except ConnectionRefusedError:
+            counts["refused"] += 1
+        except OSError:
+            counts["errors"] += 1
+
+    def _sender_died(self) -> None:
+        """The sender process is gone: count what it did and what it left, then send inline from now on."""
+        warnings.warn(f"udp://{self.address[0]}:{self.address[1]}: the sender process died; sending from the "
+                      "decision thread from now on", RuntimeWarning, stacklevel=3)
+        self.n_sender_died += 1
+        self._take_sender_counts(left_unsent=True)
+
+    def _take_sender_counts(self, *, left_unsent: bool) -> None:
+        """End the sender process (it sends what is written first, if it runs) and keep its counts."""
+        ring = self._ring
+        self._sender.close()
+        for name in self._counts:
+            self._counts[name] += ring.count(name)
+        self._counts["lost"] = self._counts.get("lost", 0) + ring.count("lost") + (
+            self._sequence - ring.count("read") if left_unsent else 0)
+        ring.close()
+        self._ring = self._sender = None
+        self.send = "inline"
+
+    @property
+    def n_sent(self) -> int:
+        return self.stats()["sent"]
+
+    def stats(self) -> dict[str, int | str]:
+        """Datagrams ``sent``, ``dropped`` (full buffer), ``refused`` (no receiver), failed otherwise (``errors``),
+        ``lost`` (a sender process too far behind, or gone), ``sender_died``; and where they are sent from."""
+        out = {**self._counts}
+        out.setdefault("lost", 0)
+        if self._ring is not None:
+            for name in ("sent", "dropped", "refused", "errors", "lost"):
+                out[name] += self._ring.count(name)
+        return {**out, "sender_died": self.n_sender_died, "send": self.send}
 
     def close(self) -> None:
+        """Have the sender process send what is written (then it exits), and close the socket."""
+        if self._closed:
+            return
         self._closed = True
+        if self._sender is not None:
+            self._take_sender_counts(left_unsent=False)
+            self.send = "process"
         self._sock.close()
 
     def __enter__(self) -> UdpSink:
@@ -222,11 +304,16 @@ def parse_host_port(url: str, scheme: str, *, default_host: str | None = None,
 
 
 def open_udp(url: str, *, labels: Sequence[str], channels: Sequence[str], sample_rate_hz: float) -> UdpSink:
-    """``udp://HOST:PORT`` as an open :class:`UdpSink`; the scheme ``udp``."""
+    """``udp://HOST:PORT[?send=process|inline]`` as an open :class:`UdpSink`; the scheme ``udp``."""
     host, port = parse_host_port(url, "udp")
     if port == 0:
         raise PhriInputError("publish", url, "udp://HOST:PORT with the receiver's port (not 0)")
-    return UdpSink(host, port, labels=labels)
+    query = parse_qs(urlsplit(url).query, keep_blank_values=True)
+    unknown = sorted(set(query) - {"send"})
+    if unknown:
+        raise PhriInputError("publish", url, f"udp://HOST:PORT?send=process|inline (no option {unknown[0]!r})")
+    send = query.get("send", ["auto"])[-1]
+    return UdpSink(host, port, labels=labels, send=send)
 
 
 register_sink("udp", open_udp, form="udp://HOST:PORT")

@@ -1,0 +1,217 @@
+"""The UDP feed's sender process: each datagram leaves from another core the moment it is written.
+
+A ``send`` on a UDP socket is a system call that runs the network stack (on loopback the receiver's
+side too, and its wake-up): on the 2-core virtual machine phri is tested on, 10-25 us at the median and
+hundreds of microseconds at the 99th percentile, more than the rest of a decision
+(``benchmarks/bench_sinks.py``). With ``send=process`` the decision thread makes no system call: it
+writes each datagram, whole, into the next slot of a :class:`DatagramRing` in shared memory and then
+bumps the ring's write counter. The *sender process*, forked when the sink opens and moved off the
+cores the stream is pinned to (:mod:`~phri.online.sinks.forked`), watches that counter in a busy loop
+and sends each new slot as it appears: one datagram per decision, in order, never merged, batched or
+held back. It busy-waits while decisions flow (it takes one core for that) and, ``park_after_s`` (50 ms)
+after the last datagram, rests between polls of ``park_poll_s`` (0.2 ms): the first decision after a
+pause of the stream leaves within that poll.
+
+The slot holds the datagram as sent (the layout of :mod:`~phri.online.sinks.udp`); its ``sequence``
+field is the slot's number, so the sender copies a slot, checks that number and that the writer has not
+lapped it meanwhile, and only then sends the copy. A sender more than ``capacity`` (4,096) datagrams
+behind loses the oldest (counted, ``lost``); the writer never waits. The counters and slots are plain
+stores, read in order on x86-64 (total store order): the sender process is used there only, and
+``send=inline`` (a ``send`` on the decision thread) everywhere else. The process's own counts (sent,
+dropped, refused, errors, lost) sit in the ring's header; the decision thread checks every 256 datagrams
+that the process still runs, and if it died, sends inline from then on (counted, ``sender_died``;
+the datagrams it had not sent are the gap a reader sees in the sequence).
+"""
+
+from __future__ import annotations
+
+import mmap
+import os
+import platform
+import select
+import socket
+import struct
+import time
+
+from phri.online.sinks.forked import can_fork, detach_from_stream, end_process, other_cores, settle_child
+
+__all__ = ["COUNTS", "DatagramRing", "SenderProcess", "process_sender_by_default", "process_sender_supported"]
+
+#: The sender process's counts, in the ring's header after the write counter, in this order.
+COUNTS = ("read", "sent", "dropped", "refused", "errors", "lost")
+_WORD = struct.Struct("<Q")
+_SEQUENCE_AT = 8  # the datagram's sequence field (udp.HEADER)
+
+
+def process_sender_supported() -> bool:
+    """Whether ``send=process`` can run here: ``os.fork``, x86-64's store order and more than one CPU."""
+    return can_fork() and platform.machine().lower() in ("x86_64", "amd64") and (os.cpu_count() or 1) > 1
+
+
+def process_sender_by_default() -> bool:
+    """Whether ``send=auto`` takes the sender process: where it can run and the stream is pinned to some CPUs
+    with others left for it (a deployment that gives its stream a core). Unpinned, the busy sender would
+    compete with the stream for the scheduler's cores; there the decision thread sends (``inline``)."""
+    return process_sender_supported() and bool(other_cores())
+
+
+class DatagramRing:
+    """``capacity`` slots of ``size``-byte datagrams in anonymous shared memory (shared with a forked child).
+
+    The header is the write counter (the writer's, word 0), then the reader's :data:`COUNTS`. Each slot's
+    first ``prefix`` bytes are written once (the datagram's magic and version).
+
+    Examples
+    --------
+    >>> ring = DatagramRing(size=16, capacity=2, prefix=b"PHRD")
+    >>> for k in range(3):
+    ...     struct.pack_into("<Q", ring.slot(k), 8, k); ring.commit(k + 1)
+    >>> [bytes(s[:4]) for s in ring.pending()], ring.count("lost")
+    ([b'PHRD', b'PHRD'], 1)
+    """
+
+    _HEADER_BYTES = 64
+
+    def __init__(self, *, size: int, capacity: int = 4096, prefix: bytes = b""):
+        self.size = int(size)
+        self.capacity = int(capacity)
+        self._map = mmap.mmap(-1, self._HEADER_BYTES + self.capacity * self.size)
+        self._view = memoryview(self._map)
+        self._slots = [self._view[self._offset(k):self._offset(k) + self.size] for k in range(self.capacity)]
+        for s in self._slots:
+            s[:len(prefix)] = prefix
+        self._copy = bytearray(self.size)  # the reader's copy of a slot: what it checks is what it sends
+
+    def _offset(self, k: int) -> int:
+        return self._HEADER_BYTES + (k % self.capacity) * self.size
+
+    def slot(self, k: int) -> memoryview:
+        """Datagram ``k``'s slot, for the writer to fill before :meth:`commit`."""
+        return self._slots[k % self.capacity]
+
+    def commit(self, n_written: int) -> None:
+        """Publish the slots below ``n_written`` to the reader (the writer's only shared store but the slots)."""
+        _WORD.pack_into(self._map, 0, n_written)
+
+    def written(self) -> int:
+        return _WORD.unpack_from(self._map, 0)[0]
+
+    def count(self, name: str) -> int:
+        """One of the reader's :data:`COUNTS`, as it last wrote them."""
+        return _WORD.unpack_from(self._map, 8 * (1 + COUNTS.index(name)))[0]
+
+    def set_counts(self, **counts: int) -> None:
+        for name, value in counts.items():
+            _WORD.pack_into(self._map, 8 * (1 + COUNTS.index(name)), value)
+
+    def pending(self):
+        """Yield, oldest first, a checked copy of each datagram written since the reader's last one (valid until
+        the next); datagrams the writer lapped are skipped and counted ``lost``. Moves the reader's ``read``."""
+        read, lost = self.count("read"), self.count("lost")
+        written = self.written()
+        if written - read > self.capacity:
+            lost, read = lost + written - self.capacity - read, written - self.capacity
+        copy = self._copy
+        for k in range(read, written):
+            copy[:] = self._slots[k % self.capacity]
+            if _WORD.unpack_from(copy, _SEQUENCE_AT)[0] == k and self.written() - self.capacity <= k:
+                yield copy
+            else:  # rewritten while copied
+                lost += 1
+        self.set_counts(read=written, lost=lost)
+
+    def close(self) -> None:
+        self._slots.clear()
+        self._view.release()
+        self._map.close()
+
+
+class SenderProcess:
+    """The forked process that sends the datagrams of ``ring`` on ``sock`` (a connected, non-blocking socket).
+
+    ``alive()`` says whether it runs; ``close()`` has it send what is left, then waits for it.
+
+    Examples
+    --------
+    >>> rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); rx.bind(("127.0.0.1", 0)); rx.settimeout(5)
+    >>> tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); tx.connect(rx.getsockname()); tx.setblocking(False)
+    >>> ring = DatagramRing(size=16, capacity=8)
+    >>> sender = SenderProcess(ring, tx)
+    >>> struct.pack_into("<8sQ", ring.slot(0), 0, b"datagram", 0); ring.commit(1)
+    >>> rx.recv(64)[:8]
+    b'datagram'
+    >>> sender.close(); ring.count("sent"), sender.alive()
+    (1, False)
+    """
+
+    def __init__(self, ring: DatagramRing, sock: socket.socket, *, park_after_s: float = 0.05,
+                 park_poll_s: float = 2e-4):
+        self.ring = ring
+        control_r, self._control = os.pipe()
+        self.pid = os.fork()
+        if self.pid == 0:  # the sender process: never returns
+            os.close(self._control)
+            _send_loop(ring, sock, control_r, park_after_s, park_poll_s)
+        settle_child(self.pid)
+        os.close(control_r)
+        self._running = True
+
+    def alive(self) -> bool:
+        """Whether the process still runs (a system call: the decision thread asks every few hundred datagrams)."""
+        if self._running:
+            try:
+                self._running = os.waitpid(self.pid, os.WNOHANG) == (0, 0)
+            except ChildProcessError:  # reaped by someone else (SIGCHLD ignored): gone
+                self._running = False
+        return self._running
+
+    def close(self) -> None:
+        """Tell the process to send what is in the ring and exit; wait for it (killed after 10 s)."""
+        if self._control < 0:
+            return
+        try:
+            os.write(self._control, b"c")
+        except OSError:
+            pass
+        end_process(self.pid)
+        os.close(self._control)
+        self._control = -1
+        self._running = False
+
+
+def _send_loop(ring: DatagramRing, sock: socket.socket, control: int, park_after_s: float, park_poll_s: float):
+    """The sender process: send each new slot, busy while datagrams come, resting after ``park_after_s``."""
+    code = 0
+    try:
+        detach_from_stream(nice=0)  # on the controller's path: the same share as any process, never real time
+        send, written, clock = sock.send, ring.written, time.perf_counter
+        yield_now = getattr(os, "sched_yield", lambda: None)
+        counts = dict.fromkeys(("sent", "dropped", "refused", "errors"), 0)
+        last_s, spins, closing = clock(), 0, False
+        while True:
+            if written() != ring.count("read"):
+                for data in ring.pending():
+                    try:
+                        send(data)
+                        counts["sent"] += 1
+                    except BlockingIOError:  # the socket's buffer is full: a slow receiver
+                        counts["dropped"] += 1
+                    except ConnectionRefusedError:  # ICMP port unreachable: nobody listens
+                        counts["refused"] += 1
+                    except OSError:
+                        counts["errors"] += 1
+                ring.set_counts(**counts)
+                last_s = clock()
+                continue
+            if closing:
+                break
+            spins += 1
+            yield_now()  # busy, but any other process on this core (the controller itself, a reader) runs first
+            parked = clock() - last_s > park_after_s
+            if parked or spins & 4095 == 0:  # busy: the control pipe now and then; parked: each poll waits on it
+                if select.select([control], [], [], park_poll_s if parked else 0)[0]:
+                    closing = True  # b"c": close; b"": the stream's process is gone. Send what is left first
+    except BaseException:  # noqa: BLE001 - the sender process must end here, whatever happened
+        code = 1
+    finally:
+        os._exit(code)  # never the parent's atexit handlers, buffers or finalisers
