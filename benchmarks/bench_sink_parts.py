@@ -5,7 +5,8 @@ single calls (ns timer), the rows compared interleaved decision by decision, aga
 
 * UDP: the probabilities' ``tolist``, the datagram built the old way (``Struct.pack`` of a new bytes object)
   and the sink's way (``pack_into`` its buffer), a bare ``socket.send`` to a reader in another process,
-  and the whole ``UdpSink.publish`` (interleaved with the bare send, the CPU kept busy 200 us after each);
+  and the whole ``UdpSink.publish``, ``send=inline`` (encode + send) and ``send=process`` (encode into the
+  sender process's ring), interleaved with the bare send, the CPU kept busy 200 us after each;
 * the live view: formatting a decision's four topics and logging them to a Foxglove server with a
   subscribed client, on the decision thread (what the sink did before its view process), against the
   sink's part now, ``RecordRing.put`` (one record per decision into shared memory), and with nobody
@@ -82,6 +83,7 @@ def udp_parts(labels, pairs, busy_core) -> dict:
     from bench_sinks import start_udp_reader
 
     from phri.online.sinks.udp import FAULT_CODES, HEADER, MAGIC, VERSION, UdpSink
+    from phri.online.sinks.udp_sender import process_sender_supported
 
     n = len(labels)
     packet, nan = struct.Struct(HEADER.format + f"{n}f"), (math.nan,) * n
@@ -93,7 +95,8 @@ def udp_parts(labels, pairs, busy_core) -> dict:
                            0 if reason is None else FAULT_CODES[reason], n, 0, *(nan if p is None else p.tolist()))
 
     port, parent, proc = start_udp_reader(mp.get_context("spawn"), busy_core)
-    sink = UdpSink("127.0.0.1", port, labels=labels)
+    sink = UdpSink("127.0.0.1", port, labels=labels, send="inline")
+    ring_sink = UdpSink("127.0.0.1", port, labels=labels, send="process") if process_sender_supported() else None
     tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     tx.setblocking(False)
     tx.connect(("127.0.0.1", port))
@@ -106,11 +109,17 @@ def udp_parts(labels, pairs, busy_core) -> dict:
            "old_pack": _row("datagram, the old way: Struct.pack -> new bytes", ns["old_pack"])}
     out["encode"] = _row("datagram, the sink's way: pack_into its buffer (UdpSink.encode)", ns["encode"],
                          out["old_pack"]["p50_us"])
-    ns = _calls({"bare_send": lambda b, d: tx.send(data), "publish": lambda b, d: sink.publish(b, (d,))}, pairs,
-                busy_us=200)
+    calls = {"bare_send": lambda b, d: tx.send(data), "publish": lambda b, d: sink.publish(b, (d,))}
+    if ring_sink is not None:
+        calls["publish_process"] = lambda b, d: ring_sink.publish(b, (d,))
+    ns = _calls(calls, pairs, busy_us=200)
     out["bare_send"] = _row("bare socket.send of the datagram (200 us busy after each)", ns["bare_send"])
-    out["publish"] = _row("UdpSink.publish (encode + send), interleaved with the bare send", ns["publish"],
-                          out["bare_send"]["p50_us"])
+    out["publish"] = _row("UdpSink.publish, send=inline (encode + send), interleaved with the bare send",
+                          ns["publish"], out["bare_send"]["p50_us"])
+    if ring_sink is not None:
+        out["publish_process"] = _row("UdpSink.publish, send=process (encode into the sender's ring)",
+                                      ns["publish_process"], out["bare_send"]["p50_us"])
+        ring_sink.close()
     sink.close()
     tx.close()
     _stop(parent, proc)

@@ -155,6 +155,7 @@ def test_a_dead_receiver_costs_no_decision(stream, send):
     slow.close()
     for sink in (dead, full):
         stats = sink.stats()
+        print("STATS", stats)
         assert (stats["send"], stats["lost"], stats["sender_died"]) == (send, 0, 0)
         # every decision was handed to the socket, none raised
         assert sum(stats[k] for k in ("sent", "dropped", "refused", "errors")) == len(decisions)

@@ -17,7 +17,8 @@ from phri.errors import PhriInputError
 from phri.online import Decision
 from phri.online.sinks import open_sink, read_datagram
 from phri.online.sinks.udp import UdpSink
-from phri.online.sinks.udp_sender import process_sender_supported
+from phri.online.sinks.shared_ring import SharedRing
+from phri.online.sinks.udp_sender import DatagramRing, SenderProcess, process_sender_supported
 
 LABELS = ("idle", "cutting")
 needs_sender = pytest.mark.skipif(not process_sender_supported(), reason="no sender process on this host")
@@ -74,11 +75,11 @@ def test_auto_sends_inline_unpinned_and_from_a_sender_off_the_stream_core_when_p
 
 @needs_sender
 @needs_two_cpus
-def test_a_sender_forked_by_a_real_time_stream_leaves_its_class_and_core_at_once():
+def test_a_sender_forked_by_a_real_time_stream_leaves_its_core_at_once_one_priority_below():
     with _Pinned() as stream_core:
         before = os.sched_getscheduler(0), os.sched_getparam(0)
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
         except (OSError, AttributeError):
             pytest.skip("no real-time class here")
         try:
@@ -87,10 +88,23 @@ def test_a_sender_forked_by_a_real_time_stream_leaves_its_class_and_core_at_once
             os.sched_setscheduler(0, *before)
     try:
         # set from the stream's side: a SCHED_FIFO child on the stream's core could not run to do it itself
-        assert os.sched_getscheduler(sink._sender.pid) == os.SCHED_OTHER
         assert stream_core not in os.sched_getaffinity(sink._sender.pid)
+        assert os.sched_getscheduler(sink._sender.pid) == os.SCHED_FIFO
+        assert os.sched_getparam(sink._sender.pid).sched_priority == 9
     finally:
         sink.close()
+    with _Pinned():  # a spinning sender (poll_s=0) never keeps a real-time class
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+        try:
+            ring = DatagramRing(size=64)
+            spinner = SenderProcess(ring, socket.socket(socket.AF_INET, socket.SOCK_DGRAM), poll_s=0)
+        finally:
+            os.sched_setscheduler(0, *before)
+    try:
+        assert os.sched_getscheduler(spinner.pid) == os.SCHED_OTHER
+    finally:
+        spinner.close()
+        ring.close()
 
 
 @needs_sender
@@ -140,3 +154,25 @@ def test_a_killed_sender_is_noticed_and_the_feed_goes_on_inline_with_a_gap_in_th
     gap = 599 - len(got)
     assert 1 <= gap <= 256 and stats["lost"] in (gap, gap + 1)
     assert stats["sender_died"] == 1 and stats["sent"] + stats["lost"] == 600
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs os.fork")
+def test_a_counter_written_by_another_process_is_never_read_half_written():
+    """The shared words are whole 8-byte accesses: a counter counting up through 255 -> 256, 65,535 -> 65,536 never
+    reads smaller than before (byte by byte, as ``struct`` does it, a read of 0x00FF -> 0x0100 can see 0x0000)."""
+    ring = SharedRing(slot_bytes=8, capacity=1)
+    pid = os.fork()
+    if pid == 0:  # the writer
+        try:
+            for n in range(1, 1 << 17):
+                ring.commit(n)
+        finally:
+            os._exit(0)
+    last, backwards, reads = 0, 0, 0
+    while last < (1 << 17) - 1:
+        n = ring.written()
+        backwards += n < last
+        last, reads = max(last, n), reads + 1
+    os.waitpid(pid, 0)
+    ring.close()
+    assert backwards == 0 and reads > 1000

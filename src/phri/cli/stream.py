@@ -138,8 +138,9 @@ def stream_cmd(
                                     "topics as they come (Foxglove, PlotJuggler; docs/deploy.md); .bag: the "
                                     "decisions as a ROS diagnostic_msgs topic, written at the end."),
     publish: list[str] = typer.Option([], "--publish", help="Send each decision as it is made to a decision sink "
-                                      "(repeatable): udp://HOST:PORT (the controller's feed), foxglove://HOST:PORT "
-                                      "(live view), mcap:FILE (docs/deploy.md)."),
+                                      "(repeatable): udp://HOST:PORT (the controller's feed; sent by a process on "
+                                      "another core when --rt pins the stream, ?send=inline from the decision "
+                                      "thread), foxglove://HOST:PORT (live view), mcap:FILE (docs/deploy.md)."),
     overwrite: bool = typer.Option(False, help="Replace an existing --log file (and an mcap: sink's file)."),
     hop_ms: float | None = typer.Option(None, help="Time between decisions, ms, rounded to whole samples "
                                         "(default 1 ms, at least one sample)."),

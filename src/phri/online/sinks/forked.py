@@ -42,13 +42,22 @@ def _leave_real_time(pid: int) -> None:
             pass
 
 
-def settle_child(pid: int) -> None:
+def settle_child(pid: int, *, real_time_below: bool = False) -> None:
     """From the stream's side, right after the fork: move child ``pid`` to the CPUs the stream is not pinned to
     (if there are any: on the decision thread's core it costs the decision thread's tail,
     benchmarks/bench_view_process.py) and out of a real-time class. The stream does it, not the child: a child
     forked by a SCHED_FIFO decision thread shares its core and priority, so it could not run until the stream
-    blocks."""
-    _leave_real_time(pid)
+    blocks. ``real_time_below``: a child that never busy-waits keeps a real-time class one priority below the
+    stream's (the UDP feed's sender: the controller's path), where the stream has one."""
+    policy = os.sched_getscheduler(0) if hasattr(os, "sched_getscheduler") else None
+    if real_time_below and policy in (getattr(os, "SCHED_FIFO", None), getattr(os, "SCHED_RR", None)):
+        priority = max(os.sched_getparam(0).sched_priority - 1, os.sched_get_priority_min(policy))
+        try:
+            os.sched_setscheduler(pid, policy, os.sched_param(priority))
+        except OSError:
+            _leave_real_time(pid)
+    else:
+        _leave_real_time(pid)
     others = other_cores()
     if others:
         try:
@@ -57,12 +66,14 @@ def settle_child(pid: int) -> None:
             pass
 
 
-def detach_from_stream(*, nice: int) -> None:
-    """In a sink's forked process, first thing: out of a real-time class, Ctrl-C ignored, the inherited objects
-    frozen, and ``nice`` added to its niceness (its cores are :func:`settle_child`'s, done by the stream)."""
+def detach_from_stream(*, nice: int, real_time: bool = False) -> None:
+    """In a sink's forked process, first thing: Ctrl-C ignored, the inherited objects frozen, ``nice`` added to
+    its niceness, and out of a real-time class unless ``real_time`` (its cores and class are
+    :func:`settle_child`'s, set by the stream)."""
     gc.freeze()  # the stream's objects, inherited: never traversed here, so their pages stay shared
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the stream's: it closes the sink
-    _leave_real_time(0)
+    if not real_time:
+        _leave_real_time(0)
     if nice:
         os.nice(nice)
 

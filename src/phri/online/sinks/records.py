@@ -5,24 +5,23 @@
 MCAP log formats them at once, the live view (:mod:`~phri.online.sinks.foxglove_server`) packs them
 into a :class:`RecordRing` on the decision thread and formats them in its own process.
 
-:class:`RecordRing` is a single-producer, single-consumer ring of fixed-size records in an anonymous
-shared memory map (``mmap.mmap(-1, ...)``: shared with a child made by ``os.fork``). The writer (the
+:class:`RecordRing` is a :class:`~phri.online.sinks.shared_ring.SharedRing` of fixed-size records (a
+single-producer, single-consumer ring in shared memory, each slot behind a stamp). The writer (the
 decision thread) packs each record into its slot with one ``struct.pack_into`` and then bumps the
 write counter; it never waits and never allocates a slot: a reader that falls more than
-``capacity`` records behind loses the oldest (counted, ``n_lost``). Each record carries its own
-number, so a reader skips a slot the writer has lapped. The counter and the records are plain
-stores: a reader sees them in order on x86-64 (total store order); the ring carries the live view
-only (the controller's feed has its own, :class:`~phri.online.sinks.udp_sender.DatagramRing`).
+``capacity`` records behind loses the oldest (counted, ``n_lost``), and one the writer laps while it
+reads is skipped, never taken half-written. The ring carries the live view; the controller's feed has
+its own (:class:`~phri.online.sinks.udp_sender.DatagramRing`).
 """
 
 from __future__ import annotations
 
 import math
-import mmap
 import struct
 from collections.abc import Sequence
 
 from phri.online.sinks.base import StreamCursor
+from phri.online.sinks.shared_ring import SharedRing
 from phri.online.sinks.udp import FAULT_CODES
 from phri.sensors.base import SampleBlock
 
@@ -94,11 +93,12 @@ class DecisionRecords:
         return out
 
 
-class RecordRing:
-    """``capacity`` records of ``records.format`` in shared memory: :meth:`put` on one side, :meth:`take` on the other.
+class RecordRing(SharedRing):
+    """``capacity`` records of ``records.format`` in shared memory (a :class:`SharedRing`): :meth:`put` on one
+    side, :meth:`take` on the other.
 
-    The header holds the write counter (the writer's) and a word the reader sets (:attr:`subscribed`:
-    the live view's subscribed topics, so the writer packs nothing while nobody watches).
+    Header words: the write counter (the writer's) and a word the reader sets (:attr:`subscribed`: the
+    live view's subscribed topics, so the writer packs nothing while nobody watches).
 
     Examples
     --------
@@ -112,52 +112,47 @@ class RecordRing:
     ([1, 2], 1)
     """
 
-    _COUNTER = struct.Struct("<Q")
-    _HEADER_BYTES = 64
-
     def __init__(self, records: DecisionRecords, *, capacity: int = 8192):
+        super().__init__(slot_bytes=records.format.size, capacity=capacity)
         self.records = records
-        self.capacity = int(capacity)
-        self._slot = struct.Struct("<Q" + records.format.format[1:])  # the record's number, then the record
-        self._map = mmap.mmap(-1, self._HEADER_BYTES + self.capacity * self._slot.size)
         self.n_written = 0  # the writer's count (its own copy: it never reads the map)
         self._read = 0
         self.n_lost = 0
+        self._copy = bytearray(records.format.size)
 
     @property
     def subscribed(self) -> int:
         """The reader's word: a bit per topic a client subscribed to (0: nobody watches)."""
-        return self._COUNTER.unpack_from(self._map, 8)[0]
+        return self.words[1]
 
     @subscribed.setter
     def subscribed(self, mask: int) -> None:
-        self._COUNTER.pack_into(self._map, 8, mask)
+        self.words[1] = mask
 
     def put(self, block: SampleBlock | None, decisions: Sequence) -> None:
         """Write the records of ``decisions`` (none while nobody is subscribed); never waits."""
-        if not self.subscribed:
+        if not self.words[1]:
             if block is not None:
                 self.records.cursor.rows(block, ())  # keep the stream position
             return
-        pack, slot, n, w = self._slot.pack_into, self._slot.size, self.capacity, self.n_written
+        pack, w = self.records.format.pack_into, self.n_written
         for record in self.records.make(block, decisions):
-            pack(self._map, self._HEADER_BYTES + (w % n) * slot, w, *record)
+            pack(self.begin(w), 0, *record)
+            self.end(w)
             w += 1
         self.n_written = w
-        self._COUNTER.pack_into(self._map, 0, w)
+        self.commit(w)
 
     def take(self) -> list[tuple]:
         """The records written since the last call, oldest first (those the writer lapped are lost)."""
-        written = self._COUNTER.unpack_from(self._map, 0)[0]
+        written = self.written()
         first = max(self._read, written - self.capacity)
         self.n_lost += first - self._read
-        unpack, slot, n = self._slot.unpack_from, self._slot.size, self.capacity
-        got = [unpack(self._map, self._HEADER_BYTES + (k % n) * slot) for k in range(first, written)]
-        lapped = self._COUNTER.unpack_from(self._map, 0)[0] - n  # slots below this were rewritten while read
-        out = [r[1:] for k, r in zip(range(first, written), got) if r[0] == k and k >= lapped]
-        self.n_lost += len(got) - len(out)
+        unpack, copy, out = self.records.format.unpack_from, self._copy, []
+        for k in range(first, written):
+            if self.copy_slot(k, copy):
+                out.append(unpack(copy))
+            else:  # rewritten before or while read
+                self.n_lost += 1
         self._read = written
         return out
-
-    def close(self) -> None:
-        self._map.close()

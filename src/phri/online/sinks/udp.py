@@ -29,7 +29,7 @@ merged, batched or held back: a stop request leaves with its decision. Where it 
 URL's ``send`` option:
 
 * ``send=process`` (the default where it can run, x86-64 with ``os.fork``, and the stream is pinned to
-  its CPUs with others left, as ``phri stream --cpu N`` does): the decision thread writes the datagram
+  its CPUs with others left, as ``phri stream --rt on`` does): the decision thread writes the datagram
   into a shared-memory ring and a sender process on another core sends it as it appears
   (:mod:`~phri.online.sinks.udp_sender`); the decision thread makes no system call for the feed. The
   sender busy-waits while decisions flow: it needs a core of its own, or the datagrams wait for the
@@ -219,7 +219,9 @@ class UdpSink:
         if self._sender is not None:
             ring, first = self._ring, self._sequence
             for d in decisions:
-                self._encode_into(ring.slot(self._sequence), block, d)
+                k = self._sequence
+                self._encode_into(ring.begin(k), block, d)
+                ring.end(k)
             ring.commit(self._sequence)
             if (first ^ self._sequence) >= _ALIVE_EVERY and not self._sender.alive():
                 self._sender_died()

@@ -12,12 +12,12 @@ held back. It busy-waits while decisions flow (it takes one core for that) and, 
 after the last datagram, rests between polls of ``park_poll_s`` (0.2 ms): the first decision after a
 pause of the stream leaves within that poll.
 
-The slot holds the datagram as sent (the layout of :mod:`~phri.online.sinks.udp`); its ``sequence``
-field is the slot's number, so the sender copies a slot, checks that number and that the writer has not
-lapped it meanwhile, and only then sends the copy. A sender more than ``capacity`` (4,096) datagrams
-behind loses the oldest (counted, ``lost``); the writer never waits. The counters and slots are plain
-stores, read in order on x86-64 (total store order): the sender process is used there only, and
-``send=inline`` (a ``send`` on the decision thread) everywhere else. The process's own counts (sent,
+The slot holds the datagram as sent (the layout of :mod:`~phri.online.sinks.udp`) behind a stamp
+(:mod:`~phri.online.sinks.shared_ring`): the sender copies a slot, checks that the writer was not at it
+meanwhile, and only then sends the copy. A sender more than ``capacity`` (4,096) datagrams behind loses
+the oldest (counted, ``lost``); the writer never waits. The shared words are plain stores, seen in
+order on x86-64 (total store order): the sender process is used there only, and ``send=inline`` (a
+``send`` on the decision thread) everywhere else. The process's own counts (sent,
 dropped, refused, errors, lost) sit in the ring's header; the decision thread checks every 256 datagrams
 that the process still runs, and if it died, sends inline from then on (counted, ``sender_died``;
 the datagrams it had not sent are the gap a reader sees in the sequence).
@@ -25,7 +25,6 @@ the datagrams it had not sent are the gap a reader sees in the sequence).
 
 from __future__ import annotations
 
-import mmap
 import os
 import platform
 import select
@@ -33,14 +32,15 @@ import socket
 import struct
 import time
 
+from phri.online.sinks.shared_ring import SharedRing
 from phri.online.sinks.forked import can_fork, detach_from_stream, end_process, other_cores, settle_child
 
 __all__ = ["COUNTS", "DatagramRing", "SenderProcess", "process_sender_by_default", "process_sender_supported"]
 
 #: The sender process's counts, in the ring's header after the write counter, in this order.
 COUNTS = ("read", "sent", "dropped", "refused", "errors", "lost")
-_WORD = struct.Struct("<Q")
-_SEQUENCE_AT = 8  # the datagram's sequence field (udp.HEADER)
+#: How long the sender process waits between two looks at the ring, s (0: it spins).
+POLL_S = 5e-5
 
 
 def process_sender_supported() -> bool:
@@ -55,54 +55,35 @@ def process_sender_by_default() -> bool:
     return process_sender_supported() and bool(other_cores())
 
 
-class DatagramRing:
-    """``capacity`` slots of ``size``-byte datagrams in anonymous shared memory (shared with a forked child).
+class DatagramRing(SharedRing):
+    """``capacity`` slots of ``size``-byte datagrams in shared memory (a :class:`SharedRing`).
 
-    The header is the write counter (the writer's, word 0), then the reader's :data:`COUNTS`. Each slot's
-    first ``prefix`` bytes are written once (the datagram's magic and version).
+    Header words: the write counter, then the reader's :data:`COUNTS`. Each slot's first ``prefix``
+    bytes are written once (the datagram's magic and version).
 
     Examples
     --------
     >>> ring = DatagramRing(size=16, capacity=2, prefix=b"PHRD")
     >>> for k in range(3):
-    ...     struct.pack_into("<Q", ring.slot(k), 8, k); ring.commit(k + 1)
+    ...     struct.pack_into("<Q", ring.begin(k), 8, k); ring.end(k); ring.commit(k + 1)
     >>> [bytes(s[:4]) for s in ring.pending()], ring.count("lost")
     ([b'PHRD', b'PHRD'], 1)
     """
 
-    _HEADER_BYTES = 64
-
     def __init__(self, *, size: int, capacity: int = 4096, prefix: bytes = b""):
+        super().__init__(slot_bytes=size, capacity=capacity)
         self.size = int(size)
-        self.capacity = int(capacity)
-        self._map = mmap.mmap(-1, self._HEADER_BYTES + self.capacity * self.size)
-        self._view = memoryview(self._map)
-        self._slots = [self._view[self._offset(k):self._offset(k) + self.size] for k in range(self.capacity)]
-        for s in self._slots:
-            s[:len(prefix)] = prefix
+        for k in range(self.capacity):
+            self.body(k)[:len(prefix)] = prefix
         self._copy = bytearray(self.size)  # the reader's copy of a slot: what it checks is what it sends
-
-    def _offset(self, k: int) -> int:
-        return self._HEADER_BYTES + (k % self.capacity) * self.size
-
-    def slot(self, k: int) -> memoryview:
-        """Datagram ``k``'s slot, for the writer to fill before :meth:`commit`."""
-        return self._slots[k % self.capacity]
-
-    def commit(self, n_written: int) -> None:
-        """Publish the slots below ``n_written`` to the reader (the writer's only shared store but the slots)."""
-        _WORD.pack_into(self._map, 0, n_written)
-
-    def written(self) -> int:
-        return _WORD.unpack_from(self._map, 0)[0]
 
     def count(self, name: str) -> int:
         """One of the reader's :data:`COUNTS`, as it last wrote them."""
-        return _WORD.unpack_from(self._map, 8 * (1 + COUNTS.index(name)))[0]
+        return self.words[1 + COUNTS.index(name)]
 
     def set_counts(self, **counts: int) -> None:
         for name, value in counts.items():
-            _WORD.pack_into(self._map, 8 * (1 + COUNTS.index(name)), value)
+            self.words[1 + COUNTS.index(name)] = value
 
     def pending(self):
         """Yield, oldest first, a checked copy of each datagram written since the reader's last one (valid until
@@ -113,17 +94,11 @@ class DatagramRing:
             lost, read = lost + written - self.capacity - read, written - self.capacity
         copy = self._copy
         for k in range(read, written):
-            copy[:] = self._slots[k % self.capacity]
-            if _WORD.unpack_from(copy, _SEQUENCE_AT)[0] == k and self.written() - self.capacity <= k:
+            if self.copy_slot(k, copy):
                 yield copy
-            else:  # rewritten while copied
+            else:  # rewritten before or while copied
                 lost += 1
         self.set_counts(read=written, lost=lost)
-
-    def close(self) -> None:
-        self._slots.clear()
-        self._view.release()
-        self._map.close()
 
 
 class SenderProcess:
@@ -137,22 +112,22 @@ class SenderProcess:
     >>> tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); tx.connect(rx.getsockname()); tx.setblocking(False)
     >>> ring = DatagramRing(size=16, capacity=8)
     >>> sender = SenderProcess(ring, tx)
-    >>> struct.pack_into("<8sQ", ring.slot(0), 0, b"datagram", 0); ring.commit(1)
+    >>> ring.begin(0)[:8] = b"datagram"; ring.end(0); ring.commit(1)
     >>> rx.recv(64)[:8]
     b'datagram'
     >>> sender.close(); ring.count("sent"), sender.alive()
     (1, False)
     """
 
-    def __init__(self, ring: DatagramRing, sock: socket.socket, *, park_after_s: float = 0.05,
-                 park_poll_s: float = 2e-4):
+    def __init__(self, ring: DatagramRing, sock: socket.socket, *, poll_s: float = POLL_S,
+                 park_after_s: float = 0.05, park_poll_s: float = 1e-3):
         self.ring = ring
         control_r, self._control = os.pipe()
         self.pid = os.fork()
         if self.pid == 0:  # the sender process: never returns
             os.close(self._control)
-            _send_loop(ring, sock, control_r, park_after_s, park_poll_s)
-        settle_child(self.pid)
+            _send_loop(ring, sock, control_r, poll_s, park_after_s, park_poll_s)
+        settle_child(self.pid, real_time_below=poll_s > 0)
         os.close(control_r)
         self._running = True
 
@@ -179,11 +154,13 @@ class SenderProcess:
         self._running = False
 
 
-def _send_loop(ring: DatagramRing, sock: socket.socket, control: int, park_after_s: float, park_poll_s: float):
-    """The sender process: send each new slot, busy while datagrams come, resting after ``park_after_s``."""
+def _send_loop(ring: DatagramRing, sock: socket.socket, control: int, poll_s: float, park_after_s: float,
+               park_poll_s: float):
+    """The sender process: send each new slot; between them wait ``poll_s`` (0: spin), ``park_poll_s`` once
+    ``park_after_s`` passed without one."""
     code = 0
     try:
-        detach_from_stream(nice=0)  # on the controller's path: the same share as any process, never real time
+        detach_from_stream(nice=0, real_time=poll_s > 0)  # on the controller's path; never spins in real time
         send, written, clock = sock.send, ring.written, time.perf_counter
         yield_now = getattr(os, "sched_yield", lambda: None)
         counts = dict.fromkeys(("sent", "dropped", "refused", "errors"), 0)
@@ -205,12 +182,14 @@ def _send_loop(ring: DatagramRing, sock: socket.socket, control: int, park_after
                 continue
             if closing:
                 break
-            spins += 1
-            yield_now()  # busy, but any other process on this core (the controller itself, a reader) runs first
-            parked = clock() - last_s > park_after_s
-            if parked or spins & 4095 == 0:  # busy: the control pipe now and then; parked: each poll waits on it
-                if select.select([control], [], [], park_poll_s if parked else 0)[0]:
-                    closing = True  # b"c": close; b"": the stream's process is gone. Send what is left first
+            wait_s = park_poll_s if clock() - last_s > park_after_s else poll_s
+            if wait_s == 0:  # spinning: the control pipe now and then, other processes on this core first
+                yield_now()
+                spins += 1
+                if spins & 4095:
+                    continue
+            if select.select([control], [], [], wait_s)[0]:
+                closing = True  # b"c": close; b"": the stream's process is gone. Send what is left first
     except BaseException:  # noqa: BLE001 - the sender process must end here, whatever happened
         code = 1
     finally:
