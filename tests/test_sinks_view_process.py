@@ -19,6 +19,7 @@ pytest.importorskip("foxglove")
 from phri.online import Decision  # noqa: E402
 from phri.online.sinks import FoxgloveSink, open_sink  # noqa: E402
 from phri.online.sinks.records import DecisionRecords, RecordRing  # noqa: E402
+from phri.online.sinks.udp_sender import process_sender_supported  # noqa: E402
 
 
 def _alive(pid: int) -> bool:
@@ -129,3 +130,42 @@ def test_the_view_process_keeps_off_the_core_the_stream_is_pinned_to():
     finally:
         sink.close()
     assert view_cores and stream_core not in view_cores
+
+
+BOTH = """
+    import os, sys, time
+    import numpy as np
+    from phri.online import Decision
+    from phri.online.sinks import open_sink
+    common = dict(labels=["idle", "cutting"], channels=["fz_n"], sample_rate_hz=1000.0)
+    first, second = sys.argv[1:3]
+    sinks = [open_sink(url, **common) for url in (first, second)]
+    pids = [getattr(s, "view_pid", None) or s._sender.pid for s in sinks]
+    print(*pids, flush=True)
+    i = 0
+    while True:
+        for s in sinks:
+            s.publish(None, [Decision(i / 1000.0, i, i, "idle", 0, np.array([0.9, 0.1]), False, False, None, 1e-5)])
+        i += 1
+        time.sleep(0.0005)
+"""
+
+
+@pytest.mark.skipif(not process_sender_supported(), reason="no UDP sender process on this host")
+@pytest.mark.parametrize("order", ["udp first", "foxglove first"])
+def test_a_killed_stream_with_both_forked_sinks_leaves_neither_process_behind(order):
+    """Neither outlives the stream, whichever opened first (the later one holds the earlier one's control pipe end
+    from its fork, and lets go of it as it exits)."""
+    urls = ["udp://127.0.0.1:9?send=process", "foxglove://127.0.0.1:0"]
+    if order == "foxglove first":
+        urls.reverse()
+    proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(BOTH), *urls], stdout=subprocess.PIPE, text=True)
+    try:
+        pids = [int(p) for p in proc.stdout.readline().split()]
+        time.sleep(0.5)
+        assert len(pids) == 2 and all(_alive(p) for p in pids)
+        proc.kill()
+        proc.wait(30)
+    finally:
+        proc.kill()
+    assert all(_gone_within(p, 10) for p in pids)
