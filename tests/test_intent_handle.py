@@ -112,3 +112,38 @@ def test_the_robot_lags_as_the_replayed_limb_and_the_handle_inertia_carries_it()
         assert limb["whole contact force"] == pytest.approx(r["robot_lag_ms"], abs=1.0)
         assert limb["handle inertia only"] > 0.75 * limb["whole contact force"] > 2.0
         assert abs(limb["the rest"]) < 0.5
+
+
+def test_the_handle_in_the_filter_model_is_the_hand_force_with_the_mass_moved_to_the_intention():
+    """``kalman.filter_step`` with a handle in its row reads ``f + m_h x''`` with the intention's mass ``M - m_h``:
+    the same step as the three-state filter given that force and that mass (the robot's side unchanged)."""
+    from phri.intent.config import KalmanConfig
+    from phri.intent.control.kalman import filter_step, kalman_args
+
+    plain, held = kalman_args(KalmanConfig()), kalman_args(KalmanConfig(), handle_mass_kg=0.4)
+    assert held.shape == plain.shape and held[9] == 0.4 and plain[9] == 0.0
+    rng = np.random.default_rng(5)
+    s1, s2 = np.zeros(3), np.zeros(3)
+    P1, P2 = np.diag([1e-4, 1e-2, 1.0]), np.diag([1e-4, 1e-2, 1.0])
+    for _ in range(500):
+        f, x, v, a = rng.normal(0.0, [1.0, 0.01, 0.1, 2.0])
+        # the same innovation: f + G x + C v + 1.0 a - (G s0 + C s1 + 0.6 s2) = (f + 0.4 a) + G x + C v + 0.6 a - (...)
+        n1 = filter_step(s1, P1, f, x, v, a, 1e-3, 1.0, held)
+        n2 = filter_step(s2, P2, f + 0.4 * a, x, v, a, 1e-3, 0.6, plain)
+        assert n1 == pytest.approx(n2, rel=1e-9)
+    assert np.allclose(s1, s2, rtol=1e-9, atol=1e-15)
+
+
+def test_the_fragile_items_peak_is_the_handles_inertia_the_1_hz_compensation_does_not_give_back():
+    """The worst fast-operation screening episode of the third pass: at the peak force on the hand (above the
+    fragile item's 10 N) that force is the handle's inertia less what the 1 Hz compensation gave back, and the robot
+    overshoots the intention (the compensation's negative damping at 2-3 Hz)."""
+    from phri.intent.experiments.fragile_mechanism import alternative_config, decompose
+    from phri.intent.experiments.tuning import SCREEN_SEED_BASE
+
+    cfg = alternative_config(IntentConfig(), "third pass (measured acceleration, 1 Hz)")
+    r = decompose(cfg, "fast operation", SCREEN_SEED_BASE + 3, 0)
+    assert abs(r["peak_force_n"]) > 10.0
+    assert r["peak_force_n"] == pytest.approx(r["handle_inertia_n"] - r["given_back_1hz_n"], abs=1.0)
+    assert abs(r["given_back_1hz_n"]) < 0.2 * abs(r["handle_inertia_n"])
+    assert r["robot_speed_peak_m_per_s"] > 1.15 * r["intended_speed_peak_m_per_s"]

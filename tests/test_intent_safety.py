@@ -123,3 +123,50 @@ def test_a_heavy_rigid_person_steps_the_filter_mass_up_not_down():
         out[name] = (np.mean([np.mean(np.abs(e.f_n)) for e in eps]), np.mean([np.mean(e.guard_mode == 2) for e in eps]))
     assert out["second pass"][1] > 0.8                       # halving the mass: the safe mode latches
     assert out["recommended"][1] < 0.1 and out["recommended"][0] < 0.2 * out["second pass"][0]
+
+
+def test_a_sustained_contact_oscillation_below_the_force_trigger_is_a_divergence():
+    """``GuardConfig.oscillation_rms_n`` (measured, not the default): a 60 Hz, 7 N force oscillation's 20 Hz low-pass
+    stays below the 8 N trigger, its tick-to-tick change (1.9 N RMS) passes a 1.5 N oscillation trigger; white noise
+    of 0.3 N (0.42 N RMS change) does not."""
+    from phri.intent.control.guard import guard_args, guarded_estimate
+    from phri.intent.control.kalman import kalman_args
+    from phri.intent.control.multiple_model import bank_state, kalman_bank
+    from phri.intent.control.recommended import recommended_config
+
+    cfg = recommended_config(IntentConfig())
+    kf = kalman_bank(cfg.kalman)[0]
+    assert kf.shape == kalman_args(cfg.kalman).shape
+
+    def modes(force, oscillation_rms_n):
+        ga = guard_args(dc.replace(cfg.guard, oscillation_rms_n=oscillation_rms_n))
+        _, _, g, _ = bank_state(kalman_bank(cfg.kalman), 0.0)
+        s, P = np.zeros(3), np.diag([1e-4, 1e-2, 1.0])
+        out = []
+        for f in force:          # the robot held still: only the guard's reading of the force matters here
+            guarded_estimate(s, P, g, f, 0.0, 0.0, 0.0, 1.0, 1e-3, kf, ga)
+            out.append(g[0])
+        return np.array(out)
+
+    t = np.arange(1000) * 1e-3
+    oscillating = 7.0 * np.sin(2 * np.pi * 60.0 * t)
+    assert np.any(modes(oscillating, 1.5) == SAFE)
+    assert not np.any(modes(oscillating, 0.0) == SAFE)                    # the force and NIS triggers miss it
+    assert not np.any(modes(np.random.default_rng(0).normal(0.0, 0.3, 1000), 1.5) == SAFE)
+
+
+def test_the_arm_gives_each_axis_the_handle_back_only_where_there_is_a_handle():
+    """``KalmanConfig.arm_handle`` (measured, not the default): the arm's commissioning finds the handle of the
+    realistic people and none on the nominal ones, so only the former's episode changes."""
+    from phri.intent.control.recommended import recommended_config
+    from phri.intent.experiments.arm_experiment import run_arm_episode
+    from phri.intent.experiments.motions import random_smooth_2d
+
+    base = dc.replace(CFG, collection=dc.replace(CFG.collection, test_s=3.0))
+    m = random_smooth_2d(3.0, np.random.default_rng(1), centre_m=base.arm.centre_m, rms_speed_m_per_s=0.12,
+                         amplitude_m=base.arm.amplitude_m, peak_speed_m_per_s=0.28)
+    for population, differs in (("nominal", False), ("realistic", True)):
+        off = recommended_config(dc.replace(base, population=population))
+        on = dc.replace(off, kalman=dc.replace(off.kalman, arm_handle=True))
+        a, b = (run_arm_episode(c, m, np.random.default_rng(2), kalman=True) for c in (on, off))
+        assert (not np.allclose(a.f_n, b.f_n)) == differs

@@ -156,7 +156,11 @@ class KalmanConfig:
     identify_handle: bool = field(default=False, metadata={"doc": "identify the handle's mass beyond the force sensor before each episode, from an unheld commissioning run (phri.intent.control.handle), and give the filter the hand's force"})
     noise_state: bool = field(default=False, metadata={"doc": "a fourth state for the force sensor's coloured noise, its first-order model estimated at rest in the commissioning run (phri.intent.control.sensor_noise)"})
     handle_mass_kg: float = field(default=0.0, metadata=bounds(0.0, 100.0, "a known handle mass beyond the force sensor (used when identify_handle is off); the filter adds it times the low-passed robot acceleration to the measured force; 0 = none"))
-    handle_cutoff_hz: float = field(default=1.0, metadata=bounds(0.01, 1e4, "first-order low-pass on the acceleration that multiplies the handle's mass (unfiltered it destabilises a stiff grip)"))
+    handle_cutoff_hz: float = field(default=1.0, metadata=bounds(0.0, 1e4, "first-order low-pass on the acceleration that multiplies the handle's mass (the measured one unfiltered destabilises a stiff grip); 0 = off"))
+    handle_acceleration: str = field(default="measured", metadata={"choices": ("measured", "commanded", "model"), "doc": "how the handle's inertia is given back to the hand: measured = its mass times the encoder's acceleration (twice differenced), low-passed at handle_cutoff_hz, added to the measured force; commanded = the same with the robot's last commanded acceleration; model = in the filter's measurement model (the intention's mass term is the limb mass less the handle's, the robot's stays the limb mass; kalman.filter_step), no low-pass"})
+    arm_handle: bool = field(default=False, metadata={"doc": "on the 2-D arm too, add the identified handle's inertia (low-passed as on the slide) back to each axis's measured force"})
+    handle_off_limb: bool = field(default=False, metadata={"doc": "the filter's limb mass less the identified handle mass (the compensated handle's inertia no longer loads the sensor)"})
+    handle_filter_order: int = field(default=1, metadata=bounds(1, 2, "first-order stages (each at handle_cutoff_hz) of the handle's acceleration low-pass"))
     acceleration_cutoff_hz: float = field(default=0.0, metadata=bounds(0.0, 1e4, "first-order low-pass on the differenced robot acceleration the filter uses; 0 = off"))
 
 
@@ -180,6 +184,7 @@ class GuardConfig:
     restart_calm_n: float = field(default=0.0, metadata=bounds(0.0, 1e5, "the filter restarts from the safe mode only once the 20 Hz force is within this of the offset (a restart into a loaded hand re-triggers at once); 0 = no condition"))
     latch_divergences: int = field(default=2, metadata=bounds(0, 10**6, "this many divergences latch the safe mode for the rest of the run; 0 = never (the filter restarts after every safe_s)"))
     divergence_step_up: float = field(default=1.0, metadata=bounds(1.0, 100.0, "a divergence whose force alternates from tick to tick (the filter's mass term below the mass rigidly on the handle: a heavy rigid limb) multiplies the mass by this instead of divergence_mass_factor; 1 = never up"))
+    oscillation_rms_n: float = field(default=0.0, metadata=bounds(0.0, 1e4, "a divergence also when the 20 Hz RMS of the force's tick-to-tick change exceeds this (a sustained contact oscillation below the force trigger; white sensor noise of sigma gives 1.4 sigma); 0 = off"))
     running_tare_s: float = field(default=0.0, metadata=bounds(0.0, 1e5, "while engaged, the offset follows the force with this time constant (a person guiding a transparent robot pushes nothing on average, a drifting sensor bias does); 0 = off"))
 
 

@@ -66,7 +66,8 @@ def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
                      c.safe_mass_kg, c.safe_damping_ns_per_m, round(c.safe_s / dt_s),
                      1.0 - np.exp(-2 * np.pi * 20.0 * dt_s), c.hold_jerk_m_per_s3,
                      c.divergence_force_n, float(c.latch_divergences), c.divergence_mass_factor, c.restart_calm_n,
-                     dt_s / c.running_tare_s if c.running_tare_s > 0 else 0.0, c.divergence_step_up])
+                     dt_s / c.running_tare_s if c.running_tare_s > 0 else 0.0, c.divergence_step_up,
+                     c.oscillation_rms_n**2])
 
 
 @numba.njit(cache=True, inline="always")
@@ -116,7 +117,7 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
             s[0], s[1] = x, v
             if grip <= 0.0:
                 g[3] = g[2]
-        elif g[5] > ga[6] or abs(g[2] - g[3]) > ga[12]:
+        elif g[5] > ga[6] or abs(g[2] - g[3]) > ga[12] or (ga[18] > 0.0 and g.shape[0] >= N_MEMORY and g[13] > ga[18]):
             g[0], g[6], g[7] = SAFE, 0.0, v
             g[5] = 0.0
             g[8] += 1.0

@@ -39,16 +39,17 @@ __all__ = ["IntentionKalmanFilter", "KalmanConfig", "LimbModel", "filter_step", 
 
 
 def kalman_args(config: KalmanConfig, dt_s: float = 1e-3, *, coloured_rms_n: float = 0.0,
-                coloured_time_s: float = 0.0) -> np.ndarray:
-    """``(M, C, G, q, r, rv, ra, phi, qb)`` as the compiled loops take them: the first seven are the last seven
-    arguments of :func:`kalman_step`; ``phi``, ``qb`` the coloured-noise state's per-tick retention and drive
-    variance (:func:`kalman_step_coloured`; both 0 without one)."""
+                coloured_time_s: float = 0.0, handle_mass_kg: float = 0.0) -> np.ndarray:
+    """``(M, C, G, q, r, rv, ra, phi, qb, m_handle)`` as the compiled loops take them: the first seven are the last
+    seven arguments of :func:`kalman_step`; ``phi``, ``qb`` the coloured-noise state's per-tick retention and drive
+    variance (:func:`kalman_step_coloured`; both 0 without one); ``m_handle`` the handle's mass beyond the force
+    sensor in the filter's measurement model (:func:`filter_step`; 0 = none)."""
     lm = config.limb
     keep = lambda tau: float(np.exp(-dt_s / tau)) if tau > 0 else 1.0
     phi = keep(coloured_time_s) if coloured_time_s > 0 and coloured_rms_n > 0 else 0.0
     qb = coloured_rms_n**2 * (1.0 - phi * phi) if phi > 0 else 0.0
     return np.array([lm.mass_kg, lm.damping_ns_per_m, lm.stiffness_n_per_m, config.jerk_psd, config.force_noise_n**2,
-                     keep(config.velocity_decay_s), keep(config.acceleration_decay_s), phi, qb])
+                     keep(config.velocity_decay_s), keep(config.acceleration_decay_s), phi, qb, handle_mass_kg])
 
 
 @numba.njit(cache=True, inline="always")
@@ -152,7 +153,17 @@ def kalman_step_coloured(s, P, f, x, v, a, dt, mass, damping, stiffness, q, r, r
 @numba.njit(cache=True, inline="always")
 def filter_step(s, P, f, x, v, a, dt, mass, kf):
     """One tick of the filter of row ``kf`` (:func:`kalman_args`) with limb mass ``mass``: the three-state
-    :func:`kalman_step`, or :func:`kalman_step_coloured` where ``s`` carries the coloured-noise state."""
+    :func:`kalman_step`, or :func:`kalman_step_coloured` where ``s`` carries the coloured-noise state.
+
+    With a handle mass ``m_h = kf[9]`` beyond the sensor in the model, the sensor reads the hand's force less the
+    handle's inertia, ``f = f_hand - m_h x''``, and the hand's force is Eq. 5's, so the measurement is
+    ``f + G x + C x' + mass x'' = G x_hd + C x_hd' + (mass - m_h) x_hd''`` (at most ``mass`` of it moved to the
+    intention's side): the robot-side mass term stays ``mass`` (what moves rigidly with the handle sets the loop's
+    stability) and tracking the intention with no force on the hand is the filter's fixed point."""
+    if kf.shape[0] > 9 and kf[9] > 0.0:
+        m_int = max(mass - kf[9], 0.0)
+        f += (mass - m_int) * a
+        mass = m_int
     if s.shape[0] > 3:
         return kalman_step_coloured(s, P, f, x, v, a, dt, mass, kf[1], kf[2], kf[3], kf[4], kf[5], kf[6], kf[7], kf[8])
     return kalman_step(s, P, f, x, v, a, dt, mass, kf[1], kf[2], kf[3], kf[4], kf[5], kf[6])

@@ -44,8 +44,8 @@ __all__ = ["kalman_bank", "bank_state", "bank_estimate"]
 
 
 def kalman_bank(config: KalmanConfig, dt_s: float = 1e-3, **noise) -> np.ndarray:
-    """(n_models, 9) rows of :func:`~phri.intent.control.kalman.kalman_args` (``noise``: its coloured-noise
-    keywords), one per ``model_masses_kg`` (or the single ``limb.mass_kg`` when that is empty); the starting
+    """(n_models, 10) rows of :func:`~phri.intent.control.kalman.kalman_args` (``noise``: its coloured-noise and
+    handle keywords), one per ``model_masses_kg`` (or the single ``limb.mass_kg`` when that is empty); the starting
     model is the one nearest ``limb.mass_kg``."""
     row = kalman_args(config, dt_s, **noise)
     masses = config.model_masses_kg or (config.limb.mass_kg,)

@@ -32,6 +32,18 @@ opposite sign of error to the stiff grip's 30-60 Hz oscillation: such a divergen
 (``GuardConfig.divergence_step_up = 2``); on the screened and scored populations it never fires.
 :func:`second_recommended_config` is the second pass's method, kept as a row.
 
+Fourth pass (issue 19, (a)): the back-and-forth miss was one stiff-grip episode (scored seed 5) whose loop oscillates
+at 30-45 Hz from the start until the guard trips at 0.87 s; the mass step down to 0.5 kg is right (the same person is
+held at 0.18-0.42 N afterwards), but the safe mode's heavy admittance (10 kg, 100 N*s/m, the paper's M_d per cm)
+loaded the moving hand with 10-17 N for the 0.9 s it took to become calm enough for the restart: most of the
+episode's excess force. The safe mode now renders 4 kg and 40 N*s/m (``safe-medium``), chosen on the screening
+seeds against 2 kg, 20 N*s/m (``safe-light``: as good on the realistic people, but a heavy rigid person's first
+safe mode never calms and latches, 96 % of one episode) and the old one; the loop beyond the filter (10 ms actuator
+lag, 5 ms delay) is held with half the force. Also measured and not taken (``oscillation``): a divergence when the
+20 Hz RMS of the force's tick-to-tick change passes :data:`OSCILLATION_RMS_N` (it catches the contact oscillation
+early and lets the arm take the handle compensation, but a heavy rigid person's normal force passes it: 99.9 % in
+the safe mode). :func:`third_recommended_config` is the third pass's method, kept as a row.
+
 The passivity layer (:mod:`~phri.intent.control.passivity`) bounds the energy the loop can give the person,
 whatever the person; the guard (:mod:`~phri.intent.control.guard`) handles release and divergence.
 
@@ -43,6 +55,8 @@ Examples
 (1.0, True, 0.5, True)
 >>> cfg.guard.running_tare_s, cfg.kalman.handle_cutoff_hz, cfg.guard.divergence_step_up
 (0.0, 1.0, 2.0)
+>>> cfg.guard.safe_mass_kg, cfg.guard.safe_damping_ns_per_m, cfg.guard.oscillation_rms_n, cfg.kalman.arm_handle
+(4.0, 40.0, 0.0, False)
 """
 
 from __future__ import annotations
@@ -51,15 +65,22 @@ import dataclasses as dc
 
 from phri.intent.config import IntentConfig
 
-__all__ = ["FIRST_RECOMMENDED", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "SECOND_RECOMMENDED", "first_recommended_config",
-           "recommended_config", "second_recommended_config", "variant_config"]
+__all__ = ["FIRST_RECOMMENDED", "OSCILLATION_RMS_N", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "SECOND_RECOMMENDED", "THIRD_RECOMMENDED",
+           "first_recommended_config", "recommended_config", "second_recommended_config", "third_recommended_config",
+           "variant_config"]
 
 #: its row name in every table
-RECOMMENDED = "intention filter, recommended (1 kg limb, handle identified, mass step up or down on divergence, guard, passivity layer)"
+RECOMMENDED = ("intention filter, recommended (1 kg limb, handle identified, mass step up or down on divergence, lighter safe "
+               "mode, guard, passivity layer)")
+#: the third pass's recommended method (the safe mode's heavy admittance), kept as a row
+THIRD_RECOMMENDED = "intention filter, third pass (1 kg limb, handle identified, mass step up or down on divergence, guard, passivity layer)"
 #: the second pass's recommended method (the handle's inertia left to the hand), kept as a row
 SECOND_RECOMMENDED = "intention filter, second pass (1 kg limb, mass step on divergence, guard, passivity layer)"
 #: the first pass's recommended method, kept as a row
 FIRST_RECOMMENDED = "intention filter, first recommended (1 kg limb, guard latching, passivity layer)"
+#: the oscillation trigger measured (variant ``oscillation``; N, 20 Hz RMS of the force's tick-to-tick change): half
+#: above the largest value of the screening episodes without an oscillation (0.96 N, both populations, every family)
+OSCILLATION_RMS_N = 1.5
 #: the filter's nominal limb mass: the lower edge of the literature range (1-3 kg)
 RECOMMENDED_LIMB_MASS_KG = 1.0
 
@@ -76,10 +97,15 @@ def second_recommended_config(config: IntentConfig) -> IntentConfig:
     return variant_config(first_recommended_config(config), "mass-step-short")
 
 
-def recommended_config(config: IntentConfig) -> IntentConfig:
+def third_recommended_config(config: IntentConfig) -> IntentConfig:
     """:func:`second_recommended_config` with the handle identified and its inertia taken off the hand, and the mass
     stepped up after a divergence that alternates from tick to tick (variant ``handle-up``)."""
     return variant_config(first_recommended_config(config), "handle-up")
+
+
+def recommended_config(config: IntentConfig) -> IntentConfig:
+    """:func:`third_recommended_config` with the safe mode's admittance at 4 kg, 40 N*s/m (variant ``safe-medium``)."""
+    return variant_config(first_recommended_config(config), "safe-medium")
 
 
 def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
@@ -97,7 +123,11 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     in the same commissioning run (:mod:`~phri.intent.control.sensor_noise`). ``handle-tare``: as ``handle``, and
     while engaged the guard's offset follows the force with a 1 s time constant (``GuardConfig.running_tare_s``).
     ``handle-up``: as ``handle``, and a divergence whose force alternates from tick to tick doubles the mass
-    instead of halving it (``GuardConfig.divergence_step_up``: a heavy rigid limb; the recommended method).
+    instead of halving it (``GuardConfig.divergence_step_up``: a heavy rigid limb; the third pass's method).
+    ``safe-medium``, ``safe-light``: as ``handle-up`` with the safe mode's admittance at 4 kg, 40 N*s/m (the
+    recommended method) or at 2 kg, 20 N*s/m. ``oscillation``: as ``safe-light``, and a force whose 20 Hz RMS
+    tick-to-tick change passes :data:`OSCILLATION_RMS_N` is a divergence too (``GuardConfig.oscillation_rms_n``),
+    and the arm gives each axis the handle's inertia back as the slide does (``KalmanConfig.arm_handle``).
     """
     g = config.guard
     if variant == "recommended":
@@ -109,6 +139,15 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     if variant == "mass-step":
         return dc.replace(config, guard=dc.replace(g, divergence_mass_factor=0.5, latch_divergences=3,
                                                    restart_calm_n=0.5 * g.divergence_force_n))
+    if variant == "oscillation":
+        config = variant_config(config, "safe-light")
+        return dc.replace(config, guard=dc.replace(config.guard, oscillation_rms_n=OSCILLATION_RMS_N),
+                          kalman=dc.replace(config.kalman, arm_handle=True))
+    if variant in ("safe-medium", "safe-light"):
+        light = variant == "safe-light"
+        config = variant_config(config, "handle-up")
+        return dc.replace(config, guard=dc.replace(config.guard, safe_mass_kg=2.0 if light else 4.0,
+                                                   safe_damping_ns_per_m=20.0 if light else 40.0))
     if variant in ("mass-step-short", "handle", "handle-noise", "handle-tare", "handle-up"):
         config = dc.replace(config, guard=dc.replace(g, divergence_mass_factor=0.5, latch_divergences=3, safe_s=0.3,
                                                      restart_calm_n=0.75 * g.divergence_force_n))
@@ -125,4 +164,4 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
 
 #: the variants :func:`variant_config` knows
 VARIANT_NAMES = ("recommended", "recover", "recover-calm", "mass-step", "mass-step-short", "handle", "handle-noise", "handle-tare",
-                 "handle-up")
+                 "handle-up", "safe-medium", "safe-light", "oscillation")

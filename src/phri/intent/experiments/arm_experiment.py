@@ -17,8 +17,9 @@ import numpy as np
 from phri.errors import PhriInputError
 from phri.human import human_profile
 from phri.intent.plant.arm2dof import ArmParams, ArmPeople, arm_kernel, inverse_kinematics
-from phri.intent.experiments.closed_loop import (POPULATIONS, Network, _unused_realistic, logged_recording, loop_args,
-                                                 network_args)
+from phri.intent.control.commissioning import commission
+from phri.intent.experiments.closed_loop import (POPULATIONS, Network, _cutoff_alpha, _unused_realistic, logged_recording,
+                                                 loop_args, network_args)
 from phri.intent.plant.person import draw_realistic
 from phri.intent.plant.sensor import draw_sensor
 from phri.intent.experiments.experiment import FALLBACK_SUFFIX, OOD_SUPPORT, method_config
@@ -55,7 +56,8 @@ class ArmEpisode:
 
 
 def _arm_people(config: IntentConfig, motion: IntendedMotion, rng: np.random.Generator, population: str, dt: float):
-    """``(kind, people, reals, noise (n, 2), handle mass)``: one person per Cartesian axis, the sensor's error."""
+    """``(kind, people, reals, noise (n, 2), sensor)``: one person per Cartesian axis, the sensor's error; ``sensor``
+    the first axis's :data:`~phri.intent.plant.sensor.SensorTrace` (its handle is the arm's), None for nominal people."""
     n = motion.n_steps
     if population == "nominal":
         people = [human_profile(config.human, n, dt, rng) for _ in range(2)]     # one per Cartesian axis
@@ -63,14 +65,14 @@ def _arm_people(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
         noise = rng.normal(0.0, config.sensor.force_noise_n, (n, 2))
         unused = _unused_realistic(dt)
         return 0, ArmPeople(motion.x_m, motion.v_m_per_s, motion.a_m_per_s2, col("mass_kg"), col("damping_ns_per_m"),
-                            col("stiffness_n_per_m"), col("tremor_n")), (unused, unused), noise, 0.0
+                            col("stiffness_n_per_m"), col("tremor_n")), (unused, unused), noise, None
     if population != "realistic":
         raise PhriInputError("population", population, f"one of {POPULATIONS}")
     reals = tuple(draw_realistic(config.realistic, np.ascontiguousarray(motion.x_m[:, i]), np.ascontiguousarray(motion.v_m_per_s[:, i]),
                                  np.ascontiguousarray(motion.a_m_per_s2[:, i]), dt, rng)[0] for i in range(2))
     sensors = [draw_sensor(config.realistic_sensor, n, dt, rng) for _ in range(2)]
     z = np.zeros((1, 2))
-    return 1, ArmPeople(z, z, z, z, z, z, z), reals, np.column_stack([s.noise_n for s in sensors]), sensors[0].handle_mass_kg
+    return 1, ArmPeople(z, z, z, z, z, z, z), reals, np.column_stack([s.noise_n for s in sensors]), sensors[0]
 
 
 def run_arm_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Generator,
@@ -82,7 +84,11 @@ def run_arm_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random
     The arm's joint encoders are exact (no quantisation, unlike the realistic slide).
     """
     dt = 1.0 / config.control_rate_hz
-    kind, people, reals, noise, handle = _arm_people(config, motion, rng, population or config.population, dt)
+    kind, people, reals, noise, sensor = _arm_people(config, motion, rng, population or config.population, dt)
+    handle = sensor.handle_mass_kg if sensor is not None else 0.0
+    # the commissioning run before the person takes the handle (the slide's: phri.intent.control.commissioning)
+    found = commission(config.kalman, sensor, dt).handle_mass_kg if sensor is not None else config.kalman.handle_mass_kg
+    comp = np.array([found if config.kalman.arm_handle else 0.0, _cutoff_alpha(config.kalman.handle_cutoff_hz, dt)])
     arm = config.arm
     params = ArmParams(np.array([*arm.link_lengths_m, *arm.link_masses_kg]), float(arm.joint_viscous_nms_per_rad),
                        float(arm.joint_coulomb_nm), float(arm.joint_gain_nms_per_rad), float(config.slide.position_gain_per_s),
@@ -92,7 +98,7 @@ def run_arm_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random
     mode = 2 if kalman else (0 if network is None else 1)
     out = arm_kernel(mode, kind, dt, q0, people, reals, np.ascontiguousarray(noise), float(handle), params, ctl,
                      Network(*network_args(network)), float(config.sensor.reference_time_constant_s),
-                     float(config.network.fallback_support))
+                     float(config.network.fallback_support), comp)
     if not np.all(np.isfinite(out)):
         raise PhriInputError("config", "the arm's closed loop diverged", "a stable loop (check M_d, C_d and the gains)")
     return ArmEpisode(np.arange(motion.n_steps) * dt, out[:, 0:2], out[:, 2:4], out[:, 4:6], out[:, 6:8], out[:, 10:12],

@@ -59,7 +59,7 @@ Plant = namedtuple("Plant", ["mass", "viscous", "coulomb", "stiction", "stribeck
 #: (0/1), its 3 ms command smoothing, the force low-pass (alpha, 1 = off), the network fallback support and the
 #: low-pass (alpha, 1 = off) on the acceleration the filter sees
 Loop = namedtuple("Loop", ["gain", "gamma", "adapt", "model_error", "accel_ff", "ref_tc", "f_alpha", "fallback", "a_alpha",
-                           "handle_mass", "handle_alpha"])
+                           "handle_mass", "handle_alpha", "handle_commanded", "handle_order"])
 #: the outer loops' parameter arrays: adaptive impedance (:func:`~phri.intent.control.admittance.admittance_args`),
 #: the filter bank (:func:`~phri.intent.control.multiple_model.kalman_bank`, its NIS averaging and switch ratio), the guard
 #: (:func:`~phri.intent.control.guard.guard_args`) and the passivity layer
@@ -77,8 +77,8 @@ LoopState = namedtuple("LoopState", ["st", "s", "P", "g", "mm", "theta", "f_hist
 #: person kinds: the nominal rigid limb (solved with the slide), a compiled realistic person, a force from outside
 RIGID, REALISTIC, EXTERNAL = 0, 1, 2
 # scalar state st: x, v, x_d, v_d, a_d, omega, v_adm, support, f_filt, u_act, v_prev, x_res, x_meas, v_meas,
-# a_filter, a (true), x_res
-_N_ST = 17
+# a_filter, a (true), the handle's acceleration low-passed (first stage, output)
+_N_ST = 18
 N_OUT = 10
 
 
@@ -122,8 +122,10 @@ def simulate_kernel(k0, k1, mode, kind, dt, rigid, real, sensor, plant, loop, ct
         a_f = a_rob if loop.a_alpha >= 1.0 else a_f + loop.a_alpha * (a_rob - a_f)
         f_hand = f_filt
         if loop.handle_mass > 0.0:                    # the hand's force: the handle's inertia beyond the sensor added
-            st[16] += loop.handle_alpha * (a_rob - st[16])          # back, at the low-passed acceleration
-            f_hand = f_filt + loop.handle_mass * st[16]
+            a_h = a_d if loop.handle_commanded > 0.0 else a_rob    # back: the last commanded or the measured
+            st[16] += loop.handle_alpha * (a_h - st[16])             # acceleration, low-passed (1 or 2 stages)
+            st[17] = st[16] if loop.handle_order < 2 else st[17] + loop.handle_alpha * (st[16] - st[17])
+            f_hand = f_filt + loop.handle_mass * st[17]
         if mode == 0:
             v_d, a_d, omega = admittance_step(v_d, omega, f_filt, dt, adm[0], adm[1], adm[2], adm[3], adm[4], adm[5])
             x_d = x_d + dt * v_d
@@ -244,7 +246,8 @@ def loop_args(config: IntentConfig, dt: float) -> tuple[Plant, Loop, Controllers
                 float(config.network.acceleration_feedforward), float(config.sensor.reference_time_constant_s),
                 _cutoff_alpha(config.sensor.force_cutoff_hz, dt), float(config.network.fallback_support),
                 _cutoff_alpha(config.kalman.acceleration_cutoff_hz, dt), float(config.kalman.handle_mass_kg),
-                _cutoff_alpha(config.kalman.handle_cutoff_hz, dt))
+                _cutoff_alpha(config.kalman.handle_cutoff_hz, dt), float(config.kalman.handle_acceleration == "commanded"),
+                float(config.kalman.handle_filter_order))
     k = config.kalman
     ctl = Controllers(admittance_args(config.admittance, dt), kalman_bank(k, dt), guard_args(config.guard, dt),
                       passivity_args(config.passivity), float(1.0 - np.exp(-dt / k.model_nis_time_s)), float(k.model_switch_ratio))
@@ -328,10 +331,14 @@ def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
         kind, rigid, real, sensor, rejected = draw_episode(config, motion, rng, population or config.population)
     plant, loop, ctl = loop_args(config, dt)
     found = commission(config.kalman, sensor, dt)     # the commissioning run, before the person takes the handle
-    loop = loop._replace(handle_mass=found.handle_mass_kg)
-    if found.coloured_rms_n > 0.0:
+    in_model = config.kalman.handle_acceleration == "model"
+    loop = loop._replace(handle_mass=0.0 if in_model else found.handle_mass_kg)
+    if found.coloured_rms_n > 0.0 or in_model or config.kalman.handle_off_limb:
         ctl = ctl._replace(kf=kalman_bank(config.kalman, dt, coloured_rms_n=found.coloured_rms_n,
-                                          coloured_time_s=found.coloured_time_s))
+                                          coloured_time_s=found.coloured_time_s,
+                                          handle_mass_kg=found.handle_mass_kg if in_model else 0.0))
+        if config.kalman.handle_off_limb:            # the compensated handle no longer loads the sensor
+            ctl.kf[:, 0] = np.maximum(ctl.kf[:, 0] - found.handle_mass_kg, 0.0)
     scen = scenario_args(config.scenario, n, dt)
     net = Network(*network_args(network))
     state = initial_state(n, float(motion.x_m[0]), scen, ctl, config, real)

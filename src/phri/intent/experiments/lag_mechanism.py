@@ -68,7 +68,7 @@ def decompose_lag(config: IntentConfig, family: str, seed: int, episode: int) ->
 
 
 def _figure(path: Path, rows: dict, t0_s: float, t1_s: float) -> None:
-    from phri.intent.experiments.report import _pyplot, _save
+    from phri.intent.experiments.report import _finish, _pyplot
     plt = _pyplot()
     fig, ax = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     for (name, r), c in zip(rows.items(), ("tab:red", "tab:blue")):
@@ -89,11 +89,7 @@ def _figure(path: Path, rows: dict, t0_s: float, t1_s: float) -> None:
     ax[0].set_title(f"worst reaching episode: handle {r['handle_mass_kg']:.2f} kg beyond the sensor, limb "
                     f"{r['limb_stiffness_n_per_m']:.0f} N/m; limb replayed under the handle's inertia alone: "
                     f"{r['limb_lag_ms']['handle inertia only']:.1f} ms", fontsize=9)
-    for a in ax:
-        a.legend(fontsize=7, loc="upper right")
-        a.grid(alpha=0.3)
-    fig.tight_layout()
-    _save(fig, path, overwrite=True)
+    _finish(fig, ax, path, "upper right")
 
 
 def main(argv=None) -> None:

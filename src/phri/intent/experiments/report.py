@@ -183,6 +183,15 @@ def _save(fig, path: Path, overwrite: bool) -> Path:
     return path
 
 
+def _finish(fig, axes, path: Path, legend_loc: str) -> Path:
+    """Legend and grid on every axis, tight layout, saved as PNG (overwriting)."""
+    for a in axes:
+        a.legend(fontsize=7, loc=legend_loc)
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path, overwrite=True)
+
+
 def _pyplot():
     import matplotlib
     matplotlib.use("Agg")

@@ -154,7 +154,7 @@ ArmPeople = namedtuple("ArmPeople", ["p_hd", "v_hd", "a_hd", "mass", "damping", 
 
 
 @numba.njit(cache=True)
-def arm_kernel(mode, kind, dt, q_init, people, reals, noise, handle_mass, arm, ctl, net, ref_tc, fallback):
+def arm_kernel(mode, kind, dt, q_init, people, reals, noise, handle_mass, arm, ctl, net, ref_tc, fallback, handle_comp):
     """1 kHz loop of the arm; returns (n, 17): x, y, vx, vy, fx, fy, fx_meas, fy_meas, manipulability, |q'|,
     v_ref (2), network support, guard mode (2), passivity active (0/1, either axis), lowest tank energy of the axes.
 
@@ -162,7 +162,9 @@ def arm_kernel(mode, kind, dt, q_init, people, reals, noise, handle_mass, arm, c
     a tuple of two :data:`~phri.intent.plant.person.RealisticTrace`, one per axis, behind their soft contacts);
     ``noise`` (n, 2) the force sensor's error, ``handle_mass`` the handle beyond the sensor (kg). ``arm`` is
     :data:`ArmParams`; ``ctl``, ``net`` as in :func:`phri.intent.experiments.closed_loop.simulate_kernel`.
-    ``v_ref`` is the Cartesian reference velocity (network estimate or admittance output).
+    ``v_ref`` is the Cartesian reference velocity (network estimate or admittance output). ``handle_comp`` =
+    (identified handle mass (kg), low-pass alpha): the filter reads the measured force plus that mass times the
+    Cartesian acceleration low-passed, per axis, as the slide's loop does (mass 0: off).
     ``mode`` 2: the intention filter (bank) of :mod:`phri.intent.control.multiple_model` per Cartesian axis
     inside its guard; the reference is its velocity plus ``gamma`` times its
     position error, its acceleration fed forward through the Jacobian. The passivity layer (``ctl.passivity``)
@@ -199,6 +201,8 @@ def arm_kernel(mode, kind, dt, q_init, people, reals, noise, handle_mass, arm, c
     limbs = np.zeros((2, 2))
     hists = np.zeros((2, max(reals[0].delay, reals[1].delay)))
     v_prev = np.zeros(2)
+    a_lp = np.zeros(2)
+    fh = np.zeros(2)
     for k in range(n):
         _jac(p, q[0], q[1], J)
         x0, x1 = _fk(p, q[0], q[1])
@@ -218,7 +222,9 @@ def arm_kernel(mode, kind, dt, q_init, people, reals, noise, handle_mass, arm, c
                         PP[i, j, 0, 0], PP[i, j, 1, 1], PP[i, j, 2, 2] = 1e-4, 1e-2, 1.0
                 acc = (vv[i] - v_prev[i]) / dt if k > 0 else 0.0
                 v_prev[i] = vv[i]
-                xdr[i], vd[i], ad[i] = bank_estimate(S[i], PP[i], G[i], MM[i], fm[i], xx[i], vv[i], acc, 1.0, dt, ctl.kf,
+                a_lp[i] += handle_comp[1] * (acc - a_lp[i])
+                fh[i] = fm[i] + handle_comp[0] * a_lp[i]      # the hand's force: the handle's inertia added back
+                xdr[i], vd[i], ad[i] = bank_estimate(S[i], PP[i], G[i], MM[i], fh[i], xx[i], vv[i], acc, 1.0, dt, ctl.kf,
                                                      ctl.guard, ctl.nis_alpha, ctl.switch_ratio)
         elif mode == 0:
             for i in range(2):
@@ -236,7 +242,8 @@ def arm_kernel(mode, kind, dt, q_init, people, reals, noise, handle_mass, arm, c
                 runs = tanks[i, 2]
                 if mode != 2:
                     xdr[i] = xx[i] + dt * vd[i]
-                xdr[i], vd[i], ad[i] = passivity_step(tanks[i], fm[i] - G[i, 3], vv[i], xx[i], xdr[i], vd[i], ad[i], dt,
+                fp = fh[i] if mode == 2 else fm[i]
+                xdr[i], vd[i], ad[i] = passivity_step(tanks[i], fp - G[i, 3], vv[i], xx[i], xdr[i], vd[i], ad[i], dt,
                                                       ctl.passivity)
                 if tanks[i, 2] > runs:
                     active = 1.0
