@@ -78,3 +78,13 @@ def test_train_without_data_reads_what_collect_wrote_in_the_same_out_dir(tmp_pat
     assert (tmp_path / "network.npz").is_file()
     from phri.intent.control.network_file import load_network
     assert load_network(tmp_path / "network.npz").n_centers_ >= 1
+
+
+def test_the_screening_covers_the_arm_and_the_heavy_rigid_person():
+    from phri.intent.experiments.tuning import SCREEN_SEED_BASE, screen
+
+    out = screen("safe-medium", [SCREEN_SEED_BASE], families=("2-D arm", "far person"), n_episodes=1, test_s=2.0)
+    assert set(out) == {"2-D arm", "far person"}
+    for fam in out.values():
+        assert fam["n_episodes"] == 1 and 0.0 < fam["mean_abs_force_n"] < fam["peak_force_n"] < 1e3
+        assert 0.0 <= fam["fallback_mean"] <= 1.0

@@ -79,7 +79,7 @@ SECOND_RECOMMENDED = "intention filter, second pass (1 kg limb, mass step on div
 #: the first pass's recommended method, kept as a row
 FIRST_RECOMMENDED = "intention filter, first recommended (1 kg limb, guard latching, passivity layer)"
 #: the oscillation trigger measured (variant ``oscillation``; N, 20 Hz RMS of the force's tick-to-tick change): half
-#: above the largest value of the screening episodes without an oscillation (0.96 N, both populations, every family)
+#: above the largest value of the screening episodes without an oscillation (0.96 N on the slide, both populations, every family)
 OSCILLATION_RMS_N = 1.5
 #: the filter's nominal limb mass: the lower edge of the literature range (1-3 kg)
 RECOMMENDED_LIMB_MASS_KG = 1.0
@@ -128,6 +128,7 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     recommended method) or at 2 kg, 20 N*s/m. ``oscillation``: as ``safe-light``, and a force whose 20 Hz RMS
     tick-to-tick change passes :data:`OSCILLATION_RMS_N` is a divergence too (``GuardConfig.oscillation_rms_n``),
     and the arm gives each axis the handle's inertia back as the slide does (``KalmanConfig.arm_handle``).
+    ``arm-handle``: as ``handle-up``, with the arm's handle compensation alone.
     """
     g = config.guard
     if variant == "recommended":
@@ -139,6 +140,9 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     if variant == "mass-step":
         return dc.replace(config, guard=dc.replace(g, divergence_mass_factor=0.5, latch_divergences=3,
                                                    restart_calm_n=0.5 * g.divergence_force_n))
+    if variant == "arm-handle":
+        config = variant_config(config, "handle-up")
+        return dc.replace(config, kalman=dc.replace(config.kalman, arm_handle=True))
     if variant == "oscillation":
         config = variant_config(config, "safe-light")
         return dc.replace(config, guard=dc.replace(config.guard, oscillation_rms_n=OSCILLATION_RMS_N),
@@ -164,4 +168,4 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
 
 #: the variants :func:`variant_config` knows
 VARIANT_NAMES = ("recommended", "recover", "recover-calm", "mass-step", "mass-step-short", "handle", "handle-noise", "handle-tare",
-                 "handle-up", "safe-medium", "safe-light", "oscillation")
+                 "handle-up", "safe-medium", "safe-light", "oscillation", "arm-handle")

@@ -28,7 +28,7 @@ from phri.intent.experiments.closed_loop import KALMAN, run_episode
 from phri.intent.experiments.evaluation import FAMILIES, TUNING_SEED_BASE, family_motions
 from phri.intent.experiments.matching import estimate_delay_s
 
-__all__ = ["SCREEN_SEED_BASE", "VARIANTS", "screen"]
+__all__ = ["EXTRA_FAMILIES", "SCREEN_SEED_BASE", "VARIANTS", "screen"]
 
 #: the screening seeds: SCREEN_SEED_BASE + i, disjoint from the scored seeds and the evaluation's tuning seeds
 SCREEN_SEED_BASE = TUNING_SEED_BASE + 100
@@ -37,9 +37,42 @@ SCREEN_SEED_BASE = TUNING_SEED_BASE + 100
 VARIANTS = (*VARIANT_NAMES, "today")
 
 
+#: families beyond :data:`~phri.intent.experiments.evaluation.FAMILIES`: the arm (``evaluate_arm``'s motions and
+#: people) and the heavy rigid person of ``safety.far_person`` (random smooth, one episode per seed)
+EXTRA_FAMILIES = ("2-D arm", "far person")
+
+
+def _episodes(cfg: IntentConfig, fam: str, seed: int, n_episodes: int):
+    """``(episode, |f| (n,), safe mode (n,), lag (ms))`` of each episode of ``fam`` for ``seed``."""
+    if fam == "2-D arm":
+        from phri.intent.experiments.arm_experiment import run_arm_episode
+        from phri.intent.experiments.motions import random_smooth_2d
+        c, arm, rng = cfg.collection, cfg.arm, np.random.default_rng([seed, 12])
+        motions = [random_smooth_2d(c.test_s, rng, centre_m=arm.centre_m, rms_speed_m_per_s=0.6 * c.test_speed_m_per_s,
+                                    amplitude_m=arm.amplitude_m, rate_hz=cfg.control_rate_hz,
+                                    peak_speed_m_per_s=0.7 * max(c.speeds_m_per_s)) for _ in range(n_episodes)]
+        for i, m in enumerate(motions):
+            ep = run_arm_episode(cfg, m, np.random.default_rng([seed, 99, 7000 + i]), kalman=True)
+            rate = 1.0 / (ep.time_s[1] - ep.time_s[0])
+            lag = np.mean([estimate_delay_s(ep.v_intended_m_per_s[:, j], ep.v_m_per_s[:, j], rate, 0.5) for j in range(2)])
+            yield ep, np.linalg.norm(ep.f_n, axis=1), np.any(ep.guard_mode == 2, axis=1), 1e3 * float(lag)
+        return
+    if fam == "far person":
+        from phri.intent.experiments.safety import FAR_PERSON
+        cfg = dc.replace(cfg, human=dc.replace(cfg.human, **FAR_PERSON), population="nominal")
+        motions, rngs = family_motions("random smooth", cfg, np.random.default_rng([seed, 43]), n_episodes), [[seed, 44, i] for i in range(n_episodes)]
+    else:
+        motions = family_motions(fam, cfg, np.random.default_rng([seed, 11, FAMILIES.index(fam)]), n_episodes)
+        rngs = [[seed, FAMILIES.index(fam), 7000 + i] for i in range(n_episodes)]
+    for m, r in zip(motions, rngs):
+        ep = run_episode(cfg, m, np.random.default_rng(r), mode=KALMAN)
+        yield ep, np.abs(ep.f_n), ep.guard_mode == 2, 1e3 * estimate_delay_s(ep.v_intended_m_per_s, ep.v_m_per_s, ep.rate_hz, 0.5)
+
+
 def screen(variant: str, seeds, families=("fast operation", "back-and-forth"), n_episodes: int = 2,
            test_s: float = 20.0, population: str = "realistic") -> dict:
-    """Per family: the figures of ``variant`` over ``seeds`` x ``n_episodes`` episodes of ``test_s``."""
+    """Per family (:data:`~phri.intent.experiments.evaluation.FAMILIES` or :data:`EXTRA_FAMILIES`): the figures
+    of ``variant`` over ``seeds`` x ``n_episodes`` episodes of ``test_s``."""
     base = IntentConfig()
     base = dc.replace(base, population=population, collection=dc.replace(base.collection, test_s=test_s))
     cfg = base if variant == "today" else variant_config(first_recommended_config(base), variant)
@@ -47,14 +80,10 @@ def screen(variant: str, seeds, families=("fast operation", "back-and-forth"), n
     for fam in families:
         rows = []
         for seed in seeds:
-            motions = family_motions(fam, cfg, np.random.default_rng([seed, 11, FAMILIES.index(fam)]), n_episodes)
-            for i, m in enumerate(motions):
-                ep = run_episode(cfg, m, np.random.default_rng([seed, FAMILIES.index(fam), 7000 + i]), mode=KALMAN)
-                f = np.abs(ep.f_n)
+            for i, (ep, f, safe, lag) in enumerate(_episodes(cfg, fam, seed, n_episodes)):
                 rows.append({"seed": seed, "episode": i, "mean_f": float(np.mean(f)), "peak_f": float(np.max(f)),
-                             "fallback": float(np.mean(ep.guard_mode == 2)),
-                             "passivity": float(np.mean(ep.passivity_active)),
-                             "lag_ms": 1e3 * estimate_delay_s(ep.v_intended_m_per_s, ep.v_m_per_s, ep.rate_hz, 0.5)})
+                             "fallback": float(np.mean(safe)), "passivity": float(np.mean(ep.passivity_active)),
+                             "lag_ms": lag})
         worst = max(rows, key=lambda r: r["mean_f"])
         out[fam] = {"mean_abs_force_n": float(np.mean([r["mean_f"] for r in rows])),
                     "worst_episode": worst,
@@ -75,7 +104,7 @@ def main(argv=None) -> None:
     p.add_argument("--episodes", type=int, default=2)
     p.add_argument("--test-s", type=float, default=20.0)
     p.add_argument("--population", choices=("realistic", "nominal"), default="realistic")
-    p.add_argument("--families", nargs="+", default=["fast operation", "back-and-forth"])
+    p.add_argument("--families", nargs="+", default=["fast operation", "back-and-forth"], choices=(*FAMILIES, *EXTRA_FAMILIES))
     a = p.parse_args(argv)
     res = screen(a.variant, [SCREEN_SEED_BASE + i for i in range(a.seeds)], tuple(a.families), a.episodes, a.test_s,
                  a.population)
