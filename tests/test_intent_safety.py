@@ -170,3 +170,17 @@ def test_the_arm_gives_each_axis_the_handle_back_only_where_there_is_a_handle():
         on = dc.replace(off, kalman=dc.replace(off.kalman, arm_handle=True))
         a, b = (run_arm_episode(c, m, np.random.default_rng(2), kalman=True) for c in (on, off))
         assert (not np.allclose(a.f_n, b.f_n)) == differs
+
+
+def test_a_dither_probe_separates_held_from_released_only_with_a_felt_amplitude():
+    """The release probe's bound (issue 19, (c)): the held handle's response grows with the dither, the released
+    sensor's noise does not, so the fraction told apart within one 25 ms window rises with the amplitude."""
+    from phri.intent.experiments.release_probe import lock_in_n, probe
+
+    t = np.arange(200) * 1e-3
+    assert lock_in_n(0.3 * np.sin(2 * np.pi * 40.0 * t) + 1.0, 40.0, 1e-3) == pytest.approx(0.3, rel=1e-6)
+    rows = probe(n_people=12, windows_ms=(25.0,), amplitudes_um=(10.0, 50.0))["rows"]
+    small, large = rows
+    assert large["held_response_n_median"] == pytest.approx(5.0 * small["held_response_n_median"], rel=0.3)
+    assert large["released_noise_n_p99"] == small["released_noise_n_p99"]
+    assert large["detected_fraction"] > small["detected_fraction"]
