@@ -235,6 +235,7 @@ def plot_latency(result: dict, urls: list[str], path: str) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
     for ax, col, title in zip(axes, (0, 1), ("wall clock", "thread CPU time")):
@@ -243,6 +244,7 @@ def plot_latency(result: dict, urls: list[str], path: str) -> None:
             ax.step(x, 1.0 - np.arange(x.size) / x.size, style, where="post", label=name.replace("_", " "))
         ax.axhline(0.01, color="grey", lw=0.8)
         ax.set(xscale="log", yscale="log", xlabel="OnlineClassifier.update + publish, us", title=title)
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())  # decades only: the minor labels overlap
     axes[0].set_ylabel("fraction of blocks slower (0.01 = p99)")
     axes[0].legend()
     fig.suptitle(f"publish to {', '.join(urls)}; load average {os.getloadavg()[0]:.1f}", fontsize=9)
