@@ -9,11 +9,11 @@ import pytest
 
 from phri.errors import PhriInputError
 from phri.grinding import GrindingConfig, simulate
+from phri.models.contact_calibration import calibrate_detector
 from phri.models.contact_detector import (
     DETECTOR_CHANNELS,
     ContactDetector,
     ContactDetectorConfig,
-    calibrate_detector,
     fused_label,
 )
 
@@ -152,3 +152,49 @@ def test_the_in_place_inverse_is_numpys():
     got = np.zeros((5, 5))
     invert_into(perm.copy(), got)
     np.testing.assert_allclose(got, perm.T)
+
+
+def _push_while_the_wheel_lands_deeper(**config) -> tuple[int, np.ndarray]:
+    """A pass whose wheel force rises from 9 to 24 N during a 60 N push (the feed goes on while the person holds the
+    tool back), with the wheel's unbalance in ``fz`` and ``fx`` a quarter turn apart (so it is in the regressor, not
+    in the ratios), and the state model's gate flickering for 5 ms a second after the plunge. Returns the sample
+    the push's contact ends and the contact estimate of a detector with ``config``'s settings."""
+    rng = np.random.default_rng(3)
+    n = int(6 * FS)
+    t = np.arange(n) / FS
+    f_n = np.clip(t - 0.1, 0.0, 0.3) / 0.3 * 9.0                  # idle, the plunge to 9 N, stable cutting
+    f_n = f_n + np.clip(t - 3.0, 0.0, 0.8) / 0.8 * 15.0           # ... landing at 24 N while the push holds
+    f_n = f_n * (1 + 0.05 * np.sin(2 * np.pi * 376 * t))          # blade ripple: the grinding force itself
+    e_x, e_z = 0.8 * np.cos(2 * np.pi * 33 * t), 0.8 * np.sin(2 * np.pi * 33 * t)
+    push = 60.0 * np.clip(np.minimum((t - 2.5) / 0.1, (4.0 - t) / 0.05), 0.0, 1.0)   # ramps on and off
+    ratios = np.array([0.4, 0.07, -0.013, 0.05, 0.002])
+    x = np.zeros((n, 6))
+    x[:, 0] = f_n + e_z + push
+    x[:, 1:] = f_n[:, None] * ratios
+    x[:, 1] += e_x + 0.1 * push                                    # the push's lateral share
+    x[:, 3] += 0.1 * e_x                                           # the unbalance's torque about the sensor
+    x[:, 4] += 0.05 * push                                         # the push's lever arm
+    x += rng.normal(0, [0.05, 0.05, 0.05, 1e-3, 1e-3, 1e-3], (n, 6))
+    fast = (t < 0.4) | ((t >= 1.4) & (t < 1.405))
+    got = ContactDetector(ContactDetectorConfig(**config)).run(x, fast)
+    assert got[int(2.55 * FS):int(3.95 * FS)].all()                # the push is held either way
+    return int(4.0 * FS), got
+
+
+def test_ratios_from_the_slow_band_release_a_push_after_which_the_wheel_runs_deeper():
+    """Learnt from the ripple while the wheel runs at 9 N, the ratios are diluted by the unbalance in fz (errors in
+    variables) and mispredict the wheel at 24 N after the push: the contact is held on with no one touching. From
+    the slow band (the plunge's 0-9 N), they predict it, and the contact ends with the push."""
+    end, old = _push_while_the_wheel_lands_deeper(ratio_lowpass_hz=0.0)
+    assert old[end + int(0.05 * FS)]                               # held 50 ms past the push with the old ratios
+    end, new = _push_while_the_wheel_lands_deeper()
+    assert not new[end + int(0.01 * FS):].any()                    # let go within 10 ms, and no re-fire
+    # a gate's flicker is not a new pass: starting the ratios afresh there loses the plunge (and the release)
+    end, flicker = _push_while_the_wheel_lands_deeper(ratio_reset_s=1 / FS)
+    assert flicker[end + int(0.05 * FS)]
+    with pytest.raises(PhriInputError, match="ratio_lowpass_hz"):
+        ContactDetector(ContactDetectorConfig(ratio_lowpass_hz=5000.0))
+    with pytest.raises(PhriInputError, match="ratio_min_spread_n"):
+        ContactDetector(ContactDetectorConfig(ratio_min_spread_n=0.0))
+    with pytest.raises(PhriInputError, match="ratio_reset_s"):
+        ContactDetector(ContactDetectorConfig(ratio_reset_s=float("nan")))

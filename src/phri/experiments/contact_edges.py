@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["contact_edge_errors", "plot_contact_edges"]
+__all__ = ["contact_edge_errors", "held_past_end", "plot_contact_edges", "plot_release"]
 
 
 def _false_near(trace, labels: np.ndarray, sample_rate_hz: float, near_ms: float):
@@ -96,8 +96,6 @@ def plot_contact_edges(trace, labels: np.ndarray, f_human_n: np.ndarray, sample_
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from phri._atomic import atomic_path
-
     labels = np.asarray(labels)
     false, touch, human = _false_near(trace, labels, sample_rate_hz, 100.0)
     starts = touch[np.r_[True, np.diff(touch) > 1]]
@@ -129,6 +127,15 @@ def plot_contact_edges(trace, labels: np.ndarray, f_human_n: np.ndarray, sample_
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("N")
     axes[1].legend(fontsize=7, frameon=False, loc="upper right")
+    return _save(fig, path, overwrite)
+
+
+def _save(fig, path, overwrite: bool) -> Path:
+    """``fig`` as a PNG at ``path`` (written whole or not at all), closed."""
+    import matplotlib.pyplot as plt
+
+    from phri._atomic import atomic_path
+
     fig.tight_layout()
     out = Path(path)
     with atomic_path(out, overwrite=overwrite) as tmp:
@@ -137,11 +144,85 @@ def plot_contact_edges(trace, labels: np.ndarray, f_human_n: np.ndarray, sample_
     return out
 
 
+def held_past_end(contact: np.ndarray, labels: np.ndarray, human: int) -> np.ndarray:
+    """Per labelled push, the samples its decided contact (``contact`` per sample) runs past the push's labelled end
+    (0 where it ends with the label or before).
+
+    >>> held_past_end(np.array([0, 1, 1, 1, 1, 0, 0, 1, 0], bool), np.array([0, 4, 4, 0, 0, 0, 4, 4, 0]), 4).tolist()
+    [2, 0]
+    """
+    touch = np.asarray(labels) == human
+    if not touch.any():
+        return np.zeros(0, np.int64)
+    idx = np.flatnonzero(touch)
+    ends = idx[np.r_[np.diff(idx) > 1, True]] + 1
+    out = np.zeros(ends.size, np.int64)
+    for i, e in enumerate(ends):
+        k = e
+        while k < contact.size and contact[k]:
+            k += 1
+        out[i] = k - e
+    return out
+
+
+def plot_release(x: np.ndarray, fast: np.ndarray, labels: np.ndarray, f_human_n: np.ndarray, sample_rate_hz: float,
+                 configs: dict, path, *, human: int, before_ms: float = 150.0, after_ms: float = 250.0,
+                 overwrite: bool = False) -> Path:
+    """A PNG of the push that the first of ``configs`` (name -> :class:`~phri.models.contact_detector.ContactDetectorConfig`)
+    holds longest past its labelled end: ``|F_h|`` and ``fz`` above, each detector's statistic ``d2`` with its
+    release level below, the labelled and each decided contact shaded. ``x`` (n, 6) in the detector's channel
+    order, ``fast`` its gate per sample."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from phri.models.contact_detector import ContactDetector
+
+    labels = np.asarray(labels)
+    runs = {name: ContactDetector(cfg).run(x, fast, return_d2=True) for name, cfg in configs.items()}
+    first = next(iter(configs))
+    held = held_past_end(runs[first][0], labels, human)
+    idx = np.flatnonzero(labels == human)
+    starts, ends = idx[np.r_[True, np.diff(idx) > 1]], idx[np.r_[np.diff(idx) > 1, True]] + 1
+    k = int(np.argmax(held))
+    edge = int(ends[k])
+    lo, hi = max(edge - int(before_ms * 1e-3 * sample_rate_hz), 0), min(edge + int(after_ms * 1e-3 * sample_rate_hz), labels.size)
+    t = (np.arange(lo, hi) - edge) * 1e3 / sample_rate_hz
+    fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(9, 5.6), sharex=True)
+    ax0.plot(t, np.abs(f_human_n[lo:hi]), color="black", lw=1.2, label="|F_h| (simulator)")
+    ax0.plot(t, x[lo:hi, 0], color="#6a3d9a", lw=0.6, alpha=0.7, label="fz (sensor)")
+    ax0.fill_between(t, 0, 1, where=labels[lo:hi] == human, transform=ax0.get_xaxis_transform(), color="#33a02c",
+                     alpha=0.15, step="post", label="labelled collaborative")
+    ax0.set_ylabel("N")
+    ax0.legend(fontsize=7, frameon=False, loc="upper right")
+    ax0.set_title(f"push {k + 1} (peak |F_h| {np.abs(f_human_n[starts[k]:ends[k]]).max():.0f} N): its end", fontsize=10, loc="left")
+    colours = ("#e31a1c", "#1f78b4", "#ff7f00")
+    for i, (name, (got, d2)) in enumerate(runs.items()):
+        col = colours[i % len(colours)]
+        ax1.semilogy(t, np.maximum(d2[lo:hi], 0.1), color=col, lw=0.8, label=f"d2, {name}")
+        cfg = configs[name]
+        on = np.flatnonzero(got[starts[k]:ends[k]])      # the decided contact of this push, from its first sample
+        a = int(starts[k] + on[0]) if on.size else int(starts[k])
+        while a > 0 and got[a - 1]:
+            a -= 1
+        level = max(cfg.release_level, cfg.release_ratio * d2[a])
+        ax1.axhline(level, color=col, ls=":", lw=1, label=f"release level, {name}")
+        ax1.fill_between(t, 0, 1, where=got[lo:hi], transform=ax1.get_xaxis_transform(), color=col, alpha=0.12,
+                         step="post", label=f"decided contact, {name} (held {held_past_end(got, labels, human)[k] * 1e3 / sample_rate_hz:.0f} ms past)")
+    ax1.set_ylabel("d2 (whitened residual)")
+    ax1.set_xlabel("ms from the labelled end of the push")
+    ax1.legend(fontsize=7, frameon=False, loc="upper right")
+    for ax in (ax0, ax1):
+        ax.grid(alpha=0.3)
+    return _save(fig, path, overwrite)
+
+
 def main(argv: list[str] | None = None) -> dict:
     """``python -m phri.experiments.contact_edges MODEL [--seed S] [--episodes N] [--config SCENARIO] [--plot PNG]``."""
     import argparse
 
-    from phri.grinding.config import scenario_config
+    from phri.cli.grinding import load_grinding_config
     from phri.grinding.simulate import simulate
     from phri.models import load_state_model
     from phri.online import OnlineClassifier
@@ -151,17 +232,43 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("model")
     ap.add_argument("--seed", type=int, default=3000)
     ap.add_argument("--episodes", type=int, default=10)
-    ap.add_argument("--config", default="varied", help="a scenario name (varied, paper-setup)")
+    ap.add_argument("--config", default="varied", help="a scenario name (varied, paper-setup) or a TOML/JSON file")
     ap.add_argument("--plot", default=None)
+    ap.add_argument("--release-plot", default=None,
+                    help="PNG of the push the detector without the slow-band ratios holds longest past its end, both ways")
     args = ap.parse_args(argv)
-    rec = simulate(scenario_config(args.config), n_episodes=args.episodes, seed=args.seed, truth=True)
+    rec = simulate(load_grinding_config(args.config), n_episodes=args.episodes, seed=args.seed, truth=True)
     trace = stream_recording(OnlineClassifier(load_state_model(args.model)), rec)
     force = rec.select(["f_human_n"]).samples[:, 0]
     result = contact_edge_errors(trace, rec.labels, force, rec.sample_rate_hz)
     if args.plot:
         plot_contact_edges(trace, rec.labels, force, rec.sample_rate_hz, args.plot, overwrite=True)
+    if args.release_plot:
+        result["release"] = _release_figure(load_state_model(args.model), rec, force, args.release_plot)
     print(json.dumps(result))
     return result
+
+
+def _release_figure(model, rec, force: np.ndarray, path) -> dict:
+    """:func:`plot_release` of the model's detector with and without the slow-band ratios, the labels' gate (as the
+    calibration runs it); returns each one's samples held past the pushes' labelled ends (p50 / p95 / max, ms)."""
+    import dataclasses
+
+    from phri.models.contact_detector import DETECTOR_CHANNELS, ContactDetector
+
+    names = list(rec.label_names)
+    cfg = ContactDetector.from_dict(model.contact_detector_["config"]).config
+    configs = {"ripple-band ratios": dataclasses.replace(cfg, ratio_lowpass_hz=0.0), "slow-band ratios": cfg}
+    x = np.ascontiguousarray(rec.select(list(DETECTOR_CHANNELS)).samples)
+    fast = np.isin(rec.labels, [names.index(s) for s in ("idle", "cutting_in")])
+    human = names.index("collaborative")
+    plot_release(x, fast, rec.labels, force, rec.sample_rate_hz, configs, path, human=human, overwrite=True)
+    ms = 1e3 / rec.sample_rate_hz
+    out = {}
+    for name, c in configs.items():
+        held = held_past_end(ContactDetector(c).run(x, fast), rec.labels, human) * ms
+        out[name] = {"held_past_end_ms_p50_p95_max": np.percentile(held, [50, 95, 100]).round(1).tolist() if held.size else []}
+    return out
 
 
 if __name__ == "__main__":  # pragma: no cover

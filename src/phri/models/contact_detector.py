@@ -14,9 +14,17 @@ robot grinds alone and moves the moment a person loads the handle, with none of 
 
 The detector, per sample (O(1), compiled):
 
-* ``b, c``: exponentially weighted least squares of ``y`` on ``fz`` (time constant ``adapt_s``;
-  ``fast_adapt_s`` while the state model says the tool is idle or cutting in, where a new pass's
-  ratios must be learnt within its plunge), frozen while in contact;
+* ``b, c``: least squares of ``y`` on ``fz`` in the slow band (both low-passed at ``ratio_lowpass_hz``,
+  exponentially weighted over ``ratio_adapt_s``, afresh from each plunge: idle, then the wheel's force rising
+  from 0 to its stable level, the widest span of ``fz`` a pass has), frozen while in contact and until the
+  low-passed copy is free of the contact's force. Not the ripple band: there ``fz`` also carries the wheel's
+  unbalance (in ``fz`` and ``fx`` a quarter turn apart, so in the regressor and not in the ratios), which at a
+  low wheel force is a third of ``fz``'s variance and dilutes the ratios (errors in variables: 0.25 for a true
+  0.41); such ratios mispredict the wheel at another force, and a strong push is what moves it there (the
+  feed goes on while the person holds the tool back; the wheel lands deeper when they let go), so the contact
+  was held on after the push (measured in docs/models.md). Until the slow band's ``fz`` has spread
+  ``ratio_min_spread_n``, the ripple band's regression (``adapt_s``; ``fast_adapt_s`` while the state model
+  says the tool is idle or cutting in, where a new pass's ratios must be learnt within its plunge);
 * ``z``: the residual low-passed over ``smooth_ms`` (1 ms: one decision);
 * ``d2 = (z - m)^T C^{-1} (z - m)``: its squared Mahalanobis distance from its own robot-only mean
   ``m`` and covariance ``C`` (time constant ``noise_s``, frozen in contact): the whitening folds
@@ -31,7 +39,7 @@ The detector, per sample (O(1), compiled):
   re-fires within a few ms of every release, which is what kept the calibrated release level low
   (40: the detector held contact until the push was down to 0.2-0.5 N, past the label's 0.5 N).
 
-``drift``, ``threshold`` and ``release_level`` are calibrated at train time (:func:`calibrate_detector`)
+``drift``, ``threshold`` and ``release_level`` are calibrated at train time (:mod:`phri.models.contact_calibration`)
 on the training stream: the smallest threshold whose false alarms on robot-only grinding stay below
 a rate. The calibration is a JSON mapping (:meth:`ContactDetector.to_dict`) saved in the model file.
 """
@@ -47,11 +55,7 @@ from numba import njit
 from phri._linalg import invert_into
 from phri.errors import PhriInputError
 
-__all__ = ["CALIBRATION_PASSES", "DETECTOR_CHANNELS", "ContactDetector", "ContactDetectorConfig", "calibrate_detector",
-           "detect_contact", "detector_for_recording", "fused_label"]
-
-#: Training passes the calibration runs on (the first ones; each candidate pair streams them once).
-CALIBRATION_PASSES = 30
+__all__ = ["DETECTOR_CHANNELS", "ContactDetector", "ContactDetectorConfig", "detect_contact", "fused_label"]
 
 #: The axis the grinding loads most (the regressor) and the person-sensitive components.
 DETECTOR_CHANNELS = ("fz_n", "fx_n", "fy_n", "tx_nm", "ty_nm", "tz_nm")
@@ -62,15 +66,25 @@ _REFRESH = 7  # samples between inversions of C
 @dataclasses.dataclass(frozen=True)
 class ContactDetectorConfig:
     """The detector's settings (SI units in the names; ``drift``, ``threshold``, ``release_level`` in units of the
-    whitened residual's squared distance, whose mean is 5 on robot-only grinding). :func:`calibrate_detector` sets
-    ``threshold`` and ``release_level``; the defaults are what it chose on 20 ``varied`` passes (seed 5).
+    whitened residual's squared distance, whose mean is 5 on robot-only grinding).
+    :func:`~phri.models.contact_calibration.calibrate_detector` sets ``threshold`` and ``release_level``; the
+    defaults are what it chose on 20 ``varied`` passes (seed 5).
 
     ``tail_drift``: after a release the CUSUM's drift is the release level until the statistic is back at
     robot-only grinding (at most ``holdoff_s``), and the robot-only statistics do not learn from that tail.
     ``release_ratio``: each contact's release level is at least this share of its statistic at the onset;
     the statistic grows as the push's square, and the ground truth's contact begins at 1 N and ends at
     0.5 N (``phri.grinding``'s hysteresis), so ``(0.5 / 1)^2 = 0.25`` releases a push where the labels do,
-    whatever the pass's lever arm (which scales the statistic, not the ratio). 0 switches it off."""
+    whatever the pass's lever arm (which scales the statistic, not the ratio). 0 switches it off.
+
+    ``ratio_lowpass_hz``: the ratios ``b, c`` come from the channels low-passed here (two first-order stages; 5 Hz,
+    below the wheel's unbalance at 26-43 Hz and its blades' ripple), learnt over ``ratio_adapt_s`` (the pass's
+    geometry does not drift: a long memory keeps its plunge). The gate on for ``ratio_reset_s`` (idle or cutting
+    in: a new pass) starts them afresh; a shorter spell is the state model's flicker, after which the plunge is
+    still the pass's best evidence. Until that band's ``fz`` has spread ``ratio_min_spread_n`` (standard
+    deviation: right after a reset; 25 times the 0.02 N that the unbalance and the noise leave below 5 Hz), and
+    with ``ratio_lowpass_hz = 0``, the
+    ripple band's regression of the module docstring decides. 0 switches the slow band off."""
 
     sample_rate_hz: float = 7000.0
     adapt_s: float = 0.5
@@ -85,15 +99,23 @@ class ContactDetectorConfig:
     holdoff_s: float = 0.25
     tail_drift: bool = True
     release_ratio: float = 0.25
+    ratio_lowpass_hz: float = 5.0
+    ratio_adapt_s: float = 5.0
+    ratio_min_spread_n: float = 0.5
+    ratio_reset_s: float = 0.1
 
     def check(self) -> None:
         for name in ("sample_rate_hz", "adapt_s", "fast_adapt_s", "smooth_ms", "noise_s", "baseline_s", "drift", "threshold",
-                     "release_level", "release_ms", "holdoff_s"):
+                     "release_level", "release_ms", "holdoff_s",
+                     "ratio_adapt_s", "ratio_min_spread_n", "ratio_reset_s"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
                 raise PhriInputError(f"contact_detector.{name}", v, "a positive finite number")
         if not (isinstance(self.release_ratio, (int, float)) and 0.0 <= self.release_ratio < 1.0):
             raise PhriInputError("contact_detector.release_ratio", self.release_ratio, "a number in [0, 1)")
+        if not (isinstance(self.ratio_lowpass_hz, (int, float)) and 0.0 <= self.ratio_lowpass_hz < 0.5 * self.sample_rate_hz):
+            raise PhriInputError("contact_detector.ratio_lowpass_hz", self.ratio_lowpass_hz,
+                                 "0 (off) or a frequency in Hz below half the sample rate")
 
 
 def _alpha(seconds: float, rate_hz: float) -> float:
@@ -101,21 +123,36 @@ def _alpha(seconds: float, rate_hz: float) -> float:
 
 
 def _new_state() -> dict[str, np.ndarray]:
-    return {"reg": np.zeros(3 + 2 * _N),              # weight, fz, fz^2, y (5), fz y (5)
+    return {"reg": np.zeros(2 * _R),   # two regressions (ripple band, slow band): weight, fz, fz^2, y (5), fz y (5)
             "z": np.zeros(_N), "m": np.zeros(_N), "C": np.eye(_N) * 1e-6, "Ci": np.eye(_N) * 1e6,
             # S, contact, quiet count, samples since refresh, noise weight, hold-off left, in a tail,
-            # tail samples left, this contact's release level
-            "scal": np.zeros(9),
-            "d": np.zeros(_N), "R": np.zeros((_N, _N))}  # scratch of the compiled step: nothing allocated per block
+            # tail samples left, this contact's release level, samples until the low-passed copy is free of the last
+            # contact, samples the gate has been on for
+            "scal": np.zeros(11),
+            "d": np.zeros(_N), "R": np.zeros((_N, _N)),
+            "lp": np.zeros(12)}  # two first-order stages of the six channels (the ratios' regression)
+    # "d", "R": scratch of the compiled step: nothing allocated per block
 
 
 #: The order of ``_run``'s ``const`` array.
 _CONSTANTS = ("a_slow", "a_fast", "a_z", "a_n", "a_b", "drift", "threshold", "release_level", "release_n", "holdoff_n",
-              "tail_drift", "release_ratio")
+              "tail_drift", "release_ratio", "a_lp", "a_ratio", "settle_n", "min_var", "reset_n")
+_R = 3 + 2 * _N  # the sums of one regression (weight, fz, fz^2, y (5), fz y (5))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _accumulate(reg, o, a, u, y, yo):  # pragma: no cover - compiled
+    """One sample ``u``, ``y[yo:yo + 5]`` into the exponentially weighted sums ``reg[o:o + _R]`` (weight ``a``)."""
+    reg[o] += a * (1.0 - reg[o])
+    reg[o + 1] += a * (u - reg[o + 1])
+    reg[o + 2] += a * (u * u - reg[o + 2])
+    for j in range(_N):
+        reg[o + 3 + j] += a * (y[yo + j] - reg[o + 3 + j])
+        reg[o + 3 + _N + j] += a * (u * y[yo + j] - reg[o + 3 + _N + j])
 
 
 @njit(cache=True, nogil=True)
-def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, out_contact, out_d2):  # pragma: no cover - compiled
+def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, out_contact, out_d2):  # pragma: no cover - compiled
     """x (n, 6) in DETECTOR_CHANNELS order; fast (n,) bool; state arrays updated in place.
 
     ``const``: the detector's constants in :data:`_CONSTANTS` order (one array: a call with few arguments
@@ -125,15 +162,23 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, out_contact, out_d2):  # 
     a_slow, a_fast, a_z, a_n, a_b = const[0], const[1], const[2], const[3], const[4]
     drift, threshold, release_level, release_n, holdoff_n = const[5], const[6], const[7], const[8], const[9]
     tail_drift, release_ratio = const[10] > 0.5, const[11]
+    a_lp, a_ratio, settle_n, min_var, reset_n = const[12], const[13], const[14], const[15], const[16]
     n = x.shape[0]
     S, contact, quiet, since, warm, hold = scal[0], scal[1] > 0.5, scal[2], scal[3], scal[4], scal[5]
-    tail, tail_left, level = scal[6] > 0.5, scal[7], scal[8]
+    tail, tail_left, level, settle, gated = scal[6] > 0.5, scal[7], scal[8], scal[9], scal[10]
     for k in range(n):
         u = x[k, 0]
-        w, su, suu = reg[0], reg[1], reg[2]
+        if a_lp > 0.0:          # the regression's copy of the channels, below the unbalance's band
+            for j in range(6):
+                lp[j] += a_lp * (x[k, j] - lp[j])
+                lp[6 + j] += a_lp * (lp[j] - lp[6 + j])
+        o = 0                   # the ripple band's regression, or the slow band's once its fz has spread enough
+        if a_lp > 0.0 and reg[_R] > 0.0 and reg[_R + 2] - reg[_R + 1] * reg[_R + 1] / reg[_R] >= min_var * reg[_R]:
+            o = _R
+        w, su, suu = reg[o], reg[o + 1], reg[o + 2]
         var = suu - su * su / w if w > 0 else 0.0
         for j in range(_N):
-            sy, suy = reg[3 + j], reg[3 + _N + j]
+            sy, suy = reg[o + 3 + j], reg[o + 3 + _N + j]
             if w > 0:
                 b = (suy - su * sy / w) / var if var > 1e-6 * w else 0.0
                 c = (sy - b * su) / w
@@ -175,14 +220,18 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, out_contact, out_d2):  # 
                 S = 0.0
                 tail = tail_drift
                 tail_left = holdoff_n
+        gated = gated + 1.0 if fast[k] else 0.0
+        if a_lp > 0.0 and gated == reset_n:     # idle or cutting in for ratio_reset_s (a new pass, not a flicker of
+            for j in range(_R, 2 * _R):         # the state model's): the slow band's ratios are learnt afresh
+                reg[j] = 0.0
+        if contact or tail:
+            settle = settle_n
+        elif settle > 0.0:
+            settle -= 1.0
         if not contact and not tail:    # robot-only grinding: the letting-go tail is still the person's force
-            a = a_fast if quick else a_slow
-            reg[0] += a * (1.0 - reg[0])
-            reg[1] += a * (u - reg[1])
-            reg[2] += a * (u * u - reg[2])
-            for j in range(_N):
-                reg[3 + j] += a * (x[k, 1 + j] - reg[3 + j])
-                reg[3 + _N + j] += a * (u * x[k, 1 + j] - reg[3 + _N + j])
+            _accumulate(reg, 0, a_fast if quick else a_slow, u, x[k], 1)
+            if a_lp > 0.0 and settle <= 0.0:    # (until the low-passed copy is free of the person's force)
+                _accumulate(reg, _R, a_ratio, lp[6], lp, 7)
             an = a_fast if quick else a_n
             warm += an * (1.0 - warm)      # the weight seen so far: a step of an / warm is the bias-corrected mean
             g = an / warm
@@ -205,7 +254,7 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, out_contact, out_d2):  # 
         out_contact[k] = contact
         out_d2[k] = d2
     scal[0], scal[1], scal[2], scal[3], scal[4], scal[5] = S, 1.0 if contact else 0.0, quiet, since, warm, hold
-    scal[6], scal[7], scal[8] = 1.0 if tail else 0.0, tail_left, level
+    scal[6], scal[7], scal[8], scal[9], scal[10] = 1.0 if tail else 0.0, tail_left, level, settle, gated
 
 
 class ContactDetector:
@@ -237,17 +286,22 @@ class ContactDetector:
         r = c.sample_rate_hz
         self._a = (_alpha(c.adapt_s, r), _alpha(c.fast_adapt_s, r), _alpha(c.smooth_ms * 1e-3, r), _alpha(c.noise_s, r),
                    _alpha(c.baseline_s, r))
+        a_lp = float(1.0 - np.exp(-2.0 * np.pi * c.ratio_lowpass_hz / r)) if c.ratio_lowpass_hz > 0 else 0.0
+        # two stages of time constant 1 / (2 pi f): a step is down to 0.1 % of itself after 10 of them
+        self._settle_n = float(round(10.0 * r / (2.0 * np.pi * c.ratio_lowpass_hz))) if c.ratio_lowpass_hz > 0 else 0.0
         self._release_n = max(1.0, round(c.release_ms * 1e-3 * r))
         self._holdoff_n = float(round(c.holdoff_s * r))
         # the compiled step's constant arguments, made once (a block's push then builds no Python objects of its own)
         self._const = np.array([*self._a, c.drift, c.threshold, c.release_level, self._release_n, self._holdoff_n,
-                                float(bool(c.tail_drift)), c.release_ratio], dtype=np.float64)
+                                float(bool(c.tail_drift)), c.release_ratio, a_lp, _alpha(c.ratio_adapt_s, r),
+                                self._settle_n, c.ratio_min_spread_n ** 2, max(1.0, round(c.ratio_reset_s * r))],
+                               dtype=np.float64)
         self.reset()
 
     def reset(self) -> None:
         self._s = _new_state()
         s = self._s
-        self._state = (s["reg"], s["z"], s["m"], s["C"], s["Ci"], s["scal"], s["d"], s["R"])
+        self._state = (s["reg"], s["z"], s["m"], s["C"], s["Ci"], s["scal"], s["d"], s["R"], s["lp"])
         self._buf_c = np.zeros(64, np.bool_)
         self._buf_d = np.zeros(64)
         self._buf_f = np.zeros(64, np.bool_)
@@ -304,75 +358,6 @@ class ContactDetector:
 def detect_contact(samples: np.ndarray, fast: np.ndarray | None, config: ContactDetectorConfig) -> np.ndarray:
     """:meth:`ContactDetector.run` of a fresh detector with ``config``."""
     return ContactDetector(config).run(samples, fast)
-
-
-def _alarms(contact: np.ndarray) -> np.ndarray:
-    """Sample indices where contact starts."""
-    return np.flatnonzero(contact[1:] & ~contact[:-1]) + 1
-
-
-def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sample_rate_hz: float, *,
-                       false_alarms_per_min: float = 0.5, near_ms: float = 100.0,
-                       thresholds=(250.0, 600.0, 1500.0, 4000.0, 10000.0, 25000.0),
-                       release_levels=(10.0, 40.0, 150.0, 600.0, 2500.0),
-                       base: ContactDetectorConfig | None = None) -> tuple[ContactDetectorConfig, dict[str, Any]]:
-    """The detector's threshold and release level from a labelled training stream; returns ``(config, report)``.
-
-    ``samples`` ``(n, 6)`` in :data:`DETECTOR_CHANNELS` order, ``labels`` per sample. The gate the online
-    classifier gives (idle or cutting in) comes here from the labels. Among the pairs of ``thresholds`` x
-    ``release_levels`` whose contact onsets on robot-only grinding farther than ``near_ms`` from any contact
-    stay within ``false_alarms_per_min`` per minute of it, the one whose contact estimate agrees most with the
-    labels' (on the labelled samples within ``near_ms`` of a contact: the edges of each push, where the
-    1 N onset and 0.5 N offset of the ground truth are) is kept; none: the highest threshold. ``report`` has
-    every pair's rates, agreement and onset/offset timing against the labels.
-    """
-    from phri.models.metrics import distance_to
-
-    names = list(label_names)
-    labels = np.asarray(labels)
-    base = ContactDetectorConfig(sample_rate_hz=float(sample_rate_hz)) if base is None else base
-    fast = np.isin(labels, [names.index(s) for s in ("idle", "cutting_in") if s in names])
-    grinding = np.isin(labels, [names.index(s) for s in ("cutting_in", "deformation_release", "stable_cutting")
-                                if s in names])
-    touch = labels == names.index("collaborative")
-    near = distance_to(np.arange(labels.size), np.flatnonzero(touch)) <= near_ms * 1e-3 * sample_rate_hz
-    edges = near & (labels >= 0)
-    minutes = max(np.count_nonzero(grinding & ~near) / sample_rate_hz / 60.0, 1e-9)
-    x = np.ascontiguousarray(samples, dtype=np.float64)
-    rows, best, best_agree = [], None, -1.0
-    for h in thresholds:
-        for r in release_levels:
-            cfg = dataclasses.replace(base, threshold=float(h), release_level=float(r))
-            got = detect_contact(x, fast, cfg)
-            start = _alarms(got)
-            false = start[grinding[start] & ~near[start]]
-            agree = float(np.mean(got[edges] == touch[edges])) if edges.any() else 0.0
-            row = {"threshold": float(h), "release_level": float(r),
-                   "false_alarms_per_min_elsewhere": float(false.size / minutes), "agreement_near_contact": agree}
-            rows.append(row)
-            if row["false_alarms_per_min_elsewhere"] <= false_alarms_per_min and agree > best_agree:
-                best, best_agree = cfg, agree
-    if best is None:
-        best = dataclasses.replace(base, threshold=float(max(thresholds)), release_level=float(min(release_levels)))
-    return best, {"candidates": rows, "chosen": {"threshold": best.threshold, "release_level": best.release_level},
-                  "robot_only_minutes_elsewhere": float(minutes), "false_alarms_per_min_target": float(false_alarms_per_min)}
-
-
-def detector_for_recording(recording, *, n_passes: int = CALIBRATION_PASSES) -> dict[str, Any] | None:
-    """The calibrated detector of a labelled training ``recording`` as the model file stores it, or ``None``
-    when the recording lacks a channel of :data:`DETECTOR_CHANNELS` or the ``collaborative`` state."""
-    names = tuple(recording.label_names or ())
-    if any(c not in recording.channels for c in DETECTOR_CHANNELS) or "collaborative" not in names:
-        return None
-    sel = recording.select(list(DETECTOR_CHANNELS))
-    stop = sel.n_samples
-    if recording.episode is not None:       # the first n_passes passes in stream order
-        edges = np.flatnonzero(np.diff(np.asarray(recording.episode)) != 0) + 1
-        if edges.size >= n_passes:
-            stop = int(edges[n_passes - 1])
-    x, labels = sel.samples[:stop], recording.labels[:stop]
-    config, report = calibrate_detector(x, labels, names, float(recording.sample_rate_hz))
-    return {"config": dataclasses.asdict(config), "channels": list(DETECTOR_CHANNELS), "calibration": report}
 
 
 def fused_label(probabilities: np.ndarray, contact: bool, human: int) -> int:

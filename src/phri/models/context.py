@@ -314,7 +314,7 @@ def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Se
     model.classes_ = model.classifier_.classes_
     model.training_instants_ = ends
     if contact_detector:
-        from phri.models.contact_detector import detector_for_recording
+        from phri.models.contact_calibration import detector_for_recording
 
         model.contact_detector_ = detector_for_recording(recording)
     if start_up_ms is not None and float(start_up_ms) < float(context_ms):
