@@ -45,3 +45,30 @@ def test_the_figure_is_a_png_written_whole(push, tmp_path):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(PhriInputError, match="does not exist yet"):
         plot_contact_edges(trace, labels, force, 1000.0, out)
+
+
+def test_the_release_figure_shows_the_push_held_longest_and_each_detectors_hold(tmp_path):
+    from phri.experiments.contact_edges import held_past_end, plot_release
+    from phri.models.contact_detector import ContactDetectorConfig
+
+    # a contact held 30 samples past the first push's end, none past the second's
+    contact = np.zeros(400, bool)
+    contact[50:130] = True
+    contact[250:300] = True
+    labels = np.full(400, 3)
+    labels[50:100] = 4
+    labels[250:300] = 4
+    assert held_past_end(contact, labels, 4).tolist() == [30, 0]
+    assert held_past_end(contact, np.full(400, 3), 4).size == 0
+    rng = np.random.default_rng(0)
+    n = 7000
+    x = rng.normal(0, [0.05, 0.05, 0.05, 1e-3, 1e-3, 1e-3], (n, 6)) + [20, 8, 1, 0, 1, 0]
+    x[4000:5000, 3] += 0.2                                  # a push's torque about x
+    labels = np.full(n, 3)
+    labels[4000:5000] = 4
+    force = np.where(labels == 4, 5.0, 0.0)
+    cfgs = {"a": ContactDetectorConfig(threshold=60.0), "b": ContactDetectorConfig(threshold=60.0, ratio_lowpass_hz=0.0)}
+    out = plot_release(x, np.zeros(n, bool), labels, force, 7000.0, cfgs, tmp_path / "release.png", human=4)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(PhriInputError, match="does not exist yet"):
+        plot_release(x, np.zeros(n, bool), labels, force, 7000.0, cfgs, out, human=4)
