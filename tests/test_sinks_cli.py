@@ -8,7 +8,10 @@ the live view's topics, written as the run goes.
 from __future__ import annotations
 
 import dataclasses
+import os
+import re
 import socket
+import time
 
 import numpy as np
 import pytest
@@ -18,6 +21,7 @@ from phri.grinding import simulate, window_dataset
 from phri.io import write_recording
 from phri.models import StateModel
 from phri.online.sinks import read_datagram, read_mcap_log
+from phri.online.sinks.udp_sender import process_sender_supported
 from phri.online.stream_log import read_stream_log
 
 pytest.importorskip("foxglove")
@@ -46,14 +50,19 @@ def _drain(rx: socket.socket) -> list:
             return got
 
 
-def test_stream_publish_udp_delivers_every_decision_in_order(files, tmp_path):
+@pytest.mark.parametrize("rt", [[], pytest.param(["--rt", "on"], marks=pytest.mark.skipif(
+    not process_sender_supported() or len(getattr(os, "sched_getaffinity", lambda _: ())(0)) < 2,
+    reason="no sender process here"))], ids=["inline", "rt on: the sender process"])
+def test_stream_publish_udp_delivers_every_decision_in_order(files, tmp_path, rt, capsys):
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(("127.0.0.1", 0))
     rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)   # every datagram of the run fits the buffer
     rx.setblocking(False)
     log = tmp_path / "run.h5"
-    code = run(["stream", "-m", str(files / "m.pt"), "-s", f"replay:{files / 'replay.h5'}", "--fast",
+    # --rt on pins the stream to a core (and asks for SCHED_FIFO): the feed is then sent by its sender process
+    code = run(["stream", "-m", str(files / "m.pt"), "-s", f"replay:{files / 'replay.h5'}", "--fast", *rt,
                 "--log", str(log), "--publish", f"udp://127.0.0.1:{rx.getsockname()[1]}"])
+    time.sleep(0.2)  # what the sender process sent last is in the reader's buffer (close() waits for it anyway)
     got = _drain(rx)
     rx.close()
     assert code == 0
@@ -61,6 +70,9 @@ def test_stream_publish_udp_delivers_every_decision_in_order(files, tmp_path):
     decided = logged["decisions"]
     n = len(decided["label"])
     assert n >= 600 and len(got) == n                               # 100 % of the decisions
+    summary = " ".join(re.sub("[│┃]", " ", capsys.readouterr().out).split())  # what the sink delivered, said
+    assert f"sent {n}, dropped 0, refused 0, errors 0, lost 0, sender_died 0, send {'process' if rt else 'inline'}" \
+        in summary
     assert [g.sequence for g in got] == list(range(n))              # in order, none lost
     assert [g.sample_index for g in got] == decided["index"].tolist()
     assert [g.state for g in got] == decided["label"].tolist()

@@ -201,7 +201,12 @@ def stream_cmd(
     run = result.run
     if not console.is_terminal:
         console.print()  # the live view's last frame ends without a newline off a terminal
-    Console().print(_summary_table(result.summary, f"stream summary ({source})"))  # the result: stdout
+    table = _summary_table(result.summary, f"stream summary ({source})")
+    for name, stats in result.sink_stats.items():  # what each decision sink delivered (udp: and where it sent from)
+        table.add_row(f"sink {name}", ", ".join(f"{k} {v}" for k, v in stats.items()))
+    for name, error in result.sink_errors.items():
+        table.add_row(f"sink {name} errors", error)
+    Console().print(table)  # the result: stdout
     if log is not None:
         console.print(f"log: {log} ({run.n_samples} samples, {len(run.decisions)} decisions)")
     if result.interrupted:

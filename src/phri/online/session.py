@@ -79,6 +79,8 @@ class StreamResult:
     log: Path | None = None
     idle_stop_s: float | None = None
     sink_errors: dict[str, str] = dataclasses.field(default_factory=dict)
+    #: ``"k: SinkClass"`` -> that sink's ``stats()`` after it closed (what it delivered), for each sink that has one.
+    sink_stats: dict[str, dict] = dataclasses.field(default_factory=dict)
 
     @property
     def interrupted(self) -> bool:
@@ -121,6 +123,18 @@ class _Sinks:
                 sink.close()
             except Exception as exc:
                 self._failed(k, "close", exc)
+
+    @property
+    def stats(self) -> dict[str, dict]:
+        """``"k: SinkClass"`` -> the sink's ``stats()`` (after :meth:`close`: complete), for each sink that has one."""
+        out = {}
+        for k, sink in enumerate(self.sinks):
+            if callable(getattr(sink, "stats", None)):
+                try:
+                    out[f"{k}: {type(sink).__name__}"] = dict(sink.stats())
+                except Exception as exc:  # a sink's report must not end the run either
+                    self._failed(k, "stats", exc)
+        return out
 
     @property
     def errors(self) -> dict[str, str]:
@@ -218,8 +232,9 @@ class StreamSession:
             start_ns = getattr(getattr(self.source, "recording", None), "metadata", {}).get("start_time_ns", 0)
             write_decisions_bag(run.decisions, self.log, label_names=clf.label_names_, overwrite=self.overwrite,
                                 start_ns=start_ns)
+        sink_stats = sinks.stats
         return StreamResult(run=run, summary=summary, metadata=self.metadata, log=self.log,
-                            idle_stop_s=self.idle_stop_s, sink_errors=sinks.errors)
+                            idle_stop_s=self.idle_stop_s, sink_errors=sinks.errors, sink_stats=sink_stats)
 
     def describe(self) -> str:
         """One line: the model's window, the hop, the inference path, the fault settings."""
