@@ -192,8 +192,9 @@ def test_a_websocket_client_subscribes_and_receives_wrench_state_and_true_labels
     assert client.error is None and client.subprotocol == "foxglove.sdk.v1"
     # the view process got every decision through its ring and published the thinned ones (on a loaded host, once
     # in a CI run, one decision right after the subscription missed the ring: the view, not the controller's feed)
-    assert len(decisions) - 2 <= stats["queued"] <= len(decisions) and stats["lost"] == 0
-    assert stats["published"] + stats["skipped"] == stats["queued"]
+    seen_by_view = stats["queued"] + stats["skipped"]  # thinned on the decision thread, the rest into the ring
+    assert len(decisions) - 2 <= seen_by_view <= len(decisions) and stats["lost"] == 0
+    assert stats["published"] == stats["queued"] and stats["skipped"] > 0
     # the advertised channels: the documented topics, JSON with the documented JSON schemas
     want = schemas(clf.state_names_, WRENCH_CHANNELS)
     assert {c["topic"]: (c["encoding"], c["schemaEncoding"], json.loads(c["schema"]))
@@ -219,7 +220,7 @@ def test_a_websocket_client_subscribes_and_receives_wrench_state_and_true_labels
     truth = [int(rec.labels[d.index]) for d in decisions]
     for k, d in enumerate(decisions):
         changed = k == 0 or (d.label, d.stop, truth[k]) != (decisions[k - 1].label, decisions[k - 1].stop, truth[k - 1])
-        if (d.fault or changed) and k >= len(decisions) - stats["queued"]:  # (those that reached the ring)
+        if (d.fault or changed) and k >= len(decisions) - seen_by_view:  # (those the sink saw subscribed)
             assert d.index in seen, (k, d)
     times = [by_index[i].time_s for i in shown]
     assert max(np.diff(times)) <= 0.01 + 7 / rec.sample_rate_hz + 1e-9

@@ -1,13 +1,13 @@
 """The live view, ``foxglove://HOST:PORT``: a Foxglove WebSocket server publishing the decisions' topics.
 
 The server is foxglove-sdk's (``foxglove.start_server``), and it runs in a process of its own, the
-*view process*, forked when the sink opens: the decision thread only packs each decision into a
-shared-memory ring (:class:`~phri.online.sinks.records.RecordRing`, one ``struct.pack_into`` per
-decision, nothing at all while no client is subscribed) and never formats, logs, locks or waits.
-The view process reads the ring every ``poll_s`` (5 ms), thins the decisions to ``view_rate_hz`` (100)
-per second of sample time, every fault and change of state kept, formats the messages of
-:mod:`phri.online.sinks.topics` and logs them to the server; its Python never takes the decision
-thread's interpreter lock. A view process more than the ring's ``capacity`` (8,192 decisions, 8 s at
+*view process*, forked when the sink opens: the decision thread thins the decisions to ``view_rate_hz``
+(100) per second of sample time, every fault and change of state kept
+(:class:`~phri.online.sinks.topics.ViewThinning`, a few comparisons), packs each one it keeps into a
+shared-memory ring (:class:`~phri.online.sinks.records.RecordRing`, one ``struct.pack_into``; nothing
+at all while no client is subscribed) and never formats, logs, locks or waits. The view process reads
+the ring every ``poll_s`` (5 ms), formats the messages of :mod:`phri.online.sinks.topics` and logs them
+to the server; its Python never takes the decision thread's interpreter lock. A view process more than the ring's ``capacity`` (8,192 decisions, 8 s at
 1 kHz) behind loses the oldest (counted); a client that reads too slowly loses the oldest messages (the
 SDK's per-client backlog).
 
@@ -36,7 +36,7 @@ from phri.errors import PhriInputError
 from phri.online.sinks.base import register_sink, require
 from phri.online.sinks.forked import can_fork, detach_from_stream, end_process, settle_child
 from phri.online.sinks.records import DecisionRecords, RecordRing
-from phri.online.sinks.topics import TOPICS, DecisionTopics
+from phri.online.sinks.topics import TOPICS, DecisionTopics, ViewThinning
 from phri.online.sinks.udp import parse_host_port
 from phri.sensors.base import SampleBlock
 
@@ -89,8 +89,11 @@ class FoxgloveSink:
         self.ring = RecordRing(DecisionRecords(labels=labels, channels=channels), capacity=capacity)
         control_r, self._control = os.pipe()
         self._reply, reply_w = os.pipe()
+        # thinned on this side, before a record is packed: what the view would not show costs next to nothing
+        self._thinning = None if view_rate_hz is None else ViewThinning(1.0 / view_rate_hz)
+        self._keep = None if self._thinning is None else self._thinning.keep
         view = {"host": host, "port": port, "name": name, "labels": list(labels), "channels": list(channels),
-                "min_interval_s": 0.0 if view_rate_hz is None else 1.0 / view_rate_hz, "poll_s": float(poll_s)}
+                "poll_s": float(poll_s)}
         self._pid = self.view_pid = os.fork()
         if self._pid == 0:  # the view process: never returns
             os.close(self._control)
@@ -105,7 +108,7 @@ class FoxgloveSink:
             raise PhriInputError("publish", f"foxglove://{host}:{port}",
                                  f"an address the server can bind ({started.get('error', 'no view process')})")
         self.port = int(started["port"])
-        self._view_stats = {"published": 0, "skipped": 0, "lost": 0}
+        self._view_stats = {"published": 0, "lost": 0}
         self._closed = False
 
     @property
@@ -119,16 +122,18 @@ class FoxgloveSink:
         return {topic for k, topic in enumerate(TOPICS) if mask >> k & 1}
 
     def stats(self) -> dict[str, int | str]:
-        """Decisions put in the ring (``queued``); after :meth:`close`, what the view process did with them:
-        ``published``, ``skipped`` (thinned to the view rate), ``lost`` (the ring overran), and ``error``
-        (a message) if the view process failed."""
-        return {"queued": self.ring.n_written, **self._view_stats}
+        """Decisions put in the ring (``queued``) and thinned out before it (``skipped``, to the view rate); after
+        :meth:`close`, what the view process did: ``published``, ``lost`` (the ring overran), and ``error`` (a
+        message) if the view process failed."""
+        skipped = 0 if self._thinning is None else self._thinning.n_skipped
+        return {"queued": self.ring.n_written, "published": self._view_stats["published"], "skipped": skipped,
+                **{k: v for k, v in self._view_stats.items() if k != "published"}}
 
     def publish(self, block: SampleBlock | None, decisions: Sequence) -> None:
         """The decisions into the view process's ring (nothing while no client is subscribed); never waits."""
         if self._closed:
             raise RuntimeError("publish on a closed FoxgloveSink")
-        self.ring.put(block, decisions)
+        self.ring.put(block, decisions, self._keep)
 
     def _message(self, timeout_s: float) -> dict:
         """The view process's next message (one JSON line), or ``{}`` when none comes in ``timeout_s``."""
@@ -183,8 +188,7 @@ def _serve(ring: RecordRing, control: int, reply: int, view: dict) -> None:
         except Exception as exc:  # the SDK raises a RuntimeError: address in use, unknown interface
             os.write(reply, (json.dumps({"error": str(exc)}) + "\n").encode())
             return
-        topics = DecisionTopics(context, labels=view["labels"], channels=view["channels"],
-                                min_interval_s=view["min_interval_s"])
+        topics = DecisionTopics(context, labels=view["labels"], channels=view["channels"])  # thinned already
         os.write(reply, (json.dumps({"port": int(server.port)}) + "\n").encode())
         n_published, watched_s = 0, -math.inf
         while True:
@@ -205,8 +209,7 @@ def _serve(ring: RecordRing, control: int, reply: int, view: dict) -> None:
         n_published += len(records)
         topics.close()
         server.stop()
-        os.write(reply, (json.dumps({"published": n_published - topics.n_skipped, "skipped": topics.n_skipped,
-                                     "lost": ring.n_lost}) + "\n").encode())
+        os.write(reply, (json.dumps({"published": n_published, "lost": ring.n_lost}) + "\n").encode())
     except BaseException as exc:  # noqa: BLE001 - the view process must end here, whatever happened
         code = 1
         try:

@@ -70,8 +70,10 @@ class DecisionRecords:
                                                     for ch in self.channels]
         return [values[c] if c >= 0 else math.nan for c in cols]
 
-    def make(self, block: SampleBlock | None, decisions: Sequence) -> list[tuple]:
-        """The records of ``decisions`` (``block`` None: a silent source's stale fault, no sample)."""
+    def make(self, block: SampleBlock | None, decisions: Sequence, keep=None) -> list[tuple]:
+        """The records of ``decisions`` (``block`` None: a silent source's stale fault, no sample); with ``keep``
+        (``keep(label, stop, fault, truth, time_s)``, e.g. :meth:`~phri.online.sinks.topics.ViewThinning.keep`)
+        only of those it keeps, the others never built."""
         if block is None:
             rows, labels = [-1] * len(decisions), None
         else:
@@ -79,10 +81,13 @@ class DecisionRecords:
         nan, codes = self._nan_probabilities, FAULT_CODES
         out = []
         for d, row in zip(decisions, rows):
+            truth = -1 if row < 0 or labels is None else labels.item(row)
+            if keep is not None and not keep(d.label, d.stop, d.fault, truth, d.time_s):
+                continue
             if row >= 0:
-                flags, values, truth = HAS_SAMPLE, self._values(block, row), -1 if labels is None else labels.item(row)
+                flags, values = HAS_SAMPLE, self._values(block, row)
             else:
-                flags, values, truth = 0, self._no_sample, -1
+                flags, values = 0, self._no_sample
             if d.stop:
                 flags |= STOP
             if d.fault:
@@ -129,14 +134,15 @@ class RecordRing(SharedRing):
     def subscribed(self, mask: int) -> None:
         self.words[1] = mask
 
-    def put(self, block: SampleBlock | None, decisions: Sequence) -> None:
-        """Write the records of ``decisions`` (none while nobody is subscribed); never waits."""
+    def put(self, block: SampleBlock | None, decisions: Sequence, keep=None) -> None:
+        """Write the records of ``decisions`` (of those ``keep`` keeps: :meth:`DecisionRecords.make`; none while
+        nobody is subscribed); never waits."""
         if not self.words[1]:
             if block is not None:
                 self.records.cursor.rows(block, ())  # keep the stream position
             return
         pack, w = self.records.format.pack_into, self.n_written
-        for record in self.records.make(block, decisions):
+        for record in self.records.make(block, decisions, keep):
             pack(self.begin(w), 0, *record)
             self.end(w)
             w += 1

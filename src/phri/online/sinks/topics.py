@@ -36,7 +36,7 @@ from phri.online.sinks.records import FAULT, HAS_SAMPLE, STOP, DecisionRecords
 from phri.online.sinks.udp import FAULT_CODES
 from phri.sensors.base import SampleBlock
 
-__all__ = ["TOPICS", "DecisionTopics", "schemas"]
+__all__ = ["TOPICS", "DecisionTopics", "schemas", "ViewThinning"]
 
 TOPICS = ("/phri/wrench", "/phri/state", "/phri/faults", "/phri/truth")
 _TIME = {"type": "object", "title": "time", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}
@@ -72,6 +72,40 @@ def schemas(labels: Sequence[str], channels: Sequence[str]) -> dict[str, dict]:
         "/phri/truth": _schema("phri.Truth", {"state": {"type": "string", "enum": list(labels)},
                                               "label": {"type": "integer"}, "agrees": {"type": "boolean"}}),
     }
+
+
+class ViewThinning:
+    """The live view's thinning: keep a decision if it is a fault, follows one, changes the decided state, the
+    stop request or the true state, or comes ``min_interval_s`` of sample time after the last one kept. Every
+    change reaches the timeline; the plots get at most ``1 / min_interval_s`` points per second of data.
+
+    The live view applies it on the decision thread, before a record is packed
+    (:meth:`~phri.online.sinks.records.RecordRing.put`), so the decisions it drops cost nearly nothing.
+
+    >>> thin = ViewThinning(0.01)
+    >>> [thin.keep(0, False, False, 0, t) for t in (0.0, 0.001, 0.002, 0.011)]
+    [True, False, False, True]
+    >>> thin.keep(1, False, False, 0, 0.012), thin.keep(-1, True, True, 0, 0.013), thin.keep(1, False, False, 0, 0.014)
+    (True, True, True)
+    >>> thin.n_skipped
+    2
+    """
+
+    def __init__(self, min_interval_s: float):
+        self.min_interval_s = float(min_interval_s)
+        self._next_s = -math.inf
+        self._shown = (None, None, None)  # (state, stop, true state) of the newest decision kept
+        self._faulted = False
+        self.n_skipped = 0
+
+    def keep(self, label: int, stop: bool, fault: bool, truth: int, time_s: float) -> bool:
+        """Whether this decision is shown (and the thinning's state moved on), else counted as skipped."""
+        shown = (label, stop, truth)
+        if fault or self._faulted or shown != self._shown or time_s >= self._next_s:
+            self._shown, self._next_s, self._faulted = shown, time_s + self.min_interval_s, fault
+            return True
+        self.n_skipped += 1
+        return False
 
 
 class DecisionTopics:
@@ -122,22 +156,16 @@ class DecisionTopics:
         self._faulted = False
         self.n_fault_decisions = 0
         self.min_interval_s = float(min_interval_s)
-        self._next_s = -math.inf
-        self._shown = (None, None, None)  # (state, stop, true state) of the newest decision published
-        self.n_skipped = 0
+        self._thinning = ViewThinning(self.min_interval_s) if self.min_interval_s else None
 
     def subscribed(self) -> int:
         """A bit per topic of :data:`TOPICS` (in order) that a client subscribed to or a file takes."""
         return sum(1 << k for k, channel in enumerate(self._channels.values()) if channel.has_sinks())
 
-    def _skip(self, label: int, stop: bool, fault: bool, truth: int, time_s: float) -> bool:
-        """Thinned out (``min_interval_s``): a decision that changes nothing shown, too soon after the last one."""
-        shown = (label, stop, truth)
-        if fault or self._faulted or shown != self._shown or time_s >= self._next_s:
-            self._shown, self._next_s = shown, time_s + self.min_interval_s
-            return False
-        self.n_skipped += 1
-        return True
+    @property
+    def n_skipped(self) -> int:
+        """Decisions thinned out (``min_interval_s``)."""
+        return 0 if self._thinning is None else self._thinning.n_skipped
 
     def _wrench_message(self, head: str, sequence: int, values: Sequence[float]) -> bytes:
         if all(map(math.isfinite, values)):
@@ -168,11 +196,11 @@ class DecisionTopics:
     def _each(self, records: Sequence[tuple], emit: Callable[[str, bytes, int], None], wanted: set[str]) -> None:
         wrench, truth = "/phri/wrench" in wanted, "/phri/truth" in wanted
         state, faults = "/phri/state" in wanted, "/phri/faults" in wanted
-        n = self._n
+        n, thinning = self._n, self._thinning
         for r in records:
             index, sequence, time_s, latency_s, label, flags, code, k = r[:8]
             stop, fault = bool(flags & STOP), bool(flags & FAULT)
-            if self.min_interval_s and self._skip(label, stop, fault, k, time_s):
+            if thinning is not None and not thinning.keep(label, stop, fault, k, time_s):
                 continue
             ns = int(time_s * 1e9) if time_s > 0 else 0
             head = '{"timestamp":{"sec":%d,"nsec":%d},"index":%d,' % (ns // 1_000_000_000, ns % 1_000_000_000, index)
