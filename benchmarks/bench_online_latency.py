@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
 import os
 import time
 
@@ -200,44 +199,6 @@ def update_allocations(model, rec, n_blocks: int, *, into: bool, **options) -> d
             "net_bytes_per_decision": got["net_bytes"] / n_decisions}
 
 
-def _serve(path: str, seconds: float, conn, cpu: int | None) -> None:
-    if cpu is not None:
-        try:
-            os.sched_setaffinity(0, {cpu})
-        except OSError:
-            pass
-    from phri.io import read_recording
-    from phri.sensors import NetFTSimulator
-
-    sim = NetFTSimulator(read_recording(path), loop=True)
-    conn.send(sim.address)
-    sim.serve_forever(duration_s=seconds)
-    conn.send({"sent": sim.n_packets_sent, "samples": sim.n_samples})
-    sim.close()
-
-
-def loopback(model, rec_path: str, seconds: float, cpu_sim: int | None) -> dict:
-    from phri.sensors import NetFTClient
-    from phri.online import OnlineClassifier
-    from phri.online.runner import run_stream
-
-    ctx = mp.get_context("spawn")
-    parent, child = ctx.Pipe()
-    proc = ctx.Process(target=_serve, args=(rec_path, seconds + 5.0, child, cpu_sim), daemon=True)
-    proc.start()
-    address = parent.recv()
-    clf = OnlineClassifier(model)
-    with NetFTClient(*address, rate_hz=7000.0) as client:
-        client.start()
-        run = run_stream(clf, client, seconds=seconds, idle_stop_s=1.0)
-    proc.terminate()
-    proc.join(5)
-    s = run.summary()
-    return {k: s[k] for k in ("n_samples", "active_s", "input_rate_hz", "n_decisions", "decision_rate_hz",
-                              "latency_us", "lag_ms", "lag_growth_ms", "lost_packets", "malformed_packets",
-                              "fault_reasons") if k in s}
-
-
 def run_kind(kind: str, args, test, cpus, cpu) -> dict:
     """Sections 1-3 for one model kind."""
     import tempfile
@@ -325,6 +286,8 @@ def run_kind(kind: str, args, test, cpus, cpu) -> dict:
         write_recording(test, path)
         other = next((c for c in cpus if c != cpu), None)
         print(f"\n2. sustained 7 kHz over loopback RDT for {args.seconds:g} s (simulator in another process, cpu {other})")
+        from online_loopback import loopback
+
         lb = loopback(model, path, args.seconds, other)
     print("   " + json.dumps(lb))
     print(f"   input {lb['input_rate_hz']:.0f} samples/s, decisions {lb['decision_rate_hz']:.0f}/s, lag p50 "

@@ -247,6 +247,7 @@ class UdpSink:
                       "decision thread from now on", RuntimeWarning, stacklevel=3)
         self.n_sender_died += 1
         self._take_sender_counts(left_unsent=True)
+        self.send = "inline"
 
     def _take_sender_counts(self, *, left_unsent: bool) -> None:
         """End the sender process (it sends what is written first, if it runs) and keep its counts."""
@@ -258,11 +259,6 @@ class UdpSink:
             self._sequence - ring.count("read") if left_unsent else 0)
         ring.close()
         self._ring = self._sender = None
-        self.send = "inline"
-
-    @property
-    def n_sent(self) -> int:
-        return self.stats()["sent"]
 
     def stats(self) -> dict[str, int | str]:
         """Datagrams ``sent``, ``dropped`` (full buffer), ``refused`` (no receiver), failed otherwise (``errors``),
@@ -281,7 +277,6 @@ class UdpSink:
         self._closed = True
         if self._sender is not None:
             self._take_sender_counts(left_unsent=False)
-            self.send = "process"
         self._sock.close()
 
     def __enter__(self) -> UdpSink:

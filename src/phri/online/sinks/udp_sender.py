@@ -72,10 +72,9 @@ class DatagramRing(SharedRing):
 
     def __init__(self, *, size: int, capacity: int = 4096, prefix: bytes = b""):
         super().__init__(slot_bytes=size, capacity=capacity)
-        self.size = int(size)
         for k in range(self.capacity):
             self.body(k)[:len(prefix)] = prefix
-        self._copy = bytearray(self.size)  # the reader's copy of a slot: what it checks is what it sends
+        self._copy = bytearray(self.slot_bytes)  # the reader's copy of a slot: what it checks is what it sends
 
     def count(self, name: str) -> int:
         """One of the reader's :data:`COUNTS`, as it last wrote them."""
