@@ -196,34 +196,34 @@ class UdpSink:
         self.send = "process" if self._sender is not None else "inline"
         self._closed = False
 
-    def _encode_into(self, buffer, block: SampleBlock | None, d) -> None:
-        p = d.probabilities
-        reason = d.reason
-        self._pack_into(buffer, 5, (STOP if d.stop else 0) | (FAULT if d.fault else 0), d.label, self._sequence,
-                        d.index, d.sequence, d.time_s,
-                        block.receive_time_s + d.latency_s if block is not None else time.perf_counter(),
-                        d.latency_s * 1e6, 0 if reason is None else FAULT_CODES[reason], self.n_classes, 0,
-                        *(self._nan if p is None else p.tolist()))
-        self._sequence += 1
+    def _fields(self, block: SampleBlock | None, d, sequence: int) -> tuple:
+        """Decision ``d`` as the datagram's fields from ``flags`` on (offset 5), the ``sequence``-th of the feed."""
+        p, reason = d.probabilities, d.reason
+        return ((STOP if d.stop else 0) | (FAULT if d.fault else 0), d.label, sequence, d.index, d.sequence, d.time_s,
+                block.receive_time_s + d.latency_s if block is not None else time.perf_counter(),
+                d.latency_s * 1e6, 0 if reason is None else FAULT_CODES[reason], self.n_classes, 0,
+                *(self._nan if p is None else p.tolist()))
 
     def encode(self, block: SampleBlock | None, d) -> bytearray:
         """Decision ``d`` as the next datagram of the feed (layout: the module docstring), in the sink's own
         buffer: valid until the next call. ``block`` is the block ``d`` came from (its arrival time)."""
-        self._encode_into(self._buffer, block, d)
+        self._pack_into(self._buffer, 5, *self._fields(block, d, self._sequence))
+        self._sequence += 1
         return self._buffer
 
     def publish(self, block: SampleBlock | None, decisions: Sequence) -> None:
         """One datagram per decision, each sent at once; never blocks, never raises on the network."""
         if self._closed:
             raise RuntimeError("publish on a closed UdpSink")
-        if self._sender is not None:
-            ring, first = self._ring, self._sequence
+        if self._sender is not None:  # each datagram into the sender's ring: one pack behind its stamp, then commit
+            ring, pack, fields = self._ring, self._pack_into, self._fields
+            first = sequence = self._sequence
             for d in decisions:
-                k = self._sequence
-                self._encode_into(ring.begin(k), block, d)
-                ring.end(k)
-            ring.commit(self._sequence)
-            if (first ^ self._sequence) >= _ALIVE_EVERY and not self._sender.alive():
+                ring.write(sequence, pack, 5, fields(block, d, sequence))
+                sequence += 1
+            self._sequence = sequence
+            ring.commit(sequence)
+            if (first ^ sequence) >= _ALIVE_EVERY and not self._sender.alive():
                 self._sender_died()
             return
         for d in decisions:
