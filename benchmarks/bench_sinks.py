@@ -1,8 +1,10 @@
 """Decision sinks: whole-update latency with sinks publishing, against the same run without them.
 
-Two online classifiers of the same model take the same 1 ms blocks (7 samples), interleaved block by
-block (their order alternating), on one core, by wall clock and by the thread's CPU time: one alone, the other followed by ``publish`` to every
-sink of ``--publish``. The sinks open while this process is pinned, as a deployment pins its stream and
+Three online classifiers of the same model take the same 1 ms blocks (7 samples), interleaved block by
+block (their order rotating), on one core, by wall clock and by the thread's CPU time: one alone, one followed by
+``publish`` to every sink of ``--publish``, and one followed by as many ``publish`` calls to a sink that does
+nothing (``null:``, :class:`NullSink`): its p99 against the update alone is the measurement's own noise, printed
+beside the sinks' difference. The sinks open while this process is pinned, as a deployment pins its stream and
 then opens them: the live view's process then takes the other cores (``foxglove_server``). A live
 receiver for each sink runs in another process on another core: a
 Foxglove WebSocket client subscribed to every topic, a UDP reader counting datagrams and timing each
@@ -32,6 +34,26 @@ import struct
 import time
 
 import numpy as np
+
+from phri.online.sinks.base import register_sink
+
+
+class NullSink:
+    """A decision sink that does nothing: ``null:``, the peer arm of :func:`publish_latency` (its p99 against the
+    update alone is the measurement's own noise) and a way to time the sink calls alone."""
+
+    def publish(self, block, decisions) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def open_null(url: str, *, labels, channels, sample_rate_hz: float) -> NullSink:
+    return NullSink()
+
+
+register_sink("null", open_null, form="null:")
 
 
 def _other_core(busy: int | None) -> None:
@@ -149,7 +171,7 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
         clf = OnlineClassifier(model)  # staleness on the sample clock: the blocks are fed faster than real time
         return OnlineClassifier(model, fault_config=dataclasses.replace(clf.fault_config, host_stale=False))
 
-    plain, published = classifier(), classifier()
+    plain, control, published = classifier(), classifier(), classifier()
     common = {"labels": published.state_names_, "channels": rec.channels, "sample_rate_hz": rec.sample_rate_hz}
     udp = [u.startswith("udp:") for u in urls]
     opened = {u: open_sink(u, **common, overwrite=True) for u, is_udp in zip(urls, udp) if not is_udp}
@@ -158,7 +180,7 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
     busy_core = next(iter(os.sched_getaffinity(0))) if hasattr(os, "sched_getaffinity") else None
     for url, is_udp in zip(urls, udp):
         if not receivers or not (is_udp or url.startswith("foxglove:")):
-            continue  # an mcap: log has no receiver
+            continue  # an mcap: log, a null: sink have no receiver
         parent, child = ctx.Pipe()
         target, arg = (_udp_receiver, parse_host_port(url, "udp")[1]) if is_udp else (_foxglove_client, opened[url].url)
         proc = ctx.Process(target=target, args=(arg, child, busy_core), daemon=True)
@@ -168,30 +190,40 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
         children.append((url, proc, parent))
     opened.update({u: open_sink(u, **common) for u, is_udp in zip(urls, udp) if is_udp})
     sinks = [opened[u] for u in urls]
+    null = open_sink("null:", **common)
     time.sleep(0.5)  # subscriptions taken
     w, t = rec.samples, rec.time_s
     n_blocks = min(n_blocks, w.shape[0] // 7 - 1)
-    # per block: wall-clock and this thread's CPU time (on a loaded machine the wall clock's tail is the scheduler's)
-    alone, both = np.empty((n_blocks, 2)), np.empty((n_blocks, 2))
-    per_sink = np.empty((n_blocks, len(sinks)))
+    # per block and arm: wall-clock and this thread's CPU time (on a loaded machine the wall clock's tail is the
+    # scheduler's). Arms: 0 the update alone, 1 the update + publish to a sink that does nothing (null:, the same
+    # calls: the method's own noise floor), 2 the update + publish to the sinks; their order rotates block by block.
+    times = np.empty((3, n_blocks, 2))
+    per_sink, per_null = np.empty((n_blocks, len(sinks))), np.empty((n_blocks, len(sinks)))
+    nulls = [null] * len(sinks)
     n_decisions = 0
     clock, cpu = time.perf_counter, time.thread_time
+    orders = ((0, 1, 2), (1, 2, 0), (2, 0, 1), (0, 2, 1), (2, 1, 0), (1, 0, 2))
     for k in range(n_blocks):
         a = 7 * k
         block = SampleBlock(t[a:a + 7], w[a:a + 7], np.arange(a, a + 7), np.zeros(7, np.uint32), t[a + 6])
-        for first in ((0, 1) if k % 2 else (1, 0)):
+        for arm in orders[k % len(orders)]:
             c0, t0 = cpu(), clock()
-            if first == 0:
+            if arm == 0:
                 plain.update(block)
-                alone[k] = clock() - t0, cpu() - c0
+            elif arm == 1:
+                out = control.update(block)
+                for j, sink in enumerate(nulls):  # as many calls as the sinks arm makes, timed the same way
+                    s0 = clock()
+                    sink.publish(block, out)
+                    per_null[k, j] = clock() - s0
             else:
                 out = published.update(block)
                 for j, sink in enumerate(sinks):
                     s0 = clock()
                     sink.publish(block, out)
                     per_sink[k, j] = clock() - s0
-                both[k] = clock() - t0, cpu() - c0
                 n_decisions += len(out)
+            times[arm, k] = clock() - t0, cpu() - c0
     raw = _raw_send_latency(ctx, busy_core, n_blocks, 56 + 4 * len(common["labels"])) if receivers and any(udp) else None
     got = {}
     time.sleep(0.5)  # the live view's process has read its ring (every 5 ms) and sent the last messages
@@ -199,28 +231,36 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
         parent.send("stop")
         got[url] = parent.recv() if parent.poll(30) else None
         proc.join(5)
+    null.close()
     for url, sink in zip(urls, sinks):
         sink.close()  # the live view drains its ring first: its stats are then complete
         if hasattr(sink, "stats"):
             got[url] = {"sink": sink.stats(), "receiver": got.get(url)}
     skip = published.fault_config.recovery_samples // 7 + 1
-    alone, both, per_sink = alone[skip:] * 1e6, both[skip:] * 1e6, per_sink[skip:] * 1e6
+    alone, control_, both = (times[arm, skip:] * 1e6 for arm in range(3))
+    per_sink = per_sink[skip:] * 1e6
     pct = lambda x: {"p50_us": float(np.percentile(x, 50)), "p99_us": float(np.percentile(x, 99))}  # noqa: E731
-    result = {"samples_us": {"without_sinks": alone, "with_sinks": both}, "without_sinks": pct(alone[:, 0]), "with_sinks": pct(both[:, 0]),
-              "without_sinks_cpu": pct(alone[:, 1]), "with_sinks_cpu": pct(both[:, 1]), "n_blocks": int(len(alone)),
+    result = {"samples_us": {"without_sinks": alone, "with_sinks": both, "null_sink": control_},
+              "without_sinks": pct(alone[:, 0]), "with_sinks": pct(both[:, 0]), "null_sink": pct(control_[:, 0]),
+              "without_sinks_cpu": pct(alone[:, 1]), "with_sinks_cpu": pct(both[:, 1]),
+              "null_sink_cpu": pct(control_[:, 1]), "n_blocks": int(len(alone)),
               "n_decisions": n_decisions, "receivers": got,
               "publish_only": {u: pct(per_sink[:, j]) for j, u in enumerate(urls)}}
     print(f"\nwhole OnlineClassifier.update of a 7-sample block, with publish to {', '.join(urls)} "
-          f"({'live receivers' if receivers else 'no receivers'}), interleaved with the same without, one core:")
-    for name in ("without_sinks", "with_sinks", "without_sinks_cpu", "with_sinks_cpu"):
+          f"({'live receivers' if receivers else 'no receivers'}), interleaved with the same without and with a "
+          "null: sink (the same calls, doing nothing), one core:")
+    for name in ("without_sinks", "null_sink", "with_sinks", "without_sinks_cpu", "null_sink_cpu", "with_sinks_cpu"):
         print(f"   {name:<18s} p50 {result[name]['p50_us']:7.1f} us   p99 {result[name]['p99_us']:7.1f} us")
     for url, r in result["publish_only"].items():
         print(f"   publish only (wall), {url:<30s} p50 {r['p50_us']:7.1f} us   p99 {r['p99_us']:7.1f} us")
     for clock_name, suffix in (("wall clock", ""), ("thread CPU time", "_cpu")):
-        d = result[f"with_sinks{suffix}"]["p99_us"] - result[f"without_sinks{suffix}"]["p99_us"]
-        result[f"p99_difference{suffix}_us"] = d
+        base = result[f"without_sinks{suffix}"]["p99_us"]
+        d = result[f"with_sinks{suffix}"]["p99_us"] - base
+        floor = result[f"null_sink{suffix}"]["p99_us"] - base
+        result[f"p99_difference{suffix}_us"], result[f"p99_difference_null{suffix}_us"] = d, floor
         print(f"   p99 difference by {clock_name}: {d:.1f} us vs target <= 20 us: {'met' if d <= 20 else 'NOT met'}; "
-              f"p99 ratio x{result[f'with_sinks{suffix}']['p99_us'] / result[f'without_sinks{suffix}']['p99_us']:.2f}")
+              f"p99 ratio x{result[f'with_sinks{suffix}']['p99_us'] / base:.2f}; "
+              f"the null sink's (the measurement's noise): {floor:.1f} us")
     if raw is not None:
         result["raw_udp_send"] = pct(raw)
         print(f"   peer: a bare socket.send of one {56 + 4 * len(common['labels'])}-byte datagram to a reader in another "
