@@ -49,6 +49,7 @@ INPUTS: dict[tuple[str, str], str] = {
     ("evaluate", "model_file"): ".pt", ("evaluate", "recording"): ".h5",
     ("stream", "model"): ".pt", ("stream", "source"): ".h5", ("stream", "calibration"): ".xml",
     ("grinding evaluate-online", "model"): ".pt", ("grinding evaluate-online", "config"): ".json",
+    ("grinding evaluate-online", "recording"): ".h5",
     ("intent collect", "config"): ".toml", ("intent collect", "network"): ".npz",
     ("intent train", "data"): ".h5", ("intent train", "config"): ".json",
     ("intent compare", "network"): ".npz", ("intent compare", "config"): ".toml",

@@ -146,6 +146,9 @@ def evaluate_online_cmd(
                                   "(e.g. a 1 kHz sensor in --config) is resampled onto the model's grid (else refused)."),
     as_json: bool = typer.Option(False, "--json", help="Print the results as one JSON object on stdout."),
     overwrite: bool = typer.Option(False, help="Replace results.json and timeline.png in OUT_DIR."),
+    recording: Path | None = typer.Option(None, "--recording", help="Score on this labelled recording (.h5 or "
+                                          ".csv, e.g. another simulator's) instead of simulated passes; the "
+                                          "targets are --config's scenario's (default varied), no causal ceiling."),
 ) -> None:
     """Every 1 ms decision scored on continuous simulated passes: accuracy, human-contact reaction, false contacts."""
     from phri.grinding.ceiling import causal_ceiling_release_stable
@@ -153,21 +156,27 @@ def evaluate_online_cmd(
 
     if episodes < 1:
         raise PhriInputError("--episodes", episodes, "a positive whole number")
-    grinding_config = load_grinding_config(config)
     scenario = config or "varied"
+    if recording is not None:
+        from phri.io import read_recording
+
+        if not recording.is_file():
+            raise PhriInputError("--recording", str(recording), "an existing labelled recording file")
+        source, ceiling, about = (lambda: read_recording(recording)), None, f"{recording.name} (targets: {scenario})"
+        run = {"recording": str(recording), "scenario": scenario}
+    else:
+        grinding_config = load_grinding_config(config)
+        source, ceiling = (lambda: simulate_with_progress(grinding_config, episodes, seed)), causal_ceiling_release_stable
+        about = f"{episodes} episodes ({scenario}), seed {seed}"
+        run = {"episodes": episodes, "seed": seed, "scenario": scenario}
     with console.status("streaming the episodes through the online classifier"):
-        summary = run_online_evaluation(model, lambda: simulate_with_progress(grinding_config, episodes, seed),
-                                        out_dir, stable_decisions=stable, timeline_s=timeline_s,
-                                        scenario=scenario, resample=resample,
-                                        causal_ceiling=causal_ceiling_release_stable,
-                                        run={"episodes": episodes, "seed": seed, "scenario": scenario},
-                                        title=f"{model.name} on {episodes} episodes ({scenario}), seed {seed}",
-                                        overwrite=overwrite)
+        summary = run_online_evaluation(model, source, out_dir, stable_decisions=stable, timeline_s=timeline_s,
+                                        scenario=scenario, resample=resample, causal_ceiling=ceiling, run=run,
+                                        title=f"{model.name} on {about}", overwrite=overwrite)
     if as_json:
         typer.echo(json.dumps(summary))
     else:
-        console.print(_online_scores_table(summary, f"online evaluation: {episodes} continuous episodes "
-                                                    f"({scenario}), seed {seed}"))
+        console.print(_online_scores_table(summary, f"online evaluation: {about}"))
     console.print("wrote " + " and ".join(str(out_dir / n) for n in RESULT_FILES))
 
 

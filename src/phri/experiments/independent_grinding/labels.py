@@ -49,8 +49,11 @@ def _drop_short_runs(labels: np.ndarray, min_len: int) -> np.ndarray:
     return out
 
 
-def label_pass(p: PassParams, x: PassPhysics, *, step: int, rate_hz: float) -> np.ndarray:
-    """Per-sample labels of the sensor's samples (every ``step``-th physics sample), ``-1`` for unlabelled."""
+def label_pass(p: PassParams, x: PassPhysics, *, step: int, rate_hz: float, min_run_s: float = _MIN_RUN_S) -> np.ndarray:
+    """Per-sample labels of the sensor's samples (every ``step``-th physics sample), ``-1`` for unlabelled.
+
+    Steps 1-4 use present and past samples only; step 5 (``min_run_s``, 0 to skip it) needs a run's end.
+    """
     rev = max(int(round(rate_hz * 60.0 / p.spindle_rpm)), 1)
     force = _trailing_mean(x.contact_n[::step], rev)
     delta = _trailing_mean(x.interference_m[::step], rev)
@@ -79,4 +82,4 @@ def label_pass(p: PassParams, x: PassPhysics, *, step: int, rate_hz: float) -> n
             out[i] = -1
         else:
             out[i] = process
-    return _drop_short_runs(out, int(round(_MIN_RUN_S * rate_hz)))
+    return _drop_short_runs(out, int(round(min_run_s * rate_hz)))
