@@ -121,29 +121,33 @@ def test_a_push_into_the_part_unloads_the_sensor(passes):
     assert during < before - 0.3 * q.peak_n * np.cos(q.polar_rad)
 
 
-def test_recording_round_trips_and_command(tmp_path):
+def test_recording_round_trips_and_command(passes, tmp_path):
     out = tmp_path / "indep.h5"
-    assert main(["--passes", "1", "--seed", "3", "-o", str(out)]) == 0
+    assert main(["--passes", "1", "--seed", "7", "-o", str(out)]) == 0
     rec = read_recording(out)
-    again = ig.simulate_passes(n_passes=1, seed=3)
-    np.testing.assert_array_equal(rec.samples, again.samples)
-    np.testing.assert_array_equal(rec.labels, again.labels)
+    np.testing.assert_array_equal(rec.samples, passes[0].samples)     # pass k of a seed is the same pass
+    np.testing.assert_array_equal(rec.labels, passes[0].labels)
     assert rec.label_names == ig.LABEL_NAMES and rec.sample_rate_hz == 7000.0
-    assert rec.metadata["seed"] == 3 and rec.metadata["source"] == "phri.experiments.independent_grinding"
+    assert rec.metadata["seed"] == 7 and rec.metadata["source"] == "phri.experiments.independent_grinding"
+    assert rec.metadata["passes"][0]["n_blades"] == passes[0].params.n_blades
     with pytest.raises(PhriInputError):
-        main(["--passes", "1", "--seed", "3", "-o", str(out)])      # exists, no --overwrite
+        main(["--passes", "1", "--seed", "7", "-o", str(out)])      # exists, no --overwrite
     with pytest.raises(PhriInputError, match="--passes"):
         main(["--passes", "0", "-o", str(tmp_path / "x.h5")])
 
 
-def test_evaluate_online_scores_a_recording_file(online_files, tmp_path, capsys):
+def test_evaluate_online_scores_a_recording_file(passes, online_files, tmp_path, capsys):
     """``phri grinding evaluate-online --recording FILE`` scores the file's passes (no simulation, no ceiling)."""
     import json
 
     from phri.cli import run
     from phri.io import write_recording
+    from phri.recording import WRENCH_CHANNELS, Recording
 
-    path = write_recording(ig.simulate_passes(n_passes=1, seed=3), tmp_path / "indep.h5")
+    n = int(4 * SENSOR_RATE_HZ)                                       # the first 4 s of a pass: idle, plunge, cutting
+    rec = Recording(passes[0].samples[:n], SENSOR_RATE_HZ, WRENCH_CHANNELS, labels=passes[0].labels[:n],
+                    label_names=ig.LABEL_NAMES)
+    path = write_recording(rec, tmp_path / "indep.h5")
     out = tmp_path / "eval"
     args = ["grinding", "evaluate-online", "-m", str(online_files["model"]), "--recording", str(path), "-o", str(out),
             "--json"]
