@@ -157,3 +157,21 @@ def test_evaluate_online_scores_a_recording_file(passes, online_files, tmp_path,
     assert printed["causal_ceiling_release_stable"] is None and 0 <= printed["per_decision_accuracy"] <= 1
     assert run([*args[:5], str(tmp_path / "missing.h5"), "-o", str(tmp_path / "e2")]) == 2
     assert "--recording" in capsys.readouterr().err
+
+
+def test_diagnosis_variants(passes):
+    from phri.experiments.independent_grinding.diagnosis import apply_variants
+    from phri.recording import WRENCH_CHANNELS, Recording
+
+    s = passes[0]
+    rec = Recording(s.samples, SENSOR_RATE_HZ, WRENCH_CHANNELS, labels=s.labels, label_names=ig.LABEL_NAMES)
+    turned = apply_variants(rec, ["turn"])
+    stable = rec.labels == 3
+    assert turned.samples[stable, 1].mean() == pytest.approx(0, abs=1e-9) and turned.samples[stable, 0].mean() > 0
+    np.testing.assert_allclose(np.hypot(turned.samples[:, 0], turned.samples[:, 1]), np.hypot(s.samples[:, 0], s.samples[:, 1]))
+    np.testing.assert_array_equal(apply_variants(rec, ["scale"]).samples, 2.5 * s.samples)
+    calm = apply_variants(rec, ["calm"]).samples
+    assert np.std(np.diff(calm[stable, 2])) < 0.5 * np.std(np.diff(s.samples[stable, 2]))
+    assert np.mean(calm[stable, 2]) == pytest.approx(np.mean(s.samples[stable, 2]), rel=0.02)
+    with pytest.raises(PhriInputError, match="variant"):
+        apply_variants(rec, ["mirror"])
