@@ -34,6 +34,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from phri.errors import PhriInputError
+from phri.experiments.independent_grinding.labels import trailing_mean
 from phri.recording import Recording
 
 __all__ = ["VARIANTS", "apply_variants"]
@@ -63,11 +64,9 @@ def _scale(rec: Recording, x: np.ndarray) -> None:
 def _calm(rec: Recording, x: np.ndarray, n: int = 35, keep: float = 0.3) -> None:
     for e in rec.episodes:
         m = np.flatnonzero(rec.episode == e)
-        c = np.concatenate([np.zeros((1, x.shape[1])), np.cumsum(x[m], axis=0)])
-        i = np.arange(1, m.size + 1)
-        lo = np.maximum(i - n, 0)
-        mean = (c[i] - c[lo]) / (i - lo)[:, None]
-        x[m] = mean + keep * (x[m] - mean)
+        for j in range(x.shape[1]):
+            mean = trailing_mean(x[m, j], n)
+            x[m, j] = mean + keep * (x[m, j] - mean)
 
 
 VARIANTS = {"turn": _turn, "convention": _convention, "scale": _scale, "calm": _calm}

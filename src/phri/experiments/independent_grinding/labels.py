@@ -23,7 +23,7 @@ import numpy as np
 from phri.experiments.independent_grinding.params import PassParams
 from phri.experiments.independent_grinding.process import PassPhysics, steady_force_n
 
-__all__ = ["LABEL_NAMES", "label_pass"]
+__all__ = ["LABEL_NAMES", "label_pass", "trailing_mean"]
 
 LABEL_NAMES = ("idle", "cutting_in", "deformation_release", "stable_cutting", "collaborative")
 IDLE, CUTTING_IN, RELEASE, STABLE, COLLABORATIVE = range(5)
@@ -32,7 +32,8 @@ _HAND_ON_N, _HAND_OFF_N = 1.0, 0.5
 _MIN_RUN_S = 0.010
 
 
-def _trailing_mean(x: np.ndarray, n: int) -> np.ndarray:
+def trailing_mean(x: np.ndarray, n: int) -> np.ndarray:
+    """The mean of the newest ``n`` samples up to each sample (fewer at the start): causal."""
     c = np.concatenate([[0.0], np.cumsum(x)])
     idx = np.arange(1, x.size + 1)
     lo = np.maximum(idx - n, 0)
@@ -55,8 +56,8 @@ def label_pass(p: PassParams, x: PassPhysics, *, step: int, rate_hz: float, min_
     Steps 1-4 use present and past samples only; step 5 (``min_run_s``, 0 to skip it) needs a run's end.
     """
     rev = max(int(round(rate_hz * 60.0 / p.spindle_rpm)), 1)
-    force = _trailing_mean(x.contact_n[::step], rev)
-    delta = _trailing_mean(x.interference_m[::step], rev)
+    force = trailing_mean(x.contact_n[::step], rev)
+    delta = trailing_mean(x.interference_m[::step], rev)
     rate = np.diff(delta, prepend=delta[0]) * rate_hz          # backward difference: causal
     excess = force / steady_force_n(p, x.wear_m[::step]) - 1
     hand = np.hypot(x.hand_normal_n[::step], x.hand_lateral_n[::step])
