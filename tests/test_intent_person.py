@@ -54,8 +54,12 @@ def test_a_person_defined_here_drives_every_outer_loop():
     force = {k: float(np.mean(np.abs(ep.f_n[1000:]))) for k, ep in eps.items()}
     assert force["light admittance"] < 0.1 * force["adaptive impedance"]    # a light admittance follows this hand
     # this massless hand with a 40 ms activation lag is outside what the filter's limb model can hold: the
-    # guard's fallback carries it (docs/intent.md reports it); the test pins that the guard catches it
-    assert np.mean(eps["recommended filter"].guard_mode == 2) > 0.5
+    # guard's fallback carries it (docs/intent.md reports it); the test pins that the guard catches it, latches,
+    # and that what it latches into is the light admittance: once latched the robot follows the hand as well
+    rec = eps["recommended filter"]
+    assert np.mean(rec.guard_mode >= 2) > 0.5 and np.all(rec.guard_mode[-2000:] == 3)
+    late = {k: float(np.mean(np.abs(ep.f_n[-2000:]))) for k, ep in eps.items()}
+    assert late["recommended filter"] < 2.0 * late["light admittance"] < 0.2 * late["adaptive impedance"]
 
 
 def test_a_bad_person_is_one_error_naming_person():
@@ -145,3 +149,24 @@ def test_the_passivity_layer_holds_the_unguarded_filter_on_the_realistic_populat
         run_episode(dc.replace(rec, passivity=cfg.passivity), m, np.random.default_rng(6), mode=KALMAN)
     ep = run_episode(rec, m, np.random.default_rng(6), mode=KALMAN)
     assert np.all(np.isfinite(ep.f_n)) and ep.passivity_active.any()
+
+
+def test_a_stiff_grip_on_a_light_handle_does_not_oscillate_in_the_light_admittance():
+    """The recommended method's fallbacks render the light admittance (0.5 kg, 2 N*s/m): a stiff grip (13 kN/m) on a
+    light handle (0.2 kg), where the 1 kg filter's loop oscillates, must not oscillate in it, alone or as the
+    guard's fallback (the RMS of the force's tick-to-tick change stays below the guard's oscillation level)."""
+    from phri.intent.control.recommended import TUNED_FALLBACK
+    cfg = dc.replace(IntentConfig(), population="realistic")
+    stiff = dc.replace(cfg.realistic, contact_k_low_n_per_m=(13000.0, 13000.0), contact_k_high_n_per_m=(13000.0, 13000.0),
+                       contact_c_low_ns_per_m=(30.0, 30.0), contact_c_high_ns_per_m=(30.0, 30.0), limb_mass_kg=(1.2, 1.2))
+    cfg = dc.replace(cfg, realistic=stiff, realistic_sensor=dc.replace(cfg.realistic_sensor, handle_mass_kg=(0.2, 0.2)))
+    m_d, c_d = TUNED_FALLBACK
+    light = dc.replace(cfg, admittance=dc.replace(cfg.admittance, mass_kg=m_d, damping_ns_per_m=c_d, update_rate=0.0,
+                                                  update_damping_ns_per_m=c_d), passivity=dc.replace(cfg.passivity, enabled=True))
+    rec = recommended_config(cfg)
+    m = random_smooth(6.0, np.random.default_rng([0, 3]), rms_speed_m_per_s=0.2, peak_speed_m_per_s=0.4)
+    for mode, c in ((ADMITTANCE, light), (KALMAN, rec)):
+        ep = run_episode(c, m, np.random.default_rng([0, 4]), mode=mode)
+        ripple = float(np.sqrt(np.mean(np.diff(ep.f_n[-3000:]) ** 2)))
+        assert np.all(np.isfinite(ep.f_n)) and ripple < rec.guard.light_oscillation_rms_n
+    assert np.any(ep.guard_mode >= 2)                    # the filter's loop did oscillate: the guard fell back

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from phri.intent.experiments import safety
-from phri.intent.experiments.closed_loop import KALMAN, run_episode
+from phri.intent.experiments.closed_loop import ADMITTANCE, KALMAN, run_episode
 from phri.intent.config import IntentConfig
 from phri.intent.experiments.evaluation import episode_row, family_motions
-from phri.intent.control.guard import HOLD, SAFE
+from phri.intent.control.guard import HOLD, LATCHED, SAFE
 
 CFG = dc.replace(IntentConfig(), collection=dc.replace(IntentConfig().collection, test_s=4.0))
 SEEDS = (0, 1)
@@ -83,7 +83,7 @@ def test_the_grip_switch_brakes_the_robot_also_from_the_safe_mode():
     m = random_smooth(6.0, np.random.default_rng(0), rms_speed_m_per_s=0.2, peak_speed_m_per_s=0.4)
     ep = run_episode(cfg, m, np.random.default_rng(1), mode=KALMAN)
     k = 4000
-    assert ep.guard_mode[k - 1] == SAFE
+    assert ep.guard_mode[k - 1] >= SAFE                     # the safe mode or the latched fallback
     assert np.all(ep.guard_mode[k + 1:] == HOLD)
     assert abs(ep.v_m_per_s[-1]) < 1e-3                     # at rest where it stopped
 
@@ -101,7 +101,7 @@ def test_a_divergence_restarts_the_filter_with_half_the_mass_and_it_holds():
     m = family_motions(fam, base, np.random.default_rng([seed, 11, FAMILIES.index(fam)]), 1)[0]
     run = lambda cfg: run_episode(cfg, m, np.random.default_rng([seed, FAMILIES.index(fam), 7000]), mode=KALMAN)  # noqa: E731
     first, rec = run(first_recommended_config(base)), run(recommended_config(base))
-    assert np.any(first.guard_mode == SAFE) and np.all(first.guard_mode[-2000:] == SAFE)   # latched
+    assert np.any(first.guard_mode == SAFE) and np.all(first.guard_mode[-2000:] == LATCHED)   # latched
     assert np.any(rec.guard_mode == SAFE) and np.all(rec.guard_mode[-2000:] == 0)          # recovered, engaged
     assert np.mean(np.abs(rec.f_n[-2000:])) < 0.2 * np.mean(np.abs(first.f_n[-2000:]))
     assert np.mean(rec.guard_mode == SAFE) < 0.6 * np.mean(first.guard_mode == SAFE)       # 42 % against 82 % of 6 s
@@ -120,7 +120,7 @@ def test_a_heavy_rigid_person_steps_the_filter_mass_up_not_down():
     for name, cfg in (("second pass", second_recommended_config(far)), ("recommended", recommended_config(far))):
         eps = [run_episode(cfg, m, np.random.default_rng([seed, 44]), mode=KALMAN)
                for seed in range(2) for m in family_motions("random smooth", far, np.random.default_rng([seed, 43]), 1)]
-        out[name] = (np.mean([np.mean(np.abs(e.f_n)) for e in eps]), np.mean([np.mean(e.guard_mode == 2) for e in eps]))
+        out[name] = (np.mean([np.mean(np.abs(e.f_n)) for e in eps]), np.mean([np.mean(e.guard_mode >= SAFE) for e in eps]))
     assert out["second pass"][1] > 0.8                       # halving the mass: the safe mode latches
     assert out["recommended"][1] < 0.1 and out["recommended"][0] < 0.2 * out["second pass"][0]
 
@@ -184,3 +184,26 @@ def test_a_dither_probe_separates_held_from_released_only_with_a_felt_amplitude(
     assert large["held_response_n_median"] == pytest.approx(5.0 * small["held_response_n_median"], rel=0.3)
     assert large["released_noise_n_p99"] == small["released_noise_n_p99"]
     assert large["detected_fraction"] > small["detected_fraction"]
+
+
+def test_the_light_fallback_gives_way_to_the_heavy_one_where_it_cannot_hold():
+    """The recommended method's fallbacks render the light admittance (0.5 kg, 2 N*s/m), which diverges against a
+    heavy limb rigidly on the handle (5-8 kg): the guard must render the heavy one there, and the episode holds;
+    with the light fallback alone (variant ``fallback-tuned``, measured) it diverges."""
+    from phri.errors import PhriInputError
+    from phri.intent.control.recommended import TUNED_FALLBACK, first_recommended_config, recommended_config, variant_config
+    from phri.intent.experiments.safety import FAR_PERSON
+
+    base = IntentConfig()
+    far = dc.replace(base, human=dc.replace(base.human, **FAR_PERSON), population="nominal",
+                     collection=dc.replace(base.collection, test_s=4.0))
+    m = family_motions("random smooth", far, np.random.default_rng([10102, 43]), 1)[0]
+    light = dc.replace(far, admittance=dc.replace(far.admittance, mass_kg=TUNED_FALLBACK[0], damping_ns_per_m=TUNED_FALLBACK[1],
+                                                  update_rate=0.0, update_damping_ns_per_m=TUNED_FALLBACK[1]))
+    with pytest.raises(PhriInputError, match="diverged"):           # the light admittance cannot hold this person
+        run_episode(light, m, np.random.default_rng([10102, 44, 0]), mode=ADMITTANCE)
+    with pytest.raises(PhriInputError, match="diverged"):
+        run_episode(variant_config(first_recommended_config(far), "fallback-tuned"), m, np.random.default_rng([10102, 44, 0]),
+                    mode=KALMAN)
+    ep = run_episode(recommended_config(far), m, np.random.default_rng([10102, 44, 0]), mode=KALMAN)
+    assert np.all(np.isfinite(ep.f_n)) and np.any(ep.guard_mode >= SAFE)

@@ -17,18 +17,31 @@
   over ``nis_window_s``, exceeds ``nis_limit``, or the 20 Hz force exceeds ``divergence_force_n`` (the
   limb is far from the model, or the loop oscillates) the reference comes from a heavily damped
   admittance (``safe_mass_kg``, ``safe_damping_ns_per_m``) for ``safe_s``; then the filter restarts at
-  the robot's state. The ``latch_divergences``-th divergence (default the second) latches the safe mode for the
+  the robot's state. The ``latch_divergences``-th divergence (default the second) latches the fallback for the
   rest of the run; with 0 it never latches. With ``restart_calm_n`` the restart also waits until the 20 Hz force
   is within that of the offset. With ``divergence_mass_factor`` < 1 each divergence restarts the filter with a
   smaller limb mass (times the factor per divergence): the filter's ``M x''`` term stands for the mass that moves
   rigidly with the handle, and a divergence of the tracking loop is the sign that it exceeds that mass (a stiff
   grip on a light handle: the term feeds the contact resonance back).
+* With ``light_mass_kg`` > 0 both fallbacks render the light admittance (``light_mass_kg``,
+  ``light_damping_ns_per_m``) instead (with the full memory):
+  a person with no more mass rigidly on the handle than the filter's (a soft grip, a delayed or massless hand) is
+  followed by the light admittance; a heavy rigid limb makes the light admittance's loop alternate from tick to
+  tick and diverge. So the heavy one is rendered, for the rest of the run, once a divergence of the filter has
+  alternated from tick to tick, or once the light fallback's own loop fails: after :data:`LIGHT_SETTLE_S` in the
+  fallback, the 20 Hz RMS of the force's one-tick change above ``divergence_force_n`` with the two-tick change
+  below half of it (an alternation), or after :data:`LIGHT_RING_S` that RMS above ``light_oscillation_rms_n``
+  (an oscillation).
+* ``LATCHED`` (3): the latched fallback, entered instead of ``SAFE`` by the ``latch_divergences``-th divergence: an
+  admittance (``latched_mass_kg``, ``latched_damping_ns_per_m``; 0 = the safe mode's) for good, the filter never
+  retried (a grip-switch release still brakes and holds). The mode is its own number, so a run says when the
+  guard gave up on the filter.
 
 Guard memory ``g`` (9,), (10,) or (:data:`N_MEMORY`,): mode, still-tick count, 20 Hz force, tared offset, the force where the still run (or the hold) began, mean NIS,
-safe-mode ticks, hold/safe velocity, number of divergences (with a tenth entry, the last NIS; with all fifteen,
+safe-mode ticks, hold/safe velocity, number of divergences (with a tenth entry, the last NIS; with all sixteen,
 the log of the mass factor so far, the last two forces and the 20 Hz means of the squared one- and two-tick
 force differences: a divergence whose force alternates from tick to tick steps the mass up by
-``divergence_step_up``, any other one down by ``divergence_mass_factor``).
+``divergence_step_up``, any other one down by ``divergence_mass_factor``; and 1 once a heavy limb was seen).
 
 Examples
 --------
@@ -51,11 +64,18 @@ from phri.intent.control.admittance import admittance_step
 from phri.intent.config import GuardConfig
 from phri.intent.control.kalman import filter_step
 
-__all__ = ["ENGAGED", "HOLD", "N_MEMORY", "SAFE", "GuardConfig", "guard_args", "guarded_estimate"]
+__all__ = ["ENGAGED", "HOLD", "LATCHED", "LIGHT_RING_S", "LIGHT_SETTLE_S", "N_MEMORY", "SAFE", "GuardConfig", "guard_args", "guarded_estimate"]
 
-ENGAGED, HOLD, SAFE = 0, 1, 2
-#: the full guard memory: with it the mass steps by the divergence's kind (``divergence_step_up``)
-N_MEMORY = 15
+ENGAGED, HOLD, SAFE, LATCHED = 0, 1, 2, 3
+#: the light fallback judges whether its own loop alternates only this long after a divergence (s): six time
+#: constants of the 20 Hz means, so that the filter's oscillation has left them
+LIGHT_SETTLE_S = 0.05
+#: ... and whether it oscillates only this long after (s): the person's own ringing after the filter's oscillation
+#: decays over 0.1-0.3 s (``TwoSegmentArm``'s grasp; measured) and is no failure of the light loop
+LIGHT_RING_S = 0.3
+#: the full guard memory: with it the mass steps by the divergence's kind (``divergence_step_up``) and the light
+#: fallback knows a heavy limb (its last entry)
+N_MEMORY = 16
 
 
 def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
@@ -67,7 +87,9 @@ def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
                      1.0 - np.exp(-2 * np.pi * 20.0 * dt_s), c.hold_jerk_m_per_s3,
                      c.divergence_force_n, float(c.latch_divergences), c.divergence_mass_factor, c.restart_calm_n,
                      dt_s / c.running_tare_s if c.running_tare_s > 0 else 0.0, c.divergence_step_up,
-                     c.oscillation_rms_n**2])
+                     c.oscillation_rms_n**2, c.latched_mass_kg or c.safe_mass_kg,
+                     c.latched_damping_ns_per_m or c.safe_damping_ns_per_m, c.light_mass_kg, c.light_damping_ns_per_m,
+                     c.light_oscillation_rms_n**2, round(LIGHT_SETTLE_S / dt_s), round(LIGHT_RING_S / dt_s)])
 
 
 @numba.njit(cache=True, inline="always")
@@ -121,17 +143,21 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
             g[0], g[6], g[7] = SAFE, 0.0, v
             g[5] = 0.0
             g[8] += 1.0
+            if ga[13] > 0.0 and g[8] >= ga[13]:     # latch_divergences divergences: the fallback for good
+                g[0] = LATCHED
             if g.shape[0] >= N_MEMORY:
                 # a force alternating tick to tick (two-tick differences far below one-tick ones) says the mass
                 # term is too small for what moves rigidly with the handle; a slower oscillation, too large
                 alternating = g[14] < 0.5 * g[13]          # above about 380 Hz at 1 kHz (white noise: 1)
+                if alternating:
+                    g[15] = 1.0                         # a heavy limb rigidly on the handle: the heavy fallback
                 if alternating and ga[17] > 1.0:
                     g[10] += np.log(ga[17])
                 elif ga[14] < 1.0:
                     g[10] += np.log(max(ga[14], 1e-12))
         else:
             return s[0], s[1], s[2]
-    if g[0] == SAFE and grip <= 0.0:                # the switch says the hand is gone, in the safe mode too:
+    if g[0] >= SAFE and grip <= 0.0:                # the switch says the hand is gone, in the fallback too:
         g[0], g[7], g[4], g[3] = HOLD, v, g[2], g[2]  # brake and hold (the safe mode must not outlive the hand)
         s[0], s[1], s[2] = x, v, 0.0
     if g[0] == HOLD:
@@ -152,13 +178,22 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
         if grip > 0.0 and abs(f - g[4]) > ga[3]:
             g[0], g[1] = ENGAGED, 0.0                 # the filter goes on from the hold's state and covariance
         return s[0], vn, acc
-    # SAFE: a heavily damped admittance from the robot's velocity, bumpless
-    vs, acc, _ = admittance_step(g[7], 0.0, f - g[3], dt, ga[7], ga[8], 0.0, 0.0, 1.0, 0.0)
+    # SAFE or LATCHED: an admittance from the robot's velocity, bumpless (the latched one never restarts the filter)
+    latched = g[0] == LATCHED
+    m_s, c_s = (ga[19], ga[20]) if latched else (ga[7], ga[8])
+    if ga[21] > 0.0 and g.shape[0] >= N_MEMORY and g[15] <= 0.0:   # no sign yet that the light admittance fails
+        alternates = g[6] >= ga[24] and g[13] > ga[12] * ga[12] and g[14] < 0.5 * g[13]
+        oscillates = g[6] >= ga[25] and ga[23] > 0.0 and g[13] > ga[23]
+        if alternates or oscillates:
+            g[15] = 1.0                                              # the light loop alternates or oscillates
+        else:
+            m_s, c_s = ga[21], ga[22]
+    vs, acc, _ = admittance_step(g[7], 0.0, f - g[3], dt, m_s, c_s, 0.0, 0.0, 1.0, 0.0)
     g[7] = vs
     s[0] = x + dt * vs
     g[6] += 1.0
     calm = ga[15] <= 0.0 or abs(g[2] - g[3]) < ga[15]
-    if (ga[13] <= 0.0 or g[8] < ga[13]) and g[6] >= ga[9] and calm:   # latch_divergences divergences latch the safe mode
+    if not latched and g[6] >= ga[9] and calm:
         g[0], g[1] = ENGAGED, 0.0
         _restart(s, P, x, vs, kf)
     return s[0], vs, acc

@@ -74,7 +74,7 @@ def bank_estimate(S, PP, g, mm, f, x, v, a, grip, dt, bank, ga, nis_alpha, switc
 
     ``nis_alpha`` the per-tick weight of the NIS average; a model takes over when its average falls below
     ``switch_ratio`` times that of the model in command (while the guard is engaged, so a hold or the safe mode
-    is never interrupted).
+    is never interrupted, nor the latched fallback).
     """
     m = bank.shape[0]
     j = int(mm[m])

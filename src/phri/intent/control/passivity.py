@@ -11,6 +11,12 @@ tank holds more than ``low_j`` the estimator's reference passes unchanged. Below
 damped admittance (``mass_kg``, ``damping_ns_per_m``), itself passive, in proportion ``E / low_j``; that
 admittance runs from the robot's velocity, so the switch is bumpless, and its damping refills the tank.
 
+When the guard latches its fallback (:data:`~phri.intent.control.guard.LATCHED`), the loop the layer watched is
+replaced for good by a fixed admittance: :func:`passivity_restart` then restarts the observer (the tank back to
+``initial_j`` where it was lower). Passivity from that moment on is what bounds the energy of the rest of the run;
+a deficit the filter ran up before it is history, and paying it back through the layer's heavy admittance would
+load the hand for seconds (measured: 10 N for 2 s on ``TwoSegmentArm``, ``docs/intent.md``).
+
 What is guaranteed and what is not: the layer bounds the *observed* energy, computed from the sensor's force and
 the encoder's velocity; the inner loop's tracking error and the handle mass between sensor and hand sit outside
 it. The evaluation reports the lowest tank level reached and how often and how long the layer acted.
@@ -38,7 +44,7 @@ import numpy as np
 from phri.intent.config import PassivityConfig
 from phri.intent.control.admittance import admittance_step
 
-__all__ = ["PassivityConfig", "passivity_args", "passivity_state", "passivity_step"]
+__all__ = ["PassivityConfig", "passivity_args", "passivity_restart", "passivity_state", "passivity_step"]
 
 
 def passivity_args(config: PassivityConfig) -> np.ndarray:
@@ -65,3 +71,9 @@ def passivity_step(t, f, v, x, x_d, v_d, a_d, dt, pa):
     t[2] += 1.0
     t[3] += 1.0
     return alpha * x_d + (1.0 - alpha) * (x + dt * vp), alpha * v_d + (1.0 - alpha) * vp, alpha * a_d + (1.0 - alpha) * ap
+
+
+@numba.njit(cache=True, inline="always")
+def passivity_restart(t, pa):
+    """Restart the observer of tank ``t``: its energy back to ``initial_j`` where lower (the watched loop replaced)."""
+    t[0] = max(t[0], pa[1])

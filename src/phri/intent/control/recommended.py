@@ -44,6 +44,19 @@ lag, 5 ms delay) is held with half the force. Also measured and not taken (``osc
 early and lets the arm take the handle compensation, but a heavy rigid person's normal force passes it: 99.9 % in
 the safe mode). :func:`third_recommended_config` is the third pass's method, kept as a row.
 
+Fifth pass (issue 19, a person it was not built on): a person the filter cannot hold at all (a massless hand behind
+a 40 ms activation lag, ``SpringHand``; a two-segment arm behind a 100-150 ms tracking loop, ``TwoSegmentArm``;
+both in the tests) trips the guard again and again until it latches, and the 4 kg, 40 N*s/m fallback then loads
+the moving hand with 6-7 N where a light admittance needs 0.3 N. So both fallbacks (``SAFE`` and ``LATCHED``)
+render the light admittance the evaluation retunes on its tuning seeds (:data:`TUNED_FALLBACK`, 0.5 kg,
+2 N*s/m; ``GuardConfig.light_mass_kg``), behind the passivity layer, and the heavy one only where the light one
+cannot hold: a heavy limb rigidly on the handle (5-8 kg) makes the light admittance's loop alternate from tick to
+tick and diverge in every episode, the passivity layer notwithstanding, and a 3 ms force delay or a 10 ms actuator
+lag make it oscillate. So the heavy one is rendered for the rest of the run once a divergence of the filter has
+alternated from tick to tick, or once the light fallback's own force oscillates (variant ``fallback-kind``; the
+light fallback alone, ``fallback-tuned``, diverged against the heavy person). :func:`fourth_recommended_config`
+is the fourth pass's method, kept as a row.
+
 The passivity layer (:mod:`~phri.intent.control.passivity`) bounds the energy the loop can give the person,
 whatever the person; the guard (:mod:`~phri.intent.control.guard`) handles release and divergence.
 
@@ -57,6 +70,8 @@ Examples
 (0.0, 1.0, 2.0)
 >>> cfg.guard.safe_mass_kg, cfg.guard.safe_damping_ns_per_m, cfg.guard.oscillation_rms_n, cfg.kalman.arm_handle
 (4.0, 40.0, 0.0, False)
+>>> cfg.guard.light_mass_kg, cfg.guard.light_damping_ns_per_m, cfg.guard.light_oscillation_rms_n
+(0.5, 2.0, 1.5)
 """
 
 from __future__ import annotations
@@ -65,13 +80,18 @@ import dataclasses as dc
 
 from phri.intent.config import IntentConfig
 
-__all__ = ["FIRST_RECOMMENDED", "OSCILLATION_RMS_N", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "SECOND_RECOMMENDED", "THIRD_RECOMMENDED",
-           "first_recommended_config", "recommended_config", "second_recommended_config", "third_recommended_config",
+__all__ = ["FIFTH_VARIANT", "FIRST_RECOMMENDED", "FOURTH_RECOMMENDED", "TUNED_FALLBACK", "OSCILLATION_RMS_N", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "SECOND_RECOMMENDED", "THIRD_RECOMMENDED",
+           "first_recommended_config", "fourth_recommended_config", "recommended_config", "second_recommended_config", "third_recommended_config",
            "variant_config"]
 
 #: its row name in every table
-RECOMMENDED = ("intention filter, recommended (1 kg limb, handle identified, mass step up or down on divergence, lighter safe "
-               "mode, guard, passivity layer)")
+RECOMMENDED = ("intention filter, recommended (1 kg limb, handle identified, mass step up or down on divergence, light "
+               "admittance fallback, guard, passivity layer)")
+#: the fourth pass's recommended method (every fallback at 4 kg, 40 N*s/m), kept as a row
+FOURTH_RECOMMENDED = ("intention filter, fourth pass (1 kg limb, handle identified, mass step up or down on divergence, "
+                      "4 kg safe mode, guard, passivity layer)")
+#: the variant of :func:`variant_config` that is the fifth pass's method
+FIFTH_VARIANT = "fallback-kind"
 #: the third pass's recommended method (the safe mode's heavy admittance), kept as a row
 THIRD_RECOMMENDED = "intention filter, third pass (1 kg limb, handle identified, mass step up or down on divergence, guard, passivity layer)"
 #: the second pass's recommended method (the handle's inertia left to the hand), kept as a row
@@ -81,6 +101,9 @@ FIRST_RECOMMENDED = "intention filter, first recommended (1 kg limb, guard latch
 #: the oscillation trigger measured (variant ``oscillation``; N, 20 Hz RMS of the force's tick-to-tick change): half
 #: above the largest value of the screening episodes without an oscillation (0.96 N on the slide, both populations, every family)
 OSCILLATION_RMS_N = 1.5
+#: the retuned admittance (M_d kg, C_d N*s/m) that ``phri intent evaluate`` chooses on its tuning seeds, on both
+#: populations: the fallback of variants ``fallback-tuned``, ``latch-tuned`` and ``fallback-latch-tuned``
+TUNED_FALLBACK = (0.5, 2.0)
 #: the filter's nominal limb mass: the lower edge of the literature range (1-3 kg)
 RECOMMENDED_LIMB_MASS_KG = 1.0
 
@@ -103,9 +126,15 @@ def third_recommended_config(config: IntentConfig) -> IntentConfig:
     return variant_config(first_recommended_config(config), "handle-up")
 
 
-def recommended_config(config: IntentConfig) -> IntentConfig:
+def fourth_recommended_config(config: IntentConfig) -> IntentConfig:
     """:func:`third_recommended_config` with the safe mode's admittance at 4 kg, 40 N*s/m (variant ``safe-medium``)."""
     return variant_config(first_recommended_config(config), "safe-medium")
+
+
+def recommended_config(config: IntentConfig) -> IntentConfig:
+    """The fifth pass: :func:`fourth_recommended_config` with its fallbacks at the light admittance unless a heavy
+    rigid limb or the light loop's own oscillation calls for the 4 kg one (variant :data:`FIFTH_VARIANT`)."""
+    return variant_config(first_recommended_config(config), FIFTH_VARIANT)
 
 
 def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
@@ -128,7 +157,13 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     recommended method) or at 2 kg, 20 N*s/m. ``oscillation``: as ``safe-light``, and a force whose 20 Hz RMS
     tick-to-tick change passes :data:`OSCILLATION_RMS_N` is a divergence too (``GuardConfig.oscillation_rms_n``),
     and the arm gives each axis the handle's inertia back as the slide does (``KalmanConfig.arm_handle``).
-    ``arm-handle``: as ``handle-up``, with the arm's handle compensation alone.
+    ``arm-handle``: as ``handle-up``, with the arm's handle compensation alone. ``fallback-tuned``: as
+    ``safe-medium`` with the safe mode (and so the latched fallback) rendering :data:`TUNED_FALLBACK`, the light
+    admittance; ``latch-tuned``: as ``safe-medium`` (the filter retried behind the 4 kg, 40 N*s/m safe mode) and the
+    latched fallback at :data:`TUNED_FALLBACK`; ``fallback-latch-tuned``: as ``fallback-tuned``, latching at the
+    second divergence instead of the third. ``fallback-kind``: as ``safe-medium``, the fallbacks rendering
+    :data:`TUNED_FALLBACK` until a divergence steps the filter's mass up (``GuardConfig.light_mass_kg``: a heavy
+    rigid limb keeps the 4 kg one).
     """
     g = config.guard
     if variant == "recommended":
@@ -147,6 +182,16 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
         config = variant_config(config, "safe-light")
         return dc.replace(config, guard=dc.replace(config.guard, oscillation_rms_n=OSCILLATION_RMS_N),
                           kalman=dc.replace(config.kalman, arm_handle=True))
+    if variant in ("fallback-tuned", "latch-tuned", "fallback-latch-tuned", "fallback-kind"):
+        config = variant_config(config, "safe-medium")
+        m, c = TUNED_FALLBACK
+        g = config.guard
+        if variant == "fallback-kind":               # light unless a divergence stepped the mass up
+            return dc.replace(config, guard=dc.replace(g, light_mass_kg=m, light_damping_ns_per_m=c))
+        if variant == "latch-tuned":                 # retries behind the 4 kg safe mode, latched into the light one
+            return dc.replace(config, guard=dc.replace(g, latched_mass_kg=m, latched_damping_ns_per_m=c))
+        return dc.replace(config, guard=dc.replace(g, safe_mass_kg=m, safe_damping_ns_per_m=c,
+                                                   latch_divergences=2 if variant == "fallback-latch-tuned" else g.latch_divergences))
     if variant in ("safe-medium", "safe-light"):
         light = variant == "safe-light"
         config = variant_config(config, "handle-up")
@@ -168,4 +213,5 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
 
 #: the variants :func:`variant_config` knows
 VARIANT_NAMES = ("recommended", "recover", "recover-calm", "mass-step", "mass-step-short", "handle", "handle-noise", "handle-tare",
-                 "handle-up", "safe-medium", "safe-light", "oscillation", "arm-handle")
+                 "handle-up", "safe-medium", "safe-light", "oscillation", "arm-handle", "fallback-tuned", "latch-tuned",
+                 "fallback-latch-tuned", "fallback-kind")

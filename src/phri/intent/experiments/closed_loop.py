@@ -28,11 +28,11 @@ from phri.errors import PhriInputError
 from phri.human import human_profile
 from phri.intent.control.admittance import admittance_args, admittance_step, variable_admittance_step
 from phri.intent.config import IntentConfig, ScenarioConfig
-from phri.intent.control.guard import guard_args
+from phri.intent.control.guard import LATCHED, guard_args
 from phri.intent.control.commissioning import commission
 from phri.intent.control.multiple_model import bank_estimate, bank_state, kalman_bank
 from phri.intent.control.network_reference import network_reference_step, network_trust
-from phri.intent.control.passivity import passivity_args, passivity_state, passivity_step
+from phri.intent.control.passivity import passivity_args, passivity_restart, passivity_state, passivity_step
 from phri.intent.plant.person import Person, RealisticTrace, draw_realistic, realistic_force
 from phri.intent.plant.sensor import draw_sensor, ideal_sensor
 from phri.intent.experiments.motions import IntendedMotion
@@ -85,7 +85,7 @@ N_OUT = 10
 @numba.njit(cache=True)
 def simulate_kernel(k0, k1, mode, kind, dt, rigid, real, sensor, plant, loop, ctl, net, scen, state, f_external):
     """Run ticks ``k0 .. k1 - 1`` of the loop, carrying ``state`` (:data:`LoopState`); rows ``k`` of ``state.out``
-    (n, :data:`N_OUT`): x, v, f, f_meas, v_ref, omega, support, guard mode, passivity active (0/1), tank energy.
+    (n, :data:`N_OUT`): x, v, f, f_meas, v_ref, omega, support, guard mode (ENGAGED, HOLD, SAFE or LATCHED of phri.intent.control.guard), passivity active (0/1), tank energy.
 
     ``mode``: :data:`ADMITTANCE` (Eq. 6-7), :data:`NETWORK` (the RBF network; ``support`` is its largest
     Gaussian activation, below ``loop.fallback`` (> 0) the command blends towards adaptive impedance,
@@ -141,8 +141,11 @@ def simulate_kernel(k0, k1, mode, kind, dt, rigid, real, sensor, plant, loop, ct
             x_d = x_d + dt * v_d
         else:
             grip = 1.0 if (scen.grip_switch <= 0.0 or k < release_k) else 0.0
+            was = g[0]
             x_d, v_d, a_d = bank_estimate(s, P, g, state.mm, f_hand, xq, vq, a_f, grip, dt, ctl.kf, ctl.guard,
                                           ctl.nis_alpha, ctl.switch_ratio)
+            if g[0] == LATCHED and was != LATCHED:   # the filter replaced for good: the observer restarts
+                passivity_restart(state.tank, ctl.passivity)
             if mode == 3 and g[0] == 0.0:           # (s, P: the bank; the residual rides on the model in command)
                 z[0], z[1], z[2] = f_filt - g[3], vq, xq
                 support = rbf_predict_one(z, net.mean, net.scale, net.low, net.high, net.centers, net.inv2s2,

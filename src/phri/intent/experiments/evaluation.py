@@ -48,6 +48,7 @@ from phri.intent.experiments.closed_loop import (
     run_episode,
 )
 from phri.intent.config import IntentConfig
+from phri.intent.control.guard import LATCHED, SAFE
 from phri.intent.experiments.experiment import collect_round, train_network, training_motions
 from phri.intent.experiments.matching import estimate_delay_s
 from phri.intent.experiments.motions import IntendedMotion, fast_random, random_smooth, reaching, sine_profile
@@ -220,13 +221,15 @@ def _longest_run_ms(flags: np.ndarray | None, rate_hz: float) -> float:
 
 
 def safety_fields(guard_mode: np.ndarray | None, active: np.ndarray | None, tank_j: np.ndarray | None, rate_hz: float) -> dict:
-    """Fraction of the ticks in the guard's safe mode, fraction and longest run with the passivity layer acting,
+    """Fraction of the ticks in the guard's fallback (safe or latched) and in its latched fallback alone, fraction and longest run with the passivity layer acting,
     and the lowest tank energy (J; None without the layer)."""
-    safe = None
+    safe = latched = None
     if guard_mode is not None:                # (n,) on the slide, (n, 2) on the arm: safe on either axis
         gm = np.asarray(guard_mode)
-        safe = np.any(gm == 2, axis=1) if gm.ndim == 2 else gm == 2
+        safe = np.any(gm >= SAFE, axis=1) if gm.ndim == 2 else gm >= SAFE        # the safe mode or the latched one
+        latched = np.any(gm == LATCHED, axis=1) if gm.ndim == 2 else gm == LATCHED
     return {"fallback_fraction": float(np.mean(safe)) if safe is not None else 0.0,
+            "latched_fraction": float(np.mean(latched)) if latched is not None else 0.0,
             "passivity_active_fraction": float(np.mean(active)) if active is not None else 0.0,
             "passivity_longest_ms": _longest_run_ms(active, rate_hz),
             "tank_min_j": float(np.min(tank_j)) if tank_j is not None else None}
@@ -296,7 +299,8 @@ def family_summary(rows: dict[str, list[dict]], baseline: str = BASELINE, break_
                  "fallback_fraction": float(np.mean([r.get("fallback_fraction", 0.0) for r in ok])) if ok else float("nan"),
                  "passivity_active_fraction": float(np.mean([r.get("passivity_active_fraction", 0.0) for r in ok])) if ok else float("nan"),
                  "passivity_longest_ms": max((r.get("passivity_longest_ms", 0.0) for r in ok), default=0.0),
-                 "fallback_fraction_worst_episode": max((r.get("fallback_fraction", 0.0) for r in ok), default=0.0)}
+                 "fallback_fraction_worst_episode": max((r.get("fallback_fraction", 0.0) for r in ok), default=0.0),
+                 "latched_fraction": float(np.mean([r.get("latched_fraction", 0.0) for r in ok])) if ok else float("nan")}
         if break_force_n is not None:
             entry["n_broken"] = sum(1 for r in rs if r.get("diverged") or r["peak_force_n"] > break_force_n)
         out[name] = entry
@@ -305,7 +309,8 @@ def family_summary(rows: dict[str, list[dict]], baseline: str = BASELINE, break_
 
 JSON_KEYS = ("mean_abs_force_n", "change_vs_baseline", "change_worst_seed", "lag_ms_mean", "lag_ms_worst_episode",
              "peak_force_n", "change_vs_tuned_admittance", "change_vs_tuned_worst_seed", "diverged_episodes",
-             "passivity_active_fraction", "passivity_longest_ms", "fallback_fraction", "fallback_fraction_worst_episode")
+             "passivity_active_fraction", "passivity_longest_ms", "fallback_fraction", "fallback_fraction_worst_episode",
+             "latched_fraction")
 
 
 def families_json(summary: dict, population: str = "nominal") -> dict:

@@ -107,7 +107,7 @@ def screen(base: IntentConfig, names, seeds, families=("fast operation", "back-a
             for seed in seeds:
                 for i, m in enumerate(family_motions(fam, cfg, np.random.default_rng([seed, 11, FAMILIES.index(fam)]), n_episodes)):
                     ep = run_episode(cfg, m, _episode_rng(seed, fam, i), mode=KALMAN)
-                    rows.append((float(np.mean(np.abs(ep.f_n))), float(np.max(np.abs(ep.f_n))), float(np.mean(ep.guard_mode == 2))))
+                    rows.append((float(np.mean(np.abs(ep.f_n))), float(np.max(np.abs(ep.f_n))), float(np.mean(ep.guard_mode >= 2))))
             r = np.array(rows)
             out[name][fam] = {"mean_abs_force_n": float(r[:, 0].mean()), "over_10_n": int(np.sum(r[:, 1] > 10.0)),
                               "n_episodes": len(rows), "peak_force_n": float(r[:, 1].max()),

@@ -58,9 +58,9 @@ def _scenario(config: IntentConfig, **kw) -> IntentConfig:
     return dc.replace(config, scenario=dc.replace(config.scenario, **kw))
 
 
-def _release_methods(config: IntentConfig) -> list[tuple[str, int, IntentConfig]]:
+def _release_methods(config: IntentConfig, recommended=recommended_config) -> list[tuple[str, int, IntentConfig]]:
     force_only = dc.replace(config, guard=dc.replace(config.guard, dwell_s=FORCE_ONLY_DWELL_S))
-    rec = recommended_config(config)
+    rec = recommended(config)
     return [(f"{RECOMMENDED} + grip switch", KALMAN, _scenario(rec, grip_switch=True)),
             (f"{RECOMMENDED}, no grip switch", KALMAN, rec),
             (f"{RECOMMENDED}, force-only release detector ({FORCE_ONLY_DWELL_S * 1e3:.0f} ms)", KALMAN,
@@ -79,10 +79,11 @@ def _release_motion(seed: int, duration_s: float):
     return m, k
 
 
-def release(config: IntentConfig, seeds, *, offset_n: float = 0.0, after_s: float = 10.0) -> list[dict]:
+def release(config: IntentConfig, seeds, *, offset_n: float = 0.0, after_s: float = 10.0,
+            recommended=recommended_config) -> list[dict]:
     """Travel after the release at the fastest point (mm): mean and worst over ``seeds``; end-stop hits."""
     rows = []
-    for name, mode, cfg in _release_methods(config):
+    for name, mode, cfg in _release_methods(config, recommended):
         travel, stops, speeds = [], 0, []
         for seed in seeds:
             motion, k = _release_motion(seed, 5.0 + after_s)
@@ -98,15 +99,15 @@ def release(config: IntentConfig, seeds, *, offset_n: float = 0.0, after_s: floa
     return rows
 
 
-def untared_offset(config: IntentConfig, seeds, offset_n: float = 0.5) -> list[dict]:
+def untared_offset(config: IntentConfig, seeds, offset_n: float = 0.5, recommended=recommended_config) -> list[dict]:
     """:func:`release` with an untared ``offset_n``: the drift over the 10 s after the release."""
-    return release(config, seeds, offset_n=offset_n, after_s=10.0)
+    return release(config, seeds, offset_n=offset_n, after_s=10.0, recommended=recommended)
 
 
-def _compare(config: IntentConfig, seeds, family: str, n_episodes: int) -> list[dict]:
+def _compare(config: IntentConfig, seeds, family: str, n_episodes: int, recommended=recommended_config) -> list[dict]:
     """The filter against the baseline on ``family`` under ``config``: mean |f|, change, peak, lag, divergences."""
     out = {}
-    for name, mode, cfg in (("Kalman filter", KALMAN, config), (RECOMMENDED, KALMAN, recommended_config(config)),
+    for name, mode, cfg in (("Kalman filter", KALMAN, config), (RECOMMENDED, KALMAN, recommended(config)),
                             (BASELINE, ADMITTANCE, _leaky(config))):
         forces, peaks, lags, diverged = [], [], [], 0
         for seed in seeds:
@@ -130,43 +131,45 @@ def _compare(config: IntentConfig, seeds, family: str, n_episodes: int) -> list[
     return list(out.values())
 
 
-def far_person(config: IntentConfig, seeds, n_episodes: int = 1) -> list[dict]:
+def far_person(config: IntentConfig, seeds, n_episodes: int = 1, recommended=recommended_config) -> list[dict]:
     """The nominal person (Eq. 5) with the limb far outside the nominal ranges (whatever ``config.population``)."""
     far = dc.replace(config, human=dc.replace(config.human, **FAR_PERSON), population="nominal")
-    return _compare(far, seeds, "random smooth", n_episodes)
+    return _compare(far, seeds, "random smooth", n_episodes, recommended)
 
 
-def sensor_delay(config: IntentConfig, seeds, n_episodes: int = 1) -> list[dict]:
+def sensor_delay(config: IntentConfig, seeds, n_episodes: int = 1, recommended=recommended_config) -> list[dict]:
     cfg = _scenario(dc.replace(config, sensor=dc.replace(config.sensor, force_cutoff_hz=30.0,
                                                          force_noise_n=5 * config.sensor.force_noise_n)), force_delay_s=0.003)
-    return _compare(cfg, seeds, "random smooth", n_episodes)
+    return _compare(cfg, seeds, "random smooth", n_episodes, recommended)
 
 
-def actuator_limits(config: IntentConfig, seeds, n_episodes: int = 1, family: str = "random smooth") -> list[dict]:
+def actuator_limits(config: IntentConfig, seeds, n_episodes: int = 1, family: str = "random smooth",
+                    recommended=recommended_config) -> list[dict]:
     """Drive and actuator limits; on ``fast operation`` they bind (its intentions need more than 1 m/s)."""
     cfg = _scenario(config, max_velocity_m_per_s=1.0, max_acceleration_m_per_s2=10.0, max_force_n=150.0,
                     actuator_time_constant_s=0.005)
-    return _compare(cfg, seeds, family, n_episodes)
+    return _compare(cfg, seeds, family, n_episodes, recommended)
 
 
-def divergence(config: IntentConfig, seeds, n_episodes: int = 1) -> list[dict]:
+def divergence(config: IntentConfig, seeds, n_episodes: int = 1, recommended=recommended_config) -> list[dict]:
     """10 ms actuator lag + 5 ms force delay: the filter with its fallback, without it, and the baseline."""
     cfg = _scenario(config, actuator_time_constant_s=0.01, force_delay_s=0.005)
-    rows = _compare(cfg, seeds, "random smooth", n_episodes)
+    rows = _compare(cfg, seeds, "random smooth", n_episodes, recommended)
     bare = dc.replace(cfg, guard=dc.replace(cfg.guard, nis_limit=1e300, divergence_force_n=1e300))
-    unguarded = _compare(bare, seeds, "random smooth", n_episodes)[0]
+    unguarded = _compare(bare, seeds, "random smooth", n_episodes, recommended)[0]
     unguarded["method"] = "Kalman filter without the divergence fallback"
     return rows + [unguarded]
 
 
-def run_safety(config: IntentConfig, seeds, n_episodes: int = 1) -> dict:
-    """Every scenario; {scenario: rows}."""
-    return {"handle release": release(config, seeds), "untared 0.5 N offset": untared_offset(config, seeds),
-            "person far outside the nominal limb": far_person(config, seeds, n_episodes),
-            "+3 ms force delay, 30 Hz force filter, 5x noise": sensor_delay(config, seeds, n_episodes),
-            "actuator limits (1 m/s, 10 m/s^2, 150 N, 5 ms lag), random smooth": actuator_limits(config, seeds, n_episodes),
-            "actuator limits, fast operation (the limits bind)": actuator_limits(config, seeds, n_episodes, "fast operation"),
-            "loop beyond the filter (10 ms actuator lag + 5 ms delay)": divergence(config, seeds, n_episodes)}
+def run_safety(config: IntentConfig, seeds, n_episodes: int = 1, *, recommended=recommended_config) -> dict:
+    """Every scenario; {scenario: rows}. ``recommended`` makes the recommended method's config (a screened variant)."""
+    r = {"recommended": recommended}
+    return {"handle release": release(config, seeds, **r), "untared 0.5 N offset": untared_offset(config, seeds, **r),
+            "person far outside the nominal limb": far_person(config, seeds, n_episodes, **r),
+            "+3 ms force delay, 30 Hz force filter, 5x noise": sensor_delay(config, seeds, n_episodes, **r),
+            "actuator limits (1 m/s, 10 m/s^2, 150 N, 5 ms lag), random smooth": actuator_limits(config, seeds, n_episodes, **r),
+            "actuator limits, fast operation (the limits bind)": actuator_limits(config, seeds, n_episodes, "fast operation", **r),
+            "loop beyond the filter (10 ms actuator lag + 5 ms delay)": divergence(config, seeds, n_episodes, **r)}
 
 
 def release_figure(path, config: IntentConfig, seed: int = 0, after_s: float = 2.0) -> None:

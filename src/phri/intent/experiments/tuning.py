@@ -5,7 +5,8 @@ estimator (:data:`VARIANTS`) on the tuning seeds ``TUNING_SEED_BASE + 100 + i`` 
 evaluation's own tuning seeds ``TUNING_SEED_BASE + i``, so that the evaluation's tuned peers are not reused),
 in the families that showed the misses, on the realistic population, and prints per family the mean |f|, the
 worst episode's mean |f|, the guard's fallback fraction (mean, worst episode), the passivity layer's active
-fraction, the peak force, the episodes above the fragile item's 10 N and the worst episode's lag. Each alternative in ``docs/intent.md``
+fraction, the peak force, the episodes above the fragile item's 10 N and the worst episode's lag. ``--safety`` prints the safety scenarios instead, the variant as the recommended method.
+Each alternative in ``docs/intent.md``
 was measured once with this command; the choice was made on these figures alone.
 
 Examples
@@ -55,7 +56,7 @@ def _episodes(cfg: IntentConfig, fam: str, seed: int, n_episodes: int):
             ep = run_arm_episode(cfg, m, np.random.default_rng([seed, 99, 7000 + i]), kalman=True)
             rate = 1.0 / (ep.time_s[1] - ep.time_s[0])
             lag = np.mean([estimate_delay_s(ep.v_intended_m_per_s[:, j], ep.v_m_per_s[:, j], rate, 0.5) for j in range(2)])
-            yield ep, np.linalg.norm(ep.f_n, axis=1), np.any(ep.guard_mode == 2, axis=1), 1e3 * float(lag)
+            yield ep, np.linalg.norm(ep.f_n, axis=1), np.any(ep.guard_mode >= 2, axis=1), 1e3 * float(lag)
         return
     if fam == "far person":
         from phri.intent.experiments.safety import FAR_PERSON
@@ -66,7 +67,7 @@ def _episodes(cfg: IntentConfig, fam: str, seed: int, n_episodes: int):
         rngs = [[seed, FAMILIES.index(fam), 7000 + i] for i in range(n_episodes)]
     for m, r in zip(motions, rngs):
         ep = run_episode(cfg, m, np.random.default_rng(r), mode=KALMAN)
-        yield ep, np.abs(ep.f_n), ep.guard_mode == 2, 1e3 * estimate_delay_s(ep.v_intended_m_per_s, ep.v_m_per_s, ep.rate_hz, 0.5)
+        yield ep, np.abs(ep.f_n), ep.guard_mode >= 2, 1e3 * estimate_delay_s(ep.v_intended_m_per_s, ep.v_m_per_s, ep.rate_hz, 0.5)
 
 
 def screen(variant: str, seeds, families=("fast operation", "back-and-forth"), n_episodes: int = 2,
@@ -104,9 +105,20 @@ def main(argv=None) -> None:
     p.add_argument("--episodes", type=int, default=2)
     p.add_argument("--test-s", type=float, default=20.0)
     p.add_argument("--population", choices=("realistic", "nominal"), default="realistic")
+    p.add_argument("--safety", action="store_true", help="instead: the safety scenarios (phri.intent.experiments.safety) "
+                   "with the variant as the recommended method, on the screening seeds (realistic population)")
     p.add_argument("--families", nargs="+", default=["fast operation", "back-and-forth"], choices=(*FAMILIES, *EXTRA_FAMILIES))
     a = p.parse_args(argv)
-    res = screen(a.variant, [SCREEN_SEED_BASE + i for i in range(a.seeds)], tuple(a.families), a.episodes, a.test_s,
+    seeds = [SCREEN_SEED_BASE + i for i in range(a.seeds)]
+    if a.safety:
+        from phri.intent.experiments.safety import run_safety
+        base = dc.replace(IntentConfig(), population=a.population)
+        base = dc.replace(base, collection=dc.replace(base.collection, test_s=a.test_s))
+        res = run_safety(base, seeds, 1, recommended=lambda c: c if a.variant == "today" else
+                         variant_config(first_recommended_config(c), a.variant))
+        print(json.dumps({"variant": a.variant, "population": a.population, "safety": res}, indent=1))
+        return
+    res = screen(a.variant, seeds, tuple(a.families), a.episodes, a.test_s,
                  a.population)
     print(json.dumps({"variant": a.variant, "population": a.population, "families": res}, indent=1))
 

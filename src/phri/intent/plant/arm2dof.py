@@ -38,9 +38,9 @@ from phri.human import limb_force_jit
 from phri.intent.control.admittance import admittance_step
 from phri.intent.control.network_reference import network_reference_step, network_trust
 from phri.intent.config import ArmConfig
-from phri.intent.control.guard import N_MEMORY
+from phri.intent.control.guard import LATCHED, N_MEMORY
 from phri.intent.control.multiple_model import bank_estimate
-from phri.intent.control.passivity import passivity_step
+from phri.intent.control.passivity import passivity_restart, passivity_step
 from phri.intent.plant.person import realistic_force
 from phri.intent.control.rbf_network import rbf_predict_one
 
@@ -156,7 +156,7 @@ ArmPeople = namedtuple("ArmPeople", ["p_hd", "v_hd", "a_hd", "mass", "damping", 
 @numba.njit(cache=True)
 def arm_kernel(mode, kind, dt, q_init, people, reals, noise, handle_mass, arm, ctl, net, ref_tc, fallback, handle_comp):
     """1 kHz loop of the arm; returns (n, 17): x, y, vx, vy, fx, fy, fx_meas, fy_meas, manipulability, |q'|,
-    v_ref (2), network support, guard mode (2), passivity active (0/1, either axis), lowest tank energy of the axes.
+    v_ref (2), network support, guard mode (2: ENGAGED, HOLD, SAFE or LATCHED of phri.intent.control.guard), passivity active (0/1, either axis), lowest tank energy of the axes.
 
     ``people`` (:data:`ArmPeople`, ``kind`` 0: Eq. 5 per axis, rigid on the end point) or ``reals`` (``kind`` 1:
     a tuple of two :data:`~phri.intent.plant.person.RealisticTrace`, one per axis, behind their soft contacts);
@@ -224,8 +224,11 @@ def arm_kernel(mode, kind, dt, q_init, people, reals, noise, handle_mass, arm, c
                 v_prev[i] = vv[i]
                 a_lp[i] += handle_comp[1] * (acc - a_lp[i])
                 fh[i] = fm[i] + handle_comp[0] * a_lp[i]      # the hand's force: the handle's inertia added back
+                was = G[i, 0]
                 xdr[i], vd[i], ad[i] = bank_estimate(S[i], PP[i], G[i], MM[i], fh[i], xx[i], vv[i], acc, 1.0, dt, ctl.kf,
                                                      ctl.guard, ctl.nis_alpha, ctl.switch_ratio)
+                if G[i, 0] == LATCHED and was != LATCHED:    # the filter replaced for good: the observer restarts
+                    passivity_restart(tanks[i], ctl.passivity)
         elif mode == 0:
             for i in range(2):
                 vd[i], ad[i], om[i] = admittance_step(vd[i], om[i], fm[i], dt, adm[0], adm[1], adm[2], adm[3], adm[4], adm[5])

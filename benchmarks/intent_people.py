@@ -1,0 +1,133 @@
+"""Every outer loop against the people written outside phri (``tests/test_intent_person.py``: ``SpringHand``;
+``tests/test_intent_arm_person.py``: ``TwoSegmentArm``): mean and peak |force|, guard fallback, divergences.
+
+Run: ``python benchmarks/intent_people.py`` (both people), ``--people spring`` or ``--people arm``, and
+``--variants fallback-tuned latch-tuned ...`` to add screened variants of the recommended method
+(:func:`phri.intent.control.recommended.variant_config`). The people are defined in the test files on purpose, away
+from :mod:`phri.human` and :mod:`phri.intent.plant.person`; this script imports them from there.
+
+``SpringHand``: the test's own 4 s episode, mean |f| after the first second (as in the test). ``TwoSegmentArm``:
+``--seeds`` people (drawn from the screening seeds of :mod:`phri.intent.experiments.tuning`, never the scored ones)
+on random smooth and back-and-forth motions of ``--test-s`` each, mean |f| over the whole episode.
+Not a speed benchmark: there is no peer timing, only the table of forces.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses as dc
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from phri.errors import PhriInputError  # noqa: E402
+from phri.intent.config import IntentConfig  # noqa: E402
+from phri.intent.control.recommended import (FOURTH_RECOMMENDED, RECOMMENDED, TUNED_FALLBACK,  # noqa: E402
+                                             first_recommended_config, fourth_recommended_config,
+                                             recommended_config, variant_config)
+from phri.intent.experiments.closed_loop import ADMITTANCE, KALMAN, VARIABLE, run_episode  # noqa: E402
+from phri.intent.experiments.evaluation import BASELINE, OMEGA_LEAK_S, TUNED, VARIABLE_NAME, family_motions  # noqa: E402
+from phri.intent.experiments.tuning import SCREEN_SEED_BASE  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+
+def methods(config: IntentConfig, variants=()) -> list[tuple[str, int, IntentConfig]]:
+    """(name, kernel mode, config) of every peer and estimator, plus the named variants of the recommended method."""
+    adm = config.admittance
+    m_d, c_d = TUNED_FALLBACK                      # what the evaluation's retuning chooses on both populations
+    light = dc.replace(config, admittance=dc.replace(adm, mass_kg=m_d, damping_ns_per_m=c_d, update_rate=0.0,
+                                                     update_damping_ns_per_m=c_d))
+    rows = [("adaptive impedance (paper's Eq. 7, per cm)", ADMITTANCE, config),
+            (BASELINE, ADMITTANCE, dc.replace(config, admittance=dc.replace(adm, omega_leak_s=OMEGA_LEAK_S))),
+            (f"{TUNED} ({m_d} kg, {c_d} N*s/m)", ADMITTANCE, light),
+            (f"{VARIABLE_NAME} ({m_d} kg, {c_d} N*s/m)", VARIABLE, light),
+            ("Kalman filter", KALMAN, config),
+            (FOURTH_RECOMMENDED, KALMAN, fourth_recommended_config(config)),
+            (RECOMMENDED, KALMAN, recommended_config(config))]
+    rows += [(f"variant {v}", KALMAN, variant_config(first_recommended_config(config), v)) for v in variants]
+    return rows
+
+
+def _row(ep, skip: int) -> dict:
+    f = np.abs(ep.f_n[skip:])
+    gm = ep.guard_mode
+    return {"mean_abs_force_n": float(np.mean(f)), "peak_force_n": float(np.max(np.abs(ep.f_n))),
+            "fallback_fraction": float(np.mean(gm >= 2)) if gm is not None else 0.0,
+            "latched_fraction": float(np.mean(gm == 3)) if gm is not None else 0.0,
+            "passivity_active_fraction": float(np.mean(ep.passivity_active)), "diverged": 0}
+
+
+def _run(name, mode, cfg, motion, rng, person, skip) -> dict:
+    try:
+        ep = run_episode(cfg, motion, rng, mode=mode, person=person)
+    except PhriInputError:
+        return {"mean_abs_force_n": float("inf"), "peak_force_n": float("inf"), "fallback_fraction": float("nan"),
+                "latched_fraction": float("nan"), "passivity_active_fraction": float("nan"), "diverged": 1}
+    r = _row(ep, skip)
+    r["diverged"] = int(not np.all(np.abs(ep.x_m) < cfg.slide.stroke_m))
+    return r
+
+
+def spring_table(config: IntentConfig, variants=()) -> dict:
+    """The test's SpringHand episode (4 s, mean |f| after 1 s) under every method."""
+    from test_intent_person import SpringHand, _motion_of
+    motion = _motion_of(SpringHand(), 4000)
+    return {name: _run(name, mode, cfg, motion, np.random.default_rng(0), SpringHand(), 1000)
+            for name, mode, cfg in methods(config, variants)}
+
+
+def arm_table(config: IntentConfig, n_seeds: int = 2, test_s: float = 10.0, variants=()) -> dict:
+    """TwoSegmentArm people on random smooth and back-and-forth motions; per method the mean over episodes
+    (mean and peak |f| the worst), and the divergences summed."""
+    from test_intent_arm_person import draw_arm
+    cfg0 = dc.replace(config, collection=dc.replace(config.collection, test_s=test_s))
+    episodes = []
+    for i in range(n_seeds):
+        seed = SCREEN_SEED_BASE + i
+        for fam in ("random smooth", "back-and-forth"):
+            m = family_motions(fam, cfg0, np.random.default_rng([seed, 11]), 1)[0]
+            episodes.append((seed, m))
+    out = {}
+    for name, mode, cfg in methods(cfg0, variants):
+        rows = [_run(name, mode, cfg, m, np.random.default_rng([seed, 5]), draw_arm(m, np.random.default_rng([seed, 6]))[0], 0)
+                for seed, m in episodes]
+        ok = [r for r in rows if not r["diverged"]]
+        out[name] = {"mean_abs_force_n": float(np.mean([r["mean_abs_force_n"] for r in ok])) if ok else float("inf"),
+                     "worst_episode_mean_abs_force_n": max((r["mean_abs_force_n"] for r in ok), default=float("inf")),
+                     "peak_force_n": max((r["peak_force_n"] for r in ok), default=float("inf")),
+                     "fallback_fraction": float(np.mean([r["fallback_fraction"] for r in ok])) if ok else float("nan"),
+                     "latched_fraction": float(np.mean([r["latched_fraction"] for r in ok])) if ok else float("nan"),
+                     "diverged": sum(r["diverged"] for r in rows), "n_episodes": len(rows)}
+    return out
+
+
+def _print(title: str, table: dict) -> None:
+    print(f"\n{title}\n| method | mean |f| (N) | peak |f| (N) | fallback | latched | diverged |\n|---|---|---|---|---|---|")
+    for name, r in table.items():
+        div = f"{r['diverged']}/{r['n_episodes']}" if "n_episodes" in r else str(r["diverged"])
+        print(f"| {name} | {r['mean_abs_force_n']:.3f} | {r['peak_force_n']:.1f} | {100 * r['fallback_fraction']:.1f} % | "
+              f"{100 * r['latched_fraction']:.1f} % | {div} |")
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--people", nargs="+", choices=("spring", "arm"), default=["spring", "arm"])
+    p.add_argument("--variants", nargs="*", default=[])
+    p.add_argument("--seeds", type=int, default=2)
+    p.add_argument("--test-s", type=float, default=10.0)
+    a = p.parse_args(argv)
+    config = IntentConfig()
+    if "spring" in a.people:
+        _print("SpringHand (tests/test_intent_person.py), 4 s, mean |f| after the first second", spring_table(config, a.variants))
+    if "arm" in a.people:
+        _print(f"TwoSegmentArm (tests/test_intent_arm_person.py), {a.seeds} people x 2 motions of {a.test_s:g} s",
+               arm_table(config, a.seeds, a.test_s, a.variants))
+
+
+if __name__ == "__main__":
+    main()
