@@ -20,8 +20,8 @@ The ranges are assumptions from those sources (not fitted to phri): ``ARM_RANGES
 (the hand displaced 1 cm in free space, no handle) is rejected and redrawn; ``draw_arm`` says how many.
 
 The tests pin what must hold whatever the numbers: no method diverges against this person, the recommended
-method's guard catches the episodes its filter cannot hold (falling back, never diverging), and once the guard
-has latched, the robot behaves as the light admittance it latched into.
+method's guard catches the episodes its filter cannot hold (falling back, never diverging, latching), and what it
+latches into loads the hand less than adaptive impedance.
 """
 
 from __future__ import annotations
@@ -230,13 +230,8 @@ def test_no_method_diverges_against_the_arm_and_the_guard_catches_what_the_filte
         eps[name] = run_episode(c, m, np.random.default_rng([seed, 5]), mode=mode, person=arm)
         assert np.all(np.isfinite(eps[name].f_n)) and np.all(np.abs(eps[name].x_m) < cfg.slide.stroke_m), name
     rec = eps["recommended"]
-    # the same filter with its guard's triggers off: the arm is outside what it can hold
-    bare = recommended_config(cfg)
-    bare = dc.replace(bare, guard=dc.replace(bare.guard, nis_limit=1e300, divergence_force_n=1e300))
-    arm, _ = draw_arm(m, np.random.default_rng([seed, 6]))
-    try:
-        unguarded = float(np.mean(np.abs(run_episode(bare, m, np.random.default_rng([seed, 5]), mode=KALMAN, person=arm).f_n)))
-    except Exception:                                                    # noqa: BLE001 - diverged: even more so
-        unguarded = float("inf")
-    assert unguarded > 2.0 * float(np.mean(np.abs(rec.f_n)))
-    assert np.any(rec.guard_mode >= 2)                                   # the guard caught it
+    # the filter cannot hold this arm: the guard falls back, gives up on the filter (latched by the end), and what it
+    # latched into loads the hand less than the paper's adaptive impedance does over the same stretch
+    assert np.any(rec.guard_mode == 2) and np.all(rec.guard_mode[-2000:] == 3)
+    late = {k: float(np.mean(np.abs(ep.f_n[-2000:]))) for k, ep in eps.items()}
+    assert late["recommended"] < late["adaptive impedance"]

@@ -11,7 +11,7 @@ from rich.console import Console
 app = typer.Typer(help="phri: physical human-robot interaction toolkit.", no_args_is_help=True, add_completion=False,
                   pretty_exceptions_show_locals=False)
 grinding_app = typer.Typer(help="Collaborative grinding state recognition (Chen et al. 2022).", no_args_is_help=True)
-intent_app = typer.Typer(help="Human intention estimation: phri's recommended estimator is the intention Kalman filter (1 kg limb, the handle's mass identified unheld, guard with a 4 kg / 40 N*s/m safe mode, passivity layer; `evaluate`); collect/train/compare reproduce Liu & Hao's RBF network.", no_args_is_help=True)
+intent_app = typer.Typer(help="Human intention estimation: phri's recommended estimator is the intention Kalman filter (1 kg limb, the handle's mass identified unheld, guard falling back to a light 0.5 kg / 2 N*s/m admittance, or to 4 kg / 40 N*s/m for a heavy rigid limb, latching after the third divergence; passivity layer; `evaluate`); collect/train/compare reproduce Liu & Hao's RBF network.", no_args_is_help=True)
 
 
 SMALL_ENV = "PHRI_SMALL"

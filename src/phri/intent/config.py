@@ -187,6 +187,7 @@ class GuardConfig:
     latched_damping_ns_per_m: float = field(default=0.0, metadata=bounds(0.0, 1e5, "the latched fallback's admittance damping; 0 = safe_damping_ns_per_m"))
     light_mass_kg: float = field(default=0.0, metadata=bounds(0.0, 1e4, "the fallbacks' admittance mass while no divergence has stepped the filter's mass up (no heavy limb rigidly on the handle); 0 = off"))
     light_damping_ns_per_m: float = field(default=0.0, metadata=bounds(0.0, 1e5, "the light fallback's admittance damping"))
+    light_latched_only: bool = field(default=False, metadata={"doc": "the light fallback in the latched mode only; between the filter's retries the safe mode stays heavy"})
     light_oscillation_rms_n: float = field(default=1.5, metadata=bounds(0.0, 1e4, "in the light fallback, a 20 Hz RMS of the force's tick-to-tick change above this is its own loop oscillating: the heavy fallback from then on (0.96 N at most in the screening episodes without an oscillation); 0 = off"))
     divergence_step_up: float = field(default=1.0, metadata=bounds(1.0, 100.0, "a divergence whose force alternates from tick to tick (the filter's mass term below the mass rigidly on the handle: a heavy rigid limb) multiplies the mass by this instead of divergence_mass_factor; 1 = never up"))
     oscillation_rms_n: float = field(default=0.0, metadata=bounds(0.0, 1e4, "a divergence also when the 20 Hz RMS of the force's tick-to-tick change exceeds this (a sustained contact oscillation below the force trigger; white sensor noise of sigma gives 1.4 sigma); 0 = off"))

@@ -19,12 +19,14 @@
   admittance (``safe_mass_kg``, ``safe_damping_ns_per_m``) for ``safe_s``; then the filter restarts at
   the robot's state. The ``latch_divergences``-th divergence (default the second) latches the fallback for the
   rest of the run; with 0 it never latches. With ``restart_calm_n`` the restart also waits until the 20 Hz force
-  is within that of the offset. With ``divergence_mass_factor`` < 1 each divergence restarts the filter with a
+  is within that of the offset (and, with the full memory, the 20 Hz RMS of its tick-to-tick change below it: a
+  force alternating from tick to tick averages to nothing in the 20 Hz mean). With ``divergence_mass_factor`` < 1 each divergence restarts the filter with a
   smaller limb mass (times the factor per divergence): the filter's ``M x''`` term stands for the mass that moves
   rigidly with the handle, and a divergence of the tracking loop is the sign that it exceeds that mass (a stiff
   grip on a light handle: the term feeds the contact resonance back).
 * With ``light_mass_kg`` > 0 both fallbacks render the light admittance (``light_mass_kg``,
-  ``light_damping_ns_per_m``) instead (with the full memory):
+  ``light_damping_ns_per_m``) instead (with the full memory; with ``light_latched_only`` the latched one alone, the
+  safe mode between the filter's retries staying heavy):
   a person with no more mass rigidly on the handle than the filter's (a soft grip, a delayed or massless hand) is
   followed by the light admittance; a heavy rigid limb makes the light admittance's loop alternate from tick to
   tick and diverge. So the heavy one is rendered, for the rest of the run, once a divergence of the filter has
@@ -89,7 +91,8 @@ def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
                      dt_s / c.running_tare_s if c.running_tare_s > 0 else 0.0, c.divergence_step_up,
                      c.oscillation_rms_n**2, c.latched_mass_kg or c.safe_mass_kg,
                      c.latched_damping_ns_per_m or c.safe_damping_ns_per_m, c.light_mass_kg, c.light_damping_ns_per_m,
-                     c.light_oscillation_rms_n**2, round(LIGHT_SETTLE_S / dt_s), round(LIGHT_RING_S / dt_s)])
+                     c.light_oscillation_rms_n**2, round(LIGHT_SETTLE_S / dt_s), round(LIGHT_RING_S / dt_s),
+                     float(c.light_latched_only)])
 
 
 @numba.njit(cache=True, inline="always")
@@ -181,7 +184,7 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
     # SAFE or LATCHED: an admittance from the robot's velocity, bumpless (the latched one never restarts the filter)
     latched = g[0] == LATCHED
     m_s, c_s = (ga[19], ga[20]) if latched else (ga[7], ga[8])
-    if ga[21] > 0.0 and g.shape[0] >= N_MEMORY and g[15] <= 0.0:   # no sign yet that the light admittance fails
+    if ga[21] > 0.0 and g.shape[0] >= N_MEMORY and g[15] <= 0.0 and (latched or ga[26] <= 0.0):   # (no sign yet that it fails)
         alternates = g[6] >= ga[24] and g[13] > ga[12] * ga[12] and g[14] < 0.5 * g[13]
         oscillates = g[6] >= ga[25] and ga[23] > 0.0 and g[13] > ga[23]
         if alternates or oscillates:
@@ -193,6 +196,8 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
     s[0] = x + dt * vs
     g[6] += 1.0
     calm = ga[15] <= 0.0 or abs(g[2] - g[3]) < ga[15]
+    if calm and ga[15] > 0.0 and g.shape[0] >= N_MEMORY:      # an alternating force averages to nothing at 20 Hz:
+        calm = g[13] < ga[15] * ga[15]                         # its tick-to-tick change must be calm as well
     if not latched and g[6] >= ga[9] and calm:
         g[0], g[1] = ENGAGED, 0.0
         _restart(s, P, x, vs, kf)

@@ -47,15 +47,18 @@ the safe mode). :func:`third_recommended_config` is the third pass's method, kep
 Fifth pass (issue 19, a person it was not built on): a person the filter cannot hold at all (a massless hand behind
 a 40 ms activation lag, ``SpringHand``; a two-segment arm behind a 100-150 ms tracking loop, ``TwoSegmentArm``;
 both in the tests) trips the guard again and again until it latches, and the 4 kg, 40 N*s/m fallback then loads
-the moving hand with 6-7 N where a light admittance needs 0.3 N. So both fallbacks (``SAFE`` and ``LATCHED``)
-render the light admittance the evaluation retunes on its tuning seeds (:data:`TUNED_FALLBACK`, 0.5 kg,
-2 N*s/m; ``GuardConfig.light_mass_kg``), behind the passivity layer, and the heavy one only where the light one
-cannot hold: a heavy limb rigidly on the handle (5-8 kg) makes the light admittance's loop alternate from tick to
-tick and diverge in every episode, the passivity layer notwithstanding, and a 3 ms force delay or a 10 ms actuator
-lag make it oscillate. So the heavy one is rendered for the rest of the run once a divergence of the filter has
-alternated from tick to tick, or once the light fallback's own force oscillates (variant ``fallback-kind``; the
-light fallback alone, ``fallback-tuned``, diverged against the heavy person). :func:`fourth_recommended_config`
-is the fourth pass's method, kept as a row.
+the moving hand with 5-6 N where a light admittance needs 0.3 N. So the latched fallback (``LATCHED``) renders the
+light admittance the evaluation retunes on its tuning seeds (:data:`TUNED_FALLBACK`, 0.5 kg, 2 N*s/m;
+``GuardConfig.light_mass_kg``, ``light_latched_only``), behind the passivity layer, whose observer restarts at the
+latch; the heavy one only where the light one cannot hold: a heavy limb rigidly on the handle (5-8 kg) makes the
+light admittance's loop alternate from tick to tick and diverge in every episode, the passivity layer
+notwithstanding. So the heavy one is rendered for the rest of the run once a divergence of the filter has
+alternated from tick to tick, or once the light fallback's own force alternates or oscillates (variant
+``latch-kind``). The same light fallback also between the filter's retries (``fallback-kind``) is better on
+both test people (0.67 against 1.23 N on ``SpringHand``) and was the first choice, but on its first score it
+latched one stiff-grip fast-operation episode in the heavy mode (the light admittance alternated with the hand
+loaded at 2 m/s, and the restart after it ran into the alternation): ``docs/intent.md``, "Fifth pass".
+:func:`fourth_recommended_config` is the fourth pass's method, kept as a row.
 
 The passivity layer (:mod:`~phri.intent.control.passivity`) bounds the energy the loop can give the person,
 whatever the person; the guard (:mod:`~phri.intent.control.guard`) handles release and divergence.
@@ -91,7 +94,7 @@ RECOMMENDED = ("intention filter, recommended (1 kg limb, handle identified, mas
 FOURTH_RECOMMENDED = ("intention filter, fourth pass (1 kg limb, handle identified, mass step up or down on divergence, "
                       "4 kg safe mode, guard, passivity layer)")
 #: the variant of :func:`variant_config` that is the fifth pass's method
-FIFTH_VARIANT = "fallback-kind"
+FIFTH_VARIANT = "latch-kind"
 #: the third pass's recommended method (the safe mode's heavy admittance), kept as a row
 THIRD_RECOMMENDED = "intention filter, third pass (1 kg limb, handle identified, mass step up or down on divergence, guard, passivity layer)"
 #: the second pass's recommended method (the handle's inertia left to the hand), kept as a row
@@ -182,12 +185,13 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
         config = variant_config(config, "safe-light")
         return dc.replace(config, guard=dc.replace(config.guard, oscillation_rms_n=OSCILLATION_RMS_N),
                           kalman=dc.replace(config.kalman, arm_handle=True))
-    if variant in ("fallback-tuned", "latch-tuned", "fallback-latch-tuned", "fallback-kind"):
+    if variant in ("fallback-tuned", "latch-tuned", "fallback-latch-tuned", "fallback-kind", "latch-kind"):
         config = variant_config(config, "safe-medium")
         m, c = TUNED_FALLBACK
         g = config.guard
-        if variant == "fallback-kind":               # light unless a divergence stepped the mass up
-            return dc.replace(config, guard=dc.replace(g, light_mass_kg=m, light_damping_ns_per_m=c))
+        if variant in ("fallback-kind", "latch-kind"):   # light unless a heavy limb or its own failure is seen
+            return dc.replace(config, guard=dc.replace(g, light_mass_kg=m, light_damping_ns_per_m=c,
+                                                       light_latched_only=variant == "latch-kind"))
         if variant == "latch-tuned":                 # retries behind the 4 kg safe mode, latched into the light one
             return dc.replace(config, guard=dc.replace(g, latched_mass_kg=m, latched_damping_ns_per_m=c))
         return dc.replace(config, guard=dc.replace(g, safe_mass_kg=m, safe_damping_ns_per_m=c,
@@ -214,4 +218,4 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
 #: the variants :func:`variant_config` knows
 VARIANT_NAMES = ("recommended", "recover", "recover-calm", "mass-step", "mass-step-short", "handle", "handle-noise", "handle-tare",
                  "handle-up", "safe-medium", "safe-light", "oscillation", "arm-handle", "fallback-tuned", "latch-tuned",
-                 "fallback-latch-tuned", "fallback-kind")
+                 "fallback-latch-tuned", "fallback-kind", "latch-kind")
