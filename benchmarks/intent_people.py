@@ -3,7 +3,7 @@
 
 Run: ``python benchmarks/intent_people.py`` (both people), ``--people spring`` or ``--people arm``, and
 ``--variants fallback-tuned latch-tuned ...`` to add screened variants of the recommended method
-(:func:`phri.intent.control.recommended.variant_config`). The people are defined in the test files on purpose, away
+(:func:`phri.intent.control.recommended.variant_config`), ``--figure PATH`` for a PNG of the mean forces. The people are defined in the test files on purpose, away
 from :mod:`phri.human` and :mod:`phri.intent.plant.person`; this script imports them from there.
 
 ``SpringHand``: the test's own 4 s episode, mean |f| after the first second (as in the test). ``TwoSegmentArm``:
@@ -114,19 +114,50 @@ def _print(title: str, table: dict) -> None:
               f"{100 * r['latched_fraction']:.1f} % | {div} |")
 
 
+def figure(path, tables: dict) -> None:
+    """Mean |f| per method (log scale), one panel per person -> PNG."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from phri._atomic import atomic_path
+
+    fig, axes = plt.subplots(1, len(tables), figsize=(6 * len(tables), 4.5), squeeze=False)
+    for ax, (title, table) in zip(axes[0], tables.items()):
+        names = list(table)
+        ax.barh(range(len(names)), [table[n]["mean_abs_force_n"] for n in names], color="tab:blue")
+        ax.set_yticks(range(len(names)), [n if len(n) < 48 else n[:45] + "..." for n in names],
+                      fontsize=7)
+        ax.set_xscale("log")
+        ax.invert_yaxis()
+        ax.set_xlabel("mean |force| (N)")
+        ax.set_title(title.replace(" (", "\n(", 1), fontsize=8)
+    fig.tight_layout()
+    with atomic_path(path, overwrite=True) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--people", nargs="+", choices=("spring", "arm"), default=["spring", "arm"])
     p.add_argument("--variants", nargs="*", default=[])
     p.add_argument("--seeds", type=int, default=2)
     p.add_argument("--test-s", type=float, default=10.0)
+    p.add_argument("--figure", default="", help="also write the mean forces as a PNG here")
     a = p.parse_args(argv)
     config = IntentConfig()
+    tables = {}
     if "spring" in a.people:
-        _print("SpringHand (tests/test_intent_person.py), 4 s, mean |f| after the first second", spring_table(config, a.variants))
+        title = "SpringHand (tests/test_intent_person.py), 4 s, mean |f| after the first second"
+        tables[title] = spring_table(config, a.variants)
+        _print(title, tables[title])
     if "arm" in a.people:
-        _print(f"TwoSegmentArm (tests/test_intent_arm_person.py), {a.seeds} people x 2 motions of {a.test_s:g} s",
-               arm_table(config, a.seeds, a.test_s, a.variants))
+        title = f"TwoSegmentArm (tests/test_intent_arm_person.py), {a.seeds} people x 2 motions of {a.test_s:g} s"
+        tables[title] = arm_table(config, a.seeds, a.test_s, a.variants)
+        _print(title, tables[title])
+    if a.figure:
+        figure(a.figure, tables)
 
 
 if __name__ == "__main__":
