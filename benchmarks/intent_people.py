@@ -26,7 +26,8 @@ import numpy as np  # noqa: E402
 
 from phri.errors import PhriInputError  # noqa: E402
 from phri.intent.config import IntentConfig  # noqa: E402
-from phri.intent.control.recommended import (FOURTH_RECOMMENDED, RECOMMENDED, TUNED_FALLBACK,  # noqa: E402
+from phri.intent.control.recommended import (FIFTH_RECOMMENDED, FOURTH_RECOMMENDED, RECOMMENDED,  # noqa: E402
+                                             TUNED_FALLBACK, fifth_recommended_config,
                                              first_recommended_config, fourth_recommended_config,
                                              recommended_config, variant_config)
 from phri.intent.experiments.closed_loop import ADMITTANCE, KALMAN, VARIABLE, run_episode  # noqa: E402
@@ -48,6 +49,7 @@ def methods(config: IntentConfig, variants=()) -> list[tuple[str, int, IntentCon
             (f"{VARIABLE_NAME} ({m_d} kg, {c_d} N*s/m)", VARIABLE, light),
             ("Kalman filter", KALMAN, config),
             (FOURTH_RECOMMENDED, KALMAN, fourth_recommended_config(config)),
+            (FIFTH_RECOMMENDED, KALMAN, fifth_recommended_config(config)),
             (RECOMMENDED, KALMAN, recommended_config(config))]
     rows += [(f"variant {v}", KALMAN, variant_config(first_recommended_config(config), v)) for v in variants]
     return rows

@@ -207,3 +207,29 @@ def test_the_light_fallback_gives_way_to_the_heavy_one_where_it_cannot_hold():
                     mode=KALMAN)
     ep = run_episode(recommended_config(far), m, np.random.default_rng([10102, 44, 0]), mode=KALMAN)
     assert np.all(np.isfinite(ep.f_n)) and np.any(ep.guard_mode >= SAFE)
+
+
+def test_the_latched_fallback_peaks_no_higher_than_the_heavy_one_on_a_loop_the_filter_cannot_hold():
+    """The loop beyond the filter (10 ms actuator lag + 5 ms force delay) on the nominal people: the filter diverges
+    until the guard latches. The fifth pass's latched fallback renders the light admittance at once, and the light
+    loop, which this delay cannot hold either, rings up to hundreds of newtons before its oscillation check hands
+    over. The recommended method renders the heavy admittance first and relaxes to the light one only once the heavy
+    loop is calm, ramping, its oscillation check watching: after the latch its peak stays at the heavy fallback's
+    own (the fourth pass's; a quarter allowed for an oscillation caught at the ramp's margin), and its mean force is
+    no higher."""
+    from phri.intent.control.recommended import fifth_recommended_config, fourth_recommended_config, recommended_config
+
+    base = dc.replace(CFG, population="nominal",
+                      scenario=dc.replace(CFG.scenario, actuator_time_constant_s=0.01, force_delay_s=0.005))
+    for seed in SEEDS:
+        m = family_motions("random smooth", base, np.random.default_rng([seed, 43]), 1)[0]
+        out = {}
+        for name, fn in (("heavy", fourth_recommended_config), ("light at once", fifth_recommended_config),
+                         ("recommended", recommended_config)):
+            ep = run_episode(fn(base), m, np.random.default_rng([seed, 44, 0]), mode=KALMAN)
+            latched = np.flatnonzero(ep.guard_mode == LATCHED)
+            assert latched.size > 0 and np.all(np.isfinite(ep.f_n))          # the guard gave up on the filter
+            out[name] = (float(np.max(np.abs(ep.f_n[latched[0]:]))), float(np.mean(np.abs(ep.f_n))))
+        assert out["light at once"][0] > 5.0 * out["heavy"][0]                 # the mechanism: the light loop rings
+        assert out["recommended"][0] <= 1.25 * out["heavy"][0]
+        assert out["recommended"][1] <= out["heavy"][1]

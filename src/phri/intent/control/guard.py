@@ -33,7 +33,12 @@
   alternated from tick to tick, or once the light fallback's own loop fails: after :data:`LIGHT_SETTLE_S` in the
   fallback, the 20 Hz RMS of the force's one-tick change above ``divergence_force_n`` with the two-tick change
   below half of it (an alternation), or after :data:`LIGHT_RING_S` that RMS above ``light_oscillation_rms_n``
-  (an oscillation).
+  (an oscillation). With ``light_relax_s`` (the latched fallback) the heavy admittance comes first: the light one
+  only once the heavy loop has not oscillated for that long (the 20 Hz RMS of the tick-to-tick change below
+  ``light_oscillation_rms_n``), ramped over ``light_ramp_s`` (geometrically in mass and damping), both checks
+  watching from its first tick (``g[15]`` = -1 from the relaxation on): a loop the light admittance cannot hold
+  either (a delayed sensor, a slow actuator), latched into it at once with the hand still loaded, rings up to
+  hundreds of newtons before the checks can hand over; ramped, it turns unstable near its margin, slowly.
 * ``LATCHED`` (3): the latched fallback, entered instead of ``SAFE`` by the ``latch_divergences``-th divergence: an
   admittance (``latched_mass_kg``, ``latched_damping_ns_per_m``; 0 = the safe mode's) for good, the filter never
   retried (a grip-switch release still brakes and holds). The mode is its own number, so a run says when the
@@ -43,7 +48,8 @@ Guard memory ``g`` (9,), (10,) or (:data:`N_MEMORY`,): mode, still-tick count, 2
 safe-mode ticks, hold/safe velocity, number of divergences (with a tenth entry, the last NIS; with all sixteen,
 the log of the mass factor so far, the last two forces and the 20 Hz means of the squared one- and two-tick
 force differences: a divergence whose force alternates from tick to tick steps the mass up by
-``divergence_step_up``, any other one down by ``divergence_mass_factor``; and 1 once a heavy limb was seen).
+``divergence_step_up``, any other one down by ``divergence_mass_factor``; and 1 once a heavy limb was seen, -1 once
+the latched fallback relaxed to the light admittance).
 
 Examples
 --------
@@ -92,7 +98,8 @@ def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
                      c.oscillation_rms_n**2, c.latched_mass_kg or c.safe_mass_kg,
                      c.latched_damping_ns_per_m or c.safe_damping_ns_per_m, c.light_mass_kg, c.light_damping_ns_per_m,
                      c.light_oscillation_rms_n**2, round(LIGHT_SETTLE_S / dt_s), round(LIGHT_RING_S / dt_s),
-                     float(c.light_latched_only)])
+                     float(c.light_latched_only), round(c.light_relax_s / dt_s),
+                     round(c.light_ramp_s / dt_s)])
 
 
 @numba.njit(cache=True, inline="always")
@@ -185,12 +192,27 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
     latched = g[0] == LATCHED
     m_s, c_s = (ga[19], ga[20]) if latched else (ga[7], ga[8])
     if ga[21] > 0.0 and g.shape[0] >= N_MEMORY and g[15] <= 0.0 and (latched or ga[26] <= 0.0):   # (no sign yet that it fails)
-        alternates = g[6] >= ga[24] and g[13] > ga[12] * ga[12] and g[14] < 0.5 * g[13]
-        oscillates = g[6] >= ga[25] and ga[23] > 0.0 and g[13] > ga[23]
-        if alternates or oscillates:
-            g[15] = 1.0                                              # the light loop alternates or oscillates
-        else:
-            m_s, c_s = ga[21], ga[22]
+        if latched and ga[27] > 0.0 and g[15] == 0.0:
+            # heavy first: the light admittance only once the heavy loop has not oscillated for light_relax_s (the
+            # 20 Hz RMS of the force's tick-to-tick change below light_oscillation_rms_n; g[6] counts the calm ticks;
+            # the force a heavy admittance loads a moving hand with is no oscillation: the light one relieves it);
+            # g[15] = -1 from then on, g[6] the ticks in the light loop
+            if g[13] >= ga[23]:
+                g[6] = -1.0
+            elif g[6] >= ga[27]:
+                g[15], g[6] = -1.0, -1.0
+        if g[15] <= 0.0 and not (latched and ga[27] > 0.0 and g[15] == 0.0):
+            # after a calm heavy loop the person's ringing has decayed: the checks from the relaxation's first tick
+            settle, ring = (0.0, 0.0) if g[15] < 0.0 else (ga[24], ga[25])
+            alternates = g[6] >= settle and g[13] > ga[12] * ga[12] and g[14] < 0.5 * g[13]
+            oscillates = g[6] >= ring and ga[23] > 0.0 and g[13] > ga[23]
+            if alternates or oscillates:
+                g[15] = 1.0                                              # the light loop alternates or oscillates
+            elif g[15] < 0.0 and ga[28] > 0.0 and g[6] < ga[28]:        # the ramp from the heavy admittance
+                w = max(g[6], 0.0) / ga[28]
+                m_s, c_s = m_s * (ga[21] / m_s) ** w, c_s * (ga[22] / c_s) ** w
+            else:
+                m_s, c_s = ga[21], ga[22]
     vs, acc, _ = admittance_step(g[7], 0.0, f - g[3], dt, m_s, c_s, 0.0, 0.0, 1.0, 0.0)
     g[7] = vs
     s[0] = x + dt * vs

@@ -60,6 +60,18 @@ latched one stiff-grip fast-operation episode in the heavy mode (the light admit
 loaded at 2 m/s, and the restart after it ran into the alternation): ``docs/intent.md``, "Fifth pass".
 :func:`fourth_recommended_config` is the fourth pass's method, kept as a row.
 
+Sixth pass (issue 19, the peak at the latch): where the loop itself is one the filter cannot hold (a +3 ms force
+delay, a 10 ms actuator lag), the light admittance cannot hold it either; latched into it at once, with the hand
+still loaded from the filter's divergence, its loop rings up to hundreds of newtons (1,300 N on the nominal people,
+two of four screening episodes diverging with the +3 ms delay) within tens of milliseconds, before its oscillation
+check hands over. So the latched fallback now renders the heavy admittance first; once the heavy loop has not
+oscillated for :data:`LIGHT_RELAX_S` (the 20 Hz RMS of the force's tick-to-tick change below
+``light_oscillation_rms_n``) it ramps to the light one over :data:`LIGHT_RAMP_S`, geometrically in mass and damping,
+the oscillation check watching from the ramp's first tick (``GuardConfig.light_relax_s``, ``light_ramp_s``;
+variant ``latch-ramp``): a loop that turns unstable on the way does so near its margin, slowly, and goes back to
+the heavy admittance for good at a few newtons. ``latch-relax`` (the same without the ramp, a step to the light
+admittance) was measured and not taken. :func:`fifth_recommended_config` is the fifth pass's method, kept as a row.
+
 The passivity layer (:mod:`~phri.intent.control.passivity`) bounds the energy the loop can give the person,
 whatever the person; the guard (:mod:`~phri.intent.control.guard`) handles release and divergence.
 
@@ -75,6 +87,8 @@ Examples
 (4.0, 40.0, 0.0, False)
 >>> cfg.guard.light_mass_kg, cfg.guard.light_damping_ns_per_m, cfg.guard.light_oscillation_rms_n
 (0.5, 2.0, 1.5)
+>>> cfg.guard.light_latched_only, cfg.guard.light_relax_s, cfg.guard.light_ramp_s
+(True, 0.3, 0.5)
 """
 
 from __future__ import annotations
@@ -83,18 +97,23 @@ import dataclasses as dc
 
 from phri.intent.config import IntentConfig
 
-__all__ = ["FIFTH_VARIANT", "FIRST_RECOMMENDED", "FOURTH_RECOMMENDED", "TUNED_FALLBACK", "OSCILLATION_RMS_N", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "SECOND_RECOMMENDED", "THIRD_RECOMMENDED",
-           "first_recommended_config", "fourth_recommended_config", "recommended_config", "second_recommended_config", "third_recommended_config",
+__all__ = ["FIFTH_RECOMMENDED", "FIFTH_VARIANT", "LIGHT_RAMP_S", "LIGHT_RELAX_S", "SIXTH_VARIANT", "FIRST_RECOMMENDED", "FOURTH_RECOMMENDED", "TUNED_FALLBACK", "OSCILLATION_RMS_N", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "SECOND_RECOMMENDED", "THIRD_RECOMMENDED",
+           "fifth_recommended_config", "first_recommended_config", "fourth_recommended_config", "recommended_config", "second_recommended_config", "third_recommended_config",
            "variant_config"]
 
 #: its row name in every table
-RECOMMENDED = ("intention filter, recommended (1 kg limb, handle identified, mass step up or down on divergence, light "
-               "admittance fallback, guard, passivity layer)")
+RECOMMENDED = ("intention filter, recommended (1 kg limb, handle identified, mass step up or down on divergence, latched "
+               "fallback heavy then ramped light once calm, guard, passivity layer)")
 #: the fourth pass's recommended method (every fallback at 4 kg, 40 N*s/m), kept as a row
 FOURTH_RECOMMENDED = ("intention filter, fourth pass (1 kg limb, handle identified, mass step up or down on divergence, "
                       "4 kg safe mode, guard, passivity layer)")
+#: the fifth pass's recommended method (the latched fallback light at once), kept as a row
+FIFTH_RECOMMENDED = ("intention filter, fifth pass (1 kg limb, handle identified, mass step up or down on divergence, "
+                     "light latched fallback at once, guard, passivity layer)")
 #: the variant of :func:`variant_config` that is the fifth pass's method
 FIFTH_VARIANT = "latch-kind"
+#: the variant that is the sixth pass's (the recommended) method
+SIXTH_VARIANT = "latch-ramp"
 #: the third pass's recommended method (the safe mode's heavy admittance), kept as a row
 THIRD_RECOMMENDED = "intention filter, third pass (1 kg limb, handle identified, mass step up or down on divergence, guard, passivity layer)"
 #: the second pass's recommended method (the handle's inertia left to the hand), kept as a row
@@ -107,6 +126,11 @@ OSCILLATION_RMS_N = 1.5
 #: the retuned admittance (M_d kg, C_d N*s/m) that ``phri intent evaluate`` chooses on its tuning seeds, on both
 #: populations: the fallback of variants ``fallback-tuned``, ``latch-tuned`` and ``fallback-latch-tuned``
 TUNED_FALLBACK = (0.5, 2.0)
+#: how long the heavy latched fallback must be calm before it relaxes to the light admittance (s; variant
+#: ``latch-relax``): the safe mode's 0.3 s, the time the person's ringing after the filter's oscillation takes to decay
+LIGHT_RELAX_S = 0.3
+#: ... and how long it then ramps from the heavy admittance to the light one (s; variant ``latch-ramp``)
+LIGHT_RAMP_S = 0.5
 #: the filter's nominal limb mass: the lower edge of the literature range (1-3 kg)
 RECOMMENDED_LIMB_MASS_KG = 1.0
 
@@ -134,10 +158,17 @@ def fourth_recommended_config(config: IntentConfig) -> IntentConfig:
     return variant_config(first_recommended_config(config), "safe-medium")
 
 
-def recommended_config(config: IntentConfig) -> IntentConfig:
-    """The fifth pass: :func:`fourth_recommended_config` with its fallbacks at the light admittance unless a heavy
-    rigid limb or the light loop's own oscillation calls for the 4 kg one (variant :data:`FIFTH_VARIANT`)."""
+def fifth_recommended_config(config: IntentConfig) -> IntentConfig:
+    """The fifth pass: :func:`fourth_recommended_config` with its latched fallback at the light admittance unless a
+    heavy rigid limb or the light loop's own oscillation calls for the 4 kg one (variant :data:`FIFTH_VARIANT`)."""
     return variant_config(first_recommended_config(config), FIFTH_VARIANT)
+
+
+def recommended_config(config: IntentConfig) -> IntentConfig:
+    """The sixth pass: :func:`fifth_recommended_config` whose latched fallback renders the heavy admittance first
+    and, once the heavy loop has been calm for :data:`LIGHT_RELAX_S`, ramps to the light one over
+    :data:`LIGHT_RAMP_S` (variant :data:`SIXTH_VARIANT`)."""
+    return variant_config(first_recommended_config(config), SIXTH_VARIANT)
 
 
 def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
@@ -166,7 +197,10 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     latched fallback at :data:`TUNED_FALLBACK`; ``fallback-latch-tuned``: as ``fallback-tuned``, latching at the
     second divergence instead of the third. ``fallback-kind``: as ``safe-medium``, the fallbacks rendering
     :data:`TUNED_FALLBACK` until a divergence steps the filter's mass up (``GuardConfig.light_mass_kg``: a heavy
-    rigid limb keeps the 4 kg one).
+    rigid limb keeps the 4 kg one). ``latch-kind``: as ``fallback-kind`` in the latched fallback only (the fifth
+    pass). ``latch-relax``: as ``latch-kind``, the latched fallback heavy until its loop has been calm for
+    :data:`LIGHT_RELAX_S`, then the light admittance (a step); ``latch-ramp``: the same, ramped over
+    :data:`LIGHT_RAMP_S` (the sixth pass).
     """
     g = config.guard
     if variant == "recommended":
@@ -185,6 +219,10 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
         config = variant_config(config, "safe-light")
         return dc.replace(config, guard=dc.replace(config.guard, oscillation_rms_n=OSCILLATION_RMS_N),
                           kalman=dc.replace(config.kalman, arm_handle=True))
+    if variant in ("latch-relax", "latch-ramp"):
+        config = variant_config(config, "latch-kind")
+        return dc.replace(config, guard=dc.replace(config.guard, light_relax_s=LIGHT_RELAX_S,
+                                                   light_ramp_s=LIGHT_RAMP_S if variant == "latch-ramp" else 0.0))
     if variant in ("fallback-tuned", "latch-tuned", "fallback-latch-tuned", "fallback-kind", "latch-kind"):
         config = variant_config(config, "safe-medium")
         m, c = TUNED_FALLBACK
@@ -218,4 +256,4 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
 #: the variants :func:`variant_config` knows
 VARIANT_NAMES = ("recommended", "recover", "recover-calm", "mass-step", "mass-step-short", "handle", "handle-noise", "handle-tare",
                  "handle-up", "safe-medium", "safe-light", "oscillation", "arm-handle", "fallback-tuned", "latch-tuned",
-                 "fallback-latch-tuned", "fallback-kind", "latch-kind")
+                 "fallback-latch-tuned", "fallback-kind", "latch-kind", "latch-relax", "latch-ramp")
