@@ -64,7 +64,7 @@ def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenario", choices=sorted(SCENARIOS), default="loop beyond the filter")
     p.add_argument("--seeds", type=int, default=4)
-    p.add_argument("--variants", nargs="+", default=["latch-kind", "safe-medium", "latch-relax"])
+    p.add_argument("--variants", nargs="+", default=["latch-kind", "safe-medium", "latch-ramp"])
     p.add_argument("--population", choices=("realistic", "nominal"), default="realistic")
     p.add_argument("--out", default=None)
     a = p.parse_args(argv)
