@@ -200,7 +200,8 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     rigid limb keeps the 4 kg one). ``latch-kind``: as ``fallback-kind`` in the latched fallback only (the fifth
     pass). ``latch-relax``: as ``latch-kind``, the latched fallback heavy until its loop has been calm for
     :data:`LIGHT_RELAX_S`, then the light admittance (a step); ``latch-ramp``: the same, ramped over
-    :data:`LIGHT_RAMP_S` (the sixth pass).
+    :data:`LIGHT_RAMP_S` (the sixth pass); ``latch-ramp-now``: the ramp as soon as the heavy loop's force has one
+    calm tick (no calm wait).
     """
     g = config.guard
     if variant == "recommended":
@@ -219,10 +220,10 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
         config = variant_config(config, "safe-light")
         return dc.replace(config, guard=dc.replace(config.guard, oscillation_rms_n=OSCILLATION_RMS_N),
                           kalman=dc.replace(config.kalman, arm_handle=True))
-    if variant in ("latch-relax", "latch-ramp"):
+    if variant in ("latch-relax", "latch-ramp", "latch-ramp-now"):
         config = variant_config(config, "latch-kind")
-        return dc.replace(config, guard=dc.replace(config.guard, light_relax_s=LIGHT_RELAX_S,
-                                                   light_ramp_s=LIGHT_RAMP_S if variant == "latch-ramp" else 0.0))
+        return dc.replace(config, guard=dc.replace(config.guard, light_relax_s=1e-3 if variant == "latch-ramp-now" else LIGHT_RELAX_S,
+                                                   light_ramp_s=0.0 if variant == "latch-relax" else LIGHT_RAMP_S))
     if variant in ("fallback-tuned", "latch-tuned", "fallback-latch-tuned", "fallback-kind", "latch-kind"):
         config = variant_config(config, "safe-medium")
         m, c = TUNED_FALLBACK
@@ -256,4 +257,4 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
 #: the variants :func:`variant_config` knows
 VARIANT_NAMES = ("recommended", "recover", "recover-calm", "mass-step", "mass-step-short", "handle", "handle-noise", "handle-tare",
                  "handle-up", "safe-medium", "safe-light", "oscillation", "arm-handle", "fallback-tuned", "latch-tuned",
-                 "fallback-latch-tuned", "fallback-kind", "latch-kind", "latch-relax", "latch-ramp")
+                 "fallback-latch-tuned", "fallback-kind", "latch-kind", "latch-relax", "latch-ramp", "latch-ramp-now")
