@@ -13,12 +13,57 @@ from typing import Any
 
 import numpy as np
 
-from phri.models.contact_detector import DETECTOR_CHANNELS, ContactDetectorConfig, detect_contact
+from phri.models.contact_detector import DETECTOR_CHANNELS, ContactDetector, ContactDetectorConfig, detect_contact
 
-__all__ = ["CALIBRATION_PASSES", "calibrate_detector", "detector_for_recording"]
+__all__ = ["CALIBRATION_PASSES", "LABEL_OFFSET_N", "LABEL_ONSET_N", "calibrate_detector", "detector_for_recording",
+           "fit_force_map"]
 
 #: Training passes the calibration runs on (the first ones; each candidate pair streams them once).
 CALIBRATION_PASSES = 30
+
+
+#: The force gate's onset and release (N of the estimate): chosen on validation passes (seed 3000, never the test seed)
+#: as the highest onset whose contact p95 stayed within 10 ms, the release the one that took the most of the late edge
+#: (docs/models.md, "Measured: the person's force in newtons"). Below the labels' own 1 N / 0.5 N: the estimate's
+#: error across passes (the handle's lever arm, the push's angle) is about x2.5 (p10-p90), and a pass whose map
+#: underestimates would otherwise reach 1 N late.
+FORCE_GATE_N = (0.7, 0.6)
+
+#: The ground truth's contact hysteresis (``phri.grinding.labels``): collaborative from ``|F_h| > 1 N`` until ``< 0.5 N``.
+LABEL_ONSET_N, LABEL_OFFSET_N = 1.0, 0.5
+
+
+def fit_force_map(squares: np.ndarray, labels: np.ndarray, human: int, *, onset_n: float = LABEL_ONSET_N,
+                  offset_n: float = LABEL_OFFSET_N) -> tuple[float, ...]:
+    """The weights ``q`` of the force estimate ``F = sqrt(sum_j q_j d_j^2)`` (N) from a labelled stream, no force truth
+    needed: the labels are the force rule, so at each labelled onset ``|F_h|`` is ``onset_n`` and at each labelled
+    end ``offset_n``. ``squares`` ``(n, 5)``: the detector's ``d_j^2`` per sample
+    (:meth:`~phri.models.contact_detector.ContactDetector.run` with ``return_residual``). Non-negative least squares
+    of the relative error ``F^2 / F_label^2 - 1`` over those edge samples, scaled so that the median edge's estimate
+    is its label's force; ``()`` when the stream has no push.
+
+    >>> rng = np.random.default_rng(0)
+    >>> lab = np.tile(np.r_[np.zeros(50), np.full(50, 4)], 20).astype(int)
+    >>> f = np.where(lab == 4, 1.0, 0.5)      # the force at each onset 1 N, at each end 0.5 N
+    >>> sq = np.c_[(0.3 * f) ** 2, rng.uniform(0, 1e-6, lab.size), np.zeros((lab.size, 3))]
+    >>> [round(q, 1) for q in fit_force_map(sq, lab, 4)]     # 1 / 0.3^2 on the component that carries the push
+    [11.1, 0.0, 0.0, 0.0, 0.0]
+    """
+    from scipy.optimize import nnls
+
+    touch = np.asarray(labels) == human
+    on = np.flatnonzero(touch[1:] & ~touch[:-1]) + 1
+    off = np.flatnonzero(touch[:-1] & ~touch[1:]) + 1
+    if on.size + off.size == 0:
+        return ()
+    rows = np.r_[on, off]
+    target = np.r_[np.full(on.size, onset_n ** 2), np.full(off.size, offset_n ** 2)]
+    a = np.asarray(squares, dtype=np.float64)[rows] / target[:, None]
+    scale = np.maximum(a.mean(0), 1e-300)        # columns of one order of magnitude for the solver
+    q, _ = nnls(a / scale, np.ones(rows.size))
+    q = q / scale
+    middle = float(np.median(a @ q))       # least squares of a spread ratio sits low: the median edge at its label
+    return tuple(float(v) for v in (q / middle if middle > 0 else q))
 
 
 def _alarms(contact: np.ndarray) -> np.ndarray:
@@ -30,7 +75,8 @@ def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sam
                        false_alarms_per_min: float = 0.5, near_ms: float = 100.0,
                        thresholds=(250.0, 600.0, 1500.0, 4000.0, 10000.0, 25000.0),
                        release_levels=(10.0, 40.0, 150.0, 600.0, 2500.0),
-                       base: ContactDetectorConfig | None = None) -> tuple[ContactDetectorConfig, dict[str, Any]]:
+                       base: ContactDetectorConfig | None = None,
+                       force_gate_n: tuple[float, float] | None = FORCE_GATE_N) -> tuple[ContactDetectorConfig, dict[str, Any]]:
     """The detector's threshold and release level from a labelled training stream; returns ``(config, report)``.
 
     ``samples`` ``(n, 6)`` in :data:`DETECTOR_CHANNELS` order, ``labels`` per sample. The gate the online
@@ -39,7 +85,15 @@ def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sam
     stay within ``false_alarms_per_min`` per minute of it, the one whose contact estimate agrees most with the
     labels' (on the labelled samples within ``near_ms`` of a contact: the edges of each push, where the
     1 N onset and 0.5 N offset of the ground truth are) is kept; none: the highest threshold. ``report`` has
-    every pair's rates, agreement and onset/offset timing against the labels.
+    every pair's rates and agreement.
+
+    ``force_gate_n`` ``(onset, release)`` (``None``: no gate): first the force map is fitted at the labels' edges
+    (:func:`fit_force_map`) and the grid runs with contact entered only once the estimate reaches ``onset`` and left
+    once it is under ``release``. Then the noise scaling: ``noise_ref_n2`` is the estimate's mean square on the
+    robot-only grinding far from any push, and in a stream noisier than that the CUSUM threshold falls by the ratio
+    (the same push's whitened statistic is smaller by it), to no less than ``threshold_min``: the next candidate
+    above the smallest threshold whose false alarms stayed within the rate. It is kept only if the chosen pair's
+    false alarms stay within the rate with it.
     """
     from phri.models.metrics import distance_to
 
@@ -54,22 +108,52 @@ def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sam
     edges = near & (labels >= 0)
     minutes = max(np.count_nonzero(grinding & ~near) / sample_rate_hz / 60.0, 1e-9)
     x = np.ascontiguousarray(samples, dtype=np.float64)
+    extra: dict[str, Any] = {}
+    if force_gate_n is not None:
+        _, squares = ContactDetector(base).run(x, fast, return_residual=True)
+        q = fit_force_map(squares, labels, names.index("collaborative"))
+        if q:
+            f2 = squares @ np.asarray(q)
+            quiet = grinding & ~near & ~fast
+            t = np.flatnonzero(touch[1:] & ~touch[:-1]) + 1
+            e = np.flatnonzero(touch[:-1] & ~touch[1:]) + 1
+            extra = {"force_weights": list(q), "noise_ref_n2": float(f2[quiet].mean()) if quiet.any() else 0.0,
+                     "estimate_at_onset_n_p10_p50_p90": np.percentile(np.sqrt(f2[t]), [10, 50, 90]).round(3).tolist(),
+                     "estimate_at_end_n_p10_p50_p90": np.percentile(np.sqrt(f2[e]), [10, 50, 90]).round(3).tolist()}
+            base = dataclasses.replace(base, force_weights=tuple(q), onset_force_n=float(force_gate_n[0]),
+                                       release_force_n=float(force_gate_n[1]), noise_ref_n2=0.0)
+
+    def score(cfg):
+        got = detect_contact(x, fast, cfg)
+        start = _alarms(got)
+        false = start[grinding[start] & ~near[start]]
+        agree = float(np.mean(got[edges] == touch[edges])) if edges.any() else 0.0
+        return float(false.size / minutes), agree
+
     rows, best, best_agree = [], None, -1.0
     for h in thresholds:
         for r in release_levels:
             cfg = dataclasses.replace(base, threshold=float(h), release_level=float(r))
-            got = detect_contact(x, fast, cfg)
-            start = _alarms(got)
-            false = start[grinding[start] & ~near[start]]
-            agree = float(np.mean(got[edges] == touch[edges])) if edges.any() else 0.0
-            row = {"threshold": float(h), "release_level": float(r),
-                   "false_alarms_per_min_elsewhere": float(false.size / minutes), "agreement_near_contact": agree}
-            rows.append(row)
-            if row["false_alarms_per_min_elsewhere"] <= false_alarms_per_min and agree > best_agree:
+            rate, agree = score(cfg)
+            rows.append({"threshold": float(h), "release_level": float(r), "false_alarms_per_min_elsewhere": rate,
+                         "agreement_near_contact": agree})
+            if rate <= false_alarms_per_min and agree > best_agree:
                 best, best_agree = cfg, agree
     if best is None:
         best = dataclasses.replace(base, threshold=float(max(thresholds)), release_level=float(min(release_levels)))
-    return best, {"candidates": rows, "chosen": {"threshold": best.threshold, "release_level": best.release_level},
+    chosen: dict[str, Any] = {"threshold": best.threshold, "release_level": best.release_level}
+    ok = sorted({row["threshold"] for row in rows if row["false_alarms_per_min_elsewhere"] <= false_alarms_per_min})
+    if extra.get("noise_ref_n2", 0.0) > 0 and ok:
+        above = [h for h in sorted(thresholds) if h > ok[0]]
+        scaled = dataclasses.replace(best, noise_ref_n2=extra["noise_ref_n2"],
+                                     threshold_min=float(min(above[0] if above else ok[0], best.threshold)))
+        rate, agree = score(scaled)
+        extra["noise_scaling"] = {"threshold_min": scaled.threshold_min, "false_alarms_per_min_elsewhere": rate,
+                                  "agreement_near_contact": agree, "kept": rate <= false_alarms_per_min}
+        if rate <= false_alarms_per_min:
+            best = scaled
+    chosen.update(extra)
+    return best, {"candidates": rows, "chosen": chosen,
                   "robot_only_minutes_elsewhere": float(minutes), "false_alarms_per_min_target": float(false_alarms_per_min)}
 
 

@@ -103,6 +103,11 @@ class ContactDetectorConfig:
     ratio_adapt_s: float = 5.0
     ratio_min_spread_n: float = 0.5
     ratio_reset_s: float = 0.1
+    force_weights: tuple = ()
+    onset_force_n: float = 0.0
+    release_force_n: float = 0.0
+    noise_ref_n2: float = 0.0
+    threshold_min: float = 0.0
 
     def check(self) -> None:
         for name in ("sample_rate_hz", "adapt_s", "fast_adapt_s", "smooth_ms", "noise_s", "baseline_s", "drift", "threshold",
@@ -116,6 +121,15 @@ class ContactDetectorConfig:
         if not (isinstance(self.ratio_lowpass_hz, (int, float)) and 0.0 <= self.ratio_lowpass_hz < 0.5 * self.sample_rate_hz):
             raise PhriInputError("contact_detector.ratio_lowpass_hz", self.ratio_lowpass_hz,
                                  "0 (off) or a frequency in Hz below half the sample rate")
+        for name in ("onset_force_n", "release_force_n", "noise_ref_n2", "threshold_min"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
+                raise PhriInputError(f"contact_detector.{name}", v, "0 (off) or a force in N")
+        w = self.force_weights
+        if not (len(w) in (0, _N) and all(isinstance(v, (int, float)) and np.isfinite(v) and v >= 0 for v in w)):
+            raise PhriInputError("contact_detector.force_weights", w, f"empty or {_N} non-negative finite numbers")
+        if (self.onset_force_n > 0 or self.release_force_n > 0) and len(w) != _N:
+            raise PhriInputError("contact_detector.force_weights", w, "the force map's 5 weights (a force gate is set)")
 
 
 def _alpha(seconds: float, rate_hz: float) -> float:
@@ -136,7 +150,8 @@ def _new_state() -> dict[str, np.ndarray]:
 
 #: The order of ``_run``'s ``const`` array.
 _CONSTANTS = ("a_slow", "a_fast", "a_z", "a_n", "a_b", "drift", "threshold", "release_level", "release_n", "holdoff_n",
-              "tail_drift", "release_ratio", "a_lp", "a_ratio", "settle_n", "min_var", "reset_n")
+              "tail_drift", "release_ratio", "a_lp", "a_ratio", "settle_n", "min_var", "reset_n",
+              "onset_f2", "release_f2", "q_fx", "q_fy", "q_tx", "q_ty", "q_tz", "noise_ref_f2", "threshold_min")
 _R = 3 + 2 * _N  # the sums of one regression (weight, fz, fz^2, y (5), fz y (5))
 
 
@@ -152,17 +167,20 @@ def _accumulate(reg, o, a, u, y, yo):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, out_contact, out_d2):  # pragma: no cover - compiled
+def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, out_contact, out_d2, out_sq):  # pragma: no cover - compiled
     """x (n, 6) in DETECTOR_CHANNELS order; fast (n,) bool; state arrays updated in place.
 
     ``const``: the detector's constants in :data:`_CONSTANTS` order (one array: a call with few arguments
     is one the dispatcher boxes little for). ``reg``: the weighted sums of the regression of ``y`` on
     ``fz``: weight, ``fz``, ``fz^2``, ``y`` (5), ``fz y`` (5). ``d`` (5,) and ``R`` (5, 5): scratch.
+    ``out_sq`` (rows, 5): each component's squared shift ``d_j^2`` per sample, written where it has a row (0 rows: none).
     """
     a_slow, a_fast, a_z, a_n, a_b = const[0], const[1], const[2], const[3], const[4]
     drift, threshold, release_level, release_n, holdoff_n = const[5], const[6], const[7], const[8], const[9]
     tail_drift, release_ratio = const[10] > 0.5, const[11]
     a_lp, a_ratio, settle_n, min_var, reset_n = const[12], const[13], const[14], const[15], const[16]
+    onset_f2, release_f2, noise_ref, threshold_min = const[17], const[18], const[24], const[25]
+    n_sq = out_sq.shape[0]
     n = x.shape[0]
     S, contact, quiet, since, warm, hold = scal[0], scal[1] > 0.5, scal[2], scal[3], scal[4], scal[5]
     tail, tail_left, level, settle, gated = scal[6] > 0.5, scal[7], scal[8], scal[9], scal[10]
@@ -192,13 +210,18 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, out_contact, out_d2):
             for j in range(_N):
                 acc += Ci[i, j] * d[j]
             d2 += d[i] * acc
+        f2 = 0.0                # the person's force, N^2: the residual's shift through the calibrated map
+        for j in range(_N):
+            f2 += const[19 + j] * d[j] * d[j]
         if warm < 0.5:          # the noise statistics rest on under 0.7 noise_s of data yet: no alarms
             d2 = 0.0
+            f2 = 0.0
         if fast[k]:
             hold = holdoff_n
         elif hold > 0.0:
             hold -= 1.0
         quick = hold > 0.0
+        pending = False         # the CUSUM has fired but the force gate is still shut: the person's first fraction
         if quick:               # idle, cutting in, or just after: the pass's ratios are being learnt; no contact claimed
             S = 0.0
             contact = False
@@ -209,12 +232,20 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, out_contact, out_d2):
                 if d2 < drift or tail_left <= 0.0:
                     tail = False    # the statistic is back at robot-only grinding (or hold-off over): the hand has let go
             S = max(0.0, S + d2 - (max(drift, level) if tail else drift))
-            if S > threshold:
+            h = threshold
+            if noise_ref > 0.0:     # noisier than training: the same push's statistic is smaller by the noise's ratio
+                nu = 0.0            # the force estimate's own robot-only variance, N^2
+                for j in range(_N):
+                    nu += const[19 + j] * C[j, j]
+                if nu > noise_ref:
+                    h = max(threshold_min, threshold * noise_ref / nu)
+            pending = S > h     # of a newton, not robot-only grinding to learn from
+            if pending and f2 >= onset_f2:  # a lasting change, and (with a force gate) the labels' onset force
                 contact = True
                 quiet = 0.0
                 level = max(release_level, release_ratio * d2)   # relative to this push's own statistic at onset
         else:
-            quiet = quiet + 1.0 if d2 < level else 0.0
+            quiet = quiet + 1.0 if (d2 < level or f2 < release_f2) else 0.0
             if quiet >= release_n:
                 contact = False
                 S = 0.0
@@ -224,11 +255,11 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, out_contact, out_d2):
         if a_lp > 0.0 and gated == reset_n:     # idle or cutting in for ratio_reset_s (a new pass, not a flicker of
             for j in range(_R, 2 * _R):         # the state model's): the slow band's ratios are learnt afresh
                 reg[j] = 0.0
-        if contact or tail:
+        if contact or tail or pending:
             settle = settle_n
         elif settle > 0.0:
             settle -= 1.0
-        if not contact and not tail:    # robot-only grinding: the letting-go tail is still the person's force
+        if not contact and not tail and not pending:    # robot-only: the letting-go tail is still the person's force
             _accumulate(reg, 0, a_fast if quick else a_slow, u, x[k], 1)
             if a_lp > 0.0 and settle <= 0.0:    # (until the low-passed copy is free of the person's force)
                 _accumulate(reg, _R, a_ratio, lp[6], lp, 7)
@@ -253,6 +284,9 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, out_contact, out_d2):
                 invert_into(R, Ci)
         out_contact[k] = contact
         out_d2[k] = d2
+        if k < n_sq:
+            for j in range(_N):
+                out_sq[k, j] = d[j] * d[j]
     scal[0], scal[1], scal[2], scal[3], scal[4], scal[5] = S, 1.0 if contact else 0.0, quiet, since, warm, hold
     scal[6], scal[7], scal[8], scal[9], scal[10] = 1.0 if tail else 0.0, tail_left, level, settle, gated
 
@@ -294,8 +328,11 @@ class ContactDetector:
         # the compiled step's constant arguments, made once (a block's push then builds no Python objects of its own)
         self._const = np.array([*self._a, c.drift, c.threshold, c.release_level, self._release_n, self._holdoff_n,
                                 float(bool(c.tail_drift)), c.release_ratio, a_lp, _alpha(c.ratio_adapt_s, r),
-                                self._settle_n, c.ratio_min_spread_n ** 2, max(1.0, round(c.ratio_reset_s * r))],
-                               dtype=np.float64)
+                                self._settle_n, c.ratio_min_spread_n ** 2, max(1.0, round(c.ratio_reset_s * r)),
+                                c.onset_force_n ** 2, c.release_force_n ** 2,
+                                *(c.force_weights if len(c.force_weights) == _N else (0.0,) * _N),
+                                c.noise_ref_n2 if len(c.force_weights) == _N else 0.0, c.threshold_min], dtype=np.float64)
+        self._no_sq = np.zeros((0, _N))
         self.reset()
 
     def reset(self) -> None:
@@ -331,18 +368,23 @@ class ContactDetector:
             f = np.ascontiguousarray(np.broadcast_to(np.asarray(fast, np.bool_), (n,)))
         self._step(x, f, out_c, out_d)
 
-    def _step(self, x, fast, out_c, out_d) -> None:
-        _run(x, fast, self._const, *self._state, out_c, out_d)
+    def _step(self, x, fast, out_c, out_d, out_sq=None) -> None:
+        _run(x, fast, self._const, *self._state, out_c, out_d, self._no_sq if out_sq is None else out_sq)
 
-    def run(self, samples: np.ndarray, fast: np.ndarray | None = None, *, return_d2: bool = False):
-        """The contact estimate ``(n,)`` of every sample of a whole stream (from a fresh state; the state stays)."""
+    def run(self, samples: np.ndarray, fast: np.ndarray | None = None, *, return_d2: bool = False,
+            return_residual: bool = False):
+        """The contact estimate ``(n,)`` of every sample of a whole stream (from a fresh state; the state stays);
+        with ``return_d2`` also the statistic ``d2``, with ``return_residual`` also ``(d_j^2)`` ``(n, 5)``: the
+        squared shift of each person-sensitive component from its robot-only mean (what the force map weighs)."""
         self.reset()
         x = np.ascontiguousarray(samples, dtype=np.float64)
         n = x.shape[0]
         f = np.zeros(n, np.bool_) if fast is None else np.ascontiguousarray(fast, dtype=np.bool_)
         out_c, out_d = np.zeros(n, np.bool_), np.zeros(n)
-        self._step(x, f, out_c, out_d)
-        return (out_c, out_d) if return_d2 else out_c
+        sq = np.zeros((n, _N)) if return_residual else None
+        self._step(x, f, out_c, out_d, sq)
+        out = (out_c,) + ((out_d,) if return_d2 else ()) + ((sq,) if return_residual else ())
+        return out if len(out) > 1 else out_c
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self.config)
@@ -352,7 +394,16 @@ class ContactDetector:
         known = {f.name for f in dataclasses.fields(ContactDetectorConfig)}
         if not isinstance(data, dict) or (unknown := sorted(set(data) - known)):
             raise PhriInputError("contact_detector", data, f"a mapping of {sorted(known)}")
-        return cls(ContactDetectorConfig(**{k: (bool(v) if k == "tail_drift" else float(v)) for k, v in data.items()}))
+        def value(k, v):
+            if k == "tail_drift":
+                return bool(v)
+            if k == "force_weights":
+                if not isinstance(v, (list, tuple)):
+                    raise PhriInputError("contact_detector.force_weights", v, "a list of numbers")
+                return tuple(float(w) for w in v)
+            return float(v)
+
+        return cls(ContactDetectorConfig(**{k: value(k, v) for k, v in data.items()}))
 
 
 def detect_contact(samples: np.ndarray, fast: np.ndarray | None, config: ContactDetectorConfig) -> np.ndarray:
