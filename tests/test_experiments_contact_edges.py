@@ -72,3 +72,21 @@ def test_the_release_figure_shows_the_push_held_longest_and_each_detectors_hold(
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(PhriInputError, match="does not exist yet"):
         plot_release(x, np.zeros(n, bool), labels, force, 7000.0, cfgs, out, human=4)
+
+
+def test_the_detector_alone_trades_near_push_contact_for_latency_and_the_tradeoff_figure_is_written(tmp_path):
+    from phri.experiments.contact_edges import detector_alone, plot_tradeoff
+    from phri.grinding import simulate
+    from phri.models.contact_detector import DETECTOR_CHANNELS, ContactDetectorConfig
+
+    rec = simulate(n_episodes=4, seed=11)
+    x = np.ascontiguousarray(rec.select(list(DETECTOR_CHANNELS)).samples)
+    rows = {f"threshold: {h:g}": detector_alone(x, rec.labels, rec.label_names, rec.sample_rate_hz,
+                                                ContactDetectorConfig(threshold=h)) for h in (1500.0, 25000.0)}
+    low, high = rows["threshold: 1500"], rows["threshold: 25000"]
+    assert low["pushes"] >= 2 and low["elsewhere_ms_per_min"] == 0.0
+    # a later onset: less contact before the labels' 1 N, paid for in onset time
+    assert high["near_before_onset_ms_per_min"] < low["near_before_onset_ms_per_min"]
+    assert high["onset_ms_p50_p95"][1] > low["onset_ms_p50_p95"][1]
+    out = plot_tradeoff(rows, tmp_path / "t.png", chosen="threshold: 1500")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["contact_edge_errors", "held_past_end", "plot_contact_edges", "plot_release"]
+__all__ = ["contact_edge_errors", "detector_alone", "held_past_end", "plot_contact_edges", "plot_release", "plot_tradeoff"]
 
 
 def _false_near(trace, labels: np.ndarray, sample_rate_hz: float, near_ms: float):
@@ -218,6 +218,97 @@ def plot_release(x: np.ndarray, fast: np.ndarray, labels: np.ndarray, f_human_n:
     return _save(fig, path, overwrite)
 
 
+def detector_alone(x: np.ndarray, labels: np.ndarray, label_names, sample_rate_hz: float, config, *,
+                   near_ms: float = 100.0) -> dict:
+    """The detector alone on a labelled stream (the labels' gate, as the calibration runs it): ms of contact per
+    minute of robot-only grinding within ``near_ms`` of a push (and the share before its onset) and elsewhere, the
+    onset's p50 / p95 from the labels' 1 N (0 where it came before), joins missed, and contact recall."""
+    from phri.models.contact_detector import ContactDetector
+    from phri.models.metrics import distance_to
+
+    names = list(label_names)
+    labels = np.asarray(labels)
+    fast = np.isin(labels, [names.index(s) for s in ("idle", "cutting_in")])
+    grinding = np.isin(labels, [names.index(s) for s in ("cutting_in", "deformation_release", "stable_cutting")])
+    touch = labels == names.index("collaborative")
+    index = np.arange(labels.size)
+    starts = np.flatnonzero(touch[1:] & ~touch[:-1]) + 1
+    ends = np.flatnonzero(touch[:-1] & ~touch[1:]) + 1
+    near = distance_to(index, np.flatnonzero(touch)) <= near_ms * 1e-3 * sample_rate_hz
+    before = distance_to(index, starts) < distance_to(index, ends)
+    got = ContactDetector(config).run(x, fast)
+    per_min = 1e3 / sample_rate_hz / max(grinding.sum() / sample_rate_hz / 60.0, 1e-9)
+    onset = []
+    for a in starts:
+        b = ends[ends > a][0] if (ends > a).any() else labels.size
+        hit = np.flatnonzero(got[a:b])
+        onset.append(hit[0] * 1e3 / sample_rate_hz if hit.size else np.inf)
+    onset = np.asarray(onset)
+    found = onset[np.isfinite(onset)]
+    false_near = got & grinding & near
+    return {"near_ms_per_min": float(false_near.sum() * per_min),
+            "near_before_onset_ms_per_min": float((false_near & before).sum() * per_min),
+            "elsewhere_ms_per_min": float((got & grinding & ~near).sum() * per_min),
+            "onset_ms_p50_p95": np.percentile(found, [50, 95]).round(2).tolist() if found.size else None,
+            "joins_missed": int((~np.isfinite(onset)).sum()), "pushes": int(starts.size),
+            "recall": float(got[touch].mean()) if touch.any() else None}
+
+
+def plot_tradeoff(rows: dict, path, *, chosen: str | None = None, latency_target_ms: float = 10.0,
+                  overwrite: bool = False) -> Path:
+    """A PNG of the near-push false contact against the onset p95, one point per detector variant (``rows``: name ->
+    :func:`detector_alone`'s dict; names ``family: label`` are joined by a line per family)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.6))
+    families: dict[str, list] = {}
+    for name, r in rows.items():
+        fam, _, label = name.partition(": ")
+        families.setdefault(fam, []).append((r["onset_ms_p50_p95"][1], r["near_ms_per_min"], label))
+    for fam, pts in families.items():
+        xs, ys, labels = zip(*pts)
+        ax.plot(xs, ys, marker="o", lw=1, label=fam)
+        for x_, y_, lab in pts:
+            ax.annotate(lab, (x_, y_), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    if chosen in rows:
+        r = rows[chosen]
+        ax.scatter([r["onset_ms_p50_p95"][1]], [r["near_ms_per_min"]], s=140, facecolors="none", edgecolors="black",
+                   label=f"chosen ({chosen})")
+    ax.axvline(latency_target_ms, color="grey", ls=":", lw=1)
+    ax.set_xlabel("contact onset p95 from the labels' 1 N (ms)")
+    ax.set_ylabel("false contact near a push (ms per min of grinding)")
+    ax.set_title("detector alone, the labels' gate: near-push false contact against latency", fontsize=10, loc="left")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, frameon=False)
+    return _save(fig, path, overwrite)
+
+
+def _tradeoff(model, rec, path) -> dict:
+    """:func:`detector_alone` of the model's detector over a CUSUM threshold sweep without the force gate and an
+    onset-force sweep with it (release at the model's own), and its :func:`plot_tradeoff`."""
+    import dataclasses
+
+    from phri.models.contact_detector import DETECTOR_CHANNELS, ContactDetector
+
+    cfg = ContactDetector.from_dict(model.contact_detector_["config"]).config
+    if len(cfg.force_weights) != 5:
+        raise SystemExit("--tradeoff needs a model whose detector has a force map (recalibrated by this version)")
+    x = np.ascontiguousarray(rec.select(list(DETECTOR_CHANNELS)).samples)
+    plain = dataclasses.replace(cfg, onset_force_n=0.0, release_force_n=0.0, noise_ref_n2=0.0)
+    variants = {f"CUSUM threshold only: {h:g}": dataclasses.replace(plain, threshold=h)
+                for h in (1500.0, 4000.0, 10000.0, 25000.0)}
+    for on in (0.5, 0.6, 0.7, 0.8, 0.9, 1.0):
+        variants[f"+ force gate, release {cfg.release_force_n:g} N: {on:g} N"] = dataclasses.replace(
+            cfg, onset_force_n=on, noise_ref_n2=0.0)
+    variants["+ noise scaling: chosen"] = cfg
+    rows = {name: detector_alone(x, rec.labels, rec.label_names, rec.sample_rate_hz, c) for name, c in variants.items()}
+    plot_tradeoff(rows, path, chosen="+ noise scaling: chosen", overwrite=True)
+    return rows
+
+
 def main(argv: list[str] | None = None) -> dict:
     """``python -m phri.experiments.contact_edges MODEL [--seed S] [--episodes N] [--config SCENARIO] [--plot PNG]``."""
     import argparse
@@ -236,6 +327,8 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--plot", default=None)
     ap.add_argument("--release-plot", default=None,
                     help="PNG of the push the detector without the slow-band ratios holds longest past its end, both ways")
+    ap.add_argument("--tradeoff", default=None,
+                    help="PNG (and JSON rows) of near-push false contact against onset p95: CUSUM thresholds, force gates")
     args = ap.parse_args(argv)
     rec = simulate(load_grinding_config(args.config), n_episodes=args.episodes, seed=args.seed, truth=True)
     trace = stream_recording(OnlineClassifier(load_state_model(args.model)), rec)
@@ -245,6 +338,8 @@ def main(argv: list[str] | None = None) -> dict:
         plot_contact_edges(trace, rec.labels, force, rec.sample_rate_hz, args.plot, overwrite=True)
     if args.release_plot:
         result["release"] = _release_figure(load_state_model(args.model), rec, force, args.release_plot)
+    if args.tradeoff:
+        result["tradeoff"] = _tradeoff(load_state_model(args.model), rec, args.tradeoff)
     print(json.dumps(result))
     return result
 

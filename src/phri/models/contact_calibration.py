@@ -91,9 +91,9 @@ def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sam
     (:func:`fit_force_map`) and the grid runs with contact entered only once the estimate reaches ``onset`` and left
     once it is under ``release``. Then the noise scaling: ``noise_ref_n2`` is the estimate's mean square on the
     robot-only grinding far from any push, and in a stream noisier than that the CUSUM threshold falls by the ratio
-    (the same push's whitened statistic is smaller by it), to no less than ``threshold_min``: the next candidate
-    above the smallest threshold whose false alarms stayed within the rate. It is kept only if the chosen pair's
-    false alarms stay within the rate with it.
+    (the same push's whitened statistic is smaller by it), to no less than ``threshold_min``: the candidate one
+    below the chosen threshold, if its false alarms stayed within the rate (the scaling moves the threshold by at
+    most one step of the grid). It is kept only if the chosen pair's false alarms stay within the rate with it.
     """
     from phri.models.metrics import distance_to
 
@@ -143,10 +143,9 @@ def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sam
         best = dataclasses.replace(base, threshold=float(max(thresholds)), release_level=float(min(release_levels)))
     chosen: dict[str, Any] = {"threshold": best.threshold, "release_level": best.release_level}
     ok = sorted({row["threshold"] for row in rows if row["false_alarms_per_min_elsewhere"] <= false_alarms_per_min})
-    if extra.get("noise_ref_n2", 0.0) > 0 and ok:
-        above = [h for h in sorted(thresholds) if h > ok[0]]
-        scaled = dataclasses.replace(best, noise_ref_n2=extra["noise_ref_n2"],
-                                     threshold_min=float(min(above[0] if above else ok[0], best.threshold)))
+    below = [h for h in ok if h < best.threshold]
+    if extra.get("noise_ref_n2", 0.0) > 0 and below:
+        scaled = dataclasses.replace(best, noise_ref_n2=extra["noise_ref_n2"], threshold_min=float(below[-1]))
         rate, agree = score(scaled)
         extra["noise_scaling"] = {"threshold_min": scaled.threshold_min, "false_alarms_per_min_elsewhere": rate,
                                   "agreement_near_contact": agree, "kept": rate <= false_alarms_per_min}
