@@ -87,9 +87,9 @@ def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sam
     1 N onset and 0.5 N offset of the ground truth are) is kept; none: the highest threshold. ``report`` has
     every pair's rates and agreement.
 
-    ``force_gate_n`` ``(onset, release)`` (``None``: no gate): first the force map is fitted at the labels' edges
-    (:func:`fit_force_map`) and the grid runs with contact entered only once the estimate reaches ``onset`` and left
-    once it is under ``release``. Then the noise scaling: ``noise_ref_n2`` is the estimate's mean square on the
+    ``force_gate_n`` ``(onset, release)`` (``None``: no gate): the force map is fitted at the labels' edges
+    (:func:`fit_force_map`) and, on the pair the grid chose, contact is entered only once the estimate reaches
+    ``onset`` and left once it is under ``release``. Then the noise scaling: ``noise_ref_n2`` is the estimate's mean square on the
     robot-only grinding far from any push, and in a stream noisier than that the CUSUM threshold falls by the ratio
     (the same push's whitened statistic is smaller by it), to no less than ``threshold_min``: the candidate one
     below the chosen threshold, if its false alarms stayed within the rate (the scaling moves the threshold by at
@@ -120,8 +120,8 @@ def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sam
             extra = {"force_weights": list(q), "noise_ref_n2": float(f2[quiet].mean()) if quiet.any() else 0.0,
                      "estimate_at_onset_n_p10_p50_p90": np.percentile(np.sqrt(f2[t]), [10, 50, 90]).round(3).tolist(),
                      "estimate_at_end_n_p10_p50_p90": np.percentile(np.sqrt(f2[e]), [10, 50, 90]).round(3).tolist()}
-            base = dataclasses.replace(base, force_weights=tuple(q), onset_force_n=float(force_gate_n[0]),
-                                       release_force_n=float(force_gate_n[1]), noise_ref_n2=0.0)
+            gate = {"force_weights": tuple(q), "onset_force_n": float(force_gate_n[0]),
+                    "release_force_n": float(force_gate_n[1])}
 
     def score(cfg):
         got = detect_contact(x, fast, cfg)
@@ -142,6 +142,9 @@ def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sam
     if best is None:
         best = dataclasses.replace(base, threshold=float(max(thresholds)), release_level=float(min(release_levels)))
     chosen: dict[str, Any] = {"threshold": best.threshold, "release_level": best.release_level}
+    if extra:       # the gate on top of the statistic's own calibration (chosen with it, the grid preferred a release
+        best = dataclasses.replace(best, **gate)    # level of 10 that held contacts on in the online stream)
+        extra["with_force_gate"] = dict(zip(("false_alarms_per_min_elsewhere", "agreement_near_contact"), score(best)))
     ok = sorted({row["threshold"] for row in rows if row["false_alarms_per_min_elsewhere"] <= false_alarms_per_min})
     below = [h for h in ok if h < best.threshold]
     if extra.get("noise_ref_n2", 0.0) > 0 and below:
