@@ -5,6 +5,7 @@ block), so every row sees the same machine; each row is the median and p99 of si
 and the slow band's cost is printed as a ratio of the ripple band's (the peer in the same run).
 
     python benchmarks/bench_contact_detector.py --episodes 3
+    python benchmarks/bench_contact_detector.py --episodes 3 --model MODEL   # its detector, with and without the force gate
 """
 
 from __future__ import annotations
@@ -25,13 +26,22 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--episodes", type=int, default=3)
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--json", default=None, help="write the rows here too")
+    ap.add_argument("--model", default=None,
+                    help="time this model file's detector against itself without the force gate and the noise scaling")
     args = ap.parse_args(argv)
     rec = simulate(n_episodes=args.episodes, seed=args.seed)
     x = np.ascontiguousarray(rec.select(list(DETECTOR_CHANNELS)).samples)
     gate = np.isin(rec.labels, [0, 1])
-    base = ContactDetectorConfig()
-    dets = {"slow-band ratios (default)": ContactDetector(base),
-            "ripple-band ratios (ratio_lowpass_hz = 0)": ContactDetector(dataclasses.replace(base, ratio_lowpass_hz=0.0))}
+    if args.model:
+        from phri.models import load_state_model
+
+        base = ContactDetector.from_dict(load_state_model(args.model).contact_detector_["config"]).config
+        peer = dataclasses.replace(base, onset_force_n=0.0, release_force_n=0.0, noise_ref_n2=0.0)
+        dets = {"the model's detector": ContactDetector(base), "without force gate, noise scaling": ContactDetector(peer)}
+    else:
+        base = ContactDetectorConfig()
+        dets = {"slow-band ratios (default)": ContactDetector(base),
+                "ripple-band ratios (ratio_lowpass_hz = 0)": ContactDetector(dataclasses.replace(base, ratio_lowpass_hz=0.0))}
     for d in dets.values():                                   # compile outside the timing
         d.push(x[:7], True)
         d.reset()
@@ -52,7 +62,7 @@ def main(argv: list[str] | None = None) -> dict:
     for name in names:
         r = rows[name]
         print(f"{name:<44s} p50 {r['p50_us']:6.2f} us   p99 {r['p99_us']:6.2f} us   "
-              f"x{r['p50_us'] / peer['p50_us']:.2f} / x{r['p99_us'] / peer['p99_us']:.2f} of the ripple band's p50 / p99")
+              f"x{r['p50_us'] / peer['p50_us']:.2f} / x{r['p99_us'] / peer['p99_us']:.2f} of the second row's p50 / p99")
     if args.json:
         from pathlib import Path
 
