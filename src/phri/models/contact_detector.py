@@ -54,82 +54,13 @@ from numba import njit
 
 from phri._linalg import invert_into
 from phri.errors import PhriInputError
+from phri.models.contact_detector_config import _N, ContactDetectorConfig
 
 __all__ = ["DETECTOR_CHANNELS", "ContactDetector", "ContactDetectorConfig", "detect_contact", "fused_label"]
 
 #: The axis the grinding loads most (the regressor) and the person-sensitive components.
 DETECTOR_CHANNELS = ("fz_n", "fx_n", "fy_n", "tx_nm", "ty_nm", "tz_nm")
-_N = 5  # person-sensitive components
 _REFRESH = 7  # samples between inversions of C
-
-
-@dataclasses.dataclass(frozen=True)
-class ContactDetectorConfig:
-    """The detector's settings (SI units in the names; ``drift``, ``threshold``, ``release_level`` in units of the
-    whitened residual's squared distance, whose mean is 5 on robot-only grinding).
-    :func:`~phri.models.contact_calibration.calibrate_detector` sets ``threshold`` and ``release_level``; the
-    defaults are what it chose on 20 ``varied`` passes (seed 5).
-
-    ``tail_drift``: after a release the CUSUM's drift is the release level until the statistic is back at
-    robot-only grinding (at most ``holdoff_s``), and the robot-only statistics do not learn from that tail.
-    ``release_ratio``: each contact's release level is at least this share of its statistic at the onset;
-    the statistic grows as the push's square, and the ground truth's contact begins at 1 N and ends at
-    0.5 N (``phri.grinding``'s hysteresis), so ``(0.5 / 1)^2 = 0.25`` releases a push where the labels do,
-    whatever the pass's lever arm (which scales the statistic, not the ratio). 0 switches it off.
-
-    ``ratio_lowpass_hz``: the ratios ``b, c`` come from the channels low-passed here (two first-order stages; 5 Hz,
-    below the wheel's unbalance at 26-43 Hz and its blades' ripple), learnt over ``ratio_adapt_s`` (the pass's
-    geometry does not drift: a long memory keeps its plunge). The gate on for ``ratio_reset_s`` (idle or cutting
-    in: a new pass) starts them afresh; a shorter spell is the state model's flicker, after which the plunge is
-    still the pass's best evidence. Until that band's ``fz`` has spread ``ratio_min_spread_n`` (standard
-    deviation: right after a reset; 25 times the 0.02 N that the unbalance and the noise leave below 5 Hz), and
-    with ``ratio_lowpass_hz = 0``, the
-    ripple band's regression of the module docstring decides. 0 switches the slow band off."""
-
-    sample_rate_hz: float = 7000.0
-    adapt_s: float = 0.5
-    fast_adapt_s: float = 0.02
-    smooth_ms: float = 1.0
-    noise_s: float = 1.0
-    baseline_s: float = 0.2
-    drift: float = 10.0
-    threshold: float = 10000.0
-    release_level: float = 40.0
-    release_ms: float = 3.0
-    holdoff_s: float = 0.25
-    tail_drift: bool = True
-    release_ratio: float = 0.25
-    ratio_lowpass_hz: float = 5.0
-    ratio_adapt_s: float = 5.0
-    ratio_min_spread_n: float = 0.5
-    ratio_reset_s: float = 0.1
-    force_weights: tuple = ()
-    onset_force_n: float = 0.0
-    release_force_n: float = 0.0
-    noise_ref_n2: float = 0.0
-    threshold_min: float = 0.0
-
-    def check(self) -> None:
-        for name in ("sample_rate_hz", "adapt_s", "fast_adapt_s", "smooth_ms", "noise_s", "baseline_s", "drift", "threshold",
-                     "release_level", "release_ms", "holdoff_s",
-                     "ratio_adapt_s", "ratio_min_spread_n", "ratio_reset_s"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
-                raise PhriInputError(f"contact_detector.{name}", v, "a positive finite number")
-        if not (isinstance(self.release_ratio, (int, float)) and 0.0 <= self.release_ratio < 1.0):
-            raise PhriInputError("contact_detector.release_ratio", self.release_ratio, "a number in [0, 1)")
-        if not (isinstance(self.ratio_lowpass_hz, (int, float)) and 0.0 <= self.ratio_lowpass_hz < 0.5 * self.sample_rate_hz):
-            raise PhriInputError("contact_detector.ratio_lowpass_hz", self.ratio_lowpass_hz,
-                                 "0 (off) or a frequency in Hz below half the sample rate")
-        for name in ("onset_force_n", "release_force_n", "noise_ref_n2", "threshold_min"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
-                raise PhriInputError(f"contact_detector.{name}", v, "0 (off) or a force in N")
-        w = self.force_weights
-        if not (len(w) in (0, _N) and all(isinstance(v, (int, float)) and np.isfinite(v) and v >= 0 for v in w)):
-            raise PhriInputError("contact_detector.force_weights", w, f"empty or {_N} non-negative finite numbers")
-        if (self.onset_force_n > 0 or self.release_force_n > 0) and len(w) != _N:
-            raise PhriInputError("contact_detector.force_weights", w, "the force map's 5 weights (a force gate is set)")
 
 
 def _alpha(seconds: float, rate_hz: float) -> float:
