@@ -5,6 +5,7 @@ import pytest
 
 from phri.errors import PhriInputError
 from phri.features.context import (
+    FIRST_LADDER_MS,
     ContextFeatures,
     ContextStream,
     causal_context,
@@ -71,7 +72,7 @@ def test_constant_signal_has_no_spread_and_a_step_raises_the_level(cf):
     # the trend layout is scale-free: the three forces of 5 N share the scale sqrt(3 * 25)
     assert f["fz_n:rmean_200ms"] == pytest.approx(5.0 / np.sqrt(75.0)) and f["fz_n:rstd_200ms"] == 0.0
     assert f["fz_n:level_vs_200ms"] == 0.0 and f["fz_n:spread_vs_20ms"] == 0.0 and f["fz_n:level_20ms_vs_200ms"] == 0.0
-    assert f["fz_n:excess_20ms_100ms_200ms"] == 0.0 and f["fz_n:steady_20ms_100ms_200ms"] == pytest.approx(5.0 / (5.0 + 0.01 * np.sqrt(75.0)))
+    assert f["fz_n:excess_50ms_100ms_200ms"] == 0.0 and f["fz_n:steady_50ms_100ms_200ms"] == pytest.approx(5.0 / (5.0 + 0.01 * np.sqrt(75.0)))
     step = flat.copy()
     step[:, 2, -35:] = 7.0                                      # the newest 5 ms rise by 2 N
     g = dict(zip(names, cf.transform(step)[0, :, 0]))
@@ -84,7 +85,7 @@ def test_levels_layout_keeps_the_absolute_levels():
                           layout="levels").fit(np.zeros((1, 6, 1400)))
     flat = np.full((1, 6, 1400), 5.0, dtype=np.float32)
     f = dict(zip(old.get_feature_names_out(), old.transform(flat)[0, :, 0]))
-    assert len(f) == 6 * 14 and f["fz_n:mean_200ms"] == pytest.approx(5.0) and f["fz_n:std_200ms"] == 0.0
+    assert len(f) == 6 * 18 and f["fz_n:mean_200ms"] == pytest.approx(5.0) and f["fz_n:std_200ms"] == 0.0
     assert f["fz_n:level_vs_200ms"] == 0.0
     with pytest.raises(PhriInputError, match="layout"):
         ContextFeatures(channel_names=list(WRENCH_CHANNELS), sample_rate_hz=RATE, layout="x").fit(np.zeros((1, 6, 14_000)))
@@ -94,26 +95,27 @@ def test_the_decay_ratio_increases_with_tau_so_the_table_inverts_it():
     from phri.features.context import _decay_tables
 
     table = _decay_tables(context_horizons(2000.0, RATE), RATE)
-    assert table.shape[0] == 2 and np.all(np.diff(table, axis=1) > 0)
+    assert table.shape[0] == 5 and np.all(np.diff(table, axis=1) > 0)     # (20, 50, 100) ... (500, 1000, 2000) ms
     # the limit of a slow decay: R -> (a - b) / (b - c)
-    assert table[1, -1] == pytest.approx((0.1 - 0.5) / (0.5 - 2.0), rel=1e-2)
+    assert table[-1, -1] == pytest.approx((0.5 - 1.0) / (1.0 - 2.0), rel=1e-2)
 
 
-@pytest.mark.parametrize("tau_s", [0.3, 1.0, 3.0])
-def test_decay_extrapolation_recovers_the_steady_force_of_an_exponential_release(tau_s):
-    """F = F* + u exp(-t / tau): the trailing means of 100, 500 and 2,000 ms give F*, tau and the excess u / F*."""
+@pytest.mark.parametrize(("tau_s", "tag"), [(0.3, "100ms_200ms_500ms"), (1.0, "200ms_500ms_1000ms"),
+                                           (3.0, "500ms_1000ms_2000ms")])
+def test_decay_extrapolation_recovers_the_steady_force_of_an_exponential_release(tau_s, tag):
+    """F = F* + u exp(-t / tau): three nested trailing means give F*, tau and the excess u / F*."""
     cf = ContextFeatures(channel_names=["fz_n"], sample_rate_hz=1000.0).fit(np.zeros((1, 1, 2000)))
     t = np.arange(2600) / 1000.0
     steady, u0 = 20.0, 15.0
     x = (steady + u0 * np.exp(-t / tau_s))[None, None, :]
     f = dict(zip(cf.get_feature_names_out(), cf.transform(x[:, :, -2000:])[0, :, 0]))
     true_excess = u0 * np.exp(-t[-1] / tau_s) / steady
-    tag = "100ms_500ms_2000ms"
     assert f[f"fz_n:log_tau_{tag}"] == pytest.approx(np.log(tau_s), abs=0.02)
     assert f[f"fz_n:excess_{tag}"] == pytest.approx(true_excess, rel=0.02, abs=1e-4)
-    window = x[0, 0, -2000:]
-    floor = 0.01 * np.sqrt(window.mean() ** 2 + window.var())     # 1 % of the channel's scale
-    assert f[f"fz_n:steady_{tag}"] * (abs(window.mean()) + floor) == pytest.approx(steady, rel=0.01)
+    context = x[0, 0, -2000:]
+    floor = 0.01 * np.sqrt(context.mean() ** 2 + context.var())    # 1 % of the channel's scale
+    longest = x[0, 0, -int(tag.split("_")[2][:-2]):]               # the triple's longest horizon
+    assert f[f"fz_n:steady_{tag}"] * (abs(longest.mean()) + floor) == pytest.approx(steady, rel=0.01)
 
 
 def test_names_and_rate_come_from_the_data():
@@ -123,7 +125,11 @@ def test_names_and_rate_come_from_the_data():
         ContextFeatures(channel_names=list(WRENCH_CHANNELS)).fit(np.zeros((1, 6, 14_000)))
     with pytest.raises(PhriInputError, match="context length"):
         ContextFeatures(channel_names=list(WRENCH_CHANNELS), sample_rate_hz=RATE).fit(np.zeros((1, 6, 700)))
-    assert context_horizons(100.0, 1000.0).tolist() == [5, 20, 100]
+    assert context_horizons(100.0, 1000.0).tolist() == [5, 20, 50, 100]
+    assert context_horizons(100.0, 1000.0, ladder_ms=FIRST_LADDER_MS).tolist() == [5, 20, 100]
+    for bad in ((20.0, 100.0), (5.0, 100.0, 50.0), "fast"):
+        with pytest.raises(PhriInputError, match="ladder_ms"):
+            context_horizons(2000.0, RATE, ladder_ms=bad)
 
 
 @pytest.fixture(scope="module")

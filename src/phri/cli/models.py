@@ -40,7 +40,7 @@ def reproduce_cmd(
     n_windows: int = typer.Option(14_300, "--n-windows", help="Balanced windows per length."),
     iterations: int = typer.Option(2000, "--iterations", help="Optimiser steps per training of the paper's networks."),
     recommended_iterations: int | None = typer.Option(
-        None, "--recommended-iterations", help="Optimiser steps of the recommended context model (default: its own, 4,000)."),
+        None, "--recommended-iterations", help="Optimiser steps of the recommended context model (default: its own, 12,000)."),
     batch_size: int = typer.Option(256, "--batch-size", help="Mini-batch size; 0 = full batch (step = epoch)."),
     n_frames: int = typer.Option(1, "--n-frames", help="Frames per window fed to the LSTM as steps (1: one vector)."),
     raw_step_ms: float = typer.Option(1.0, "--raw-step-ms", help="Raw LSTM: ms of signal a step (0: one sample)."),

@@ -53,7 +53,7 @@ def train_cmd(
     n_frames: int = typer.Option(1, "--n-frames", help="Frames per window, each an LSTM step."),
     raw_step_ms: float = typer.Option(1.0, "--raw-step-ms", help="raw-lstm: ms of signal a step (0: one sample)."),
     iterations: int | None = typer.Option(None, "--iterations", help="Optimiser steps (default: the kind's own, "
-                                          "2,000 for the LSTMs, 4,000 for context)."),
+                                          "2,000 for the LSTMs, 12,000 for context)."),
     batch_size: int | None = typer.Option(None, "--batch-size", help="Mini-batch size; 0 = full batch; default: "
                                           "auto, 256 or fewer on small sets and long windows (docs/models.md)."),
     n_windows: int | None = typer.Option(None, "--n-windows", help="Windows drawn from the recordings (default "

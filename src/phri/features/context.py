@@ -75,6 +75,7 @@ __all__ = [
     "CONTEXT_LADDER_MS",
     "CONTEXT_LAYOUTS",
     "CONTEXT_MS",
+    "FIRST_LADDER_MS",
     "SHORT_WINDOW_MS",
     "ContextFeatures",
     "ContextStream",
@@ -85,8 +86,11 @@ __all__ = [
 
 #: The newest window, ms: the paper's shortest segment.
 SHORT_WINDOW_MS = 5.0
-#: Horizons below the context length, ms (each kept when shorter than the context).
-CONTEXT_LADDER_MS: tuple[float, ...] = (5.0, 20.0, 100.0, 500.0)
+#: Horizons below the context length, ms (each kept when shorter than the context): about two per decade, so
+#: the decay extrapolation's triples cover decay times of 0.1-2 s (issue 21; measured in docs/models.md).
+CONTEXT_LADDER_MS: tuple[float, ...] = (5.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1000.0)
+#: The ladder of model files from before ``ladder_ms`` was recorded (they load with it).
+FIRST_LADDER_MS: tuple[float, ...] = (5.0, 20.0, 100.0, 500.0)
 #: The default context length (the longest horizon), ms.
 CONTEXT_MS = 2000.0
 _TINY = 1e-9
@@ -94,13 +98,16 @@ _TINY = 1e-9
 CONTEXT_LAYOUTS: tuple[str, ...] = ("trend", "levels")
 
 
-def context_horizons(context_ms: float, sample_rate_hz: float) -> np.ndarray:
+def context_horizons(context_ms: float, sample_rate_hz: float,
+                     ladder_ms: Sequence[float] = CONTEXT_LADDER_MS) -> np.ndarray:
     """Horizon lengths in samples, shortest first: the ladder below ``context_ms``, then ``context_ms``.
 
     At a low rate a horizon shorter than one sample becomes one sample, and equal ones merge:
 
     >>> context_horizons(2000.0, 7000.0).tolist(), context_horizons(2000.0, 47.6).tolist()
-    ([35, 140, 700, 3500, 14000], [1, 5, 24, 95])
+    ([35, 140, 350, 700, 1400, 3500, 7000, 14000], [1, 2, 5, 10, 24, 48, 95])
+    >>> context_horizons(2000.0, 7000.0, ladder_ms=FIRST_LADDER_MS).tolist()
+    [35, 140, 700, 3500, 14000]
     """
     if not isinstance(context_ms, (int, float, np.number)) or isinstance(context_ms, bool) or \
             not context_ms > 2 * SHORT_WINDOW_MS:
@@ -108,11 +115,23 @@ def context_horizons(context_ms: float, sample_rate_hz: float) -> np.ndarray:
     if not isinstance(sample_rate_hz, (int, float, np.number)) or isinstance(sample_rate_hz, bool) or \
             not sample_rate_hz > 0:
         raise PhriInputError("sample_rate_hz", sample_rate_hz, "the data's rate in samples per second")
-    ms = [h for h in CONTEXT_LADDER_MS if h < context_ms] + [float(context_ms)]
+    ladder = _check_ladder(ladder_ms)
+    ms = [h for h in ladder if h < context_ms] + [float(context_ms)]
     n = sorted({max(1, round(h * 1e-3 * float(sample_rate_hz))) for h in ms})     # distinct, >= 1 sample
     if len(n) < 2:
         raise PhriInputError("context_ms", context_ms, f"a context of at least 2 samples at {sample_rate_hz:g} Hz")
     return np.array(n, dtype=np.int64)
+
+
+def _check_ladder(ladder_ms) -> tuple[float, ...]:
+    """The horizons below the context, ms: increasing, positive, starting at the short window."""
+    try:
+        ladder = tuple(float(h) for h in ladder_ms)
+    except (TypeError, ValueError):
+        raise PhriInputError("ladder_ms", ladder_ms, "a sequence of horizons in ms") from None
+    if not ladder or ladder[0] != SHORT_WINDOW_MS or any(b <= a for a, b in zip(ladder, ladder[1:])):
+        raise PhriInputError("ladder_ms", ladder_ms, f"increasing horizons in ms starting at {SHORT_WINDOW_MS:g}")
+    return ladder
 
 
 def _per_channel(ms: list[str], layout: str) -> list[str]:
@@ -136,7 +155,7 @@ def context_feature_names(channel_names: Sequence[str], horizons: np.ndarray, sa
     >>> context_feature_names(["fz_n"], np.array([35, 140, 700]), 7000.0, layout="levels")[:3]
     ('fz_n:mean_5ms', 'fz_n:mean_20ms', 'fz_n:mean_100ms')
     >>> len(context_feature_names(["fz_n"], context_horizons(2000.0, 7000.0), 7000.0))
-    32
+    71
     """
     ms = [f"{1e3 * n / sample_rate_hz:.4g}ms" for n in horizons]
     per = _per_channel(ms, layout)
@@ -157,10 +176,10 @@ def _groups(names: Sequence[str]) -> np.ndarray:
 
 
 # -- batch ---------------------------------------------------------------------------------------------
-def _check_settings(channels, channel_names, sample_rate_hz, context_ms, n_channels: int, features):
+def _check_settings(channels, channel_names, sample_rate_hz, context_ms, n_channels: int, features, ladder_ms):
     if channel_names is None:
         raise PhriInputError("channel_names", None, f"the {n_channels} channel names of the data (no default)")
-    horizons = context_horizons(context_ms, sample_rate_hz)
+    horizons = context_horizons(context_ms, sample_rate_hz, ladder_ms)
     index, names = resolve_channels(channels, n_channels, channel_names)
     short = () if features is None or (not isinstance(features, str) and len(features) == 0) else \
         check_feature_names(features)
@@ -180,6 +199,7 @@ class ContextFeatures(WindowsTransformer):
     context_ms : the longest horizon; windows must hold at least that many samples (the newest are used)
     features : names of the 16-feature set computed on the newest 5 ms of each channel (default none)
     layout : ``"trend"`` (default) or ``"levels"`` (module docstring)
+    ladder_ms : the horizons below the context, ms (default :data:`CONTEXT_LADDER_MS`)
 
     Examples
     --------
@@ -187,28 +207,31 @@ class ContextFeatures(WindowsTransformer):
     >>> X = np.random.default_rng(0).normal(10.0, 1.0, (2, 2, 1400))
     >>> cf = ContextFeatures(channel_names=["fz_n", "fy_n"], sample_rate_hz=7000.0, context_ms=200.0).fit(X)
     >>> cf.transform(X).shape, list(cf.get_feature_names_out()[:2])
-    ((2, 42, 1), ['fz_n:level_vs_20ms', 'fz_n:level_vs_100ms'])
+    ((2, 64, 1), ['fz_n:level_vs_20ms', 'fz_n:level_vs_50ms'])
     >>> old = ContextFeatures(channel_names=["fz_n", "fy_n"], sample_rate_hz=7000.0, context_ms=200.0, layout="levels")
     >>> old.fit(X).transform(X).shape, list(old.get_feature_names_out()[:2])
-    ((2, 28, 1), ['fz_n:mean_5ms', 'fz_n:mean_20ms'])
+    ((2, 36, 1), ['fz_n:mean_5ms', 'fz_n:mean_20ms'])
     """
 
     def __init__(self, *, channel_names: Sequence[str] | None = None, sample_rate_hz: float | None = None,
                  channels: str | Sequence[str | int] = "all", context_ms: float = CONTEXT_MS,
-                 features: Sequence[str] = (), layout: str = "trend"):
+                 features: Sequence[str] = (), layout: str = "trend",
+                 ladder_ms: Sequence[float] = CONTEXT_LADDER_MS):
         self.channel_names = channel_names
         self.sample_rate_hz = sample_rate_hz
         self.channels = channels
         self.context_ms = context_ms
         self.features = features
         self.layout = layout
+        self.ladder_ms = ladder_ms
 
     def fit(self, X, y=None) -> ContextFeatures:
         X = np.asarray(X)
         if X.ndim != 3:
             raise PhriInputError("X", f"array of shape {X.shape}", "windows (n_windows, n_channels, n_timesteps)")
         self.horizons_, index, names, self.short_features_ = _check_settings(
-            self.channels, self.channel_names, self.sample_rate_hz, self.context_ms, X.shape[1], self.features)
+            self.channels, self.channel_names, self.sample_rate_hz, self.context_ms, X.shape[1], self.features,
+            self.ladder_ms)
         if X.shape[2] < self.horizons_[-1]:
             raise PhriInputError("X", f"windows of {X.shape[2]} samples",
                                  f"at least the context length, {self.horizons_[-1]} samples ({self.context_ms:g} ms)")

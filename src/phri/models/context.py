@@ -32,7 +32,7 @@ from numba import njit
 from torch import nn
 
 from phri.errors import PhriInputError
-from phri.features.context import CONTEXT_MS, causal_context
+from phri.features.context import CONTEXT_LADDER_MS, CONTEXT_MS, causal_context
 from phri.models._numeric import softmax
 from phri.models.classifier import NeuralClassifier
 from phri.models.training import TrainingConfig
@@ -90,8 +90,9 @@ class ContextMLPClassifier(NeuralClassifier):
     1.0
     """
 
-    #: 4,000 steps of 512 at lr 3e-3, decay 1e-3 (docs/models.md)
-    default_training = TrainingConfig(n_iterations=4000, learning_rate=3e-3, lr_decay=1e-3, batch_size=512)
+    #: 12,000 steps of 512 at lr 3e-3, decay 1e-3 (docs/models.md: 4,000 until issue 21 measured the network
+    #: under-trained on 240 passes)
+    default_training = TrainingConfig(n_iterations=12000, learning_rate=3e-3, lr_decay=1e-3, batch_size=512)
 
     def __init__(self, *, hidden_sizes: tuple[int, ...] = (64, 32), dropout: float = 0.3,
                  class_prior: Sequence[float] | None = None, training: TrainingConfig | None = None,
@@ -285,6 +286,7 @@ def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Se
     names = tuple(recording.channels)
     chans = names if channels is None else tuple(channels)
     params = dict(model_params or {})
+    feature_params = {"ladder_ms": list(CONTEXT_LADDER_MS), **(feature_params or {})}   # the file says its horizons
     model = StateModel(model="context", features=list(features), channels=chans, window_ms=float(context_ms),
                        sample_rate_hz=float(recording.sample_rate_hz), channel_names=names,
                        model_params={**params, "n_iterations": 1}, feature_params=feature_params, random_state=seed)

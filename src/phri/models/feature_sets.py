@@ -208,8 +208,8 @@ def _context_features(model):
 
     context_ms = model.window_ms if model.window_ms is not None else 1e3 * model.n_timesteps_in_ / model.sample_rate_hz
     params = dict(model.feature_params or {})
-    if unknown := sorted(set(params) - {"layout"}):
-        raise PhriInputError("feature_params", unknown, "the context feature set's settings: 'layout'")
+    if unknown := sorted(set(params) - {"layout", "ladder_ms"}):
+        raise PhriInputError("feature_params", unknown, "the context feature set's settings: 'layout', 'ladder_ms'")
     return ContextFeatures(**params, channel_names=list(model.channel_names_), sample_rate_hz=float(model.sample_rate_hz),
                            channels=[model.channel_names_[i] for i in model.channel_index_], context_ms=context_ms,
                            features=() if model.features is None else list(model.features))

@@ -362,6 +362,13 @@ def _state_model(file) -> StateModel:
     model.features_ = feature_set(model.kind.reads).build(model).fit(probe)
     n_inputs = model.features_.transform(probe).shape[1]
     expected = getattr(file.estimator, "n_channels_in_", None)     # a torch kind's inputs (a skops one: its own)
+    if expected is not None and n_inputs != expected and model.kind.reads == "context" and \
+            "ladder_ms" not in (model.feature_params or {}):
+        from phri.features.context import FIRST_LADDER_MS     # a context file from before the ladder of 7 horizons
+
+        model.set_params(feature_params={**(model.feature_params or {}), "ladder_ms": list(FIRST_LADDER_MS)})
+        model.features_ = feature_set(model.kind.reads).build(model).fit(probe)
+        n_inputs = model.features_.transform(probe).shape[1]
     if expected is not None and n_inputs != expected:
         raise PhriInputError("params", {k: params[k] for k in ("features", "channels", "n_frames") if k in params},
                              f"settings that give the network's {expected} inputs (they give {n_inputs})")
