@@ -223,6 +223,30 @@ def test_a_context_file_from_before_the_trend_layout_loads_with_the_levels_layou
                           model_params={"n_iterations": 2, "hidden_sizes": (4,), "n_threads": 1})
 
 
+def test_a_file_from_before_the_ladder_was_recorded_loads_with_the_first_ladder(tmp_path):
+    """Files written before ``ladder_ms`` computed the horizons 5, 20, 100, 500 ms and the context; they load so."""
+    import json
+
+    import torch
+
+    from phri.models.export import content_hash
+
+    rec = simulate(n_episodes=2, seed=0)
+    old = fit_context_model(rec, context_ms=2000.0, n_per_class=100, feature_params={"ladder_ms": FIRST_LADDER_MS},
+                            model_params={"n_iterations": 5, "hidden_sizes": (4,), "n_threads": 1}, start_up_ms=None)
+    assert len(old.features_.feature_names_out_) == 6 * 32
+    payload = torch.load(old.save(tmp_path / "old.pt"), weights_only=True)
+    extra = json.loads(payload["extra"])
+    del extra["params"]["feature_params"]["ladder_ms"]           # as the earlier phri wrote it
+    payload["extra"] = json.dumps(extra)
+    payload["sha256"] = content_hash(payload)
+    torch.save(payload, tmp_path / "before.pt")
+    loaded = load_state_model(tmp_path / "before.pt")
+    assert tuple(loaded.features_.ladder_ms) == FIRST_LADDER_MS
+    X = rec.samples[None, 6000:20000].transpose(0, 2, 1).astype(np.float32)
+    np.testing.assert_allclose(loaded.predict_proba(X), old.predict_proba(X), atol=1e-6)
+
+
 def test_train_state_model_trains_a_recording_kind_and_evaluate_scores_every_decision():
     from phri.models.workflow import evaluate_state_model, train_state_model
 
