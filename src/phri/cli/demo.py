@@ -35,6 +35,8 @@ QUICK_EPISODES, FULL_EPISODES = 16, 40
 FULL_TRAIN_PASSES = 240
 #: The context model's training instants per class: quick run, ``--full`` (``fit_context_model``'s default).
 QUICK_CONTEXT_INSTANTS, FULL_CONTEXT_INSTANTS = 10_000, 40_000
+#: The context network's training steps in the quick run (``--full``: the kind's own, 12,000; docs/models.md).
+QUICK_CONTEXT_STEPS = 4000
 #: The intention step's closed-loop protocol, small (``phri intent evaluate`` runs 8 seeds, 2 episodes of 20 s).
 INTENT_SETTINGS = {"n_seeds": 2, "n_episodes": 1, "test_s": 8.0, "n_tuning_seeds": 1, "with_safety": False,
                    "population": "realistic"}   # the default of `phri intent evaluate` (docs/intent-population.md)
@@ -49,7 +51,7 @@ def _ms(value) -> str:
 
 
 def recommended_step(out_dir: Path, recordings: dict, seed: int, train_passes: int = 0,
-                     context_instants: int = FULL_CONTEXT_INSTANTS) -> list[Path]:
+                     context_instants: int = FULL_CONTEXT_INSTANTS, context_steps: int | None = None) -> list[Path]:
     """phri's recommended context model beside the paper's LSTM on every 1 ms decision of held-out passes.
 
     For each scenario (``{name: recording}``) both models are trained on the same passes - ``train_passes``
@@ -67,6 +69,7 @@ def recommended_step(out_dir: Path, recordings: dict, seed: int, train_passes: i
     for scenario, rec in recordings.items():
         training = simulate_with_progress(scenario_config(scenario), train_passes, seed + 2) if train_passes else None
         result = compare_held_out(rec, training=training, seed=seed, context_instants_per_class=context_instants,
+                                  context_params=None if context_steps is None else {"n_iterations": int(context_steps)},
                                   progress=lambda message: console.print(f"{scenario}: {message} ..."))
         where = (f"{result['n_train_passes']} passes of another recording (seed {seed + 2})" if train_passes
                  else f"{result['n_train_passes']} passes")
@@ -159,7 +162,8 @@ def demo_cmd(
         selection_step(rec, out_dir, seed)
         model_step(rec, out_dir, seed)
     written = recommended_step(out_dir / "recommended", recordings, seed, train_passes,
-                               FULL_CONTEXT_INSTANTS if full else QUICK_CONTEXT_INSTANTS)
+                               FULL_CONTEXT_INSTANTS if full else QUICK_CONTEXT_INSTANTS,
+                               None if full else QUICK_CONTEXT_STEPS)
     figures += [p for p in written if p.suffix == ".png"]
     if full:
         table5_step(out_dir / "table5", episodes, seed, False)

@@ -4,8 +4,8 @@ Release and stable cutting differ by the force *relative to the pass's own stead
 force*, which a 5 ms window cannot see (issue 11). The context features of the
 instant ``t`` are computed from the samples up to and including ``t`` only. Per
 channel and per horizon ``h`` (the newest ``N_h`` samples; horizons
-:func:`context_horizons`: 5, 20, 100, 500 ms and the context length, default
-2,000 ms):
+:func:`context_horizons`: the ladder ``ladder_ms``, default 5, 20, 50, 100, 200, 500, 1,000 ms, and the
+context length, default 2,000 ms):
 
 Two layouts (``layout``):
 
