@@ -162,35 +162,43 @@ class NumpyMLP:
         return softmax(self.logits(x))
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
 def _mlp_forward(x, mean, scale, flat, shapes, scratch, out):  # pragma: no cover - compiled
     """Layers packed in ``flat`` (W row-major then b, per layer; ``shapes`` (n_layers, 2) = (out, in));
     ``scratch`` ``(2, widest layer)``: the layers' values, alternating rows (nothing allocated); ``x`` the
-    features, flat or ``(n_features, 1)`` (C-contiguous)."""
+    features, flat or ``(n_features, 1)`` (C-contiguous). Each row's dot product runs on 1-D views with
+    reassociation allowed, so it vectorises (~5x faster at 426 inputs; the sums' order changes the result by
+    ~1e-15; no-NaN assumptions are not made, so a non-finite output stays non-finite)."""
     x = x.reshape(x.size)                   # a view
     n_in = x.size
     a = 0                                   # the row of scratch holding the current layer's input
+    first = scratch[0]
     for i in range(n_in):
-        scratch[a, i] = (x[i] - mean[i]) / scale[i]
+        first[i] = (x[i] - mean[i]) / scale[i]
     o = 0
     n_layers = shapes.shape[0]
     n_out = n_in
     for k in range(n_layers):
         n_out, n_in = shapes[k, 0], shapes[k, 1]
+        src = scratch[a]
+        dst = scratch[1 - a]
+        bias = o + n_out * n_in
         for r in range(n_out):
-            acc = flat[o + n_out * n_in + r]
-            base = o + r * n_in
+            w = flat[o + r * n_in:o + (r + 1) * n_in]
+            acc = 0.0
             for c in range(n_in):
-                acc += flat[base + c] * scratch[a, c]
-            scratch[1 - a, r] = acc if k == n_layers - 1 or acc > 0.0 else 0.0
+                acc += w[c] * src[c]
+            acc += flat[bias + r]
+            dst[r] = acc if k == n_layers - 1 or acc > 0.0 else 0.0
         o += n_out * n_in + n_out
         a = 1 - a
+    res = scratch[a]
     m = -np.inf
     for r in range(n_out):
-        m = max(m, scratch[a, r])
+        m = max(m, res[r])
     total = 0.0
     for r in range(n_out):
-        out[r] = np.exp(scratch[a, r] - m)
+        out[r] = np.exp(res[r] - m)
         total += out[r]
     for r in range(n_out):
         out[r] /= total
