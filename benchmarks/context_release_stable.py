@@ -113,9 +113,9 @@ def figure(path: str, rec, trace, excess: np.ndarray, params: list[dict]) -> Non
     ax[0].set_ylabel("fz, N")
     ax[0].legend(loc="upper right", fontsize=8)
     ax[1].plot(t, excess[trace.index[d]], color="k", label="true removal excess F/F* - 1")
-    for y, s in ((0.12, "enter 0.12"), (0.10, "exit 0.10")):
+    for y, s, va in ((0.12, "enter 0.12", "bottom"), (0.10, "exit 0.10", "top")):
         ax[1].axhline(y, ls="--", lw=0.8, color="tab:red")
-        ax[1].text(t[0], y, s, fontsize=7, va="bottom", color="tab:red")
+        ax[1].text(t[0], y, s, fontsize=7, va=va, color="tab:red")
     ax[1].set_ylim(-0.05, 0.4)
     ax[1].set_ylabel("excess")
     ax[1].legend(loc="upper right", fontsize=8)
