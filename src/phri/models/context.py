@@ -32,7 +32,7 @@ from numba import njit
 from torch import nn
 
 from phri.errors import PhriInputError
-from phri.features.context import CONTEXT_MS, causal_context
+from phri.features.context import CONTEXT_LADDER_MS, CONTEXT_MS, causal_context
 from phri.models._numeric import softmax
 from phri.models.classifier import NeuralClassifier
 from phri.models.training import TrainingConfig
@@ -90,8 +90,9 @@ class ContextMLPClassifier(NeuralClassifier):
     1.0
     """
 
-    #: 4,000 steps of 512 at lr 3e-3, decay 1e-3 (docs/models.md)
-    default_training = TrainingConfig(n_iterations=4000, learning_rate=3e-3, lr_decay=1e-3, batch_size=512)
+    #: 12,000 steps of 512 at lr 3e-3, decay 1e-3 (docs/models.md: 4,000 until issue 21 measured the network
+    #: under-trained on 240 passes)
+    default_training = TrainingConfig(n_iterations=12000, learning_rate=3e-3, lr_decay=1e-3, batch_size=512)
 
     def __init__(self, *, hidden_sizes: tuple[int, ...] = (64, 32), dropout: float = 0.3,
                  class_prior: Sequence[float] | None = None, training: TrainingConfig | None = None,
@@ -161,35 +162,43 @@ class NumpyMLP:
         return softmax(self.logits(x))
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
 def _mlp_forward(x, mean, scale, flat, shapes, scratch, out):  # pragma: no cover - compiled
     """Layers packed in ``flat`` (W row-major then b, per layer; ``shapes`` (n_layers, 2) = (out, in));
     ``scratch`` ``(2, widest layer)``: the layers' values, alternating rows (nothing allocated); ``x`` the
-    features, flat or ``(n_features, 1)`` (C-contiguous)."""
+    features, flat or ``(n_features, 1)`` (C-contiguous). Each row's dot product runs on 1-D views with
+    reassociation allowed, so it vectorises (~5x faster at 426 inputs; the sums' order changes the result by
+    ~1e-15; no-NaN assumptions are not made, so a non-finite output stays non-finite)."""
     x = x.reshape(x.size)                   # a view
     n_in = x.size
     a = 0                                   # the row of scratch holding the current layer's input
+    first = scratch[0]
     for i in range(n_in):
-        scratch[a, i] = (x[i] - mean[i]) / scale[i]
+        first[i] = (x[i] - mean[i]) / scale[i]
     o = 0
     n_layers = shapes.shape[0]
     n_out = n_in
     for k in range(n_layers):
         n_out, n_in = shapes[k, 0], shapes[k, 1]
+        src = scratch[a]
+        dst = scratch[1 - a]
+        bias = o + n_out * n_in
         for r in range(n_out):
-            acc = flat[o + n_out * n_in + r]
-            base = o + r * n_in
+            w = flat[o + r * n_in:o + (r + 1) * n_in]
+            acc = 0.0
             for c in range(n_in):
-                acc += flat[base + c] * scratch[a, c]
-            scratch[1 - a, r] = acc if k == n_layers - 1 or acc > 0.0 else 0.0
+                acc += w[c] * src[c]
+            acc += flat[bias + r]
+            dst[r] = acc if k == n_layers - 1 or acc > 0.0 else 0.0
         o += n_out * n_in + n_out
         a = 1 - a
+    res = scratch[a]
     m = -np.inf
     for r in range(n_out):
-        m = max(m, scratch[a, r])
+        m = max(m, res[r])
     total = 0.0
     for r in range(n_out):
-        out[r] = np.exp(scratch[a, r] - m)
+        out[r] = np.exp(res[r] - m)
         total += out[r]
     for r in range(n_out):
         out[r] /= total
@@ -285,6 +294,7 @@ def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Se
     names = tuple(recording.channels)
     chans = names if channels is None else tuple(channels)
     params = dict(model_params or {})
+    feature_params = {"ladder_ms": list(CONTEXT_LADDER_MS), **(feature_params or {})}   # the file says its horizons
     model = StateModel(model="context", features=list(features), channels=chans, window_ms=float(context_ms),
                        sample_rate_hz=float(recording.sample_rate_hz), channel_names=names,
                        model_params={**params, "n_iterations": 1}, feature_params=feature_params, random_state=seed)
