@@ -135,7 +135,7 @@ def demo_cmd(
              f"trained on before scoring the held-out passes (0: the split's training passes; default 0, --full: "
              f"{FULL_TRAIN_PASSES})."),
     full: bool = typer.Option(False, "--full",
-                              help="The longer run (about 10 minutes on an idle 2-core machine): adds windows at "
+                              help="The longer run (about 15 minutes on an idle 2-core machine): adds windows at "
                                    "every length, the feature selection, a reduced Table 5, the loopback Net F/T "
                                    "and the paper's intention pipeline. The whole Table 5: phri grinding reproduce."),
 ) -> None:
@@ -177,4 +177,4 @@ def demo_cmd(
     elapsed = time.perf_counter() - start
     console.print(f"demo finished in {elapsed:.0f} s; files in {out_dir}/"
                   + ("" if full else "; `phri demo --full` adds the feature selection, Table 5, the loopback Net F/T "
-                                     "and the paper's intention pipeline (about 10 minutes idle)"))
+                                     "and the paper's intention pipeline (about 15 minutes idle)"))
