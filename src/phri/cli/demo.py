@@ -42,6 +42,21 @@ INTENT_SETTINGS = {"n_seeds": 2, "n_episodes": 1, "test_s": 8.0, "n_tuning_seeds
                    "population": "realistic"}   # the default of `phri intent evaluate` (docs/intent-population.md)
 
 
+def _targets_line(scenario: str) -> str:
+    """A scenario's targets as the demo prints them, from the one table the scores are judged by."""
+    from phri.online.scoring import TARGETS
+
+    names = {"per_decision_accuracy": "per decision", "accuracy_away_from_transitions": ">= 50 ms from a change",
+             "human_reaction_ms_p95": "contact p95 ms", "joins_missed": "contacts missed",
+             "false_collaborative_per_min_elsewhere": "false contacts/min elsewhere",
+             "false_collaborative_per_min_near": "false contacts/min near a push"}
+    out = []
+    for figure, sense, bound in TARGETS[scenario]:
+        value = f"{100 * bound:g} %" if figure.startswith(("per_", "accuracy")) else f"{bound:g}"
+        out.append(f"{names.get(figure, figure)} {'>=' if sense == 'min' else '<='} {value}")
+    return ", ".join(out)
+
+
 def _pct(value) -> str:
     return "–" if value is None else f"{100 * value:.1f} %"
 
@@ -90,8 +105,8 @@ def recommended_step(out_dir: Path, recordings: dict, seed: int, train_passes: i
         written.append(result["models"][HELD_OUT_MODELS[0]].save(out_dir / f"context_{scenario}.pt", overwrite=True))
         written.append(plot_timeline(result["traces"][HELD_OUT_MODELS[0]], out_dir / f"timeline_{scenario}.png",
                                      title=f"{scenario}: context model (phri) on held-out passes"))
-    console.print("targets (issue 11, varied): >= 95 % per decision, >= 99 % away from changes, contact p95 <= 10 ms, "
-                  "0 contacts missed, <= 1 false contact/min elsewhere; why they are missed: docs/models.md")
+    console.print(f"targets (varied, phri.online.scoring.TARGETS): {_targets_line('varied')}; "
+                  "why some are missed: docs/models.md")
     return written
 
 
