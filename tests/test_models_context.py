@@ -187,6 +187,16 @@ def test_numba_and_numpy_predictors_match_torch(fitted):
         np.testing.assert_allclose(np.stack([p.predict_proba_one(xi) for xi in x]), want, atol=1e-6)
 
 
+def test_a_non_finite_feature_gives_a_non_finite_output_on_every_predictor(fitted):
+    """A NaN feature must not become a confident state: torch and numpy carry it through the ReLU, so must the
+    compiled path (the online classifier faults on a non-finite output)."""
+    _, model = fitted
+    x = model.network_inputs(np.random.default_rng(1).normal(10.0, 2.0, (1, 6, 2100)))[0].copy()
+    x[3] = np.nan
+    for build in (CompiledMLP, NumpyMLP):
+        assert not np.isfinite(build(model.classifier_).predict_proba_one(x)).all(), build.__name__
+
+
 def test_model_file_round_trip_runs_online(fitted, tmp_path):
     rec, model = fitted
     path = model.save(tmp_path / "context.pt")

@@ -69,7 +69,7 @@ def _forward(x, mean, scale, norm, spp, w_cat, b, w_dense, b_dense, w_out, b_out
         s = b_dense[q]
         for k in range(H):
             s += h[k] * w_dense[k, q]
-        dense[q] = s if s > 0.0 else 0.0
+        dense[q] = 0.0 if s <= 0.0 else s  # ReLU; a NaN stays NaN, as in torch
     K = w_out.shape[1]
     zmax = -np.inf
     for q in range(K):

@@ -168,7 +168,8 @@ def _mlp_forward(x, mean, scale, flat, shapes, scratch, out):  # pragma: no cove
     ``scratch`` ``(2, widest layer)``: the layers' values, alternating rows (nothing allocated); ``x`` the
     features, flat or ``(n_features, 1)`` (C-contiguous). Each row's dot product runs on 1-D views with
     reassociation allowed, so it vectorises (~5x faster at 426 inputs; the sums' order changes the result by
-    ~1e-15; no-NaN assumptions are not made, so a non-finite output stays non-finite)."""
+    ~1e-15; no-NaN assumptions are not made and the ReLU keeps a NaN, so a non-finite feature gives a non-finite
+    output, which the online classifier faults on, as torch and numpy do)."""
     x = x.reshape(x.size)                   # a view
     n_in = x.size
     a = 0                                   # the row of scratch holding the current layer's input
@@ -189,7 +190,7 @@ def _mlp_forward(x, mean, scale, flat, shapes, scratch, out):  # pragma: no cove
             for c in range(n_in):
                 acc += w[c] * src[c]
             acc += flat[bias + r]
-            dst[r] = acc if k == n_layers - 1 or acc > 0.0 else 0.0
+            dst[r] = 0.0 if k < n_layers - 1 and acc <= 0.0 else acc  # ReLU; a NaN stays NaN, as in torch
         o += n_out * n_in + n_out
         a = 1 - a
     res = scratch[a]
