@@ -74,7 +74,7 @@ class FoxgloveSink:
     >>> sink.port > 0, sink.url.startswith("ws://127.0.0.1:"), sink.subscribed_topics()
     (True, True, set())
     >>> sink.close(); sink.stats()
-    {'queued': 0, 'published': 0, 'skipped': 0, 'lost': 0}
+    {'queued': 0, 'skipped': 0, 'published': 0, 'lost': 0}
     """
 
     def __init__(self, host: str = "127.0.0.1", port: int = DEFAULT_PORT, *, labels: Sequence[str],
@@ -126,8 +126,7 @@ class FoxgloveSink:
         :meth:`close`, what the view process did: ``published``, ``lost`` (the ring overran), and ``error`` (a
         message) if the view process failed."""
         skipped = 0 if self._thinning is None else self._thinning.n_skipped
-        return {"queued": self.ring.n_written, "published": self._view_stats["published"], "skipped": skipped,
-                **{k: v for k, v in self._view_stats.items() if k != "published"}}
+        return {"queued": self.ring.n_written, "skipped": skipped, **self._view_stats}
 
     def publish(self, block: SampleBlock | None, decisions: Sequence) -> None:
         """The decisions into the view process's ring (nothing while no client is subscribed); never waits."""

@@ -143,8 +143,7 @@ class RecordRing(SharedRing):
             return
         pack, w = self.records.format.pack_into, self.n_written
         for record in self.records.make(block, decisions, keep):
-            pack(self.begin(w), 0, *record)
-            self.end(w)
+            self.write(w, pack, 0, record)
             w += 1
         self.n_written = w
         self.commit(w)

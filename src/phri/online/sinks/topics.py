@@ -115,10 +115,8 @@ class DecisionTopics:
     MCAP log in :meth:`publish`; the live view reads them from its ring in another process and calls
     :meth:`publish_records`). Messages are formatted from templates made once: a record costs one string
     format and one ``log`` per topic, and nothing for a topic that no client subscribed to and no file
-    takes. ``publish`` never raises for lack of a receiver. With ``min_interval_s`` (the live view) a
-    decision is published only if it is a fault, follows one, changes the decided state, the stop request
-    or the true state, or comes ``min_interval_s`` of sample time after the last one published: every
-    change reaches the timeline, the plots are thinned.
+    takes. ``publish`` never raises for lack of a receiver. Every record is published: the live view thins
+    its decisions before they are packed (:class:`ViewThinning`), the MCAP log keeps them all.
 
     Examples
     --------
@@ -136,7 +134,7 @@ class DecisionTopics:
     [{'timestamp': {'sec': 0, 'nsec': 500000000}, 'index': 0, 'state': 'cutting', 'label': 1, 'agrees': True}]
     """
 
-    def __init__(self, context, *, labels: Sequence[str], channels: Sequence[str], min_interval_s: float = 0.0):
+    def __init__(self, context, *, labels: Sequence[str], channels: Sequence[str]):
         from phri.online.sinks.base import require
 
         foxglove = require("foxglove")
@@ -155,17 +153,10 @@ class DecisionTopics:
         self._fault = '"state":"fault","label":-1,"stop":true,"fault":true,"reason":"%s","latency_us":%.2f}'
         self._faulted = False
         self.n_fault_decisions = 0
-        self.min_interval_s = float(min_interval_s)
-        self._thinning = ViewThinning(self.min_interval_s) if self.min_interval_s else None
 
     def subscribed(self) -> int:
         """A bit per topic of :data:`TOPICS` (in order) that a client subscribed to or a file takes."""
         return sum(1 << k for k, channel in enumerate(self._channels.values()) if channel.has_sinks())
-
-    @property
-    def n_skipped(self) -> int:
-        """Decisions thinned out (``min_interval_s``)."""
-        return 0 if self._thinning is None else self._thinning.n_skipped
 
     def _wrench_message(self, head: str, sequence: int, values: Sequence[float]) -> bytes:
         if all(map(math.isfinite, values)):
@@ -196,12 +187,10 @@ class DecisionTopics:
     def _each(self, records: Sequence[tuple], emit: Callable[[str, bytes, int], None], wanted: set[str]) -> None:
         wrench, truth = "/phri/wrench" in wanted, "/phri/truth" in wanted
         state, faults = "/phri/state" in wanted, "/phri/faults" in wanted
-        n, thinning = self._n, self._thinning
+        n = self._n
         for r in records:
             index, sequence, time_s, latency_s, label, flags, code, k = r[:8]
             stop, fault = bool(flags & STOP), bool(flags & FAULT)
-            if thinning is not None and not thinning.keep(label, stop, fault, k, time_s):
-                continue
             ns = int(time_s * 1e9) if time_s > 0 else 0
             head = '{"timestamp":{"sec":%d,"nsec":%d},"index":%d,' % (ns // 1_000_000_000, ns % 1_000_000_000, index)
             if wrench and flags & HAS_SAMPLE:
