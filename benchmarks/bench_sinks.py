@@ -238,20 +238,21 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
             got[url] = {"sink": sink.stats(), "receiver": got.get(url)}
     skip = published.fault_config.recovery_samples // 7 + 1
     alone, control_, both = (times[arm, skip:] * 1e6 for arm in range(3))
-    per_sink = per_sink[skip:] * 1e6
+    per_sink, per_null = per_sink[skip:] * 1e6, per_null[skip:] * 1e6
     pct = lambda x: {"p50_us": float(np.percentile(x, 50)), "p99_us": float(np.percentile(x, 99))}  # noqa: E731
     result = {"samples_us": {"without_sinks": alone, "with_sinks": both, "null_sink": control_},
               "without_sinks": pct(alone[:, 0]), "with_sinks": pct(both[:, 0]), "null_sink": pct(control_[:, 0]),
               "without_sinks_cpu": pct(alone[:, 1]), "with_sinks_cpu": pct(both[:, 1]),
               "null_sink_cpu": pct(control_[:, 1]), "n_blocks": int(len(alone)),
               "n_decisions": n_decisions, "receivers": got,
-              "publish_only": {u: pct(per_sink[:, j]) for j, u in enumerate(urls)}}
+              "publish_only": {u: pct(per_sink[:, j]) for j, u in enumerate(urls)},
+              "publish_only_null": pct(per_null.sum(axis=1))}
     print(f"\nwhole OnlineClassifier.update of a 7-sample block, with publish to {', '.join(urls)} "
           f"({'live receivers' if receivers else 'no receivers'}), interleaved with the same without and with a "
           "null: sink (the same calls, doing nothing), one core:")
     for name in ("without_sinks", "null_sink", "with_sinks", "without_sinks_cpu", "null_sink_cpu", "with_sinks_cpu"):
         print(f"   {name:<18s} p50 {result[name]['p50_us']:7.1f} us   p99 {result[name]['p99_us']:7.1f} us")
-    for url, r in result["publish_only"].items():
+    for url, r in {**result["publish_only"], "null: (as many calls)": result["publish_only_null"]}.items():
         print(f"   publish only (wall), {url:<30s} p50 {r['p50_us']:7.1f} us   p99 {r['p99_us']:7.1f} us")
     for clock_name, suffix in (("wall clock", ""), ("thread CPU time", "_cpu")):
         base = result[f"without_sinks{suffix}"]["p99_us"]
