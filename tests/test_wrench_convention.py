@@ -94,3 +94,69 @@ def test_convert_command_declares_and_converts(tmp_path):
     r = runner.invoke(app, ["convert", str(tmp_path / "raw.h5"), "-o", str(tmp_path / "x.h5"),
                             "--wrench-convention", "z=up"])
     assert r.exit_code != 0 and not (tmp_path / "x.h5").exists()
+
+
+def test_a_source_that_knows_no_convention_is_declared_by_its_user(online_files):
+    """A Net F/T knows no convention (the tool transform set in it decides): its user declares one, and a model
+    trained on another then refuses the sensor, as it refuses a declared recording."""
+    from phri.sensors import open_source
+    from phri.sensors.netft_sim import NetFTSimulator
+
+    model = OnlineClassifier(load_state_model(online_files["model"]))
+    rec = Recording(np.tile([1.0, 2, 3, 0.1, 0.2, 0.3], (70, 1)), 7000.0, WRENCH_CHANNELS)
+    with NetFTSimulator(rec) as sim:
+        url = f"netft://{sim.address[0]}:{sim.address[1]}"
+        with open_source(url) as undeclared:
+            assert wrench_convention_of(undeclared) is None
+            model.check_source(undeclared)  # undeclared: taken as it is
+        with open_source(url, wrench_convention="wrench=tool_on_robot,z=toward_robot") as other:
+            assert other.wrench_convention == OTHER  # canonical
+            with pytest.raises(PhriInputError, match="for the source"):
+                model.check_source(other)
+    with pytest.raises(PhriInputError, match="wrench_convention: got 'z=up'"):
+        open_source(url, wrench_convention="z=up")
+
+
+def test_a_declaration_that_contradicts_the_recording_or_is_dropped_is_refused(online_files, tmp_path):
+    from phri.io import write_recording
+    from phri.sensors import open_source
+    from phri.sensors.base import register_scheme, unregister_scheme
+
+    path = tmp_path / "undeclared.h5"
+    write_recording(_declared(online_files["rec"], None), path)
+    assert RecordingReplay(path, wrench_convention=OTHER).wrench_convention == OTHER  # declared by its user
+    with pytest.raises(PhriInputError, match="the one the recording declares itself, 'z=toward_part"):
+        RecordingReplay(online_files["recording"], wrench_convention=OTHER)
+
+    def open_plain(url, *, realtime=True):  # a plug-in scheme that takes no wrench_convention
+        return RecordingReplay(path, realtime=realtime)
+
+    register_scheme("plainconv", open_plain)
+    try:
+        with pytest.raises(PhriInputError, match="the plainconv scheme takes no wrench_convention"):
+            open_source("plainconv:x", wrench_convention=OTHER)
+    finally:
+        unregister_scheme("plainconv")
+
+
+def test_stream_and_record_carry_the_declared_convention_into_their_files(online_files, tmp_path):
+    from typer.testing import CliRunner
+
+    from phri.io import read_recording, write_recording
+    from phri.online.stream_log import read_stream_log
+
+    path = tmp_path / "undeclared.h5"
+    write_recording(_declared(online_files["rec"], None), path)
+    runner = CliRunner()
+    r = runner.invoke(app, ["record", f"replay:{path}", "--fast", "-o", str(tmp_path / "rec.h5"),
+                            "--wrench-convention", PHRI_CONVENTION])
+    assert r.exit_code == 0, r.output
+    assert wrench_convention_of(read_recording(tmp_path / "rec.h5")) == PHRI_CONVENTION
+    r = runner.invoke(app, ["stream", "-m", str(online_files["model"]), "-s", f"replay:{path}", "--fast",
+                            "--log", str(tmp_path / "log.h5"), "--wrench-convention", PHRI_CONVENTION])
+    assert r.exit_code == 0, r.output
+    assert read_stream_log(tmp_path / "log.h5")["metadata"]["wrench_convention"] == PHRI_CONVENTION
+    r = runner.invoke(app, ["stream", "-m", str(online_files["model"]), "-s", f"replay:{path}", "--fast",
+                            "--log", str(tmp_path / "refused.h5"), "--wrench-convention", OTHER])
+    assert isinstance(r.exception, PhriInputError) and "for the source" in str(r.exception)  # exit 2 from phri's main
+    assert not (tmp_path / "refused.h5").exists()

@@ -14,7 +14,10 @@ of its training data (a push adding to ``fz``, the cutting torque's sign), so da
 gives confident, wrong states, never an error. A recording declares its convention in
 ``metadata["wrench_convention"]`` (:func:`wrench_convention_of`), a model file records its training data's
 (``contract["wrench_convention"]``), and :func:`check_wrench_convention` refuses data that declares another
-one; :func:`convert_wrench` converts (``phri recordings convert --wrench-convention``). A convention is
+one; :func:`convert_wrench` converts (``phri convert REC -o OUT --wrench-convention``). A source that cannot
+know its own (a Net F/T: its frame is the tool transform set in the sensor) is declared by its user
+(``wrench_convention=`` of the source, ``--wrench-convention`` of ``phri stream`` and ``phri record``;
+:func:`declared_convention`). A convention is
 ``"z=<toward_part|toward_robot>,wrench=<robot_on_tool|tool_on_robot>"``; phri's simulator writes
 :data:`PHRI_CONVENTION` (``z`` along the tool axis toward the part, the wrench the robot side applies to the
 tool). ``z`` turned the other way is a half turn about the sensor's ``x`` (``y`` and ``z`` negated); the other
@@ -32,7 +35,7 @@ import numpy as np
 from phri.errors import PhriInputError
 
 __all__ = ["CONVENTION_KEY", "FORCE_UNITS", "PHRI_CONVENTION", "TORQUE_UNITS", "check_timing", "check_wrench_convention",
-           "convert_wrench", "parse_convention", "split_at_time_jumps", "to_units", "unit_factor", "unit_key",
+           "convert_wrench", "declared_convention", "parse_convention", "split_at_time_jumps", "to_units", "unit_factor", "unit_key",
            "wrench_convention_of"]
 
 #: Force units in newtons, by :func:`unit_key`.
@@ -208,6 +211,26 @@ def wrench_convention_of(data, *, field: str = CONVENTION_KEY) -> str | None:
                                                      else field)
 
 
+def declared_convention(own: str | None, given: str | None, *, where: str = "source") -> str | None:
+    """The convention a source declares: its ``own`` (what its data says, or ``None``) or, where it says none, the
+    one its user ``given``; both canonical. A ``given`` one that contradicts ``own`` is refused.
+
+    >>> declared_convention(None, " wrench=robot_on_tool, z=toward_part")
+    'z=toward_part,wrench=robot_on_tool'
+    >>> declared_convention("z=toward_robot,wrench=tool_on_robot", PHRI_CONVENTION, where="recording")
+    Traceback (most recent call last):
+    ...
+    phri.errors.PhriInputError: wrench_convention: got 'z=toward_part,wrench=robot_on_tool', expected the one the recording declares itself, 'z=toward_robot,wrench=tool_on_robot' (leave it out, or convert the recording: phri convert)
+    """
+    if given is None:
+        return own
+    given = _canonical(given, CONVENTION_KEY)
+    if own is not None and own != given:
+        raise PhriInputError(CONVENTION_KEY, given, f"the one the {where} declares itself, {own!r} (leave it out, or "
+                             "convert the recording: phri convert)")
+    return given
+
+
 def check_wrench_convention(data, expected: str | None, *, where: str = "recording") -> None:
     """Refuse ``data`` (see :func:`wrench_convention_of`) that declares another convention than ``expected``
     (the model's); data or a model that declares none passes.
@@ -215,7 +238,7 @@ def check_wrench_convention(data, expected: str | None, *, where: str = "recordi
     >>> check_wrench_convention({"wrench_convention": "z=toward_robot,wrench=tool_on_robot"}, PHRI_CONVENTION)
     Traceback (most recent call last):
     ...
-    phri.errors.PhriInputError: wrench_convention: got 'z=toward_robot,wrench=tool_on_robot', expected the model's 'z=toward_part,wrench=robot_on_tool' for the recording (its signs differ: convert it, phri recordings convert --wrench-convention 'z=toward_part,wrench=robot_on_tool', or phri.contract.convert_wrench)
+    phri.errors.PhriInputError: wrench_convention: got 'z=toward_robot,wrench=tool_on_robot', expected the model's 'z=toward_part,wrench=robot_on_tool' for the recording (its signs differ: convert it, phri convert REC -o OUT --wrench-convention 'z=toward_part,wrench=robot_on_tool', or phri.contract.convert_wrench)
     """
     declared = wrench_convention_of(data)
     if declared is None or expected is None:
@@ -223,7 +246,7 @@ def check_wrench_convention(data, expected: str | None, *, where: str = "recordi
     expected = _canonical(expected, "model's wrench_convention")
     if declared != expected:
         raise PhriInputError(CONVENTION_KEY, declared, f"the model's {expected!r} for the {where} (its signs differ: "
-                             f"convert it, phri recordings convert --wrench-convention {expected!r}, or "
+                             f"convert it, phri convert REC -o OUT --wrench-convention {expected!r}, or "
                              "phri.contract.convert_wrench)")
 
 

@@ -13,6 +13,10 @@ from phri.errors import PhriInputError
 CAL_HELP = "A saved copy of the sensor's http://SENSOR/netftapi2.xml (cfgcpf, cfgcpt, units)."
 CPF_HELP = "Counts per newton (the sensor's cfgcpf; default 1000000)."
 CPT_HELP = "Counts per newton-metre (cfgcpt; default 1000000)."
+CONVENTION_HELP = ("The wrench's sign convention as the source reports it, z=<toward_part|toward_robot>,"
+                   "wrench=<robot_on_tool|tool_on_robot> (docs/models.md, 'The wrench's sign convention'): for a "
+                   "source that declares none (a Net F/T: its tool transform sets it; a bag; an undeclared "
+                   "recording); a model trained on another refuses it. Default: as the source declares, or undeclared.")
 RPP_HELP = "netft://: records per datagram: 1 = the RDT real-time mode, >1 = buffered mode"
 
 

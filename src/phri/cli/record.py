@@ -12,7 +12,7 @@ import typer
 
 from phri.cli._apps import app, console
 from phri.cli._spellings import also_as, old_option
-from phri.cli.netft import CAL_HELP, CPF_HELP, CPT_HELP, RPP_HELP
+from phri.cli.netft import CAL_HELP, CONVENTION_HELP, CPF_HELP, CPT_HELP, RPP_HELP
 
 
 @app.command("record")
@@ -33,6 +33,7 @@ def record_cmd(
     calibration: Path | None = typer.Option(None, help="netft://: " + CAL_HELP),
     counts_per_force: float | None = typer.Option(None, help="netft://: " + CPF_HELP),
     counts_per_torque: float | None = typer.Option(None, help="netft://: " + CPT_HELP),
+    wrench_convention: str | None = typer.Option(None, "--wrench-convention", help=CONVENTION_HELP),
     overwrite: bool = typer.Option(False, help="Replace OUT if it exists."),
 ) -> None:
     """Record any source (a sensor, a replay, a bag, a plug-in scheme) and report rate, lost packets and faults.
@@ -54,7 +55,8 @@ def record_cmd(
     if records_per_packet is not None and not 1 <= records_per_packet <= 40:
         raise PhriInputError("--records-per-packet", records_per_packet, "a whole number of records per datagram in 1..40")
     options = {"rate_hz": rate_hz, "records_per_packet": records_per_packet, "bias": bias or None,
-               "calibration": calibration, "counts_per_force": counts_per_force, "counts_per_torque": counts_per_torque}
+               "calibration": calibration, "counts_per_force": counts_per_force, "counts_per_torque": counts_per_torque,
+               "wrench_convention": wrench_convention}
     with sigint_stops() as interrupted:
         result = record_source(source, seconds=seconds, out=out, overwrite=overwrite, realtime=realtime,
                                source_options=options, progress=True, stop_when=interrupted)

@@ -13,6 +13,7 @@ import typer
 
 from phri.cli._apps import app, console, grinding_app
 from phri.cli._spellings import also_as
+from phri.cli.netft import CONVENTION_HELP
 from phri.errors import PhriInputError
 
 STATE_STYLE = {"fault": "bold white on red", "collaborative": "bold blue", "idle": "dim"}
@@ -149,6 +150,7 @@ def stream_cmd(
     calibration: Path | None = typer.Option(None, help="netft://: saved netftapi2.xml of the sensor (see docs/netft.md)."),
     counts_per_force: float | None = typer.Option(None, help="netft://: counts per newton (cfgcpf)."),
     counts_per_torque: float | None = typer.Option(None, help="netft://: counts per newton-metre (cfgcpt)."),
+    wrench_convention: str | None = typer.Option(None, "--wrench-convention", help=CONVENTION_HELP),
     idle_stop_s: float = typer.Option(2.0, help="Stop when nothing arrived for this long, s."),
     wrench_range: str | None = typer.Option(None, "--wrench-range", help="Fault range FX,FY,FZ,TX,TY,TZ (N, N*m); "
                                             "default the sensor's (recording metadata, calibration cfgmr)."),
@@ -186,7 +188,7 @@ def stream_cmd(
     if rate_hz is not None and not (np.isfinite(rate_hz) and rate_hz > 0):
         raise PhriInputError("--rate-hz", rate_hz, "a positive RDT output rate in Hz")
     options = {"rate_hz": rate_hz, "calibration": calibration, "counts_per_force": counts_per_force,
-               "counts_per_torque": counts_per_torque}
+               "counts_per_torque": counts_per_torque, "wrench_convention": wrench_convention}
     # pinned before the session opens: a sink's helper process (the live view) then keeps off the stream's core
     with real_time(rt_settings) as granted, open_stream_session(model, source, settings, log=log, overwrite=overwrite,
                                                                 publish=publish, source_options=options) as session:

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from phri._progress import progress as _progress
+from phri.contract import CONVENTION_KEY, wrench_convention_of
 from phri.errors import PhriInputError
 from phri.sensors.base import SampleSource
 
@@ -78,6 +79,9 @@ def _metadata(url: str, source: SampleSource, options: Mapping[str, Any]) -> dic
     sensor_range = getattr(source, "sensor_range", None)
     if sensor_range is not None:
         meta["sensor_range"] = dict(sensor_range)  # the fault monitor's range when this recording is replayed
+    convention = wrench_convention_of(source)
+    if convention is not None:  # the signs, declared (phri.contract): a model trained on others refuses the file
+        meta[CONVENTION_KEY] = convention
     return meta
 
 

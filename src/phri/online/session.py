@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from phri.contract import CONVENTION_KEY, wrench_convention_of
 from phri.errors import PhriInputError
 from phri.online.classifier import Decision, OnlineClassifier
 from phri.online.runner import FAST_BLOCK_S, StreamRun, run_stream
@@ -325,6 +326,9 @@ def open_stream_session(model: str | os.PathLike, source: str, settings: StreamS
                     "realtime": settings.realtime,
                     "fault_config": {k: getattr(fc, k) for k in ("stale_after_s", "wrench_range", "recovery_samples",
                                                                  "latch_stop", "host_stale")}}
+        convention = wrench_convention_of(src)
+        if convention is not None:  # the log says which signs its raw stream was read in (phri.contract)
+            metadata[CONVENTION_KEY] = convention
         return StreamSession(clf, src, seconds=settings.seconds, idle_stop_s=settings.idle_stop_s, log=log,
                              overwrite=overwrite, sinks=sinks, metadata=metadata, owns_source=True)
     except BaseException:

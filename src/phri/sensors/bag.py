@@ -41,10 +41,12 @@ def parse_bag_url(url: str) -> tuple[str, dict[str, str]]:
     return path, fields
 
 
-def open_bag(url: str, *, realtime: bool = True, block_size: int | None = None, loop: bool = False) -> RecordingReplay:
+def open_bag(url: str, *, realtime: bool = True, block_size: int | None = None, loop: bool = False,
+             wrench_convention: str | None = None) -> RecordingReplay:
     """``bag:FILE?topic=/wrench`` as a :class:`RecordingReplay`; the scheme ``bag``.
 
-    ``block_size`` default: the samples of about 1 ms at the bag's rate (at least 1).
+    ``block_size`` default: the samples of about 1 ms at the bag's rate (at least 1). ``wrench_convention``: the
+    sign convention of the bag's wrench (:mod:`phri.contract`; a bag declares none).
     """
     from phri.io.rosbag import read_wrench_bag
 
@@ -56,7 +58,7 @@ def open_bag(url: str, *, realtime: bool = True, block_size: int | None = None, 
         raise PhriInputError("episode_gap_s", gap, "a number of seconds in the bag URL's query") from None
     rec = read_wrench_bag(path, fields["topic"], episode_gap_s=gap_s)
     size = max(1, round(rec.sample_rate_hz / 1000.0)) if block_size is None else block_size
-    return RecordingReplay(rec, realtime=realtime, block_size=size, loop=loop)
+    return RecordingReplay(rec, realtime=realtime, block_size=size, loop=loop, wrench_convention=wrench_convention)
 
 
 register_scheme("bag", open_bag, form="bag:FILE?topic=/wrench")

@@ -332,11 +332,30 @@ def open_source(url: str, **options) -> SampleSource:
         forms = ", ".join(f"{n} ({s.form})" for n, s in sorted(_SCHEMES.items()))
         raise PhriInputError("source", url, f"a URL of a registered scheme: {forms}")
     if scheme.options is None:
-        return scheme.opener(url, **options)
+        source = scheme.opener(url, **options)
+        _check_declared(source, name, options.get("wrench_convention"))
+        return source
     taken = {k: v for k, v in options.items() if k in scheme.options}
     orphans = set(options) - set(taken)
     for other in _SCHEMES.values():
         orphans = set() if other.options is None else orphans - other.options
     if orphans:  # a typo, most likely: no scheme would ever read it
         raise PhriInputError("options", sorted(orphans), f"options a registered scheme takes ({name}: {sorted(scheme.options)})")
-    return scheme.opener(url, **taken)
+    source = scheme.opener(url, **taken)
+    _check_declared(source, name, options.get("wrench_convention"))
+    return source
+
+
+def _check_declared(source, scheme: str, given) -> None:
+    """A ``wrench_convention`` given for a source must be the one it then declares: a scheme that does not take
+    the option would otherwise drop it, and the model's check with it."""
+    if given is None:
+        return
+    from phri.contract import CONVENTION_KEY, declared_convention, wrench_convention_of
+
+    wanted = declared_convention(None, given)
+    declared = wrench_convention_of(source)
+    if declared != wanted:
+        source.close()
+        raise PhriInputError(CONVENTION_KEY, given, f"a source that declares it (the {scheme} scheme "
+                             f"{'declares ' + repr(declared) if declared else 'takes no wrench_convention'})")

@@ -31,6 +31,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from phri.contract import declared_convention
 from phri.errors import PhriInputError
 from phri.recording import WRENCH_CHANNELS, WRENCH_UNITS
 from phri.sensors.base import SampleBlock, SourceStats, iter_blocks, register_scheme
@@ -96,6 +97,9 @@ class NetFTClient:
     timeout_s : default wait of :meth:`read_block` for the first datagram
     max_packets : at most this many datagrams are drained into one block
     receive_buffer_bytes : requested socket receive buffer (the kernel may grant less)
+    wrench_convention : the wrench's sign convention (:mod:`phri.contract`) as this sensor reports it, which
+        depends on the tool transform set in the sensor: a model trained on another refuses the source. Default
+        ``None``: undeclared, taken as it is.
 
     Examples
     --------
@@ -114,7 +118,8 @@ class NetFTClient:
 
     def __init__(self, host: str, port: int = RDT_PORT, *, calibration: Calibration | None = None,
                  rate_hz: float = 7000.0, records_per_packet: int = 1, timeout_s: float = 0.1,
-                 max_packets: int = 1024, receive_buffer_bytes: int = 4 * 2**20):
+                 max_packets: int = 1024, receive_buffer_bytes: int = 4 * 2**20,
+                 wrench_convention: str | None = None):
         if isinstance(port, bool) or not isinstance(port, int) or not 0 < port < 65536:
             raise PhriInputError("port", port, "a UDP port in 1..65535")
         if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float)) or not np.isfinite(rate_hz) or rate_hz <= 0:
@@ -124,6 +129,7 @@ class NetFTClient:
         if not (isinstance(timeout_s, (int, float)) and timeout_s > 0):
             raise PhriInputError("timeout_s", timeout_s, "a positive number of seconds")
         self.host, self.port = host, port
+        self.wrench_convention = declared_convention(None, wrench_convention)
         self.calibration = calibration or Calibration()
         sensor_rate = self.calibration.rdt_rate_hz
         if sensor_rate is not None and not np.isclose(sensor_rate, rate_hz, rtol=1e-6, atol=0.0):
@@ -308,15 +314,17 @@ class NetFTClient:
 def open_netft(url: str, *, calibration: Calibration | str | os.PathLike | None = None,
                counts_per_force: float | None = None, counts_per_torque: float | None = None,
                rate_hz: float = 7000.0, records_per_packet: int = 1, timeout_s: float = 0.1,
-               bias: bool = False) -> NetFTClient:
+               bias: bool = False, wrench_convention: str | None = None) -> NetFTClient:
     """``netft://HOST[:PORT]`` as an open, streaming :class:`NetFTClient`; the scheme ``netft``.
 
     ``calibration`` is a :class:`Calibration` or a saved ``netftapi2.xml``; or give the counts
     (see :func:`~phri.sensors.netft_protocol.calibration_from`). ``bias`` sends a software bias
-    before streaming starts (only with nothing touching the tool).
+    before streaming starts (only with nothing touching the tool). ``wrench_convention``: the sign convention
+    this sensor reports in (:mod:`phri.contract`; it knows none itself).
     """
     host, port = parse_netft_url(url)
     client = NetFTClient(host, port, rate_hz=rate_hz, records_per_packet=records_per_packet, timeout_s=timeout_s,
+                         wrench_convention=wrench_convention,
                          calibration=calibration_from(calibration, counts_per_force=counts_per_force,
                                                       counts_per_torque=counts_per_torque))
     client.open()

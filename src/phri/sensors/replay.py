@@ -13,6 +13,7 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
+from phri.contract import declared_convention, wrench_convention_of
 from phri.errors import PhriInputError
 from phri.recording import WRENCH_CHANNELS, Recording
 from phri.sensors.base import SampleBlock, SourceStats, iter_blocks, register_scheme, sensor_range_of
@@ -81,7 +82,7 @@ class RecordingReplay:
 
     def __init__(self, recording: Recording | str | os.PathLike, *, realtime: bool = True, block_size: int = 7,
                  loop: bool = False, channels: Sequence[str] | None = WRENCH_CHANNELS,
-                 label_names: Sequence[str] | None = None):
+                 label_names: Sequence[str] | None = None, wrench_convention: str | None = None):
         if not isinstance(recording, Recording):
             from phri.io import read_recording
             recording = read_recording(recording)
@@ -95,6 +96,7 @@ class RecordingReplay:
         if recording.n_samples == 0:
             raise PhriInputError("recording", recording, "a recording with at least one sample")
         self.recording = recording
+        self._convention = declared_convention(wrench_convention_of(recording), wrench_convention, where="recording")
         self._labels = _labels_by_name(recording, label_names)
         self.realtime = bool(realtime)
         self.block_size = int(block_size)
@@ -117,10 +119,9 @@ class RecordingReplay:
 
     @property
     def wrench_convention(self) -> str | None:
-        """The convention the recording declares (:func:`phri.contract.wrench_convention_of`), or ``None``."""
-        from phri.contract import wrench_convention_of
-
-        return wrench_convention_of(self.recording)
+        """The convention the recording declares (:func:`phri.contract.wrench_convention_of`), else the one given
+        for it (``wrench_convention=``), or ``None``."""
+        return self._convention
 
     @property
     def sensor_range(self) -> dict[str, float] | None:
@@ -175,10 +176,11 @@ class RecordingReplay:
 
 
 def open_replay(url: str, *, realtime: bool = True, block_size: int = 7, loop: bool = False,
-                channels: Sequence[str] | None = WRENCH_CHANNELS, label_names: Sequence[str] | None = None) -> RecordingReplay:
+                channels: Sequence[str] | None = WRENCH_CHANNELS, label_names: Sequence[str] | None = None,
+                wrench_convention: str | None = None) -> RecordingReplay:
     """``replay:FILE`` (an HDF5/CSV recording) as a :class:`RecordingReplay`; the scheme ``replay``."""
     return RecordingReplay(url.split(":", 1)[1], realtime=realtime, block_size=block_size, loop=loop, channels=channels,
-                           label_names=label_names)
+                           label_names=label_names, wrench_convention=wrench_convention)
 
 
 register_scheme("replay", open_replay, form="replay:FILE")
