@@ -31,7 +31,7 @@ def test_grip_switch_release_stops_within_10_mm(offset_n):
 
 
 def test_release_holds_the_robot_and_tares_the_offset():
-    motion, k = safety._release_motion(0, 6.0)
+    motion, k = safety.release_motion(0, 6.0)
     cfg = dc.replace(CFG, scenario=dc.replace(CFG.scenario, release_s=k / 1000, grip_switch=True, force_offset_n=0.5))
     ep = run_episode(cfg, motion, np.random.default_rng(1), mode=KALMAN)
     assert np.all(ep.guard_mode[k + 2:] == HOLD)

@@ -194,6 +194,15 @@ class GuardConfig:
     divergence_step_up: float = field(default=1.0, metadata=bounds(1.0, 100.0, "a divergence whose force alternates from tick to tick (the filter's mass term below the mass rigidly on the handle: a heavy rigid limb) multiplies the mass by this instead of divergence_mass_factor; 1 = never up"))
     oscillation_rms_n: float = field(default=0.0, metadata=bounds(0.0, 1e4, "a divergence also when the 20 Hz RMS of the force's tick-to-tick change exceeds this (a sustained contact oscillation below the force trigger; white sensor noise of sigma gives 1.4 sigma); 0 = off"))
     running_tare_s: float = field(default=0.0, metadata=bounds(0.0, 1e5, "while engaged, the offset follows the force with this time constant (a person guiding a transparent robot pushes nothing on average, a drifting sensor bias does); 0 = off"))
+    probe_speed_m_per_s: float = field(default=0.0, metadata=bounds(0.0, 100.0, "the release probe (phri.intent.control.release_detector): while the filter is engaged, the robot moves faster than this and the force is quiet, brake and read what answers; 0 = off"))
+    probe_band_n: float = field(default=0.3, metadata=bounds(0.0, 100.0, "the probe's quiet test: the 20 Hz force within this of where the quiet run began"))
+    probe_dwell_s: float = field(default=0.01, metadata=bounds(0.0, 10.0, "... for this long"))
+    probe_s: float = field(default=0.015, metadata=bounds(1e-3, 10.0, "how long the probe brakes before it decides 'released'"))
+    probe_engage_n: float = field(default=0.3, metadata=bounds(0.0, 100.0, "the compensated force's answer to the probe's braking that says a hand holds"))
+    probe_jerk_m_per_s3: float = field(default=200.0, metadata=bounds(0.01, 1e6, "the probe's braking ramps up at this jerk"))
+    probe_refractory_s: float = field(default=0.1, metadata=bounds(0.0, 100.0, "no probe this long after a probe a hand answered (or the filter's start)"))
+    probe_release_engage_n: float = field(default=1.0, metadata=bounds(0.0, 100.0, "after the probe decided 'released', the compensated force this far from its level engages again (the coloured noise, 0.05-0.2 N RMS, stays below it; a hand that takes the handle or pushes on the stop passes it within tens of ms)"))
+    probe_resume: bool = field(default=False, metadata={"doc": "after a probe a hand answered, the filter goes on from its intention at the probe's start carried over the probe; off (the default: it loads the hand more, measured): from the braked state"})
 
 
 @dataclasses.dataclass(frozen=True)

@@ -75,6 +75,8 @@ import numpy as np
 from phri.intent.control.admittance import admittance_step
 from phri.intent.config import GuardConfig
 from phri.intent.control.kalman import filter_step
+from phri.intent.control import release_detector as rd
+from phri.intent.control.release_detector import probe_args, probe_due, probe_hold_step, probe_resume, probe_start
 
 __all__ = ["ENGAGED", "HOLD", "LATCHED", "LIGHT_RING_S", "LIGHT_SETTLE_S", "N_MEMORY", "SAFE", "GuardConfig", "guard_args", "guarded_estimate"]
 
@@ -85,9 +87,9 @@ LIGHT_SETTLE_S = 0.05
 #: ... and whether it oscillates only this long after (s): the person's own ringing after the filter's oscillation
 #: decays over 0.1-0.3 s (``TwoSegmentArm``'s grasp; measured) and is no failure of the light loop
 LIGHT_RING_S = 0.3
-#: the full guard memory: with it the mass steps by the divergence's kind (``divergence_step_up``) and the light
-#: fallback knows a heavy limb (its last entry)
-N_MEMORY = 16
+#: the full guard memory: with it the mass steps by the divergence's kind (``divergence_step_up``), the light
+#: fallback knows a heavy limb, and the release probe (:mod:`~phri.intent.control.release_detector`) has its entries
+N_MEMORY = rd.FIRST_MEMORY + rd.N_PROBE_MEMORY
 
 # The guard's parameters (:func:`guard_args`), by index in the array the compiled loops take.
 A_STILL_BAND = 0          #: still_band_n
@@ -120,6 +122,7 @@ A_LIGHT_LATCHED_ONLY = 26     #: light_latched_only (1: the safe mode between re
 A_LIGHT_RELAX_TICKS = 27      #: light_relax_s in ticks (0: the latched fallback light at once)
 A_LIGHT_RAMP_TICKS = 28       #: light_ramp_s in ticks (0: a step to the light admittance)
 N_ARGS = 29
+assert N_ARGS == rd.FIRST_ARG          # the release probe's parameters follow (release_detector.A_*)
 
 # The guard memory ``g``, by index.
 M_MODE = 0                #: ENGAGED, HOLD, SAFE or LATCHED
@@ -149,7 +152,7 @@ LIGHT_RELAXED = -1.0
 def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
     """The guard's parameters as the compiled loops take them (indexed by the ``A_*`` constants)."""
     c = config
-    ga = np.empty(N_ARGS)
+    ga = np.empty(N_ARGS + rd.N_PROBE_ARGS)
     ga[A_STILL_BAND], ga[A_DWELL_TICKS], ga[A_HOLD_DECEL], ga[A_ENGAGE] = c.still_band_n, round(c.dwell_s / dt_s), c.hold_decel_m_per_s2, c.engage_n
     ga[A_TARE_ALPHA], ga[A_NIS_ALPHA] = 1.0 - np.exp(-dt_s / c.tare_s), 1.0 - np.exp(-dt_s / c.nis_window_s)
     ga[A_NIS_LIMIT], ga[A_SAFE_MASS], ga[A_SAFE_DAMPING] = c.nis_limit, c.safe_mass_kg, c.safe_damping_ns_per_m
@@ -164,6 +167,7 @@ def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
     ga[A_LIGHT_SETTLE_TICKS], ga[A_LIGHT_RING_TICKS] = round(LIGHT_SETTLE_S / dt_s), round(LIGHT_RING_S / dt_s)
     ga[A_LIGHT_LATCHED_ONLY], ga[A_LIGHT_RELAX_TICKS] = float(c.light_latched_only), round(c.light_relax_s / dt_s)
     ga[A_LIGHT_RAMP_TICKS] = round(c.light_ramp_s / dt_s)
+    ga[N_ARGS:] = probe_args(c, dt_s)
     return ga
 
 
@@ -261,12 +265,15 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
             g[M_STILL_TICKS] += 1.0
         else:
             g[M_STILL_TICKS], g[M_FORCE_REF] = 0.0, g[M_FORCE_LP]
-        if grip <= 0.0 or (ga[A_DWELL_TICKS] > 0 and g[M_STILL_TICKS] >= ga[A_DWELL_TICKS]):
+        probe = probe_due(g, v, g[M_FORCE_LP], ga)         # the release probe (off: never)
+        if grip <= 0.0 or (ga[A_DWELL_TICKS] > 0 and g[M_STILL_TICKS] >= ga[A_DWELL_TICKS]) or probe:
             # hold where the robot is; the force at this moment is what "nobody pushes" reads
             g[M_MODE], g[M_VELOCITY], g[M_FORCE_REF] = HOLD, v, g[M_FORCE_LP]
             s[0], s[1] = x, v
             if grip <= 0.0:
                 g[M_OFFSET] = g[M_FORCE_LP]
+            elif probe:
+                probe_start(s, g, g[M_FORCE_LP], ga)
         elif (g[M_NIS_MEAN] > ga[A_NIS_LIMIT] or abs(g[M_FORCE_LP] - g[M_OFFSET]) > ga[A_DIVERGENCE_FORCE]
               or (ga[A_OSCILLATION_SQ] > 0.0 and full and g[M_D1_SQ] > ga[A_OSCILLATION_SQ])):
             _diverged(g, v, ga, full)
@@ -306,17 +313,27 @@ def _hold_step(s, g, f, grip, dt, ga):
     if grip <= 0.0:                                 # the switch says nobody holds: tare the offset
         g[M_OFFSET] += ga[A_TARE_ALPHA] * (f - g[M_OFFSET])
     vh = g[M_VELOCITY]
-    # brake from the present acceleration towards -decel at a limited jerk: no step in the force on a hand that
-    # still holds (it is felt within milliseconds and engages again)
-    target = -ga[A_HOLD_DECEL] if vh > 0.0 else (ga[A_HOLD_DECEL] if vh < 0.0 else 0.0)
-    step = ga[A_HOLD_JERK] * dt if grip > 0.0 else np.inf      # the switch says the hand is gone: brake at once
-    acc = s[2] + min(max(target - s[2], -step), step)
+    probed = g.shape[0] >= N_MEMORY and g[rd.M_PHASE] > 0.0
+    engaged = False
+    if probed and grip <= 0.0:                      # the switch decides
+        g[rd.M_PHASE], probed = 0.0, False
+    answered = probed and g[rd.M_PHASE] == rd.PROBING
+    if probed:                                      # the release probe's braking, or its detected release
+        acc, engaged = probe_hold_step(s, g, f, vh, dt, ga, ga[A_HOLD_DECEL], ga[A_TARE_ALPHA])
+    else:
+        # brake from the present acceleration towards -decel at a limited jerk: no step in the force on a hand that
+        # still holds (it is felt within milliseconds and engages again)
+        target = -ga[A_HOLD_DECEL] if vh > 0.0 else (ga[A_HOLD_DECEL] if vh < 0.0 else 0.0)
+        step = ga[A_HOLD_JERK] * dt if grip > 0.0 else np.inf      # the switch says the hand is gone: brake at once
+        acc = s[2] + min(max(target - s[2], -step), step)
     vn = vh + dt * acc
     if vh != 0.0 and vn * vh <= 0.0:                # at rest: hold still
         vn, acc = 0.0, 0.0
     g[M_VELOCITY] = vn
     s[0] += dt * vn
     s[1], s[2] = vn, acc
-    if grip > 0.0 and abs(f - g[M_FORCE_REF]) > ga[A_ENGAGE]:
+    if engaged or (not probed and grip > 0.0 and abs(f - g[M_FORCE_REF]) > ga[A_ENGAGE]):
         g[M_MODE], g[M_STILL_TICKS] = ENGAGED, 0.0    # the filter goes on from the hold's state and covariance
+        if engaged and answered and ga[rd.A_RESUME] > 0.0:
+            probe_resume(s, g, dt)                    # ... or, after a probe a hand answered, from its intention
     return s[0], vn, acc

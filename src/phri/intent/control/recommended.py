@@ -106,7 +106,7 @@ import dataclasses as dc
 
 from phri.intent.config import IntentConfig
 
-__all__ = ["FIFTH_RECOMMENDED", "FIFTH_VARIANT", "LIGHT_RAMP_S", "LIGHT_RELAX_S", "SEVENTH_VARIANT", "SIXTH_RECOMMENDED", "SIXTH_VARIANT", "FIRST_RECOMMENDED", "FOURTH_RECOMMENDED", "TUNED_FALLBACK", "OSCILLATION_RMS_N", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "SECOND_RECOMMENDED", "THIRD_RECOMMENDED",
+__all__ = ["FIFTH_RECOMMENDED", "FIFTH_VARIANT", "LIGHT_RAMP_S", "LIGHT_RELAX_S", "SEVENTH_VARIANT", "SIXTH_RECOMMENDED", "SIXTH_VARIANT", "FIRST_RECOMMENDED", "FOURTH_RECOMMENDED", "TUNED_FALLBACK", "OSCILLATION_RMS_N", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "RELEASE_PROBE", "SECOND_RECOMMENDED", "THIRD_RECOMMENDED",
            "fifth_recommended_config", "first_recommended_config", "sixth_recommended_config", "fourth_recommended_config", "recommended_config", "second_recommended_config", "third_recommended_config",
            "variant_config"]
 
@@ -145,6 +145,11 @@ TUNED_FALLBACK = (0.5, 2.0)
 LIGHT_RELAX_S = 0.3
 #: ... and how long it then ramps from the heavy admittance to the light one (s; variant ``latch-ramp``)
 LIGHT_RAMP_S = 0.5
+#: the release probe's settings of variant ``release-probe`` (``GuardConfig.probe_*``): probe above 5 cm/s after 10 ms
+#: of quiet force (0.3 N band), 25 ms of braking at 200 m/s^3 (a soft contact's answer needs 20-25 ms, measured),
+#: 0.3 N of compensated answer says held, no new probe for 20 ms after one a hand answered
+RELEASE_PROBE = {"probe_speed_m_per_s": 0.05, "probe_band_n": 0.3, "probe_dwell_s": 0.01, "probe_s": 0.025,
+                 "probe_engage_n": 0.3, "probe_jerk_m_per_s3": 200.0, "probe_refractory_s": 0.02}
 #: the filter's nominal limb mass: the lower edge of the literature range (1-3 kg)
 RECOMMENDED_LIMB_MASS_KG = 1.0
 
@@ -223,7 +228,9 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     :data:`LIGHT_RELAX_S`, then the light admittance (a step); ``latch-ramp``: the same, ramped over
     :data:`LIGHT_RAMP_S` (the sixth pass); ``latch-ramp-now``: the ramp as soon as the heavy loop's force has one
     calm tick (no calm wait). ``passivity-controller``: as ``latch-ramp``, the passivity layer with its controller
-    (``PassivityConfig.controller``; the seventh pass).
+    (``PassivityConfig.controller``; the seventh pass). ``release-probe``: as ``passivity-controller``, with the
+    release probe of :mod:`~phri.intent.control.release_detector` at :data:`RELEASE_PROBE` (issue 19, release
+    without a grip switch; measured, not taken).
     """
     g = config.guard
     if variant == "recommended":
@@ -231,6 +238,9 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     if variant == "passivity-controller":
         config = variant_config(config, "latch-ramp")
         return dc.replace(config, passivity=dc.replace(config.passivity, controller=True))
+    if variant == "release-probe":
+        config = variant_config(config, "passivity-controller")
+        return dc.replace(config, guard=dc.replace(config.guard, **RELEASE_PROBE))
     if variant == "recover":
         return dc.replace(config, guard=dc.replace(g, latch_divergences=0))
     if variant == "recover-calm":
@@ -283,4 +293,4 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
 VARIANT_NAMES = ("recommended", "recover", "recover-calm", "mass-step", "mass-step-short", "handle", "handle-noise", "handle-tare",
                  "handle-up", "safe-medium", "safe-light", "oscillation", "arm-handle", "fallback-tuned", "latch-tuned",
                  "fallback-latch-tuned", "fallback-kind", "latch-kind", "latch-relax", "latch-ramp", "latch-ramp-now",
-                 "passivity-controller")
+                 "passivity-controller", "release-probe")

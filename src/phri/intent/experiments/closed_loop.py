@@ -29,6 +29,7 @@ from phri.human import human_profile
 from phri.intent.control.admittance import admittance_args, admittance_step, variable_admittance_step
 from phri.intent.config import IntentConfig, ScenarioConfig
 from phri.intent.control.guard import LATCHED, M_MODE, M_OFFSET, guard_args
+from phri.intent.control.release_detector import with_handle_mass
 from phri.intent.control.commissioning import commission
 from phri.intent.control.multiple_model import bank_estimate, bank_state, kalman_bank
 from phri.intent.control.network_reference import network_reference_step, network_trust
@@ -342,6 +343,8 @@ def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
                                           handle_mass_kg=found.handle_mass_kg if in_model else 0.0))
         if config.kalman.handle_off_limb:            # the compensated handle no longer loads the sensor
             ctl.kf[:, 0] = np.maximum(ctl.kf[:, 0] - found.handle_mass_kg, 0.0)
+    if config.guard.probe_speed_m_per_s > 0.0:       # the release probe takes the handle's inertia off its braking
+        ctl = ctl._replace(guard=with_handle_mass(ctl.guard, found.handle_mass_kg, loop.handle_alpha if loop.handle_mass > 0.0 else 0.0))
     scen = scenario_args(config.scenario, n, dt)
     net = Network(*network_args(network))
     state = initial_state(n, float(motion.x_m[0]), scen, ctl, config, real)

@@ -40,9 +40,11 @@ __all__ = [
     "divergence",
     "far_person",
     "release",
+    "release_motion",
     "run_safety",
     "sensor_delay",
     "untared_offset",
+    "with_scenario",
 ]
 
 #: the force-only release detector's dwell when it is switched on (measured; off by default)
@@ -56,25 +58,27 @@ def _leaky(config: IntentConfig) -> IntentConfig:
     return dc.replace(config, admittance=dc.replace(config.admittance, omega_leak_s=OMEGA_LEAK_S))
 
 
-def _scenario(config: IntentConfig, **kw) -> IntentConfig:
+def with_scenario(config: IntentConfig, **kw) -> IntentConfig:
+    """``config`` with ``IntentConfig.scenario`` changed by ``kw``."""
     return dc.replace(config, scenario=dc.replace(config.scenario, **kw))
 
 
 def _release_methods(config: IntentConfig, recommended=recommended_config) -> list[tuple[str, int, IntentConfig]]:
     force_only = dc.replace(config, guard=dc.replace(config.guard, dwell_s=FORCE_ONLY_DWELL_S))
     rec = recommended(config)
-    return [(f"{RECOMMENDED} + grip switch", KALMAN, _scenario(rec, grip_switch=True)),
+    return [(f"{RECOMMENDED} + grip switch", KALMAN, with_scenario(rec, grip_switch=True)),
             (f"{RECOMMENDED}, no grip switch", KALMAN, rec),
             (f"{RECOMMENDED}, force-only release detector ({FORCE_ONLY_DWELL_S * 1e3:.0f} ms)", KALMAN,
              dc.replace(rec, guard=dc.replace(rec.guard, dwell_s=FORCE_ONLY_DWELL_S))),
-            ("Kalman filter + grip switch", KALMAN, _scenario(config, grip_switch=True)),
+            ("Kalman filter + grip switch", KALMAN, with_scenario(config, grip_switch=True)),
             (f"Kalman filter, force-only release detector ({FORCE_ONLY_DWELL_S * 1e3:.0f} ms)", KALMAN, force_only),
             ("Kalman filter, no release detector", KALMAN, config),
             ("adaptive impedance (paper's Eq. 7, per cm)", ADMITTANCE, config),
             (BASELINE, ADMITTANCE, _leaky(config))]
 
 
-def _release_motion(seed: int, duration_s: float):
+def release_motion(seed: int, duration_s: float):
+    """The release scenario's random motion for ``seed`` and the tick of its fastest point between 20 % and 50 %."""
     m = random_smooth(duration_s, np.random.default_rng([seed, 41]), rms_speed_m_per_s=0.2, peak_speed_m_per_s=0.4)
     lo, hi = int(0.2 * m.n_steps), int(0.5 * m.n_steps)
     k = lo + int(np.argmax(np.abs(m.v_m_per_s[lo:hi])))
@@ -88,8 +92,8 @@ def release(config: IntentConfig, seeds, *, offset_n: float = 0.0, after_s: floa
     for name, mode, cfg in _release_methods(config, recommended):
         travel, stops, speeds = [], 0, []
         for seed in seeds:
-            motion, k = _release_motion(seed, 5.0 + after_s)
-            c = _scenario(cfg, release_s=k / config.control_rate_hz, force_offset_n=offset_n)
+            motion, k = release_motion(seed, 5.0 + after_s)
+            c = with_scenario(cfg, release_s=k / config.control_rate_hz, force_offset_n=offset_n)
             ep = run_episode(c, motion, np.random.default_rng([seed, 42]), mode=mode)
             x = ep.x_m[k:]
             travel.append(1e3 * float(np.max(np.abs(x - x[0]))))
@@ -151,7 +155,7 @@ def far_person(config: IntentConfig, seeds, n_episodes: int = 1, recommended=rec
 
 
 def sensor_delay(config: IntentConfig, seeds, n_episodes: int = 1, recommended=recommended_config) -> list[dict]:
-    cfg = _scenario(dc.replace(config, sensor=dc.replace(config.sensor, force_cutoff_hz=30.0,
+    cfg = with_scenario(dc.replace(config, sensor=dc.replace(config.sensor, force_cutoff_hz=30.0,
                                                          force_noise_n=5 * config.sensor.force_noise_n)), force_delay_s=0.003)
     return _compare(cfg, seeds, "random smooth", n_episodes, recommended)
 
@@ -159,14 +163,14 @@ def sensor_delay(config: IntentConfig, seeds, n_episodes: int = 1, recommended=r
 def actuator_limits(config: IntentConfig, seeds, n_episodes: int = 1, family: str = "random smooth",
                     recommended=recommended_config) -> list[dict]:
     """Drive and actuator limits; on ``fast operation`` they bind (its intentions need more than 1 m/s)."""
-    cfg = _scenario(config, max_velocity_m_per_s=1.0, max_acceleration_m_per_s2=10.0, max_force_n=150.0,
+    cfg = with_scenario(config, max_velocity_m_per_s=1.0, max_acceleration_m_per_s2=10.0, max_force_n=150.0,
                     actuator_time_constant_s=0.005)
     return _compare(cfg, seeds, family, n_episodes, recommended)
 
 
 def divergence(config: IntentConfig, seeds, n_episodes: int = 1, recommended=recommended_config) -> list[dict]:
     """10 ms actuator lag + 5 ms force delay: the filter with its fallback, without it, and the baseline."""
-    cfg = _scenario(config, actuator_time_constant_s=0.01, force_delay_s=0.005)
+    cfg = with_scenario(config, actuator_time_constant_s=0.01, force_delay_s=0.005)
     rows = _compare(cfg, seeds, "random smooth", n_episodes, recommended)
     bare = dc.replace(cfg, guard=dc.replace(cfg.guard, nis_limit=1e300, divergence_force_n=1e300))
     base = next(r["mean_abs_force_n"] for r in rows if r["method"] == BASELINE)       # (the guard is not the baseline's)
@@ -194,11 +198,11 @@ def release_figure(path, config: IntentConfig, seed: int = 0, after_s: float = 2
 
     from phri._atomic import atomic_path
 
-    motion, k = _release_motion(seed, 5.0 + after_s)
+    motion, k = release_motion(seed, 5.0 + after_s)
     rate = config.control_rate_hz
     fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     for name, mode, cfg in _release_methods(config):
-        ep = run_episode(_scenario(cfg, release_s=k / rate), motion, np.random.default_rng([seed, 42]), mode=mode)
+        ep = run_episode(with_scenario(cfg, release_s=k / rate), motion, np.random.default_rng([seed, 42]), mode=mode)
         sl = slice(max(k - int(0.3 * rate), 0), min(k + int(after_s * rate), motion.n_steps))
         t = ep.time_s[sl] - k / rate
         axes[0].plot(t, 1e3 * (ep.x_m[sl] - ep.x_m[k]), lw=1.0, label=name)
