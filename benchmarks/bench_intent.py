@@ -31,7 +31,9 @@ from phri.intent.control.kalman import IntentionKalmanFilter, kalman_args, kalma
 from phri.intent.control.multiple_model import bank_estimate, bank_state, kalman_bank  # noqa: E402
 from phri.intent.control.passivity import passivity_args, passivity_state, passivity_step  # noqa: E402
 from phri.intent.control.rbf_network import rbf_predict_one  # noqa: E402
-from phri.intent.control.recommended import recommended_config, sixth_recommended_config  # noqa: E402
+from phri.intent.control.recommended import (first_recommended_config, recommended_config,  # noqa: E402
+                                             sixth_recommended_config, variant_config)
+from phri.intent.control.release_detector import with_handle_mass  # noqa: E402
 from phri.intent.experiments.closed_loop import (KALMAN, Network, draw_episode, initial_state, loop_args,  # noqa: E402
                                                  network_args, run_episode, scenario_args, simulate_kernel)
 from phri.intent.experiments.experiment import collect_round, train_network  # noqa: E402
@@ -120,6 +122,18 @@ def main() -> None:
     t_six = acting(passivity_args(sixth_recommended_config(cfg).passivity))
     print(f"  the same, the sixth pass's layer (no controller): {t_six:8.2f} us/step   "
           f"ratio seventh / sixth {t_act / t_six:5.2f}")
+    # the release probe on (variant release-probe), the robot moving at 0.2 m/s under a quiet force: the probe
+    # fires, brakes and decides, its ticks mixed with the filter's (a fresh state, so the run above is unchanged)
+    pcfg = variant_config(first_recommended_config(cfg), "release-probe")
+    gp = with_handle_mass(guard_args(pcfg.guard), 0.4, h_alpha)
+    Sp, PPp, g_p, mmp = bank_state(bank, 0.0)
+    tank_p = passivity_state(pa)
+    probe_step = lambda: recommended_step(Sp, PPp, g_p, mmp, tank_p, lp, 0.3, 0.0, 0.2, 0.0, 1e-3, bank, gp, pa,  # noqa: E731
+                                          nis_alpha, 0.5, 0.4, h_alpha)
+    probe_step()
+    t_probe = per_call_us(probe_step, 20000)
+    print(f"  the same with the release probe on     : {t_probe:8.2f} us/step   (target <= 5 us)   "
+          f"ratio {t_probe / t_kernel:5.2f}x the RBF network's compiled step, {t_probe / t_rec:5.2f}x the step without it")
 
     # the interpreter peer: the same kernel body run by Python, on 2 s
     n = 2000

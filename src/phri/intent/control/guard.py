@@ -265,7 +265,7 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
             g[M_STILL_TICKS] += 1.0
         else:
             g[M_STILL_TICKS], g[M_FORCE_REF] = 0.0, g[M_FORCE_LP]
-        probe = probe_due(g, v, g[M_FORCE_LP], ga)         # the release probe (off: never)
+        probe = probe_due(g, v, s[2], g[M_FORCE_LP], ga)         # the release probe (off: never)
         if grip <= 0.0 or (ga[A_DWELL_TICKS] > 0 and g[M_STILL_TICKS] >= ga[A_DWELL_TICKS]) or probe:
             # hold where the robot is; the force at this moment is what "nobody pushes" reads
             g[M_MODE], g[M_VELOCITY], g[M_FORCE_REF] = HOLD, v, g[M_FORCE_LP]

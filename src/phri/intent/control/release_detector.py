@@ -4,8 +4,9 @@ After the hand lets go the force sensor still reads the handle's inertia, colour
 force-only test cannot tell that from a hand that moves with the robot within the ~28 ms a 10 mm stop allows
 (``docs/intent.md``). What only a held handle has is something *behind* it: the hand's contact and the limb's
 1-3 kg. So when the force is quiet (its 20 Hz low-pass within ``probe_band_n`` of where the quiet run began, for
-``probe_dwell_s``; a hand that pushes is there) and the robot moves (faster than ``probe_speed_m_per_s``), the
-guard probes: it enters its hold and brakes at ``probe_jerk_m_per_s3``. A held handle answers at once: the robot
+``probe_dwell_s``; a hand that pushes is there), the robot moves (faster than ``probe_speed_m_per_s``) and,
+with ``probe_coast_m_per_s2``, the filter's intention coasts (its acceleration below that: no force drives it, as
+after a release, where it decays within ``KalmanConfig.acceleration_decay_s``), the guard probes: it enters its hold and brakes at ``probe_jerk_m_per_s3``. A held handle answers at once: the robot
 slows under the hand, which the contact's stiffness and damping and the limb's mass turn into force in the
 direction of motion. A released one answers only with its own inertia, which the detector takes off with the
 identified handle mass (:mod:`~phri.intent.control.handle`) times the braking command, lagged as the inner loop
@@ -34,7 +35,7 @@ Examples
 >>> from phri.intent.config import GuardConfig
 >>> pa = probe_args(GuardConfig(), 1e-3)
 >>> bool(pa[0] == 0.0), pa.shape          # off by default: probe_speed_m_per_s = 0
-(True, (13,))
+(True, (14,))
 """
 
 from __future__ import annotations
@@ -60,7 +61,8 @@ A_LP_ALPHA = FIRST_ARG + 9       #: first-order step of the test's low-pass (:da
 A_LOOP_ALPHA = FIRST_ARG + 10    #: the loop's own handle compensation's low-pass step (0: the loop gives none back)
 A_RESUME = FIRST_ARG + 11        #: probe_resume (1: after an answered probe the filter goes on from its intention)
 A_RELEASE_ENGAGE = FIRST_ARG + 12    #: probe_release_engage_n
-N_PROBE_ARGS = 13
+A_COAST = FIRST_ARG + 13         #: probe_coast_m_per_s2 (0: no condition)
+N_PROBE_ARGS = 14
 
 #: the probe's memory comes after the guard's sixteen entries
 FIRST_MEMORY = 16
@@ -97,7 +99,7 @@ def probe_args(config, dt_s: float) -> np.ndarray:
               c.probe_engage_n, c.probe_jerk_m_per_s3, round(c.probe_refractory_s / dt_s))
     pa[8] = 1.0 - np.exp(-dt_s / PROBE_LAG_S)
     pa[9] = 1.0 - np.exp(-2.0 * np.pi * PROBE_CUTOFF_HZ * dt_s)
-    pa[11], pa[12] = float(c.probe_resume), c.probe_release_engage_n
+    pa[11], pa[12], pa[13] = float(c.probe_resume), c.probe_release_engage_n, c.probe_coast_m_per_s2
     return pa
 
 
@@ -111,8 +113,9 @@ def with_handle_mass(ga: np.ndarray, handle_mass_kg: float, loop_alpha: float = 
 
 
 @numba.njit(cache=True, inline="always")
-def probe_due(g, v, force_lp, ga):
-    """While the filter is engaged: count the quiet run and the ticks since the last probe; True when one starts."""
+def probe_due(g, v, a_intended, force_lp, ga):
+    """While the filter is engaged: count the quiet run and the ticks since the last probe; True when one starts
+    (``a_intended`` the filter's intended acceleration, for ``probe_coast_m_per_s2``)."""
     if ga.shape[0] <= A_SPEED or ga[A_SPEED] <= 0.0 or g.shape[0] < FIRST_MEMORY + N_PROBE_MEMORY:
         return False
     g[M_TICKS] += 1.0
@@ -120,7 +123,9 @@ def probe_due(g, v, force_lp, ga):
         g[M_QUIET_TICKS] += 1.0
     else:
         g[M_QUIET_TICKS], g[M_QUIET_REF] = 0.0, force_lp
-    return g[M_QUIET_TICKS] >= ga[A_DWELL_TICKS] and abs(v) >= ga[A_SPEED] and g[M_TICKS] >= ga[A_REFRACTORY_TICKS]
+    coasting = ga[A_COAST] <= 0.0 or abs(a_intended) < ga[A_COAST]
+    return (g[M_QUIET_TICKS] >= ga[A_DWELL_TICKS] and abs(v) >= ga[A_SPEED] and g[M_TICKS] >= ga[A_REFRACTORY_TICKS]
+            and coasting)
 
 
 @numba.njit(cache=True, inline="always")

@@ -41,11 +41,13 @@ from phri.intent.experiments.tuning import SCREEN_SEED_BASE
 __all__ = ["SETTINGS", "held_cost", "main", "release_travel", "screen"]
 
 #: the settings compared: the recommended method, the same with the release probe (variant ``release-probe``), with
-#: probes at least 100 ms apart, and with the filter resumed from its intention after an answered probe
+#: probes at least 100 ms apart, with the filter resumed from its intention after an answered probe, and only while
+#: the intention coasts (below 1 m/s^2)
 SETTINGS = {"off": lambda c: variant_config(first_recommended_config(c), "passivity-controller"),
             "probe": lambda c: variant_config(first_recommended_config(c), "release-probe"),
             "probe, 100 ms apart": lambda c: _probe(c, probe_refractory_s=0.1),
-            "probe, resume": lambda c: _probe(c, probe_resume=True)}
+            "probe, resume": lambda c: _probe(c, probe_resume=True),
+            "probe, coasting": lambda c: _probe(c, probe_coast_m_per_s2=1.0)}
 
 
 def _probe(config: IntentConfig, **kw) -> IntentConfig:
@@ -104,12 +106,13 @@ def held_cost(config: IntentConfig, family: str, seeds, n_episodes: int = 2) -> 
             "over_10_n": int(np.sum([r["peak_f"] > 10.0 for r in rows])), "n_episodes": len(rows)}
 
 
-def screen(seeds, population: str = "realistic", families=FAMILIES, n_episodes: int = 2) -> dict:
-    """Every setting of :data:`SETTINGS`: the release travel and each family's held cost, and the force's change."""
+def screen(seeds, population: str = "realistic", families=FAMILIES, n_episodes: int = 2, settings=tuple(SETTINGS)) -> dict:
+    """Each of ``settings`` (names in :data:`SETTINGS`, ``"off"`` among them): the release travel and each family's
+    held cost, and the force's change against ``"off"``."""
     out = {}
-    with progress("release probe screen", len(SETTINGS) * (1 + len(families))) as advance:
-        for name, make in SETTINGS.items():
-            cfg = make(_base(population))
+    with progress("release probe screen", len(settings) * (1 + len(families))) as advance:
+        for name in settings:
+            cfg = SETTINGS[name](_base(population))
             out[name] = {"release": release_travel(cfg, seeds)}
             advance()
             for fam in families:
@@ -117,7 +120,7 @@ def screen(seeds, population: str = "realistic", families=FAMILIES, n_episodes: 
                 advance()
     for fam in families:
         off = out["off"][fam]["mean_abs_force_n"]
-        for name in SETTINGS:
+        for name in settings:
             out[name][fam]["change_vs_off"] = out[name][fam]["mean_abs_force_n"] / off - 1.0
     return out
 
@@ -151,9 +154,10 @@ def main(argv=None) -> None:
     p.add_argument("--scored", action="store_true", help="the scored seeds 0..n-1 instead of the screening seeds")
     p.add_argument("--families", nargs="+", default=list(FAMILIES), choices=FAMILIES)
     p.add_argument("--figure", default=None, help="write the release travel as a PNG here")
+    p.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS), help="'off' is always run")
     a = p.parse_args(argv)
     seeds = list(range(a.seeds)) if a.scored else [SCREEN_SEED_BASE + i for i in range(a.seeds)]
-    res = screen(seeds, a.population, tuple(a.families))
+    res = screen(seeds, a.population, tuple(a.families), settings=("off", *[s for s in a.settings if s != "off"]))
     if a.figure:
         figure(a.figure, res)
     print(json.dumps({"population": a.population, "seeds": seeds, "settings": res}, indent=1))
