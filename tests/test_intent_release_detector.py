@@ -96,3 +96,19 @@ def test_off_by_default_and_the_guard_unchanged():
     assert np.array_equal(ga_off[:rd.FIRST_ARG], ga_on[:rd.FIRST_ARG])   # the guard's own parameters as before
     x_off, v_off, phase, _ = _run(800, probe=False)
     assert not np.any(phase)                                  # the probe's memory is never touched
+
+
+def test_the_arm_is_not_probed():
+    """The probe is the slide's (its release scenario); the 2-D arm's episodes are the same with the setting on."""
+    from phri.intent.config import IntentConfig
+    from phri.intent.control.recommended import first_recommended_config, variant_config
+    from phri.intent.experiments.arm_experiment import run_arm_episode
+    from phri.intent.experiments.motions import random_smooth_2d
+
+    base = dc.replace(IntentConfig(), population="realistic")
+    arm = base.arm
+    m = random_smooth_2d(2.0, np.random.default_rng(0), centre_m=arm.centre_m, rms_speed_m_per_s=0.2,
+                         amplitude_m=arm.amplitude_m, rate_hz=base.control_rate_hz, peak_speed_m_per_s=0.4)
+    eps = [run_arm_episode(variant_config(first_recommended_config(base), v), m, np.random.default_rng(1), kalman=True)
+           for v in ("passivity-controller", "release-probe")]
+    assert np.array_equal(eps[0].p_m, eps[1].p_m) and np.array_equal(eps[0].f_n, eps[1].f_n)

@@ -44,7 +44,7 @@ import numba
 import numpy as np
 
 __all__ = ["FIRST_ARG", "FIRST_MEMORY", "N_PROBE_ARGS", "N_PROBE_MEMORY", "PROBE_CUTOFF_HZ", "PROBE_LAG_S", "PROBING",
-           "RELEASED", "SETTLE_S", "probe_args", "probe_due", "probe_hold_step", "probe_resume", "probe_start", "with_handle_mass"]
+           "RELEASED", "SETTLE_S", "probe_args", "probe_due", "probe_hold_step", "probe_resume", "probe_start", "with_handle_mass", "without_probe"]
 
 #: the probe's parameters come after the guard's own 29 (``guard.N_ARGS`` checks it)
 FIRST_ARG = 29
@@ -109,6 +109,13 @@ def with_handle_mass(ga: np.ndarray, handle_mass_kg: float, loop_alpha: float = 
     back to the force the guard reads (0: it does not)."""
     out = ga.copy()
     out[A_HANDLE_MASS], out[A_LOOP_ALPHA] = handle_mass_kg, loop_alpha
+    return out
+
+
+def without_probe(ga: np.ndarray) -> np.ndarray:
+    """A copy of the guard's parameters ``ga`` with the probe off (the 2-D arm: its axes are not probed)."""
+    out = ga.copy()
+    out[A_SPEED] = 0.0
     return out
 
 

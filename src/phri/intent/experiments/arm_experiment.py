@@ -18,6 +18,7 @@ from phri.errors import PhriInputError
 from phri.human import human_profile
 from phri.intent.plant.arm2dof import ArmParams, ArmPeople, arm_kernel, inverse_kinematics
 from phri.intent.control.commissioning import commission
+from phri.intent.control.release_detector import without_probe
 from phri.intent.experiments.closed_loop import (POPULATIONS, Network, _cutoff_alpha, _unused_realistic, logged_recording,
                                                  loop_args, network_args)
 from phri.intent.plant.person import draw_realistic
@@ -94,6 +95,8 @@ def run_arm_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random
                        float(arm.joint_coulomb_nm), float(arm.joint_gain_nms_per_rad), float(config.slide.position_gain_per_s),
                        float(config.slide.model_error), float(arm.dls_damping_m), float(arm.dls_threshold))
     _, _, ctl = loop_args(config, dt)
+    if config.guard.probe_speed_m_per_s > 0.0:      # the release probe is the slide's; the arm's axes are not probed
+        ctl = ctl._replace(guard=without_probe(ctl.guard))
     q0 = inverse_kinematics(arm, motion.x_m[0])
     mode = 2 if kalman else (0 if network is None else 1)
     out = arm_kernel(mode, kind, dt, q0, people, reals, np.ascontiguousarray(noise), float(handle), params, ctl,
