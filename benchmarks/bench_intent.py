@@ -33,6 +33,7 @@ from phri.intent.control.passivity import passivity_args, passivity_state, passi
 from phri.intent.control.rbf_network import rbf_predict_one  # noqa: E402
 from phri.intent.control.recommended import (first_recommended_config, recommended_config,  # noqa: E402
                                              sixth_recommended_config, variant_config)
+from phri.intent.control import release_detector as rd  # noqa: E402
 from phri.intent.control.release_detector import with_handle_mass  # noqa: E402
 from phri.intent.experiments.closed_loop import (KALMAN, Network, draw_episode, initial_state, loop_args,  # noqa: E402
                                                  network_args, run_episode, scenario_args, simulate_kernel)
@@ -122,14 +123,18 @@ def main() -> None:
     t_six = acting(passivity_args(sixth_recommended_config(cfg).passivity))
     print(f"  the same, the sixth pass's layer (no controller): {t_six:8.2f} us/step   "
           f"ratio seventh / sixth {t_act / t_six:5.2f}")
-    # the release probe on (variant release-probe), the robot moving at 0.2 m/s under a quiet force: the probe
-    # fires, brakes and decides, its ticks mixed with the filter's (a fresh state, so the run above is unchanged)
+    # the release probe on (variant release-probe), the robot moving at 0.2 m/s under a quiet force that answers
+    # each probe after 5 ticks, as a held hand does: the filter's ticks, the quiet test, the probe's braking and its
+    # answer in turn (a fresh state, so the run above is unchanged; the answer's test in Python is counted too)
     pcfg = variant_config(first_recommended_config(cfg), "release-probe")
     gp = with_handle_mass(guard_args(pcfg.guard), 0.4, h_alpha)
     Sp, PPp, g_p, mmp = bank_state(bank, 0.0)
     tank_p = passivity_state(pa)
-    probe_step = lambda: recommended_step(Sp, PPp, g_p, mmp, tank_p, lp, 0.3, 0.0, 0.2, 0.0, 1e-3, bank, gp, pa,  # noqa: E731
-                                          nis_alpha, 0.5, 0.4, h_alpha)
+
+    def probe_step():
+        f = 0.9 if g_p[rd.M_PHASE] == rd.PROBING and g_p[rd.M_TICKS] >= 5 else 0.3
+        return recommended_step(Sp, PPp, g_p, mmp, tank_p, lp, f, 0.0, 0.2, 0.0, 1e-3, bank, gp, pa, nis_alpha, 0.5,
+                                0.4, h_alpha)
     probe_step()
     t_probe = per_call_us(probe_step, 20000)
     print(f"  the same with the release probe on     : {t_probe:8.2f} us/step   (target <= 5 us)   "

@@ -125,8 +125,8 @@ def screen(seeds, population: str = "realistic", families=FAMILIES, n_episodes: 
     return out
 
 
-def figure(path, result: dict) -> None:
-    """The travel after each release, per setting (log scale) -> PNG."""
+def figure(path, result: dict, title: str = "") -> None:
+    """The travel after each release, per setting (log scale) -> PNG; ``result`` as :func:`screen` returns it."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -139,9 +139,9 @@ def figure(path, result: dict) -> None:
         ax.scatter(np.arange(len(t)) + 0.15 * j, t, label=f"{name}: mean {np.mean(t):.0f} mm, worst {np.max(t):.0f} mm")
     ax.axhline(10.0, color="g", lw=0.8, label="target 10 mm")
     ax.set_yscale("log")
-    ax.set_xlabel("release (screening seed index)")
+    ax.set_xlabel("release (seed index)")
     ax.set_ylabel("travel after the release (mm)")
-    ax.set_title("release without a grip switch: the recommended method, release probe off and on")
+    ax.set_title(title or "release without a grip switch: the recommended method, release probe off and on", fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()
     save_figure(fig, path)
@@ -159,7 +159,8 @@ def main(argv=None) -> None:
     seeds = list(range(a.seeds)) if a.scored else [SCREEN_SEED_BASE + i for i in range(a.seeds)]
     res = screen(seeds, a.population, tuple(a.families), settings=("off", *[s for s in a.settings if s != "off"]))
     if a.figure:
-        figure(a.figure, res)
+        kind = "scored" if a.scored else "screening"
+        figure(a.figure, res, f"release without a grip switch, {a.population} population, {kind} seeds {seeds[0]}-{seeds[-1]}")
     print(json.dumps({"population": a.population, "seeds": seeds, "settings": res}, indent=1))
 
 
