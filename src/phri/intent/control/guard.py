@@ -13,6 +13,10 @@
   the force read when the hold began engages again, the filter going on from the hold's state. After a grip-switch release the
   robot brakes at once; after a force-only detection the braking ramps up at ``hold_jerk_m_per_s3`` so
   that a hand that still holds feels no step.
+* With ``probe_speed_m_per_s`` > 0 (off by default) the release probe of
+  :mod:`~phri.intent.control.release_detector` decides a release without a grip switch: while engaged, a quiet
+  force on a moving robot enters the hold, which brakes gently and reads what answers; no answer, and the hold
+  brakes at once and stays (its memory follows the sixteen entries below).
 * ``SAFE`` (2): the divergence monitor. When the filter's normalised innovation squared, averaged
   over ``nis_window_s``, exceeds ``nis_limit``, or the 20 Hz force exceeds ``divergence_force_n`` (the
   limb is far from the model, or the loop oscillates) the reference comes from a heavily damped
