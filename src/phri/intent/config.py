@@ -203,6 +203,7 @@ class GuardConfig:
     probe_refractory_s: float = field(default=0.1, metadata=bounds(0.0, 100.0, "no probe this long after a probe a hand answered (or the filter's start)"))
     probe_release_engage_n: float = field(default=1.0, metadata=bounds(0.0, 100.0, "after the probe decided 'released', the compensated force this far from its level engages again (the coloured noise, 0.05-0.2 N RMS, stays below it; a hand that takes the handle or pushes on the stop passes it within tens of ms)"))
     probe_coast_m_per_s2: float = field(default=0.0, metadata=bounds(0.0, 1e4, "probe only while the filter's intended acceleration is below this (the intention coasts: after a release no force drives it, and it decays within acceleration_decay_s); 0 = any"))
+    probe_engage_quantile: float = field(default=0.0, metadata=bounds(0.0, 1.0, "with > 0, the held answer's threshold is, per episode, this quantile of what the sensor's own noise gives a probe in the commissioning run at rest (release_detector.answer_threshold_n) instead of probe_engage_n; 0 = probe_engage_n"))
     probe_resume: bool = field(default=False, metadata={"doc": "after a probe a hand answered, the filter goes on from its intention at the probe's start carried over the probe; off (the default: it loads the hand more, measured): from the braked state"})
 
 

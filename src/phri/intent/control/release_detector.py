@@ -44,7 +44,7 @@ import numba
 import numpy as np
 
 __all__ = ["FIRST_ARG", "FIRST_MEMORY", "N_PROBE_ARGS", "N_PROBE_MEMORY", "PROBE_CUTOFF_HZ", "PROBE_LAG_S", "PROBING",
-           "RELEASED", "SETTLE_S", "probe_args", "probe_due", "probe_hold_step", "probe_resume", "probe_start", "with_handle_mass", "without_probe"]
+           "RELEASED", "SETTLE_S", "probe_args", "probe_due", "probe_hold_step", "probe_resume", "probe_start", "with_handle_mass", "without_probe", "answer_threshold_n"]
 
 #: the probe's parameters come after the guard's own 29 (``guard.N_ARGS`` checks it)
 FIRST_ARG = 29
@@ -103,13 +103,44 @@ def probe_args(config, dt_s: float) -> np.ndarray:
     return pa
 
 
-def with_handle_mass(ga: np.ndarray, handle_mass_kg: float, loop_alpha: float = 0.0) -> np.ndarray:
+def with_handle_mass(ga: np.ndarray, handle_mass_kg: float, loop_alpha: float = 0.0, *,
+                     engage_n: float | None = None) -> np.ndarray:
     """A copy of the guard's parameters ``ga`` with the identified handle mass (kg) the probe compensates, and
     ``loop_alpha``, the first-order step of the low-passed acceleration with which the loop already gives that mass
-    back to the force the guard reads (0: it does not)."""
+    back to the force the guard reads (0: it does not); ``engage_n`` (N), if given, replaces ``probe_engage_n``
+    (:func:`answer_threshold_n`)."""
     out = ga.copy()
     out[A_HANDLE_MASS], out[A_LOOP_ALPHA] = handle_mass_kg, loop_alpha
+    if engage_n is not None:
+        out[A_ENGAGE] = engage_n
     return out
+
+
+def answer_threshold_n(f_rest_n: np.ndarray, dt_s: float, probe_s: float, quantile: float) -> float:
+    """The answer a released handle's noise alone gives a probe, at ``quantile``: from a stretch of the sensor at
+    rest with nobody holding the handle (the commissioning run's, :mod:`~phri.intent.control.commissioning`), each
+    tick a probe start, the test's low-pass run from the 20 Hz force there over ``probe_s``; the quantile of the
+    largest departure (N). A threshold there says "held" for a released handle in ``1 - quantile`` of the probes.
+
+    >>> f = np.random.default_rng(0).normal(0.0, 0.1, 2000)
+    >>> 0.05 < answer_threshold_n(f, 1e-3, 0.025, 0.99) < 0.3
+    True
+    """
+    f = np.asarray(f_rest_n, dtype=float)
+    a20, a100 = 1.0 - np.exp(-2.0 * np.pi * 20.0 * dt_s), 1.0 - np.exp(-2.0 * np.pi * PROBE_CUTOFF_HZ * dt_s)
+    lp20 = np.empty_like(f)
+    y = f[0]
+    for k, fk in enumerate(f):                       # the guard's 20 Hz force, causal
+        y += a20 * (fk - y)
+        lp20[k] = y
+    m = max(int(round(probe_s / dt_s)), 1)
+    starts = np.arange(int(round(0.1 / dt_s)), f.size - m)      # after the low-pass has settled
+    y = lp20[starts].copy()
+    worst = np.zeros(starts.size)
+    for j in range(1, m + 1):                         # the test's low-pass from each start, all starts at once
+        y += a100 * (f[starts + j] - y)
+        worst = np.maximum(worst, np.abs(y - lp20[starts]))
+    return float(np.quantile(worst, quantile))
 
 
 def without_probe(ga: np.ndarray) -> np.ndarray:

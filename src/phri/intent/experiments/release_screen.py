@@ -42,12 +42,14 @@ __all__ = ["SETTINGS", "held_cost", "main", "release_travel", "screen"]
 
 #: the settings compared: the recommended method, the same with the release probe (variant ``release-probe``), with
 #: probes at least 100 ms apart, with the filter resumed from its intention after an answered probe, and only while
-#: the intention coasts (below 1 m/s^2)
+#: the intention coasts (below 1 m/s^2), and with the held answer's threshold at the 99th percentile of what the
+#: episode's sensor noise gives a probe at rest (``probe_engage_quantile``)
 SETTINGS = {"off": lambda c: variant_config(first_recommended_config(c), "passivity-controller"),
             "probe": lambda c: variant_config(first_recommended_config(c), "release-probe"),
             "probe, 100 ms apart": lambda c: _probe(c, probe_refractory_s=0.1),
             "probe, resume": lambda c: _probe(c, probe_resume=True),
-            "probe, coasting": lambda c: _probe(c, probe_coast_m_per_s2=1.0)}
+            "probe, coasting": lambda c: _probe(c, probe_coast_m_per_s2=1.0),
+            "probe, noise-scaled answer": lambda c: _probe(c, probe_engage_quantile=0.99)}
 
 
 def _probe(config: IntentConfig, **kw) -> IntentConfig:
