@@ -43,8 +43,11 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from phri.intent.control.commissioning import REST_S
+from phri.intent.plant.sensor import unheld_excitation
+
 __all__ = ["FIRST_ARG", "FIRST_MEMORY", "N_PROBE_ARGS", "N_PROBE_MEMORY", "PROBE_CUTOFF_HZ", "PROBE_LAG_S", "PROBING",
-           "RELEASED", "SETTLE_S", "probe_args", "probe_due", "probe_hold_step", "probe_resume", "probe_start", "with_handle_mass", "without_probe", "answer_threshold_n"]
+           "RELEASED", "SETTLE_S", "probe_args", "probe_due", "probe_hold_step", "probe_resume", "probe_start", "with_handle_mass", "without_probe", "answer_threshold_n", "probe_episode_args"]
 
 #: the probe's parameters come after the guard's own 29 (``guard.N_ARGS`` checks it)
 FIRST_ARG = 29
@@ -114,6 +117,17 @@ def with_handle_mass(ga: np.ndarray, handle_mass_kg: float, loop_alpha: float = 
     if engage_n is not None:
         out[A_ENGAGE] = engage_n
     return out
+
+
+def probe_episode_args(config, ga: np.ndarray, sensor, handle_mass_kg: float, loop_alpha: float, dt_s: float) -> np.ndarray:
+    """The guard's parameters ``ga`` for one episode (:func:`with_handle_mass`): the identified handle mass, the loop's
+    own handle low-pass, and with ``config.probe_engage_quantile`` (a :class:`~phri.intent.config.GuardConfig`) the
+    answer's threshold from the commissioning run's rest of ``sensor`` (:func:`answer_threshold_n`)."""
+    engage_n = None
+    if config.probe_engage_quantile > 0.0:
+        f, _ = unheld_excitation(sensor, dt_s, rest_s=REST_S)
+        engage_n = answer_threshold_n(f[: int(round(REST_S / dt_s))], dt_s, config.probe_s, config.probe_engage_quantile)
+    return with_handle_mass(ga, handle_mass_kg, loop_alpha, engage_n=engage_n)
 
 
 def answer_threshold_n(f_rest_n: np.ndarray, dt_s: float, probe_s: float, quantile: float) -> float:

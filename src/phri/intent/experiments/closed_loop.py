@@ -29,13 +29,13 @@ from phri.human import human_profile
 from phri.intent.control.admittance import admittance_args, admittance_step, variable_admittance_step
 from phri.intent.config import IntentConfig, ScenarioConfig
 from phri.intent.control.guard import LATCHED, M_MODE, M_OFFSET, guard_args
-from phri.intent.control.release_detector import answer_threshold_n, with_handle_mass
-from phri.intent.control.commissioning import REST_S, commission
+from phri.intent.control.release_detector import probe_episode_args
+from phri.intent.control.commissioning import commission
 from phri.intent.control.multiple_model import bank_estimate, bank_state, kalman_bank
 from phri.intent.control.network_reference import network_reference_step, network_trust
 from phri.intent.control.passivity import passivity_args, passivity_restart, passivity_state, passivity_step
 from phri.intent.plant.person import Person, RealisticTrace, draw_realistic, realistic_force
-from phri.intent.plant.sensor import draw_sensor, ideal_sensor, unheld_excitation
+from phri.intent.plant.sensor import draw_sensor, ideal_sensor
 from phri.intent.experiments.motions import IntendedMotion
 from phri.intent.control.rbf_network import RBFNetworkRegressor, rbf_predict_one
 from phri.intent.plant.robot import inner_loop_force, plant_args, slide_step
@@ -304,15 +304,6 @@ def draw_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Ge
 POPULATIONS = ("nominal", "realistic")
 
 
-def _answer_threshold(config: IntentConfig, sensor, dt: float) -> float | None:
-    """The release probe's held-answer threshold from the commissioning run at rest (``probe_engage_quantile``)."""
-    q = config.guard.probe_engage_quantile
-    if q <= 0.0:
-        return None
-    f, _ = unheld_excitation(sensor, dt, rest_s=REST_S)
-    return answer_threshold_n(f[: int(round(REST_S / dt))], dt, config.guard.probe_s, q)
-
-
 def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Generator,
                 network: RBFNetworkRegressor | None = None, *, mode: int | None = None, person: Person | None = None,
                 population: str | None = None) -> EpisodeResult:
@@ -353,8 +344,8 @@ def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
         if config.kalman.handle_off_limb:            # the compensated handle no longer loads the sensor
             ctl.kf[:, 0] = np.maximum(ctl.kf[:, 0] - found.handle_mass_kg, 0.0)
     if config.guard.probe_speed_m_per_s > 0.0:       # the release probe takes the handle's inertia off its braking
-        ctl = ctl._replace(guard=with_handle_mass(ctl.guard, found.handle_mass_kg, loop.handle_alpha if loop.handle_mass > 0.0 else 0.0,
-                                                  engage_n=_answer_threshold(config, sensor, dt)))
+        ctl = ctl._replace(guard=probe_episode_args(config.guard, ctl.guard, sensor, found.handle_mass_kg,
+                                                    loop.handle_alpha if loop.handle_mass > 0.0 else 0.0, dt))
     scen = scenario_args(config.scenario, n, dt)
     net = Network(*network_args(network))
     state = initial_state(n, float(motion.x_m[0]), scen, ctl, config, real)
