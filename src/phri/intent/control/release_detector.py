@@ -3,32 +3,36 @@
 After the hand lets go the force sensor still reads the handle's inertia, coloured noise and a drifting bias, and a
 force-only test cannot tell that from a hand that moves with the robot within the ~28 ms a 10 mm stop allows
 (``docs/intent.md``). What only a held handle has is something *behind* it: the hand's contact and the limb's
-1-3 kg. So when the force is quiet (its 20 Hz low-pass within ``probe_band_n`` of where the quiet run began, for
-``probe_dwell_s``; a hand that pushes is there), the robot moves (faster than ``probe_speed_m_per_s``) and,
-with ``probe_coast_m_per_s2``, the filter's intention coasts (its acceleration below that: no force drives it, as
-after a release, where it decays within ``KalmanConfig.acceleration_decay_s``), the guard probes: it enters its hold and brakes at ``probe_jerk_m_per_s3``. A held handle answers at once: the robot
-slows under the hand, which the contact's stiffness and damping and the limb's mass turn into force in the
-direction of motion. A released one answers only with its own inertia, which the detector takes off with the
-identified handle mass (:mod:`~phri.intent.control.handle`) times the braking command, lagged as the inner loop
-follows it (``PROBE_LAG_S``). If the compensated force (low-passed at :data:`PROBE_CUTOFF_HZ`) moves
-``probe_engage_n`` from its value at the probe's start within ``probe_s``, a hand is there: the filter goes on
-from its own intention at the probe's start, carried over the probe (:func:`probe_resume`; with
-``probe_resume`` off, from the braked state, as the force-only hold's re-engagement), and no probe follows for
-``probe_refractory_s``.
-Otherwise the handle is released (also when the probe's braking reaches rest unanswered): the robot brakes at
-once at ``hold_decel_m_per_s2`` and holds. It engages again when the same compensated force moves
-``probe_release_engage_n`` from its level at the decision (a level that, once the robot has been at rest for :data:`SETTLE_S`, follows the
-force at ``tare_s``, so that the bias's drift does not engage it): a hand takes the handle again, or a held hand
-the probe missed pushes against the stop. The offset is not
-tared: a false release would take a hand's steady push for the bias.
+1-3 kg. So the guard probes (``GuardConfig.probe_*``; off by default, ``probe_speed_m_per_s`` = 0):
 
-The braking is the start of the stop itself, so no time is spent on a probe that a released handle then has to
-wait out; a held hand feels a velocity dip of ``probe_jerk * t^2 / 2`` (about 20 mm/s at 200 m/s^3 over 15 ms).
+* *when*: the filter is engaged, the force is quiet (its 20 Hz low-pass within ``probe_band_n`` of where the quiet
+  run began, for ``probe_dwell_s``: a hand that pushes is there), the robot moves faster than
+  ``probe_speed_m_per_s``, the last probe a hand answered is ``probe_refractory_s`` ago and, with
+  ``probe_coast_m_per_s2``, the filter's intended acceleration is below that (it coasts, as after a release);
+* *how*: the guard enters its hold and brakes at ``probe_jerk_m_per_s3``. A held handle answers: the robot slows
+  under the hand, and the contact's stiffness and damping and the limb's mass turn that into force. A released one
+  answers only with its own inertia, which the test takes off with the identified handle mass
+  (:mod:`~phri.intent.control.handle`) times the braking command lagged as the slide follows it
+  (:data:`PROBE_LAG_S`), less what the loop's own low-passed handle term already adds back;
+* *held*: the compensated force, low-passed at :data:`PROBE_CUTOFF_HZ`, moves ``probe_engage_n`` (or, with
+  ``probe_engage_quantile``, the episode's own threshold, :func:`answer_threshold_n`) from the 20 Hz force at the
+  probe's start within ``probe_s``: the filter goes on from the braked state (as after the force-only hold), or
+  with ``probe_resume`` from its own intention at the probe's start carried over the probe (:func:`probe_resume`);
+* *released*: no answer within ``probe_s``, or the braking reached rest unanswered: the robot brakes at once at
+  ``hold_decel_m_per_s2`` and holds. It engages again when the compensated force moves ``probe_release_engage_n``
+  from its level at the decision (a level that follows the force at ``tare_s`` once the robot has been at rest for
+  :data:`SETTLE_S`, so that the bias's drift does not engage it): a hand takes the handle again, or a held hand the
+  probe missed pushes against the stop. The offset is not tared: a false release would take a hand's steady push
+  for the bias.
+
+The braking is the start of the stop itself, so a released handle waits out no separate probe; a held hand feels a
+velocity dip of ``probe_jerk * t^2 / 2`` until it answers (about 60 mm/s at 200 m/s^3 after the full 25 ms).
 
 The parameters follow the guard's (:func:`probe_args`, indexed by the ``A_*`` constants here, appended to
-:func:`~phri.intent.control.guard.guard_args`); the memory follows the guard's sixteen entries (the ``M_*``
-constants here). The compiled parts (``probe_due``, ``probe_hold_step``) are inlined into
-:func:`~phri.intent.control.guard.guarded_estimate`.
+:func:`~phri.intent.control.guard.guard_args`; per episode :func:`probe_episode_args`); the memory follows the
+guard's sixteen entries (the ``M_*`` constants here). The compiled parts (:func:`probe_due`, :func:`probe_start`,
+:func:`probe_hold_step`, :func:`probe_resume`) are inlined into :func:`~phri.intent.control.guard.guarded_estimate`.
+The 2-D arm is not probed (:func:`without_probe`).
 
 Examples
 --------
@@ -47,7 +51,8 @@ from phri.intent.control.commissioning import REST_S
 from phri.intent.plant.sensor import unheld_excitation
 
 __all__ = ["FIRST_ARG", "FIRST_MEMORY", "N_PROBE_ARGS", "N_PROBE_MEMORY", "PROBE_CUTOFF_HZ", "PROBE_LAG_S", "PROBING",
-           "RELEASED", "SETTLE_S", "probe_args", "probe_due", "probe_hold_step", "probe_resume", "probe_start", "with_handle_mass", "without_probe", "answer_threshold_n", "probe_episode_args"]
+           "RELEASED", "SETTLE_S", "answer_threshold_n", "probe_args", "probe_due", "probe_episode_args", "probe_hold_step",
+           "probe_resume", "probe_start", "with_handle_mass", "without_probe"]
 
 #: the probe's parameters come after the guard's own 29 (``guard.N_ARGS`` checks it)
 FIRST_ARG = 29
@@ -83,8 +88,8 @@ M_TICKS_ANSWERED = FIRST_MEMORY + 10   #: how long the last probe a hand answere
 N_PROBE_MEMORY = 11
 
 PROBING, RELEASED = 1.0, 2.0
-#: the inner loop follows a commanded acceleration about this late (s; the slide's position loop, measured with a
-#: released handle: ``tests/test_intent_release_detector.py``)
+#: the inner loop follows a commanded acceleration about this late (s; assumed for the slide's position loop, not
+#: identified: a mismatch shows as a compensation error of the handle mass times the braking's jerk times it)
 PROBE_LAG_S = 0.002
 #: the held test's low-pass (Hz): the white noise (0.05-0.15 N a sample) averaged, the answer of a soft contact
 #: (rising over 5-15 ms) kept
