@@ -57,7 +57,7 @@ def _fused_contact(rec, p: np.ndarray, config: ContactDetectorConfig) -> np.ndar
     out = np.zeros(p.shape[0], bool)
     for k in range(p.shape[0]):
         det.push(x[k * HOP:(k + 1) * HOP], cst[uk.QUIET] == 1)
-        uk.choose(p[k], True, det.contact, HUMAN, QUIET_STATES, IDLE, cst)
+        uk.choose(p[k], True, det.contact, HUMAN, QUIET_STATES, IDLE, cst, np.zeros(3))
         out[k] = det.contact
     return out
 

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from phri.models.contact_detector import DETECTOR_CHANNELS, ContactDetector, ContactDetectorConfig, detect_contact
+from phri.models.release_arbiter import DEFAULT_MARGIN, ReleaseArbiterConfig
 
 __all__ = ["CALIBRATION_PASSES", "LABEL_OFFSET_N", "LABEL_ONSET_N", "calibrate_detector", "detector_for_recording",
            "fit_force_map", "fit_fz_share"]
@@ -192,7 +193,8 @@ def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sam
 
 def detector_for_recording(recording, *, n_passes: int = CALIBRATION_PASSES) -> dict[str, Any] | None:
     """The calibrated detector of a labelled training ``recording`` as the model file stores it, or ``None``
-    when the recording lacks a channel of :data:`DETECTOR_CHANNELS` or the ``collaborative`` state."""
+    when the recording lacks a channel of :data:`DETECTOR_CHANNELS` or the ``collaborative`` state; with it the
+    release/stable arbiter's setting (:mod:`phri.models.release_arbiter`), fused after the network beside it."""
     names = tuple(recording.label_names or ())
     if any(c not in recording.channels for c in DETECTOR_CHANNELS) or "collaborative" not in names:
         return None
@@ -204,4 +206,6 @@ def detector_for_recording(recording, *, n_passes: int = CALIBRATION_PASSES) -> 
             stop = int(edges[n_passes - 1])
     x, labels = sel.samples[:stop], recording.labels[:stop]
     config, report = calibrate_detector(x, labels, names, float(recording.sample_rate_hz))
-    return {"config": dataclasses.asdict(config), "channels": list(DETECTOR_CHANNELS), "calibration": report}
+    # the release/stable arbiter is fused beside the detector (not calibrated: its margin is the network's jitter)
+    return {"config": dataclasses.asdict(config), "channels": list(DETECTOR_CHANNELS), "calibration": report,
+            "release_arbiter": ReleaseArbiterConfig(margin=DEFAULT_MARGIN).to_dict()}

@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from phri.models.release_arbiter import arbitrate
+
 # cst: samples seen, clean samples since the newest unhealthy one, newest sequence number, the newest sample
 # healthy?, decisions, fault decisions, model-output faults, the chosen class, the detector's gate (tool quiet)
 N_SEEN, SINCE_FAULT, SEQUENCE, HEALTHY, N_DECISIONS, N_FAULT_DECISIONS, N_MODEL_FAULTS, CHOSEN, QUIET = range(9)
@@ -70,7 +72,7 @@ def decision_points(healthy, n, hop, cst, points, since):  # pragma: no cover - 
 
 
 @njit(cache=True, nogil=True)
-def choose(p, detector, contact, human, quiet, idle, cst):  # pragma: no cover - compiled
+def choose(p, detector, contact, human, quiet, idle, cst, arbiter):  # pragma: no cover - compiled
     """The class of a decision with probabilities ``p`` into ``cst[CHOSEN]`` (-1: ``p`` not finite); with the
     contact ``detector``: collaborative (``human``) exactly while it says ``contact``, otherwise the model's
     most probable other class (:func:`phri.models.contact_detector.fused_label`), and its gate into
@@ -78,7 +80,8 @@ def choose(p, detector, contact, human, quiet, idle, cst):  # pragma: no cover -
     idle (the tool off the part) - under a push the runner-up phase means nothing, and a held contact must not
     gate itself. The detector ends a held contact on that gate only once it has lasted its ``lift_s`` (the tool
     lifted off, a new pass): under a push the model's idle is a flicker, not evidence against the push
-    (:class:`~phri.models.contact_detector_config.ContactDetectorConfig`)."""
+    (:class:`~phri.models.contact_detector_config.ContactDetectorConfig`). ``arbiter`` (release, stable, margin):
+    the release/stable arbiter on the model's phase (:func:`phri.models.release_arbiter.arbitrate`; margin 0: off)."""
     for k in range(p.size):
         if not np.isfinite(p[k]):
             cst[CHOSEN] = -1
@@ -87,6 +90,8 @@ def choose(p, detector, contact, human, quiet, idle, cst):  # pragma: no cover -
     for k in range(p.size):
         if (not detector or k != human) and p[k] > best:  # without a detector: the most probable class
             best, phase = p[k], k
+    if arbiter[2] > 0.0:
+        phase = arbitrate(p, cst[CHOSEN], phase, int(arbiter[0]), int(arbiter[1]), arbiter[2])
     if not detector:
         cst[CHOSEN] = phase
         return

@@ -133,6 +133,11 @@ class OnlineClassifier(StreamCounters):
         self._human = self.state_names_.index("collaborative") if "collaborative" in self.state_names_ else -1
         self._quiet = np.array([n in ("idle", "cutting_in") for n in self.state_names_])  # no contact claimed there
         self._idle = self.state_names_.index("idle") if "idle" in self.state_names_ else -2
+        from phri.models.release_arbiter import release_arbiter_spec   # fused after the network, beside the detector
+
+        sides = [self.state_names_.index(n) if n in self.state_names_ else -1 for n in ("deformation_release", "stable_cutting")]
+        margin = release_arbiter_spec(spec).margin if self.contact_detector_ is not None and min(sides) >= 0 else 0.0
+        self._arbiter = np.array([*sides, margin], dtype=np.float64)   # (release, stable, margin): see _update_kernel
         if self.contact_detector_ is None:
             self._detector_columns = np.zeros(0, dtype=np.int64)
         # the codes of DecisionBuffer: each class's label, each source, each fault reason
@@ -301,7 +306,7 @@ class OnlineClassifier(StreamCounters):
             if healthy[i]:
                 path.proba_into(p_buf)
                 _uk.choose(p_buf, detector is not None, detector is not None and detector.contact, self._human,
-                           self._quiet, self._idle, cst)
+                           self._quiet, self._idle, cst, self._arbiter)
                 k = cst[_uk.CHOSEN]
             else:
                 k = -1
