@@ -18,11 +18,11 @@ from phri.online import _update_kernel as uk
 
 RELEASE, STABLE, HUMAN, IDLE = 2, 3, 4, 0
 QUIET_STATES = np.array([True, True, False, False, False])
-HOP_S = 0.005
+HOP_S = 0.001  # one decision per ms (hop 7 samples at 7 kHz)
 
 
 def _decay(seed: int, tau_s: float = 0.7, seconds: float = 3.0):
-    """Per 5 ms decision of a release after the plunge: the true label (release until the excess ``0.3 exp(-t/tau)``
+    """Per 1 ms decision of a release after the plunge: the true label (release until the excess ``0.3 exp(-t/tau)``
     is below 0.10) and a network's probabilities: its read of the excess, as uncertain at the boundary as the v9
     network's (about +-0.02 of excess), plus the +-0.2 jitter
     the v9 network has there from one decision to the next."""
@@ -60,13 +60,13 @@ def test_a_decay_through_the_boundary_changes_side_once(seed):
 
 def test_over_many_decays_fewer_decisions_are_wrong():
     """40 decays, decay times 0.3-1.5 s (the training ranges' and the process shift's): the flickers the arbiter
-    removes outnumber the decisions its single change comes late or early by (about 30 % fewer wrong)."""
+    removes outnumber the decisions its single change comes late or early by (about 60 % fewer wrong here)."""
     wrong = {0.0: 0, DEFAULT_MARGIN: 0}
     for seed in range(40):
         true, p = _decay(seed, tau_s=0.3 + 0.03 * seed)
         for margin in wrong:
             wrong[margin] += int(np.count_nonzero(_decided(p, margin) != true))
-    assert wrong[DEFAULT_MARGIN] < 0.8 * wrong[0.0]
+    assert wrong[DEFAULT_MARGIN] < 0.6 * wrong[0.0]
 
 
 def test_a_clear_change_is_taken_at_once():

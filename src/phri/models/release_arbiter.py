@@ -3,12 +3,13 @@
 Physics and signal (docs/models.md, "the release/stable boundary"). In a pass the removal excess ``F/F* - 1``
 decays towards 0 with the embedding's time constant ``tau`` (0.2-1.4 s), and the labels call it deformation release
 until the excess is below 0.10, stable cutting again only above 0.12 (``phri.grinding.labels``): the truth crosses
-the boundary once per decay, slowly (0.02 of excess takes 0.1-0.3 s). The network's ``P(release)`` jitters by about
-+-0.2 from one 5 ms decision to the next at the blades' ripple while the excess is near the boundary, so an arg-max
-between the two flickers there (error spells p50 2 ms), and those flickers are most of the errors at 50 ms or more
-from a change. The arbiter keeps the previous decision's side (release or stable) unless the other side's probability
-leads it by ``margin`` (the jitter's full width, 0.4); every other class, and the first decision after another class,
-is the fused label as before. ``margin`` 0 is the arg-max (the rule before; a file saved without the setting).
+the boundary once per decay, slowly (0.02 of excess takes 0.1-0.3 s). The network's ``P(release)`` jitters near the
+boundary from one 1 ms decision to the next (``|dP|`` p90 0.25-0.30 within 0.25 s of a true change, 60 validation
+passes; at the ripple's rate), so an arg-max between the two flickers there: the errors are short spells (p50 2 ms,
+p90 10 ms) at a true excess of 0.05-0.15. The arbiter keeps the previous decision's side (release or stable) unless
+the other side's probability leads it by ``margin`` (0.4: a swing of +-0.2 in ``P(release)`` is one of +-0.4 in the
+lead); every other class, and the first decision after another class, is the fused label as before. ``margin`` 0
+is the arg-max (the rule before; a file saved without the setting).
 
 The setting is plain JSON in the model file, beside the contact detector's (``contact_detector["release_arbiter"]``,
 :func:`release_arbiter_spec`); :mod:`phri.online._update_kernel` applies it per decision.
