@@ -61,7 +61,8 @@ class OnlineClassifier(StreamCounters):
         after any unhealthy sample; the monitor then needs only its window clean (default True)
     contact_detector : fuse the model file's human-contact detector (:mod:`phri.models.contact_detector`),
         where it has one: ``collaborative`` exactly while the detector says contact, otherwise the model's
-        most probable other state (default True)
+        most probable other state, with the file's release/stable arbiter beside it
+        (:mod:`phri.models.release_arbiter`; off with the detector) (default True)
     warm_up : compile the decision path now (:meth:`warm_up`, on a copy), so that a live sensor's first
         blocks do not wait for numba (default True)
 
