@@ -205,14 +205,137 @@ def shared_ring_parts(labels, channels, pairs) -> dict:
     return out
 
 
+def stream_rows(model, n_blocks: int):
+    """(block, (rows, first, n)) of each 1 ms block that made a decision, as run_stream's chunked loop has them:
+    ``update_into`` the run's DecisionLog rows, with the block's true labels."""
+    from phri.grinding import simulate
+    from phri.online import OnlineClassifier
+    from phri.online.decision_log import DecisionLog
+    from phri.sensors import SampleBlock
+
+    rec = simulate(n_episodes=2, seed=1000)
+    clf = OnlineClassifier(model)
+    clf = OnlineClassifier(model, fault_config=dataclasses.replace(clf.fault_config, host_stale=False))
+    log, w, t, y, out = DecisionLog.for_classifier(clf), rec.samples, rec.time_s, rec.labels, []
+    for k in range(min(n_blocks, w.shape[0] // 7 - 1)):
+        a = 7 * k
+        block = SampleBlock(t[a:a + 7], w[a:a + 7], np.arange(a, a + 7), np.zeros(7, np.uint32), t[a + 6],
+                            labels=y[a:a + 7])
+        rows = log.room(clf.max_decisions(7))
+        first = rows.n
+        n = clf.update_into(block, rows, block.labels)
+        if n:
+            out.append((block, (rows, first, n)))
+    skip = clf.fault_config.recovery_samples // 7 + 1
+    return clf.state_names_, rec.channels, out[skip:]
+
+
+def decision_thread_parts(labels, channels, items) -> dict:
+    """The decision thread's share of the feed + the view (one shared ring, a client watching), part by part, the
+    caches evicted before each call (a 16 MB sum, as the model update between two blocks does), per block of one
+    decision: what run_stream did for its sinks (the block's Decision objects, the true-label list, then the
+    ring's publish) against the rows handed to the ring (``DecisionRing.publish_rows``, no object)."""
+    from phri.online.decision_buffer import TRUE_LABEL
+    from phri.online.sinks.decision_ring import DecisionRing
+
+    rings = {}
+
+    def ring(name, view=True):
+        r = rings[name] = DecisionRing(labels=labels, channels=channels)
+        r.attach(feed=True)
+        r.subscribed = int(view)
+        return r
+
+    by_objects, by_rows, feed_rows, feed_objects = ring("objects"), ring("rows"), ring("feed_rows", False), \
+        ring("feed_objects", False)
+    n, nan = len(labels), (math.nan,) * len(labels)
+    pack = by_objects._full.pack_into
+    buffer = bytearray(by_objects.slot_bytes + 8)
+    made = {}  # each block's Decision objects, made once beforehand for the parts that take them
+
+    def objects_of(b, item):
+        rows, first, m = item
+        key = id(b)
+        if key not in made:
+            made[key] = rows.decisions(first, first + m)
+        return made[key]
+
+    for b, item in items:
+        objects_of(b, item)
+
+    def fields(b, item):  # the pack's arguments from the Decision object (attribute loads, tolist, the sample)
+        d = objects_of(b, item)[0]
+        p = d.probabilities
+        return ((1 if d.stop else 0) | (2 if d.fault else 0), d.label, 0, d.index, d.sequence, d.time_s,
+                b.receive_time_s + d.latency_s, d.latency_s * 1e6, 0, n, 0, *(nan if p is None else p.tolist()), 0, 1,
+                *b.samples[d.index - b.sequence[0]].tolist())
+
+    args = {id(b): fields(b, item) for b, item in items}
+
+    def both_objects(b, item):  # the runner before: objects and labels for the sinks, then the ring (twice)
+        rows, first, m = item
+        out = rows.decisions(first, first + m)
+        rows.codes[first:first + m, TRUE_LABEL].tolist()
+        by_objects.publish(b, out)
+        by_objects.publish(b, out)
+
+    def both_rows(b, item):
+        by_rows.publish_rows(b, *item)
+        by_rows.publish_rows(b, *item)
+
+    calls = {
+        "timer": lambda b, item: None,
+        "objects": lambda b, item: item[0].decisions(item[1], item[1] + item[2]),
+        "labels": lambda b, item: item[0].codes[item[1]:item[1] + item[2], TRUE_LABEL].tolist(),
+        "p_tolist": lambda b, item: objects_of(b, item)[0].probabilities.tolist(),
+        "sample_tolist": lambda b, item: b.samples[0].tolist(),
+        "fields": fields,
+        "pack_into": lambda b, item: pack(buffer, 8, *args[id(b)]),
+        "ring_objects": lambda b, item: by_objects.publish(b, objects_of(b, item)),
+        "ring_rows": lambda b, item: by_rows.publish_rows(b, *item),
+        "feed_objects": lambda b, item: feed_objects.publish(b, objects_of(b, item)),
+        "feed_rows": lambda b, item: feed_rows.publish_rows(b, *item),
+        "runner_before": both_objects,
+        "runner_rows": both_rows,
+    }
+    print(f"\nthe decision thread's share of feed + watched view, one shared ring, caches evicted before each call "
+          f"({len(items)} blocks of one decision)")
+    ns = _calls(calls, items, evict=np.random.default_rng(0).random(2_000_000))
+    names = {"timer": "empty call (the timer), cold",
+             "objects": "DecisionBuffer.decisions: the block's Decision object (run_stream, for the sinks)",
+             "labels": "the runner's true-label list of the block",
+             "p_tolist": "probabilities.tolist() of a Decision",
+             "sample_tolist": "samples[row].tolist() (the view's sample)",
+             "fields": "the pack's arguments built from a Decision (attributes, tolists)",
+             "pack_into": "struct.pack_into of a whole slot, arguments ready",
+             "ring_objects": "DecisionRing.publish(block, objects), view watched",
+             "ring_rows": "DecisionRing.publish_rows(block, rows, first, n), view watched",
+             "feed_objects": "DecisionRing.publish, the feed alone (nobody watches)",
+             "feed_rows": "DecisionRing.publish_rows, the feed alone",
+             "runner_before": "run_stream before: objects + labels + publish for 2 sinks",
+             "runner_rows": "run_stream now: publish_rows for 2 sinks (no object)"}
+    out = {}
+    for name, label in names.items():
+        peer = {"ring_rows": "ring_objects", "feed_rows": "feed_objects", "runner_rows": "runner_before"}.get(name)
+        out[name] = _row(label, ns[name], out[peer]["p50_us"] if peer else None)
+    for r in rings.values():
+        r.close()
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", help="a StateModel file (default: the paper's LSTM trained here)")
     ap.add_argument("--blocks", type=int, default=5000)
+    ap.add_argument("--only-decision-thread", action="store_true",
+                    help="only the decision thread's breakdown (objects, rows, the ring), caches evicted")
     args = ap.parse_args()
     from bench_sinks import bench_model
 
     model, cpu = bench_model(args.model)
+    decision_thread_parts(*stream_rows(model, args.blocks))
+    if args.only_decision_thread:
+        return
     labels, channels, pairs = decisions(model, args.blocks)
     udp_parts(labels, pairs, cpu)
     view_parts(labels, channels, pairs, cpu)

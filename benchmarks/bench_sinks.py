@@ -48,6 +48,9 @@ class NullSink:
     def publish(self, block, decisions) -> None:
         pass
 
+    def publish_rows(self, block, rows, first: int, n: int) -> None:
+        pass
+
     def close(self) -> None:
         pass
 
@@ -163,9 +166,52 @@ def _raw_send_latency(ctx, busy_core, n: int, size: int) -> np.ndarray:
     return out * 1e6
 
 
+def _as_run_stream(sinks: list, clf, *, objects: bool = False, null: bool = False):
+    """What :func:`phri.online.runner.run_stream`'s chunked loop does for one block (``step(block)``): the update
+    into its rows, then, for the session's sinks (``phri.online.session._Sinks``, every publish guarded), what the
+    runner hands them. This tree's runner, if it hands rows (``on_rows``: ``_Sinks.publish_rows``, Decision
+    objects made only for a sink that has no ``publish_rows``); else, as the runner before it, the block's
+    Decision objects and true-label list, made because a sink is attached, then ``_Sinks.publish``. ``sinks``
+    empty: the update alone (no object made, as run_stream without sinks). ``objects``: the old way always.
+    ``null``: the noise floor's arm, in either tree: the rows handed to each of ``sinks`` (null sinks) directly,
+    no object made, no ``_Sinks``."""
+    from phri.online.decision_buffer import TRUE_LABEL
+    from phri.online.decision_log import DecisionLog
+    from phri.online.session import _Sinks
+
+    log, room, update_into = DecisionLog.for_classifier(clf), clf.max_decisions, clf.update_into
+    session = _Sinks(sinks)
+    by_rows = bool(sinks) and not objects and (null or hasattr(session, "publish_rows"))
+    publish = session.publish_rows if by_rows else session.publish
+    if null:
+        def publish(block, rows, first, n, decisions):  # noqa: E306 - the same calls, doing nothing
+            for sink in sinks:
+                sink.publish_rows(block, rows, first, n)
+
+    def step(block) -> int:
+        rows = log.room(room(block.n_samples))
+        first = rows.n
+        n = update_into(block, rows, block.labels)
+        if n and sinks:
+            if by_rows:
+                publish(block, rows, first, n, ())
+            else:
+                out = rows.decisions(first, first + n)
+                rows.codes[first:first + n, TRUE_LABEL].tolist()  # the runner's labels list (for its log)
+                publish(block, out)
+        return n
+
+    return step
+
+
 def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, receivers: bool = True,
-                    shared_ring: bool = True) -> dict:
-    """Whole-update latency (us) without and with ``publish`` to the sinks of ``urls``, interleaved, one core."""
+                    shared_ring: bool = True, protocol: str = "stream") -> dict:
+    """Whole-update latency (us) without and with the sinks of ``urls`` publishing, interleaved, one core.
+
+    ``protocol="stream"``: each arm as ``run_stream`` runs it (:func:`_as_run_stream`: ``update_into`` its rows,
+    then what the runner does for the sinks: the sinks' share includes any Decision object made for them);
+    ``"update"``: each arm calls ``OnlineClassifier.update`` (Decision objects in every arm, so the objects
+    made for the sinks are not charged to them), then ``publish``."""
     from phri.online import OnlineClassifier
     from phri.online.sinks import open_sink
     from phri.online.sinks.decision_ring import DecisionRing
@@ -199,23 +245,30 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
     sinks = [opened[u] for u in urls]
     null = open_sink("null:", **common)
     time.sleep(0.5)  # subscriptions taken
-    w, t = rec.samples, rec.time_s
+    w, t, labels = rec.samples, rec.time_s, rec.labels
     n_blocks = min(n_blocks, w.shape[0] // 7 - 1)
     # per block and arm: wall-clock and this thread's CPU time (on a loaded machine the wall clock's tail is the
     # scheduler's). Arms: 0 the update alone, 1 the update + publish to a sink that does nothing (null:, the same
     # calls: the method's own noise floor), 2 the update + publish to the sinks; their order rotates block by block.
     times = np.empty((3, n_blocks, 2))
-    per_sink, per_null = np.empty((n_blocks, len(sinks))), np.empty((n_blocks, len(sinks)))
+    per_sink, per_null = np.zeros((n_blocks, len(sinks))), np.zeros((n_blocks, len(sinks)))
     nulls = [null] * len(sinks)
     n_decisions = 0
     clock, cpu = time.perf_counter, time.thread_time
     orders = ((0, 1, 2), (1, 2, 0), (2, 0, 1), (0, 2, 1), (2, 1, 0), (1, 0, 2))
+    if protocol == "stream":  # as run_stream runs: the null arm is a sink that takes rows and does nothing
+        steps = (_as_run_stream([], plain), _as_run_stream([null] * len(sinks), control, null=True),
+                 _as_run_stream(sinks, published))
     for k in range(n_blocks):
         a = 7 * k
-        block = SampleBlock(t[a:a + 7], w[a:a + 7], np.arange(a, a + 7), np.zeros(7, np.uint32), t[a + 6])
+        block = SampleBlock(t[a:a + 7], w[a:a + 7], np.arange(a, a + 7), np.zeros(7, np.uint32), t[a + 6],
+                            labels=None if labels is None else labels[a:a + 7])
         for arm in orders[k % len(orders)]:
             c0, t0 = cpu(), clock()
-            if arm == 0:
+            if protocol == "stream":
+                got = steps[arm](block)
+                n_decisions += got if arm == 2 else 0
+            elif arm == 0:
                 plain.update(block)
             elif arm == 1:
                 out = control.update(block)
@@ -252,15 +305,21 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
               "without_sinks_cpu": pct(alone[:, 1]), "with_sinks_cpu": pct(both[:, 1]),
               "null_sink_cpu": pct(control_[:, 1]), "n_blocks": int(len(alone)),
               "n_decisions": n_decisions, "receivers": got,
-              "publish_only": {u: pct(per_sink[:, j]) for j, u in enumerate(urls)},
-              "publish_only_null": pct(per_null.sum(axis=1))}
-    print(f"\nwhole OnlineClassifier.update of a 7-sample block, with publish to {', '.join(urls)} "
+              "protocol": protocol}
+    if protocol == "update":  # each sink's publish timed alone (the stream protocol times the runner's sink work whole)
+        result.update(publish_only={u: pct(per_sink[:, j]) for j, u in enumerate(urls)},
+                      publish_only_null=pct(per_null.sum(axis=1)))
+    how = ("as run_stream runs it: update_into its rows, then the runner's work for the sinks" if protocol == "stream"
+           else "OnlineClassifier.update, then publish")
+    print(f"\nwhole update of a 7-sample block ({how}), with publish to {', '.join(urls)} "
           f"({'live receivers' if receivers else 'no receivers'}; "
           f"{'one shared decision ring' if shared_ring else 'a decision ring per sink'}), interleaved with the same without and with a "
           "null: sink (the same calls, doing nothing), one core:")
     for name in ("without_sinks", "null_sink", "with_sinks", "without_sinks_cpu", "null_sink_cpu", "with_sinks_cpu"):
         print(f"   {name:<18s} p50 {result[name]['p50_us']:7.1f} us   p99 {result[name]['p99_us']:7.1f} us")
-    for url, r in {**result["publish_only"], "null: (as many calls)": result["publish_only_null"]}.items():
+    for url, r in {**result.get("publish_only", {}), "null: (as many calls)": result.get("publish_only_null")}.items():
+        if r is None:
+            continue
         print(f"   publish only (wall), {url:<30s} p50 {r['p50_us']:7.1f} us   p99 {r['p99_us']:7.1f} us")
     for clock_name, suffix in (("wall clock", ""), ("thread CPU time", "_cpu")):
         base = result[f"without_sinks{suffix}"]["p99_us"]
@@ -323,6 +382,9 @@ def main() -> None:
     ap.add_argument("--no-receivers", action="store_true", help="start no receiver (absent-receiver case)")
     ap.add_argument("--ring-per-sink", action="store_true",
                     help="each sink writes a decision ring of its own (the peer of the stream's one shared ring)")
+    ap.add_argument("--protocol", choices=("stream", "update"), default="stream",
+                    help="stream: each arm as run_stream runs it (update_into, the runner's sink work, Decision objects "
+                         "made for the sinks charged to them); update: each arm calls update() (the protocol before)")
     ap.add_argument("--blocks", type=int, default=20000)
     ap.add_argument("--model", help="a StateModel file (default: the paper's LSTM trained here)")
     ap.add_argument("--json", help="also write the results here")
@@ -332,7 +394,8 @@ def main() -> None:
 
     model, _ = bench_model(args.model)
     result = publish_latency(model, simulate(n_episodes=2, seed=1000), args.publish, n_blocks=args.blocks,
-                             receivers=not args.no_receivers, shared_ring=not args.ring_per_sink)
+                             receivers=not args.no_receivers, shared_ring=not args.ring_per_sink,
+                             protocol=args.protocol)
     result["load_average"] = os.getloadavg()[0]
     if args.figure:
         plot_latency(result, args.publish, args.figure)

@@ -29,7 +29,7 @@ import numpy as np
 from phri.errors import PhriInputError
 from phri.models.metrics import accuracy
 from phri.online.classifier import Decision, OnlineClassifier
-from phri.online.decision_buffer import REASON, REASONS, TRUE_LABEL
+from phri.online.decision_buffer import REASON, REASONS, TRUE_LABEL, DecisionBuffer
 from phri.online.decision_log import DecisionLog, FloatLog
 from phri.online.faults import FaultReason
 from phri.online.realtime import WARM_UP_BLOCKS, collect_when_idle, freeze_after_warm_up, gc_paused, in_effect
@@ -161,7 +161,9 @@ def run_stream(classifier: OnlineClassifier, source: SampleSource, *, seconds: f
                keep_stream: bool = False, poll_s: float = 0.002, log: StreamLog | None = None,
                on_block: Callable[[StreamRun, list[Decision]], None] | None = None,
                stop_when: Callable[[], bool] | None = None,
-               on_decisions: Callable[[SampleBlock, list[Decision]], None] | None = None) -> StreamRun:
+               on_decisions: Callable[[SampleBlock, list[Decision]], None] | None = None,
+               on_rows: Callable[[SampleBlock, DecisionBuffer, int, int, Sequence[Decision]], None] | None = None
+               ) -> StreamRun:
     """Read ``source`` into ``classifier`` (not reset: call ``classifier.reset()`` to start fresh).
 
     ``lag_s`` of a block is how far the host clock has run ahead of the source's
@@ -172,7 +174,11 @@ def run_stream(classifier: OnlineClassifier, source: SampleSource, *, seconds: f
     ``stop_when()`` turning true (checked before each read: the CLI's SIGINT handler sets it), ends the
     run (``end_reason == "interrupted"``) and returns what was seen. ``on_decisions(block, decisions)`` is
     called after each block that produced decisions, and with a block of no samples for the stale fault
-    of a silent source (the decision sinks of :class:`phri.online.session.StreamSession`).
+    of a silent source (the decision sinks of :class:`phri.online.session.StreamSession`). With ``on_rows``, a
+    classifier with ``update_into`` (the chunked path) hands each block's decisions to ``on_rows(block, rows,
+    first, n, decisions)`` instead: rows ``first:first + n`` of the run's :class:`DecisionBuffer` ``rows``, and
+    their Decision objects where the loop made them anyway (a log, ``on_block``), else ``()``; so a sink that
+    reads rows costs no object (``on_decisions`` still gets the stale fault, and every block on the other path).
 
     Raises :class:`~phri.errors.PhriInputError` when the source's rate or channels are not the
     model's (before reading), or when a live source delivers a rate more than ``RATE_TOLERANCE``
@@ -190,7 +196,8 @@ def run_stream(classifier: OnlineClassifier, source: SampleSource, *, seconds: f
     chunked = hasattr(classifier, "update_into") and hasattr(classifier, "max_decisions")
     if chunked:
         run.decisions, run.lag_s = DecisionLog.for_classifier(classifier), FloatLog()
-    wants_objects = log is not None or on_decisions is not None or on_block is not None
+    by_rows = chunked and on_rows is not None  # the block's decisions go to on_rows as rows (not on_decisions)
+    wants_objects = log is not None or on_block is not None or (on_decisions is not None and not by_rows)
     stale_recorded = False  # the newest decision is a silent stream's stale fault
     run.real_time = in_effect()
     try:
@@ -263,7 +270,10 @@ def run_stream(classifier: OnlineClassifier, source: SampleSource, *, seconds: f
                 run.blocks.append(block)
             if log is not None:
                 log.append(block, out, labels)
-            if on_decisions is not None and out:
+            if by_rows:
+                if n_new:
+                    on_rows(block, rows, first_row, n_new, out)
+            elif on_decisions is not None and out:
                 on_decisions(block, out)
             run.lost_packets, run.malformed_packets = _source_counters(source)
             if on_block is not None:

@@ -18,6 +18,12 @@ no data came, and the stop request must still reach the robot. ``close()`` is ca
 ends, also on Ctrl-C or an error. A sink must never block and never raise on a slow or absent receiver;
 if one raises anyway, the session keeps streaming and keeps publishing to it (the next stop request may
 get through), and counts the errors in :attr:`StreamResult.sink_errors`.
+
+A sink may also have ``publish_rows(block, rows, first, n)``: the decisions as rows ``first:first + n`` of the
+run's :class:`~phri.online.decision_buffer.DecisionBuffer`. The chunked loop then hands it the rows and makes no
+Decision object for it (the feed's and the live view's, which write the shared decision ring); Decision objects
+are made only for the sinks without it (a user's own, the MCAP log), once per block. The stale fault of a silent
+source still comes as ``publish`` with its Decision.
 """
 
 from __future__ import annotations
@@ -104,6 +110,11 @@ class _Sinks:
         self.sinks = list(sinks)
         self.n_errors = [0] * len(self.sinks)
         self.first_error = [""] * len(self.sinks)
+        # a sink with publish_rows (the feed's, the view's: they write the shared ring) reads the stream's rows;
+        # the others (a user's own sink, the MCAP log) get Decision objects, made only when one of them is there
+        self._by_rows = [(k, s) for k, s in enumerate(self.sinks) if callable(getattr(s, "publish_rows", None))]
+        by_rows = {k for k, _ in self._by_rows}
+        self._by_objects = [(k, s) for k, s in enumerate(self.sinks) if k not in by_rows]
 
     def _failed(self, k: int, what: str, exc: Exception) -> None:
         self.n_errors[k] += 1
@@ -116,6 +127,22 @@ class _Sinks:
                 sink.publish(block, decisions)
             except Exception as exc:  # a sink's failure must not stop the stream, nor its later stop requests
                 self._failed(k, "publish", exc)
+
+    def publish_rows(self, block: SampleBlock, rows, first: int, n: int, decisions: Sequence[Decision] = ()) -> None:
+        """Rows ``first:first + n`` of ``rows`` (a :class:`~phri.online.decision_buffer.DecisionBuffer`) to each sink:
+        as rows where it takes them, else as Decision objects (``decisions``, or made from the rows once)."""
+        for k, sink in self._by_rows:
+            try:
+                sink.publish_rows(block, rows, first, n)
+            except Exception as exc:
+                self._failed(k, "publish", exc)
+        if self._by_objects:
+            decisions = decisions or rows.decisions(first, first + n)
+            for k, sink in self._by_objects:
+                try:
+                    sink.publish(block, decisions)
+                except Exception as exc:
+                    self._failed(k, "publish", exc)
 
     def close(self) -> None:
         for k, sink in enumerate(self.sinks):
@@ -220,7 +247,8 @@ class StreamSession:
             with writer as stream_log:
                 run = run_stream(clf, self.source, seconds=self.seconds, idle_stop_s=self.idle_stop_s, log=stream_log,
                                  on_block=on_block, stop_when=stop_when,
-                                 on_decisions=sinks.publish if self.sinks else None)
+                                 on_decisions=sinks.publish if self.sinks else None,
+                                 on_rows=sinks.publish_rows if self.sinks else None)
                 summary = run.summary()
                 if stream_log is not None:
                     stream_log.close(summary)

@@ -222,9 +222,15 @@ class StreamCursor:
     @staticmethod
     def find(block: SampleBlock, d) -> int:
         """The row of ``block`` with decision ``d``'s sequence number (-1: none), where its index does not say."""
+        return StreamCursor.find_sequence(block, d.sequence)
+
+    @staticmethod
+    def find_sequence(block: SampleBlock, number: int) -> int:
+        """The row of ``block`` whose sample has sequence number ``number`` (-1: none): first as an offset from
+        the block's first number (consecutive numbers), else by search."""
         n, sequence = block.n_samples, block.sequence.item
-        i = d.sequence - sequence(0) if n else -1  # a block not shown: consecutive numbers
-        if not (0 <= i < n and sequence(i) == d.sequence):
-            hit = np.flatnonzero(block.sequence == d.sequence)
+        i = number - sequence(0) if n else -1
+        if not (0 <= i < n and sequence(i) == number):
+            hit = np.flatnonzero(block.sequence == number)
             i = int(hit[-1]) if hit.size else -1
         return i

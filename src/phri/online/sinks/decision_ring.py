@@ -37,6 +37,8 @@ import struct
 import time
 from collections.abc import Sequence
 
+from phri.online.decision_buffer import REASONS
+from phri.online.sinks.base import StreamCursor
 from phri.online.sinks.records import HAS_SAMPLE, DecisionRecords
 from phri.online.sinks.shared_ring import BUSY, READER_WORDS
 from phri.online.sinks.datagram import FAULT, FAULT_CODES, HEADER, MAGIC, STOP, VERSION
@@ -50,6 +52,8 @@ __all__ = ["VIEW_COUNTS", "DecisionRing"]
 VIEW_COUNTS = ("next", "read", "skipped", "published", "lost")
 _MASK_WORD = READER_WORDS[1]  # the view's subscribed topics, a line of its own: the writer reads it every decision
 _VIEW_WORD = READER_WORDS[2]  # the view's VIEW_COUNTS, written every poll
+#: A DecisionBuffer's reason code (-1: none, else the index into REASONS), plus one, as the datagram's fault code.
+_CODE_OF = (0, *(FAULT_CODES[reason] for reason in REASONS))
 
 
 class DecisionRing(DatagramRing):
@@ -96,6 +100,7 @@ class DecisionRing(DatagramRing):
         self._no_sample = (-1, 0, *(math.nan,) * c)  # the view part without a sample (a stale fault)
         self.n_written = 0  # the writer's count (its own copy: it never reads word 0 back)
         self._last = None  # the newest decision written: the same list given again is not written twice
+        self._last_rows, self._last_first = None, -1  # the same for rows (publish_rows)
         self.has_feed = self.has_view = False
         self._holders = 0
         # what publish reads, in one tuple: one attribute load, not a dozen scattered dictionary look-ups
@@ -184,6 +189,45 @@ class DecisionRing(DatagramRing):
             pack(into, at + slot * stride, (STOP if d.stop else 0) | (FAULT if d.fault else 0), d.label, k, d.index,
                  d.sequence, d.time_s, decided_s or block.receive_time_s + d.latency_s, d.latency_s * 1e6,
                  0 if reason is None else codes[reason], n, 0, *(nan if p is None else p.tolist()), *extra)
+            stamps[slot * words] = k
+            k += 1
+        self.n_written = k
+        self.words[0] = k  # commit
+
+    def publish_rows(self, block: SampleBlock, rows, first: int, n: int) -> None:
+        """Write rows ``first:first + n`` of ``rows`` (a :class:`~phri.online.decision_buffer.DecisionBuffer`: the
+        decisions ``block`` produced) into the next slots, byte for byte what :meth:`publish` writes for their
+        Decision objects; no object is made. Rows written already (another sink's call) are not written again."""
+        if n <= 0 or (rows is self._last_rows and first == self._last_first):
+            return
+        self._last_rows, self._last_first = rows, first
+        view = self.words[_MASK_WORD]
+        if not view and not self.has_feed:
+            self._values.cursor.n_samples += block.n_samples  # keep the stream position
+            return
+        stamps, into, stride, at, words, _, n_classes, _, pack, full, no_sample = self._hot
+        k, cap, end = self.n_written, self.capacity, first + n
+        codes, times = rows.codes[first:end].tolist(), rows.values[first:end].tolist()  # a list per row, each
+        probabilities, receive_s, reasons = rows.probabilities[first:end].tolist(), block.receive_time_s, _CODE_OF
+        extra = (-1, 0)
+        if view:
+            pack = full
+            cursor = self._values.cursor
+            base, m, sequence, samples = cursor.n_samples, block.samples.shape[0], block.sequence.item, block.samples
+            cursor.n_samples = base + m
+            same = block.channels == self.channels
+        for (index, seq, _, label, fault, stop, reason, _, truth), (time_s, latency_s), p in zip(codes, times,
+                                                                                                 probabilities):
+            if view:
+                row = index - base
+                if not (0 <= row < m and sequence(row) == seq):
+                    row = StreamCursor.find_sequence(block, seq)
+                extra = no_sample if row < 0 else (truth, 1, *(samples[row].tolist() if same else
+                                                             self._values.values(block, row)))
+            slot = k % cap
+            stamps[slot * words] = BUSY
+            pack(into, at + slot * stride, (STOP if stop else 0) | (FAULT if fault else 0), label, k, index, seq,
+                 time_s, receive_s + latency_s, latency_s * 1e6, reasons[reason + 1], n_classes, 0, *p, *extra)
             stamps[slot * words] = k
             k += 1
         self.n_written = k

@@ -145,6 +145,13 @@ class FoxgloveSink:
             raise RuntimeError("publish on a closed FoxgloveSink")
         self.ring.publish(block, decisions)
 
+    def publish_rows(self, block: SampleBlock, rows, first: int, n: int) -> None:
+        """:meth:`publish` of rows ``first:first + n`` of a :class:`~phri.online.decision_buffer.DecisionBuffer`
+        (the stream's chunked loop: no Decision object made; :meth:`DecisionRing.publish_rows`)."""
+        if self._closed:
+            raise RuntimeError("publish on a closed FoxgloveSink")
+        self.ring.publish_rows(block, rows, first, n)
+
     def _message(self, timeout_s: float) -> dict:
         """The view process's next message (one JSON line), or ``{}`` when none comes in ``timeout_s``."""
         data, deadline = b"", time.monotonic() + timeout_s

@@ -162,15 +162,30 @@ class UdpSink:
         if self._closed:
             raise RuntimeError("publish on a closed UdpSink")
         if self._sender is not None:  # each datagram into the ring, once (another sink may have written them)
-            ring = self._ring
-            ring.publish(block, decisions)
-            if ring.n_written - self._checked >= _ALIVE_EVERY:
-                self._checked = ring.n_written
-                if not self._sender.alive():
-                    self._sender_died()
+            self._ring.publish(block, decisions)
+            self._check_sender()
             return
         for d in decisions:
             self._send_now(self.encode(block, d))
+
+    def publish_rows(self, block: SampleBlock, rows, first: int, n: int) -> None:
+        """:meth:`publish` of rows ``first:first + n`` of a :class:`~phri.online.decision_buffer.DecisionBuffer`
+        (the stream's chunked loop): with the sender process, straight from the rows into the ring
+        (:meth:`DecisionRing.publish_rows`, no Decision object); inline, their Decision objects sent."""
+        if self._sender is None:
+            self.publish(block, rows.decisions(first, first + n))
+            return
+        if self._closed:
+            raise RuntimeError("publish on a closed UdpSink")
+        self._ring.publish_rows(block, rows, first, n)
+        self._check_sender()
+
+    def _check_sender(self) -> None:
+        """Every :data:`_ALIVE_EVERY` datagrams written: is the sender process still there (else send inline)?"""
+        if self._ring.n_written - self._checked >= _ALIVE_EVERY:
+            self._checked = self._ring.n_written
+            if not self._sender.alive():
+                self._sender_died()
 
     def _send_now(self, data) -> None:
         counts = self._counts

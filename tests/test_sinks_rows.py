@@ -1,0 +1,135 @@
+"""The row path: the stream's chunked loop publishes its decisions to the ring-backed sinks straight from the
+DecisionBuffer rows (no Decision object); what the ring holds, and what a receiver gets, is byte for byte what the
+object path writes."""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from phri.online.decision_buffer import DecisionBuffer
+from phri.online.session import StreamSession
+from phri.online.sinks import open_sink
+from phri.online.sinks.decision_ring import DecisionRing
+from phri.online.sinks.udp_sender import process_sender_supported
+from phri.sensors import iter_blocks
+
+pytest.importorskip("foxglove")
+from test_sinks_stream import NAN_AT, _common, _drain, _receiver, _replay, classifier, stream  # noqa: E402,F401
+
+needs_sender = pytest.mark.skipif(not process_sender_supported(), reason="no UDP sender process on this host")
+
+
+def _blocks(model, rec, n):
+    """The replay's blocks, one with a NaN sample (a fault and its stop request)."""
+    for block in iter_blocks(_replay(model, rec, n), idle_stop_s=None, n_samples=n):
+        if block.sequence[0] <= NAN_AT <= block.sequence[-1]:
+            samples = block.samples.copy()
+            samples[NAN_AT - block.sequence[0], 2] = np.nan
+            block = dataclasses.replace(block, samples=samples)
+        yield block
+
+
+def _slots(ring: DecisionRing) -> list[bytes]:
+    copy = bytearray(ring.slot_bytes)
+    out = []
+    for k in range(ring.n_written):
+        assert ring.copy_slot(k, copy)
+        out.append(bytes(copy))
+    return out
+
+
+@pytest.mark.parametrize("watched", [True, False])
+def test_the_rows_write_the_ring_byte_for_byte_as_the_decision_objects(stream, watched):
+    model, rec, n = stream
+    clf = classifier(model)
+    common = _common(clf, rec)
+    by_objects, by_rows = (DecisionRing(labels=common["labels"], channels=common["channels"], capacity=2048)
+                           for _ in range(2))
+    for ring in (by_objects, by_rows):
+        ring.attach(feed=True)
+        ring.subscribed = int(watched)  # a view's client watches: the view part (true label, sample) too
+    rows = DecisionBuffer(4096, len(common["labels"]), state_names=clf.state_names_, sources=clf.sources_)
+    n_faults = n_unshown = 0
+    for k, block in enumerate(_blocks(model, rec, n)):
+        first = rows.n
+        got = clf.update_into(block, rows, block.labels)
+        if k % 7 == 3:  # a block neither sink is shown: the next one's rows are found by sequence number
+            n_unshown += got
+            continue
+        if got:
+            decisions = rows.decisions(first, first + got)
+            n_faults += sum(d.fault for d in decisions)
+            by_objects.publish(block, decisions)
+            by_rows.publish_rows(block, rows, first, got)
+            by_rows.publish_rows(block, rows, first, got)  # a second sink's call: written once
+    assert n_faults and n_unshown  # the fault's rows; blocks the sinks were not shown
+    assert by_rows.n_written == by_objects.n_written == rows.n - n_unshown
+    assert _slots(by_rows) == _slots(by_objects)
+    if watched:
+        records = by_rows.records(0)[0]
+        assert {r[7] for r in records} == {0, 1, 2}  # the true label at each decision's sample
+        assert all(r[5] & 4 for r in records)  # every record has its sample
+    for ring in (by_objects, by_rows):
+        ring.release(feed=True)
+
+
+class _Keep:
+    """A user's own sink: it gets Decision objects, as ever."""
+
+    def __init__(self):
+        self.got = []
+
+    def publish(self, block, decisions):
+        self.got.extend(decisions)
+
+    def close(self):
+        pass
+
+
+@pytest.mark.parametrize("send, mine", [pytest.param("process", False, marks=needs_sender),
+                                        pytest.param("process", True, marks=needs_sender), ("inline", False)])
+def test_a_session_publishes_rows_to_the_ring_sinks_and_objects_only_to_a_users_own(stream, monkeypatch, send, mine):
+    model, rec, n = stream
+    clf = classifier(model)
+    common = _common(clf, rec)
+    ring = DecisionRing(labels=common["labels"], channels=common["channels"])
+    rx = _receiver()
+    sinks = [open_sink(f"udp://127.0.0.1:{rx.getsockname()[1]}?send={send}", **common, decision_ring=ring),
+             open_sink("foxglove://127.0.0.1:0", **common, decision_ring=ring)]
+    keep = _Keep()
+    made = []
+    real = DecisionBuffer.decisions
+    monkeypatch.setattr(DecisionBuffer, "decisions", lambda self, *a: made.append(a) or real(self, *a))
+    got: list = []
+    done = threading.Event()
+
+    def read():  # the controller, reading as the datagrams come
+        while not done.is_set():
+            time.sleep(0.002)
+            _drain(rx, got)
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    result = StreamSession(clf, _replay(model, rec, n), sinks=[*sinks, keep] if mine else sinks).run()
+    monkeypatch.undo()
+    deadline = time.monotonic() + 10
+    while len(got) < len(result.run.decisions) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    done.set()
+    reader.join(5)
+    rx.close()
+    decisions = list(result.run.decisions)
+    assert len(decisions) > 1000
+    assert [(g.sequence, g.sample_index, g.state, g.stop, g.fault) for g in got] == [
+        (k, d.index, d.label, d.stop, d.fault) for k, d in enumerate(decisions)]  # every decision, in order
+    if mine:
+        assert keep.got == decisions  # the user's sink: Decision objects, every one
+    if send == "process":  # the view read every slot the feed's rows wrote (with nobody watching, inline: none)
+        assert sinks[1].stats()["read"] == len(decisions)
+        if not mine:
+            assert made == []  # only ring sinks: no Decision object made on the decision thread
