@@ -275,7 +275,8 @@ def run_kind(kind: str, args, test, cpus, cpu) -> dict:
     results["allocations"] = allocs
     if args.publish:  # the same whole update with decision sinks publishing, against it without, in this run
         from bench_sinks import publish_latency
-        results["publish"] = publish_latency(model, test, args.publish, n_blocks=min(n, 20000))
+        results["publish"] = publish_latency(model, test, args.publish, n_blocks=min(n, 20000),
+                                             protocol=args.publish_protocol)
         results["publish"].pop("samples_us")
     if args.latency_only:
         return results
@@ -350,6 +351,9 @@ def main() -> None:
     ap.add_argument("--save-model", help="save each trained model to PREFIX.KIND.pt")
     ap.add_argument("--publish", action="append", metavar="URL",
                     help="also time the update with publish to this decision sink (repeatable; bench_sinks.py)")
+    ap.add_argument("--publish-protocol", choices=("stream", "update"), default="stream",
+                    help="with --publish: each arm as run_stream runs it (update_into, the runner's work for the sinks), "
+                         "or every arm update() then publish (the protocol before; bench_sinks.py --protocol)")
     ap.add_argument("--latency-only", action="store_true", help="section 1 only (no loopback, no evaluation)")
     ap.add_argument("--figure", help="also draw the latency distributions (fast path, whole update) to this PNG")
     ap.add_argument("--rt", default="off", choices=("off", "on", "required"),

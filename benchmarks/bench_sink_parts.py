@@ -237,17 +237,22 @@ def decision_thread_parts(labels, channels, items) -> dict:
     ring's publish) against the rows handed to the ring (``DecisionRing.publish_rows``, no object)."""
     from phri.online.decision_buffer import TRUE_LABEL
     from phri.online.sinks.decision_ring import DecisionRing
+    from phri.online.sinks.foxglove_server import DEFAULT_VIEW_RATE_HZ
+    from phri.online.sinks.topics import ViewThinning
 
     rings = {}
 
-    def ring(name, view=True):
+    def ring(name, view=True, thinned=False):
         r = rings[name] = DecisionRing(labels=labels, channels=channels)
         r.attach(feed=True)
         r.subscribed = int(view)
+        r.thinning = ViewThinning(1 / DEFAULT_VIEW_RATE_HZ) if thinned else None  # the view's, at write time
         return r
 
+    # a ring per call below: a ring given the same rows twice writes them once
     by_objects, by_rows, feed_rows, feed_objects = ring("objects"), ring("rows"), ring("feed_rows", False), \
         ring("feed_objects", False)
+    thinned, before, now = ring("rows_thinned", thinned=True), ring("runner_before"), ring("runner_rows", thinned=True)
     n, nan = len(labels), (math.nan,) * len(labels)
     pack = by_objects._full.pack_into
     buffer = bytearray(by_objects.slot_bytes + 8)
@@ -276,12 +281,12 @@ def decision_thread_parts(labels, channels, items) -> dict:
         rows, first, m = item
         out = rows.decisions(first, first + m)
         rows.codes[first:first + m, TRUE_LABEL].tolist()
-        by_objects.publish(b, out)
-        by_objects.publish(b, out)
+        before.publish(b, out)
+        before.publish(b, out)
 
     def both_rows(b, item):
-        by_rows.publish_rows(b, *item)
-        by_rows.publish_rows(b, *item)
+        now.publish_rows(b, *item)
+        now.publish_rows(b, *item)
 
     calls = {
         "timer": lambda b, item: None,
@@ -293,6 +298,7 @@ def decision_thread_parts(labels, channels, items) -> dict:
         "pack_into": lambda b, item: pack(buffer, 8, *args[id(b)]),
         "ring_objects": lambda b, item: by_objects.publish(b, objects_of(b, item)),
         "ring_rows": lambda b, item: by_rows.publish_rows(b, *item),
+        "ring_rows_thinned": lambda b, item: thinned.publish_rows(b, *item),
         "feed_objects": lambda b, item: feed_objects.publish(b, objects_of(b, item)),
         "feed_rows": lambda b, item: feed_rows.publish_rows(b, *item),
         "runner_before": both_objects,
@@ -310,13 +316,15 @@ def decision_thread_parts(labels, channels, items) -> dict:
              "pack_into": "struct.pack_into of a whole slot, arguments ready",
              "ring_objects": "DecisionRing.publish(block, objects), view watched",
              "ring_rows": "DecisionRing.publish_rows(block, rows, first, n), view watched",
+             "ring_rows_thinned": "DecisionRing.publish_rows, watched, thinned at write time (100/s)",
              "feed_objects": "DecisionRing.publish, the feed alone (nobody watches)",
              "feed_rows": "DecisionRing.publish_rows, the feed alone",
              "runner_before": "run_stream before: objects + labels + publish for 2 sinks",
-             "runner_rows": "run_stream now: publish_rows for 2 sinks (no object)"}
+             "runner_rows": "run_stream now: publish_rows for 2 sinks (no object), thinned"}
     out = {}
     for name, label in names.items():
-        peer = {"ring_rows": "ring_objects", "feed_rows": "feed_objects", "runner_rows": "runner_before"}.get(name)
+        peer = {"ring_rows": "ring_objects", "ring_rows_thinned": "ring_rows", "feed_rows": "feed_objects",
+                "runner_rows": "runner_before"}.get(name)
         out[name] = _row(label, ns[name], out[peer]["p50_us"] if peer else None)
     for r in rings.values():
         r.close()

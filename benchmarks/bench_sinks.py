@@ -16,7 +16,15 @@ the feed sent from the decision thread instead of its sender process (the peer o
 one decision ring, as in ``phri stream`` (:mod:`phri.online.sinks.decision_ring`: each decision written once for
 the feed and the view); ``--ring-per-sink`` gives each its own (each decision written once per sink).
 
+Each arm runs the block as ``phri stream`` does (``--protocol stream``, the default): ``update_into`` the run's
+preallocated rows, then what ``run_stream``'s chunked loop does for the session's sinks (this tree's: the rows
+handed to the sinks that take them, ``publish_rows``; a tree before it: the block's Decision objects and
+true-label list, made because a sink is attached, then ``publish``), so the sinks are charged for every object
+made for them. ``--protocol update`` is the protocol before: every arm calls ``OnlineClassifier.update``
+(Decision objects in all three, the objects not charged to the sinks), then ``publish``.
+
     python benchmarks/bench_sinks.py --publish udp://127.0.0.1:9870 --publish foxglove://127.0.0.1:8766
+    python benchmarks/bench_sinks.py --publish udp://127.0.0.1:9870 --publish foxglove://127.0.0.1:8766 --protocol update
     python benchmarks/bench_sinks.py --publish udp://127.0.0.1:9870 --publish foxglove://127.0.0.1:8766 --ring-per-sink
     python benchmarks/bench_sinks.py --publish udp://127.0.0.1:9870 --no-receivers
     python benchmarks/bench_sinks.py --publish "udp://127.0.0.1:9870?send=inline" --publish foxglove://127.0.0.1:8766
@@ -182,7 +190,7 @@ def _as_run_stream(sinks: list, clf, *, objects: bool = False, null: bool = Fals
     log, room, update_into = DecisionLog.for_classifier(clf), clf.max_decisions, clf.update_into
     session = _Sinks(sinks)
     by_rows = bool(sinks) and not objects and (null or hasattr(session, "publish_rows"))
-    publish = session.publish_rows if by_rows else session.publish
+    publish = session.publish_rows if by_rows and not null else session.publish
     if null:
         def publish(block, rows, first, n, decisions):  # noqa: E306 - the same calls, doing nothing
             for sink in sinks:

@@ -15,6 +15,8 @@ from phri.online.decision_buffer import DecisionBuffer
 from phri.online.session import StreamSession
 from phri.online.sinks import open_sink
 from phri.online.sinks.decision_ring import DecisionRing
+from phri.online.sinks.records import HAS_SAMPLE, SHOWN
+from phri.online.sinks.topics import ViewThinning
 from phri.online.sinks.udp_sender import process_sender_supported
 from phri.sensors import iter_blocks
 
@@ -43,8 +45,8 @@ def _slots(ring: DecisionRing) -> list[bytes]:
     return out
 
 
-@pytest.mark.parametrize("watched", [True, False])
-def test_the_rows_write_the_ring_byte_for_byte_as_the_decision_objects(stream, watched):
+@pytest.mark.parametrize("watched, thinned", [(True, False), (True, True), (False, False)])
+def test_the_rows_write_the_ring_byte_for_byte_as_the_decision_objects(stream, watched, thinned):
     model, rec, n = stream
     clf = classifier(model)
     common = _common(clf, rec)
@@ -53,6 +55,7 @@ def test_the_rows_write_the_ring_byte_for_byte_as_the_decision_objects(stream, w
     for ring in (by_objects, by_rows):
         ring.attach(feed=True)
         ring.subscribed = int(watched)  # a view's client watches: the view part (true label, sample) too
+        ring.thinning = ViewThinning(0.01) if thinned else None  # the view's thinning, at write time
     rows = DecisionBuffer(4096, len(common["labels"]), state_names=clf.state_names_, sources=clf.sources_)
     n_faults = n_unshown = 0
     for k, block in enumerate(_blocks(model, rec, n)):
@@ -73,7 +76,17 @@ def test_the_rows_write_the_ring_byte_for_byte_as_the_decision_objects(stream, w
     if watched:
         records = by_rows.records(0)[0]
         assert {r[7] for r in records} == {0, 1, 2}  # the true label at each decision's sample
-        assert all(r[5] & 4 for r in records)  # every record has its sample
+        shown = [bool(r[5] & SHOWN) for r in records]
+        assert [bool(r[5] & HAS_SAMPLE) for r in records] == shown  # a shown decision has its sample, no other
+        if not thinned:
+            assert all(shown)
+        else:  # thinned to 100 per s of sample time (decisions every 1 ms): every change of state still shown
+            assert 0.1 * len(records) <= sum(shown) < 0.5 * len(records)
+            before = (None, None, None)
+            for r, kept in zip(records, shown):
+                now = (r[4], r[5] & 1, r[7])  # state, stop, true label
+                assert kept or (now == before and not r[5] & 2), r[:8]  # a change, a fault: shown
+                before = now
     for ring in (by_objects, by_rows):
         ring.release(feed=True)
 

@@ -39,7 +39,7 @@ from collections.abc import Sequence
 
 from phri.online.decision_buffer import REASONS
 from phri.online.sinks.base import StreamCursor
-from phri.online.sinks.records import HAS_SAMPLE, DecisionRecords
+from phri.online.sinks.records import HAS_SAMPLE, SHOWN, DecisionRecords
 from phri.online.sinks.shared_ring import BUSY, READER_WORDS
 from phri.online.sinks.datagram import FAULT, FAULT_CODES, HEADER, MAGIC, STOP, VERSION
 from phri.online.sinks.udp_sender import DatagramRing
@@ -52,6 +52,7 @@ __all__ = ["VIEW_COUNTS", "DecisionRing"]
 VIEW_COUNTS = ("next", "read", "skipped", "published", "lost")
 _MASK_WORD = READER_WORDS[1]  # the view's subscribed topics, a line of its own: the writer reads it every decision
 _VIEW_WORD = READER_WORDS[2]  # the view's VIEW_COUNTS, written every poll
+_SAMPLE, _SHOWN = 1, 2  # the view part's flag byte: the sample follows; the view shows the decision (its thinning)
 #: A DecisionBuffer's reason code (-1: none, else the index into REASONS), plus one, as the datagram's fault code.
 _CODE_OF = (0, *(FAULT_CODES[reason] for reason in REASONS))
 
@@ -80,8 +81,8 @@ class DecisionRing(DatagramRing):
     ([1], 1)
     >>> ring.subscribed = 1  # a view's client watches: the view part is written too
     >>> ring.publish(b, [Decision(0.5, 0, 3, "idle", 0, np.array([0.5, 0.5]), False, False, None, 9e-6)])
-    >>> [r[:8] for r in ring.records(1)[0]]  # index, sequence, time_s, latency_s, label, flags, reason, truth
-    [(0, 3, 0.5, 9e-06, 0, 4, 0, 1)]
+    >>> [r[:8] for r in ring.records(1)[0]]  # index, sequence, time_s, latency_s, label, flags (sample, shown), reason, truth
+    [(0, 3, 0.5, 9e-06, 0, 12, 0, 1)]
     >>> ring.release()
     """
 
@@ -97,7 +98,10 @@ class DecisionRing(DatagramRing):
         self.n_classes, self.channels = n, tuple(channels)
         self._values = DecisionRecords(labels=labels, channels=channels)  # the channel order and stream cursor
         self._nan = (math.nan,) * n
-        self._no_sample = (-1, 0, *(math.nan,) * c)  # the view part without a sample (a stale fault)
+        self._no_sample = (-1, _SHOWN, *(math.nan,) * c)  # the view part without a sample (a stale fault)
+        #: The live view's thinning (:class:`~phri.online.sinks.topics.ViewThinning`), run here, at write time:
+        #: a decision it drops gets no sample (and no view flag); None: every decision shown (set by the view sink)
+        self.thinning = None
         self.n_written = 0  # the writer's count (its own copy: it never reads word 0 back)
         self._last = None  # the newest decision written: the same list given again is not written twice
         self._last_rows, self._last_first = None, -1  # the same for rows (publish_rows)
@@ -133,6 +137,8 @@ class DecisionRing(DatagramRing):
         the last one out closes it."""
         self.has_feed &= not feed
         self.has_view &= not view
+        if view:
+            self.thinning = None
         self._holders -= 1
         if self._holders <= 0:
             self.close()
@@ -161,8 +167,8 @@ class DecisionRing(DatagramRing):
                 return
         # one function, every name a local: after a model update each object touched is a cache miss or several.
         # Slot k's stamp is word k * words of the slots, its body from byte at + k * stride (after stamp, prefix)
-        stamps, into, stride, at, words, nan, n, codes, pack, full, no_sample = self._hot
-        k, cap = self.n_written, self.capacity
+        stamps, into, stride, at, words, nan, n, codes, short, full, no_sample = self._hot
+        k, cap, pack = self.n_written, self.capacity, short
         if view:
             pack, extra = full, no_sample
         else:
@@ -170,7 +176,7 @@ class DecisionRing(DatagramRing):
         decided_s = time.perf_counter() if block is None else None
         rows = view and block is not None
         if rows:  # the view part: the true label and the sample, found as StreamCursor.rows does
-            cursor = self._values.cursor
+            cursor, keep = self._values.cursor, self.thinning and self.thinning.keep
             first, m, sequence, labels, samples = cursor.n_samples, block.samples.shape[0], block.sequence.item, \
                 block.labels, block.samples
             cursor.n_samples = first + m
@@ -180,9 +186,12 @@ class DecisionRing(DatagramRing):
                 row = d.index - first
                 if not (0 <= row < m and sequence(row) == d.sequence):
                     row = cursor.find(block, d)
-                extra = no_sample if row < 0 else (-1 if labels is None else labels.item(row), 1,
-                                                         *(samples[row].tolist() if same else
-                                                           self._values.values(block, row)))
+                truth = -1 if row < 0 or labels is None else labels.item(row)
+                if keep and not keep(d.label, d.stop, d.fault, truth, d.time_s):  # thinned out: no sample
+                    pack, extra = short, (truth, 0)
+                else:
+                    pack, extra = full, no_sample if row < 0 else (truth, _SHOWN | _SAMPLE, *(
+                        samples[row].tolist() if same else self._values.values(block, row)))
             p, reason = d.probabilities, d.reason
             slot = k % cap  # offsets by arithmetic: no per-slot object to fetch
             stamps[slot * words] = BUSY  # the seqlock of SharedRing.begin / end, inline
@@ -205,25 +214,27 @@ class DecisionRing(DatagramRing):
         if not view and not self.has_feed:
             self._values.cursor.n_samples += block.n_samples  # keep the stream position
             return
-        stamps, into, stride, at, words, _, n_classes, _, pack, full, no_sample = self._hot
-        k, cap, end = self.n_written, self.capacity, first + n
+        stamps, into, stride, at, words, _, n_classes, _, short, full, no_sample = self._hot
+        k, cap, end, pack = self.n_written, self.capacity, first + n, short
         codes, times = rows.codes[first:end].tolist(), rows.values[first:end].tolist()  # a list per row, each
         probabilities, receive_s, reasons = rows.probabilities[first:end].tolist(), block.receive_time_s, _CODE_OF
         extra = (-1, 0)
         if view:
-            pack = full
-            cursor = self._values.cursor
+            cursor, keep = self._values.cursor, self.thinning and self.thinning.keep
             base, m, sequence, samples = cursor.n_samples, block.samples.shape[0], block.sequence.item, block.samples
             cursor.n_samples = base + m
             same = block.channels == self.channels
         for (index, seq, _, label, fault, stop, reason, _, truth), (time_s, latency_s), p in zip(codes, times,
                                                                                                  probabilities):
             if view:
-                row = index - base
-                if not (0 <= row < m and sequence(row) == seq):
-                    row = StreamCursor.find_sequence(block, seq)
-                extra = no_sample if row < 0 else (truth, 1, *(samples[row].tolist() if same else
-                                                             self._values.values(block, row)))
+                if keep and not keep(label, stop, fault, truth, time_s):  # thinned out: no sample to find
+                    pack, extra = short, (truth, 0)
+                else:
+                    row = index - base
+                    if not (0 <= row < m and sequence(row) == seq):
+                        row = StreamCursor.find_sequence(block, seq)
+                    pack, extra = full, no_sample if row < 0 else (truth, _SHOWN | _SAMPLE, *(
+                        samples[row].tolist() if same else self._values.values(block, row)))
             slot = k % cap
             stamps[slot * words] = BUSY
             pack(into, at + slot * stride, (STOP if stop else 0) | (FAULT if fault else 0), label, k, index, seq,
@@ -256,6 +267,6 @@ class DecisionRing(DatagramRing):
                 continue
             r = unpack(copy)  # flags, state, sequence, index, sample sequence, t, t_decided, latency_us, code, n, 0,
             # probabilities..., truth, sample flag, values...
-            flags = r[0] | (HAS_SAMPLE if r[12 + n] & 1 else 0)
+            flags = r[0] | (HAS_SAMPLE if r[12 + n] & _SAMPLE else 0) | (SHOWN if r[12 + n] & _SHOWN else 0)
             out.append((r[3], r[4], r[5], r[7] * 1e-6, r[1], flags, r[8], r[11 + n], *r[11:11 + n], *r[13 + n:]))
         return out, written, lost

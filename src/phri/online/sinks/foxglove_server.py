@@ -4,10 +4,12 @@ The server is foxglove-sdk's (``foxglove.start_server``), and it runs in a proce
 *view process*, forked when the sink opens: the decision thread writes each decision into a
 shared-memory ring (:class:`~phri.online.sinks.decision_ring.DecisionRing`, one ``struct.pack_into``;
 the stream's shared ring, which the controller's feed reads too, where the session hands one out: each
-decision is written once for both) and never thins, formats, logs, locks or waits. While no client is
-subscribed the view's part of a slot is not written (nothing at all without a feed beside it). The view
-process reads the ring every ``poll_s`` (5 ms), thins the decisions to ``view_rate_hz`` (100) per second
-of sample time, every fault and change of state kept (:class:`~phri.online.sinks.topics.ViewThinning`),
+decision is written once for both) and never formats, logs, locks or waits. While no client is
+subscribed the view's part of a slot is not written (nothing at all without a feed beside it). The
+decisions are thinned to ``view_rate_hz`` (100) per second of sample time, every fault and change of state
+kept (:class:`~phri.online.sinks.topics.ViewThinning`), where they are written: a decision the view drops
+gets no sample in its slot (the ring's ``thinning``), so that most decisions cost the decision thread the
+datagram only. The view process reads the ring every ``poll_s`` (5 ms), takes the decisions marked shown,
 formats the messages of :mod:`phri.online.sinks.topics` and logs them to the server; its Python never
 takes the decision thread's interpreter lock. A view process more than the ring's ``capacity`` (8,192
 decisions, 8 s at 1 kHz) behind loses the oldest (counted); a client that reads too slowly loses the
@@ -39,7 +41,7 @@ from phri.errors import PhriInputError
 from phri.online.sinks.base import register_sink, require
 from phri.online.sinks.forked import can_fork, detach_from_stream, end_process, settle_child
 from phri.online.sinks.decision_ring import VIEW_COUNTS, DecisionRing
-from phri.online.sinks.records import FAULT, STOP
+from phri.online.sinks.records import SHOWN
 from phri.online.sinks.topics import TOPICS, DecisionTopics, ViewThinning
 from phri.online.sinks.udp import parse_host_port
 from phri.sensors.base import SampleBlock
@@ -99,6 +101,8 @@ class FoxgloveSink:
             ring = DecisionRing(labels=labels, channels=channels, capacity=capacity)
             ring.attach(view=True)
         self.ring = ring
+        # the thinning runs where each decision is written (the decision thread): a decision dropped gets no sample
+        ring.thinning = None if view_rate_hz is None else ViewThinning(1.0 / view_rate_hz)
         control_r, self._control = os.pipe()
         self._reply, reply_w = os.pipe()
         view = {"host": host, "port": port, "name": name, "labels": list(labels), "channels": list(channels),
@@ -208,7 +212,7 @@ def _serve(ring: DecisionRing, control: int, reply: int, view: dict) -> None:
             os.write(reply, (json.dumps({"error": str(exc)}) + "\n").encode())
             return
         topics = DecisionTopics(context, labels=view["labels"], channels=view["channels"])
-        thinning = None if view["min_interval_s"] is None else ViewThinning(view["min_interval_s"])
+        thinning = view["min_interval_s"] is not None  # the ring's writer thinned: show what it marked
         os.write(reply, (json.dumps({"port": int(server.port)}) + "\n").encode())
         counts = {"next": ring.view_count("next"), "read": 0, "skipped": 0, "published": 0, "lost": 0}
         watched_s = -math.inf
@@ -238,9 +242,9 @@ def _serve(ring: DecisionRing, control: int, reply: int, view: dict) -> None:
         os._exit(code)  # never the parent's atexit handlers, buffers or finalisers
 
 
-def _read(ring: DecisionRing, topics: DecisionTopics, thinning: ViewThinning | None, counts: dict) -> None:
-    """In the view process: the decisions written since ``counts["next"]``, thinned and published; the counts
-    kept in the ring's header (the sink's :meth:`FoxgloveSink.stats`)."""
+def _read(ring: DecisionRing, topics: DecisionTopics, thinning: bool, counts: dict) -> None:
+    """In the view process: the decisions written since ``counts["next"]``, those the writer's thinning kept
+    (``thinning``; else all) published; the counts kept in the ring's header (the sink's :meth:`FoxgloveSink.stats`)."""
     written = ring.written()
     if written == counts["next"]:
         return
@@ -251,9 +255,9 @@ def _read(ring: DecisionRing, topics: DecisionTopics, thinning: ViewThinning | N
         records, counts["next"], lost = ring.records(counts["next"])
         counts["read"] += len(records)
         counts["lost"] += lost
-        if thinning is not None:
+        if thinning:
             n = len(records)
-            records = [r for r in records if thinning.keep(r[4], bool(r[5] & STOP), bool(r[5] & FAULT), r[7], r[2])]
+            records = [r for r in records if r[5] & SHOWN]
             counts["skipped"] += n - len(records)
         if records:
             topics.publish_records(records)

@@ -17,11 +17,13 @@ from phri.online.sinks.base import StreamCursor
 from phri.online.sinks.datagram import FAULT_CODES
 from phri.sensors.base import SampleBlock
 
-__all__ = ["FIELDS", "HAS_SAMPLE", "DecisionRecords"]
+__all__ = ["FIELDS", "HAS_SAMPLE", "SHOWN", "DecisionRecords"]
 
 #: The leading fields of a record; the ``n_classes`` probabilities and the sample's channels follow.
 FIELDS = ("index", "sequence", "time_s", "latency_s", "label", "flags", "reason_code", "truth")
-STOP, FAULT, HAS_SAMPLE = 1, 2, 4  # flags: stop request, fault, the decision's sample is in the record
+#: flags: stop request, fault, the decision's sample is in the record, the live view shows it (the decision
+#: ring's records: its thinning kept it at write time)
+STOP, FAULT, HAS_SAMPLE, SHOWN = 1, 2, 4, 8
 _HEAD = "qqddhBBh"
 
 

@@ -79,8 +79,9 @@ class ViewThinning:
     stop request or the true state, or comes ``min_interval_s`` of sample time after the last one kept. Every
     change reaches the timeline; the plots get at most ``1 / min_interval_s`` points per second of data.
 
-    The live view applies it in its own process, to every decision it reads off the decision ring
-    (:mod:`~phri.online.sinks.decision_ring`): the decision thread never runs it.
+    The live view's decision ring (:mod:`~phri.online.sinks.decision_ring`) runs it where each decision is
+    written, on the decision thread: a decision it drops gets no sample in its slot (the datagram only), and
+    the view process shows the decisions it kept.
 
     >>> thin = ViewThinning(0.01)
     >>> [thin.keep(0, False, False, 0, t) for t in (0.0, 0.001, 0.002, 0.011)]
