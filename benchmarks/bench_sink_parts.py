@@ -230,9 +230,9 @@ def stream_rows(model, n_blocks: int):
     return clf.state_names_, rec.channels, out[skip:]
 
 
-def decision_thread_parts(labels, channels, items) -> dict:
+def decision_thread_parts(labels, channels, items, *, evict_mb: float = 16.0) -> dict:
     """The decision thread's share of the feed + the view (one shared ring, a client watching), part by part, the
-    caches evicted before each call (a 16 MB sum, as the model update between two blocks does), per block of one
+    caches evicted before each call (an ``evict_mb`` sum; the model update between two blocks evicts some), per block of one
     decision: what run_stream did for its sinks (the block's Decision objects, the true-label list, then the
     ring's publish) against the rows handed to the ring (``DecisionRing.publish_rows``, no object)."""
     from phri.online.decision_buffer import TRUE_LABEL
@@ -305,8 +305,8 @@ def decision_thread_parts(labels, channels, items) -> dict:
         "runner_rows": both_rows,
     }
     print(f"\nthe decision thread's share of feed + watched view, one shared ring, caches evicted before each call "
-          f"({len(items)} blocks of one decision)")
-    ns = _calls(calls, items, evict=np.random.default_rng(0).random(2_000_000))
+          f"(a {evict_mb:g} MB sum; {len(items)} blocks of one decision)")
+    ns = _calls(calls, items, evict=np.random.default_rng(0).random(int(evict_mb * 2**20 / 8)))
     names = {"timer": "empty call (the timer), cold",
              "objects": "DecisionBuffer.decisions: the block's Decision object (run_stream, for the sinks)",
              "labels": "the runner's true-label list of the block",
@@ -335,13 +335,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", help="a StateModel file (default: the paper's LSTM trained here)")
     ap.add_argument("--blocks", type=int, default=5000)
+    ap.add_argument("--evict-mb", type=float, default=16.0, help="the breakdown's eviction before each call, MB")
     ap.add_argument("--only-decision-thread", action="store_true",
                     help="only the decision thread's breakdown (objects, rows, the ring), caches evicted")
     args = ap.parse_args()
     from bench_sinks import bench_model
 
     model, cpu = bench_model(args.model)
-    decision_thread_parts(*stream_rows(model, args.blocks))
+    decision_thread_parts(*stream_rows(model, args.blocks), evict_mb=args.evict_mb)
     if args.only_decision_thread:
         return
     labels, channels, pairs = decisions(model, args.blocks)

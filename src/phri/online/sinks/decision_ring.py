@@ -11,21 +11,32 @@ ring: a :class:`DecisionRing` slot holds
 * the decision's datagram, byte for byte as the feed sends it (version-1 layout of
   :mod:`~phri.online.sinks.udp`; its ``sequence`` is the slot's number), then
 * what the live view needs besides: the true label at the decision's sample (int16, -1: none), a flag
-  byte (bit 0: the sample follows) and the sample, ``n_channels`` float64 in the ring's channel order.
+  byte (bit 0: the sample follows; bit 1: the view shows the decision) and the sample, ``n_channels`` float64
+  in the ring's channel order.
 
 One ``struct.pack_into`` per decision writes the slot behind its stamp
 (:class:`~phri.online.sinks.shared_ring.SharedRing`, a seqlock safe for several readers: each keeps its own
 read counter). The feed's sender process sends the datagram prefix of each slot as it appears
 (:class:`~phri.online.sinks.udp_sender.DatagramRing`, whose counts sit in header words 8-13); the view process
-reads every slot (:meth:`DecisionRing.records`), thins them to its view rate and formats them, and keeps its
+reads every slot (:meth:`DecisionRing.records`) and formats those marked shown, and keeps its
 subscribed topics in word 16 (written when they change; the writer reads it every decision) and its counts in
 words 24-28 (written every poll), each in a cache line of its own. While no client is subscribed the view part
-is not written (flag 0, true label -1); with no feed reader either, nothing is.
+is not written (flag 0, true label -1); with no feed reader either, nothing is. The view's thinning
+(:attr:`DecisionRing.thinning`, a :class:`~phri.online.sinks.topics.ViewThinning` the view sink sets) runs
+here, as each decision is written: a decision it drops gets its true label but no sample and no shown flag, so
+most decisions cost the writer the datagram part only (100 of 1,000 per second are shown at the default rate,
+and every change of state, stop and fault).
+
+Two ways in, the same bytes: :meth:`DecisionRing.publish` takes a block's Decision objects;
+:meth:`DecisionRing.publish_rows` takes them as rows of a :class:`~phri.online.decision_buffer.DecisionBuffer`
+(``phri stream``'s chunked loop: ``run_stream(..., on_rows=...)``), so no Decision object is made for the
+ring's sinks at all: after a model update that object was the dearest part of their cost
+(``benchmarks/bench_sink_parts.py``).
 
 :func:`phri.online.session.open_stream_session` makes one ring for the stream's sinks and hands it to each
 opener that takes ``decision_ring`` (the feed's and the view's); each sink's ``publish`` calls
-:meth:`DecisionRing.publish`, which writes a block's decisions the first time it is given them and
-returns at once the second time. The ring serves one feed and one view: a second sink of the same kind
+:meth:`DecisionRing.publish` (its ``publish_rows``, :meth:`DecisionRing.publish_rows`), which writes a block's
+decisions the first time it is given them and returns at once the second time. The ring serves one feed and one view: a second sink of the same kind
 (two ``udp://`` URLs) gets a ring of its own, as does a sink opened without one. A user's own sink
 never sees the ring.
 """
