@@ -196,19 +196,24 @@ def _as_run_stream(sinks: list, clf, *, objects: bool = False, null: bool = Fals
             for sink in sinks:
                 sink.publish_rows(block, rows, first, n)
 
+    clock = time.perf_counter
+
     def step(block) -> int:
         rows = log.room(room(block.n_samples))
         first = rows.n
         n = update_into(block, rows, block.labels)
         if n and sinks:
+            t0 = clock()
             if by_rows:
                 publish(block, rows, first, n, ())
             else:
                 out = rows.decisions(first, first + n)
                 rows.codes[first:first + n, TRUE_LABEL].tolist()  # the runner's labels list (for its log)
                 publish(block, out)
+            step.sink_s = clock() - t0  # the runner's work for the sinks alone, this block
         return n
 
+    step.sink_s = 0.0
     return step
 
 
@@ -274,7 +279,11 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
         for arm in orders[k % len(orders)]:
             c0, t0 = cpu(), clock()
             if protocol == "stream":
-                got = steps[arm](block)
+                step = steps[arm]
+                step.sink_s = 0.0
+                got = step(block)
+                if arm:
+                    (per_sink if arm == 2 else per_null)[k, 0] = step.sink_s
                 n_decisions += got if arm == 2 else 0
             elif arm == 0:
                 plain.update(block)
@@ -314,9 +323,12 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
               "null_sink_cpu": pct(control_[:, 1]), "n_blocks": int(len(alone)),
               "n_decisions": n_decisions, "receivers": got,
               "protocol": protocol}
-    if protocol == "update":  # each sink's publish timed alone (the stream protocol times the runner's sink work whole)
+    if protocol == "update":  # each sink's publish timed alone
         result.update(publish_only={u: pct(per_sink[:, j]) for j, u in enumerate(urls)},
                       publish_only_null=pct(per_null.sum(axis=1)))
+    else:  # the runner's work for all the sinks, whole (objects made for them included), blocks with decisions
+        result.update(publish_only={"the runner's sink work (all sinks)": pct(per_sink[:, 0][per_sink[:, 0] > 0])},
+                      publish_only_null=pct(per_null[:, 0][per_null[:, 0] > 0]))
     how = ("as run_stream runs it: update_into its rows, then the runner's work for the sinks" if protocol == "stream"
            else "OnlineClassifier.update, then publish")
     print(f"\nwhole update of a 7-sample block ({how}), with publish to {', '.join(urls)} "
