@@ -164,10 +164,11 @@ class DecisionRing(DatagramRing):
     def subscribed(self, mask: int) -> None:
         self.words[_MASK_WORD] = mask
 
-    def publish(self, block: SampleBlock | None, decisions: Sequence) -> None:
+    def publish(self, block: SampleBlock | None, decisions: Sequence, *, again: bool = False) -> None:
         """Write each of ``decisions`` into the next slot (``block``: where they came from, None for a silent
-        source's stale fault), unless these decisions were written already (another sink's call); never waits."""
-        if not decisions or decisions[-1] is self._last:
+        source's stale fault), unless these decisions were written already (another sink's call; ``again``:
+        written anyway); never waits."""
+        if not decisions or (decisions[-1] is self._last and not again):
             return
         self._last = decisions[-1]
         view = self.words[_MASK_WORD]

@@ -39,17 +39,16 @@ URL's ``send`` option:
 * ``send=inline`` (``udp://HOST:PORT?send=inline``; the default elsewhere): one ``send`` per decision in
   :meth:`UdpSink.publish`, on the decision thread, a system call that also wakes the receiver.
 
-Either way the datagram is packed by one ``struct.pack_into`` (the magic and version written once), into
-the ring's slot or, inline, into a buffer the sink keeps. A full socket buffer (a slow receiver) drops that datagram and an ICMP
+Either way the datagram is packed by one ``struct.pack_into`` (the magic and version written once) by the
+decision ring's writer (:meth:`~phri.online.sinks.decision_ring.DecisionRing.publish`, or ``publish_rows`` from
+the stream's rows): into the shared ring's slot or, inline, into the one slot of a ring the sink keeps, that no
+process reads (one definition of the layout's field order for both). A full socket buffer (a slow receiver) drops that datagram and an ICMP
 "port unreachable" (no receiver) is only counted; neither delays nor stops the stream (``stats()``).
 """
 
 from __future__ import annotations
 
-import math
 import socket
-import struct
-import time
 import warnings
 from collections.abc import Sequence
 from urllib.parse import parse_qs, urlsplit
@@ -58,6 +57,7 @@ from phri.errors import PhriInputError
 from phri.online.sinks.base import register_sink
 from phri.online.sinks.datagram import (FAULT, FAULT_CODES, HEADER, MAGIC, STOP, VERSION,  # noqa: F401 (the layout)
                                        DecisionDatagram, read_datagram)
+from phri.online.sinks.decision_ring import DecisionRing
 from phri.online.sinks.udp_sender import SenderProcess, process_sender_by_default, process_sender_supported
 from phri.sensors.base import SampleBlock
 
@@ -112,9 +112,6 @@ class UdpSink:
                                                "second CPU)")
         self.address = (host, port)
         self.n_classes = len(labels)
-        size = HEADER.size + 4 * self.n_classes
-        self._pack_into = struct.Struct(f"<BhQqqddfBBH{self.n_classes}f").pack_into  # HEADER from offset 5 on
-        self._nan = (math.nan,) * self.n_classes
         try:
             family = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0][0]
             self._sock = socket.socket(family, socket.SOCK_DGRAM)
@@ -123,16 +120,16 @@ class UdpSink:
         except OSError as exc:
             raise PhriInputError("publish", f"udp://{host}:{port}", f"a reachable UDP address ({exc})") from None
         self._send = self._sock.send
-        self._sequence = 0
         self._counts = dict.fromkeys(("sent", "dropped", "refused", "errors"), 0)  # the inline sends'
         self.n_sender_died = 0
         self._ring = self._sender = None
-        # one datagram buffer, reused: the magic and version written once, the rest by one pack_into per decision
-        self._buffer = bytearray(size)
-        self._buffer[:5] = MAGIC + bytes([VERSION])
+        # the inline datagram: packed by the decision ring's own writer (one definition of the layout) into a
+        # ring of one slot that no process reads; its count is the feed's sequence
+        self._inline = DecisionRing(labels=labels, channels=(), capacity=1)
+        self._inline.attach(feed=True)
+        self._datagram = self._inline.body(0)[:self._inline.datagram_bytes]
+        self._buffer = bytearray(self._inline.datagram_bytes)  # what encode returns
         if send == "process" or (send == "auto" and process_sender_by_default()):
-            from phri.online.sinks.decision_ring import DecisionRing  # (it builds on this module's layout)
-
             ring = decision_ring
             if ring is None or ring.n_classes != self.n_classes or not ring.attach(feed=True):
                 ring = DecisionRing(labels=labels, channels=(), capacity=4096)
@@ -142,19 +139,11 @@ class UdpSink:
         self.send = "process" if self._sender is not None else "inline"
         self._closed = False
 
-    def _fields(self, block: SampleBlock | None, d, sequence: int) -> tuple:
-        """Decision ``d`` as the datagram's fields from ``flags`` on (offset 5), the ``sequence``-th of the feed."""
-        p, reason = d.probabilities, d.reason
-        return ((STOP if d.stop else 0) | (FAULT if d.fault else 0), d.label, sequence, d.index, d.sequence, d.time_s,
-                block.receive_time_s + d.latency_s if block is not None else time.perf_counter(),
-                d.latency_s * 1e6, 0 if reason is None else FAULT_CODES[reason], self.n_classes, 0,
-                *(self._nan if p is None else p.tolist()))
-
     def encode(self, block: SampleBlock | None, d) -> bytearray:
         """Decision ``d`` as the next datagram of the feed (layout: the module docstring), in the sink's own
         buffer: valid until the next call. ``block`` is the block ``d`` came from (its arrival time)."""
-        self._pack_into(self._buffer, 5, *self._fields(block, d, self._sequence))
-        self._sequence += 1
+        self._inline.publish(block, (d,), again=True)
+        self._buffer[:] = self._datagram  # (a copy: the caller may keep it past close, the ring's map may not)
         return self._buffer
 
     def publish(self, block: SampleBlock | None, decisions: Sequence) -> None:
@@ -165,18 +154,22 @@ class UdpSink:
             self._ring.publish(block, decisions)
             self._check_sender()
             return
+        inline, datagram = self._inline, self._datagram
         for d in decisions:
-            self._send_now(self.encode(block, d))
+            inline.publish(block, (d,), again=True)
+            self._send_now(datagram)
 
     def publish_rows(self, block: SampleBlock, rows, first: int, n: int) -> None:
         """:meth:`publish` of rows ``first:first + n`` of a :class:`~phri.online.decision_buffer.DecisionBuffer`
         (the stream's chunked loop): with the sender process, straight from the rows into the ring
         (:meth:`DecisionRing.publish_rows`, no Decision object); inline, their Decision objects sent."""
-        if self._sender is None:
-            self.publish(block, rows.decisions(first, first + n))
-            return
         if self._closed:
             raise RuntimeError("publish on a closed UdpSink")
+        if self._sender is None:  # inline: each row packed into the sink's slot, then sent
+            for row in range(first, first + n):
+                self._inline.publish_rows(block, rows, row, 1)
+                self._send_now(self._datagram)
+            return
         self._ring.publish_rows(block, rows, first, n)
         self._check_sender()
 
@@ -215,7 +208,7 @@ class UdpSink:
             self._counts[name] += ring.count(name)
         self._counts["lost"] = self._counts.get("lost", 0) + ring.count("lost") + (
             ring.n_written - ring.count("read") if left_unsent else 0)
-        self._sequence = ring.n_written  # an inline feed goes on with the next number
+        self._inline.n_written = ring.n_written  # an inline feed goes on with the next number
         ring.release(feed=True)
         self._ring = self._sender = None
 
@@ -236,6 +229,8 @@ class UdpSink:
         self._closed = True
         if self._sender is not None:
             self._take_sender_counts(left_unsent=False)
+        self._datagram = None  # (a view of the slot: gone before the ring's map closes)
+        self._inline.release(feed=True)
         self._sock.close()
 
     def __enter__(self) -> UdpSink:
