@@ -371,7 +371,9 @@ def plot_latency(result: dict, urls: list[str], path: str) -> None:
             x = np.sort(result["samples_us"][name][:, col])
             ax.step(x, 1.0 - np.arange(x.size) / x.size, style, where="post", label=name.replace("_", " "))
         ax.axhline(0.01, color="grey", lw=0.8)
-        ax.set(xscale="log", yscale="log", xlabel="OnlineClassifier.update + publish, us", title=title)
+        what = ("update_into + the runner's work for the sinks" if result.get("protocol") == "stream"
+                else "OnlineClassifier.update + publish")
+        ax.set(xscale="log", yscale="log", xlabel=f"{what}, us", title=title)
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())  # decades only: the minor labels overlap
     axes[0].set_ylabel("fraction of blocks slower (0.01 = p99)")
     axes[0].legend()
