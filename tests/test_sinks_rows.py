@@ -146,3 +146,44 @@ def test_a_session_publishes_rows_to_the_ring_sinks_and_objects_only_to_a_users_
         assert sinks[1].stats()["read"] == len(decisions)
         if not mine:
             assert made == []  # only ring sinks: no Decision object made on the decision thread
+
+
+def _raw(rx) -> list[bytes]:
+    out = []
+    while True:
+        try:
+            out.append(rx.recv(4096))
+        except BlockingIOError:
+            return out
+
+
+@pytest.mark.parametrize("send", [pytest.param("process", marks=needs_sender), "inline"])
+def test_a_receiver_gets_the_same_bytes_from_the_rows_as_from_the_objects(stream, send):
+    model, rec, n = stream
+    clf = classifier(model)
+    common = _common(clf, rec)
+    receivers = [_receiver(), _receiver()]
+    by_objects, by_rows = (open_sink(f"udp://127.0.0.1:{rx.getsockname()[1]}?send={send}", **common)
+                           for rx in receivers)
+    rows = DecisionBuffer(4096, len(common["labels"]), state_names=clf.state_names_, sources=clf.sources_)
+    got: list[list[bytes]] = [[], []]
+    for block in _blocks(model, rec, 7 * 600):
+        if rows.free < clf.max_decisions(block.n_samples):
+            rows.clear()
+        first = rows.n
+        m = clf.update_into(block, rows, block.labels)
+        if m:
+            by_objects.publish(block, rows.decisions(first, first + m))
+            by_rows.publish_rows(block, rows, first, m)
+        for k, rx in enumerate(receivers):
+            got[k].extend(_raw(rx))
+    deadline = time.monotonic() + 10
+    while (len(got[0]) != len(got[1]) or len(got[0]) < by_objects.stats()["sent"]) and time.monotonic() < deadline:
+        time.sleep(0.02)
+        for k, rx in enumerate(receivers):
+            got[k].extend(_raw(rx))
+    for sink in (by_objects, by_rows):
+        sink.close()
+    for rx in receivers:
+        rx.close()
+    assert len(got[0]) > 500 and got[0] == got[1]  # datagram for datagram, byte for byte
