@@ -174,25 +174,26 @@ def _raw_send_latency(ctx, busy_core, n: int, size: int) -> np.ndarray:
     return out * 1e6
 
 
-def _as_run_stream(sinks: list, clf, *, objects: bool = False, null: bool = False):
+def _as_run_stream(sinks: list, clf, *, null: bool = False, view: bool = False):
     """What :func:`phri.online.runner.run_stream`'s chunked loop does for one block (``step(block)``): the update
     into its rows, then, for the session's sinks (``phri.online.session._Sinks``, every publish guarded), what the
     runner hands them. This tree's runner, if it hands rows (``on_rows``: ``_Sinks.publish_rows``, Decision
     objects made only for a sink that has no ``publish_rows``); else, as the runner before it, the block's
     Decision objects and true-label list, made because a sink is attached, then ``_Sinks.publish``. ``sinks``
-    empty: the update alone (no object made, as run_stream without sinks). ``objects``: the old way always.
-    ``null``: the noise floor's arm, in either tree: the rows handed to each of ``sinks`` (null sinks) directly,
-    no object made, no ``_Sinks``."""
+    empty: the update alone (no object made, as run_stream without sinks). ``null``: the noise floor's arm, in
+    either tree: the rows handed to each of ``sinks`` (null sinks) directly, no ``_Sinks``. ``view``: as
+    ``phri stream`` runs, with its terminal view (``on_block``): the objects and the label list are made for
+    every block in every arm, sinks or not (not part of the sinks' timed work), and handed to the sinks."""
     from phri.online.decision_buffer import TRUE_LABEL
     from phri.online.decision_log import DecisionLog
     from phri.online.session import _Sinks
 
     log, room, update_into = DecisionLog.for_classifier(clf), clf.max_decisions, clf.update_into
     session = _Sinks(sinks)
-    by_rows = bool(sinks) and not objects and (null or hasattr(session, "publish_rows"))
+    by_rows = bool(sinks) and (null or hasattr(session, "publish_rows"))
     publish = session.publish_rows if by_rows and not null else session.publish
     if null:
-        def publish(block, rows, first, n, decisions):  # noqa: E306 - the same calls, doing nothing
+        def publish(block, rows, first, n, decisions):  # noqa: E306,F811 - the same calls, doing nothing
             for sink in sinks:
                 sink.publish_rows(block, rows, first, n)
 
@@ -202,13 +203,18 @@ def _as_run_stream(sinks: list, clf, *, objects: bool = False, null: bool = Fals
         rows = log.room(room(block.n_samples))
         first = rows.n
         n = update_into(block, rows, block.labels)
+        out = ()
+        if n and view:  # the runner's objects and label list for its on_block (the CLI's terminal view)
+            out = rows.decisions(first, first + n)
+            rows.codes[first:first + n, TRUE_LABEL].tolist()
         if n and sinks:
             t0 = clock()
             if by_rows:
-                publish(block, rows, first, n, ())
+                publish(block, rows, first, n, out)
             else:
-                out = rows.decisions(first, first + n)
-                rows.codes[first:first + n, TRUE_LABEL].tolist()  # the runner's labels list (for its log)
+                if not view:
+                    out = rows.decisions(first, first + n)
+                    rows.codes[first:first + n, TRUE_LABEL].tolist()  # the runner's labels list (for its log)
                 publish(block, out)
             step.sink_s = clock() - t0  # the runner's work for the sinks alone, this block
         return n
@@ -269,16 +275,17 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
     n_decisions = 0
     clock, cpu = time.perf_counter, time.thread_time
     orders = ((0, 1, 2), (1, 2, 0), (2, 0, 1), (0, 2, 1), (2, 1, 0), (1, 0, 2))
-    if protocol == "stream":  # as run_stream runs: the null arm is a sink that takes rows and does nothing
-        steps = (_as_run_stream([], plain), _as_run_stream([null] * len(sinks), control, null=True),
-                 _as_run_stream(sinks, published))
+    if protocol in ("stream", "cli"):  # as run_stream runs: the null arm is a sink that takes rows, does nothing
+        view = protocol == "cli"
+        steps = (_as_run_stream([], plain, view=view), _as_run_stream([null] * len(sinks), control, null=True,
+                 view=view), _as_run_stream(sinks, published, view=view))
     for k in range(n_blocks):
         a = 7 * k
         block = SampleBlock(t[a:a + 7], w[a:a + 7], np.arange(a, a + 7), np.zeros(7, np.uint32), t[a + 6],
                             labels=None if labels is None else labels[a:a + 7])
         for arm in orders[k % len(orders)]:
             c0, t0 = cpu(), clock()
-            if protocol == "stream":
+            if protocol != "update":
                 step = steps[arm]
                 step.sink_s = 0.0
                 got = step(block)
@@ -329,8 +336,9 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
     else:  # the runner's work for all the sinks, whole (objects made for them included), blocks with decisions
         result.update(publish_only={"the runner's sink work (all sinks)": pct(per_sink[:, 0][per_sink[:, 0] > 0])},
                       publish_only_null=pct(per_null[:, 0][per_null[:, 0] > 0]))
-    how = ("as run_stream runs it: update_into its rows, then the runner's work for the sinks" if protocol == "stream"
-           else "OnlineClassifier.update, then publish")
+    how = {"stream": "as run_stream runs it: update_into its rows, then the runner's work for the sinks",
+           "cli": "as phri stream runs it: update_into, the objects for its terminal view, the runner's work for the "
+                  "sinks"}.get(protocol, "OnlineClassifier.update, then publish")
     print(f"\nwhole update of a 7-sample block ({how}), with publish to {', '.join(urls)} "
           f"({'live receivers' if receivers else 'no receivers'}; "
           f"{'one shared decision ring' if shared_ring else 'a decision ring per sink'}), interleaved with the same without and with a "
@@ -371,8 +379,9 @@ def plot_latency(result: dict, urls: list[str], path: str) -> None:
             x = np.sort(result["samples_us"][name][:, col])
             ax.step(x, 1.0 - np.arange(x.size) / x.size, style, where="post", label=name.replace("_", " "))
         ax.axhline(0.01, color="grey", lw=0.8)
-        what = ("update_into + the runner's work for the sinks" if result.get("protocol") == "stream"
-                else "OnlineClassifier.update + publish")
+        what = {"stream": "update_into + the runner's work for the sinks",
+                "cli": "update_into + objects + the runner's work for the sinks"}.get(result.get("protocol"),
+                                                                                      "OnlineClassifier.update + publish")
         ax.set(xscale="log", yscale="log", xlabel=f"{what}, us", title=title)
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())  # decades only: the minor labels overlap
     axes[0].set_ylabel("fraction of blocks slower (0.01 = p99)")
@@ -404,9 +413,11 @@ def main() -> None:
     ap.add_argument("--no-receivers", action="store_true", help="start no receiver (absent-receiver case)")
     ap.add_argument("--ring-per-sink", action="store_true",
                     help="each sink writes a decision ring of its own (the peer of the stream's one shared ring)")
-    ap.add_argument("--protocol", choices=("stream", "update"), default="stream",
-                    help="stream: each arm as run_stream runs it (update_into, the runner's sink work, Decision objects "
-                         "made for the sinks charged to them); update: each arm calls update() (the protocol before)")
+    ap.add_argument("--protocol", choices=("stream", "cli", "update"), default="stream",
+                    help="stream: each arm as run_stream / StreamSession.run runs it (update_into, the runner's sink "
+                         "work, Decision objects made for the sinks charged to them); cli: as phri stream runs it "
+                         "(its terminal view has the objects made in every arm); update: each arm calls update() "
+                         "(the protocol before)")
     ap.add_argument("--blocks", type=int, default=20000)
     ap.add_argument("--model", help="a StateModel file (default: the paper's LSTM trained here)")
     ap.add_argument("--json", help="also write the results here")
