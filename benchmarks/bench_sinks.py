@@ -20,7 +20,9 @@ Each arm runs the block as ``phri stream`` does (``--protocol stream``, the defa
 preallocated rows, then what ``run_stream``'s chunked loop does for the session's sinks (this tree's: the rows
 handed to the sinks that take them, ``publish_rows``; a tree before it: the block's Decision objects and
 true-label list, made because a sink is attached, then ``publish``), so the sinks are charged for every object
-made for them. ``--protocol update`` is the protocol before: every arm calls ``OnlineClassifier.update``
+made for them (a session without a live callback). ``--protocol cli`` is the ``phri stream`` command: its
+terminal view (``on_block``) has the runner make the objects for every block, in every arm, and the sinks are
+handed them. ``--protocol update`` is the protocol before: every arm calls ``OnlineClassifier.update``
 (Decision objects in all three, the objects not charged to the sinks), then ``publish``.
 
     python benchmarks/bench_sinks.py --publish udp://127.0.0.1:9870 --publish foxglove://127.0.0.1:8766
