@@ -351,10 +351,10 @@ def main() -> None:
     ap.add_argument("--save-model", help="save each trained model to PREFIX.KIND.pt")
     ap.add_argument("--publish", action="append", metavar="URL",
                     help="also time the update with publish to this decision sink (repeatable; bench_sinks.py)")
-    ap.add_argument("--publish-protocol", choices=("stream", "cli", "update"), default="stream",
-                    help="with --publish: each arm as run_stream runs it (update_into, the runner's work for the sinks), "
-                         "as phri stream runs it (cli: objects for its terminal view in every arm), or every arm "
-                         "update() then publish (the protocol before; bench_sinks.py --protocol)")
+    ap.add_argument("--publish-protocol", choices=("stream", "on-block", "update"), default="stream",
+                    help="with --publish: each arm as run_stream and phri stream run it (update_into, the runner's work "
+                         "for the sinks), with a live callback that takes the decisions (on-block: objects in every "
+                         "arm), or every arm update() then publish (the protocol before; bench_sinks.py --protocol)")
     ap.add_argument("--latency-only", action="store_true", help="section 1 only (no loopback, no evaluation)")
     ap.add_argument("--figure", help="also draw the latency distributions (fast path, whole update) to this PNG")
     ap.add_argument("--rt", default="off", choices=("off", "on", "required"),

@@ -20,9 +20,10 @@ Each arm runs the block as ``phri stream`` does (``--protocol stream``, the defa
 preallocated rows, then what ``run_stream``'s chunked loop does for the session's sinks (this tree's: the rows
 handed to the sinks that take them, ``publish_rows``; a tree before it: the block's Decision objects and
 true-label list, made because a sink is attached, then ``publish``), so the sinks are charged for every object
-made for them (a session without a live callback). ``--protocol cli`` is the ``phri stream`` command: its
-terminal view (``on_block``) has the runner make the objects for every block, in every arm, and the sinks are
-handed them. ``--protocol update`` is the protocol before: every arm calls ``OnlineClassifier.update``
+made for them (a session without a live callback, and ``phri stream``, whose terminal view reads the run through
+``on_progress`` since 21 Dec 2026). ``--protocol on-block`` is a session with a live callback that takes the
+decisions (``on_block``, as ``phri stream``'s terminal view did before): the runner makes the objects for every
+block, in every arm, and the sinks are handed them. ``--protocol update`` is the protocol before: every arm calls ``OnlineClassifier.update``
 (Decision objects in all three, the objects not charged to the sinks), then ``publish``.
 
     python benchmarks/bench_sinks.py --publish udp://127.0.0.1:9870 --publish foxglove://127.0.0.1:8766
@@ -277,8 +278,8 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
     n_decisions = 0
     clock, cpu = time.perf_counter, time.thread_time
     orders = ((0, 1, 2), (1, 2, 0), (2, 0, 1), (0, 2, 1), (2, 1, 0), (1, 0, 2))
-    if protocol in ("stream", "cli"):  # as run_stream runs: the null arm is a sink that takes rows, does nothing
-        view = protocol == "cli"
+    if protocol in ("stream", "on-block"):  # as run_stream runs: the null arm is a sink that takes rows, does nothing
+        view = protocol == "on-block"
         steps = (_as_run_stream([], plain, view=view), _as_run_stream([null] * len(sinks), control, null=True,
                  view=view), _as_run_stream(sinks, published, view=view))
     for k in range(n_blocks):
@@ -339,8 +340,8 @@ def publish_latency(model, rec, urls: list[str], *, n_blocks: int = 20000, recei
         result.update(publish_only={"the runner's sink work (all sinks)": pct(per_sink[:, 0][per_sink[:, 0] > 0])},
                       publish_only_null=pct(per_null[:, 0][per_null[:, 0] > 0]))
     how = {"stream": "as run_stream runs it: update_into its rows, then the runner's work for the sinks",
-           "cli": "as phri stream runs it: update_into, the objects for its terminal view, the runner's work for the "
-                  "sinks"}.get(protocol, "OnlineClassifier.update, then publish")
+           "on-block": "with an on_block callback: update_into, the objects made for it, the runner's work for the "
+                       "sinks"}.get(protocol, "OnlineClassifier.update, then publish")
     print(f"\nwhole update of a 7-sample block ({how}), with publish to {', '.join(urls)} "
           f"({'live receivers' if receivers else 'no receivers'}; "
           f"{'one shared decision ring' if shared_ring else 'a decision ring per sink'}), interleaved with the same without and with a "
@@ -382,7 +383,7 @@ def plot_latency(result: dict, urls: list[str], path: str) -> None:
             ax.step(x, 1.0 - np.arange(x.size) / x.size, style, where="post", label=name.replace("_", " "))
         ax.axhline(0.01, color="grey", lw=0.8)
         what = {"stream": "update_into + the runner's work for the sinks",
-                "cli": "update_into + objects + the runner's work for the sinks"}.get(result.get("protocol"),
+                "on-block": "update_into + objects + the runner's work for the sinks"}.get(result.get("protocol"),
                                                                                       "OnlineClassifier.update + publish")
         ax.set(xscale="log", yscale="log", xlabel=f"{what}, us", title=title)
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())  # decades only: the minor labels overlap
@@ -415,11 +416,11 @@ def main() -> None:
     ap.add_argument("--no-receivers", action="store_true", help="start no receiver (absent-receiver case)")
     ap.add_argument("--ring-per-sink", action="store_true",
                     help="each sink writes a decision ring of its own (the peer of the stream's one shared ring)")
-    ap.add_argument("--protocol", choices=("stream", "cli", "update"), default="stream",
-                    help="stream: each arm as run_stream / StreamSession.run runs it (update_into, the runner's sink "
-                         "work, Decision objects made for the sinks charged to them); cli: as phri stream runs it "
-                         "(its terminal view has the objects made in every arm); update: each arm calls update() "
-                         "(the protocol before)")
+    ap.add_argument("--protocol", choices=("stream", "on-block", "update"), default="stream",
+                    help="stream: each arm as run_stream / StreamSession.run / phri stream runs it (update_into, the "
+                         "runner's sink work, Decision objects made for the sinks charged to them); on-block: with a "
+                         "live callback that takes the decisions (objects made in every arm); update: each arm calls "
+                         "update() (the protocol before)")
     ap.add_argument("--blocks", type=int, default=20000)
     ap.add_argument("--model", help="a StateModel file (default: the paper's LSTM trained here)")
     ap.add_argument("--json", help="also write the results here")

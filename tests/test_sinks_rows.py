@@ -187,3 +187,30 @@ def test_a_receiver_gets_the_same_bytes_from_the_rows_as_from_the_objects(stream
     for rx in receivers:
         rx.close()
     assert len(got[0]) > 500 and got[0] == got[1]  # datagram for datagram, byte for byte
+
+
+def test_a_live_view_on_progress_costs_no_decision_object(stream, monkeypatch):
+    """``phri stream``'s terminal view reads the run when it redraws (``on_progress``): with the UDP feed it makes
+    no Decision object on the decision thread, and its latency window is the decisions' own."""
+    from phri.cli.stream import _View
+
+    model, rec, n = stream
+    clf = classifier(model)
+    common = _common(clf, rec)
+    rx = _receiver()
+    sink = open_sink(f"udp://127.0.0.1:{rx.getsockname()[1]}?send=inline", **common,
+                     decision_ring=DecisionRing(labels=common["labels"], channels=common["channels"]))
+    made, calls = [], []
+    real = DecisionBuffer.decisions
+    monkeypatch.setattr(DecisionBuffer, "decisions", lambda self, *a: made.append(a) or real(self, *a))
+    result = StreamSession(clf, _replay(model, rec, n), sinks=[sink]).run(
+        on_progress=lambda run: calls.append(len(run.decisions)))
+    monkeypatch.undo()
+    rx.close()
+    assert made == [] and len(calls) >= result.run.n_blocks and calls[-1] == len(result.run.decisions) > 1000
+    view = _View(clf, "replay", realtime=True)
+    view.since = len(result.run.decisions) - 10
+    shown = view.table(result.run)  # renders the newest ten decisions' latency without error
+    assert shown.row_count > 5
+    lat = result.run.decisions.latency_s(view.since)
+    assert np.array_equal(lat, [d.latency_s for d in list(result.run.decisions)[-10:]])

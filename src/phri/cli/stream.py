@@ -29,7 +29,7 @@ class _View:
         self.source_name = source_name
         self.realtime = realtime
         self.last_refresh = 0.0
-        self.window: list = []  # decisions since the last refresh
+        self.since = 0  # the first decision since the last refresh (the latency's window)
         self.rate_hz = 0.0
         self._mark = (time.perf_counter(), 0)
 
@@ -43,7 +43,10 @@ class _View:
         if now - t0 > 0.5:
             self.rate_hz = (run.n_samples - n0) / (now - t0)
             self._mark = (now, run.n_samples)
-        lat = np.array([x.latency_s for x in self.window]) * 1e6 if self.window else np.zeros(1)
+        decisions = run.decisions
+        lat = (decisions.latency_s(self.since) if hasattr(decisions, "latency_s") else
+               np.array([x.latency_s for x in decisions[self.since:]])) * 1e6
+        lat = lat if lat.size else np.zeros(1)
         table = Table(title=f"phri online state recognition - {self.source_name}", show_header=False, min_width=60)
         table.add_column("what", style="bold")
         table.add_column("value")
@@ -67,14 +70,15 @@ class _View:
         table.add_row("faulty samples", ", ".join(f"{r.value} {n}" for r, n in counts.items() if n) or "none")
         return table
 
-    def on_block(self, live):
-        def callback(run, new):
-            self.window.extend(new)
+    def on_progress(self, live):
+        """The run's ``on_progress``: it reads the run when it redraws, so no Decision object is made per block
+        for it (the decision thread's work stays the sinks' own: docs/deploy.md)."""
+        def callback(run):
             now = time.perf_counter()
             if now - self.last_refresh > 0.2:
                 live.update(self.table(run), refresh=True)  # in this thread: a render never stalls an update
                 self.last_refresh = now
-                self.window = []  # latency over the decisions since the last refresh
+                self.since = len(run.decisions)  # latency over the decisions since the last refresh
         return callback
 
 
@@ -198,7 +202,7 @@ def stream_cmd(
         view = _View(session.classifier, source, realtime)
         with sigint_stops() as interrupted, \
                 Live(view.table(_EmptyRun()), console=console, auto_refresh=False, transient=False) as live:
-            result = session.run(on_block=view.on_block(live), stop_when=interrupted)
+            result = session.run(on_progress=view.on_progress(live), stop_when=interrupted)
             live.update(view.table(result.run), refresh=True)
     run = result.run
     if not console.is_terminal:

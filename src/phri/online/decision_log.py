@@ -36,6 +36,8 @@ class DecisionLog(Sequence):
     ...                         latency_s=1e-5, source="context"), true_label=1)
     >>> len(log), log[-1].index, log.n_chunks, log.true_labels().tolist(), log.columns()["state"].tolist()
     (3, 2, 2, [1, 1, 1], ['grinding', 'grinding', 'grinding'])
+    >>> log.latency_s(1).tolist()
+    [1e-05, 1e-05]
     """
 
     def __init__(self, *, n_classes: int, state_names, sources, chunk: int = CHUNK):
@@ -112,6 +114,15 @@ class DecisionLog(Sequence):
     def _column(self, array: str, column: int) -> np.ndarray:
         parts = [getattr(c, array)[:c.n, column] for c in self._chunks]
         return np.concatenate(parts) if parts else np.zeros(0, np.float64 if array == "values" else np.int64)
+
+    def latency_s(self, start: int = 0) -> np.ndarray:
+        """The latency of decisions ``start`` on, ``(n - start,)`` (no Decision objects: a live view's window)."""
+        parts, first = [], 0
+        for c in self._chunks:
+            if first + c.n > start:
+                parts.append(c.values[max(start - first, 0):c.n, LATENCY_S])
+            first += c.n
+        return np.concatenate(parts) if parts else np.zeros(0)
 
     def true_labels(self) -> np.ndarray:
         """Each decision's true label (-1 where unknown) ``(n,)``."""

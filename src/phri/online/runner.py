@@ -162,14 +162,16 @@ def run_stream(classifier: OnlineClassifier, source: SampleSource, *, seconds: f
                on_block: Callable[[StreamRun, list[Decision]], None] | None = None,
                stop_when: Callable[[], bool] | None = None,
                on_decisions: Callable[[SampleBlock, list[Decision]], None] | None = None,
-               on_rows: Callable[[SampleBlock, DecisionBuffer, int, int, Sequence[Decision]], None] | None = None
-               ) -> StreamRun:
+               on_rows: Callable[[SampleBlock, DecisionBuffer, int, int, Sequence[Decision]], None] | None = None,
+               on_progress: Callable[[StreamRun], None] | None = None) -> StreamRun:
     """Read ``source`` into ``classifier`` (not reset: call ``classifier.reset()`` to start fresh).
 
     ``lag_s`` of a block is how far the host clock has run ahead of the source's
     sample clock since the first block: ``(now - now_0) - (t_newest - t_0)``;
     it stays flat when the loop keeps up and grows with a backlog. ``on_block`` is
-    called after each block (and each silent poll) with the run so far and the new decisions.
+    called after each block (and each silent poll) with the run so far and the new decisions; ``on_progress(run)``
+    at the same points with the run alone, so that no Decision object is made for it (a live view that reads
+    ``run.decisions`` when it redraws: ``phri stream``'s terminal view).
     ``log`` gets every block and its decisions as they come. Ctrl-C (``KeyboardInterrupt``), or
     ``stop_when()`` turning true (checked before each read: the CLI's SIGINT handler sets it), ends the
     run (``end_reason == "interrupted"``) and returns what was seen. ``on_decisions(block, decisions)`` is
@@ -230,6 +232,8 @@ def run_stream(classifier: OnlineClassifier, source: SampleSource, *, seconds: f
                             on_decisions(_no_samples(source, now), [d])
                         if on_block is not None:
                             on_block(run, [d])
+                        if on_progress is not None:
+                            on_progress(run)
                 if idle_stop_s is not None and now - idle_since > idle_stop_s and not source.exhausted:
                     run.end_reason = "silent"
                     break
@@ -278,6 +282,8 @@ def run_stream(classifier: OnlineClassifier, source: SampleSource, *, seconds: f
             run.lost_packets, run.malformed_packets = _source_counters(source)
             if on_block is not None:
                 on_block(run, out)
+            if on_progress is not None:
+                on_progress(run)
             if not rate_checked and run.active_s >= 1.0:
                 rate_checked = True
                 _check_delivered_rate(run, source)

@@ -231,10 +231,12 @@ class StreamSession:
         return self.log is not None and self.log.suffix.lower() in ROS_LOG_SUFFIXES
 
     def run(self, *, on_block: Callable[[StreamRun, list[Decision]], None] | None = None,
-            stop_when: Callable[[], bool] | None = None) -> StreamResult:
+            stop_when: Callable[[], bool] | None = None,
+            on_progress: Callable[[StreamRun], None] | None = None) -> StreamResult:
         """Stream until the source ends, ``seconds`` pass, it is silent, or ``stop_when()`` (Ctrl-C).
 
-        ``on_block(run, new_decisions)`` is called after each block (a live view). The sinks are closed
+        ``on_block(run, new_decisions)`` is called after each block; ``on_progress(run)`` too, with no Decision
+        object made for it (a live view that reads ``run.decisions``: :func:`~phri.online.runner.run_stream`). The sinks are closed
         at the end, also when the run raises; the HDF5 log keeps everything up to the end.
         """
         from phri.online.stream_log import StreamLog
@@ -247,7 +249,7 @@ class StreamSession:
         try:
             with writer as stream_log:
                 run = run_stream(clf, self.source, seconds=self.seconds, idle_stop_s=self.idle_stop_s, log=stream_log,
-                                 on_block=on_block, stop_when=stop_when,
+                                 on_block=on_block, on_progress=on_progress, stop_when=stop_when,
                                  on_decisions=sinks.publish if self.sinks else None,
                                  on_rows=sinks.publish_rows if self.sinks else None)
                 summary = run.summary()
