@@ -48,8 +48,13 @@ def allocations(step: Callable[[], object], n: int = 1000) -> dict[str, int]:
     >>> kept = []
     >>> allocations(lambda: kept.append(object()), 1000)["net_blocks"] >= 1000
     True
-    >>> allocations(lambda: None, 1000)["peak_bytes"]
-    0
+    >>> allocations(lambda: bytes(100_000), 1000)["peak_bytes"] > 90_000    # transient: seen at its peak
+    True
+    >>> allocations(lambda: None, 1000)["peak_bytes"] < 4096                 # an empty step: nothing of its own
+    True
+
+    tracemalloc sees every thread: another thread that allocates during the loops (a test runner's messenger, a
+    server's) adds its bytes to ``peak_bytes``; measure in a quiet process.
     """
     was_enabled = gc.isenabled()
     gc.disable()
