@@ -87,7 +87,7 @@ def decisions(model, n_blocks: int):
 
 
 def udp_parts(labels, pairs, busy_core) -> dict:
-    from bench_sinks import start_udp_reader
+    from sink_receivers import start_udp_reader
 
     from phri.online.sinks.udp import FAULT_CODES, HEADER, MAGIC, VERSION, UdpSink
     from phri.online.sinks.udp_sender import process_sender_supported
@@ -135,7 +135,7 @@ def udp_parts(labels, pairs, busy_core) -> dict:
 
 def view_parts(labels, channels, pairs, busy_core) -> dict:
     import foxglove
-    from bench_sinks import _foxglove_client
+    from sink_receivers import foxglove_client
 
     from phri.online.sinks.decision_ring import DecisionRing
     from phri.online.sinks.topics import DecisionTopics
@@ -146,7 +146,7 @@ def view_parts(labels, channels, pairs, busy_core) -> dict:
     topics = DecisionTopics(context, labels=labels, channels=channels)  # every decision: the cost per published one
     ctx = mp.get_context("spawn")
     parent, child = ctx.Pipe()
-    proc = ctx.Process(target=_foxglove_client, args=(f"ws://127.0.0.1:{server.port}", child, busy_core), daemon=True)
+    proc = ctx.Process(target=foxglove_client, args=(f"ws://127.0.0.1:{server.port}", child, busy_core), daemon=True)
     proc.start()
     parent.recv()
     deadline = time.monotonic() + 10

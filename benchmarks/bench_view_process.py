@@ -30,7 +30,8 @@ def main() -> None:
     ap.add_argument("--per-segment", type=int, default=2500, help="decisions per segment")
     args = ap.parse_args()
     from bench_sink_parts import _stop, decisions
-    from bench_sinks import _foxglove_client, bench_model, start_udp_reader
+    from bench_sinks import bench_model
+    from sink_receivers import foxglove_client, start_udp_reader
 
     from phri.online.sinks import FoxgloveSink, open_sink
 
@@ -61,7 +62,7 @@ def main() -> None:
     rows = {"no view process": timed(pairs[:n])}
     view = FoxgloveSink(port=0, labels=labels, channels=channels)
     fox_parent, fox_child = ctx.Pipe()
-    client = ctx.Process(target=_foxglove_client, args=(view.url, fox_child, cpu), daemon=True)
+    client = ctx.Process(target=foxglove_client, args=(view.url, fox_child, cpu), daemon=True)
     client.start()
     fox_parent.recv()
     while not view.subscribed_topics():
