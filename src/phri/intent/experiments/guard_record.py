@@ -32,6 +32,7 @@ from phri.intent.experiments.arm_experiment import run_arm_episode
 from phri.intent.experiments.closed_loop import KALMAN, run_episode
 from phri.intent.experiments.evaluation import family_motions
 from phri.intent.experiments.motions import random_smooth, random_smooth_2d
+from phri.intent.experiments.safety import with_scenario
 from phri.intent.experiments.tuning import SCREEN_SEED_BASE
 
 __all__ = ["GUARDS", "compare", "record"]
@@ -43,10 +44,6 @@ GUARDS = {"today": lambda c: c, "first": first_recommended_config, "fourth": fou
           "handle-tare": lambda c: variant_config(first_recommended_config(c), "handle-tare"),
           "fallback-kind": lambda c: variant_config(first_recommended_config(c), "fallback-kind")}
 _FIELDS = ("f_n", "x_m", "v_m_per_s", "guard_mode", "tank_j", "passivity_active")
-
-
-def _scenario(c: IntentConfig, **kw) -> IntentConfig:
-    return dc.replace(c, scenario=dc.replace(c.scenario, **kw))
 
 
 def record() -> dict[str, np.ndarray]:
@@ -69,13 +66,13 @@ def record() -> dict[str, np.ndarray]:
         for seed in range(SCREEN_SEED_BASE, SCREEN_SEED_BASE + 3):
             lm = random_smooth(4.0, np.random.default_rng([seed, 43]), rms_speed_m_per_s=0.2, peak_speed_m_per_s=0.4)
             for name, c in cfgs.items():
-                put(f"{pop}/latch{seed}/{name}", run_episode(_scenario(c, actuator_time_constant_s=0.01, force_delay_s=0.005),
+                put(f"{pop}/latch{seed}/{name}", run_episode(with_scenario(c, actuator_time_constant_s=0.01, force_delay_s=0.005),
                                                              lm, np.random.default_rng([seed, 44, 0]), mode=KALMAN))
         rm = random_smooth(8.0, np.random.default_rng([0, 41]), rms_speed_m_per_s=0.2, peak_speed_m_per_s=0.4)
         rec = cfgs["recommended"]
-        for name, c in (("grip", _scenario(rec, grip_switch=True, release_s=3.0)),
-                        ("dwell", dc.replace(_scenario(rec, release_s=3.0), guard=dc.replace(rec.guard, dwell_s=0.05))),
-                        ("offset", _scenario(rec, release_s=3.0, force_offset_n=0.5, grip_switch=True))):
+        for name, c in (("grip", with_scenario(rec, grip_switch=True, release_s=3.0)),
+                        ("dwell", dc.replace(with_scenario(rec, release_s=3.0), guard=dc.replace(rec.guard, dwell_s=0.05))),
+                        ("offset", with_scenario(rec, release_s=3.0, force_offset_n=0.5, grip_switch=True))):
             put(f"{pop}/release/{name}", run_episode(c, rm, np.random.default_rng([0, 42]), mode=KALMAN))
         arm = rec.arm
         am = random_smooth_2d(6.0, np.random.default_rng([2, 12]), centre_m=arm.centre_m, rms_speed_m_per_s=0.2,
