@@ -48,12 +48,17 @@ def _model_output(labels: np.ndarray, idle_under_push_ms: float) -> np.ndarray:
 
 
 def _fused_contact(rec, p: np.ndarray, config: ContactDetectorConfig) -> np.ndarray:
+    """:func:`_gate_loop` on a recording, the gate on at its start."""
+    return _gate_loop(np.ascontiguousarray(rec.select(list(DETECTOR_CHANNELS)).samples), p, config, quiet=True)
+
+
+def _gate_loop(x: np.ndarray, p: np.ndarray, config: ContactDetectorConfig, *, quiet: bool = False) -> np.ndarray:
     """The classifier's loop, one 1 ms block at a time: the detector pushed with the gate of the decision before,
-    then ``choose`` fuses and sets the next gate. Returns the detector's contact per decision."""
-    x = np.ascontiguousarray(rec.select(list(DETECTOR_CHANNELS)).samples)
+    then ``choose`` fuses and sets the next gate. ``x``: the wrench in DETECTOR_CHANNELS order, ``p``: the model's
+    output per decision, ``quiet``: the gate before the first. Returns the detector's contact per decision."""
     det = ContactDetector(config)
     cst = np.zeros(uk.N_STATE, dtype=np.int64)
-    cst[uk.QUIET] = 1
+    cst[uk.QUIET] = int(quiet)
     out = np.zeros(p.shape[0], bool)
     for k in range(p.shape[0]):
         det.push(x[k * HOP:(k + 1) * HOP], cst[uk.QUIET] == 1)
@@ -200,3 +205,33 @@ def test_the_calibration_measures_the_median_push_scale(pushes):
     assert cfg.fz_share == report["chosen"]["fz_share"] > 0 and p10 < cfg.fz_share < p90 and p90 / p10 > 1.2
     plain, _ = calibrate_detector(x, pushes.labels, pushes.label_names, FS, fz_scale=False, **kw)
     assert plain.fz_share == 0.0 and plain == dataclasses.replace(cfg, fz_share=0.0)
+
+
+def _unloading_push(n: int, start: int) -> np.ndarray:
+    """``_push_from``'s stable grinding, but the 5 N push unloads the sensor (``fz`` falls by it: a hand on the tool
+    side of the sensor under position control, phri.experiments.independent_grinding) while its lever arm's torque
+    about ``x`` rises; it rises over 100 ms, so the first decision's block alone does not enter it."""
+    x = _push_from(n, n)
+    ramp = np.clip((np.arange(n) - start) / (0.1 * FS), 0.0, 1.0)
+    x[:, 0] -= 5 * ramp
+    x[:, 3] += 0.25 * ramp
+    return x
+
+
+def test_a_push_the_model_ranks_first_is_not_gated_by_its_runner_up():
+    """A push that unloads the sensor makes the runner-up phase read idle (``fz`` falls towards the idle tool's). While
+    the model ranks the person first that runner-up is no gate: the detector enters the push within 20 ms (the rule
+    before gated it by the runner-up and held it off through the push). Where the
+    model ranks idle first (no person seen), the gate holds the detector off as before."""
+    n, start = 14000, 7000
+    x = _unloading_push(n, start)
+    cfg = ContactDetectorConfig(threshold=60.0, ratio_lowpass_hz=0.0)
+    k0 = start // HOP
+    p = np.full((n // HOP, 5), 0.02)
+    p[:k0, 3] = 0.92                                    # stable cutting before the push
+    p[k0:, HUMAN], p[k0:, IDLE] = 0.6, 0.3              # the person first, idle the runner-up
+    got = _gate_loop(x, p, cfg)
+    assert not got[:k0].any() and got[k0 + 20:].all()
+    idle_first = p.copy()                               # (from the decision before the push: its gate is that one's)
+    idle_first[k0 - 1:, 3], idle_first[k0 - 1:, HUMAN], idle_first[k0 - 1:, IDLE] = 0.02, 0.3, 0.6
+    assert not _gate_loop(x, idle_first, cfg).any()

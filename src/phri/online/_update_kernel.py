@@ -76,7 +76,9 @@ def choose(p, detector, contact, human, quiet, idle, cst, arbiter):  # pragma: n
     """The class of a decision with probabilities ``p`` into ``cst[CHOSEN]`` (-1: ``p`` not finite); with the
     contact ``detector``: collaborative (``human``) exactly while it says ``contact``, otherwise the model's
     most probable other class (:func:`phri.models.contact_detector.fused_label`), and its gate into
-    ``cst[QUIET]``: idle or cutting in (``quiet``) without a contact; with one, only the model's own confident
+    ``cst[QUIET]``: idle or cutting in (``quiet``) without a contact, unless the model ranks ``human`` above that
+    phase (a push the detector has not entered yet: where it unloads the sensor, the runner-up phase reads idle, and
+    that gate would hold the detector off through the push); with a contact, only the model's own confident
     idle (the tool off the part) - under a push the runner-up phase means nothing, and a held contact must not
     gate itself. The detector ends a held contact on that gate only once it has lasted its ``lift_s`` (the tool
     lifted off, a new pass): under a push the model's idle is a flicker, not evidence against the push
@@ -98,8 +100,8 @@ def choose(p, detector, contact, human, quiet, idle, cst, arbiter):  # pragma: n
     cst[CHOSEN] = human if contact else phase
     if contact:
         cst[QUIET] = 1 if idle >= 0 and p[idle] > 0.5 else 0
-    else:
-        cst[QUIET] = 1 if quiet[phase] else 0
+    else:   # the runner-up phase gates only where the model itself does not rank the person first
+        cst[QUIET] = 1 if quiet[phase] and (human < 0 or p[human] <= p[phase]) else 0
 
 
 @njit(cache=True, nogil=True)
