@@ -60,3 +60,17 @@ def test_episode_recording_and_concatenate(small_recording):
     other = Recording(np.zeros((2, 1)), 7000.0, ["fz_n"])
     with pytest.raises(PhriInputError, match="channels"):
         Recording.concatenate([small_recording, other])
+
+
+def test_two_files_numbered_from_zero_keep_their_own_episodes(small_recording):
+    """Two recordings (files), each with its episodes numbered from 0: joined, each episode stays its own (its time
+    restarts with it), not a continuation of the other file's; the timing check that train runs passes."""
+    from phri.contract import check_timing
+
+    joined = Recording.concatenate([small_recording, small_recording])
+    assert len(joined.episodes) == 2 * len(small_recording.episodes)
+    for e in np.unique(joined.episode):
+        assert np.all(np.diff(joined.time_s[joined.episode == e]) > 0)
+    check_timing(joined)
+    np.testing.assert_array_equal(joined.episode_recording(int(joined.episode.max())).samples,
+                                  small_recording.episode_recording(int(small_recording.episode.max())).samples)

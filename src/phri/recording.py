@@ -257,7 +257,9 @@ class Recording:
 
     @staticmethod
     def concatenate(recordings: Sequence[Recording]) -> Recording:
-        """Join recordings with the same channels, rate and label names, one after another."""
+        """Join recordings with the same channels, rate and label names, one after another. A recording whose episode
+        numbers are already taken by those before it (two files, each numbered from 0) has them moved past the
+        largest so far: its episodes stay its own, not a continuation of another file's."""
         if not recordings:
             raise PhriInputError("recordings", [], "at least one recording")
         first = recordings[0]
@@ -279,7 +281,7 @@ class Recording:
             first,
             samples=np.concatenate([r.samples for r in recordings]),
             time_s=np.concatenate([r.time_s for r in recordings]),
-            episode=np.concatenate([r.episode for r in recordings]),
+            episode=np.concatenate(_own_episodes([r.episode for r in recordings])),
             labels=np.concatenate([r.labels for r in recordings]) if all(labelled) else None,
         )
 
@@ -301,3 +303,24 @@ class Recording:
         labels = f", labels={list(self.label_names)}" if self.labels is not None else ""
         return (f"Recording({self.n_samples} samples x {self.n_channels} channels {list(self.channels)}, "
                 f"{self.sample_rate_hz:g} Hz, {len(self.episodes)} episode(s){labels})")
+
+
+def _own_episodes(episodes: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """Each array of episode numbers as it is, or moved past the largest before it where it shares a number with
+    those (:meth:`Recording.concatenate`).
+
+    >>> [e.tolist() for e in _own_episodes([np.array([0, 0, 1]), np.array([0, 1]), np.array([5])])]
+    [[0, 0, 1], [2, 3], [5]]
+    """
+    out, seen, top = [], set(), None
+    for ep in episodes:
+        ep = np.asarray(ep, dtype=np.int64)
+        mine = set(np.unique(ep).tolist())
+        if top is not None and mine & seen:
+            ep = ep - int(ep.min()) + top + 1
+            mine = set(np.unique(ep).tolist())
+        out.append(ep)
+        seen |= mine
+        if ep.size:
+            top = int(ep.max()) if top is None else max(top, int(ep.max()))
+    return out
