@@ -36,17 +36,15 @@ def _blocks(model, rec, n):
         yield block
 
 
-def _slots(ring: DecisionRing) -> list[bytes]:
-    copy = bytearray(ring.slot_bytes)
-    out = []
-    for k in range(ring.n_written):
-        assert ring.copy_slot(k, copy)
-        out.append(bytes(copy))
-    return out
+def _read_back(ring: DecisionRing) -> tuple[list[bytes], list[tuple]]:
+    """What the ring's two readers get: the feed's datagrams, the view's records (NaN-safe for comparison)."""
+    datagrams = [bytes(d) for d in ring.pending()]
+    records = [tuple("nan" if x != x else x for x in r) for r in ring.records(0)[0]]
+    return datagrams, records
 
 
 @pytest.mark.parametrize("watched, thinned", [(True, False), (True, True), (False, False)])
-def test_the_rows_write_the_ring_byte_for_byte_as_the_decision_objects(stream, watched, thinned):
+def test_the_rows_read_back_byte_for_byte_as_the_decision_objects(stream, watched, thinned):
     model, rec, n = stream
     clf = classifier(model)
     common = _common(clf, rec)
@@ -55,7 +53,7 @@ def test_the_rows_write_the_ring_byte_for_byte_as_the_decision_objects(stream, w
     for ring in (by_objects, by_rows):
         ring.attach(feed=True)
         ring.subscribed = int(watched)  # a view's client watches: the view part (true label, sample) too
-        ring.thinning = ViewThinning(0.01) if thinned else None  # the view's thinning, at write time
+        ring.thinning = ViewThinning(0.01) if thinned else None  # the view's thinning, where it reads
     rows = DecisionBuffer(4096, len(common["labels"]), state_names=clf.state_names_, sources=clf.sources_)
     n_faults = n_unshown = 0
     for k, block in enumerate(_blocks(model, rec, n)):
@@ -72,8 +70,10 @@ def test_the_rows_write_the_ring_byte_for_byte_as_the_decision_objects(stream, w
             by_rows.publish_rows(block, rows, first, got)  # a second sink's call: written once
     assert n_faults and n_unshown  # the fault's rows; blocks the sinks were not shown
     assert by_rows.n_written == by_objects.n_written == rows.n - n_unshown
-    assert _slots(by_rows) == _slots(by_objects)
+    datagrams, records = _read_back(by_rows)  # the feed's datagrams, the view's records (thinned where it reads)
+    assert len(datagrams) == len(records) == by_rows.n_written and (datagrams, records) == _read_back(by_objects)
     if watched:
+        by_rows.thinning = ViewThinning(0.01) if thinned else None  # a fresh thinning: the same records again
         records = by_rows.records(0)[0]
         assert {r[7] for r in records} == {0, 1, 2}  # the true label at each decision's sample
         shown = [bool(r[5] & SHOWN) for r in records]

@@ -17,8 +17,9 @@ from phri.errors import PhriInputError
 from phri.online import Decision
 from phri.online.sinks import open_sink, read_datagram
 from phri.online.sinks.udp import UdpSink
+from phri.online.sinks.decision_ring import DecisionRing
 from phri.online.sinks.shared_ring import SharedRing
-from phri.online.sinks.udp_sender import DatagramRing, SenderProcess, process_sender_supported
+from phri.online.sinks.udp_sender import SenderProcess, process_sender_supported
 
 LABELS = ("idle", "cutting")
 needs_sender = pytest.mark.skipif(not process_sender_supported(), reason="no sender process on this host")
@@ -96,7 +97,7 @@ def test_a_sender_forked_by_a_real_time_stream_leaves_its_core_at_once_one_prior
     with _Pinned():  # a spinning sender (poll_s=0) never keeps a real-time class
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
         try:
-            ring = DatagramRing(size=64)
+            ring = DecisionRing(labels=LABELS, channels=())
             spinner = SenderProcess(ring, socket.socket(socket.AF_INET, socket.SOCK_DGRAM), poll_s=0)
         finally:
             os.sched_setscheduler(0, *before)
@@ -160,12 +161,12 @@ def test_a_killed_sender_is_noticed_and_the_feed_goes_on_inline_with_a_gap_in_th
 def test_a_counter_written_by_another_process_is_never_read_half_written():
     """The shared words are whole 8-byte accesses: a counter counting up through 255 -> 256, 65,535 -> 65,536 never
     reads smaller than before (byte by byte, as ``struct`` does it, a read of 0x00FF -> 0x0100 can see 0x0000)."""
-    ring = SharedRing(slot_bytes=8, capacity=1)
+    ring = SharedRing(rings=[(1, (8,), 1)])
     pid = os.fork()
     if pid == 0:  # the writer
         try:
             for n in range(1, 1 << 17):
-                ring.commit(n)
+                ring.words[0] = n
         finally:
             os._exit(0)
     last, backwards, reads = 0, 0, 0

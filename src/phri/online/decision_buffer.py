@@ -21,7 +21,7 @@ from phri.errors import PhriInputError
 from phri.online.decision import FAULT_STATE, Decision
 from phri.online.faults import FaultReason
 
-__all__ = ["REASONS", "DecisionBuffer"]
+__all__ = ["REASONS", "DecisionBuffer", "decision_row"]
 
 #: ``reason`` code -> :class:`~phri.online.faults.FaultReason` (the enum's order).
 REASONS = tuple(FaultReason)
@@ -50,6 +50,21 @@ def write_decision(values, codes, probabilities, count, time_s, index, sequence,
     codes[row, TRUE_LABEL] = true_label
     for k in range(probabilities.shape[1]):
         probabilities[row, k] = np.nan if state < 0 else p[k]
+
+
+def decision_row(d, true_label: int = -1) -> tuple[tuple, float, float, tuple]:
+    """Decision ``d`` as a row of this layout: ``(codes, time_s, latency_s, probabilities)``, the codes a tuple of
+    nine ints, the probabilities a tuple (None on a fault: the buffer's row holds NaN). ``state`` is written as the decision's ``label`` and ``source`` as
+    0 (a row made from an object; the decision sinks read neither: :mod:`phri.online.sinks.datagram`).
+
+    >>> d = Decision(0.5, 0, 3, "cutting", 1, np.array([0.25, 0.75]), False, True, None, 9e-6)
+    >>> decision_row(d, 1)
+    ((0, 3, 1, 1, 0, 1, -1, 0, 1), 0.5, 9e-06, (0.25, 0.75))
+    """
+    p, reason = d.probabilities, d.reason
+    codes = (d.index, d.sequence, d.label, d.label, 1 if d.fault else 0, 1 if d.stop else 0,
+             -1 if reason is None else REASONS.index(reason), 0, true_label)
+    return codes, d.time_s, d.latency_s, (None if p is None else tuple(p.tolist()))
 
 
 class DecisionBuffer:

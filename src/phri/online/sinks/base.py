@@ -35,6 +35,7 @@ __all__ = [
     "register_sink",
     "registered_sinks",
     "require",
+    "sequence_row",
     "unregister_sink",
 ]
 
@@ -228,9 +229,19 @@ class StreamCursor:
     def find_sequence(block: SampleBlock, number: int) -> int:
         """The row of ``block`` whose sample has sequence number ``number`` (-1: none): first as an offset from
         the block's first number (consecutive numbers), else by search."""
-        n, sequence = block.n_samples, block.sequence.item
-        i = number - sequence(0) if n else -1
-        if not (0 <= i < n and sequence(i) == number):
-            hit = np.flatnonzero(block.sequence == number)
-            i = int(hit[-1]) if hit.size else -1
-        return i
+        return sequence_row(block.sequence, number)
+
+
+def sequence_row(sequence: np.ndarray, number: int) -> int:
+    """The row of ``sequence`` (a block's sample sequence numbers) that holds ``number`` (-1: none): first as an
+    offset from the first number (consecutive numbers), else by search (the last one that matches).
+
+    >>> sequence_row(np.array([10, 11, 12]), 12), sequence_row(np.array([10, 13, 13]), 13), sequence_row(np.array([1]), 5)
+    (2, 2, -1)
+    """
+    n, item = sequence.shape[0], sequence.item
+    i = number - item(0) if n else -1
+    if not (0 <= i < n and item(i) == number):
+        hit = np.flatnonzero(sequence == number)
+        i = int(hit[-1]) if hit.size else -1
+    return i

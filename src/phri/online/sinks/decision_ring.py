@@ -1,84 +1,81 @@
-"""The shared decision ring: each decision written once, on the decision thread, for every forked sink to read.
+"""The shared decision ring: each block's decision rows copied once, on the decision thread, for every forked sink.
 
 The controller's feed (:mod:`~phri.online.sinks.udp`, ``send=process``) and the live view
-(:mod:`~phri.online.sinks.foxglove_server`) each have a process of their own that does their work off
-the decision thread. What the decision thread still does for them is write each decision into shared
-memory, and that costs what it touches: after a model update (~60 us, which evicts the caches) a
-``publish`` that builds a record costs 5-10 us where the same call in a tight loop costs 1-2 us, and two
-sinks each building their own record cost it twice (``benchmarks/bench_sink_parts.py``). So both read one
-ring: a :class:`DecisionRing` slot holds
+(:mod:`~phri.online.sinks.foxglove_server`) each have a process of their own. What the decision thread does for
+them is the least it can: after a model update (~60 us, which evicts the caches) every Python object it touches
+costs cache misses (``benchmarks/bench_sink_parts.py``), so it does no per-decision, per-field work for them at
+all. Per *block* it copies the block's rows as :class:`~phri.online.decision_buffer.DecisionBuffer` holds them
+(its ``codes``, ``values`` and ``probabilities``: three byte copies of ``n`` rows each), one 64-byte block row
+(where the decisions start, how many, the block's arrival time, where its samples are) and, only while a view
+client watches, the block's samples and sequence numbers (two byte copies), into the rings of a
+:class:`~phri.online.sinks.shared_ring.SharedRing`; then it commits two counters. Everything else happens in the
+readers' processes (:class:`~phri.online.sinks.ring_reads.RingReads`): the UDP sender packs each decision's
+version-1 datagram from its row (:class:`~phri.online.sinks.datagram.DatagramPacker`, byte for byte what an
+inline feed sends; ``sequence`` is the decision's number in the ring), and the view process finds each shown
+decision's sample, runs the thinning (:attr:`DecisionRing.thinning`, a
+:class:`~phri.online.sinks.topics.ViewThinning`: every change of state, stop and fault still shown) and formats.
 
-* the decision's datagram, byte for byte as the feed sends it (version-1 layout of
-  :mod:`~phri.online.sinks.udp`; its ``sequence`` is the slot's number), then
-* what the live view needs besides: the true label at the decision's sample (int16, -1: none), a flag
-  byte (bit 0: the sample follows; bit 1: the view shows the decision) and the sample, ``n_channels`` float64
-  in the ring's channel order.
+The rings, and the writer's words of the header (the protocol: :mod:`~phri.online.sinks.shared_ring`):
 
-One ``struct.pack_into`` per decision writes the slot behind its stamp
-(:class:`~phri.online.sinks.shared_ring.SharedRing`, a seqlock safe for several readers: each keeps its own
-read counter). The feed's sender process sends the datagram prefix of each slot as it appears
-(:class:`~phri.online.sinks.udp_sender.DatagramRing`, whose counts sit in header words 8-13); the view process
-reads every slot (:meth:`DecisionRing.records`) and formats those marked shown, and keeps its
-subscribed topics in word 16 (written when they change; the writer reads it every decision) and its counts in
-words 24-28 (written every poll), each in a cache line of its own. While no client is subscribed the view part
-is not written (flag 0, true label -1); with no feed reader either, nothing is. The view's thinning
-(:attr:`DecisionRing.thinning`, a :class:`~phri.online.sinks.topics.ViewThinning` the view sink sets) runs
-here, as each decision is written: a decision it drops gets its true label but no sample and no shown flag, so
-most decisions cost the writer the datagram part only (100 of 1,000 per second are shown at the default rate,
-and every change of state, stop and fault).
+=========  ==================  =================================================  ==========================
+ring       rows                columns (bytes per row)                            claimed / committed in
+=========  ==================  =================================================  ==========================
+decisions  ``capacity``        codes (9 int64), time_s + latency_s (2 float64),   word 1 / word 0
+                               probabilities (``n_classes`` float64)
+blocks     ``capacity``        :data:`BLOCK_ROW`                                  word 3 / word 2
+samples    8 x ``capacity``    the sample (float64 per channel), its sequence     word 4 / (the block row)
+=========  ==================  =================================================  ==========================
 
-Two ways in, the same bytes: :meth:`DecisionRing.publish` takes a block's Decision objects;
-:meth:`DecisionRing.publish_rows` takes them as rows of a :class:`~phri.online.decision_buffer.DecisionBuffer`
-(``phri stream``'s chunked loop: ``run_stream(..., on_rows=...)``), so no Decision object is made for the
-ring's sinks at all: after a model update that object was the dearest part of their cost
-(``benchmarks/bench_sink_parts.py``).
+A reader's words: the feed's counts in word 8 on (:data:`~phri.online.sinks.udp_sender.COUNTS`), the view's
+subscribed topics in word 16 (written when they change; the writer reads it every block), the view's counts from
+word 24 (:data:`VIEW_COUNTS`), each in a cache line of its own. While no client is subscribed no sample is copied
+(and the view shows nothing); with no feed reader either, nothing is written.
 
-:func:`phri.online.session.open_stream_session` makes one ring for the stream's sinks and hands it to each
-opener that takes ``decision_ring`` (the feed's and the view's); each sink's ``publish`` calls
-:meth:`DecisionRing.publish` (its ``publish_rows``, :meth:`DecisionRing.publish_rows`), which writes a block's
-decisions the first time it is given them and returns at once the second time. The ring serves one feed and one view: a second sink of the same kind
-(two ``udp://`` URLs) gets a ring of its own, as does a sink opened without one. A user's own sink
-never sees the ring.
+Two ways in, one row layout: :meth:`DecisionRing.publish_rows` takes a block's rows of the stream's
+DecisionBuffer (``phri stream``'s chunked loop: ``run_stream(..., on_rows=...)``; no Decision object is made);
+:meth:`DecisionRing.publish` takes Decision objects and writes them as rows first
+(:func:`~phri.online.decision_buffer.decision_row`), so the field order of the datagram lives in one place, the
+packer. :func:`phri.online.session.open_stream_session` makes one ring for the stream's sinks and hands it to
+each opener that takes ``decision_ring`` (the feed's and the view's); each sink's ``publish`` calls the ring's,
+which writes a block the first time it is given it and returns at once the second time. The ring serves one
+feed and one view: a second sink of the same kind gets a ring of its own, as does a sink opened without one. A
+user's own sink never sees the ring.
 """
 
 from __future__ import annotations
 
 import math
-import struct
 import time
 from collections.abc import Sequence
 
-from phri.online.decision_buffer import REASONS
+import numpy as np
+
+from phri.online.decision_buffer import DecisionBuffer, decision_row
 from phri.online.sinks.base import StreamCursor
-from phri.online.sinks.records import HAS_SAMPLE, SHOWN, DecisionRecords
-from phri.online.sinks.shared_ring import BUSY, READER_WORDS
-from phri.online.sinks.datagram import FAULT, FAULT_CODES, HEADER, MAGIC, STOP, VERSION
-from phri.online.sinks.udp_sender import DatagramRing
+from phri.online.sinks.ring_reads import BLOCK_ROW, SILENT, WATCHED, RingReads
+from phri.online.sinks.shared_ring import READER_WORDS, SharedRing
 from phri.sensors.base import SampleBlock
 
-__all__ = ["VIEW_COUNTS", "DecisionRing"]
+__all__ = ["BLOCK_ROW", "VIEW_COUNTS", "DecisionRing"]
 
-#: The view process's words, in the ring's header from word 24 on, in this order: the slot it reads next, then
-#: its counts (decisions read, thinned out, published; lost: the writer lapped them).
+#: The view process's words, in the ring's header from word 24 on, in this order: the decision it reads next,
+#: then its counts (decisions read, thinned out, published; lost: the writer lapped them).
 VIEW_COUNTS = ("next", "read", "skipped", "published", "lost")
-_MASK_WORD = READER_WORDS[1]  # the view's subscribed topics, a line of its own: the writer reads it every decision
+_MASK_WORD = READER_WORDS[1]  # the view's subscribed topics, a line of its own: the writer reads it every block
 _VIEW_WORD = READER_WORDS[2]  # the view's VIEW_COUNTS, written every poll
-_SAMPLE, _SHOWN = 1, 2  # the view part's flag byte: the sample follows; the view shows the decision (its thinning)
-#: A DecisionBuffer's reason code (-1: none, else the index into REASONS), plus one, as the datagram's fault code.
-_CODE_OF = (0, *(FAULT_CODES[reason] for reason in REASONS))
+_SAMPLES_PER_DECISION = 8  # the samples ring's rows per decision row (blocks of 7 samples a decision at 7 kHz)
 
 
-class DecisionRing(DatagramRing):
-    """``capacity`` decisions in shared memory, each a datagram of the feed then the live view's part.
+class DecisionRing(RingReads, SharedRing):
+    """``capacity`` decisions in shared memory, as DecisionBuffer rows, with their blocks and (watched) samples.
 
     ``labels`` are the state names (``n_classes`` probabilities), ``channels`` the sample's channels the view
-    shows. :meth:`publish` on the decision thread; a feed's sender reads :meth:`pending` (the datagrams), a
-    view :meth:`records`. :meth:`attach` / :meth:`release` count the sinks that use it: the last one out
-    closes it.
+    shows. :meth:`publish_rows` (or :meth:`publish`) on the decision thread; a feed's sender reads
+    :meth:`pending` (the datagrams), a view :meth:`records`. :meth:`attach` / :meth:`release` count the sinks
+    that use it: the last one out closes it.
 
     Examples
     --------
-    >>> import numpy as np
     >>> from phri.online import Decision
     >>> from phri.online.sinks.udp import read_datagram
     >>> ring = DecisionRing(labels=("idle", "cutting"), channels=("fz_n",), capacity=4)
@@ -90,7 +87,7 @@ class DecisionRing(DatagramRing):
     >>> ring.publish(b, ds); ring.publish(b, ds)  # a second sink given the same decisions: written once
     >>> [read_datagram(bytes(d)).state for d in ring.pending()], ring.n_written
     ([1], 1)
-    >>> ring.subscribed = 1  # a view's client watches: the view part is written too
+    >>> ring.subscribed = 1  # a view's client watches: the block's samples are copied too
     >>> ring.publish(b, [Decision(0.5, 0, 3, "idle", 0, np.array([0.5, 0.5]), False, False, None, 9e-6)])
     >>> [r[:8] for r in ring.records(1)[0]]  # index, sequence, time_s, latency_s, label, flags (sample, shown), reason, truth
     [(0, 3, 0.5, 9e-06, 0, 12, 0, 1)]
@@ -99,28 +96,30 @@ class DecisionRing(DatagramRing):
 
     def __init__(self, *, labels: Sequence[str], channels: Sequence[str], capacity: int = 8192):
         n, c = len(labels), len(channels)
-        self.datagram_bytes = HEADER.size + 4 * n
-        tail = f"<BhQqqddfBBH{n}fhB"  # the datagram from offset 5 on (after the prefix), the true label, the flag
-        self._short = struct.Struct(tail)
-        self._full = struct.Struct(tail + "d" * c)
-        super().__init__(size=5 + self._full.size, capacity=capacity, prefix=MAGIC + bytes([VERSION]),
-                         send_bytes=self.datagram_bytes)
-        self._record = struct.Struct("<5x" + self._full.format[1:])  # the view's decode of a whole slot
-        self.n_classes, self.channels = n, tuple(channels)
-        self._values = DecisionRecords(labels=labels, channels=channels)  # the channel order and stream cursor
-        self._nan = (math.nan,) * n
-        self._no_sample = (-1, _SHOWN, *(math.nan,) * c)  # the view part without a sample (a stale fault)
-        #: The live view's thinning (:class:`~phri.online.sinks.topics.ViewThinning`), run here, at write time:
-        #: a decision it drops gets no sample (and no view flag); None: every decision shown (set by the view sink)
+        self.row_bytes = (9 * 8, 2 * 8, n * 8)  # a DecisionBuffer row's codes, values, probabilities
+        n_samples = _SAMPLES_PER_DECISION * int(capacity) if c else 1
+        SharedRing.__init__(self, rings=[(capacity, self.row_bytes, 1), (capacity, (BLOCK_ROW.size,), 3),
+                             (n_samples, (8 * c, 8), 4)])
+        self.capacity, self.n_samples_capacity = int(capacity), n_samples
+        self.n_classes, self.channels, self.labels = n, tuple(channels), tuple(labels)
+        RingReads.__init__(self)
+        #: The live view's thinning (:class:`~phri.online.sinks.topics.ViewThinning`), run where the view reads
+        #: (:meth:`records`, in its process); None: every decision shown (set by the view sink)
         self.thinning = None
-        self.n_written = 0  # the writer's count (its own copy: it never reads word 0 back)
-        self._last = None  # the newest decision written: the same list given again is not written twice
+        self.n_written = self.n_blocks = self.n_sampled = 0  # the writer's counts (its own: it never reads them back)
+        self._cursor = StreamCursor()  # the stream position of the next block's first sample
+        self._last = None  # the newest Decision written: the same list given again is not written twice
         self._last_rows, self._last_first = None, -1  # the same for rows (publish_rows)
+        self._src_rows, self._src = None, ()  # the DecisionBuffer written last and its columns' bytes
+        self._scratch = DecisionBuffer(64, n, state_names=self.labels, sources=("",))  # Decision objects as rows
+        self._columns_of: dict[tuple[str, ...], tuple[list[int], list[int]]] = {}
         self.has_feed = self.has_view = False
         self._holders = 0
-        # what publish reads, in one tuple: one attribute load, not a dozen scattered dictionary look-ups
-        self._hot = (self._stamps, self._map, self.stride_bytes, self.header_bytes + 13, self.stride_bytes // 8,
-                     self._nan, n, FAULT_CODES, self._short.pack_into, self._full.pack_into, self._no_sample)
+        # what a write reads, in one tuple: one attribute load, not a dozen scattered dictionary look-ups
+        (codes, wc), (values, wv), (probs, wp) = self.columns[0]
+        (samples, ws), (sequences, _) = self.columns[2]
+        self._hot = (self.words, self.capacity, codes, values, probs, wc, wv, wp, self.columns[1][0][0],
+                     BLOCK_ROW.pack_into, self._cursor, samples, sequences, ws, n_samples)
 
     # -- who uses it --------------------------------------------------------------------------------------
     def attach(self, *, feed: bool = False, view: bool = False) -> bool:
@@ -132,9 +131,11 @@ class DecisionRing(DatagramRing):
         if feed:
             self.has_feed = True
             self.set_counts(read=self.n_written)
+            self.hint("feed", self.n_blocks)
         if view:
             self.has_view = True
             self.set_view_counts(next=self.n_written)
+            self.hint("view", self.n_blocks)
         self._holders += 1
         return True
 
@@ -154,131 +155,119 @@ class DecisionRing(DatagramRing):
         if self._holders <= 0:
             self.close()
 
+    def close(self) -> None:
+        self._hot, self._src, self._src_rows = (), (), None  # (views of the map: gone before it closes)
+        super().close()
+
     # -- the decision thread ------------------------------------------------------------------------------
     @property
     def subscribed(self) -> int:
-        """The view's word: a bit per topic a client subscribed to (0: nobody watches, the view part not written)."""
+        """The view's word: a bit per topic a client subscribed to (0: nobody watches, no sample copied)."""
         return self.words[_MASK_WORD]
 
     @subscribed.setter
     def subscribed(self, mask: int) -> None:
         self.words[_MASK_WORD] = mask
 
-    def publish(self, block: SampleBlock | None, decisions: Sequence, *, again: bool = False) -> None:
-        """Write each of ``decisions`` into the next slot (``block``: where they came from, None for a silent
-        source's stale fault), unless these decisions were written already (another sink's call; ``again``:
-        written anyway); never waits."""
-        if not decisions or (decisions[-1] is self._last and not again):
-            return
-        self._last = decisions[-1]
-        view = self.words[_MASK_WORD]
-        if not view:
-            if block is not None:
-                self._values.cursor.n_samples += block.n_samples  # keep the stream position
-            if not self.has_feed:
-                return
-        # one function, every name a local: after a model update each object touched is a cache miss or several.
-        # Slot k's stamp is word k * words of the slots, its body from byte at + k * stride (after stamp, prefix)
-        stamps, into, stride, at, words, nan, n, codes, short, full, no_sample = self._hot
-        k, cap, pack = self.n_written, self.capacity, short
-        if view:
-            pack, extra = full, no_sample
-        else:
-            extra = (-1, 0)
-        decided_s = time.perf_counter() if block is None else None
-        rows = view and block is not None
-        if rows:  # the view part: the true label and the sample, found as StreamCursor.rows does
-            cursor, keep = self._values.cursor, self.thinning and self.thinning.keep
-            first, m, sequence, labels, samples = cursor.n_samples, block.samples.shape[0], block.sequence.item, \
-                block.labels, block.samples
-            cursor.n_samples = first + m
-            same = block.channels == self.channels
-        for d in decisions:
-            if rows:
-                row = d.index - first
-                if not (0 <= row < m and sequence(row) == d.sequence):
-                    row = cursor.find(block, d)
-                truth = -1 if row < 0 or labels is None else labels.item(row)
-                if keep and not keep(d.label, d.stop, d.fault, truth, d.time_s):  # thinned out: no sample
-                    pack, extra = short, (truth, 0)
-                else:
-                    pack, extra = full, no_sample if row < 0 else (truth, _SHOWN | _SAMPLE, *(
-                        samples[row].tolist() if same else self._values.values(block, row)))
-            p, reason = d.probabilities, d.reason
-            slot = k % cap  # offsets by arithmetic: no per-slot object to fetch
-            stamps[slot * words] = BUSY  # the seqlock of SharedRing.begin / end, inline
-            pack(into, at + slot * stride, (STOP if d.stop else 0) | (FAULT if d.fault else 0), d.label, k, d.index,
-                 d.sequence, d.time_s, decided_s or block.receive_time_s + d.latency_s, d.latency_s * 1e6,
-                 0 if reason is None else codes[reason], n, 0, *(nan if p is None else p.tolist()), *extra)
-            stamps[slot * words] = k
-            k += 1
-        self.n_written = k
-        self.words[0] = k  # commit
-
-    def publish_rows(self, block: SampleBlock, rows, first: int, n: int) -> None:
-        """Write rows ``first:first + n`` of ``rows`` (a :class:`~phri.online.decision_buffer.DecisionBuffer`: the
-        decisions ``block`` produced) into the next slots, byte for byte what :meth:`publish` writes for their
-        Decision objects; no object is made. Rows written already (another sink's call) are not written again."""
+    def publish_rows(self, block: SampleBlock, rows: DecisionBuffer, first: int, n: int) -> None:
+        """Copy rows ``first:first + n`` of ``rows`` (the decisions ``block`` produced) into the ring, with the
+        block; never waits. Rows written already (another sink's call) are not written again."""
         if n <= 0 or (rows is self._last_rows and first == self._last_first):
             return
         self._last_rows, self._last_first = rows, first
-        view = self.words[_MASK_WORD]
-        if not view and not self.has_feed:
-            self._values.cursor.n_samples += block.n_samples  # keep the stream position
+        watched = self.words[_MASK_WORD]
+        if not watched and not self.has_feed:
+            self._cursor.n_samples += block.n_samples  # keep the stream position
             return
-        stamps, into, stride, at, words, _, n_classes, _, short, full, no_sample = self._hot
-        k, cap, end, pack = self.n_written, self.capacity, first + n, short
-        codes, times = rows.codes[first:end].tolist(), rows.values[first:end].tolist()  # a list per row, each
-        probabilities, receive_s, reasons = rows.probabilities[first:end].tolist(), block.receive_time_s, _CODE_OF
-        extra = (-1, 0)
-        if view:
-            cursor, keep = self._values.cursor, self.thinning and self.thinning.keep
-            base, m, sequence, samples = cursor.n_samples, block.samples.shape[0], block.sequence.item, block.samples
-            cursor.n_samples = base + m
-            same = block.channels == self.channels
-        for (index, seq, _, label, fault, stop, reason, _, truth), (time_s, latency_s), p in zip(codes, times,
-                                                                                                 probabilities):
-            if view:
-                if keep and not keep(label, stop, fault, truth, time_s):  # thinned out: no sample to find
-                    pack, extra = short, (truth, 0)
-                else:
-                    row = index - base
-                    if not (0 <= row < m and sequence(row) == seq):
-                        row = StreamCursor.find_sequence(block, seq)
-                    pack, extra = full, no_sample if row < 0 else (truth, _SHOWN | _SAMPLE, *(
-                        samples[row].tolist() if same else self._values.values(block, row)))
-            slot = k % cap
-            stamps[slot * words] = BUSY
-            pack(into, at + slot * stride, (STOP if stop else 0) | (FAULT if fault else 0), label, k, index, seq,
-                 time_s, receive_s + latency_s, latency_s * 1e6, reasons[reason + 1], n_classes, 0, *p, *extra)
-            stamps[slot * words] = k
-            k += 1
-        self.n_written = k
-        self.words[0] = k  # commit
+        if rows is not self._src_rows:  # a new chunk of the run's rows: its columns as bytes, once
+            self._src_rows = rows
+            self._src = tuple(memoryview(a).cast("B") for a in (rows.codes, rows.values, rows.probabilities))
+        self._write(block, self._src, first, n, watched, block.receive_time_s, math.nan)
 
-    # -- the view -----------------------------------------------------------------------------------------
+    def publish(self, block: SampleBlock | None, decisions: Sequence, *, again: bool = False) -> None:
+        """Write ``decisions`` (Decision objects; ``block``: where they came from, None for a silent source's stale
+        fault) as rows, unless these were written already (another sink's call; ``again``: written anyway)."""
+        if not decisions or (decisions[-1] is self._last and not again):
+            return
+        self._last = decisions[-1]
+        watched = self.words[_MASK_WORD]
+        if not watched and not self.has_feed:
+            if block is not None:
+                self._cursor.n_samples += block.n_samples
+            return
+        n = len(decisions)
+        if self._scratch.capacity < n:
+            self._scratch = DecisionBuffer(n, self.n_classes, state_names=self.labels, sources=("",))
+        rows = self._scratch
+        if block is None:
+            truths = [-1] * n
+        else:  # the true label at each decision's sample, as the classifier writes it into its own rows
+            base = self._cursor.n_samples
+            at = self._cursor.rows(block, decisions)
+            self._cursor.n_samples = base
+            truths = [-1 if r < 0 or block.labels is None else block.labels.item(r) for r in at]
+        for i, (d, truth) in enumerate(zip(decisions, truths)):
+            codes, time_s, latency_s, p = decision_row(d, truth)
+            rows.codes[i], rows.values[i] = codes, (time_s, latency_s)
+            rows.probabilities[i] = math.nan if p is None else p
+        src = tuple(memoryview(a).cast("B") for a in (rows.codes, rows.values, rows.probabilities))
+        receive_s, decided_s = (math.nan, time.perf_counter()) if block is None else (block.receive_time_s, math.nan)
+        self._write(block, src, 0, n, watched, receive_s, decided_s)
+
+    def _write(self, block: SampleBlock | None, src: tuple, first: int, n: int, watched: int, receive_s: float,
+               decided_s: float) -> None:
+        """Claim, copy, commit (:mod:`~phri.online.sinks.shared_ring`): the rows, the block row, the samples."""
+        # every name a local: after a model update each object touched is a cache miss or several
+        words, cap, codes, values, probs, wc, wv, wp, blocks, pack, cursor, samples, sequences, ws, n_s = self._hot
+        k, j = self.n_written, self.n_blocks
+        words[1], words[3] = k + n, j + 1  # claim
+        slot = k % cap
+        src_codes, src_values, src_probs = src
+        if slot + n <= cap:
+            codes[slot * wc:(slot + n) * wc] = src_codes[first * wc:(first + n) * wc]
+            values[slot * wv:(slot + n) * wv] = src_values[first * wv:(first + n) * wv]
+            probs[slot * wp:(slot + n) * wp] = src_probs[first * wp:(first + n) * wp]
+        else:  # the ring's end: each column in two parts
+            for column, (data, w) in enumerate(zip(src, (wc, wv, wp))):
+                self.put(0, column, k, data[first * w:(first + n) * w])
+        s0, m, base, flags = -1, 0, cursor.n_samples, WATCHED if watched else 0
+        if block is None:
+            flags |= SILENT
+        else:
+            m = block.samples.shape[0]
+            cursor.n_samples = base + m
+            if watched and 0 < m <= n_s:  # the view's samples, only while a client watches
+                s0 = self.n_sampled
+                words[4] = s0 + m  # claim
+                at = s0 % n_s
+                x = block.samples if block.channels == self.channels else self._in_ring_order(block)
+                if at + m <= n_s:
+                    samples[at * ws:(at + m) * ws] = memoryview(x).cast("B")
+                    sequences[at * 8:(at + m) * 8] = memoryview(block.sequence).cast("B")
+                else:
+                    self.put(2, 0, s0, memoryview(x).cast("B"))
+                    self.put(2, 1, s0, memoryview(block.sequence).cast("B"))
+                self.n_sampled = s0 + m
+        pack(blocks, (j % cap) * 64, k, n, s0, m, base, flags, receive_s, decided_s)
+        words[2] = j + 1  # commit the block, then its decisions (a reader loads word 0 first, then word 2)
+        words[0] = k + n
+        self.n_written, self.n_blocks = k + n, j + 1
+
+    def _in_ring_order(self, block: SampleBlock) -> np.ndarray:
+        """The block's samples in the ring's channel order (NaN for a channel the block lacks)."""
+        cols = self._columns_of.get(block.channels)
+        if cols is None:
+            mine = [i for i, ch in enumerate(self.channels) if ch in block.channels]
+            cols = self._columns_of[block.channels] = (mine, [block.channels.index(self.channels[i]) for i in mine])
+        out = np.full((block.samples.shape[0], len(self.channels)), math.nan)
+        out[:, cols[0]] = block.samples[:, cols[1]]
+        return out
+
+    # -- the view's words ---------------------------------------------------------------------------------
     def view_count(self, name: str) -> int:
-        """One of the view's :data:`VIEW_COUNTS`, as it last wrote them (its ``read`` is where it reads next)."""
+        """One of the view's :data:`VIEW_COUNTS`, as it last wrote them (its ``next`` is where it reads next)."""
         return self.words[_VIEW_WORD + VIEW_COUNTS.index(name)]
 
     def set_view_counts(self, **counts: int) -> None:
         for name, value in counts.items():
             self.words[_VIEW_WORD + VIEW_COUNTS.index(name)] = value
-
-    def records(self, read: int) -> tuple[list[tuple], int, int]:
-        """The decisions from slot ``read`` on as records (those of
-        :class:`~phri.online.sinks.records.DecisionRecords`: the view's topics format them), where to read next,
-        and how many were lost (the writer lapped them)."""
-        written = self.written()
-        first = max(read, written - self.capacity)
-        lost = first - read
-        unpack, copy, n, out = self._record.unpack_from, bytearray(self.slot_bytes), self.n_classes, []
-        for k in range(first, written):
-            if not self.copy_slot(k, copy):  # rewritten before or while read
-                lost += 1
-                continue
-            r = unpack(copy)  # flags, state, sequence, index, sample sequence, t, t_decided, latency_us, code, n, 0,
-            # probabilities..., truth, sample flag, values...
-            flags = r[0] | (HAS_SAMPLE if r[12 + n] & _SAMPLE else 0) | (SHOWN if r[12 + n] & _SHOWN else 0)
-            out.append((r[3], r[4], r[5], r[7] * 1e-6, r[1], flags, r[8], r[11 + n], *r[11:11 + n], *r[13 + n:]))
-        return out, written, lost

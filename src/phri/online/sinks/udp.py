@@ -39,24 +39,27 @@ URL's ``send`` option:
 * ``send=inline`` (``udp://HOST:PORT?send=inline``; the default elsewhere): one ``send`` per decision in
   :meth:`UdpSink.publish`, on the decision thread, a system call that also wakes the receiver.
 
-Either way the datagram is packed by one ``struct.pack_into`` (the magic and version written once) by the
-decision ring's writer (:meth:`~phri.online.sinks.decision_ring.DecisionRing.publish`, or ``publish_rows`` from
-the stream's rows): into the shared ring's slot or, inline, into the one slot of a ring the sink keeps, that no
-process reads (one definition of the layout's field order for both). A full socket buffer (a slow receiver) drops that datagram and an ICMP
+Either way the datagram is packed by one :class:`~phri.online.sinks.datagram.DatagramPacker` (the one definition
+of the layout's field order) from the decision's row of the stream's DecisionBuffer (a Decision object goes through
+the same row): with the sender process in that process, from the rows the decision thread copied into the ring;
+inline on the decision thread. A full socket buffer (a slow receiver) drops that datagram and an ICMP
 "port unreachable" (no receiver) is only counted; neither delays nor stops the stream (``stats()``).
 """
 
 from __future__ import annotations
 
+import math
 import socket
+import time
 import warnings
 from collections.abc import Sequence
 from urllib.parse import parse_qs, urlsplit
 
 from phri.errors import PhriInputError
+from phri.online.decision_buffer import decision_row
 from phri.online.sinks.base import register_sink
 from phri.online.sinks.datagram import (FAULT, FAULT_CODES, HEADER, MAGIC, STOP, VERSION,  # noqa: F401 (the layout)
-                                       DecisionDatagram, read_datagram)
+                                       DatagramPacker, DecisionDatagram, read_datagram)
 from phri.online.sinks.decision_ring import DecisionRing
 from phri.online.sinks.udp_sender import SenderProcess, process_sender_by_default, process_sender_supported
 from phri.sensors.base import SampleBlock
@@ -123,12 +126,11 @@ class UdpSink:
         self._counts = dict.fromkeys(("sent", "dropped", "refused", "errors"), 0)  # the inline sends'
         self.n_sender_died = 0
         self._ring = self._sender = None
-        # the inline datagram: packed by the decision ring's own writer (one definition of the layout) into a
-        # ring of one slot that no process reads; its count is the feed's sequence
-        self._inline = DecisionRing(labels=labels, channels=(), capacity=1)
-        self._inline.attach(feed=True)
-        self._datagram = self._inline.body(0)[:self._inline.datagram_bytes]
-        self._buffer = bytearray(self._inline.datagram_bytes)  # what encode returns
+        # the inline datagram: packed on the decision thread by the one packer of the layout, from the decision's row
+        self._packer = DatagramPacker(self.n_classes)
+        self._buffer = bytearray(self._packer.size)  # what encode returns
+        self._nan = (math.nan,) * self.n_classes
+        self._sequence = 0  # the inline feed's next datagram number
         if send == "process" or (send == "auto" and process_sender_by_default()):
             ring = decision_ring
             if ring is None or ring.n_classes != self.n_classes or not ring.attach(feed=True):
@@ -142,33 +144,38 @@ class UdpSink:
     def encode(self, block: SampleBlock | None, d) -> bytearray:
         """Decision ``d`` as the next datagram of the feed (layout: the module docstring), in the sink's own
         buffer: valid until the next call. ``block`` is the block ``d`` came from (its arrival time)."""
-        self._inline.publish(block, (d,), again=True)
-        self._buffer[:] = self._datagram  # (a copy: the caller may keep it past close, the ring's map may not)
+        codes, time_s, latency_s, p = decision_row(d)
+        decided_s = time.perf_counter() if block is None else block.receive_time_s + latency_s
+        return self._pack(codes, time_s, latency_s, decided_s, self._nan if p is None else p)
+
+    def _pack(self, codes, time_s: float, latency_s: float, decided_s: float, probabilities) -> bytearray:
+        self._packer.pack(self._buffer, 0, self._sequence, codes, time_s, latency_s, decided_s, probabilities)
+        self._sequence += 1
         return self._buffer
 
     def publish(self, block: SampleBlock | None, decisions: Sequence) -> None:
         """One datagram per decision, each sent at once; never blocks, never raises on the network."""
         if self._closed:
             raise RuntimeError("publish on a closed UdpSink")
-        if self._sender is not None:  # each datagram into the ring, once (another sink may have written them)
+        if self._sender is not None:  # each decision into the ring, once (another sink may have written them)
             self._ring.publish(block, decisions)
             self._check_sender()
             return
-        inline, datagram = self._inline, self._datagram
         for d in decisions:
-            inline.publish(block, (d,), again=True)
-            self._send_now(datagram)
+            self._send_now(self.encode(block, d))
 
     def publish_rows(self, block: SampleBlock, rows, first: int, n: int) -> None:
         """:meth:`publish` of rows ``first:first + n`` of a :class:`~phri.online.decision_buffer.DecisionBuffer`
-        (the stream's chunked loop): with the sender process, straight from the rows into the ring
-        (:meth:`DecisionRing.publish_rows`, no Decision object); inline, their Decision objects sent."""
+        (the stream's chunked loop): with the sender process, the rows copied into the ring
+        (:meth:`DecisionRing.publish_rows`, no Decision object); inline, each row packed and sent."""
         if self._closed:
             raise RuntimeError("publish on a closed UdpSink")
-        if self._sender is None:  # inline: each row packed into the sink's slot, then sent
+        if self._sender is None:
+            receive_s = block.receive_time_s
             for row in range(first, first + n):
-                self._inline.publish_rows(block, rows, row, 1)
-                self._send_now(self._datagram)
+                time_s, latency_s = rows.values[row].tolist()
+                self._send_now(self._pack(rows.codes[row].tolist(), time_s, latency_s, receive_s + latency_s,
+                                          rows.probabilities[row].tolist()))
             return
         self._ring.publish_rows(block, rows, first, n)
         self._check_sender()
@@ -208,7 +215,7 @@ class UdpSink:
             self._counts[name] += ring.count(name)
         self._counts["lost"] = self._counts.get("lost", 0) + ring.count("lost") + (
             ring.n_written - ring.count("read") if left_unsent else 0)
-        self._inline.n_written = ring.n_written  # an inline feed goes on with the next number
+        self._sequence = ring.n_written  # an inline feed goes on with the next number
         ring.release(feed=True)
         self._ring = self._sender = None
 
@@ -229,8 +236,6 @@ class UdpSink:
         self._closed = True
         if self._sender is not None:
             self._take_sender_counts(left_unsent=False)
-        self._datagram = None  # (a view of the slot: gone before the ring's map closes)
-        self._inline.release(feed=True)
         self._sock.close()
 
     def __enter__(self) -> UdpSink:

@@ -1,27 +1,26 @@
-"""The UDP feed's sender process: each datagram leaves from another core the moment it is written.
+"""The UDP feed's sender process: each decision's datagram packed and sent from another core as it is committed.
 
 A ``send`` on a UDP socket is a system call that runs the network stack (on loopback the receiver's side too,
 and its wake-up): on the 2-core virtual machine phri is tested on, 10-25 us at the median and hundreds of
 microseconds at the 99th percentile, more than the rest of a decision (``benchmarks/bench_sinks.py``). With
-``send=process`` the decision thread makes no system call: it writes each datagram, whole, into the next slot
-of a :class:`DatagramRing` in shared memory and then bumps the ring's write counter (the ring is a
-:class:`~phri.online.sinks.decision_ring.DecisionRing`, the stream's shared one where the live view is on too:
-its slots hold the datagram, then the view's part). The *sender process*, forked when the sink opens and moved
-off the cores the stream is pinned to (:mod:`~phri.online.sinks.forked`), watches that counter in a busy loop
-and sends each new slot as it appears: one datagram per decision, in order, never merged, batched or held
-back. It busy-waits while decisions flow (it takes one core for that) and, ``park_after_s`` (50 ms) after the
-last datagram, rests between polls of ``park_poll_s`` (1 ms): the first decision after a pause of the stream
-leaves within that poll.
+``send=process`` the decision thread makes no system call and packs nothing: it copies the block's decision rows
+into the shared decision ring (:class:`~phri.online.sinks.decision_ring.DecisionRing`, the stream's shared one
+where the live view is on too) and commits its counter. The *sender process*, forked when the sink opens and
+moved off the cores the stream is pinned to (:mod:`~phri.online.sinks.forked`), polls that counter (every
+``poll_s``, 50 us, or spinning with ``poll_s=0``) and, for each decision committed, packs its version-1 datagram
+from the row (:meth:`~phri.online.sinks.ring_reads.RingReads.pending`) and sends it: one datagram per decision,
+in order, never merged, batched or held back. A committed decision (a stop request too) leaves within one poll
+plus the packing (a few microseconds a decision); ``park_after_s`` (50 ms) after the last one the process rests
+between polls of ``park_poll_s`` (1 ms): the first decision after a pause of the stream leaves within that poll.
 
-The slot holds the datagram as sent (the layout of :mod:`~phri.online.sinks.udp`) behind a stamp
-(:mod:`~phri.online.sinks.shared_ring`): the sender copies a slot, checks that the writer was not at it
-meanwhile, and only then sends the copy. A sender more than the ring's ``capacity`` (4,096 datagrams for the
-feed's own ring, 8,192 for the stream's shared one) behind loses the oldest (counted, ``lost``); the writer
-never waits. The shared words are plain stores, seen in order on x86-64 (total store order): the sender
-process is used there only, and ``send=inline`` (a ``send`` on the decision thread) everywhere else. The
-process's own counts (sent, dropped, refused, errors, lost) sit in the ring's header, in a cache line of their
-own; the decision thread checks every 256 datagrams that the process still runs, and if it died, sends inline
-from then on (counted, ``sender_died``; the datagrams it had not sent are the gap a reader sees in the
+The sender copies the rows, checks that the writer did not rewrite them meanwhile (the claim words of
+:mod:`~phri.online.sinks.shared_ring`), and only then packs and sends. A sender more than the ring's ``capacity``
+(4,096 decisions for the feed's own ring, 8,192 for the stream's shared one) behind loses the oldest (counted,
+``lost``); the writer never waits. The shared words are plain stores, seen in order on x86-64 (total store order):
+the sender process is used there only, and ``send=inline`` (packed and sent on the decision thread) everywhere
+else. The process's own counts (sent, dropped, refused, errors, lost) sit in the ring's header, in a cache line of
+their own; the decision thread checks every 256 decisions that the process still runs, and if it died, sends
+inline from then on (counted, ``sender_died``; the datagrams it had not sent are the gap a reader sees in the
 sequence).
 """
 
@@ -31,16 +30,13 @@ import os
 import platform
 import select
 import socket
-import struct
 import time
 
-from phri.online.sinks.shared_ring import READER_WORDS, SharedRing
 from phri.online.sinks.forked import can_fork, detach_from_stream, end_process, other_cores, settle_child
+from phri.online.sinks.ring_reads import COUNTS
 
-__all__ = ["COUNTS", "DatagramRing", "SenderProcess", "process_sender_by_default", "process_sender_supported"]
+__all__ = ["COUNTS", "SenderProcess", "process_sender_by_default", "process_sender_supported"]
 
-#: The sender process's counts, in the ring's header after the write counter, in this order.
-COUNTS = ("read", "sent", "dropped", "refused", "errors", "lost")
 #: How long the sender process waits between two looks at the ring, s (0: it spins).
 POLL_S = 5e-5
 
@@ -57,73 +53,33 @@ def process_sender_by_default() -> bool:
     return process_sender_supported() and bool(other_cores())
 
 
-class DatagramRing(SharedRing):
-    """``capacity`` slots of ``size``-byte datagrams in shared memory (a :class:`SharedRing`).
-
-    Header words: the write counter, and in the first reader's line the sender's :data:`COUNTS`. Each slot's
-    first ``prefix`` bytes are written once (the datagram's magic and version); the datagram is the slot's
-    first ``send_bytes`` (default: all of it; the shared decision ring,
-    :class:`~phri.online.sinks.decision_ring.DecisionRing`, keeps the live view's part after it).
-
-    Examples
-    --------
-    >>> ring = DatagramRing(size=16, capacity=2, prefix=b"PHRD")
-    >>> for k in range(3):
-    ...     struct.pack_into("<Q", ring.begin(k), 8, k); ring.end(k); ring.commit(k + 1)
-    >>> [bytes(s[:4]) for s in ring.pending()], ring.count("lost")
-    ([b'PHRD', b'PHRD'], 1)
-    """
-
-    def __init__(self, *, size: int, capacity: int = 4096, prefix: bytes = b"", send_bytes: int | None = None):
-        super().__init__(slot_bytes=size, capacity=capacity)
-        for k in range(self.capacity):
-            self.body(k)[:len(prefix)] = prefix
-        self._copy = bytearray(self.slot_bytes)  # the reader's copy of a slot: what it checks is what it sends
-        self._datagram = memoryview(self._copy)[:self.slot_bytes if send_bytes is None else send_bytes]
-
-    def count(self, name: str) -> int:
-        """One of the reader's :data:`COUNTS`, as it last wrote them."""
-        return self.words[READER_WORDS[0] + COUNTS.index(name)]
-
-    def set_counts(self, **counts: int) -> None:
-        for name, value in counts.items():
-            self.words[READER_WORDS[0] + COUNTS.index(name)] = value
-
-    def pending(self):
-        """Yield, oldest first, a checked copy of each datagram written since the reader's last one (valid until
-        the next); datagrams the writer lapped are skipped and counted ``lost``. Moves the reader's ``read``."""
-        read, lost = self.count("read"), self.count("lost")
-        written = self.written()
-        if written - read > self.capacity:
-            lost, read = lost + written - self.capacity - read, written - self.capacity
-        copy, datagram = self._copy, self._datagram
-        for k in range(read, written):
-            if self.copy_slot(k, copy):
-                yield datagram
-            else:  # rewritten before or while copied
-                lost += 1
-        self.set_counts(read=written, lost=lost)
-
-
 class SenderProcess:
-    """The forked process that sends the datagrams of ``ring`` on ``sock`` (a connected, non-blocking socket).
+    """The forked process that sends the datagrams of ``ring`` (a
+    :class:`~phri.online.sinks.decision_ring.DecisionRing` the sink attached to as its feed) on ``sock`` (a
+    connected, non-blocking socket).
 
     ``alive()`` says whether it runs; ``close()`` has it send what is left, then waits for it.
 
     Examples
     --------
+    >>> from phri.online import Decision
+    >>> from phri.online.sinks.decision_ring import DecisionRing
+    >>> from phri.online.sinks.datagram import read_datagram
+    >>> import numpy as np
     >>> rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); rx.bind(("127.0.0.1", 0)); rx.settimeout(5)
     >>> tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); tx.connect(rx.getsockname()); tx.setblocking(False)
-    >>> ring = DatagramRing(size=16, capacity=8)
+    >>> ring = DecisionRing(labels=("idle", "cutting"), channels=(), capacity=8); ring.attach(feed=True)
+    True
     >>> sender = SenderProcess(ring, tx)
-    >>> ring.begin(0)[:8] = b"datagram"; ring.end(0); ring.commit(1)
-    >>> rx.recv(64)[:8]
-    b'datagram'
+    >>> ring.publish(None, [Decision(0.5, 0, 3, "cutting", 1, np.array([0.25, 0.75]), False, True, None, 9e-6)])
+    >>> got = read_datagram(rx.recv(64)); got.sequence, got.state, got.stop
+    (0, 1, True)
     >>> sender.close(); ring.count("sent"), sender.alive()
     (1, False)
+    >>> ring.release(feed=True)
     """
 
-    def __init__(self, ring: DatagramRing, sock: socket.socket, *, poll_s: float = POLL_S,
+    def __init__(self, ring, sock: socket.socket, *, poll_s: float = POLL_S,
                  park_after_s: float = 0.05, park_poll_s: float = 1e-3):
         self.ring = ring
         control_r, self._control = os.pipe()
@@ -158,9 +114,9 @@ class SenderProcess:
         self._running = False
 
 
-def _send_loop(ring: DatagramRing, sock: socket.socket, control: int, poll_s: float, park_after_s: float,
+def _send_loop(ring, sock: socket.socket, control: int, poll_s: float, park_after_s: float,
                park_poll_s: float):
-    """The sender process: send each new slot; between them wait ``poll_s`` (0: spin), ``park_poll_s`` once
+    """The sender process: send each new decision's datagram; between them wait ``poll_s`` (0: spin), ``park_poll_s`` once
     ``park_after_s`` passed without one."""
     code = 0
     try:
