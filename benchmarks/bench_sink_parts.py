@@ -246,7 +246,7 @@ def decision_thread_parts(labels, channels, items, *, evict_mb: float = 16.0) ->
         r = rings[name] = DecisionRing(labels=labels, channels=channels)
         r.attach(feed=True)
         r.subscribed = int(view)
-        r.thinning = ViewThinning(1 / DEFAULT_VIEW_RATE_HZ) if thinned else None  # the view's, at write time
+        r.thinning = ViewThinning(1 / DEFAULT_VIEW_RATE_HZ) if thinned else None  # the view's (where it runs: the tree's)
         return r
 
     # a ring per call below: a ring given the same rows twice writes them once
@@ -254,8 +254,11 @@ def decision_thread_parts(labels, channels, items, *, evict_mb: float = 16.0) ->
         ring("feed_objects", False)
     thinned, before, now = ring("rows_thinned", thinned=True), ring("runner_before"), ring("runner_rows", thinned=True)
     n, nan = len(labels), (math.nan,) * len(labels)
-    pack = by_objects._full.pack_into
-    buffer = bytearray(by_objects.slot_bytes + 8)
+    # the per-decision pack of the ring before 21 Dec 2026 (the datagram after its prefix, the true label, the
+    # flag, the sample), built here: the alternative to copying the rows, in either tree
+    old_slot = struct.Struct(f"<BhQqqddfBBH{n}fhB" + "d" * len(channels))
+    pack = old_slot.pack_into
+    buffer = bytearray(old_slot.size + 8)
     made = {}  # each block's Decision objects, made once beforehand for the parts that take them
 
     def objects_of(b, item):
@@ -313,10 +316,10 @@ def decision_thread_parts(labels, channels, items, *, evict_mb: float = 16.0) ->
              "p_tolist": "probabilities.tolist() of a Decision",
              "sample_tolist": "samples[row].tolist() (the view's sample)",
              "fields": "the pack's arguments built from a Decision (attributes, tolists)",
-             "pack_into": "struct.pack_into of a whole slot, arguments ready",
+             "pack_into": "struct.pack_into of a whole slot (the ring before), arguments ready",
              "ring_objects": "DecisionRing.publish(block, objects), view watched",
              "ring_rows": "DecisionRing.publish_rows(block, rows, first, n), view watched",
-             "ring_rows_thinned": "DecisionRing.publish_rows, watched, thinned at write time (100/s)",
+             "ring_rows_thinned": "DecisionRing.publish_rows, watched, thinned (100/s, where the tree thins)",
              "feed_objects": "DecisionRing.publish, the feed alone (nobody watches)",
              "feed_rows": "DecisionRing.publish_rows, the feed alone",
              "runner_before": "run_stream before: objects + labels + publish for 2 sinks",

@@ -14,7 +14,9 @@ none, for the absent-receiver case: UDP sends to a port where nothing listens). 
 each, the p99 difference (target <= 20 us) and what the receivers got. ``udp://...?send=inline`` times
 the feed sent from the decision thread instead of its sender process (the peer of the default). The sinks share
 one decision ring, as in ``phri stream`` (:mod:`phri.online.sinks.decision_ring`: each decision written once for
-the feed and the view); ``--ring-per-sink`` gives each its own (each decision written once per sink).
+the feed and the view); ``--ring-per-sink`` gives each its own (each decision written once per sink). ``--runs N``
+repeats the whole measurement N times in one process, each with its sinks and receivers opened anew, and prints
+each run's p99 difference and in how many of the N the target was met (the reliability figure).
 
 Each arm runs the block as ``phri stream`` does (``--protocol stream``, the default): ``update_into`` the run's
 preallocated rows, then what ``run_stream``'s chunked loop does for the session's sinks (this tree's: the rows
@@ -27,6 +29,7 @@ block, in every arm, and the sinks are handed them. ``--protocol update`` is the
 (Decision objects in all three, the objects not charged to the sinks), then ``publish``.
 
     python benchmarks/bench_sinks.py --publish udp://127.0.0.1:9870 --publish foxglove://127.0.0.1:8766
+    python benchmarks/bench_sinks.py --publish udp://127.0.0.1:9870 --publish foxglove://127.0.0.1:8766 --runs 7
     python benchmarks/bench_sinks.py --publish udp://127.0.0.1:9870 --publish foxglove://127.0.0.1:8766 --protocol update
     python benchmarks/bench_sinks.py --publish udp://127.0.0.1:9870 --publish foxglove://127.0.0.1:8766 --ring-per-sink
     python benchmarks/bench_sinks.py --publish udp://127.0.0.1:9870 --no-receivers
@@ -317,23 +320,40 @@ def main() -> None:
                          "live callback that takes the decisions (objects made in every arm); update: each arm calls "
                          "update() (the protocol before)")
     ap.add_argument("--blocks", type=int, default=20000)
+    ap.add_argument("--runs", type=int, default=1,
+                    help="repeat the whole measurement N times in this process (sinks and receivers opened anew "
+                         "each time), print each run's p99 difference and in how many the target was met")
     ap.add_argument("--model", help="a StateModel file (default: the paper's LSTM trained here)")
     ap.add_argument("--json", help="also write the results here")
     ap.add_argument("--figure", help="also draw the latency distributions (PNG)")
     args = ap.parse_args()
     from phri.grinding import simulate
 
+    if args.runs < 1:
+        raise SystemExit(f"--runs: got {args.runs}, expected at least 1")
     model, _ = bench_model(args.model)
-    result = publish_latency(model, simulate(n_episodes=2, seed=1000), args.publish, n_blocks=args.blocks,
-                             receivers=not args.no_receivers, shared_ring=not args.ring_per_sink,
-                             protocol=args.protocol)
-    result["load_average"] = os.getloadavg()[0]
-    if args.figure:
-        plot_latency(result, args.publish, args.figure)
-    result.pop("samples_us")
+    rec = simulate(n_episodes=2, seed=1000)
+    results = []
+    for run in range(args.runs):
+        if args.runs > 1:
+            print(f"\n=== run {run + 1} of {args.runs} (load average {os.getloadavg()[0]:.2f})")
+        result = publish_latency(model, rec, args.publish, n_blocks=args.blocks, receivers=not args.no_receivers,
+                                 shared_ring=not args.ring_per_sink, protocol=args.protocol)
+        result["load_average"] = os.getloadavg()[0]
+        if args.figure and run == 0:
+            plot_latency(result, args.publish, args.figure)
+        result.pop("samples_us")
+        results.append(result)
+    if args.runs > 1:
+        print(f"\nthe p99 difference (with sinks - without, wall clock; target <= 20 us) in each of {args.runs} runs:")
+        for run, r in enumerate(results):
+            print(f"   run {run + 1}: {r['p99_difference_us']:6.1f} us   (the null sink's {r['p99_difference_null_us']:5.1f} us;"
+                  f" without sinks p99 {r['without_sinks']['p99_us']:6.1f} us; load average {r['load_average']:.2f})")
+        met = sum(r["p99_difference_us"] <= 20 for r in results)
+        print(f"   met in {met} of {args.runs}")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump(result, f, indent=2)
+            json.dump(results[0] if args.runs == 1 else results, f, indent=2)
 
 
 if __name__ == "__main__":

@@ -169,29 +169,67 @@ class DecisionRing(RingReads, SharedRing):
     def subscribed(self, mask: int) -> None:
         self.words[_MASK_WORD] = mask
 
-    def publish_rows(self, block: SampleBlock, rows: DecisionBuffer, first: int, n: int) -> None:
+    def publish_rows(self, block: SampleBlock | None, rows: DecisionBuffer, first: int, n: int, *,
+                     decided_s: float = math.nan) -> None:
         """Copy rows ``first:first + n`` of ``rows`` (the decisions ``block`` produced) into the ring, with the
-        block; never waits. Rows written already (another sink's call) are not written again."""
+        block; never waits. Rows written already (another sink's call) are not written again. (``block`` None and
+        ``decided_s``, the host time of the decisions: a silent source's stale fault, from :meth:`publish`.)"""
         if n <= 0 or (rows is self._last_rows and first == self._last_first):
             return
         self._last_rows, self._last_first = rows, first
-        watched = self.words[_MASK_WORD]
+        # every name a local: after a model update each object touched is a cache miss or several
+        words, cap, codes, values, probs, wc, wv, wp, blocks, pack, cursor, samples, sequences, ws, n_s = self._hot
+        watched = words[_MASK_WORD]
         if not watched and not self.has_feed:
-            self._cursor.n_samples += block.n_samples  # keep the stream position
+            if block is not None:
+                cursor.n_samples += block.n_samples  # keep the stream position
             return
         if rows is not self._src_rows:  # a new chunk of the run's rows: its columns as bytes, once
             self._src_rows = rows
             self._src = tuple(memoryview(a).cast("B") for a in (rows.codes, rows.values, rows.probabilities))
-        self._write(block, self._src, first, n, watched, block.receive_time_s, math.nan)
+        src_codes, src_values, src_probs = self._src
+        # claim, copy, commit (shared_ring's protocol): the rows, the samples, the block row
+        k, j = self.n_written, self.n_blocks
+        words[1], words[3] = k + n, j + 1
+        slot = k % cap
+        if slot + n <= cap:
+            codes[slot * wc:(slot + n) * wc] = src_codes[first * wc:(first + n) * wc]
+            values[slot * wv:(slot + n) * wv] = src_values[first * wv:(first + n) * wv]
+            probs[slot * wp:(slot + n) * wp] = src_probs[first * wp:(first + n) * wp]
+        else:  # the ring's end: each column in two parts
+            for column, (data, w) in enumerate(zip(self._src, (wc, wv, wp))):
+                self.put(0, column, k, data[first * w:(first + n) * w])
+        s0, m, base, flags = -1, 0, cursor.n_samples, WATCHED if watched else 0
+        if block is None:
+            receive_s, flags = math.nan, flags | SILENT
+        else:
+            receive_s, m = block.receive_time_s, block.samples.shape[0]
+            cursor.n_samples = base + m
+            if watched and ws and 0 < m <= n_s:  # the view's samples, only while a client watches
+                s0 = self.n_sampled
+                words[4] = s0 + m  # claim
+                at = s0 % n_s
+                x = block.samples if block.channels == self.channels else self._in_ring_order(block)
+                if at + m <= n_s:
+                    samples[at * ws:(at + m) * ws] = memoryview(x).cast("B")
+                    sequences[at * 8:(at + m) * 8] = memoryview(block.sequence).cast("B")
+                else:
+                    self.put(2, 0, s0, memoryview(x).cast("B"))
+                    self.put(2, 1, s0, memoryview(block.sequence).cast("B"))
+                self.n_sampled = s0 + m
+        pack(blocks, (j % cap) * 64, k, n, s0, m, base, flags, receive_s, decided_s)
+        words[2] = j + 1  # commit the block, then its decisions (a reader loads word 0 first, then word 2)
+        words[0] = k + n
+        self.n_written, self.n_blocks = k + n, j + 1
 
     def publish(self, block: SampleBlock | None, decisions: Sequence, *, again: bool = False) -> None:
         """Write ``decisions`` (Decision objects; ``block``: where they came from, None for a silent source's stale
-        fault) as rows, unless these were written already (another sink's call; ``again``: written anyway)."""
+        fault) as rows (:meth:`publish_rows`), unless these were written already (another sink's call; ``again``:
+        written anyway)."""
         if not decisions or (decisions[-1] is self._last and not again):
             return
         self._last = decisions[-1]
-        watched = self.words[_MASK_WORD]
-        if not watched and not self.has_feed:
+        if not self.words[_MASK_WORD] and not self.has_feed:
             if block is not None:
                 self._cursor.n_samples += block.n_samples
             return
@@ -210,48 +248,8 @@ class DecisionRing(RingReads, SharedRing):
             codes, time_s, latency_s, p = decision_row(d, truth)
             rows.codes[i], rows.values[i] = codes, (time_s, latency_s)
             rows.probabilities[i] = math.nan if p is None else p
-        src = tuple(memoryview(a).cast("B") for a in (rows.codes, rows.values, rows.probabilities))
-        receive_s, decided_s = (math.nan, time.perf_counter()) if block is None else (block.receive_time_s, math.nan)
-        self._write(block, src, 0, n, watched, receive_s, decided_s)
-
-    def _write(self, block: SampleBlock | None, src: tuple, first: int, n: int, watched: int, receive_s: float,
-               decided_s: float) -> None:
-        """Claim, copy, commit (:mod:`~phri.online.sinks.shared_ring`): the rows, the block row, the samples."""
-        # every name a local: after a model update each object touched is a cache miss or several
-        words, cap, codes, values, probs, wc, wv, wp, blocks, pack, cursor, samples, sequences, ws, n_s = self._hot
-        k, j = self.n_written, self.n_blocks
-        words[1], words[3] = k + n, j + 1  # claim
-        slot = k % cap
-        src_codes, src_values, src_probs = src
-        if slot + n <= cap:
-            codes[slot * wc:(slot + n) * wc] = src_codes[first * wc:(first + n) * wc]
-            values[slot * wv:(slot + n) * wv] = src_values[first * wv:(first + n) * wv]
-            probs[slot * wp:(slot + n) * wp] = src_probs[first * wp:(first + n) * wp]
-        else:  # the ring's end: each column in two parts
-            for column, (data, w) in enumerate(zip(src, (wc, wv, wp))):
-                self.put(0, column, k, data[first * w:(first + n) * w])
-        s0, m, base, flags = -1, 0, cursor.n_samples, WATCHED if watched else 0
-        if block is None:
-            flags |= SILENT
-        else:
-            m = block.samples.shape[0]
-            cursor.n_samples = base + m
-            if watched and 0 < m <= n_s:  # the view's samples, only while a client watches
-                s0 = self.n_sampled
-                words[4] = s0 + m  # claim
-                at = s0 % n_s
-                x = block.samples if block.channels == self.channels else self._in_ring_order(block)
-                if at + m <= n_s:
-                    samples[at * ws:(at + m) * ws] = memoryview(x).cast("B")
-                    sequences[at * 8:(at + m) * 8] = memoryview(block.sequence).cast("B")
-                else:
-                    self.put(2, 0, s0, memoryview(x).cast("B"))
-                    self.put(2, 1, s0, memoryview(block.sequence).cast("B"))
-                self.n_sampled = s0 + m
-        pack(blocks, (j % cap) * 64, k, n, s0, m, base, flags, receive_s, decided_s)
-        words[2] = j + 1  # commit the block, then its decisions (a reader loads word 0 first, then word 2)
-        words[0] = k + n
-        self.n_written, self.n_blocks = k + n, j + 1
+        self._last_rows = None  # (the scratch rows again: written, not taken for another sink's call)
+        self.publish_rows(block, rows, 0, n, decided_s=time.perf_counter() if block is None else math.nan)
 
     def _in_ring_order(self, block: SampleBlock) -> np.ndarray:
         """The block's samples in the ring's channel order (NaN for a channel the block lacks)."""

@@ -1,20 +1,17 @@
 """The live view, ``foxglove://HOST:PORT``: a Foxglove WebSocket server publishing the decisions' topics.
 
 The server is foxglove-sdk's (``foxglove.start_server``), and it runs in a process of its own, the
-*view process*, forked when the sink opens: the decision thread writes each decision into a
-shared-memory ring (:class:`~phri.online.sinks.decision_ring.DecisionRing`, one ``struct.pack_into``;
-the stream's shared ring, which the controller's feed reads too, where the session hands one out: each
-decision is written once for both) and never formats, logs, locks or waits. While no client is
-subscribed the view's part of a slot is not written (nothing at all without a feed beside it). The
-decisions are thinned to ``view_rate_hz`` (100) per second of sample time, every fault and change of state
-kept (:class:`~phri.online.sinks.topics.ViewThinning`), where they are written: a decision the view drops
-gets no sample in its slot (the ring's ``thinning``), so that most decisions cost the decision thread the
-datagram only. The view process reads the ring every ``poll_s`` (5 ms), takes the decisions marked shown,
-formats the messages of :mod:`phri.online.sinks.topics` and logs them to the server; its Python never
-takes the decision thread's interpreter lock. A view process more than the ring's ``capacity`` (8,192
-decisions, 8 s at 1 kHz) behind loses the oldest (counted); a client that reads too slowly loses the
-oldest messages (the SDK's per-client backlog). The probabilities and latency it shows are the feed's
-float32 ones.
+*view process*, forked when the sink opens: the decision thread copies each block's decision rows into a
+shared-memory ring (:class:`~phri.online.sinks.decision_ring.DecisionRing`; the stream's shared one, which the
+controller's feed reads too, where the session hands one out: each block is copied once for both), and, while a
+client is subscribed, the block's samples; it never formats, thins, logs, locks or waits. The view process reads
+the ring every ``poll_s`` (5 ms), thins the decisions to ``view_rate_hz`` (100) per second of sample time, every
+fault and change of state kept (:class:`~phri.online.sinks.topics.ViewThinning`, run on the decisions in the
+order written), finds each shown decision's sample in its block's copy, formats the messages of
+:mod:`phri.online.sinks.topics` and logs them to the server; its Python never takes the decision thread's
+interpreter lock. A view process more than the ring's ``capacity`` (8,192 decisions, 8 s at 1 kHz) behind loses
+the oldest (counted); a client that reads too slowly loses the oldest messages (the SDK's per-client backlog).
+The probabilities and latency it shows are the feed's float32 ones.
 
 The view process ignores Ctrl-C (the stream closes the sink, which drains the ring and stops the
 server), drops a real-time scheduling class it inherited and runs at nice +10, runs the SDK's I/O on one thread
@@ -101,7 +98,7 @@ class FoxgloveSink:
             ring = DecisionRing(labels=labels, channels=channels, capacity=capacity)
             ring.attach(view=True)
         self.ring = ring
-        # the thinning runs where each decision is written (the decision thread): a decision dropped gets no sample
+        # the thinning runs where the view reads (its process, which inherits it), never on the decision thread
         ring.thinning = None if view_rate_hz is None else ViewThinning(1.0 / view_rate_hz)
         control_r, self._control = os.pipe()
         self._reply, reply_w = os.pipe()
@@ -212,7 +209,7 @@ def _serve(ring: DecisionRing, control: int, reply: int, view: dict) -> None:
             os.write(reply, (json.dumps({"error": str(exc)}) + "\n").encode())
             return
         topics = DecisionTopics(context, labels=view["labels"], channels=view["channels"])
-        thinning = view["min_interval_s"] is not None  # the ring's writer thinned: show what it marked
+        thinning = view["min_interval_s"] is not None  # the ring's records are thinned: show what they mark
         os.write(reply, (json.dumps({"port": int(server.port)}) + "\n").encode())
         counts = {"next": ring.view_count("next"), "read": 0, "skipped": 0, "published": 0, "lost": 0}
         watched_s = -math.inf
@@ -243,12 +240,12 @@ def _serve(ring: DecisionRing, control: int, reply: int, view: dict) -> None:
 
 
 def _read(ring: DecisionRing, topics: DecisionTopics, thinning: bool, counts: dict) -> None:
-    """In the view process: the decisions written since ``counts["next"]``, those the writer's thinning kept
+    """In the view process: the decisions written since ``counts["next"]``, those the thinning kept
     (``thinning``; else all) published; the counts kept in the ring's header (the sink's :meth:`FoxgloveSink.stats`)."""
     written = ring.written()
     if written == counts["next"]:
         return
-    if not ring.subscribed:  # nobody watches: the slots hold no view part, nothing to show
+    if not ring.subscribed:  # nobody watches: no samples were copied, nothing to show
         counts["read"] += written - counts["next"]
         counts["next"] = written
     else:

@@ -3,8 +3,8 @@
 :class:`DecisionRecords` turns a block and its decisions into one tuple per decision (the fields of
 :data:`FIELDS`, then the probabilities, then the decision's sample in the sink's channel order): the
 MCAP log formats them at once; the live view (:mod:`~phri.online.sinks.foxglove_server`) reads the same
-tuples off the shared decision ring (:meth:`~phri.online.sinks.decision_ring.DecisionRing.records`),
-written on the decision thread, and formats them in its own process.
+tuples, made in its own process from the rows the decision thread copied into the shared decision ring
+(:meth:`~phri.online.sinks.ring_reads.RingReads.records`), and formats them there.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ __all__ = ["FIELDS", "HAS_SAMPLE", "SHOWN", "DecisionRecords"]
 #: The leading fields of a record; the ``n_classes`` probabilities and the sample's channels follow.
 FIELDS = ("index", "sequence", "time_s", "latency_s", "label", "flags", "reason_code", "truth")
 #: flags: stop request, fault, the decision's sample is in the record, the live view shows it (the decision
-#: ring's records: its thinning kept it at write time)
+#: ring's records: the view's thinning kept it)
 STOP, FAULT, HAS_SAMPLE, SHOWN = 1, 2, 4, 8
 _HEAD = "qqddhBBh"
 

@@ -79,9 +79,9 @@ class ViewThinning:
     stop request or the true state, or comes ``min_interval_s`` of sample time after the last one kept. Every
     change reaches the timeline; the plots get at most ``1 / min_interval_s`` points per second of data.
 
-    The live view's decision ring (:mod:`~phri.online.sinks.decision_ring`) runs it where each decision is
-    written, on the decision thread: a decision it drops gets no sample in its slot (the datagram only), and
-    the view process shows the decisions it kept.
+    The live view runs it in its own process, on the decisions it reads off the shared decision ring in the
+    order they were written (:meth:`~phri.online.sinks.ring_reads.RingReads.records`): a decision it drops is
+    read but not shown; the decision thread never runs it.
 
     >>> thin = ViewThinning(0.01)
     >>> [thin.keep(0, False, False, 0, t) for t in (0.0, 0.001, 0.002, 0.011)]
