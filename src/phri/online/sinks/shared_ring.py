@@ -77,6 +77,8 @@ class SharedRing:
             layout.append((int(capacity), tuple(cols), int(claim)))
         self._map = mmap.mmap(-1, max(at, 1))
         self._view = memoryview(self._map)
+        for page in range(0, len(self._map), mmap.PAGESIZE):  # each page touched now, not on the decision thread:
+            self._view[page] = 0  # a first store to a page of a fresh map is a page fault (microseconds)
         self.words = self._view[:HEADER_WORDS * _WORD].cast("Q")
         self.rings = tuple(layout)
         #: each ring's columns as (memoryview of the column's bytes, bytes per row), for a writer's hot path
