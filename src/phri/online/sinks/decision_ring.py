@@ -8,7 +8,8 @@ all. Per *block* it copies the block's rows as :class:`~phri.online.decision_buf
 (its ``codes``, ``values`` and ``probabilities``: three byte copies of ``n`` rows each), one 64-byte block row
 (where the decisions start, how many, the block's arrival time, where its samples are) and, only while a view
 client watches, the block's samples and sequence numbers (two byte copies), into the rings of a
-:class:`~phri.online.sinks.shared_ring.SharedRing`; then it commits two counters. Everything else happens in the
+:class:`~phri.online.sinks.shared_ring.SharedRing`, claimed before and committed after (four or five whole-word
+stores). Everything else happens in the
 readers' processes (:class:`~phri.online.sinks.ring_reads.RingReads`): the UDP sender packs each decision's
 version-1 datagram from its row (:class:`~phri.online.sinks.datagram.DatagramPacker`, byte for byte what an
 inline feed sends; ``sequence`` is the decision's number in the ring), and the view process finds each shown
@@ -210,12 +211,13 @@ class DecisionRing(RingReads, SharedRing):
                 words[4] = s0 + m  # claim
                 at = s0 % n_s
                 x = block.samples if block.channels == self.channels else self._in_ring_order(block)
+                # (tobytes: a new array's buffer export, what a memoryview of it needs, costs twice as much cold)
                 if at + m <= n_s:
-                    samples[at * ws:(at + m) * ws] = memoryview(x).cast("B")
-                    sequences[at * 8:(at + m) * 8] = memoryview(block.sequence).cast("B")
+                    samples[at * ws:(at + m) * ws] = x.tobytes()
+                    sequences[at * 8:(at + m) * 8] = block.sequence.tobytes()
                 else:
-                    self.put(2, 0, s0, memoryview(x).cast("B"))
-                    self.put(2, 1, s0, memoryview(block.sequence).cast("B"))
+                    self.put(2, 0, s0, x.tobytes())
+                    self.put(2, 1, s0, block.sequence.tobytes())
                 self.n_sampled = s0 + m
         pack(blocks, (j % cap) * 64, k, n, s0, m, base, flags, receive_s, decided_s)
         words[2] = j + 1  # commit the block, then its decisions (a reader loads word 0 first, then word 2)

@@ -22,6 +22,10 @@ claim it had stored *before* those stores; if the reader's copy saw any byte of 
 (the next use of ``r``'s memory), it saw it after the writer's claim ``>= r + capacity + 1`` was stored, so its
 later load of the claim sees at least that, and ``r < claim - capacity``: counted lost. A row the reader's copy
 did not see rewritten is the one committed. Readers keep their own counters and write only their own words.
+Why a claim word beside the commit counter: the commit counter alone says which rows are finished, not which
+ones the writer is overwriting now (a block of any size may be in flight beyond it); the claim says exactly that,
+for one more store per ring, and the reader's window stays the whole ``capacity``. A stamp per row (the seqlock
+this replaces) cost a store before and after every row and a load of each on the reader's side.
 
 This needs stores seen in program order and loads done in program order, which x86-64 gives (total store
 order): phri forks these readers there only, or for the live view, which shows, never acts. Every word the
