@@ -177,8 +177,10 @@ class UdpSink:
                 self._send_now(self._pack(rows.codes[row].tolist(), time_s, latency_s, receive_s + latency_s,
                                           rows.probabilities[row].tolist()))
             return
-        self._ring.publish_rows(block, rows, first, n)
-        self._check_sender()
+        ring = self._ring
+        ring.publish_rows(block, rows, first, n)
+        if ring.n_written - self._checked >= _ALIVE_EVERY:  # (_check_sender, inline: this runs every block)
+            self._check_sender()
 
     def _check_sender(self) -> None:
         """Every :data:`_ALIVE_EVERY` datagrams written: is the sender process still there (else send inline)?"""
