@@ -16,7 +16,8 @@ the feed sent from the decision thread instead of its sender process (the peer o
 one decision ring, as in ``phri stream`` (:mod:`phri.online.sinks.decision_ring`: each decision written once for
 the feed and the view); ``--ring-per-sink`` gives each its own (each decision written once per sink). ``--runs N``
 repeats the whole measurement N times in one process, each with its sinks and receivers opened anew, and prints
-each run's p99 difference and in how many of the N the target was met (the reliability figure).
+each run's p99 difference and in how many of the N the target was met (the reliability figure); a run whose null
+sink's difference is beyond 20 us either way (its own noise past the target) is counted inconclusive, not met.
 
 Each arm runs the block as ``phri stream`` does (``--protocol stream``, the default): ``update_into`` the run's
 preallocated rows, then what ``run_stream``'s chunked loop does for the session's sinks (this tree's: the rows
@@ -346,11 +347,15 @@ def main() -> None:
         results.append(result)
     if args.runs > 1:
         print(f"\nthe p99 difference (with sinks - without, wall clock; target <= 20 us) in each of {args.runs} runs:")
-        for run, r in enumerate(results):
+        # a run whose own noise (the null sink's difference) is past the target cannot tell: counted apart
+        noisy = [abs(r["p99_difference_null_us"]) > 20 for r in results]
+        for run, (r, loud) in enumerate(zip(results, noisy)):
             print(f"   run {run + 1}: {r['p99_difference_us']:6.1f} us   (the null sink's {r['p99_difference_null_us']:5.1f} us;"
-                  f" without sinks p99 {r['without_sinks']['p99_us']:6.1f} us; load average {r['load_average']:.2f})")
-        met = sum(r["p99_difference_us"] <= 20 for r in results)
-        print(f"   met in {met} of {args.runs}")
+                  f" without sinks p99 {r['without_sinks']['p99_us']:6.1f} us; load average {r['load_average']:.2f})"
+                  f"{'   inconclusive: the noise is past the target' if loud else ''}")
+        met = sum(r["p99_difference_us"] <= 20 for r, loud in zip(results, noisy) if not loud)
+        print(f"   met in {met} of {args.runs}" + (f" ({sum(noisy)} inconclusive: the null sink's difference beyond "
+                                                   "20 us either way)" if any(noisy) else ""))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results[0] if args.runs == 1 else results, f, indent=2)

@@ -79,8 +79,8 @@ class RingReads:
 
     # -- the view -----------------------------------------------------------------------------------------
     def records(self, read: int) -> tuple[list[tuple], int, int]:
-        """The decisions from ``read`` on as records (:class:`~phri.online.sinks.records.DecisionRecords`'; the
-        view's topics format them), thinned by :attr:`thinning`; where to read next; how many were lost."""
+        """The decisions from ``read`` on as records (those of :class:`~phri.online.sinks.records.DecisionRecords`:
+        the view's topics format them), thinned by :attr:`thinning`; where to read next; how many were lost."""
         items, lost, written = self.read(read, "view", samples=True)
         pack, out, unpack, nan = self._packer.pack, self._out, self._unpack, self._nan_sample
         keep = self.thinning.keep if self.thinning is not None else None
@@ -125,7 +125,7 @@ class RingReads:
         n_blocks = words[2]
         first = max(read, written - cap)
         j = self._block_of(first, self._hints.get(reader, 0), n_blocks)
-        blocks = [b for b in BLOCK_ROW.iter_unpack(self.take(1, 0, j, n_blocks - j))] if j < n_blocks else []
+        blocks = list(BLOCK_ROW.iter_unpack(self.take(1, 0, j, n_blocks - j))) if j < n_blocks else []
         n = written - first
         codes = list(_CODES.iter_unpack(self.take(0, 0, first, n)))
         values = list(_VALUES.iter_unpack(self.take(0, 1, first, n)))
