@@ -214,3 +214,34 @@ def test_a_live_view_on_progress_costs_no_decision_object(stream, monkeypatch):
     assert shown.row_count > 5
     lat = result.run.decisions.latency_s(view.since)
     assert np.array_equal(lat, [d.latency_s for d in list(result.run.decisions)[-10:]])
+
+
+class _RowSink:
+    """A sink on a shared ring that says whether it wrote it (``wrote``), counting its calls."""
+
+    def __init__(self, ring, wrote):
+        self.decision_ring, self.wrote, self.calls = ring, wrote, 0
+
+    def publish(self, block, decisions):
+        raise AssertionError("no Decision objects for a rows sink")
+
+    def publish_rows(self, block, rows, first, n):
+        self.calls += 1
+        return self.wrote
+
+    def close(self):
+        pass
+
+
+@pytest.mark.parametrize("first_wrote", [True, False])
+def test_the_session_calls_no_other_sink_of_a_ring_one_sink_wrote(first_wrote):
+    from phri.online.session import _Sinks
+
+    shared, other = object(), object()
+    feed, view, alone = _RowSink(shared, first_wrote), _RowSink(shared, True), _RowSink(other, True)
+    sinks = _Sinks([feed, alone, view])
+    for _ in range(3):
+        sinks.publish_rows(None, None, 0, 1)
+    # the view is called only while the feed did not write their ring (a feed sending inline); a sink of another
+    # ring always
+    assert (feed.calls, alone.calls, view.calls) == (3, 3, 0 if first_wrote else 3)

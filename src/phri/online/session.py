@@ -23,7 +23,9 @@ A sink may also have ``publish_rows(block, rows, first, n)``: the decisions as r
 run's :class:`~phri.online.decision_buffer.DecisionBuffer`. The chunked loop then hands it the rows and makes no
 Decision object for it (the feed's and the live view's, which write the shared decision ring); Decision objects
 are made only for the sinks without it (a user's own, the MCAP log), once per block. The stale fault of a silent
-source still comes as ``publish`` with its Decision.
+source still comes as ``publish`` with its Decision. Sinks that share one decision ring (their ``decision_ring``
+when the session starts) are called in order until one's ``publish_rows`` returns True (it wrote that ring): the
+others would only find the block written, so they are not called for it.
 """
 
 from __future__ import annotations
@@ -115,6 +117,11 @@ class _Sinks:
         # the others (a user's own sink, the MCAP log) get Decision objects, made only when one of them is there
         self._by_rows = [(k, s) for k, s in enumerate(self.sinks) if callable(getattr(s, "publish_rows", None))]
         by_rows = {k for k, _ in self._by_rows}
+        # each with its bound method and the shared ring it writes (None: none), made once, not per block; the sinks
+        # of one ring next to each other (in the order the first of them came), so one "written" note serves
+        calls = [(k, s.publish_rows, getattr(s, "decision_ring", None)) for k, s in self._by_rows]
+        rings = list(dict.fromkeys(id(r) for _, _, r in calls))
+        self._row_calls = sorted(calls, key=lambda c: rings.index(id(c[2])))
         self._by_objects = [(k, s) for k, s in enumerate(self.sinks) if k not in by_rows]
 
     def _failed(self, k: int, what: str, exc: Exception) -> None:
@@ -132,9 +139,13 @@ class _Sinks:
     def publish_rows(self, block: SampleBlock, rows, first: int, n: int, decisions: Sequence[Decision] = ()) -> None:
         """Rows ``first:first + n`` of ``rows`` (a :class:`~phri.online.decision_buffer.DecisionBuffer`) to each sink:
         as rows where it takes them, else as Decision objects (``decisions``, or made from the rows once)."""
-        for k, sink in self._by_rows:
+        written = None  # the shared ring a sink said it wrote this block: its other sinks are not called
+        for k, publish_rows, ring in self._row_calls:
+            if ring is not None and ring is written:
+                continue
             try:
-                sink.publish_rows(block, rows, first, n)
+                if publish_rows(block, rows, first, n) and ring is not None:
+                    written = ring
             except Exception as exc:
                 self._failed(k, "publish", exc)
         if self._by_objects:

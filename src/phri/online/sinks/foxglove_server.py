@@ -146,12 +146,19 @@ class FoxgloveSink:
             raise RuntimeError("publish on a closed FoxgloveSink")
         self.ring.publish(block, decisions)
 
-    def publish_rows(self, block: SampleBlock, rows, first: int, n: int) -> None:
+    def publish_rows(self, block: SampleBlock, rows, first: int, n: int) -> bool:
         """:meth:`publish` of rows ``first:first + n`` of a :class:`~phri.online.decision_buffer.DecisionBuffer`
-        (the stream's chunked loop: no Decision object made; :meth:`DecisionRing.publish_rows`)."""
+        (the stream's chunked loop: no Decision object made; :meth:`DecisionRing.publish_rows`). True: they are in
+        :attr:`decision_ring` (the session then calls no other sink of that ring for them)."""
         if self._closed:
             raise RuntimeError("publish on a closed FoxgloveSink")
         self.ring.publish_rows(block, rows, first, n)
+        return True
+
+    @property
+    def decision_ring(self) -> DecisionRing:
+        """The ring this sink's ``publish_rows`` writes (the stream's shared one, or its own)."""
+        return self.ring
 
     def _message(self, timeout_s: float) -> dict:
         """The view process's next message (one JSON line), or ``{}`` when none comes in ``timeout_s``."""

@@ -164,10 +164,11 @@ class UdpSink:
         for d in decisions:
             self._send_now(self.encode(block, d))
 
-    def publish_rows(self, block: SampleBlock, rows, first: int, n: int) -> None:
+    def publish_rows(self, block: SampleBlock, rows, first: int, n: int) -> bool:
         """:meth:`publish` of rows ``first:first + n`` of a :class:`~phri.online.decision_buffer.DecisionBuffer`
         (the stream's chunked loop): with the sender process, the rows copied into the ring
-        (:meth:`DecisionRing.publish_rows`, no Decision object); inline, each row packed and sent."""
+        (:meth:`DecisionRing.publish_rows`, no Decision object; returns True: they are in :attr:`decision_ring`);
+        inline, each row packed and sent (returns False)."""
         if self._closed:
             raise RuntimeError("publish on a closed UdpSink")
         if self._sender is None:
@@ -176,11 +177,18 @@ class UdpSink:
                 time_s, latency_s = rows.values[row].tolist()
                 self._send_now(self._pack(rows.codes[row].tolist(), time_s, latency_s, receive_s + latency_s,
                                           rows.probabilities[row].tolist()))
-            return
+            return False
         ring = self._ring
         ring.publish_rows(block, rows, first, n)
         if ring.n_written - self._checked >= _ALIVE_EVERY:  # (_check_sender, inline: this runs every block)
             self._check_sender()
+            return self._sender is not None  # (the sender died: inline from now on, the ring not written)
+        return True
+
+    @property
+    def decision_ring(self) -> DecisionRing | None:
+        """The ring this sink's ``publish_rows`` writes (None: it sends inline)."""
+        return self._ring
 
     def _check_sender(self) -> None:
         """Every :data:`_ALIVE_EVERY` datagrams written: is the sender process still there (else send inline)?"""
