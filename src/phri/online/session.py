@@ -117,8 +117,7 @@ class _Sinks:
         # the others (a user's own sink, the MCAP log) get Decision objects, made only when one of them is there
         self._by_rows = [(k, s) for k, s in enumerate(self.sinks) if callable(getattr(s, "publish_rows", None))]
         by_rows = {k for k, _ in self._by_rows}
-        # each with its bound method and the shared ring it writes (None: none), made once, not per block; the sinks
-        # of one ring next to each other (in the order the first of them came), so one "written" note serves
+        # bound method and shared ring (None: none) of each, made once; one ring's sinks next to each other
         calls = [(k, s.publish_rows, getattr(s, "decision_ring", None)) for k, s in self._by_rows]
         rings = list(dict.fromkeys(id(r) for _, _, r in calls))
         self._row_calls = sorted(calls, key=lambda c: rings.index(id(c[2])))
