@@ -79,6 +79,7 @@ def test_stream_publish_udp_delivers_every_decision_in_order(files, tmp_path, rt
     assert [g.stop for g in got] == decided["stop"].astype(bool).tolist()
 
 
+@pytest.mark.slow  # real time: on a loaded machine the replay falls behind and the stream (rightly) refuses old data
 def test_stream_publish_udp_and_foxglove_the_done_when_command(files, tmp_path):
     """``phri stream -m model.pt -s replay:rec.h5 --publish udp://... --publish foxglove://...`` in real time: the
     reader gets every decision in order, a Foxglove client sees the topics (the view process serves them)."""

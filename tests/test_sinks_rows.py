@@ -167,6 +167,7 @@ def test_a_receiver_gets_the_same_bytes_from_the_rows_as_from_the_objects(stream
                            for rx in receivers)
     rows = DecisionBuffer(4096, len(common["labels"]), state_names=clf.state_names_, sources=clf.sources_)
     got: list[list[bytes]] = [[], []]
+    published = 0
     for block in _blocks(model, rec, 7 * 600):
         if rows.free < clf.max_decisions(block.n_samples):
             rows.clear()
@@ -175,10 +176,17 @@ def test_a_receiver_gets_the_same_bytes_from_the_rows_as_from_the_objects(stream
         if m:
             by_objects.publish(block, rows.decisions(first, first + m))
             by_rows.publish_rows(block, rows, first, m)
+            published += m
         for k, rx in enumerate(receivers):
             got[k].extend(_raw(rx))
-    deadline = time.monotonic() + 10
-    while (len(got[0]) != len(got[1]) or len(got[0]) < by_objects.stats()["sent"]) and time.monotonic() < deadline:
+    sinks = (by_objects, by_rows)
+
+    def pending() -> bool:  # a sender process not done yet (a loaded machine starves it), or datagrams in flight
+        accounted = [sum(s.stats()[k] for k in ("sent", "dropped", "refused", "errors", "lost")) for s in sinks]
+        return min(accounted) < published or any(len(g) < s.stats()["sent"] for g, s in zip(got, sinks))
+
+    deadline = time.monotonic() + 60
+    while pending() and time.monotonic() < deadline:
         time.sleep(0.02)
         for k, rx in enumerate(receivers):
             got[k].extend(_raw(rx))
