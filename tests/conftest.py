@@ -1,3 +1,11 @@
+import os
+
+# One thread per test process: `-n 2` runs two workers on two cores, and a CLI command run in a worker (or as a
+# subprocess of one) would otherwise take the physical core count for torch and BLAS (phri._threads): four spinning
+# threads on two cores. Set before phri or torch load; test_threads.py clears it where it tests the defaults.
+for _var in ("PHRI_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 import importlib
 import importlib.util
 
