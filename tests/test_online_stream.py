@@ -41,6 +41,17 @@ def test_replay_run_and_log_round_trip(online_files, tmp_path):
         write_stream_log(result, path)  # never overwrites unasked
 
 
+def test_seconds_of_a_fast_replay_are_seconds_of_data_and_of_host_time_when_live(online_files):
+    rec, clf = online_files["rec"], OnlineClassifier(online_files["model"])
+    fast = run_stream(clf, RecordingReplay(rec, realtime=False, block_size=7), seconds=0.5)
+    # a fast replay stops after the block that reaches 0.5 s of data, however slow or fast the host is
+    assert fast.end_reason == "seconds" and fast.n_samples == round(0.5 * rec.sample_rate_hz)
+    clf.reset()
+    live = run_stream(clf, RecordingReplay(rec, realtime=True), seconds=0.2)
+    # a real-time replay stops on the host's clock: about 0.2 s of data, never the whole episode
+    assert live.end_reason == "seconds" and 0 < live.n_samples < 0.5 * rec.sample_rate_hz
+
+
 def test_cli_stream_replay_with_log(online_files, tmp_path):
     log = tmp_path / "run.h5"
     code = run(["stream", "--model", str(online_files["model"]), "--source", f"replay:{online_files['recording']}",

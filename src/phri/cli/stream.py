@@ -137,7 +137,7 @@ def stream_cmd(
     source: str = typer.Option(..., "--source", "-s", help="Source URL, SCHEME:... of a registered scheme (listed above)."),
     realtime: bool = typer.Option(True, "--realtime/--fast", help="Replay at the recording's pace, or as fast as possible "
                                   "(staleness is then judged on the sample clock only)."),
-    seconds: float | None = typer.Option(None, help="Stop after this many seconds (default: until the source ends)."),
+    seconds: float | None = typer.Option(None, help="Stop after this many seconds (default: until the source ends); with --fast, seconds of data."),
     log: Path | None = typer.Option(None, "--log", help="Write the decisions and the raw stream to this HDF5 file "
                                     "as they come (flushed every 0.5 s; Ctrl-C keeps it); .mcap: the live view's "
                                     "topics as they come (Foxglove, PlotJuggler; docs/deploy.md); .bag: the "

@@ -166,6 +166,9 @@ def run_stream(classifier: OnlineClassifier, source: SampleSource, *, seconds: f
                on_progress: Callable[[StreamRun], None] | None = None) -> StreamRun:
     """Read ``source`` into ``classifier`` (not reset: call ``classifier.reset()`` to start fresh).
 
+    ``seconds`` is host time for a live source or a real-time replay, and seconds of data for a replay read as
+    fast as it goes (the run ends after the block that reaches them), as ``phri record`` counts them.
+
     ``lag_s`` of a block is how far the host clock has run ahead of the source's
     sample clock since the first block: ``(now - now_0) - (t_newest - t_0)``;
     it stays flat when the loop keeps up and grows with a backlog. ``on_block`` is
@@ -190,7 +193,10 @@ def run_stream(classifier: OnlineClassifier, source: SampleSource, *, seconds: f
     realtime = bool(getattr(source, "realtime", True))
     run = StreamRun(realtime=realtime, sample_rate_hz=float(source.sample_rate_hz))
     start = time.perf_counter()
-    end = None if seconds is None else start + seconds
+    # ``seconds``: host time for a live source (or a real-time replay), seconds of data for a replay read as fast as
+    # it goes (as ``phri record`` counts them): a loaded host then decides the same samples, not fewer
+    end = None if seconds is None or not realtime else start + seconds
+    data_end = None if seconds is None or realtime else round(seconds * float(source.sample_rate_hz))
     idle_since = start
     anchor: tuple[float, float] | None = None
     rate_checked = not realtime
@@ -211,7 +217,7 @@ def run_stream(classifier: OnlineClassifier, source: SampleSource, *, seconds: f
                 run.end_reason = "interrupted"
                 break
             now = time.perf_counter()
-            if end is not None and now >= end:
+            if (end is not None and now >= end) or (data_end is not None and run.n_samples >= data_end):
                 run.end_reason = "seconds"
                 break
             block = source.read_block(poll_s if end is None else max(min(poll_s, end - now), 1e-4))
