@@ -44,9 +44,12 @@ def first_bad_value(values: np.ndarray) -> tuple[int, ...] | None:
     >>> first_bad_value(np.array([[1.0, 2.0], [1e300, 0.0]])), first_bad_value(np.zeros(3))
     ((1, 0), None)
     """
-    ok = np.isfinite(values) & (np.abs(values) <= MAX_ABS_VALUE)
-    if ok.all():
+    if values.size == 0:
         return None
+    hi, lo = values.max(), values.min()          # two passes, no temporaries; a NaN anywhere makes both NaN
+    if np.isfinite(hi) and np.isfinite(lo) and max(hi, -lo) <= MAX_ABS_VALUE:
+        return None
+    ok = np.isfinite(values) & (np.abs(values) <= MAX_ABS_VALUE)
     return tuple(int(i) for i in np.argwhere(~ok)[0])
 
 
