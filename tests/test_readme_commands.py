@@ -3,7 +3,8 @@
 * Shell blocks (```bash/sh/shell/console; in a console block with ``$ `` prompts only those lines) of README.md, then docs/*.md in name order, run one after another
   in one temporary folder (later commands read what earlier ones wrote, as a reader following the page
   would), each through ``bash`` with ``PHRI_SMALL=1`` (small default sizes; options written on the command
-  line still win, see ``phri.cli._apps.SMALL_DEFAULTS``). Each must exit 0.
+  line still win, see ``phri.cli._apps.SMALL_DEFAULTS``). Each must exit 0. A page whose commands need nothing
+  the others write (:data:`SEPARATE_PAGES`) runs in its own folder from its own test file, on the other worker.
 * Not run, with the reason as the skip message: installs and the test suite (``.ci/run`` runs those on a clean
   clone), commands that need a sensor (``netft://``) or serve until stopped (``--loop``), and benchmarks (timings;
   their options are checked).
@@ -165,12 +166,16 @@ def shell_commands(path: Path) -> list[Command]:
     return commands
 
 
-COMMANDS = [c for page in PAGES for c in shell_commands(page)]
+#: Pages whose commands read nothing the other pages' commands write: each runs in its own test file and folder
+#: (tests/test_docs_your_data.py), so that under ``--dist loadfile`` the pages' commands share the two test workers.
+SEPARATE_PAGES = ("your-data.md",)
+ALL_COMMANDS = [c for page in PAGES for c in shell_commands(page)]
+COMMANDS = [c for c in ALL_COMMANDS if c.page not in SEPARATE_PAGES]
 
 
 def python_blocks() -> list[tuple[str, int, str]]:
     """Python code blocks, and the bodies of ``python - <<'X'`` here-documents in shell blocks."""
-    scripts = [(c.page, c.line, c.text.split("\n", 1)[1].rsplit("\n", 1)[0]) for c in COMMANDS
+    scripts = [(c.page, c.line, c.text.split("\n", 1)[1].rsplit("\n", 1)[0]) for c in ALL_COMMANDS
                if "<<" in c.text and c.text.split()[0] in ("python", "python3") and "\n" in c.text]
     return [(p.name, start, textwrap.dedent("\n".join(body))) for p in PAGES for lang, start, body in fenced_blocks(p)
             if lang in ("python", "py", "pycon")] + scripts
@@ -238,59 +243,78 @@ def name_problems(command: str, root) -> list[str]:
 # ---------------------------------------------------------------- running the shell blocks
 @dataclass
 class Runner:
+    commands: list[Command]                      # one folder's commands, in page order
     folder: Path
     selected: frozenset[int] = frozenset()       # the command indices this session runs as tests
     results: dict[int, subprocess.CompletedProcess] = field(default_factory=dict)
 
     def left_out(self, k: int) -> bool:
         """A long command this session does not select (``-m "not slow"``, the default): not run at all."""
-        return long_command(COMMANDS[k].text) and k not in self.selected
+        return long_command(self.commands[k].text) and k not in self.selected
 
     def env(self) -> dict[str, str]:
         bin_dir = str(Path(sys.executable).parent)
         return {**os.environ, "PATH": bin_dir + os.pathsep + os.environ.get("PATH", ""), "PHRI_SMALL": "1",
-                "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1",
+                "PHRI_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1",
                 "PHRI_PROGRESS_INTERVAL_S": "30", "MPLBACKEND": "Agg", "COLUMNS": "120"}
 
     def through(self, index: int) -> subprocess.CompletedProcess:
         """Run every runnable command up to ``index`` that has not run yet, in order; the result of ``index``."""
         for k in range(index + 1):
-            if k in self.results or COMMANDS[k].skip or self.left_out(k):
+            if k in self.results or self.commands[k].skip or self.left_out(k):
                 continue
             try:
-                self.results[k] = subprocess.run(["bash", "-c", COMMANDS[k].text], cwd=self.folder, env=self.env(),
-                                                 check=False, capture_output=True, text=True, timeout=COMMAND_TIMEOUT_S)
+                self.results[k] = subprocess.run(["bash", "-c", self.commands[k].text], cwd=self.folder,
+                                                 env=self.env(), check=False, capture_output=True, text=True,
+                                                 timeout=COMMAND_TIMEOUT_S)
             except subprocess.TimeoutExpired as exc:
                 self.results[k] = subprocess.CompletedProcess(exc.cmd, 124, "", f"timed out after {exc.timeout} s")
         return self.results[index]
 
 
-@pytest.fixture(scope="module")
-def runner(tmp_path_factory, request):
+def runner_for(commands: list[Command], tmp_path_factory, request) -> Runner:
+    """A module's runner: its commands in a fresh folder, knowing which of its commands this session selected."""
     selected = frozenset(item.callspec.params["index"] for item in request.session.items
-                         if getattr(item, "originalname", "") == "test_shell_command_runs_as_written")
-    return Runner(tmp_path_factory.mktemp("fresh-clone"), selected)
+                         if getattr(item, "originalname", "") == "test_shell_command_runs_as_written"
+                         and item.module is request.module)
+    return Runner(commands, tmp_path_factory.mktemp("fresh-clone"), selected)
 
 
-def test_the_pages_show_commands():
-    runnable = [c for c in COMMANDS if not c.skip]
-    assert any(c.text.startswith("phri grinding") for c in runnable) and any(
-        c.text.startswith("phri intent") for c in runnable), [c.text for c in COMMANDS]
+def command_params(commands: list[Command]) -> dict:
+    """``pytest.mark.parametrize`` arguments over ``commands``' indices (a long command marked slow)."""
+    return {"argvalues": [pytest.param(i, marks=pytest.mark.slow) if long_command(c.text) and not c.skip else i
+                          for i, c in enumerate(commands)], "ids": [c.id for c in commands]}
 
 
-@pytest.mark.parametrize("index", [pytest.param(i, marks=pytest.mark.slow) if long_command(c.text) and not c.skip
-                                   else i for i, c in enumerate(COMMANDS)], ids=[c.id for c in COMMANDS])
-def test_shell_command_runs_as_written(index, runner):
-    command = COMMANDS[index]
+def check_command(index: int, runner: Runner) -> None:
+    """The command at ``index`` (and every one before it not run yet) exits 0, or is skipped saying why."""
+    command = runner.commands[index]
     if command.skip:
         pytest.skip(command.skip)
     result = runner.through(index)
-    skipped_before = [c for k, c in enumerate(COMMANDS[:index]) if c.block == command.block and c.page == command.page
-                      and (c.skip or runner.left_out(k))]
+    skipped_before = [c for k, c in enumerate(runner.commands[:index]) if c.block == command.block
+                      and c.page == command.page and (c.skip or runner.left_out(k))]
     if result.returncode != 0 and skipped_before and "exist" in result.stderr:
         pytest.skip(f"reads what the skipped command at {command.page} line {skipped_before[-1].line} writes")
     assert result.returncode == 0, (f"{command.page} line {command.line}: `{command.text}` exited "
                                     f"{result.returncode}\n{(result.stdout + result.stderr)[-3000:]}")
+
+
+@pytest.fixture(scope="module")
+def runner(tmp_path_factory, request):
+    return runner_for(COMMANDS, tmp_path_factory, request)
+
+
+def test_the_pages_show_commands():
+    runnable = [c for c in ALL_COMMANDS if not c.skip]
+    assert any(c.text.startswith("phri grinding") for c in runnable) and any(
+        c.text.startswith("phri intent") for c in runnable), [c.text for c in ALL_COMMANDS]
+    assert {c.page for c in ALL_COMMANDS} >= {"README.md", *SEPARATE_PAGES}
+
+
+@pytest.mark.parametrize("index", **command_params(COMMANDS))
+def test_shell_command_runs_as_written(index, runner):
+    check_command(index, runner)
 
 
 def test_small_defaults_name_real_options():
