@@ -189,9 +189,12 @@ def test_ratios_from_the_slow_band_release_a_push_after_which_the_wheel_runs_dee
     assert old[end + int(0.05 * FS)]                               # held 50 ms past the push with the old ratios
     end, new = _push_while_the_wheel_lands_deeper()
     assert not new[end + int(0.01 * FS):].any()                    # let go within 10 ms, and no re-fire
-    # a gate's flicker is not a new pass: starting the ratios afresh there loses the plunge (and the release)
-    end, flicker = _push_while_the_wheel_lands_deeper(ratio_reset_s=1 / FS)
+    # a gate's flicker is not a new pass: starting the ratios afresh there loses the plunge (and the release); the
+    # statistics of before the flicker (gate_snapshot) would bring the plunge's back, so this rule is measured alone
+    end, flicker = _push_while_the_wheel_lands_deeper(ratio_reset_s=1 / FS, gate_snapshot=False)
     assert flicker[end + int(0.05 * FS)]
+    end, flicker = _push_while_the_wheel_lands_deeper(ratio_reset_s=1 / FS)
+    assert not flicker[end + int(0.01 * FS):].any()
     with pytest.raises(PhriInputError, match="ratio_lowpass_hz"):
         ContactDetector(ContactDetectorConfig(ratio_lowpass_hz=5000.0))
     with pytest.raises(PhriInputError, match="ratio_min_spread_n"):

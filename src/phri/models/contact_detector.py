@@ -46,7 +46,9 @@ The detector, per sample (O(1), compiled):
 * a held contact is ended by the gate only once it has been on for ``lift_s`` (the tool off the part), not by a
   flicker of the state model's idle under a push: counted as the gate's time within the contact, less its time off
   weighted ``lift_share / (1 - lift_share)`` (so a gate on for more than ``lift_share`` of the time ends it; 1: an
-  unbroken spell, 0: the gate's total time in the contact).
+  unbroken spell, 0: the gate's total time in the contact);
+* a gate spell under a push (the state model's idle) learns the push as grinding: the statistics of before it are kept
+  and come back once they read the wrench as robot-only (:mod:`phri.models.contact_snapshot`, ``gate_snapshot``).
 
 ``drift``, ``threshold`` and ``release_level`` are calibrated at train time (:mod:`phri.models.contact_calibration`)
 on the training stream: the smallest threshold whose false alarms on robot-only grinding stay below
@@ -64,6 +66,7 @@ from numba import njit
 from phri._linalg import invert_into
 from phri.errors import PhriInputError
 from phri.models.contact_detector_config import _N, ContactDetectorConfig
+from phri.models.contact_snapshot import age, line, new_snapshot, restore, step
 
 __all__ = ["DETECTOR_CHANNELS", "ContactDetector", "ContactDetectorConfig", "detect_contact", "fused_label"]
 
@@ -86,7 +89,8 @@ def _new_state() -> dict[str, np.ndarray]:
             # the held contact's lift-off count (the gate's time in it, less the time off it weighted by ``lift_share``)
             "scal": np.zeros(16),
             "d": np.zeros(_N), "R": np.zeros((_N, _N)),
-            "lp": np.zeros(12)}  # two first-order stages of the six channels (the ratios' regression)
+            "lp": np.zeros(12),  # two first-order stages of the six channels (the ratios' regression)
+            "snap": new_snapshot()}   # the statistics of before a gate spell (phri.models.contact_snapshot)
     # "d", "R": scratch of the compiled step: nothing allocated per block
 
 
@@ -94,7 +98,7 @@ def _new_state() -> dict[str, np.ndarray]:
 _CONSTANTS = ("a_slow", "a_fast", "a_z", "a_n", "a_b", "drift", "threshold", "release_level", "release_n", "holdoff_n",
               "tail_drift", "release_ratio", "a_lp", "a_ratio", "settle_n", "min_var", "reset_n",
               "onset_f2", "release_f2", "q_fx", "q_fy", "q_tx", "q_ty", "q_tz", "noise_ref_f2", "threshold_min",
-              "lift_n", "fz_share", "fz_scale_min_n", "lift_leak")
+              "lift_n", "fz_share", "fz_scale_min_n", "lift_leak", "snapshot_n")
 _R = 3 + 2 * _N  # the sums of one regression (weight, fz, fz^2, y (5), fz y (5))
 
 
@@ -110,7 +114,7 @@ def _accumulate(reg, o, a, u, y, yo):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, out_contact, out_d2, out_sq):  # pragma: no cover - compiled
+def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, out_contact, out_d2, out_sq):  # pragma: no cover - compiled
     """x (n, 6) in DETECTOR_CHANNELS order; fast (n,) bool; state arrays updated in place.
 
     ``const``: the detector's constants in :data:`_CONSTANTS` order (one array: a call with few arguments
@@ -125,7 +129,7 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, out_contact, out_d2, 
     tail_drift, release_ratio = const[10] > 0.5, const[11]
     a_lp, a_ratio, settle_n, min_var, reset_n = const[12], const[13], const[14], const[15], const[16]
     onset_f2, release_f2, noise_ref, threshold_min, lift_n = const[17], const[18], const[24], const[25], const[26]
-    fz_share, fz_min, lift_leak = const[27], const[28], const[29]
+    fz_share, fz_min, lift_leak, snapshot_n = const[27], const[28], const[29], const[30]
     n_sq = out_sq.shape[0]
     n = x.shape[0]
     S, contact, quiet, since, warm, hold = scal[0], scal[1] > 0.5, scal[2], scal[3], scal[4], scal[5]
@@ -140,14 +144,9 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, out_contact, out_d2, 
         o = 0                   # the ripple band's regression, or the slow band's once its fz has spread enough
         if a_lp > 0.0 and reg[_R] > 0.0 and reg[_R + 2] - reg[_R + 1] * reg[_R + 1] / reg[_R] >= min_var * reg[_R]:
             o = _R
-        w, su, suu = reg[o], reg[o + 1], reg[o + 2]
-        var = suu - su * su / w if w > 0 else 0.0
         for j in range(_N):
-            sy, suy = reg[o + 3 + j], reg[o + 3 + _N + j]
-            if w > 0:
-                b = (suy - su * sy / w) / var if var > 1e-6 * w else 0.0
-                c = (sy - b * su) / w
-            else:
+            b, c, ok = line(reg, o, j)
+            if not ok:
                 b, c = 0.0, x[k, 1 + j]
             z[j] += a_z * (x[k, 1 + j] - b * u - c - z[j])
             d[j] = z[j] - m[j]
@@ -179,6 +178,8 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, out_contact, out_d2, 
         elif hold > 0.0:
             hold -= 1.0
         quick = hold > 0.0
+        calm = snapshot_n > 0.0 and step(snap, quick, warm >= 0.5 and not contact, reg, o, z, m, C, Ci, u, x[k], a_z,
+                                         release_level, release_n)     # robot-only by the statistics of before a spell
         pending = False         # the CUSUM has fired but the force gate is still shut: the person's first fraction
         if quick:               # idle, cutting in, or just after: the pass's ratios are being learnt; no contact claimed
             S = 0.0
@@ -212,6 +213,10 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, out_contact, out_d2, 
                 S = 0.0
                 tail = tail_drift
                 tail_left = holdoff_n
+        if calm and (contact or pending):   # robot-only by the statistics of before the spell: what the spell
+            restore(snap, reg, z, m, C, Ci)     # learnt was the person's wrench; no contact
+            contact = pending = tail = False
+            S = 0.0
         if a_lp > 0.0 and gated == reset_n:     # idle or cutting in for ratio_reset_s (a new pass, not a flicker of
             for j in range(_R, 2 * _R):         # the state model's): the slow band's ratios are learnt afresh
                 reg[j] = 0.0
@@ -233,6 +238,8 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, out_contact, out_d2, 
                 for j in range(_N):
                     C[i, j] += g * (d[i] * d[j] - C[i, j])
             since += 1.0
+            if not quick:
+                age(snap, snapshot_n)           # ungated robot-only learning: the snapshot expires
             if since >= _REFRESH:
                 since = 0.0
                 R[:, :] = C
@@ -296,7 +303,8 @@ class ContactDetector:
                                 c.noise_ref_n2 if len(c.force_weights) == _N else 0.0, c.threshold_min,
                                 max(1.0, round(c.lift_s * r)),
                                 c.fz_share if len(c.force_weights) == _N else 0.0, c.fz_scale_min_n,
-                                np.inf if c.lift_share >= 1.0 else c.lift_share / (1.0 - c.lift_share)],
+                                np.inf if c.lift_share >= 1.0 else c.lift_share / (1.0 - c.lift_share),
+                                max(1.0, round(c.noise_s * r)) if c.gate_snapshot else 0.0],
                                dtype=np.float64)
         self._no_sq = np.zeros((0, _N + 1))
         self.reset()
@@ -304,7 +312,7 @@ class ContactDetector:
     def reset(self) -> None:
         self._s = _new_state()
         s = self._s
-        self._state = (s["reg"], s["z"], s["m"], s["C"], s["Ci"], s["scal"], s["d"], s["R"], s["lp"])
+        self._state = (s["reg"], s["z"], s["m"], s["C"], s["Ci"], s["scal"], s["d"], s["R"], s["lp"], s["snap"])
         self._buf_c = np.zeros(64, np.bool_)
         self._buf_d = np.zeros(64)
         self._buf_f = np.zeros(64, np.bool_)
@@ -363,7 +371,7 @@ class ContactDetector:
         if not isinstance(data, dict) or (unknown := sorted(set(data) - known)):
             raise PhriInputError("contact_detector", data, f"a mapping of {sorted(known)}")
         def value(k, v):
-            if k == "tail_drift":
+            if k in ("tail_drift", "gate_snapshot"):
                 return bool(v)
             if k == "force_weights":
                 if not isinstance(v, (list, tuple)):

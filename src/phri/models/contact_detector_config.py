@@ -50,6 +50,11 @@ class ContactDetectorConfig:
     under one 1.6 s validation push) were chosen on validation streams (docs/models.md, "the gate's time counted in
     total"). A file saved before ``lift_share`` loads with it at 1, the rule it was saved and measured with.
 
+    ``gate_snapshot``: a contact held while the wrench is robot-only grinding by the statistics of before the last
+    gate spell ends, and those statistics come back (:mod:`phri.models.contact_snapshot`: a spell under a push the
+    state model decided idle learns the push as grinding). False: the rule before (docs/models.md, "the held false
+    contact").
+
     ``force_weights`` (5, on ``fx, fy, tx, ty, tz``): the person's force ``F = sqrt(sum_j q_j d_j^2)`` (N) from the
     residual's shift, fitted by :func:`~phri.models.contact_calibration.fit_force_map`; with it, contact is entered
     once the CUSUM has fired and ``F >= onset_force_n``, and left once ``F < release_force_n`` (or by the statistic's
@@ -95,6 +100,7 @@ class ContactDetectorConfig:
     release_force_n: float = 0.0
     noise_ref_n2: float = 0.0
     threshold_min: float = 0.0
+    gate_snapshot: bool = True
 
     def check(self) -> None:
         for name in ("sample_rate_hz", "adapt_s", "fast_adapt_s", "smooth_ms", "noise_s", "baseline_s", "drift", "threshold",
