@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from numba import njit
 
-__all__ = ["invert_into"]
+__all__ = ["invert_into", "quadratic_form"]
 
 
 @njit(cache=True, nogil=True)
@@ -40,3 +40,15 @@ def invert_into(A, out):  # pragma: no cover - compiled
                     for j in range(n):
                         A[r, j] -= f * A[col, j]
                         out[r, j] -= f * out[col, j]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def quadratic_form(A, v):  # pragma: no cover - compiled
+    """``v^T A v`` (a whitened squared distance where ``A`` is an inverse covariance)."""
+    out = 0.0
+    for i in range(v.size):
+        acc = 0.0
+        for j in range(v.size):
+            acc += A[i, j] * v[j]
+        out += v[i] * acc
+    return out

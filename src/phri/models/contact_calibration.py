@@ -16,8 +16,8 @@ import numpy as np
 from phri.models.contact_detector import DETECTOR_CHANNELS, ContactDetector, ContactDetectorConfig, detect_contact
 from phri.models.release_arbiter import DEFAULT_MARGIN, ReleaseArbiterConfig
 
-__all__ = ["CALIBRATION_PASSES", "LABEL_OFFSET_N", "LABEL_ONSET_N", "calibrate_detector", "detector_for_recording",
-           "fit_force_map", "fit_fz_share"]
+__all__ = ["CALIBRATION_PASSES", "LABEL_OFFSET_N", "LABEL_ONSET_N", "calibrate_detector", "calibrate_growth",
+           "detector_for_recording", "fit_force_map", "fit_fz_share"]
 
 #: Training passes the calibration runs on (the first ones; each candidate pair streams them once).
 CALIBRATION_PASSES = 30
@@ -93,6 +93,55 @@ def _alarms(contact: np.ndarray) -> np.ndarray:
     return np.flatnonzero(contact[1:] & ~contact[:-1]) + 1
 
 
+def _streams(labels, names, sample_rate_hz, near_ms):
+    """The labels' gate (idle or cutting in), robot-only grinding, the pushes, the samples within ``near_ms`` of one,
+    and the minutes of robot-only grinding farther than that."""
+    from phri.models.metrics import distance_to
+
+    fast = np.isin(labels, [names.index(s) for s in ("idle", "cutting_in") if s in names])
+    grinding = np.isin(labels, [names.index(s) for s in ("cutting_in", "deformation_release", "stable_cutting")
+                                if s in names])
+    touch = labels == names.index("collaborative")
+    near = distance_to(np.arange(labels.size), np.flatnonzero(touch)) <= near_ms * 1e-3 * sample_rate_hz
+    return fast, grinding, touch, near, max(np.count_nonzero(grinding & ~near) / sample_rate_hz / 60.0, 1e-9)
+
+
+def _score(x, fast, cfg, grinding, touch, near, labels, minutes) -> tuple[float, float]:
+    """A detector's false alarms per minute of robot-only grinding far from a push, and its agreement with the
+    labels within the pushes' reach."""
+    got = detect_contact(x, fast, cfg)
+    start = _alarms(got)
+    false = start[grinding[start] & ~near[start]]
+    edges = near & (labels >= 0)
+    agree = float(np.mean(got[edges] == touch[edges])) if edges.any() else 0.0
+    return float(false.size / minutes), agree
+
+
+def calibrate_growth(samples: np.ndarray, labels: np.ndarray, label_names, sample_rate_hz: float,
+                     base: ContactDetectorConfig, *, false_alarms_per_min: float = 0.5, near_ms: float = 100.0,
+                     thresholds=(50.0, 100.0, 200.0, 400.0, 800.0, 1600.0, 3200.0, 6400.0, 12800.0)
+                     ) -> tuple[ContactDetectorConfig, dict[str, Any]]:
+    """The growth-matched GLR's threshold (:mod:`phri.models.contact_growth`) beside ``base``'s calibrated CUSUM on
+    a labelled training stream (as :func:`calibrate_detector`'s): the smallest of ``thresholds`` whose detector (both
+    statistics, ``base``'s force gate) keeps its false alarms on robot-only grinding far from a push within
+    ``false_alarms_per_min``; none: ``base`` unchanged (off). Returns ``(config, report)``."""
+    names = list(label_names)
+    labels = np.asarray(labels)
+    fast, grinding, touch, near, minutes = _streams(labels, names, sample_rate_hz, near_ms)
+    x = np.ascontiguousarray(samples, dtype=np.float64)
+    rows, chosen = [], base
+    for h in sorted(thresholds, reverse=True):      # from the highest: the rate grows as the threshold falls
+        cfg = dataclasses.replace(base, growth_threshold=float(h))
+        rate, agree = _score(x, fast, cfg, grinding, touch, near, labels, minutes)
+        rows.append({"growth_threshold": float(h), "false_alarms_per_min_elsewhere": rate,
+                     "agreement_near_contact": agree})
+        if rate > false_alarms_per_min:
+            break
+        chosen = cfg
+    return chosen, {"candidates": rows, "growth_threshold": chosen.growth_threshold,
+                    "false_alarms_per_min_target": float(false_alarms_per_min)}
+
+
 def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sample_rate_hz: float, *,
                        false_alarms_per_min: float = 0.5, near_ms: float = 100.0,
                        thresholds=(250.0, 600.0, 1500.0, 4000.0, 10000.0, 25000.0),
@@ -120,18 +169,10 @@ def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sam
     Last, with the gate and ``fz_scale``, the median push's scale from its share of ``fz`` (:func:`fit_fz_share`;
     the release then reads each push in its own newtons).
     """
-    from phri.models.metrics import distance_to
-
     names = list(label_names)
     labels = np.asarray(labels)
     base = ContactDetectorConfig(sample_rate_hz=float(sample_rate_hz)) if base is None else base
-    fast = np.isin(labels, [names.index(s) for s in ("idle", "cutting_in") if s in names])
-    grinding = np.isin(labels, [names.index(s) for s in ("cutting_in", "deformation_release", "stable_cutting")
-                                if s in names])
-    touch = labels == names.index("collaborative")
-    near = distance_to(np.arange(labels.size), np.flatnonzero(touch)) <= near_ms * 1e-3 * sample_rate_hz
-    edges = near & (labels >= 0)
-    minutes = max(np.count_nonzero(grinding & ~near) / sample_rate_hz / 60.0, 1e-9)
+    fast, grinding, touch, near, minutes = _streams(labels, names, sample_rate_hz, near_ms)
     x = np.ascontiguousarray(samples, dtype=np.float64)
     extra: dict[str, Any] = {}
     if force_gate_n is not None:
@@ -149,11 +190,7 @@ def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sam
                     "release_force_n": float(force_gate_n[1])}
 
     def score(cfg):
-        got = detect_contact(x, fast, cfg)
-        start = _alarms(got)
-        false = start[grinding[start] & ~near[start]]
-        agree = float(np.mean(got[edges] == touch[edges])) if edges.any() else 0.0
-        return float(false.size / minutes), agree
+        return _score(x, fast, cfg, grinding, touch, near, labels, minutes)
 
     rows, best, best_agree = [], None, -1.0
     for h in thresholds:

@@ -63,9 +63,10 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from phri._linalg import invert_into
+from phri._linalg import invert_into, quadratic_form
 from phri.errors import PhriInputError
 from phri.models.contact_detector_config import _N, ContactDetectorConfig
+from phri.models.contact_growth import clear, growth_shape, new_ring, statistic
 from phri.models.contact_snapshot import age, line, new_snapshot, restore, step
 
 __all__ = ["DETECTOR_CHANNELS", "ContactDetector", "ContactDetectorConfig", "detect_contact", "fused_label"]
@@ -98,7 +99,7 @@ def _new_state() -> dict[str, np.ndarray]:
 _CONSTANTS = ("a_slow", "a_fast", "a_z", "a_n", "a_b", "drift", "threshold", "release_level", "release_n", "holdoff_n",
               "tail_drift", "release_ratio", "a_lp", "a_ratio", "settle_n", "min_var", "reset_n",
               "onset_f2", "release_f2", "q_fx", "q_fy", "q_tx", "q_ty", "q_tz", "noise_ref_f2", "threshold_min",
-              "lift_n", "fz_share", "fz_scale_min_n", "lift_leak", "snapshot_n")
+              "lift_n", "fz_share", "fz_scale_min_n", "lift_leak", "snapshot_n", "growth_h")
 _R = 3 + 2 * _N  # the sums of one regression (weight, fz, fz^2, y (5), fz y (5))
 
 
@@ -114,7 +115,8 @@ def _accumulate(reg, o, a, u, y, yo):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, out_contact, out_d2, out_sq):  # pragma: no cover - compiled
+def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shape, gs,  # pragma: no cover - compiled
+         out_contact, out_d2, out_sq):
     """x (n, 6) in DETECTOR_CHANNELS order; fast (n,) bool; state arrays updated in place.
 
     ``const``: the detector's constants in :data:`_CONSTANTS` order (one array: a call with few arguments
@@ -129,7 +131,7 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, out_contact, ou
     tail_drift, release_ratio = const[10] > 0.5, const[11]
     a_lp, a_ratio, settle_n, min_var, reset_n = const[12], const[13], const[14], const[15], const[16]
     onset_f2, release_f2, noise_ref, threshold_min, lift_n = const[17], const[18], const[24], const[25], const[26]
-    fz_share, fz_min, lift_leak, snapshot_n = const[27], const[28], const[29], const[30]
+    fz_share, fz_min, lift_leak, snapshot_n, growth_h = const[27], const[28], const[29], const[30], const[31]
     n_sq = out_sq.shape[0]
     n = x.shape[0]
     S, contact, quiet, since, warm, hold = scal[0], scal[1] > 0.5, scal[2], scal[3], scal[4], scal[5]
@@ -150,12 +152,7 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, out_contact, ou
                 b, c = 0.0, x[k, 1 + j]
             z[j] += a_z * (x[k, 1 + j] - b * u - c - z[j])
             d[j] = z[j] - m[j]
-        d2 = 0.0
-        for i in range(_N):
-            acc = 0.0
-            for j in range(_N):
-                acc += Ci[i, j] * d[j]
-            d2 += d[i] * acc
+        d2 = quadratic_form(Ci, d)
         f2 = 0.0                # the person's force, N^2: the residual's shift through the calibrated map
         for j in range(_N):
             f2 += const[19 + j] * d[j] * d[j]
@@ -178,6 +175,8 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, out_contact, ou
         elif hold > 0.0:
             hold -= 1.0
         quick = hold > 0.0
+        if growth_h > 0.0 and (quick or contact or tail):
+            clear(ring)
         calm = snapshot_n > 0.0 and step(snap, quick, warm >= 0.5 and not contact, reg, o, z, m, C, Ci, u, x[k], a_z,
                                          release_level, release_n)     # robot-only by the statistics of before a spell
         pending = False         # the CUSUM has fired but the force gate is still shut: the person's first fraction
@@ -198,7 +197,10 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, out_contact, ou
                     nu += const[19 + j] * C[j, j]
                 if nu > noise_ref:
                     h = max(threshold_min, threshold * noise_ref / nu)
-            pending = S > h     # of a newton, not robot-only grinding to learn from
+            glr = 0.0           # the growth-matched GLR beside the CUSUM (contact_growth), not on a letting-go tail
+            if growth_h > 0.0 and not tail and warm >= 0.5:
+                glr = statistic(ring, shape, d, Ci, gs)
+            pending = S > h or (growth_h > 0.0 and glr > growth_h * h / threshold)   # of a newton, not robot-only
             if pending and f2 >= onset_f2:  # a lasting change, and (with a force gate) the labels' onset force
                 contact = True
                 quiet = 0.0
@@ -304,7 +306,7 @@ class ContactDetector:
                                 max(1.0, round(c.lift_s * r)),
                                 c.fz_share if len(c.force_weights) == _N else 0.0, c.fz_scale_min_n,
                                 np.inf if c.lift_share >= 1.0 else c.lift_share / (1.0 - c.lift_share),
-                                max(1.0, round(c.noise_s * r)) if c.gate_snapshot else 0.0],
+                                max(1.0, round(c.noise_s * r)) if c.gate_snapshot else 0.0, c.growth_threshold],
                                dtype=np.float64)
         self._no_sq = np.zeros((0, _N + 1))
         self.reset()
@@ -312,7 +314,10 @@ class ContactDetector:
     def reset(self) -> None:
         self._s = _new_state()
         s = self._s
-        self._state = (s["reg"], s["z"], s["m"], s["C"], s["Ci"], s["scal"], s["d"], s["R"], s["lp"], s["snap"])
+        c = self.config
+        w = max(1, round(c.growth_window_ms * 1e-3 * c.sample_rate_hz))
+        self._state = (s["reg"], s["z"], s["m"], s["C"], s["Ci"], s["scal"], s["d"], s["R"], s["lp"], s["snap"],
+                       new_ring(w), growth_shape(w), np.zeros(_N))
         self._buf_c = np.zeros(64, np.bool_)
         self._buf_d = np.zeros(64)
         self._buf_f = np.zeros(64, np.bool_)

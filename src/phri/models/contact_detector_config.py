@@ -55,6 +55,12 @@ class ContactDetectorConfig:
     state model decided idle learns the push as grinding). False: the rule before (docs/models.md, "the held false
     contact").
 
+    ``growth_threshold`` (0: off) and ``growth_window_ms``: a second onset statistic beside the CUSUM, a GLR matched to
+    a push's ``t^3`` rise over a sliding window (:mod:`phri.models.contact_growth`); either firing starts a contact
+    (through the same force gate). Its threshold is calibrated on training passes only
+    (:func:`~phri.models.contact_calibration.calibrate_growth`); off in what ships (docs/models.md, "a growth-matched
+    onset").
+
     ``force_weights`` (5, on ``fx, fy, tx, ty, tz``): the person's force ``F = sqrt(sum_j q_j d_j^2)`` (N) from the
     residual's shift, fitted by :func:`~phri.models.contact_calibration.fit_force_map`; with it, contact is entered
     once the CUSUM has fired and ``F >= onset_force_n``, and left once ``F < release_force_n`` (or by the statistic's
@@ -101,11 +107,13 @@ class ContactDetectorConfig:
     noise_ref_n2: float = 0.0
     threshold_min: float = 0.0
     gate_snapshot: bool = True
+    growth_window_ms: float = 10.0
+    growth_threshold: float = 0.0
 
     def check(self) -> None:
         for name in ("sample_rate_hz", "adapt_s", "fast_adapt_s", "smooth_ms", "noise_s", "baseline_s", "drift", "threshold",
                      "release_level", "release_ms", "holdoff_s",
-                     "ratio_adapt_s", "ratio_min_spread_n", "ratio_reset_s", "lift_s",
+                     "ratio_adapt_s", "ratio_min_spread_n", "ratio_reset_s", "lift_s", "growth_window_ms",
                      "fz_scale_min_n"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
@@ -117,6 +125,10 @@ class ContactDetectorConfig:
         if not (isinstance(self.ratio_lowpass_hz, (int, float)) and 0.0 <= self.ratio_lowpass_hz < 0.5 * self.sample_rate_hz):
             raise PhriInputError("contact_detector.ratio_lowpass_hz", self.ratio_lowpass_hz,
                                  "0 (off) or a frequency in Hz below half the sample rate")
+        if not (isinstance(self.growth_threshold, (int, float)) and np.isfinite(self.growth_threshold)
+                and self.growth_threshold >= 0):
+            raise PhriInputError("contact_detector.growth_threshold", self.growth_threshold,
+                                 "0 (off) or a positive finite GLR threshold")
         for name in ("onset_force_n", "release_force_n", "noise_ref_n2", "threshold_min", "fz_share"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
