@@ -6,6 +6,7 @@ and the slow band's cost is printed as a ratio of the ripple band's (the peer in
 
     python benchmarks/bench_contact_detector.py --episodes 3
     python benchmarks/bench_contact_detector.py --episodes 3 --model MODEL   # its detector, with and without the force gate
+    python benchmarks/bench_contact_detector.py --episodes 3 --model MODEL --compare snapshot   # gate snapshot on / off, + GLR
 """
 
 from __future__ import annotations
@@ -28,6 +29,9 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--json", default=None, help="write the rows here too")
     ap.add_argument("--model", default=None,
                     help="time this model file's detector against itself without the force gate and the noise scaling")
+    ap.add_argument("--compare", choices=("force_gate", "snapshot"), default="force_gate",
+                    help="with --model: against itself without the force gate (default), or with gate_snapshot off and "
+                         "with the growth GLR on (growth_threshold 400)")
     args = ap.parse_args(argv)
     rec = simulate(n_episodes=args.episodes, seed=args.seed)
     x = np.ascontiguousarray(rec.select(list(DETECTOR_CHANNELS)).samples)
@@ -36,8 +40,14 @@ def main(argv: list[str] | None = None) -> dict:
         from phri.models import load_state_model
 
         base = ContactDetector.from_dict(load_state_model(args.model).contact_detector_["config"]).config
-        peer = dataclasses.replace(base, onset_force_n=0.0, release_force_n=0.0, noise_ref_n2=0.0)
-        dets = {"the model's detector": ContactDetector(base), "without force gate, noise scaling": ContactDetector(peer)}
+        if args.compare == "snapshot":
+            dets = {"the model's detector (gate snapshot on)": ContactDetector(dataclasses.replace(base, gate_snapshot=True)),
+                    "gate_snapshot off (the rule before)": ContactDetector(dataclasses.replace(base, gate_snapshot=False)),
+                    "+ growth GLR (growth_threshold 400)": ContactDetector(dataclasses.replace(
+                        base, gate_snapshot=True, growth_threshold=400.0))}
+        else:
+            peer = dataclasses.replace(base, onset_force_n=0.0, release_force_n=0.0, noise_ref_n2=0.0)
+            dets = {"the model's detector": ContactDetector(base), "without force gate, noise scaling": ContactDetector(peer)}
     else:
         base = ContactDetectorConfig()
         dets = {"slow-band ratios (default)": ContactDetector(base),
@@ -50,7 +60,7 @@ def main(argv: list[str] | None = None) -> dict:
     clock = time.perf_counter_ns
     for i, a in enumerate(range(0, x.shape[0] - 7, 7)):
         block, fast = x[a:a + 7], bool(gate[a + 6])
-        for name in (names if i % 2 == 0 else names[::-1]):
+        for name in (names if i % 2 == 0 else names[::-1]):     # the order alternating per block
             t0 = clock()
             dets[name].push(block, fast)
             ns[name].append(clock() - t0)
