@@ -12,11 +12,15 @@ import numpy as np
 from numba import njit
 
 from phri.models.release_arbiter import arbitrate
+from phri.models.release_observer import C_WINDOW, N_CFG, judge
+from phri.models.release_observer import N_STATE as N_OBSERVED
 
 # cst: samples seen, clean samples since the newest unhealthy one, newest sequence number, the newest sample
 # healthy?, decisions, fault decisions, model-output faults, the chosen class, the detector's gate (tool quiet)
 N_SEEN, SINCE_FAULT, SEQUENCE, HEALTHY, N_DECISIONS, N_FAULT_DECISIONS, N_MODEL_FAULTS, CHOSEN, QUIET = range(9)
 N_STATE = 9
+#: ``choose``'s release observer switched off (a model file without its setting): settings and state
+OBSERVER_OFF, OBSERVED_OFF = np.zeros(N_CFG), np.zeros(N_OBSERVED)
 
 
 @njit(cache=True, nogil=True)
@@ -72,7 +76,7 @@ def decision_points(healthy, n, hop, cst, points, since):  # pragma: no cover - 
 
 
 @njit(cache=True, nogil=True)
-def choose(p, detector, contact, human, quiet, idle, cst, arbiter):  # pragma: no cover - compiled
+def choose(p, detector, contact, human, quiet, idle, cst, arbiter, observer, observed):  # pragma: no cover - compiled
     """The class of a decision with probabilities ``p`` into ``cst[CHOSEN]`` (-1: ``p`` not finite); with the
     contact ``detector``: collaborative (``human``) exactly while it says ``contact``, otherwise the model's
     most probable other class (:func:`phri.models.contact_detector.fused_label`), and its gate into
@@ -83,7 +87,9 @@ def choose(p, detector, contact, human, quiet, idle, cst, arbiter):  # pragma: n
     gate itself. The detector ends a held contact on that gate only once it has lasted its ``lift_s`` (the tool
     lifted off, a new pass): under a push the model's idle is a flicker, not evidence against the push
     (:class:`~phri.models.contact_detector_config.ContactDetectorConfig`). ``arbiter`` (release, stable, margin):
-    the release/stable arbiter on the model's phase (:func:`phri.models.release_arbiter.arbitrate`; margin 0: off)."""
+    the release/stable arbiter on the model's phase (:func:`phri.models.release_arbiter.arbitrate`; margin 0: off);
+    then, where that phase is release or stable, the release observer's side where it is confident (``observer``
+    its settings, ``observed`` its state: :func:`phri.models.release_observer.judge`; ``observer[C_WINDOW]`` 0: off)."""
     for k in range(p.size):
         if not np.isfinite(p[k]):
             cst[CHOSEN] = -1
@@ -94,6 +100,10 @@ def choose(p, detector, contact, human, quiet, idle, cst, arbiter):  # pragma: n
             best, phase = p[k], k
     if arbiter[2] > 0.0:
         phase = arbitrate(p, cst[CHOSEN], phase, int(arbiter[0]), int(arbiter[1]), arbiter[2])
+    if observer[C_WINDOW] > 0.0 and (phase == arbiter[0] or phase == arbiter[1]):
+        side = judge(observed, observer, phase)
+        if side >= 0:
+            phase = side
     if not detector:
         cst[CHOSEN] = phase
         return

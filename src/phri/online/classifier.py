@@ -29,6 +29,7 @@ import numpy as np
 
 from phri.contract import check_wrench_convention
 from phri.errors import PhriInputError
+from phri.models import release_observer as _ro
 from phri.online import _update_kernel as _uk
 from phri.online.block_input import RATE_RTOL, ChannelBinding, as_block, check_rate  # noqa: F401 (RATE_RTOL: its old home)
 from phri.online.decision import FAULT_STATE, START_UP_SOURCE, Decision
@@ -139,6 +140,8 @@ class OnlineClassifier(StreamCounters):
         sides = [self.state_names_.index(n) if n in self.state_names_ else -1 for n in ("deformation_release", "stable_cutting")]
         margin = release_arbiter_spec(spec).margin if self.contact_detector_ is not None and min(sides) >= 0 else 0.0
         self._arbiter = np.array([*sides, margin], dtype=np.float64)   # (release, stable, margin): see _update_kernel
+        self._observer, self._fz = _ro.kernel_settings(spec if self.contact_detector_ is not None else None,
+                                                      self.state_names_, self.channels_, self.sample_rate_hz)
         if self.contact_detector_ is None:
             self._detector_columns = np.zeros(0, dtype=np.int64)
         # the codes of DecisionBuffer: each class's label, each source, each fault reason
@@ -168,6 +171,7 @@ class OnlineClassifier(StreamCounters):
         self._cst = np.zeros(_uk.N_STATE, dtype=np.int64)
         self._cst[_uk.SEQUENCE] = -1
         self._cst[_uk.QUIET] = 1  # the newest decision's state is idle or cutting in (or none yet)
+        self._observed, self._observed_ring = _ro.new_state(self._observer)   # the release observer's fit
         self._time = np.full(1, np.nan)  # newest finite sample time
         self._decision: Decision | None = None  # the newest Decision object, where one was made
         self._newest = DecisionBuffer(1, len(self.classes_), state_names=self.state_names_, sources=self.sources_)
@@ -307,7 +311,7 @@ class OnlineClassifier(StreamCounters):
             if healthy[i]:
                 path.proba_into(p_buf)
                 _uk.choose(p_buf, detector is not None, detector is not None and detector.contact, self._human,
-                           self._quiet, self._idle, cst, self._arbiter)
+                           self._quiet, self._idle, cst, self._arbiter, self._observer, self._observed)
                 k = cst[_uk.CHOSEN]
             else:
                 k = -1
@@ -352,6 +356,9 @@ class OnlineClassifier(StreamCounters):
             if rows is None:
                 rows = self._det_views[key] = self._w_det[start:stop]
             self.contact_detector_.push(rows, self._cst[_uk.QUIET] == 1)
+        if self._fz >= 0:
+            _ro.observe(self._w32, self._fz, start, stop, self._cst[_uk.CHOSEN], self._observed, self._observed_ring,
+                        self._observer)
 
     # -- prediction (pure) ----------------------------------------------------------------
     def predict(self, now_s: float | None = None) -> Decision | None:
