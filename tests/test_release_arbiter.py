@@ -111,7 +111,8 @@ def test_the_classifier_takes_the_margin_from_the_model_file(tmp_path):
     assert m.contact_detector_["release_arbiter"] == {"margin": DEFAULT_MARGIN}    # what a new file gets
     traces = {}
     for margin in (0.0, 1.0):
-        m.contact_detector_ = {**m.contact_detector_, "release_arbiter": {"margin": margin}}
+        spec = {k: v for k, v in m.contact_detector_.items() if k != "release_observer"}   # the arbiter alone
+        m.contact_detector_ = {**spec, "release_arbiter": {"margin": margin}}
         path = tmp_path / f"m{margin:g}.pt"
         m.save(path)
         clf = OnlineClassifier(load_state_model(path))

@@ -120,3 +120,33 @@ def test_files_without_the_setting_are_off():
 def test_a_bad_setting_is_named(bad):
     with pytest.raises(PhriInputError, match="release_observer"):
         ReleaseObserverConfig.from_dict(bad)
+
+
+def test_new_files_carry_it_and_it_changes_only_release_and_stable(tmp_path):
+    """Through the real classifier: a new file gets the setting; the same file with it removed (a file saved before
+    the observer) decides every decision but release/stable ones as the file with it, and those differ somewhere."""
+    from phri.grinding import simulate
+    from phri.models import load_state_model
+    from phri.models.context import fit_context_model
+    from phri.online import OnlineClassifier
+    from phri.online.evaluate import stream_recording
+
+    rec = simulate(n_episodes=4, seed=22)
+    m = fit_context_model(rec, n_per_class=300, model_params={"n_iterations": 30, "hidden_sizes": (8,), "n_threads": 1},
+                          seed=0)
+    assert m.contact_detector_["release_observer"] == ReleaseObserverConfig().to_dict()
+    traces = {}
+    for on in (True, False):
+        spec = dict(m.contact_detector_)
+        if not on:
+            del spec["release_observer"]
+        m.contact_detector_ = spec
+        path = tmp_path / f"m{on}.pt"
+        m.save(path, overwrite=True)
+        clf = OnlineClassifier(load_state_model(path))
+        assert (clf._fz >= 0) == on
+        traces[on] = stream_recording(clf, rec).label
+    changed = traces[True] != traces[False]
+    assert changed.any()
+    assert np.isin(traces[True][changed], [RELEASE, STABLE]).all()
+    assert np.isin(traces[False][changed], [RELEASE, STABLE]).all()

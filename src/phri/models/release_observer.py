@@ -35,8 +35,8 @@ from numba import njit
 
 from phri.errors import PhriInputError
 
-__all__ = ["OBSERVED_STATES", "ReleaseObserverConfig", "judge", "kernel_settings", "observe", "release_observer_spec",
-           "run_observer"]
+__all__ = ["OBSERVED_STATES", "ReleaseObserverConfig", "judge", "kernel_settings", "observe", "observer_settings",
+           "release_observer_spec", "run_observer"]
 
 # st (float64): ring index, samples in the ring, running sum, samples to the next step, samples still held,
 # previous step's mean, have a previous step?, steps fitted, a, b, P (2x2), residual sum, observer's side,
@@ -76,7 +76,7 @@ class ReleaseObserverConfig:
     hold_s: float = 0.1
     enter_excess: float = 0.12
     exit_excess: float = 0.10
-    max_excess_sd: float = 0.02
+    max_excess_sd: float = 0.03
     min_steps: int = 10
     tau_range_s: tuple[float, float] = (0.05, 5.0)
 
@@ -304,3 +304,14 @@ def run_observer(config: ReleaseObserverConfig, fz_n: np.ndarray, phases: np.nda
          st, ring, cfg, side, out["excess"], out["excess_sd"], out["steady_force_n"])
     out["side"] = side
     return out
+
+
+def observer_settings(config: ReleaseObserverConfig | None = None) -> dict[str, Any]:
+    """The observer's setting as a new model file stores it beside the detector's (``phri grinding train``,
+    ``phri model recalibrate-detector``). No constant is fitted per model: ``F*`` and ``tau`` are fitted per pass,
+    online; the hysteresis is the label rule's; the rest are the defaults chosen from the physics (docs/models.md).
+
+    >>> observer_settings()["release_observer"]["max_excess_sd"]
+    0.03
+    """
+    return {"release_observer": (config or ReleaseObserverConfig()).to_dict()}
