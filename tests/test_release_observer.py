@@ -146,6 +146,17 @@ def test_new_files_carry_it_and_it_changes_only_release_and_stable(tmp_path):
         clf = OnlineClassifier(load_state_model(path))
         assert (clf._fz >= 0) == on
         traces[on] = stream_recording(clf, rec).label
+        if on:   # a fault restarts the fit: held samples are no decay
+            clf.reset()
+            x, t = rec.samples.copy(), rec.time_s
+            k = 0                               # blocks of 7 samples arriving at their own time (no old data)
+            while clf._observed[7] < 20 and k < x.shape[0] - 14:   # S_N: the fit's steps
+                clf.update(x[k:k + 7], t[k:k + 7], receive_time_s=float(t[k + 6]))
+                k += 7
+            assert clf._observed[7] >= 20
+            x[k:k + 7] = np.nan
+            clf.update(x[k:k + 14], t[k:k + 14], receive_time_s=float(t[k + 13]))
+            assert clf._observed[7] == 0.0      # restarted at the fault
     changed = traces[True] != traces[False]
     assert changed.any()
     assert np.isin(traces[True][changed], [RELEASE, STABLE]).all()
