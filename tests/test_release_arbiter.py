@@ -42,7 +42,7 @@ def _decided(p: np.ndarray, margin: float) -> np.ndarray:
     arbiter = np.array([RELEASE, STABLE, margin])
     out = np.zeros(p.shape[0], np.int64)
     for k in range(p.shape[0]):
-        uk.choose(p[k], True, False, HUMAN, QUIET_STATES, IDLE, cst, arbiter)
+        uk.choose(p[k], True, False, HUMAN, QUIET_STATES, IDLE, cst, arbiter, uk.OBSERVER_OFF, uk.OBSERVED_OFF)
         out[k] = cst[uk.CHOSEN]
     return out
 
@@ -111,7 +111,8 @@ def test_the_classifier_takes_the_margin_from_the_model_file(tmp_path):
     assert m.contact_detector_["release_arbiter"] == {"margin": DEFAULT_MARGIN}    # what a new file gets
     traces = {}
     for margin in (0.0, 1.0):
-        m.contact_detector_ = {**m.contact_detector_, "release_arbiter": {"margin": margin}}
+        spec = {k: v for k, v in m.contact_detector_.items() if k != "release_observer"}   # the arbiter alone
+        m.contact_detector_ = {**spec, "release_arbiter": {"margin": margin}}
         path = tmp_path / f"m{margin:g}.pt"
         m.save(path)
         clf = OnlineClassifier(load_state_model(path))
