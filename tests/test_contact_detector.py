@@ -82,6 +82,11 @@ def test_calibration_keeps_false_alarms_within_the_rate_and_round_trips_as_json(
         ContactDetector.from_dict({"threshold": 1.0, "code": "import os"})
     with pytest.raises(PhriInputError, match="threshold"):
         ContactDetector(dataclasses.replace(cfg, threshold=-1.0))
+    # a model file's settings: text where a number or a flag goes, or a ring past its bound, is refused by name
+    for field, bad in (("gate_snapshot", "false"), ("tail_drift", 1), ("threshold", "10000"),
+                       ("force_weights", ["x"] * 5), ("growth_window_ms", 1e9)):
+        with pytest.raises(PhriInputError, match=f"contact_detector.{field}"):
+            ContactDetector.from_dict({**ContactDetector(cfg).to_dict(), field: bad})
 
 
 def test_fusion_gives_contact_to_the_detector_alone():

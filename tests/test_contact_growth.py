@@ -65,8 +65,11 @@ def test_its_calibration_keeps_robot_only_false_alarms_within_the_rate():
     base = ContactDetectorConfig(threshold=4000.0)
     cfg, report = calibrate_growth(rec.select(list(DETECTOR_CHANNELS)).samples, rec.labels, rec.label_names,
                                    rec.sample_rate_hz, base, thresholds=(100.0, 400.0, 1600.0))
-    kept = [r for r in report["candidates"] if r["growth_threshold"] == cfg.growth_threshold]
-    assert cfg.growth_threshold in (0.0, 100.0, 400.0, 1600.0) and cfg.threshold == base.threshold
-    assert all(r["false_alarms_per_min_elsewhere"] <= 0.5 for r in kept)
-    lower = [r for r in report["candidates"] if r["growth_threshold"] < max(cfg.growth_threshold, 1e-9)]
-    assert all(r["false_alarms_per_min_elsewhere"] > 0.5 for r in lower)   # the smallest within the rate
+    rows = report["candidates"]
+    assert rows and cfg.growth_threshold in (0.0, 100.0, 400.0, 1600.0) and cfg.threshold == base.threshold
+    if cfg.growth_threshold == 0.0:       # off: even the highest threshold alarmed too often
+        assert rows[0]["growth_threshold"] == 1600.0 and rows[0]["false_alarms_per_min_elsewhere"] > 0.5
+    else:                                 # the smallest threshold within the rate, every lower one tried beyond it
+        kept = [r for r in rows if r["growth_threshold"] >= cfg.growth_threshold]
+        assert kept and all(r["false_alarms_per_min_elsewhere"] <= 0.5 for r in kept)
+        assert all(r["false_alarms_per_min_elsewhere"] > 0.5 for r in rows if r["growth_threshold"] < cfg.growth_threshold)

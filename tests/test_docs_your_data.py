@@ -6,7 +6,8 @@ loadfile`` they run beside the README's on the other test worker.
 from __future__ import annotations
 
 import pytest
-from test_readme_commands import ROOT, SEPARATE_PAGES, check_command, command_params, runner_for, shell_commands
+import test_readme_commands as pages
+from test_readme_commands import ROOT, check_command, command_params, runner_for, shell_commands
 
 PAGE = "your-data.md"
 COMMANDS = shell_commands(ROOT / "docs" / PAGE)
@@ -18,7 +19,9 @@ def runner(tmp_path_factory, request):
 
 
 def test_the_page_is_run_here_and_not_with_the_others():
-    assert PAGE in SEPARATE_PAGES and any(not c.skip for c in COMMANDS)
+    assert any(not c.skip for c in COMMANDS)
+    assert [c for c in pages.COMMANDS if c.page == PAGE] == []                       # not run twice
+    assert [c.text for c in pages.ALL_COMMANDS if c.page == PAGE] == [c.text for c in COMMANDS]   # nor left out
 
 
 @pytest.mark.parametrize("index", **command_params(COMMANDS))

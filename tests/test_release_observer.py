@@ -116,7 +116,9 @@ def test_files_without_the_setting_are_off():
 
 @pytest.mark.parametrize("bad", [{"window_s": 0.0}, {"max_excess_sd": -1}, {"exit_excess": 0.2},
                                  {"min_steps": 1}, {"tau_range_s": [2.0, 1.0]}, {"lag_s": 1.0}, {"window_s": "x"},
-                                 [0.1]])
+                                 [0.1], {"tau_range_s": [0.1]}, {"tau_range_s": "12"}, {"min_steps": float("inf")},
+                                 {"min_steps": 2.9}, {"min_steps": 3}, {"memory_s": 1e-6}, {"window_s": 1e9},
+                                 {"hold_s": True}])
 def test_a_bad_setting_is_named(bad):
     with pytest.raises(PhriInputError, match="release_observer"):
         ReleaseObserverConfig.from_dict(bad)

@@ -375,14 +375,21 @@ class ContactDetector:
         known = {f.name for f in dataclasses.fields(ContactDetectorConfig)}
         if not isinstance(data, dict) or (unknown := sorted(set(data) - known)):
             raise PhriInputError("contact_detector", data, f"a mapping of {sorted(known)}")
+        def number(k, v):
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise PhriInputError(f"contact_detector.{k}", v, "a number")
+            return float(v)
+
         def value(k, v):
             if k in ("tail_drift", "gate_snapshot"):
-                return bool(v)
+                if not isinstance(v, bool):
+                    raise PhriInputError(f"contact_detector.{k}", v, "true or false")
+                return v
             if k == "force_weights":
                 if not isinstance(v, (list, tuple)):
                     raise PhriInputError("contact_detector.force_weights", v, "a list of numbers")
-                return tuple(float(w) for w in v)
-            return float(v)
+                return tuple(number(k, w) for w in v)
+            return number(k, v)
 
         if "lift_s" in data and "lift_share" not in data:   # saved before lift_share: its unbroken-spell rule
             data = {**data, "lift_share": 1.0}

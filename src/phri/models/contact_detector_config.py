@@ -118,6 +118,8 @@ class ContactDetectorConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
                 raise PhriInputError(f"contact_detector.{name}", v, "a positive finite number")
+        if self.growth_window_ms > 1000.0:      # its ring is allocated with the detector (a model file sets it)
+            raise PhriInputError("contact_detector.growth_window_ms", self.growth_window_ms, "at most 1000 ms")
         if not (isinstance(self.release_ratio, (int, float)) and 0.0 <= self.release_ratio < 1.0):
             raise PhriInputError("contact_detector.release_ratio", self.release_ratio, "a number in [0, 1)")
         if not (isinstance(self.lift_share, (int, float)) and 0.0 <= self.lift_share <= 1.0):

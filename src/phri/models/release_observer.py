@@ -8,8 +8,8 @@ of contact (``alpha F / sigma``) and robot (linearised: about ``sigma* / (alpha 
 ``tau`` are the pass's own (feed, wheel speed, Preston coefficient, workpiece stiffness), so neither is known in
 advance; both are constant through a pass, across a push as well (the push moves the state, not the law).
 
-The observer takes ``fz``'s trailing mean over ``window_s`` (about one wheel revolution: the blade ripple and the
-unbalance average out), samples it every ``step_s`` and fits the discrete first-order model
+The observer takes ``fz``'s trailing mean over ``window_s`` (60 ms: about two wheel revolutions at 2,000 rpm; the blade ripple
+and the unbalance average out), samples it every ``step_s`` and fits the discrete first-order model
 ``y[k+1] = a y[k] + b`` by recursive least squares, so ``F* = b / (1 - a)`` and ``tau = -step_s / ln a``; its
 variance is the fit's residual variance times the parameters' covariance, carried to ``F*`` and to the excess
 ``e = y / F* - 1`` (the label's ``F_g / F* - 1``; the sensor's gain on ``F_n`` cancels in the ratio). The fit
@@ -49,14 +49,22 @@ N_STATE = 20
 (C_WINDOW, C_STEP, C_HOLD, C_IDLE, C_CUT_IN, C_RELEASE, C_STABLE, C_HUMAN, C_ENTER, C_EXIT, C_MAX_SD, C_MIN_STEPS,
  C_A_MIN, C_A_MAX, C_FORGET) = range(15)
 N_CFG = 15
+#: The longest window, step or hold a model file may ask for (seconds): a pass lasts a few.
+MAX_SPAN_S = 10.0
 _P0 = 1e6          # the fit's initial covariance (in units of the residual variance): no prior on a or b
+
+
+def _is_number(v) -> bool:
+    """A finite int or float (not a bool, not text): what a model file's numeric setting must be."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and bool(np.isfinite(v))
 
 
 @dataclasses.dataclass(frozen=True)
 class ReleaseObserverConfig:
     """The observer's constants (seconds; excess as a fraction of ``F*``).
 
-    ``window_s``: the trailing mean (about one wheel revolution); ``step_s``: the fit's step; ``hold_s``: how long
+    ``window_s``: the trailing mean (60 ms: two revolutions at 2,000 rpm); ``step_s``: the fit's step; ``memory_s``:
+    the fit's forgetting time (0: none, a pass's whole decay); ``hold_s``: how long
     the fit pauses after a push or the cut-in; ``enter_excess`` / ``exit_excess``: the label rule's hysteresis
     (:mod:`phri.grinding.labels`); ``max_excess_sd``: the largest standard deviation of ``e`` the observer decides
     at; ``min_steps``: the fewest fitted steps it decides after; ``tau_range_s``: the decay times it believes.
@@ -81,20 +89,26 @@ class ReleaseObserverConfig:
     tau_range_s: tuple[float, float] = (0.05, 5.0)
 
     def check(self) -> None:
-        for name in ("window_s", "step_s", "hold_s", "max_excess_sd"):
+        """Raises :class:`~phri.errors.PhriInputError` naming the first setting out of its range (a model file's
+        settings come from its user: a huge window would allocate without bound, a memory below one step divide by
+        zero, a fit of fewer than 4 steps look exact)."""
+        for name in ("window_s", "step_s", "hold_s"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
-                raise PhriInputError(f"release_observer.{name}", v, "a positive number")
-        if not (isinstance(self.memory_s, (int, float)) and np.isfinite(self.memory_s) and self.memory_s >= 0):
-            raise PhriInputError("release_observer.memory_s", self.memory_s, "seconds >= 0 (0: no forgetting)")
-        if not (0.0 <= self.exit_excess <= self.enter_excess):
+            if not (_is_number(v) and 0 < v <= MAX_SPAN_S):
+                raise PhriInputError(f"release_observer.{name}", v, f"seconds in (0, {MAX_SPAN_S:g}]")
+        if not (_is_number(self.max_excess_sd) and self.max_excess_sd > 0):
+            raise PhriInputError("release_observer.max_excess_sd", self.max_excess_sd, "a positive number")
+        if not (_is_number(self.memory_s) and (self.memory_s == 0 or self.step_s <= self.memory_s <= 1e6)):
+            raise PhriInputError("release_observer.memory_s", self.memory_s,
+                                 f"0 (no forgetting) or seconds from step_s ({self.step_s:g}) to 1e6")
+        if not (_is_number(self.exit_excess) and _is_number(self.enter_excess) and 0.0 <= self.exit_excess <= self.enter_excess):
             raise PhriInputError("release_observer.exit_excess", self.exit_excess,
                                  f"in [0, enter_excess = {self.enter_excess}]")
-        if not (isinstance(self.min_steps, int) and self.min_steps >= 2):
-            raise PhriInputError("release_observer.min_steps", self.min_steps, "a whole number >= 2")
-        lo, hi = self.tau_range_s
-        if not (0.0 < lo < hi and np.isfinite(hi)):
-            raise PhriInputError("release_observer.tau_range_s", self.tau_range_s, "(low, high) seconds, 0 < low < high")
+        if not (isinstance(self.min_steps, int) and not isinstance(self.min_steps, bool) and 4 <= self.min_steps <= 10**6):
+            raise PhriInputError("release_observer.min_steps", self.min_steps, "a whole number from 4 to 1e6")
+        span = self.tau_range_s
+        if not (isinstance(span, tuple) and len(span) == 2 and all(_is_number(v) for v in span) and 0.0 < span[0] < span[1]):
+            raise PhriInputError("release_observer.tau_range_s", span, "(low, high) seconds, 0 < low < high")
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -106,12 +120,21 @@ class ReleaseObserverConfig:
         known = {f.name for f in dataclasses.fields(cls)}
         if not isinstance(data, dict) or (unknown := sorted(set(data) - known)):
             raise PhriInputError("release_observer", data, f"a mapping of {sorted(known)}")
-        try:
-            kw = {k: (tuple(float(x) for x in v) if k == "tau_range_s" else int(v) if k == "min_steps" else float(v))
-                  for k, v in data.items()}
-            cfg = cls(**kw)
-        except (TypeError, ValueError):
-            raise PhriInputError("release_observer", data, "numbers (tau_range_s: two)") from None
+        kw = {}
+        for k, v in data.items():
+            if k == "tau_range_s":
+                if not (isinstance(v, (list, tuple)) and len(v) == 2 and all(_is_number(x) for x in v)):
+                    raise PhriInputError("release_observer.tau_range_s", v, "two numbers [low, high] in seconds")
+                kw[k] = (float(v[0]), float(v[1]))
+            elif k == "min_steps":
+                if not (_is_number(v) and float(v).is_integer()):
+                    raise PhriInputError("release_observer.min_steps", v, "a whole number")
+                kw[k] = int(v)
+            elif not _is_number(v):
+                raise PhriInputError(f"release_observer.{k}", v, "a number")
+            else:
+                kw[k] = float(v)
+        cfg = cls(**kw)
         cfg.check()
         return cfg
 
