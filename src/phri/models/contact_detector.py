@@ -64,7 +64,6 @@ import numpy as np
 from numba import njit
 
 from phri._linalg import invert_into, quadratic_form
-from phri.errors import PhriInputError
 from phri.models.contact_detector_config import _N, ContactDetectorConfig
 from phri.models.contact_growth import clear, growth_shape, new_ring, statistic
 from phri.models.contact_snapshot import age, line, new_snapshot, restore, step
@@ -372,28 +371,8 @@ class ContactDetector:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ContactDetector:
-        known = {f.name for f in dataclasses.fields(ContactDetectorConfig)}
-        if not isinstance(data, dict) or (unknown := sorted(set(data) - known)):
-            raise PhriInputError("contact_detector", data, f"a mapping of {sorted(known)}")
-        def number(k, v):
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise PhriInputError(f"contact_detector.{k}", v, "a number")
-            return float(v)
-
-        def value(k, v):
-            if k in ("tail_drift", "gate_snapshot"):
-                if not isinstance(v, bool):
-                    raise PhriInputError(f"contact_detector.{k}", v, "true or false")
-                return v
-            if k == "force_weights":
-                if not isinstance(v, (list, tuple)):
-                    raise PhriInputError("contact_detector.force_weights", v, "a list of numbers")
-                return tuple(number(k, w) for w in v)
-            return number(k, v)
-
-        if "lift_s" in data and "lift_share" not in data:   # saved before lift_share: its unbroken-spell rule
-            data = {**data, "lift_share": 1.0}
-        return cls(ContactDetectorConfig(**{k: value(k, v) for k, v in data.items()}))
+        """A detector from a model file's settings (:meth:`ContactDetectorConfig.from_dict`)."""
+        return cls(ContactDetectorConfig.from_dict(data))
 
 
 def detect_contact(samples: np.ndarray, fast: np.ndarray | None, config: ContactDetectorConfig) -> np.ndarray:

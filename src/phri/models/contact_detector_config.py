@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 
@@ -109,6 +110,34 @@ class ContactDetectorConfig:
     gate_snapshot: bool = True
     growth_window_ms: float = 10.0
     growth_threshold: float = 0.0
+
+    @classmethod
+    def from_dict(cls, data: Any) -> ContactDetectorConfig:
+        """The settings a model file stores (``dataclasses.asdict``), each refused by name when of the wrong type;
+        a file saved before ``lift_share`` keeps its unbroken-spell rule (1)."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        if not isinstance(data, dict) or sorted(set(data) - known):
+            raise PhriInputError("contact_detector", data, f"a mapping of {sorted(known)}")
+
+        def number(k, v):
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise PhriInputError(f"contact_detector.{k}", v, "a number")
+            return float(v)
+
+        def value(k, v):
+            if k in ("tail_drift", "gate_snapshot"):
+                if not isinstance(v, bool):
+                    raise PhriInputError(f"contact_detector.{k}", v, "true or false")
+                return v
+            if k == "force_weights":
+                if not isinstance(v, (list, tuple)):
+                    raise PhriInputError("contact_detector.force_weights", v, "a list of numbers")
+                return tuple(number(k, w) for w in v)
+            return number(k, v)
+
+        if "lift_s" in data and "lift_share" not in data:   # saved before lift_share: its unbroken-spell rule
+            data = {**data, "lift_share": 1.0}
+        return cls(**{k: value(k, v) for k, v in data.items()})
 
     def check(self) -> None:
         for name in ("sample_rate_hz", "adapt_s", "fast_adapt_s", "smooth_ms", "noise_s", "baseline_s", "drift", "threshold",
