@@ -64,7 +64,7 @@ import numpy as np
 from numba import njit
 
 from phri._linalg import invert_into, quadratic_form
-from phri.models.contact_detector_config import _N, ContactDetectorConfig
+from phri.models.contact_detector_config import _N, _R, ContactDetectorConfig
 from phri.models.contact_growth import clear, growth_shape, new_ring, statistic
 from phri.models.contact_snapshot import age, line, new_snapshot, restore, step
 
@@ -99,7 +99,6 @@ _CONSTANTS = ("a_slow", "a_fast", "a_z", "a_n", "a_b", "drift", "threshold", "re
               "tail_drift", "release_ratio", "a_lp", "a_ratio", "settle_n", "min_var", "reset_n",
               "onset_f2", "release_f2", "q_fx", "q_fy", "q_tx", "q_ty", "q_tz", "noise_ref_f2", "threshold_min",
               "lift_n", "fz_share", "fz_scale_min_n", "lift_leak", "snapshot_n", "growth_h")
-_R = 3 + 2 * _N  # the sums of one regression (weight, fz, fz^2, y (5), fz y (5))
 
 
 @njit(cache=True, nogil=True, inline="always")

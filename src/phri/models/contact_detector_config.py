@@ -13,6 +13,7 @@ from phri.errors import PhriInputError
 __all__ = ["ContactDetectorConfig"]
 
 _N = 5  # person-sensitive components (fx, fy, tx, ty, tz): the force map's weights
+_R = 3 + 2 * _N  # the sums of one regression of the five on fz (weight, fz, fz^2, y (5), fz y (5))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -26,11 +26,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from phri.models.contact_detector_config import _N
+from phri.models.contact_detector_config import _N, _R
 
 __all__ = ["SIZE", "age", "line", "new_snapshot", "restore", "step", "take"]
 
-_R = 3 + 2 * _N                     # the sums of one regression (weight, fz, fz^2, y (5), fz y (5))
 _B, _C, _Z, _M = 4, 4 + _N, 4 + 2 * _N, 4 + 3 * _N
 _CV = 4 + 4 * _N                    # C, then C^-1, then the sums
 _CI = _CV + _N * _N

@@ -35,7 +35,7 @@ from numba import njit
 
 from phri.errors import PhriInputError
 
-__all__ = ["OBSERVED_STATES", "ReleaseObserverConfig", "judge", "kernel_settings", "observe", "observer_settings",
+__all__ = ["OBSERVED_STATES", "ReleaseObserverConfig", "fault", "judge", "kernel_settings", "observe", "observer_settings",
            "release_observer_spec", "run_observer"]
 
 # st (float64): ring index, samples in the ring, running sum, samples to the next step, samples still held,
@@ -199,6 +199,13 @@ def restart(st):  # pragma: no cover - compiled
     st[S_NEFF] = 0.0
     st[S_CONFIDENT] = 0.0
     st[S_SIDE] = -1.0
+
+
+@njit(cache=True, nogil=True)
+def fault(st, cfg):  # pragma: no cover - compiled
+    """A fault decision: the fit is forgotten and paused for the hold (held or repeated samples are no decay)."""
+    restart(st)
+    st[S_HOLD] = cfg[C_HOLD]
 
 
 @njit(cache=True, nogil=True)

@@ -332,8 +332,7 @@ class OnlineClassifier(StreamCounters):
                 cst[_uk.N_FAULT_DECISIONS] += 1
                 cst[_uk.QUIET] = 1  # after a fault the detector relearns the pass before it claims contact
                 if self._fz >= 0:   # the release observer too: held samples are no decay to fit
-                    _ro.restart(self._observed)
-                    self._observed[_ro.S_HOLD] = self._observer[_ro.C_HOLD]
+                    _ro.fault(self._observed, self._observer)
             q += 1
         if done < n:
             self._push(done, n)
