@@ -46,9 +46,7 @@ def recalibrate_detector(model_path: Path, train: Path, out: Path, *, overwrite:
     if detector is None:
         raise PhriInputError("--train", str(train), f"a recording with the channels {list(DETECTOR_CHANNELS)} "
                              "and the 'collaborative' state")
-    from phri.models.release_observer import observer_settings
-
-    model.contact_detector_ = {**detector, **observer_settings()}    # the release observer beside it, as train writes
+    model.contact_detector_ = detector
     run = dict(model.file_extra_.get("training_run") or {})
     run["detector_recalibrated_on"] = str(train)
     model.save(out, overwrite=overwrite, extra={"training_run": run})

@@ -15,6 +15,7 @@ import numpy as np
 
 from phri.models.contact_detector import DETECTOR_CHANNELS, ContactDetector, ContactDetectorConfig, detect_contact
 from phri.models.release_arbiter import DEFAULT_MARGIN, ReleaseArbiterConfig
+from phri.models.release_observer import observer_settings
 
 __all__ = ["CALIBRATION_PASSES", "LABEL_OFFSET_N", "LABEL_ONSET_N", "calibrate_detector", "calibrate_growth",
            "detector_for_recording", "fit_force_map", "fit_fz_share"]
@@ -231,7 +232,8 @@ def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sam
 def detector_for_recording(recording, *, n_passes: int = CALIBRATION_PASSES) -> dict[str, Any] | None:
     """The calibrated detector of a labelled training ``recording`` as the model file stores it, or ``None``
     when the recording lacks a channel of :data:`DETECTOR_CHANNELS` or the ``collaborative`` state; with it the
-    release/stable arbiter's setting (:mod:`phri.models.release_arbiter`), fused after the network beside it."""
+    release/stable arbiter's setting (:mod:`phri.models.release_arbiter`) and the release observer's
+    (:mod:`phri.models.release_observer`), fused after the network beside it."""
     names = tuple(recording.label_names or ())
     if any(c not in recording.channels for c in DETECTOR_CHANNELS) or "collaborative" not in names:
         return None
@@ -243,6 +245,7 @@ def detector_for_recording(recording, *, n_passes: int = CALIBRATION_PASSES) -> 
             stop = int(edges[n_passes - 1])
     x, labels = sel.samples[:stop], recording.labels[:stop]
     config, report = calibrate_detector(x, labels, names, float(recording.sample_rate_hz))
-    # the release/stable arbiter is fused beside the detector (not calibrated: its margin is the network's jitter)
+    # the release/stable arbiter and the release observer are fused beside the detector (neither is calibrated: the
+    # arbiter's margin is the network's jitter, the observer fits each pass's decay online)
     return {"config": dataclasses.asdict(config), "channels": list(DETECTOR_CHANNELS), "calibration": report,
-            "release_arbiter": ReleaseArbiterConfig(margin=DEFAULT_MARGIN).to_dict()}
+            "release_arbiter": ReleaseArbiterConfig(margin=DEFAULT_MARGIN).to_dict(), **observer_settings()}

@@ -329,11 +329,7 @@ def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Se
     if contact_detector:
         from phri.models.contact_calibration import detector_for_recording
 
-        from phri.models.release_observer import observer_settings
-
         model.contact_detector_ = detector_for_recording(recording)
-        if model.contact_detector_ is not None:    # the release observer is fused beside the detector and arbiter
-            model.contact_detector_.update(observer_settings())
     if start_up_ms is not None and float(start_up_ms) < float(context_ms):
         # the start-up model: the same network and layout on a short context, from the same passes
         model.start_up_model_ = fit_context_model(recording, context_ms=float(start_up_ms), channels=channels,
