@@ -56,6 +56,24 @@ def grinding_recording() -> Recording:
     return simulate(GrindingConfig(), n_episodes=6, seed=3, truth=True)
 
 
+#: The small context network of :func:`tiny_context` (seconds to train; the tests check wiring, not accuracy).
+TINY_CONTEXT = {"n_iterations": 30, "hidden_sizes": (8,), "n_threads": 1}
+
+
+@pytest.fixture(scope="session")
+def tiny_context(tmp_path_factory) -> dict:
+    """A context model file trained as ``phri train`` would (detector, start-up model, release arbiter and observer)
+    on four simulated passes (seed 21), with a tiny network: ``{"rec": the passes, "path": the file}``. Shared by the
+    tests of what a context file carries and how the online classifier uses it; a test that changes the model loads
+    its own copy (``load_state_model(path)``) and saves it elsewhere."""
+    from phri.models.context import fit_context_model
+
+    rec = simulate(n_episodes=4, seed=21)
+    path = tmp_path_factory.mktemp("tiny-context") / "ctx.pt"
+    fit_context_model(rec, n_per_class=300, model_params=TINY_CONTEXT, seed=0).save(path)
+    return {"rec": rec, "path": path}
+
+
 @pytest.fixture()
 def small_recording() -> Recording:
     rng = np.random.default_rng(0)

@@ -1,5 +1,7 @@
+import contextlib
 import dataclasses
 import importlib.util
+import io
 import json
 
 import numpy as np
@@ -22,14 +24,22 @@ def recording_file(tmp_path_factory):
     return path
 
 
-def test_train_then_evaluate_round_trip(recording_file, tmp_path, capsys):
-    model = tmp_path / "m.pt"
-    onnx = tmp_path / "m.onnx"
-    args = ["train", str(recording_file), "--window-ms", "5", "--out", str(model), *FAST,
-            "--protocol", "episode"]
+@pytest.fixture(scope="module")
+def trained(recording_file, tmp_path_factory):
+    """``phri train`` with no --kind on ``recording_file`` (and --onnx where onnx is installed), run once for the
+    tests that read its model or what it said: ``{"model", "onnx", "err"}``."""
+    d = tmp_path_factory.mktemp("trained")
+    model, onnx, err = d / "m.pt", d / "m.onnx", io.StringIO()
+    args = ["train", str(recording_file), "--window-ms", "5", "--out", str(model), *FAST, "--protocol", "episode"]
     if importlib.util.find_spec("onnx"):
         args += ["--onnx", str(onnx)]
-    assert run(args) == 0
+    with contextlib.redirect_stderr(err):
+        assert run(args) == 0
+    return {"model": model, "onnx": onnx, "err": " ".join(err.getvalue().split())}
+
+
+def test_train_then_evaluate_round_trip(trained, recording_file, tmp_path, capsys):
+    model, onnx = trained["model"], trained["onnx"]
     sm = load_state_model(model)
     # no --model on a stream of 9 s passes: phri's recommended context model (2 s of causal context), ONNX too
     assert sm.label_names_ == NAMES and sm.model == "context" and sm.window_ms == 2000
@@ -37,7 +47,7 @@ def test_train_then_evaluate_round_trip(recording_file, tmp_path, capsys):
     test = sm.file_extra_["training_run"]["test"]
     assert sum(map(sum, test["confusion"])) == test["n_windows"] > 0
     if importlib.util.find_spec("onnx") and importlib.util.find_spec("onnxruntime"):
-        assert onnx.read_bytes() and "max |ONNX - PyTorch|" in capsys.readouterr().err
+        assert onnx.read_bytes() and "max |ONNX - PyTorch|" in trained["err"]
     scores = tmp_path / "scores.json"
     assert run(["evaluate", str(model), str(recording_file), "--out", str(scores)]) == 0
     result = json.loads(scores.read_text())
@@ -69,12 +79,11 @@ def test_bad_train_input_is_one_clear_error(recording_file, tmp_path, capsys, ex
     assert field in err and "Traceback" not in err and not out.exists()
 
 
-def test_missing_files_and_unknown_labels(recording_file, tmp_path, capsys):
+def test_missing_files_and_unknown_labels(trained, recording_file, tmp_path, capsys):
     assert run(["train", str(tmp_path / "nope.h5"), "-l", "5", "-o", str(tmp_path / "m.pt")]) == 2
     assert "RECORDING" in capsys.readouterr().err
     assert run(["evaluate", str(tmp_path / "nope.pt"), str(recording_file)]) == 2
-    model = tmp_path / "m.pt"
-    assert run(["train", str(recording_file), "-l", "5", "-o", str(model), *FAST]) == 0
+    model = trained["model"]
     other = tmp_path / "other.h5"
     write_recording(simulate(n_episodes=1, seed=0), other)            # the simulator's own label names
     capsys.readouterr()
@@ -117,7 +126,7 @@ def test_default_channels_are_all_the_recording_has(recording_file, tmp_path, ca
     assert "(all the recording has)" in capsys.readouterr().err
 
 
-def test_no_model_named_follows_the_data(recording_file, tmp_path, capsys):
+def test_no_model_named_follows_the_data(trained, recording_file):
     """No --model: the recommended context model on a stream (episodes >= its 2 s context), the paper's LSTM on
     short instances; either way the choice is said."""
     from phri.io import read_recording
@@ -128,7 +137,5 @@ def test_no_model_named_follows_the_data(recording_file, tmp_path, capsys):
     short = dataclasses.replace(rec, episode=(np.arange(rec.n_samples) // 700).astype(np.int64))   # 100 ms instances
     kind, why = choose_model_kind(short)
     assert kind == "lstm" and "shorter" in why
-    model = tmp_path / "ctx.pt"
-    assert run(["train", str(recording_file), "-l", "5", "-o", str(model), *FAST]) == 0
-    assert load_state_model(model).model == "context"
-    assert "model: context (phri's recommended" in " ".join(capsys.readouterr().err.split())
+    assert load_state_model(trained["model"]).model == "context"     # `phri train` without --kind (and --protocol
+    assert "model: context (phri's recommended" in trained["err"]       # episode, its default) said so

@@ -8,23 +8,18 @@ import numpy as np
 import pytest
 
 from phri.cli import run
-from phri.grinding import simulate
 from phri.io import write_recording
 from phri.models import load_state_model
 from phri.models.contact_calibration import detector_for_recording
-from phri.models.context import fit_context_model
 from phri.online import OnlineClassifier
 from phri.online.evaluate import stream_recording
 
-TINY = {"n_iterations": 30, "hidden_sizes": (8,), "n_threads": 1}
-
-
 @pytest.fixture(scope="module")
-def files(tmp_path_factory):
-    rec = simulate(n_episodes=4, seed=21)
+def files(tiny_context, tmp_path_factory):
+    rec = tiny_context["rec"]
     d = tmp_path_factory.mktemp("recal")
     write_recording(rec, d / "train.h5")
-    m = fit_context_model(rec, n_per_class=300, model_params=TINY, seed=0)
+    m = load_state_model(tiny_context["path"])
     config = m.contact_detector_["config"]
     # a detector from an older version: other settings than this version's calibration gives
     m.contact_detector_ = {**m.contact_detector_, "config": {k: v for k, v in config.items() if k != "lift_s"}

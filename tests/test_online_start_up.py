@@ -5,27 +5,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from phri.grinding import simulate
 from phri.models import load_state_model
-from phri.models.context import fit_context_model
 from phri.online import OnlineClassifier
 from phri.online.classifier import START_UP_SOURCE
 from phri.online.evaluate import evaluate_online, stream_recording
 
-TINY = {"n_iterations": 30, "hidden_sizes": (8,), "n_threads": 1}
+@pytest.fixture(scope="module")
+def recording(tiny_context):
+    return tiny_context["rec"]
 
 
 @pytest.fixture(scope="module")
-def recording():
-    return simulate(n_episodes=4, seed=21)
-
-
-@pytest.fixture(scope="module")
-def model_file(recording, tmp_path_factory):
-    m = fit_context_model(recording, n_per_class=300, model_params=TINY, seed=0)
-    path = tmp_path_factory.mktemp("m") / "ctx.pt"
-    m.save(path)
-    return path
+def model_file(tiny_context):
+    return tiny_context["path"]
 
 
 def test_the_file_holds_the_start_up_model_and_the_detector(model_file):

@@ -96,18 +96,14 @@ def test_a_bad_setting_is_named(bad):
         ReleaseArbiterConfig.from_dict(bad)
 
 
-def test_the_classifier_takes_the_margin_from_the_model_file(tmp_path):
+def test_the_classifier_takes_the_margin_from_the_model_file(tiny_context, tmp_path):
     """Through the real classifier: a margin of 1 (no lead is enough) never switches release <-> stable between two
     decisions, the file's margin 0 (a file saved before the arbiter) does; the other classes are untouched."""
-    from phri.grinding import simulate
     from phri.models import load_state_model
-    from phri.models.context import fit_context_model
     from phri.online import OnlineClassifier
     from phri.online.evaluate import stream_recording
 
-    rec = simulate(n_episodes=4, seed=21)
-    m = fit_context_model(rec, n_per_class=300, model_params={"n_iterations": 30, "hidden_sizes": (8,), "n_threads": 1},
-                          seed=0)
+    rec, m = tiny_context["rec"], load_state_model(tiny_context["path"])
     assert m.contact_detector_["release_arbiter"] == {"margin": DEFAULT_MARGIN}    # what a new file gets
     traces = {}
     for margin in (0.0, 1.0):

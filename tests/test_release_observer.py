@@ -124,18 +124,14 @@ def test_a_bad_setting_is_named(bad):
         ReleaseObserverConfig.from_dict(bad)
 
 
-def test_new_files_carry_it_and_it_changes_only_release_and_stable(tmp_path):
+def test_new_files_carry_it_and_it_changes_only_release_and_stable(tiny_context, tmp_path):
     """Through the real classifier: a new file gets the setting; the same file with it removed (a file saved before
     the observer) decides every decision but release/stable ones as the file with it, and those differ somewhere."""
-    from phri.grinding import simulate
     from phri.models import load_state_model
-    from phri.models.context import fit_context_model
     from phri.online import OnlineClassifier
     from phri.online.evaluate import stream_recording
 
-    rec = simulate(n_episodes=4, seed=22)
-    m = fit_context_model(rec, n_per_class=300, model_params={"n_iterations": 30, "hidden_sizes": (8,), "n_threads": 1},
-                          seed=0)
+    rec, m = tiny_context["rec"], load_state_model(tiny_context["path"])
     assert m.contact_detector_["release_observer"] == ReleaseObserverConfig().to_dict()
     traces = {}
     for on in (True, False):
