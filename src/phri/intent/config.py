@@ -215,6 +215,8 @@ class ScenarioConfig:
     force_offset_n: float = field(default=0.0, metadata=bounds(-1e3, 1e3, "untared force offset"))
     release_s: float = field(default=-1.0, metadata=bounds(-1.0, 1e5, "the hand lets go at this time; < 0 = never"))
     grip_switch: bool = field(default=False, metadata={"doc": "the handle has an enabling switch that reports the release"})
+    grip_switch_delay_s: float = field(default=0.0, metadata=bounds(0.0, 10.0, "the switch reports the release this late "
+                                                                           "(a detector's delay; phri.intent.experiments.ceilings)"))
     max_velocity_m_per_s: float = field(default=0.0, metadata=bounds(0.0, 100.0, "drive velocity limit on the reference; 0 = none"))
     max_acceleration_m_per_s2: float = field(default=0.0, metadata=bounds(0.0, 1e4, "drive acceleration limit on the reference; 0 = none"))
     max_force_n: float = field(default=0.0, metadata=bounds(0.0, 1e5, "actuator force saturation; 0 = none"))

@@ -69,7 +69,8 @@ Controllers = namedtuple("Controllers", ["adm", "kf", "guard", "passivity", "nis
 #: the RBF network's arrays (:meth:`~phri.intent.control.rbf_network.RBFNetworkRegressor.kernel_args`)
 Network = namedtuple("Network", ["mean", "scale", "low", "high", "centers", "inv2s2", "weights", "intercept", "tail"])
 #: the test conditions (:func:`scenario_args`)
-Scenario = namedtuple("Scenario", ["delay", "offset", "release", "v_max", "a_max", "u_max", "actuator_tc", "grip_switch"])
+Scenario = namedtuple("Scenario", ["delay", "offset", "release", "v_max", "a_max", "u_max", "actuator_tc", "grip_switch",
+                                   "grip_delay"])
 #: the nominal person (Eq. 5, rigid on the handle): intention and the limb's M, C, G and tremor, each (n,)
 RigidTrace = namedtuple("RigidTrace", ["x_hd", "v_hd", "a_hd", "mass", "damping", "stiffness", "extra"])
 #: everything the loop carries from one tick to the next (so a Python person can drive it tick by tick)
@@ -141,7 +142,7 @@ def simulate_kernel(k0, k1, mode, kind, dt, rigid, real, sensor, plant, loop, ct
                                                             f_filt, dt, loop.ref_tc, adm)
             x_d = x_d + dt * v_d
         else:
-            grip = 1.0 if (scen.grip_switch <= 0.0 or k < release_k) else 0.0
+            grip = 1.0 if (scen.grip_switch <= 0.0 or k < release_k + scen.grip_delay) else 0.0
             was = g[M_MODE]
             x_d, v_d, a_d = bank_estimate(s, P, g, state.mm, f_hand, xq, vq, a_f, grip, dt, ctl.kf, ctl.guard,
                                           ctl.nis_alpha, ctl.switch_ratio)
@@ -236,7 +237,7 @@ def scenario_args(scenario: ScenarioConfig, n_steps: int, dt_s: float) -> Scenar
     return Scenario(float(round(sc.force_delay_s / dt_s)), float(sc.force_offset_n),
                     float(min(release, n_steps)) if release >= 0 else -1.0, float(sc.max_velocity_m_per_s),
                     float(sc.max_acceleration_m_per_s2), float(sc.max_force_n), float(sc.actuator_time_constant_s),
-                    float(sc.grip_switch))
+                    float(sc.grip_switch), float(round(sc.grip_switch_delay_s / dt_s)))
 
 
 def _cutoff_alpha(cutoff_hz: float, dt: float) -> float:

@@ -334,10 +334,11 @@ ARM_FAMILY = "2-D arm, random smooth"
 
 
 def evaluate_arm(config: IntentConfig, seeds, n_episodes: int, progress: Progress = lambda s: None,
-                 tuned: IntentConfig | None = None) -> dict:
+                 tuned: IntentConfig | None = None, *, names=None) -> dict:
     """The planar two-link arm on random smooth 2-D motions: both adaptive impedance readings, the tuned
     admittance of the 1-D slide (``tuned``, per Cartesian axis; not retuned on the arm), today's filter and
-    the recommended one per Cartesian axis (through the Jacobian); rows[method] as in :func:`evaluate_methods`."""
+    the recommended one per Cartesian axis (through the Jacobian); rows[method] as in :func:`evaluate_methods`.
+    ``names``: only these methods (default every one)."""
     from phri.intent.experiments.arm_experiment import run_arm_episode
     from phri.intent.experiments.motions import random_smooth_2d
 
@@ -351,6 +352,7 @@ def evaluate_arm(config: IntentConfig, seeds, n_episodes: int, progress: Progres
                (FOURTH_RECOMMENDED, fourth_recommended_config(config), True),
                (FIFTH_RECOMMENDED, fifth_recommended_config(config), True),
                (SIXTH_RECOMMENDED, sixth_recommended_config(config), True), (RECOMMENDED, recommended_config(config), True))
+    methods = tuple(m for m in methods if names is None or m[0] in names)
     rows: dict = {name: [] for name, _, _ in methods}
     progress(f"{ARM_FAMILY}: {len(methods)} methods x {len(seeds)} seeds x {n_episodes} episodes")
     for seed in seeds:

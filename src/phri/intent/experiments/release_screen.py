@@ -18,7 +18,7 @@ Examples
 --------
 >>> r = release_travel(SETTINGS["probe"](_base("realistic")), [10100])
 >>> sorted(r)
-['end_stop_hits', 'n_releases', 'travel_mm', 'travel_mm_mean', 'travel_mm_worst']
+['end_stop_hits', 'n_releases', 'speed_m_per_s', 'travel_mm', 'travel_mm_mean', 'travel_mm_worst']
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ def _base(population: str) -> IntentConfig:
 
 def release_travel(config: IntentConfig, seeds, after_s: float = 10.0) -> dict:
     """The release scenario without a grip switch (:func:`phri.intent.experiments.safety.release`'s protocol)."""
-    travel, stops = [], 0
+    travel, stops, speeds = [], 0, []
     for seed in seeds:
         motion, k = release_motion(seed, 5.0 + after_s)
         c = with_scenario(config, release_s=k / config.control_rate_hz)
@@ -71,8 +71,9 @@ def release_travel(config: IntentConfig, seeds, after_s: float = 10.0) -> dict:
         x = ep.x_m[k:]
         travel.append(1e3 * float(np.max(np.abs(x - x[0]))))
         stops += int(np.max(np.abs(x)) >= config.slide.stroke_m - 1e-3)
+        speeds.append(abs(float(ep.v_m_per_s[k])))
     return {"travel_mm": travel, "travel_mm_mean": float(np.mean(travel)), "travel_mm_worst": float(np.max(travel)),
-            "end_stop_hits": stops, "n_releases": len(travel)}
+            "end_stop_hits": stops, "n_releases": len(travel), "speed_m_per_s": speeds}
 
 
 def _holds(mode: np.ndarray) -> np.ndarray:

@@ -46,11 +46,19 @@ class SensorDraw:
     bias_drift_n: tuple[float, float] = field(default=(0.0, 1.0), metadata=bounds(0.0, 100.0, "bias at the episode's end (either sign)"))
     quantum_m: tuple[float, float] = field(default=(1e-7, 1e-6), metadata=bounds(0.0, 1e-2, "encoder resolution"))
     handle_mass_kg: tuple[float, float] = field(default=(0.2, 0.6), metadata=bounds(0.0, 10.0, "handle beyond the force sensor"))
+    #: measurement hooks (``phri.intent.experiments.ceilings``): the same draws, the drift scaled or the coloured part white
+    drift_scale: float = field(default=1.0, metadata=bounds(0.0, 1.0, "the drawn bias drift times this (0: a constant "
+                                                                      "zero bias, every other draw unchanged)"))
+    coloured_white: bool = field(default=False, metadata={"doc": "the coloured component replaced by white noise of the "
+                                                          "same RMS, from the same random draws"})
 
 
 def force_noise(n: int, dt_s: float, rng: np.random.Generator, *, white_n: float, coloured_n: float, coloured_time_s: float,
-                drift_n: float) -> np.ndarray:
-    """The sensor's additive error (n,): white + first-order coloured noise + a bias drifting from 0 to about ``drift_n``."""
+                drift_n: float, coloured_white: bool = False) -> np.ndarray:
+    """The sensor's additive error (n,): white + first-order coloured noise + a bias drifting from 0 to about ``drift_n``.
+
+    ``coloured_white``: the coloured component's driving draws, scaled to its RMS, in its place (white, the same
+    RMS and the same random stream)."""
     white = rng.normal(0.0, white_n, n)
     keep = np.exp(-dt_s / coloured_time_s)
     drive = rng.normal(0.0, coloured_n * np.sqrt(1.0 - keep**2), n)
@@ -59,6 +67,8 @@ def force_noise(n: int, dt_s: float, rng: np.random.Generator, *, white_n: float
     for k in range(n):                       # AR(1): stationary with RMS coloured_n
         acc = keep * acc + drive[k]
         coloured[k] = acc
+    if coloured_white:
+        coloured = drive / np.sqrt(1.0 - keep**2)
     t = np.arange(n) / max(n - 1, 1)
     walk = np.cumsum(rng.normal(0.0, 1.0, n))
     walk = (walk - walk[0]) / (np.max(np.abs(walk - walk[0])) + 1e-12)
@@ -71,7 +81,8 @@ def draw_sensor(draw: SensorDraw, n: int, dt_s: float, rng: np.random.Generator)
     u = lambda r: float(rng.uniform(*r)) if r[1] > r[0] else float(r[0])    # noqa: E731
     white, coloured, tc, drift, quantum, handle = (u(draw.white_noise_n), u(draw.coloured_noise_n), u(draw.coloured_time_s),
                                                   u(draw.bias_drift_n), u(draw.quantum_m), u(draw.handle_mass_kg))
-    noise = force_noise(n, dt_s, rng, white_n=white, coloured_n=coloured, coloured_time_s=tc, drift_n=drift)
+    noise = force_noise(n, dt_s, rng, white_n=white, coloured_n=coloured, coloured_time_s=tc, drift_n=drift * draw.drift_scale,
+                        coloured_white=draw.coloured_white)
     return SensorTrace(noise, quantum, handle)
 
 
