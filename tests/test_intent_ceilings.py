@@ -108,3 +108,14 @@ def test_release_oracle_travel_is_the_brake_plus_the_loop_lag_and_a_late_detecto
     budget = delay_budget_s(speed, travel)
     assert budget == pytest.approx((RELEASE_M - travel) / speed)
     assert DELAYS_S[0] == 0.0
+
+
+def test_compensated_force_after_a_release_is_the_sensor_noise_exactly():
+    from phri.intent.experiments.ceilings import held_force
+    from phri.intent.experiments.safety import release_motion
+
+    motion, k = release_motion(0, 8.0)
+    cfg = with_scenario(recommended_config(dc.replace(IntentConfig(), population="realistic")), release_s=k * DT)
+    y, noise = held_force(cfg, motion, [0, 42])
+    assert np.max(np.abs(y[k + 1:] - noise[k + 1:])) < 1e-9      # the handle's inertia and the drift taken off exactly
+    assert np.std(y[1000:k] - noise[1000:k]) > 0.02                 # while held, the contact force is there too

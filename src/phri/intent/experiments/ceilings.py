@@ -7,8 +7,8 @@ the release scenario of :func:`phri.intent.experiments.release_screen.release_tr
 
 * :func:`drift_ceiling` (>= 50 % below the tuned admittance): the recommended method and the tuned admittance
   (the evaluation's retuning on its tuning seeds) on the same people and sensors, the sensor as drawn, with its
-  bias drift set to 0 (:attr:`~phri.intent.plant.sensor.SensorDraw.drift_scale`; every other draw unchanged),
-  and with the drift 0 and the coloured noise white (``coloured_white``: the same RMS, the same draws);
+  bias drift halved and set to 0 (:attr:`~phri.intent.plant.sensor.SensorDraw.drift_scale`; every other draw
+  unchanged), and with the drift 0 and the coloured noise white (``coloured_white``: the same RMS, the same draws);
 * :func:`fragile_ceiling` (fragile item 0/16 on fast operation): the force on the hand if the robot followed
   the person's own intended motion exactly (:func:`contact_on_intention`), with the handle's inertia carried by
   the robot, by the hand (``m_handle x''`` of the intention: what a robot that zeroes the force beyond its sensor
@@ -23,7 +23,7 @@ the release scenario of :func:`phri.intent.experiments.release_screen.release_tr
 
 Examples
 --------
->>> SENSORS[1], round(1e3 * brake_travel_m(0.25, 10.0), 3)
+>>> SENSORS[2], round(1e3 * brake_travel_m(0.25, 10.0), 3)
 ('drift 0', 3.125)
 >>> round(1e3 * delay_budget_s(0.25, 4.0e-3, 10.0e-3), 1)      # 6 mm left at 0.25 m/s
 24.0
@@ -43,20 +43,23 @@ from phri._progress import progress as progress_bar
 from phri.intent.config import IntentConfig
 from phri.intent.control.commissioning import commission
 from phri.intent.control.recommended import RECOMMENDED, recommended_config
-from phri.intent.experiments.closed_loop import ADMITTANCE, KALMAN, draw_episode
+from phri.intent.experiments.closed_loop import ADMITTANCE, KALMAN, draw_episode, run_episode
 from phri.intent.experiments.evaluation import (ARM_FAMILY, FAMILIES, TUNED, TUNING_SEED_BASE, Method, _episode_rng,
                                                 evaluate_arm, evaluate_methods, family_motions, family_summary,
                                                 retune_admittance)
 from phri.intent.experiments.fragile_mechanism import _low_pass
+from phri.intent.experiments.release_llr import (compensated_force, cusum_alarms, false_release_level, fit_ar,
+                                                 llr_per_tick)
 from phri.intent.experiments.release_screen import release_travel
-from phri.intent.experiments.safety import with_scenario
+from phri.intent.experiments.safety import release_motion, with_scenario
 from phri.intent.plant.person import RealisticTrace, realistic_force
 
 __all__ = ["FRAGILE_N", "RELEASE_M", "SENSORS", "brake_travel_m", "contact_on_intention", "delay_budget_s",
-           "drift_ceiling", "fragile_bounds", "fragile_ceiling", "main", "release_ceiling", "sensor_config"]
+           "drift_ceiling", "force_only_delay", "fragile_bounds", "fragile_ceiling", "held_force", "main", "release_ceiling", "sensor_config"]
 
-#: the sensor conditions: as drawn, the bias drift 0, the drift 0 and the coloured noise white
-SENSORS = ("as drawn", "drift 0", "drift 0, coloured noise white")
+#: the sensor conditions: as drawn, the bias drift halved (a sensor drifting up to 0.5 N per episode), the drift 0,
+#: the drift 0 and the coloured noise white
+SENSORS = ("as drawn", "drift halved", "drift 0", "drift 0, coloured noise white")
 #: the fragile item breaks above this force on the hand (N)
 FRAGILE_N = 10.0
 #: the release target: travel after the hand lets go (m)
@@ -67,7 +70,8 @@ DELAYS_S = (0.0, 0.005, 0.01, 0.015, 0.02, 0.025, 0.03, 0.04, 0.05)
 
 def sensor_config(config: IntentConfig, sensor: str) -> IntentConfig:
     """``config`` with the realistic sensor of condition ``sensor`` (:data:`SENSORS`)."""
-    drift, white = {"as drawn": (1.0, False), "drift 0": (0.0, False), "drift 0, coloured noise white": (0.0, True)}[sensor]
+    drift, white = {"as drawn": (1.0, False), "drift halved": (0.5, False), "drift 0": (0.0, False),
+                    "drift 0, coloured noise white": (0.0, True)}[sensor]
     return dc.replace(config, realistic_sensor=dc.replace(config.realistic_sensor, drift_scale=drift, coloured_white=white))
 
 
@@ -177,6 +181,51 @@ def release_ceiling(config: IntentConfig, seeds, *, delays_s=DELAYS_S) -> dict:
             "travel_mm_by_delay_ms": {f"{1e3 * d:g}": runs[d]["travel_mm"] for d in delays_s}}
 
 
+
+def held_force(config: IntentConfig, motion, seed_sequence) -> tuple[np.ndarray, np.ndarray]:
+    """One realistic episode under ``config`` (rng ``seed_sequence``): the force with the handle's inertia taken
+    off exactly and the sensor's bias drift subtracted (:func:`~phri.intent.experiments.release_llr.compensated_force`;
+    the drift from the same draws with ``drift_scale = 0``), and that sensor's noise without its drift; each (n,)."""
+    dt = 1.0 / config.control_rate_hz
+    sensor = draw_episode(config, motion, np.random.default_rng(seed_sequence), "realistic")[3]
+    still = draw_episode(sensor_config(config, "drift 0"), motion, np.random.default_rng(seed_sequence), "realistic")[3]
+    ep = run_episode(config, motion, np.random.default_rng(seed_sequence), mode=KALMAN)
+    y = compensated_force(ep.f_measured_n, ep.v_m_per_s, sensor.handle_mass_kg, dt) - (sensor.noise_n - still.noise_n)
+    return y, still.noise_n
+
+
+def force_only_delay(config: IntentConfig, seeds, n_episodes: int = 2, *, family: str = "random smooth",
+                     settle_s: float = 1.0, per_minute: float = 1.0) -> dict:
+    """The likelihood-ratio detector of :mod:`~phri.intent.experiments.release_llr` on the release scenario's
+    episodes (the recommended method, no switch): its level set for ``per_minute`` false releases per minute over
+    the held data (each release episode before its release, and ``family``'s scored episodes, the hand holding
+    throughout; the first ``settle_s`` left out), and its delay after each release (ms; None: no alarm in the 10 s
+    after it), the CUSUM running on from the held part and restarted at the release."""
+    rec = recommended_config(config)
+    k0 = int(round(settle_s * config.control_rate_hz))
+    held, runs = [], []
+    for seed in seeds:
+        motion, k = release_motion(seed, 15.0)
+        y, noise = held_force(with_scenario(rec, release_s=k / config.control_rate_hz), motion, [seed, 42])
+        llr = llr_per_tick(y[k0:], fit_ar(noise), fit_ar(y[k0:k]))
+        held.append(llr[:k - k0])
+        runs.append((llr, k - k0))
+        for i, m in enumerate(family_motions(family, config, np.random.default_rng([seed, 11, FAMILIES.index(family)]), n_episodes)):
+            y, noise = held_force(rec, m, [seed, FAMILIES.index(family), 7000 + i])
+            held.append(llr_per_tick(y[k0:], fit_ar(noise), fit_ar(y[k0:])))
+    level = false_release_level(held, config.control_rate_hz, per_minute)
+    ms = 1e3 / config.control_rate_hz
+    on, restarted = [], []
+    for llr, k in runs:
+        after = cusum_alarms(llr, level)
+        after = after[after >= k]
+        on.append(float((after[0] - k) * ms) if after.size else None)
+        fresh = cusum_alarms(llr[k:], level)
+        restarted.append(float(fresh[0] * ms) if fresh.size else None)
+    return {"level": level, "held_minutes": sum(x.size for x in held) / config.control_rate_hz / 60.0,
+            "false_releases": int(sum(cusum_alarms(x, level).size for x in held)),
+            "delay_ms": on, "delay_ms_restarted": restarted}
+
 def ceilings(config: IntentConfig, seeds, n_episodes: int = 2, *, progress=lambda s: None) -> dict:
     """The three ceilings on ``seeds`` (:func:`drift_ceiling`, :func:`fragile_ceiling` beside the recommended
     method's fast-operation peaks, :func:`release_ceiling`). On the nominal population the sensor has no drift or
@@ -193,6 +242,8 @@ def ceilings(config: IntentConfig, seeds, n_episodes: int = 2, *, progress=lambd
                                                     "peak": rec["peak_force_n"], "per_episode": rec["per_episode_peak_n"]}
         advance()
         out["release"] = release_ceiling(config, seeds)
+        if realistic:
+            out["release"]["force_only"] = force_only_delay(config, seeds, n_episodes)
         advance()
     return out
 
@@ -220,7 +271,16 @@ def summary_lines(result: dict) -> list[str]:
         lines.append(f"| {i} | {v:.3f} m/s | {rel['brake_alone_mm'][i]:.1f} mm | {rel['oracle_travel_mm'][i]:.1f} mm | "
                      f"{rel['loop_lag_ms'][i]:.1f} ms | {rel['delay_budget_ms'][i]:.1f} ms | {'-' if d is None else f'{d:g} ms'} |")
     lines.append(f"oracle travel mean / worst: {rel['oracle_travel_mm_mean']:.1f} / {rel['oracle_travel_mm_worst']:.1f} mm")
+    if "force_only" in rel:
+        fo = rel["force_only"]
+        lines.append(f"force-only likelihood-ratio detector (level {fo['level']:.1f}, {fo['false_releases']} false releases in "
+                     f"{fo['held_minutes']:.1f} min held): delay {_ms(fo['delay_ms'])} ms (restarted at the release: "
+                     f"{_ms(fo['delay_ms_restarted'])} ms)")
     return lines
+
+
+def _ms(delays) -> str:
+    return ", ".join("none" if d is None else f"{d:.0f}" for d in delays)
 
 
 def figure(path, result: dict) -> None:
@@ -244,7 +304,8 @@ def figure(path, result: dict) -> None:
                        rotation=25, fontsize=7)
     axes[0].set_ylabel("recommended vs tuned admittance (%)")
     axes[0].set_title("(a) the sensor's drift and coloured noise", fontsize=9)
-    axes[0].legend(fontsize=7)
+    axes[0].set_ylim(-100.0, 0.0)
+    axes[0].legend(fontsize=7, ncol=2, loc="lower center")
     if "fragile" in result:
         for name, v in result["fragile"].items():
             if name not in ("intended acceleration (m/s^2)", "handle (kg)"):
@@ -262,6 +323,11 @@ def figure(path, result: dict) -> None:
     for i, v in enumerate(rel["speed_m_per_s"]):
         axes[2].plot(delays, travel[:, i], ".-", lw=0.8, label=f"{v:.2f} m/s")
     axes[2].axhline(1e3 * RELEASE_M, color="g", lw=0.8)
+    if "force_only" in rel:
+        found = [d for d in rel["force_only"]["delay_ms"] if d is not None]
+        axes[2].text(0.02, 0.97, f"force-only likelihood-ratio detector: {min(found):.0f}-{max(found):.0f} ms"
+                     if found else "force-only likelihood-ratio detector: no alarm", transform=axes[2].transAxes,
+                     fontsize=7, va="top")
     axes[2].set_xlabel("detection delay after the release (ms)")
     axes[2].set_ylabel("travel after the release (mm)")
     axes[2].set_title("(c) release: a detector that knows the instant, told late", fontsize=9)
