@@ -16,7 +16,9 @@ the release scenario of :func:`phri.intent.experiments.release_screen.release_tr
 * :func:`release_ceiling` (release without a grip switch <= 10 mm): a detector that knows the release instant
   and brakes at once with the guard's brake (the grip switch's path, ``ScenarioConfig.grip_switch``), then the
   same told ``grip_switch_delay_s`` late; per release the largest delay that keeps 10 mm
-  (:func:`delay_budget_s`: from the speed and the brake), and measured on a grid of delays.
+  (:func:`delay_budget_s`: from the speed and the brake), and measured on a grid of delays; and
+  :func:`force_only_delay`, the delay of a likelihood-ratio detector on the force alone
+  (:mod:`~phri.intent.experiments.release_llr`) given the drift and the handle's inertia exactly.
 
 ``python -m phri.intent.experiments.ceilings [--seeds 8] [--population realistic] [--json] [--figure PNG]``
 (the scored seeds ``0..n-1``; the tuned admittance from the tuning seeds, as the evaluation).
@@ -54,8 +56,9 @@ from phri.intent.experiments.release_screen import release_travel
 from phri.intent.experiments.safety import release_motion, with_scenario
 from phri.intent.plant.person import RealisticTrace, realistic_force
 
-__all__ = ["FRAGILE_N", "RELEASE_M", "SENSORS", "brake_travel_m", "contact_on_intention", "delay_budget_s",
-           "drift_ceiling", "force_only_delay", "fragile_bounds", "fragile_ceiling", "held_force", "main", "release_ceiling", "sensor_config"]
+__all__ = ["DELAYS_S", "FRAGILE_N", "RELEASE_M", "SENSORS", "brake_travel_m", "ceilings", "contact_on_intention",
+           "delay_budget_s", "drift_ceiling", "figure", "force_only_delay", "fragile_bounds", "fragile_ceiling",
+           "held_force", "main", "release_ceiling", "sensor_config", "summary_lines"]
 
 #: the sensor conditions: as drawn, the bias drift halved (a sensor drifting up to 0.5 N per episode), the drift 0,
 #: the drift 0 and the coloured noise white
