@@ -20,8 +20,9 @@ the release scenario of :func:`phri.intent.experiments.release_screen.release_tr
   :func:`force_only_delay`, the delay of a likelihood-ratio detector on the force alone
   (:mod:`~phri.intent.experiments.release_llr`) given the drift and the handle's inertia exactly.
 
-``python -m phri.intent.experiments.ceilings [--seeds 8] [--population realistic] [--json] [--figure PNG]``
-(the scored seeds ``0..n-1``; the tuned admittance from the tuning seeds, as the evaluation).
+``python -m phri.intent.experiments.ceilings [--seeds 8] [--population realistic] [--json] [--figure PNG]
+[--peer M_D C_D]`` (the scored seeds ``0..n-1``; the tuned admittance from the tuning seeds, as the evaluation, or
+the fixed ``--peer``; beside it the retuning's criterion for admittances off its grid, :func:`off_grid_force`).
 
 Examples
 --------
@@ -42,13 +43,14 @@ import numba
 import numpy as np
 
 from phri._progress import progress as progress_bar
+from phri.errors import PhriInputError
 from phri.intent.config import IntentConfig
 from phri.intent.control.commissioning import commission
 from phri.intent.control.recommended import RECOMMENDED, recommended_config
 from phri.intent.experiments.closed_loop import ADMITTANCE, KALMAN, draw_episode, run_episode
 from phri.intent.experiments.evaluation import (ARM_FAMILY, FAMILIES, TUNED, TUNING_SEED_BASE, Method, _episode_rng,
-                                                evaluate_arm, evaluate_methods, family_motions, family_summary,
-                                                retune_admittance)
+                                                _mean_force, evaluate_arm, evaluate_methods, family_motions,
+                                                family_summary, plain_admittance, retune_admittance)
 from phri.intent.experiments.fragile_mechanism import _low_pass
 from phri.intent.experiments.release_llr import (compensated_force, cusum_alarms, false_release_level, fit_ar,
                                                  llr_per_tick)
@@ -56,9 +58,9 @@ from phri.intent.experiments.release_screen import release_travel
 from phri.intent.experiments.safety import release_motion, with_scenario
 from phri.intent.plant.person import RealisticTrace, realistic_force
 
-__all__ = ["DELAYS_S", "FRAGILE_N", "RELEASE_M", "SENSORS", "brake_travel_m", "ceilings", "contact_on_intention",
+__all__ = ["DELAYS_S", "FRAGILE_N", "OFF_GRID", "RELEASE_M", "SENSORS", "brake_travel_m", "ceilings", "contact_on_intention",
            "delay_budget_s", "drift_ceiling", "figure", "force_only_delay", "fragile_bounds", "fragile_ceiling",
-           "held_force", "main", "release_ceiling", "sensor_config", "summary_lines"]
+           "held_force", "main", "off_grid_force", "release_ceiling", "sensor_config", "summary_lines"]
 
 #: the sensor conditions: as drawn, the bias drift halved (a sensor drifting up to 0.5 N per episode), the drift 0,
 #: the drift 0 and the coloured noise white
@@ -85,12 +87,19 @@ def _figures(entry: dict) -> dict:
 
 
 def drift_ceiling(config: IntentConfig, seeds, n_episodes: int = 2, *, families=FAMILIES, arm: bool = True,
-                  sensors=SENSORS, n_tuning_seeds: int = 2, progress=lambda s: None) -> dict:
+                  sensors=SENSORS, n_tuning_seeds: int = 2, peer: tuple[float, float] | None = None,
+                  progress=lambda s: None) -> dict:
     """Per sensor condition (``sensors``, of :data:`SENSORS`) and family (the 1-D ones and, ``arm``, the 2-D arm): the mean |f|
-    of the recommended method and of the tuned admittance (tuned once, as drawn, on the tuning seeds), the change
-    against the tuned admittance under the same sensor, and (``per_episode``) each episode's peak."""
-    tuned, info = retune_admittance(config, [TUNING_SEED_BASE + i for i in range(n_tuning_seeds)], progress)
-    out = {"tuned_admittance": {"mass_kg": info["mass_kg"], "damping_ns_per_m": info["damping_ns_per_m"]}, "sensors": {}}
+    of the recommended method and of the tuned admittance (tuned once, as drawn, on the tuning seeds; ``peer``:
+    this fixed ``(M_d, C_d)`` instead), the change against it under the same sensor, and each episode's peak."""
+    tune = [TUNING_SEED_BASE + i for i in range(n_tuning_seeds)]
+    if peer is None:
+        tuned, info = retune_admittance(config, tune, progress)
+    else:
+        tuned, info = plain_admittance(config, *peer), {"mass_kg": peer[0], "damping_ns_per_m": peer[1]}
+    out = {"tuned_admittance": {"mass_kg": info["mass_kg"], "damping_ns_per_m": info["damping_ns_per_m"],
+                                "fixed": peer is not None},
+           "off_grid_tuning_force_n": off_grid_force(config, tune), "sensors": {}}
     for name in sensors:
         cfg = sensor_config(config, name)
         methods = [Method(TUNED, ADMITTANCE, sensor_config(tuned, name)), Method(RECOMMENDED, KALMAN, recommended_config(cfg))]
@@ -101,6 +110,23 @@ def drift_ceiling(config: IntentConfig, seeds, n_episodes: int = 2, *, families=
             fam: {m: {**_figures(v), "per_episode_peak_n": [r.get("peak_force_n", float("inf")) for r in r_fam[m]]}
                   for m, v in family_summary(r_fam, baseline=TUNED, break_force_n=FRAGILE_N).items()}
             for fam, r_fam in rows.items()}
+    return out
+
+
+#: fixed admittances beside the evaluation's retuning grid (lighter damping, lighter mass), for :func:`off_grid_force`
+OFF_GRID = ((0.5, 2.0), (0.5, 1.0), (0.5, 0.5), (0.5, 0.2), (0.5, 0.1), (0.25, 2.0), (0.25, 1.0))
+
+
+def off_grid_force(config: IntentConfig, tune_seeds, pairs=OFF_GRID) -> dict:
+    """The retuning's own criterion (mean |f| on the tuning seeds, back-and-forth and random smooth) for each
+    ``(M_d, C_d)`` of ``pairs``; None where the loop diverges."""
+    out = {}
+    for m_d, c_d in pairs:
+        try:
+            out[f"{m_d} kg, {c_d} N*s/m"] = _mean_force(plain_admittance(config, m_d, c_d), ADMITTANCE, tune_seeds,
+                                                        ("back-and-forth", "random smooth"), 1)
+        except PhriInputError:
+            out[f"{m_d} kg, {c_d} N*s/m"] = None
     return out
 
 
@@ -229,14 +255,16 @@ def force_only_delay(config: IntentConfig, seeds, n_episodes: int = 2, *, family
             "false_releases": int(sum(cusum_alarms(x, level).size for x in held)),
             "delay_ms": on, "delay_ms_restarted": restarted}
 
-def ceilings(config: IntentConfig, seeds, n_episodes: int = 2, *, progress=lambda s: None) -> dict:
+def ceilings(config: IntentConfig, seeds, n_episodes: int = 2, *, peer: tuple[float, float] | None = None,
+             progress=lambda s: None) -> dict:
     """The three ceilings on ``seeds`` (:func:`drift_ceiling`, :func:`fragile_ceiling` beside the recommended
     method's fast-operation peaks, :func:`release_ceiling`). On the nominal population the sensor has no drift or
     coloured noise and no handle beyond it: only the "as drawn" rows and the release are measured."""
     realistic = config.population == "realistic"
     out = {"population": config.population, "seeds": list(seeds), "n_episodes": n_episodes}
     with progress_bar("ceilings", 3) as advance:
-        out["drift"] = drift_ceiling(config, seeds, n_episodes, sensors=SENSORS if realistic else SENSORS[:1], progress=progress)
+        out["drift"] = drift_ceiling(config, seeds, n_episodes, sensors=SENSORS if realistic else SENSORS[:1], peer=peer,
+                                     progress=progress)
         advance()
         if realistic:
             out["fragile"] = fragile_ceiling(config, seeds, n_episodes)
@@ -254,7 +282,11 @@ def ceilings(config: IntentConfig, seeds, n_episodes: int = 2, *, progress=lambd
 
 def summary_lines(result: dict) -> list[str]:
     """The three ceilings as markdown tables (what ``main`` prints without ``--json``)."""
-    lines = ["| sensor | family | recommended mean \\|f\\| | tuned admittance | change vs tuned (worst seed) |",
+    peer = result["drift"]["tuned_admittance"]
+    lines = [f"peer: admittance {peer['mass_kg']} kg, {peer['damping_ns_per_m']} N*s/m "
+             f"({'fixed' if peer.get('fixed') else 'retuned on the tuning seeds'}); the retuning's criterion off its grid: "
+             + ", ".join(f"{k} {'diverged' if v is None else f'{v:.3f} N'}" for k, v in result["drift"]["off_grid_tuning_force_n"].items()),
+             "", "| sensor | family | recommended mean \\|f\\| | tuned admittance | change vs tuned (worst seed) |",
              "|---|---|---|---|---|"]
     for sensor, fams in result["drift"]["sensors"].items():
         for fam, m in fams.items():
@@ -348,9 +380,11 @@ def main(argv=None) -> None:
     p.add_argument("--population", choices=("realistic", "nominal"), default="realistic")
     p.add_argument("--json", action="store_true", help="print the result as JSON instead of tables")
     p.add_argument("--figure", default=None, help="write the three ceilings as a PNG here")
+    p.add_argument("--peer", nargs=2, type=float, default=None, metavar=("M_D_KG", "C_D_NS_PER_M"),
+                   help="compare against this fixed admittance instead of the evaluation's retuned one")
     a = p.parse_args(argv)
     config = dc.replace(IntentConfig(), population=a.population)
-    res = ceilings(config, list(range(a.seeds)), a.episodes,
+    res = ceilings(config, list(range(a.seeds)), a.episodes, peer=tuple(a.peer) if a.peer else None,
                    progress=lambda s: print(s, file=sys.stderr, flush=True))
     if a.figure:
         figure(a.figure, res)

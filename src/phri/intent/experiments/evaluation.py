@@ -140,6 +140,12 @@ def _mean_force(config: IntentConfig, mode: int, seeds, families, n_episodes: in
     return float(np.mean(forces))
 
 
+def plain_admittance(config: IntentConfig, mass_kg: float, damping_ns_per_m: float) -> IntentConfig:
+    """``config`` with a fixed admittance ``M_d = mass_kg``, ``C_d = damping_ns_per_m`` (no adaptation, ``eta = 0``)."""
+    return dc.replace(config, admittance=dc.replace(config.admittance, mass_kg=mass_kg, damping_ns_per_m=damping_ns_per_m,
+                                                    update_rate=0.0, update_damping_ns_per_m=damping_ns_per_m))
+
+
 def retune_admittance(config: IntentConfig, tune_seeds, progress: Progress = lambda s: None, *,
                       mode: int = ADMITTANCE) -> tuple[IntentConfig, dict]:
     """A plain admittance (``eta = 0``; ``mode`` :data:`VARIABLE`: the variable admittance) with the
@@ -148,8 +154,7 @@ def retune_admittance(config: IntentConfig, tune_seeds, progress: Progress = lam
     best, table = None, {}
     for m_d in RETUNE_GRID[0]:
         for c_d in RETUNE_GRID[1]:
-            cfg = dc.replace(config, admittance=dc.replace(config.admittance, mass_kg=m_d, damping_ns_per_m=c_d,
-                                                           update_rate=0.0, update_damping_ns_per_m=c_d))
+            cfg = plain_admittance(config, m_d, c_d)
             try:
                 f = _mean_force(cfg, mode, tune_seeds, ("back-and-forth", "random smooth"), 1)
             except PhriInputError:
