@@ -119,3 +119,22 @@ def test_compensated_force_after_a_release_is_the_sensor_noise_exactly():
     y, noise = held_force(cfg, motion, [0, 42])
     assert np.max(np.abs(y[k + 1:] - noise[k + 1:])) < 1e-9      # the handle's inertia and the drift taken off exactly
     assert np.std(y[1000:k] - noise[1000:k]) > 0.02                 # while held, the contact force is there too
+
+
+def test_likelihood_ratio_level_bounds_false_releases_and_a_clearer_release_is_found_sooner():
+    from phri.intent.experiments.release_llr import cusum_alarms, false_release_level, fit_ar, llr_per_tick
+
+    rng = np.random.default_rng(1)
+    noise = 0.1 * rng.normal(size=60_000)
+    delays = []
+    for held_rms in (0.12, 0.2, 0.4):                   # the hand adds more and more to the force's variance
+        held = [np.sqrt(held_rms**2 - 0.01) * rng.normal(size=60_000) + 0.1 * rng.normal(size=60_000) for _ in range(2)]
+        released, hold = fit_ar(noise), fit_ar(held[0])
+        llrs = [llr_per_tick(h, released, hold) for h in held]
+        level = false_release_level(llrs, 1e3, per_minute=1.0)
+        assert sum(cusum_alarms(x, level).size for x in llrs) <= 2      # 2 minutes held
+        y = np.concatenate([held[1][:5000], 0.1 * rng.normal(size=5000)])     # released at tick 5000
+        alarms = cusum_alarms(llr_per_tick(y, released, hold), level)
+        after = alarms[alarms >= 5000]
+        delays.append(after[0] - 5000 if after.size else np.inf)
+    assert delays[0] > delays[1] > delays[2]
