@@ -140,6 +140,12 @@ def _mean_force(config: IntentConfig, mode: int, seeds, families, n_episodes: in
     return float(np.mean(forces))
 
 
+def plain_admittance(config: IntentConfig, mass_kg: float, damping_ns_per_m: float) -> IntentConfig:
+    """``config`` with a fixed admittance ``M_d = mass_kg``, ``C_d = damping_ns_per_m`` (no adaptation, ``eta = 0``)."""
+    return dc.replace(config, admittance=dc.replace(config.admittance, mass_kg=mass_kg, damping_ns_per_m=damping_ns_per_m,
+                                                    update_rate=0.0, update_damping_ns_per_m=damping_ns_per_m))
+
+
 def retune_admittance(config: IntentConfig, tune_seeds, progress: Progress = lambda s: None, *,
                       mode: int = ADMITTANCE) -> tuple[IntentConfig, dict]:
     """A plain admittance (``eta = 0``; ``mode`` :data:`VARIABLE`: the variable admittance) with the
@@ -148,8 +154,7 @@ def retune_admittance(config: IntentConfig, tune_seeds, progress: Progress = lam
     best, table = None, {}
     for m_d in RETUNE_GRID[0]:
         for c_d in RETUNE_GRID[1]:
-            cfg = dc.replace(config, admittance=dc.replace(config.admittance, mass_kg=m_d, damping_ns_per_m=c_d,
-                                                           update_rate=0.0, update_damping_ns_per_m=c_d))
+            cfg = plain_admittance(config, m_d, c_d)
             try:
                 f = _mean_force(cfg, mode, tune_seeds, ("back-and-forth", "random smooth"), 1)
             except PhriInputError:
@@ -334,10 +339,11 @@ ARM_FAMILY = "2-D arm, random smooth"
 
 
 def evaluate_arm(config: IntentConfig, seeds, n_episodes: int, progress: Progress = lambda s: None,
-                 tuned: IntentConfig | None = None) -> dict:
+                 tuned: IntentConfig | None = None, *, names=None) -> dict:
     """The planar two-link arm on random smooth 2-D motions: both adaptive impedance readings, the tuned
     admittance of the 1-D slide (``tuned``, per Cartesian axis; not retuned on the arm), today's filter and
-    the recommended one per Cartesian axis (through the Jacobian); rows[method] as in :func:`evaluate_methods`."""
+    the recommended one per Cartesian axis (through the Jacobian); rows[method] as in :func:`evaluate_methods`.
+    ``names``: only these methods (default every one)."""
     from phri.intent.experiments.arm_experiment import run_arm_episode
     from phri.intent.experiments.motions import random_smooth_2d
 
@@ -351,6 +357,7 @@ def evaluate_arm(config: IntentConfig, seeds, n_episodes: int, progress: Progres
                (FOURTH_RECOMMENDED, fourth_recommended_config(config), True),
                (FIFTH_RECOMMENDED, fifth_recommended_config(config), True),
                (SIXTH_RECOMMENDED, sixth_recommended_config(config), True), (RECOMMENDED, recommended_config(config), True))
+    methods = tuple(m for m in methods if names is None or m[0] in names)
     rows: dict = {name: [] for name, _, _ in methods}
     progress(f"{ARM_FAMILY}: {len(methods)} methods x {len(seeds)} seeds x {n_episodes} episodes")
     for seed in seeds:
