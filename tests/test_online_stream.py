@@ -76,6 +76,7 @@ def test_cli_evaluate_online_writes_json_and_png(online_files, tmp_path):
     assert (out / "timeline.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow   # real time at 7 kHz over loopback: on a loaded machine the replay falls behind and is refused
 def test_online_demo(online_files, tmp_path, monkeypatch):
     from phri.online import session
 
