@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from numba import njit
 
-__all__ = ["invert_into", "quadratic_form"]
+__all__ = ["invert_into", "quadratic_form", "weighted_trace"]
 
 
 @njit(cache=True, nogil=True)
@@ -51,4 +51,13 @@ def quadratic_form(A, v):  # pragma: no cover - compiled
         for j in range(v.size):
             acc += A[i, j] * v[j]
         out += v[i] * acc
+    return out
+
+
+@njit(cache=True, nogil=True, inline="always")
+def weighted_trace(w, A):  # pragma: no cover - compiled
+    """``sum_j w_j A_jj`` (a diagonal quadratic form's mean under the covariance ``A``)."""
+    out = 0.0
+    for j in range(w.size):
+        out += w[j] * A[j, j]
     return out

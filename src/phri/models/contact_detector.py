@@ -63,7 +63,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from phri._linalg import invert_into, quadratic_form
+from phri._linalg import invert_into, quadratic_form, weighted_trace
 from phri.models.contact_detector_config import _N, _R, ContactDetectorConfig
 from phri.models.contact_growth import clear, growth_shape, new_ring, statistic
 from phri.models.contact_snapshot import age, line, new_snapshot, restore, step
@@ -98,7 +98,7 @@ def _new_state() -> dict[str, np.ndarray]:
 _CONSTANTS = ("a_slow", "a_fast", "a_z", "a_n", "a_b", "drift", "threshold", "release_level", "release_n", "holdoff_n",
               "tail_drift", "release_ratio", "a_lp", "a_ratio", "settle_n", "min_var", "reset_n",
               "onset_f2", "release_f2", "q_fx", "q_fy", "q_tx", "q_ty", "q_tz", "noise_ref_f2", "threshold_min",
-              "lift_n", "fz_share", "fz_scale_min_n", "lift_leak", "snapshot_n", "growth_h")
+              "lift_n", "fz_share", "fz_scale_min_n", "lift_leak", "snapshot_n", "growth_h", "release_floor")
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -120,9 +120,8 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shape, gs
     ``const``: the detector's constants in :data:`_CONSTANTS` order (one array: a call with few arguments
     is one the dispatcher boxes little for). ``reg``: the weighted sums of the regression of ``y`` on
     ``fz``: weight, ``fz``, ``fz^2``, ``y`` (5), ``fz y`` (5). ``d`` (5,) and ``R`` (5, 5): scratch.
-    ``out_sq`` (rows, 6): each component's squared shift ``d_j^2`` per sample and (last column) the push's scale
-    (the force estimate per newton of its share of ``fz``, both low-passed; NaN where not measured), written where it
-    has a row (0 rows: none).
+    ``out_sq`` (rows, 6 or 11), where it has a row: each ``d_j^2``, the push's scale (NaN where not measured), with 11
+    columns the CUSUM, its threshold, the force estimate and its release reading (N^2), the hold-off.
     """
     a_slow, a_fast, a_z, a_n, a_b = const[0], const[1], const[2], const[3], const[4]
     drift, threshold, release_level, release_n, holdoff_n = const[5], const[6], const[7], const[8], const[9]
@@ -130,6 +129,7 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shape, gs
     a_lp, a_ratio, settle_n, min_var, reset_n = const[12], const[13], const[14], const[15], const[16]
     onset_f2, release_f2, noise_ref, threshold_min, lift_n = const[17], const[18], const[24], const[25], const[26]
     fz_share, fz_min, lift_leak, snapshot_n, growth_h = const[27], const[28], const[29], const[30], const[31]
+    floor_on = const[32] > 0.5
     n_sq = out_sq.shape[0]
     n = x.shape[0]
     S, contact, quiet, since, warm, hold = scal[0], scal[1] > 0.5, scal[2], scal[3], scal[4], scal[5]
@@ -178,6 +178,8 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shape, gs
         calm = snapshot_n > 0.0 and step(snap, quick, warm >= 0.5 and not contact, reg, o, z, m, C, Ci, u, x[k], a_z,
                                          release_level, release_n)     # robot-only by the statistics of before a spell
         pending = False         # the CUSUM has fired but the force gate is still shut: the person's first fraction
+        h = threshold
+        fc2 = np.nan
         if quick:               # idle, cutting in, or just after: the pass's ratios are being learnt; no contact claimed
             S = 0.0
             contact = False
@@ -188,11 +190,8 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shape, gs
                 if d2 < drift or tail_left <= 0.0:
                     tail = False    # the statistic is back at robot-only grinding (or hold-off over): the hand has let go
             S = max(0.0, S + d2 - (max(drift, level) if tail else drift))
-            h = threshold
             if noise_ref > 0.0:     # noisier than training: the same push's statistic is smaller by the noise's ratio
-                nu = 0.0            # the force estimate's own robot-only variance, N^2
-                for j in range(_N):
-                    nu += const[19 + j] * C[j, j]
+                nu = weighted_trace(const[19:19 + _N], C)
                 if nu > noise_ref:
                     h = max(threshold_min, threshold * noise_ref / nu)
             glr = 0.0           # the growth-matched GLR beside the CUSUM (contact_growth), not on a letting-go tail
@@ -206,7 +205,9 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shape, gs
                 base_f, base_z = lf2, lp[6]
                 level = max(release_level, release_ratio * d2)   # relative to this push's own statistic at onset
         else:
-            fc2 = f2 if fz_share <= 0.0 or np.isnan(ratio) else f2 * (fz_share / ratio) ** 2   # this push's newtons
+            fc2 = max(f2 - weighted_trace(const[19:19 + _N], C), 0.0) if floor_on else f2   # less its floor
+            if fz_share > 0.0 and not np.isnan(ratio):
+                fc2 *= (fz_share / ratio) ** 2      # in this push's newtons
             quiet = quiet + 1.0 if (d2 < level or fc2 < release_f2) else 0.0
             if quiet >= release_n:
                 contact = False
@@ -255,6 +256,9 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shape, gs
             for j in range(_N):
                 out_sq[k, j] = d[j] * d[j]
             out_sq[k, _N] = ratio
+            if out_sq.shape[1] > _N + 1:
+                out_sq[k, _N + 1], out_sq[k, _N + 2], out_sq[k, _N + 3], out_sq[k, _N + 4] = S, h, f2, fc2
+                out_sq[k, _N + 5] = 1.0 if quick else 0.0
     scal[0], scal[1], scal[2], scal[3], scal[4], scal[5] = S, 1.0 if contact else 0.0, quiet, since, warm, hold
     scal[6], scal[7], scal[8], scal[9], scal[10] = 1.0 if tail else 0.0, tail_left, level, settle, gated
     scal[11], scal[12], scal[13], scal[14], scal[15] = lf1, lf2, base_f, base_z, lift
@@ -304,7 +308,8 @@ class ContactDetector:
                                 max(1.0, round(c.lift_s * r)),
                                 c.fz_share if len(c.force_weights) == _N else 0.0, c.fz_scale_min_n,
                                 np.inf if c.lift_share >= 1.0 else c.lift_share / (1.0 - c.lift_share),
-                                max(1.0, round(c.noise_s * r)) if c.gate_snapshot else 0.0, c.growth_threshold],
+                                max(1.0, round(c.noise_s * r)) if c.gate_snapshot else 0.0, c.growth_threshold,
+                                float(bool(c.release_floor))],
                                dtype=np.float64)
         self._no_sq = np.zeros((0, _N + 1))
         self.reset()

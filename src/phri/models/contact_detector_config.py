@@ -72,7 +72,12 @@ class ContactDetectorConfig:
     onsets), so the estimate over ``fz``'s shift since the onset, both low-passed at ``ratio_lowpass_hz`` (below the
     blades' ripple and the unbalance), is the push's scale times a constant; ``fz_share`` is that ratio's median over
     the training pushes (the map's median push), and the estimate is divided by this push's ratio over it once ``fz``
-    has moved ``fz_scale_min_n``. ``noise_ref_n2``: the estimate's robot-only mean square at calibration; in a noisier stream
+    has moved ``fz_scale_min_n``. ``release_floor``: the release reads the estimate less its own robot-only floor
+    ``sum_j q_j C_jj`` (the residual's robot-only variance through the map, frozen with the statistics in contact):
+    ``fz_share``'s scale is measured on the estimate's shift since the onset, where the floor cancels, but near the
+    labels' 0.5 N the floor (0.03-0.22 N^2 on validation passes, mostly ``fx``'s unbalance) is as large as the push's
+    own 0.25 N^2, so a pass with a high floor was released late (docs/models.md, "the near-push edges and the onset,
+    decomposed"); a file saved before it loads with it off. ``noise_ref_n2``: the estimate's robot-only mean square at calibration; in a noisier stream
     the threshold falls by the ratio, to no less than ``threshold_min`` (0: off).
 
     Examples
@@ -111,11 +116,13 @@ class ContactDetectorConfig:
     gate_snapshot: bool = True
     growth_window_ms: float = 10.0
     growth_threshold: float = 0.0
+    release_floor: bool = True
 
     @classmethod
     def from_dict(cls, data: Any) -> ContactDetectorConfig:
         """The settings a model file stores (``dataclasses.asdict``), each refused by name when of the wrong type;
-        a file saved before ``lift_share`` keeps its unbroken-spell rule (1)."""
+        a file saved before ``lift_share`` keeps its unbroken-spell rule (1), one saved before ``release_floor`` its
+        release with the floor (off)."""
         known = {f.name for f in dataclasses.fields(cls)}
         if not isinstance(data, dict) or sorted(set(data) - known):
             raise PhriInputError("contact_detector", data, f"a mapping of {sorted(known)}")
@@ -126,7 +133,7 @@ class ContactDetectorConfig:
             return float(v)
 
         def value(k, v):
-            if k in ("tail_drift", "gate_snapshot"):
+            if k in ("tail_drift", "gate_snapshot", "release_floor"):
                 if not isinstance(v, bool):
                     raise PhriInputError(f"contact_detector.{k}", v, "true or false")
                 return v
@@ -138,6 +145,8 @@ class ContactDetectorConfig:
 
         if "lift_s" in data and "lift_share" not in data:   # saved before lift_share: its unbroken-spell rule
             data = {**data, "lift_share": 1.0}
+        if "release_floor" not in data:     # saved before release_floor: the release read the estimate with its floor
+            data = {**data, "release_floor": False}
         return cls(**{k: value(k, v) for k, v in data.items()})
 
     def check(self) -> None:
