@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from phri.errors import PhriInputError
+from phri.models.contact_calibration import fit_fz_share
 from phri.models.contact_detector import ContactDetector, ContactDetectorConfig
 
 FS = 7000.0
@@ -31,12 +32,17 @@ def _stream(seed: int = 0):
     return x, push
 
 
-def _config(**kw) -> ContactDetectorConfig:
-    # the force rule alone decides the release (the statistic's release level below any push); the onset above the
-    # ripple's own 0.5 N of the estimate
-    return ContactDetectorConfig(threshold=300.0, release_ratio=0.0, release_level=1e-3,
-                                 force_weights=(1.0 / LATERAL ** 2, 0.0, 0.0, 0.0, 0.0), onset_force_n=1.5,
-                                 release_force_n=0.6, **kw)
+def _config(x=None, **kw) -> ContactDetectorConfig:
+    """The force rule alone decides the release (the statistic's release level below any push); the onset above the
+    noise's own excursions of the estimate; with ``x``, ``fz_share`` fitted on it as the calibration does."""
+    cfg = ContactDetectorConfig(threshold=300.0, release_ratio=0.0, release_level=1e-3,
+                                force_weights=(1.0 / LATERAL ** 2, 0.0, 0.0, 0.0, 0.0), onset_force_n=1.5,
+                                release_force_n=0.6, **kw)
+    if x is None:
+        return cfg
+    _, scale = ContactDetector(cfg).run(x, return_scale=True)
+    labels = np.where(np.isfinite(scale), 4, 3)         # the pushes' own span (the scale is read within a contact)
+    return dataclasses.replace(cfg, fz_share=fit_fz_share(scale, labels, 4))
 
 
 def _edges(got):
@@ -46,9 +52,15 @@ def _edges(got):
 
 def test_the_release_reads_the_push_without_the_estimates_floor():
     x, push = _stream()
-    with_floor = _edges(ContactDetector(_config(release_floor=False)).run(x))    # the rule before
-    without = _edges(ContactDetector(_config(release_floor=True)).run(x))
-    assert with_floor[0] == without[0]                  # the onset is not the release's: the same sample
+    before = _config(x, release_floor=False)            # the rule before: the scale applied to the floor as well
+    assert before.fz_share > 0
+    c_before, scale = ContactDetector(before).run(x, return_scale=True)
+    c_now = ContactDetector(dataclasses.replace(before, release_floor=True)).run(x)
+    with_floor, without = _edges(c_before), _edges(c_now)
+    # nothing changes until the push's scale is measured (its fz has moved): the onset and the first ms are the same
+    measured = int(np.flatnonzero(np.isfinite(scale))[0])
+    assert with_floor[0] == without[0] < measured
+    assert np.array_equal(c_before[:measured + 1], c_now[:measured + 1])
     assert 15400 < with_floor[1] and 15400 < without[1]   # both let go on the falling edge
     # with its floor the estimate's noise keeps it above 0.6 N until the push is well under the labels' 0.5 N; less
     # the floor the release comes near the 0.6 N it is set to

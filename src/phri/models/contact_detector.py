@@ -205,9 +205,11 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shape, gs
                 base_f, base_z = lf2, lp[6]
                 level = max(release_level, release_ratio * d2)   # relative to this push's own statistic at onset
         else:
-            fc2 = max(f2 - weighted_trace(const[19:19 + _N], C), 0.0) if floor_on else f2   # less its floor
-            if fz_share > 0.0 and not np.isnan(ratio):
-                fc2 *= (fz_share / ratio) ** 2      # in this push's newtons
+            fc2 = f2
+            if fz_share > 0.0 and not np.isnan(ratio):      # in this push's newtons: its scale was measured on the
+                if floor_on:                                # estimate's shift since the onset, free of the floor
+                    fc2 = max(f2 - weighted_trace(const[19:19 + _N], C), 0.0)
+                fc2 *= (fz_share / ratio) ** 2
             quiet = quiet + 1.0 if (d2 < level or fc2 < release_f2) else 0.0
             if quiet >= release_n:
                 contact = False
