@@ -72,12 +72,13 @@ class ContactDetectorConfig:
     onsets), so the estimate over ``fz``'s shift since the onset, both low-passed at ``ratio_lowpass_hz`` (below the
     blades' ripple and the unbalance), is the push's scale times a constant; ``fz_share`` is that ratio's median over
     the training pushes (the map's median push), and the estimate is divided by this push's ratio over it once ``fz``
-    has moved ``fz_scale_min_n``. ``release_floor``: the release reads the estimate less its own robot-only floor
-    ``sum_j q_j C_jj`` (the residual's robot-only variance through the map, frozen with the statistics in contact):
-    ``fz_share``'s scale is measured on the estimate's shift since the onset, where the floor cancels, but near the
-    labels' 0.5 N the floor (0.03-0.22 N^2 on validation passes, mostly ``fx``'s unbalance) is as large as the push's
-    own 0.25 N^2, so a pass with a high floor was released late (docs/models.md, "the near-push edges and the onset,
-    decomposed"); a file saved before it loads with it off. ``noise_ref_n2``: the estimate's robot-only mean square at calibration; in a noisier stream
+    has moved ``fz_scale_min_n``. ``release_floor``: where that scale is applied, it is applied to the estimate less
+    its own robot-only floor ``sum_j q_j C_jj`` (the residual's robot-only variance through the map, frozen with the
+    statistics in contact): the scale was measured on the estimate's shift since the onset, where the floor cancels,
+    and near the labels' 0.5 N the floor (0.03-0.22 N^2 on validation passes, mostly ``fx``) is as large as the
+    push's own 0.25 N^2, so a pass with a high floor was released late (docs/models.md, "the near-push edges and the
+    onset, decomposed"); before the scale is measured the release reads as before. A file saved before it loads with
+    it off. ``noise_ref_n2``: the estimate's robot-only mean square at calibration; in a noisier stream
     the threshold falls by the ratio, to no less than ``threshold_min`` (0: off).
 
     Examples
