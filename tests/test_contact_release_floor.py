@@ -69,14 +69,14 @@ def test_the_release_reads_the_push_without_the_estimates_floor():
     assert without[1] < with_floor[1]
 
 
-def test_a_file_saved_before_it_releases_with_the_floor_as_before():
+def test_a_file_without_the_setting_releases_with_the_floor_as_before():
     x, _ = _stream(seed=1)
     old = dataclasses.asdict(_config())
     del old["release_floor"]                            # the settings a file saved before the setting holds
     loaded = ContactDetector.from_dict(old)
     assert loaded.config.release_floor is False
     assert np.array_equal(loaded.run(x), ContactDetector(_config(release_floor=False)).run(x))
-    assert ContactDetectorConfig().release_floor is True    # what a new calibration writes
+    assert ContactDetectorConfig().release_floor is False   # measured, not adopted: a new calibration leaves it off
     new = ContactDetector(_config())
     assert ContactDetector.from_dict(new.to_dict()).config == new.config
     with pytest.raises(PhriInputError, match="release_floor"):

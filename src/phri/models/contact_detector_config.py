@@ -77,8 +77,8 @@ class ContactDetectorConfig:
     statistics in contact): the scale was measured on the estimate's shift since the onset, where the floor cancels,
     and near the labels' 0.5 N the floor (0.03-0.22 N^2 on validation passes, mostly ``fx``) is as large as the
     push's own 0.25 N^2, so a pass with a high floor was released late (docs/models.md, "the near-push edges and the
-    onset, decomposed"); before the scale is measured the release reads as before. A file saved before it loads with
-    it off. ``noise_ref_n2``: the estimate's robot-only mean square at calibration; in a noisier stream
+    onset, decomposed"); before the scale is measured the release reads as before. Measured on validation and not
+    adopted (off: near-push false contacts fell, the onset stayed, per decision fell by 0.002-0.05 points). ``noise_ref_n2``: the estimate's robot-only mean square at calibration; in a noisier stream
     the threshold falls by the ratio, to no less than ``threshold_min`` (0: off).
 
     Examples
@@ -117,13 +117,12 @@ class ContactDetectorConfig:
     gate_snapshot: bool = True
     growth_window_ms: float = 10.0
     growth_threshold: float = 0.0
-    release_floor: bool = True
+    release_floor: bool = False
 
     @classmethod
     def from_dict(cls, data: Any) -> ContactDetectorConfig:
         """The settings a model file stores (``dataclasses.asdict``), each refused by name when of the wrong type;
-        a file saved before ``lift_share`` keeps its unbroken-spell rule (1), one saved before ``release_floor`` its
-        release with the floor (off)."""
+        a file saved before ``lift_share`` keeps its unbroken-spell rule (1)."""
         known = {f.name for f in dataclasses.fields(cls)}
         if not isinstance(data, dict) or sorted(set(data) - known):
             raise PhriInputError("contact_detector", data, f"a mapping of {sorted(known)}")
@@ -146,8 +145,6 @@ class ContactDetectorConfig:
 
         if "lift_s" in data and "lift_share" not in data:   # saved before lift_share: its unbroken-spell rule
             data = {**data, "lift_share": 1.0}
-        if "release_floor" not in data:     # saved before release_floor: the release read the estimate with its floor
-            data = {**data, "release_floor": False}
         return cls(**{k: value(k, v) for k, v in data.items()})
 
     def check(self) -> None:
