@@ -17,6 +17,7 @@ its per-sample diagnosis (the CUSUM ``S`` and its threshold, the force estimate,
 Run as a module on a model file and fresh passes (validation seeds only)::
 
     python -m phri.experiments.contact_decomposition MODEL --seed 3000 --episodes 20 [--config SCENARIO] [--cache X.npz]
+    python -m phri.experiments.contact_decomposition figure OUT.png NAME=RUN.json ...
 """
 
 from __future__ import annotations
@@ -60,7 +61,7 @@ def decompose(diag: dict, labels: np.ndarray, label_names, f_human_n: np.ndarray
     ``onset_force_n``: the detector's force gate (0: none). Returns the near false contact (ms per minute of
     robot-only grinding) ``near_before_onset`` / ``near_after_end`` / ``near_other`` and their sum, with the true
     ``|F_h|`` (p10/50/90) over the first two; the onsets' p50/p95; per push ``pushes`` (onset ms, cause, force at
-    entry and release, N); and the late onsets' count by cause.
+    entry and release, N); and the late onsets' count by cause (a push never joined counted with its cause).
 
     Examples
     --------
@@ -172,7 +173,7 @@ def plot_decomposition(rows: dict, path) -> object:
         v = np.array([rows[n]["late"][key] for n in names])
         a1.bar(names, v, bottom=bottom, color=col, label=key)
         bottom += v
-    a1.set_ylabel("late onsets (> 10 ms), pushes")
+    a1.set_ylabel("pushes with a late (> 10 ms) or no onset")
     a1.legend(fontsize=7, frameon=False)
     for ax in (a0, a1):
         ax.tick_params(axis="x", labelsize=7, rotation=15)
@@ -181,9 +182,20 @@ def plot_decomposition(rows: dict, path) -> object:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    """``python -m phri.experiments.contact_decomposition MODEL [--seed S] [--episodes N] [--config C] [--cache NPZ]``."""
+    """``python -m phri.experiments.contact_decomposition MODEL [--seed S] [--episodes N] [--config C] [--cache NPZ]``,
+    or ``... figure PNG NAME=JSON ...`` (:func:`plot_decomposition` of the JSON lines that runs printed)."""
     import argparse
     import os
+
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["figure"] and len(argv) > 2:
+        rows = {}
+        for item in argv[2:]:
+            name, _, path = item.partition("=")
+            with open(path, encoding="utf-8") as fh:
+                rows[name] = json.load(fh)
+        plot_decomposition(rows, argv[1])
+        return rows
 
     from phri.cli.grinding import load_grinding_config
     from phri.experiments.detector_figures import captured_stream
