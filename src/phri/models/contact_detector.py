@@ -88,10 +88,9 @@ def _new_state() -> dict[str, np.ndarray]:
             # the two low-pass stages of the force estimate, and their and fz's low-passed values at the onset,
             # the held contact's lift-off count (the gate's time in it, less the time off it weighted by ``lift_share``)
             "scal": np.zeros(16),
-            "d": np.zeros(_N), "R": np.zeros((_N, _N)),
+            "d": np.zeros(_N), "R": np.zeros((_N, _N)),    # scratch of the compiled step: nothing allocated per block
             "lp": np.zeros(12),  # two first-order stages of the six channels (the ratios' regression)
             "snap": new_snapshot()}   # the statistics of before a gate spell (phri.models.contact_snapshot)
-    # "d", "R": scratch of the compiled step: nothing allocated per block
 
 
 #: The order of ``_run``'s ``const`` array.
@@ -178,8 +177,7 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shape, gs
         calm = snapshot_n > 0.0 and step(snap, quick, warm >= 0.5 and not contact, reg, o, z, m, C, Ci, u, x[k], a_z,
                                          release_level, release_n)     # robot-only by the statistics of before a spell
         pending = False         # the CUSUM has fired but the force gate is still shut: the person's first fraction
-        h = threshold
-        fc2 = np.nan
+        h, fc2 = threshold, np.nan     # the threshold in force and the release's reading (diagnosis)
         if quick:               # idle, cutting in, or just after: the pass's ratios are being learnt; no contact claimed
             S = 0.0
             contact = False
