@@ -55,9 +55,10 @@ def quadratic_form(A, v):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, inline="always")
-def weighted_trace(w, A):  # pragma: no cover - compiled
-    """``sum_j w_j A_jj`` (a diagonal quadratic form's mean under the covariance ``A``)."""
+def weighted_trace(w, o, A):  # pragma: no cover - compiled
+    """``sum_j w[o + j] A_jj`` over ``A``'s diagonal (a diagonal quadratic form's mean under the covariance ``A``;
+    the weights read in place at offset ``o``: no slice per call)."""
     out = 0.0
-    for j in range(w.size):
-        out += w[j] * A[j, j]
+    for j in range(A.shape[0]):
+        out += w[o + j] * A[j, j]
     return out

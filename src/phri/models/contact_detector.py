@@ -189,7 +189,7 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shape, gs
                     tail = False    # the statistic is back at robot-only grinding (or hold-off over): the hand has let go
             S = max(0.0, S + d2 - (max(drift, level) if tail else drift))
             if noise_ref > 0.0:     # noisier than training: the same push's statistic is smaller by the noise's ratio
-                nu = weighted_trace(const[19:19 + _N], C)
+                nu = weighted_trace(const, 19, C)
                 if nu > noise_ref:
                     h = max(threshold_min, threshold * noise_ref / nu)
             glr = 0.0           # the growth-matched GLR beside the CUSUM (contact_growth), not on a letting-go tail
@@ -206,7 +206,7 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shape, gs
             fc2 = f2
             if fz_share > 0.0 and not np.isnan(ratio):      # in this push's newtons: its scale was measured on the
                 if floor_on:                                # estimate's shift since the onset, free of the floor
-                    fc2 = max(f2 - weighted_trace(const[19:19 + _N], C), 0.0)
+                    fc2 = max(f2 - weighted_trace(const, 19, C), 0.0)
                 fc2 *= (fz_share / ratio) ** 2
             quiet = quiet + 1.0 if (d2 < level or fc2 < release_f2) else 0.0
             if quiet >= release_n:
