@@ -1,0 +1,62 @@
+"""The near-push false contact and the late onsets decomposed by cause (phri.experiments.contact_decomposition)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from phri.experiments.contact_decomposition import decompose, diagnose
+from phri.models.contact_detector import ContactDetectorConfig
+
+FS = 7000.0
+NAMES = ("idle", "cutting_in", "deformation_release", "stable_cutting", "collaborative")
+
+
+def _stream():
+    """Robot-only grinding, then a push rising to 5 N over 0.2 s, held, falling over 0.2 s at a 5 cm lever arm;
+    labels by the ground truth's rule (collaborative from 1 N until under 0.5 N)."""
+    n = 21000
+    rng = np.random.default_rng(3)
+    t = np.arange(n) / FS
+    fz = 20 + 2 * np.sin(2 * np.pi * 250 * t)
+    x = np.column_stack([fz, 0.4 * fz, 0.05 * fz, -0.006 * fz, 0.05 * fz, 0 * fz])
+    x += rng.normal(0, [0.05, 0.05, 0.05, 1e-3, 1e-3, 1e-3], (n, 6))
+    push = np.interp(np.arange(n), [14000, 15400, 17500, 18900], [0.0, 5.0, 5.0, 0.0])
+    x[:, 0] += push
+    x[:, 3] += 0.05 * push
+    labels = np.full(n, 3)
+    on = False
+    for k in range(n):
+        on = push[k] > 1.0 or (on and push[k] >= 0.5)
+        labels[k] = 4 if on else 3
+    return x, push, labels
+
+
+@pytest.mark.parametrize(("config", "cause"), [
+    # a CUSUM threshold the push needs long to sum to (the statistics learn it as grinding until it fires): held by it
+    (ContactDetectorConfig(threshold=6e4, release_ratio=0.0), "cusum"),
+    # a quick statistic behind a force gate at 3 N of a map reading the push (its tx per N, squared): held by the gate
+    (ContactDetectorConfig(threshold=300.0, release_ratio=0.0, force_weights=(0.0, 0.0, 1 / 0.056 ** 2, 0.0, 0.0),
+                           onset_force_n=3.0, release_force_n=0.5), "force_gate"),
+])
+def test_a_late_onset_is_given_the_condition_that_held_it(config, cause):
+    x, push, labels = _stream()
+    diag = diagnose(config, x, np.zeros(len(x), bool))
+    r = decompose(diag, labels, NAMES, push, FS, onset_force_n=config.onset_force_n)
+    (p,) = r["pushes"]
+    assert p["onset_ms"] is not None and p["onset_ms"] > 10.0
+    assert p["cause"] == cause
+    assert p["entry_force_n"] > 1.0 and r["near_before_onset"] == 0.0    # late: nothing before the labels' onset
+    assert r["late"][cause] == 1 and sum(r["late"].values()) == 1
+
+
+def test_a_quick_detector_is_on_time_and_its_early_entry_is_counted_before_the_onset():
+    x, push, labels = _stream()
+    config = ContactDetectorConfig(threshold=300.0, release_ratio=0.0)
+    diag = diagnose(config, x, np.zeros(len(x), bool))
+    r = decompose(diag, labels, NAMES, push, FS, onset_force_n=0.0)
+    (p,) = r["pushes"]
+    assert p["onset_ms"] == 0.0 and p["cause"] is None and p["entry_force_n"] < 1.0   # the statistic sees < 1 N
+    assert r["near_before_onset"] > 0.0 and r["near_other"] == 0.0
+    assert np.array_equal(diag["contact"], diag["contact"].astype(bool))
+    assert set(diag) >= {"S", "threshold", "force_n2", "release_force_n2", "hold_off", "d2"}
