@@ -72,7 +72,13 @@ class ContactDetectorConfig:
     onsets), so the estimate over ``fz``'s shift since the onset, both low-passed at ``ratio_lowpass_hz`` (below the
     blades' ripple and the unbalance), is the push's scale times a constant; ``fz_share`` is that ratio's median over
     the training pushes (the map's median push), and the estimate is divided by this push's ratio over it once ``fz``
-    has moved ``fz_scale_min_n``. ``noise_ref_n2``: the estimate's robot-only mean square at calibration; in a noisier stream
+    has moved ``fz_scale_min_n``. ``release_floor``: where that scale is applied, it is applied to the estimate less
+    its own robot-only floor ``sum_j q_j C_jj`` (the residual's robot-only variance through the map, frozen with the
+    statistics in contact): the scale was measured on the estimate's shift since the onset, where the floor cancels,
+    and near the labels' 0.5 N the floor (0.03-0.22 N^2 on validation passes, mostly ``fx``) is as large as the
+    push's own 0.25 N^2, so a pass with a high floor was released late (docs/models.md, "the near-push edges and the
+    onset, decomposed"); before the scale is measured the release reads as before. Measured on validation and not
+    adopted (off: near-push false contacts fell, the onset stayed, per decision fell by 0.002-0.05 points). ``noise_ref_n2``: the estimate's robot-only mean square at calibration; in a noisier stream
     the threshold falls by the ratio, to no less than ``threshold_min`` (0: off).
 
     Examples
@@ -111,6 +117,7 @@ class ContactDetectorConfig:
     gate_snapshot: bool = True
     growth_window_ms: float = 10.0
     growth_threshold: float = 0.0
+    release_floor: bool = False
 
     @classmethod
     def from_dict(cls, data: Any) -> ContactDetectorConfig:
@@ -126,7 +133,7 @@ class ContactDetectorConfig:
             return float(v)
 
         def value(k, v):
-            if k in ("tail_drift", "gate_snapshot"):
+            if k in ("tail_drift", "gate_snapshot", "release_floor"):
                 if not isinstance(v, bool):
                     raise PhriInputError(f"contact_detector.{k}", v, "true or false")
                 return v
