@@ -44,6 +44,7 @@ from phri.intent.control.recommended import (
     sixth_recommended_config,
     third_recommended_config,
 )
+from phri.intent.experiments.admittance_search import RETUNE_GRID, search_admittance
 from phri.intent.experiments.closed_loop import (
     ADMITTANCE,
     KALMAN,
@@ -66,6 +67,7 @@ __all__ = [
     "TUNED",
     "VARIABLE_NAME",
     "OMEGA_LEAK_S",
+    "RETUNE_GRID",
     "TUNING_SEED_BASE",
     "Method",
     "build_methods",
@@ -83,8 +85,6 @@ VARIABLE_NAME = "variable admittance (after Lecours et al. 2012), retuned"
 TUNING_SEED_BASE = 10_000
 #: time constant of the leak on Omega of the baseline (s): the integral forgets within about a stroke
 OMEGA_LEAK_S = 1.0
-#: the retuned admittance's grid (M_d kg x C_d N*s/m), searched on the tuning seeds
-RETUNE_GRID = ((0.5, 1.0, 2.0, 4.0), (2.0, 5.0, 10.0, 20.0))
 
 Progress = Callable[[str], None]
 
@@ -148,22 +148,21 @@ def plain_admittance(config: IntentConfig, mass_kg: float, damping_ns_per_m: flo
 
 def retune_admittance(config: IntentConfig, tune_seeds, progress: Progress = lambda s: None, *,
                       mode: int = ADMITTANCE) -> tuple[IntentConfig, dict]:
-    """A plain admittance (``eta = 0``; ``mode`` :data:`VARIABLE`: the variable admittance) with the
-    ``(M_d, C_d)`` of :data:`RETUNE_GRID` that needs the least force on the tuning seeds (back-and-forth and
-    random smooth) of ``config``'s population; diverging pairs are skipped."""
-    best, table = None, {}
-    for m_d in RETUNE_GRID[0]:
-        for c_d in RETUNE_GRID[1]:
-            cfg = plain_admittance(config, m_d, c_d)
-            try:
-                f = _mean_force(cfg, mode, tune_seeds, ("back-and-forth", "random smooth"), 1)
-            except PhriInputError:
-                f = float("inf")
-            table[f"{m_d} kg, {c_d} N*s/m"] = f
-            if best is None or f < best[0]:
-                best = (f, cfg, m_d, c_d)
-    progress(f"retuned {'variable ' if mode == VARIABLE else ''}admittance: M_d = {best[2]} kg, C_d = {best[3]} N*s/m")
-    return best[1], {"mass_kg": best[2], "damping_ns_per_m": best[3], "tuning_mean_abs_force_n": table}
+    """A plain admittance (``eta = 0``; ``mode`` :data:`VARIABLE`: the variable admittance) with the ``(M_d, C_d)``
+    that needs the least force on the tuning seeds (back-and-forth and random smooth) of ``config``'s population:
+    :data:`RETUNE_GRID`, then refined until no halving or doubling of either is better
+    (:func:`phri.intent.experiments.admittance_search.search_admittance`); diverging pairs are skipped. The info
+    records every pair tried with its force and which rule stopped the search."""
+    def criterion(m_d: float, c_d: float) -> float:
+        try:
+            return _mean_force(plain_admittance(config, m_d, c_d), mode, tune_seeds, ("back-and-forth", "random smooth"), 1)
+        except PhriInputError:
+            return float("inf")
+
+    found = search_admittance(criterion, progress=progress)
+    progress(f"retuned {'variable ' if mode == VARIABLE else ''}admittance: M_d = {found.mass_kg} kg, "
+             f"C_d = {found.damping_ns_per_m} N*s/m ({found.stopped_by})")
+    return plain_admittance(config, found.mass_kg, found.damping_ns_per_m), found.info()
 
 
 def fit_residual(config: IntentConfig, seed: int) -> RBFNetworkRegressor:
