@@ -35,6 +35,12 @@ def test_cli_json_has_exactly_the_protocol_fields(tmp_path):
     saved = json.loads((tmp_path / "results.json").read_text())
     assert saved["json"] == out
     assert all(s >= TUNING_SEED_BASE for s in saved["protocol"]["tuning_seeds"])     # never a scored seed
+    for peer in ("retuned_admittance", "variable_admittance"):                     # the best pair of all it tried
+        info = saved["protocol"][peer]
+        path, chosen = info["search"]["path"], (info["mass_kg"], info["damping_ns_per_m"])
+        forces = {(p["mass_kg"], p["damping_ns_per_m"]): p["mean_abs_force_n"] for p in path}
+        assert forces[chosen] == min(f for f in forces.values() if f is not None) and info["search"]["stopped_by"]
+        assert len(path) == len(forces) >= 16 + 4 and path[-1]["stage"] == "refine"   # the grid, then its neighbours
     assert len(list(tmp_path.glob("intent_*.png"))) == len(FAMILIES)
     assert saved["population"]["name"] == "realistic" and saved["population"]["rejected"] >= 0
     assert saved["population"]["scored_episodes"] == len(FAMILIES)                     # 1 seed x 1 episode each
