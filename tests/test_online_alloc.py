@@ -11,25 +11,22 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from phri.grinding import simulate
 from phri.models import StateModel
-from phri.models.context import fit_context_model
 from phri.grinding import window_dataset
 from phri.online import FaultConfig, OnlineClassifier
 from phri.online.alloc_probe import allocations
 from phri.sensors import SampleBlock
 
-TINY = {"n_iterations": 30, "hidden_sizes": (8,), "n_threads": 1}
+@pytest.fixture(scope="module")
+def recording(tiny_context):
+    return tiny_context["rec"]
 
 
 @pytest.fixture(scope="module")
-def recording():
-    return simulate(n_episodes=3, seed=21)
+def context_model(tiny_context):
+    from phri.models import load_state_model
 
-
-@pytest.fixture(scope="module")
-def context_model(recording):
-    return fit_context_model(recording, n_per_class=300, model_params=TINY, seed=0)
+    return load_state_model(tiny_context["path"])
 
 
 @pytest.fixture(scope="module")
@@ -71,6 +68,34 @@ def test_a_1ms_block_allocates_nothing_after_warm_up(kind, detector, recording, 
     # nothing kept; the transient peak is a few small objects (numba's call of a kernel), not one per decision
     assert got["net_blocks"] <= 2 and got["net_bytes"] <= 256, got
     assert got["peak_bytes"] <= 2048, got
+
+
+def _compiled_versions() -> dict[str, int]:
+    """How many versions (signatures) each of phri's compiled kernels holds in this process."""
+    import sys
+
+    from numba.core.registry import CPUDispatcher
+
+    return {f"{name}.{attr}": len(obj.signatures) for name, module in list(sys.modules.items())
+            if name.startswith("phri.") for attr, obj in list(vars(module).items()) if isinstance(obj, CPUDispatcher)}
+
+
+def test_a_live_block_of_read_only_arrays_compiles_nothing_after_warm_up(recording, context_model):
+    """A datagram parsed with np.frombuffer gives read-only arrays, and a read-only array is another signature to
+    numba: the block must hand the decision path the arrays warm-up compiled it for, or the first live block would
+    compile every kernel again (seconds, with the sensor's data piling up)."""
+    clf = OnlineClassifier(context_model)
+    clf.warm_up()
+    read_only = lambda a: np.frombuffer(np.ascontiguousarray(a).tobytes(), dtype=a.dtype).reshape(np.shape(a))
+    blocks = [SampleBlock(*(read_only(a) for a in (b.time_s, b.samples, b.sequence, b.status)), b.receive_time_s)
+              for b in one_ms_blocks(recording, 40)]
+    assert not read_only(recording.time_s[:7]).flags.writeable and blocks[0].time_s.flags.writeable
+    before = _compiled_versions()
+    buf = clf.decision_buffer(16)
+    for block in blocks:
+        buf.clear()
+        clf.update_into(block, buf)
+    assert _compiled_versions() == before
 
 
 def test_the_decisions_are_those_of_update(recording, context_model):

@@ -344,10 +344,9 @@ class ContactDetector:
         if views is None:
             views = self._views[n] = (self._buf_f[:n], self._buf_c[:n], self._buf_d[:n])
         f, out_c, out_d = views
-        if isinstance(fast, (bool, np.bool_)):          # the online classifier's case: one gate for the block
-            f.fill(fast)
-        else:
-            f = np.ascontiguousarray(np.broadcast_to(np.asarray(fast, np.bool_), (n,)))
+        f[:] = fast     # one gate for the block (the online classifier's case) or one per sample, into the block's
+        #                 own buffer: always the same writable array type for the compiled step (a read-only one is
+        #                 another signature, compiled again)
         self._step(x, f, out_c, out_d)
 
     def _step(self, x, fast, out_c, out_d, out_sq=None) -> None:
@@ -362,7 +361,9 @@ class ContactDetector:
         self.reset()
         x = np.ascontiguousarray(samples, dtype=np.float64)
         n = x.shape[0]
-        f = np.zeros(n, np.bool_) if fast is None else np.ascontiguousarray(fast, dtype=np.bool_)
+        f = np.zeros(n, np.bool_)
+        if fast is not None:
+            f[:] = fast                                  # writable, whatever the caller's array is
         out_c, out_d = np.zeros(n, np.bool_), np.zeros(n)
         sq = np.zeros((n, _N + 1)) if return_residual or return_scale else None
         self._step(x, f, out_c, out_d, sq)

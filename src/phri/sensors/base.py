@@ -105,7 +105,9 @@ class SampleBlock:
         for name, dtype in _BLOCK_DTYPES:
             a = getattr(self, name)
             if not (isinstance(a, np.ndarray) and a.dtype == dtype and a.flags.c_contiguous and a.flags.writeable):
-                object.__setattr__(self, name, np.ascontiguousarray(a, dtype=dtype))
+                # (np.ascontiguousarray would hand a read-only array back as it is: a datagram parsed with
+                # np.frombuffer is one, and a read-only array is another signature, compiled at the live block)
+                object.__setattr__(self, name, np.require(a, dtype=dtype, requirements=("C", "W")))
         if self.units is None:
             units = WRENCH_UNITS if self.channels == WRENCH_CHANNELS else tuple(unit_of(ch) for ch in self.channels)
             object.__setattr__(self, "units", units)
