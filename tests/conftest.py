@@ -15,12 +15,16 @@ import pytest
 from phri.grinding import GrindingConfig, simulate
 from phri.recording import WRENCH_CHANNELS, Recording
 
-#: The slowest test files, longest first (their total seconds under --durations=0, 21 Dec 2026): under `-n 2` the
-#: workers take them first, so that neither is left alone with a long file at the end while the other has finished
-#: (longest processing time first). The other files follow in collection order. `pyproject.toml` sets
-#: `--no-loadscope-reorder`: xdist would otherwise order the files by their number of tests.
-SLOWEST_FILES = ("test_readme_commands.py", "test_docs_your_data.py", "test_models_context.py", "test_intent_safety.py",
-                 "test_cli_models.py", "test_intent_closed_loop.py", "test_models_classifier.py",
+#: The slowest test files (their total seconds under --durations=0, 21 Dec 2026): under `-n 2` the workers take them
+#: first, so that neither is left alone with a long file at the end while the other has finished (longest
+#: processing time first). xdist hands each worker two files to start with (the 1st and 3rd to one, the 2nd and 4th
+#: to the other), then the next file to whichever is free. The second command page waits until the README's first
+#: training has compiled the context model's kernels (numba, tens of seconds on a clean clone) and finds them in the
+#: cache, instead of compiling them at the same moment on the other worker. The other files follow in collection
+#: order. `pyproject.toml` sets `--no-loadscope-reorder`: xdist would otherwise order the files by their number of
+#: tests.
+SLOWEST_FILES = ("test_readme_commands.py", "test_intent_safety.py", "test_models_context.py",
+                 "test_intent_closed_loop.py", "test_cli_models.py", "test_docs_your_data.py", "test_models_classifier.py",
                  "test_intent_evaluate.py", "test_experiments.py", "test_online_start_up.py",
                  "test_release_arbiter.py", "test_release_observer.py", "test_cli_recalibrate_detector.py")
 
@@ -28,6 +32,7 @@ SLOWEST_FILES = ("test_readme_commands.py", "test_docs_your_data.py", "test_mode
 def pytest_collection_modifyitems(session, config, items):
     rank = {name: i for i, name in enumerate(SLOWEST_FILES)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))      # stable: each file's own order kept
+
 
 #: top-level package -> the phri extra that installs it (pyproject's ``[project.optional-dependencies]``)
 OPTIONAL_EXTRAS = {"aeon": "aeon", "onnx": "onnx", "onnxruntime": "onnx", "ray": "ray", "tsfresh": "tsfresh"}
