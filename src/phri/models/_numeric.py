@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["EPS", "WINDOW_NORMALIZATIONS", "window_normalize", "standardize", "softmax"]
+__all__ = ["EPS", "WINDOW_NORMALIZATIONS", "window_normalize", "channel_mean_std", "standardize", "softmax"]
 
 #: Added to a window's standard deviation before dividing by it.
 EPS = 1e-8
@@ -27,6 +27,28 @@ def window_normalize(X: np.ndarray, how: str) -> np.ndarray:
     if how == "zscore":
         X = X / (X.std(axis=-1, keepdims=True) + EPS)
     return X
+
+
+def channel_mean_std(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each channel's mean and standard deviation over the windows and time of ``X`` ``(n, channels, timesteps)``,
+    float64: ``X.mean(axis=(0, 2))`` and ``X.std(axis=(0, 2))``, on the channels-last 2-D view, the squared
+    deviations summed a block of rows at a time. (``X.std`` makes a deviation array as large as ``X``: on a context
+    model's (200000, 300, 1) training features a fresh 480 MB, whose pages the system zeroes first, 1.6-3 s.)
+
+    >>> X = np.arange(12.0).reshape(2, 2, 3)
+    >>> [a.tolist() for a in channel_mean_std(X)] == [X.mean(axis=(0, 2)).tolist(), X.std(axis=(0, 2)).tolist()]
+    True
+    """
+    Z = np.moveaxis(np.asarray(X, dtype=np.float64), 1, -1).reshape(-1, X.shape[1])
+    mean = Z.mean(axis=0)
+    squares = np.zeros_like(mean)
+    for a in range(0, Z.shape[0], _ROWS):
+        d = Z[a:a + _ROWS] - mean
+        squares += np.einsum("ij,ij->j", d, d)
+    return mean, np.sqrt(squares / max(Z.shape[0], 1))
+
+
+_ROWS = 4096    # rows of deviations at a time in channel_mean_std (a few MB)
 
 
 def standardize(X: np.ndarray, mean: np.ndarray, scale: np.ndarray, how: str = "none") -> np.ndarray:

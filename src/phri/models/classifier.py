@@ -28,7 +28,7 @@ from sklearn.utils.validation import validate_data
 from torch import nn
 
 from phri.errors import PhriInputError, check_fitted
-from phri.models._numeric import EPS, WINDOW_NORMALIZATIONS, softmax, window_normalize
+from phri.models._numeric import EPS, WINDOW_NORMALIZATIONS, channel_mean_std, softmax, window_normalize
 from phri.models.lstm import LSTMNetwork
 from phri.models.lstm_fcn import LSTMFCNNetwork
 from phri.models.training import (TrainingConfig, flush_denormals, fold_training, resolve_device, seeded_torch,
@@ -145,9 +145,7 @@ class NeuralClassifier(ClassifierMixin, BaseEstimator):
         if self.classes_.size < 2:
             raise PhriInputError("y", self.classes_.tolist(), "labels of at least two classes, not one class")
         _, self.n_channels_in_, self.n_timesteps_in_ = X.shape   # n_features_in_ (= channels) set by validate_data
-        normed = window_normalize(X, self.window_normalization).astype(np.float64)
-        mean = normed.mean(axis=(0, 2))
-        scale = normed.std(axis=(0, 2))
+        mean, scale = channel_mean_std(window_normalize(X, self.window_normalization))
         scale[scale < 1e-12] = 1.0                                  # a constant channel passes through centred
         training = self.training_config
         device = resolve_device(training.device)
