@@ -49,6 +49,8 @@ def test_recording_pass_stream_and_windows_agree(cf):
     windows = np.stack([x[e - 1399:e + 1].T for e in ends])
     batch = cf.transform(windows)[:, :, 0]
     np.testing.assert_allclose(causal_context(x, ends, cf), batch, rtol=1e-9, atol=1e-12)
+    in_time = np.argsort(ends)                                 # in time order (a training draw): the in-place path
+    np.testing.assert_allclose(causal_context(x, ends[in_time], cf), batch[in_time], rtol=1e-9, atol=1e-12)
     stream = ContextStream(cf)
     got, done = {}, 0
     for size in [1, 7, 13, 700, 3] * 400:                      # odd block sizes

@@ -281,11 +281,14 @@ def causal_context(samples: np.ndarray, ends: np.ndarray, cf: ContextFeatures) -
     if x.shape[0] != cf.n_channels_in_ or ends.size and (ends.min() < cf.horizons_[-1] - 1 or ends.max() >= x.shape[1]):
         raise PhriInputError("ends", f"instants in [{ends.min() if ends.size else 0}, {ends.max() if ends.size else 0}]",
                              f"instants from {cf.horizons_[-1] - 1} (a full context) to {x.shape[1] - 1}")
-    order = np.argsort(ends, kind="stable")
     out = np.empty((ends.size, len(cf.feature_names_out_)))
-    sorted_out = np.empty_like(out)
-    _features_at(x, cf.index_, *cf.kernel_args_, ends[order], sorted_out)
-    out[order] = sorted_out
+    if np.all(ends[1:] >= ends[:-1]):          # in time order already (a training draw is): written in place
+        _features_at(x, cf.index_, *cf.kernel_args_, ends, out)
+    else:                                      # the pass runs forward: in time order, then back into ends' order
+        order = np.argsort(ends, kind="stable")
+        sorted_out = np.empty_like(out)
+        _features_at(x, cf.index_, *cf.kernel_args_, ends[order], sorted_out)
+        out[order] = sorted_out
     if cf.short_features_:
         n0 = int(cf.horizons_[0])
         short = np.stack([x[:, e - n0 + 1:e + 1] for e in ends]) if ends.size else np.zeros((0, x.shape[0], n0))
