@@ -47,9 +47,10 @@ def test_seconds_of_a_fast_replay_are_seconds_of_data_and_of_host_time_when_live
     # a fast replay stops after the block that reaches 0.5 s of data, however slow or fast the host is
     assert fast.end_reason == "seconds" and fast.n_samples == round(0.5 * rec.sample_rate_hz)
     clf.reset()
-    live = run_stream(clf, RecordingReplay(rec, realtime=True), seconds=0.2)
-    # a real-time replay stops on the host's clock: about 0.2 s of data, never the whole episode
-    assert live.end_reason == "seconds" and 0 < live.n_samples < 0.5 * rec.sample_rate_hz
+    live = run_stream(clf, RecordingReplay(rec, realtime=True), seconds=0.5)
+    # a real-time replay stops on the host's clock: at most about 0.5 s of data (less on a loaded host, which a run
+    # of 0.2 s once left with none), never the whole episode
+    assert live.end_reason == "seconds" and 0 < live.n_samples < 0.8 * rec.sample_rate_hz < rec.n_samples
 
 
 def test_cli_stream_replay_with_log(online_files, tmp_path):
