@@ -66,6 +66,7 @@ from numba import njit
 from phri._linalg import invert_into, quadratic_form, weighted_trace
 from phri.models.contact_detector_config import _N, _R, ContactDetectorConfig
 from phri.models.contact_growth import clear, growth_shape, new_ring, statistic
+from phri.models.contact_hold import hold as learning_held
 from phri.models.contact_snapshot import age, line, new_snapshot, restore, step
 
 __all__ = ["DETECTOR_CHANNELS", "ContactDetector", "ContactDetectorConfig", "detect_contact", "fused_label"]
@@ -87,7 +88,8 @@ def _new_state() -> dict[str, np.ndarray]:
             # contact, samples the gate has been on for
             # the two low-pass stages of the force estimate, and their and fz's low-passed values at the onset,
             # the held contact's lift-off count (the gate's time in it, less the time off it weighted by ``lift_share``)
-            "scal": np.zeros(16),
+            # and the samples the robot-only learning has been held for (phri.models.contact_hold)
+            "scal": np.zeros(17),
             "d": np.zeros(_N), "R": np.zeros((_N, _N)),    # scratch of the compiled step: nothing allocated per block
             "lp": np.zeros(12),  # two first-order stages of the six channels (the ratios' regression)
             "snap": new_snapshot()}   # the statistics of before a gate spell (phri.models.contact_snapshot)
@@ -97,7 +99,8 @@ def _new_state() -> dict[str, np.ndarray]:
 _CONSTANTS = ("a_slow", "a_fast", "a_z", "a_n", "a_b", "drift", "threshold", "release_level", "release_n", "holdoff_n",
               "tail_drift", "release_ratio", "a_lp", "a_ratio", "settle_n", "min_var", "reset_n",
               "onset_f2", "release_f2", "q_fx", "q_fy", "q_tx", "q_ty", "q_tz", "noise_ref_f2", "threshold_min",
-              "lift_n", "fz_share", "fz_scale_min_n", "lift_leak", "snapshot_n", "growth_h", "release_floor")
+              "lift_n", "fz_share", "fz_scale_min_n", "lift_leak", "snapshot_n", "growth_h", "release_floor",
+              "learn_hold", "learn_hold_n")
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -128,12 +131,12 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shape, gs
     a_lp, a_ratio, settle_n, min_var, reset_n = const[12], const[13], const[14], const[15], const[16]
     onset_f2, release_f2, noise_ref, threshold_min, lift_n = const[17], const[18], const[24], const[25], const[26]
     fz_share, fz_min, lift_leak, snapshot_n, growth_h = const[27], const[28], const[29], const[30], const[31]
-    floor_on = const[32] > 0.5
+    floor_on, hold_share, hold_n = const[32] > 0.5, const[33], const[34]
     n_sq = out_sq.shape[0]
     n = x.shape[0]
     S, contact, quiet, since, warm, hold = scal[0], scal[1] > 0.5, scal[2], scal[3], scal[4], scal[5]
     tail, tail_left, level, settle, gated = scal[6] > 0.5, scal[7], scal[8], scal[9], scal[10]
-    lf1, lf2, base_f, base_z, lift = scal[11], scal[12], scal[13], scal[14], scal[15]
+    lf1, lf2, base_f, base_z, lift, held = scal[11], scal[12], scal[13], scal[14], scal[15], scal[16]
     for k in range(n):
         u = x[k, 0]
         if a_lp > 0.0:          # the regression's copy of the channels, below the unbalance's band
@@ -225,7 +228,12 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shape, gs
             settle = settle_n
         elif settle > 0.0:
             settle -= 1.0
-        if not contact and not tail and not pending:    # robot-only: the letting-go tail is still the person's force
+        paused = False          # the CUSUM holds evidence of a push: not learnt as grinding (contact_hold)
+        if not quick and not contact and not tail:
+            paused, held = learning_held(S, h, held, hold_share, hold_n)
+        else:
+            held = 0.0
+        if not contact and not tail and not pending and not paused:    # robot-only: the letting-go tail is the person's
             _accumulate(reg, 0, a_fast if quick else a_slow, u, x[k], 1)
             if a_lp > 0.0 and settle <= 0.0:    # (until the low-passed copy is free of the person's force)
                 _accumulate(reg, _R, a_ratio, lp[6], lp, 7)
@@ -261,7 +269,7 @@ def _run(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shape, gs
                 out_sq[k, _N + 5] = 1.0 if quick else 0.0
     scal[0], scal[1], scal[2], scal[3], scal[4], scal[5] = S, 1.0 if contact else 0.0, quiet, since, warm, hold
     scal[6], scal[7], scal[8], scal[9], scal[10] = 1.0 if tail else 0.0, tail_left, level, settle, gated
-    scal[11], scal[12], scal[13], scal[14], scal[15] = lf1, lf2, base_f, base_z, lift
+    scal[11], scal[12], scal[13], scal[14], scal[15], scal[16] = lf1, lf2, base_f, base_z, lift, held
 
 
 class ContactDetector:
@@ -309,7 +317,7 @@ class ContactDetector:
                                 c.fz_share if len(c.force_weights) == _N else 0.0, c.fz_scale_min_n,
                                 np.inf if c.lift_share >= 1.0 else c.lift_share / (1.0 - c.lift_share),
                                 max(1.0, round(c.noise_s * r)) if c.gate_snapshot else 0.0, c.growth_threshold,
-                                float(bool(c.release_floor))],
+                                float(bool(c.release_floor)), c.learn_hold, max(1.0, round(c.learn_hold_s * r))],
                                dtype=np.float64)
         self._no_sq = np.zeros((0, _N + 1))
         self.reset()

@@ -81,6 +81,10 @@ class ContactDetectorConfig:
     adopted (off: near-push false contacts fell, the onset stayed, per decision fell by 0.002-0.05 points). ``noise_ref_n2``: the estimate's robot-only mean square at calibration; in a noisier stream
     the threshold falls by the ratio, to no less than ``threshold_min`` (0: off).
 
+    ``learn_hold`` (0: off) and ``learn_hold_s``: the robot-only statistics pause their learning while the CUSUM is
+    above ``learn_hold`` of its threshold, for at most ``learn_hold_s`` in a row (:mod:`phri.models.contact_hold`: a
+    slowly rising push is otherwise partly learnt as grinding before the CUSUM fires).
+
     Examples
     --------
     >>> cfg = ContactDetectorConfig(force_weights=(0.3, 16.6, 372.0, 0.0, 0.0), onset_force_n=0.7, release_force_n=0.6)
@@ -118,6 +122,8 @@ class ContactDetectorConfig:
     growth_window_ms: float = 10.0
     growth_threshold: float = 0.0
     release_floor: bool = False
+    learn_hold: float = 0.0
+    learn_hold_s: float = 0.3
 
     @classmethod
     def from_dict(cls, data: Any) -> ContactDetectorConfig:
@@ -151,7 +157,7 @@ class ContactDetectorConfig:
         for name in ("sample_rate_hz", "adapt_s", "fast_adapt_s", "smooth_ms", "noise_s", "baseline_s", "drift", "threshold",
                      "release_level", "release_ms", "holdoff_s",
                      "ratio_adapt_s", "ratio_min_spread_n", "ratio_reset_s", "lift_s", "growth_window_ms",
-                     "fz_scale_min_n"):
+                     "fz_scale_min_n", "learn_hold_s"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
                 raise PhriInputError(f"contact_detector.{name}", v, "a positive finite number")
@@ -159,6 +165,9 @@ class ContactDetectorConfig:
             raise PhriInputError("contact_detector.growth_window_ms", self.growth_window_ms, "at most 1000 ms")
         if not (isinstance(self.release_ratio, (int, float)) and 0.0 <= self.release_ratio < 1.0):
             raise PhriInputError("contact_detector.release_ratio", self.release_ratio, "a number in [0, 1)")
+        if not (isinstance(self.learn_hold, (int, float)) and 0.0 <= self.learn_hold < 1.0):
+            raise PhriInputError("contact_detector.learn_hold", self.learn_hold,
+                                 "0 (off) or a share of the CUSUM's threshold in (0, 1)")
         if not (isinstance(self.lift_share, (int, float)) and 0.0 <= self.lift_share <= 1.0):
             raise PhriInputError("contact_detector.lift_share", self.lift_share, "a share of the time in [0, 1]")
         if not (isinstance(self.ratio_lowpass_hz, (int, float)) and 0.0 <= self.ratio_lowpass_hz < 0.5 * self.sample_rate_hz):
