@@ -87,3 +87,20 @@ def test_off_is_the_rule_before_and_a_file_without_it_loads_off():
 def test_bad_settings_are_refused_by_name(key, value):
     with pytest.raises(PhriInputError, match=f"contact_detector.{key}"):
         ContactDetectorConfig(**{key: value}).check()
+
+
+def test_the_calibration_sets_the_hold_above_the_cusums_robot_only_level():
+    from phri.models.contact_calibration import calibrate_detector
+
+    x = _slow_push(peak_nm=0.02, rise_s=0.1)
+    labels = np.full(N, 3)
+    push = np.clip((np.arange(N) - ONSET) / (0.1 * FS), 0.0, 1.0)
+    labels[ONSET + np.flatnonzero(push[ONSET:] > 0.3)] = 4
+    names = ("idle", "cutting_in", "deformation_release", "stable_cutting", "collaborative")
+    off, _ = calibrate_detector(x, labels, names, FS, force_gate_n=None)
+    on, report = calibrate_detector(x, labels, names, FS, force_gate_n=None, learn_hold_s=0.4)
+    assert off.learn_hold == 0.0
+    got = report["chosen"]["learn_hold"]
+    assert got["learn_hold_s"] == 0.4 and got["cusum_max_robot_only"] >= 0
+    assert on.learn_hold == got["learn_hold"] > 0 and on.learn_hold * on.threshold >= got["cusum_max_robot_only"]
+    assert dataclasses.replace(on, learn_hold=0.0, learn_hold_s=off.learn_hold_s) == off

@@ -89,6 +89,24 @@ def fit_fz_share(scale: np.ndarray, labels: np.ndarray, human: int) -> float:
     return float(np.median(last)) if last else 0.0
 
 
+def _learn_hold(x, fast, cfg, quiet, hold_s, score, rate_max):
+    """``(config, report)``: ``cfg`` with ``learn_hold`` at the CUSUM's largest value over the ``quiet`` samples
+    (robot-only grinding far from a push, outside contact) as a share of its threshold, if its false alarms stay
+    within ``rate_max`` (else ``cfg``)."""
+    det = ContactDetector(cfg)
+    n = x.shape[0]
+    out_c, out_d, sq = np.zeros(n, np.bool_), np.zeros(n), np.zeros((n, 11))
+    det._step(x, np.ascontiguousarray(fast, dtype=np.bool_), out_c, out_d, sq)
+    sel = quiet & ~out_c
+    level = float(sq[sel, 6].max()) if sel.any() else 0.0
+    share = min(max(level, cfg.drift) / cfg.threshold, 0.5)
+    held = dataclasses.replace(cfg, learn_hold=share, learn_hold_s=float(hold_s))
+    rate, agree = score(held)
+    report = {"cusum_max_robot_only": level, "learn_hold": share, "learn_hold_s": float(hold_s),
+              "false_alarms_per_min_elsewhere": rate, "agreement_near_contact": agree, "kept": rate <= rate_max}
+    return (held if rate <= rate_max else cfg), report
+
+
 def _alarms(contact: np.ndarray) -> np.ndarray:
     """Sample indices where contact starts."""
     return np.flatnonzero(contact[1:] & ~contact[:-1]) + 1
@@ -149,7 +167,7 @@ def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sam
                        release_levels=(10.0, 40.0, 150.0, 600.0, 2500.0),
                        base: ContactDetectorConfig | None = None,
                        force_gate_n: tuple[float, float] | None = FORCE_GATE_N,
-                       fz_scale: bool = True) -> tuple[ContactDetectorConfig, dict[str, Any]]:
+                       fz_scale: bool = True, learn_hold_s: float = 0.0) -> tuple[ContactDetectorConfig, dict[str, Any]]:
     """The detector's threshold and release level from a labelled training stream; returns ``(config, report)``.
 
     ``samples`` ``(n, 6)`` in :data:`DETECTOR_CHANNELS` order, ``labels`` per sample. The gate the online
@@ -169,6 +187,10 @@ def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sam
     most one step of the grid). It is kept only if the chosen pair's false alarms stay within the rate with it.
     Last, with the gate and ``fz_scale``, the median push's scale from its share of ``fz`` (:func:`fit_fz_share`;
     the release then reads each push in its own newtons).
+    With ``learn_hold_s`` (0: off, the rule before), the robot-only learning pauses while the CUSUM is above the
+    largest value it reaches on the robot-only grinding far from any push (``learn_hold``, that value as a share of the
+    threshold: :mod:`phri.models.contact_hold`), for at most ``learn_hold_s``; kept only if the false alarms stay
+    within the rate with it.
     """
     names = list(label_names)
     labels = np.asarray(labels)
@@ -224,6 +246,9 @@ def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sam
             best = dataclasses.replace(best, fz_share=share)
             extra["fz_share"] = share
             extra["push_scale_p10_p50_p90"] = np.nanpercentile(scale[touch], [10, 50, 90]).round(3).tolist()
+    if learn_hold_s > 0:
+        best, extra["learn_hold"] = _learn_hold(x, fast, best, grinding & ~near & ~fast, learn_hold_s, score,
+                                                false_alarms_per_min)
     chosen.update(extra)
     return best, {"candidates": rows, "chosen": chosen,
                   "robot_only_minutes_elsewhere": float(minutes), "false_alarms_per_min_target": float(false_alarms_per_min)}
