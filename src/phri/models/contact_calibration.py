@@ -31,6 +31,11 @@ CALIBRATION_PASSES = 30
 #: underestimates would otherwise reach 1 N late.
 FORCE_GATE_N = (0.7, 0.6)
 
+#: The longest the robot-only learning pauses while the CUSUM holds evidence (``learn_hold_s``): the simulated person's
+#: slowest join, a push building over 50-400 ms (``collaboration_ramp_s``); a push has reached its force by then,
+#: and a change of the grinding that lasts longer is learnt (docs/models.md, "a push learnt as grinding").
+LEARN_HOLD_S = 0.4
+
 #: The ground truth's contact hysteresis (``phri.grinding.labels``): collaborative from ``|F_h| > 1 N`` until ``< 0.5 N``.
 LABEL_ONSET_N, LABEL_OFFSET_N = 1.0, 0.5
 
@@ -269,7 +274,7 @@ def detector_for_recording(recording, *, n_passes: int = CALIBRATION_PASSES) -> 
         if edges.size >= n_passes:
             stop = int(edges[n_passes - 1])
     x, labels = sel.samples[:stop], recording.labels[:stop]
-    config, report = calibrate_detector(x, labels, names, float(recording.sample_rate_hz))
+    config, report = calibrate_detector(x, labels, names, float(recording.sample_rate_hz), learn_hold_s=LEARN_HOLD_S)
     # the release/stable arbiter and the release observer are fused beside the detector (neither is calibrated: the
     # arbiter's margin is the network's jitter, the observer fits each pass's decay online)
     return {"config": dataclasses.asdict(config), "channels": list(DETECTOR_CHANNELS), "calibration": report,

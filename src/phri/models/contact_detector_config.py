@@ -83,7 +83,9 @@ class ContactDetectorConfig:
 
     ``learn_hold`` (0: off) and ``learn_hold_s``: the robot-only statistics pause their learning while the CUSUM is
     above ``learn_hold`` of its threshold, for at most ``learn_hold_s`` in a row (:mod:`phri.models.contact_hold`: a
-    slowly rising push is otherwise partly learnt as grinding before the CUSUM fires).
+    slowly rising push is otherwise partly learnt as grinding before the CUSUM fires). The calibration sets it at the
+    CUSUM's largest value on the training stream's robot-only grinding far from a push (0.477 of 10,000 on the 240
+    training passes) with ``learn_hold_s`` 0.4 s; a file without it loads with it off, the rule it was measured with.
 
     Examples
     --------
