@@ -104,3 +104,17 @@ def test_the_calibration_sets_the_hold_above_the_cusums_robot_only_level():
     assert got["learn_hold_s"] == 0.4 and got["cusum_max_robot_only"] >= 0
     assert on.learn_hold == got["learn_hold"] > 0 and on.learn_hold * on.threshold >= got["cusum_max_robot_only"]
     assert dataclasses.replace(on, learn_hold=0.0, learn_hold_s=off.learn_hold_s) == off
+
+
+def test_a_new_context_file_is_calibrated_with_the_hold(tiny_context):
+    from phri.models import load_state_model
+    from phri.models.contact_calibration import LEARN_HOLD_S
+
+    det = load_state_model(tiny_context["path"]).contact_detector_
+    report = det["calibration"]["chosen"]["learn_hold"]
+    cfg = ContactDetectorConfig.from_dict(det["config"])
+    assert report["learn_hold_s"] == LEARN_HOLD_S
+    if report["kept"]:      # the false alarms stayed within the rate with it
+        assert cfg.learn_hold == report["learn_hold"] > 0 and cfg.learn_hold_s == LEARN_HOLD_S
+    else:
+        assert cfg.learn_hold == 0.0
