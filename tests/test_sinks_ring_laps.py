@@ -5,6 +5,7 @@ returned is a whole decision, and returned + lost is every decision written."""
 from __future__ import annotations
 
 import os
+import time
 
 import numpy as np
 import pytest
@@ -112,6 +113,7 @@ def test_a_writer_in_another_process_racing_a_reader_never_hands_it_a_torn_decis
             lost += missed
         if done:
             break
+        time.sleep(0.002)   # a reader polling slower than the writer writes: lapped on an idle machine too
     lost = ring.count("lost") if reader == "feed" else lost
     assert ring.written() == n and len(got) + lost == n  # every decision returned whole or counted lost
     assert got == sorted(set(got)) and len(got) > 1000 and got[-1] == n - 1 and lost > 0  # (it was lapped)
