@@ -120,7 +120,7 @@ def decompose(diag: dict, labels: np.ndarray, label_names, f_human_n: np.ndarray
         if hit.size:
             k = a + int(hit[0])                 # the run live in the push: its entry may lie before the label
             i = int(np.searchsorted(r_start, k, side="right")) - 1
-            e0, e1 = int(r_start[i]), int(r_end[i])
+            e0 = int(r_start[i])
             row["onset_ms"] = round(max(k - a, 0) * ms, 2) if e0 >= a else 0.0
             row["entry_force_n"] = round(float(force[e0]), 3)
             last = np.flatnonzero(c[a:b])[-1] + a
