@@ -83,6 +83,7 @@ def test_cli_stream_exits_1_when_every_decision_is_a_fault(online_files, capsys)
     assert code == 1 and "no state decided" in captured.err and "saturated" in captured.out
 
 
+@pytest.mark.slow   # 8.6 s of real-time UDP: on a slowed machine the delivered rate is refused first (exit 2)
 def test_cli_stream_exits_1_when_the_sensor_goes_silent(online_files, tmp_path, capsys):
     short = online_files["rec"]  # the whole episode (8.6 s), served once: then the sensor is silent
     with NetFTSimulator(short) as sim:
