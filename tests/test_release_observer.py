@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from phri.errors import PhriInputError
-from phri.models.release_observer import (N_CFG, ReleaseObserverConfig, kernel_settings, new_state,
+from phri.models.release_observer import (ReleaseObserverConfig, kernel_settings, new_state,
                                           release_observer_spec, run_observer)
 from phri.online import _update_kernel as uk
 

@@ -118,7 +118,7 @@ class ReleaseObserverConfig:
     @classmethod
     def from_dict(cls, data: Any) -> ReleaseObserverConfig:
         known = {f.name for f in dataclasses.fields(cls)}
-        if not isinstance(data, dict) or (unknown := sorted(set(data) - known)):
+        if not isinstance(data, dict) or set(data) - known:
             raise PhriInputError("release_observer", data, f"a mapping of {sorted(known)}")
         kw = {}
         for k, v in data.items():
