@@ -39,7 +39,6 @@ import dataclasses as dc
 import json
 import sys
 
-import numba
 import numpy as np
 
 from phri._progress import progress as progress_bar
@@ -56,7 +55,7 @@ from phri.intent.experiments.release_llr import (compensated_force, cusum_alarms
                                                  llr_per_tick)
 from phri.intent.experiments.release_screen import release_travel
 from phri.intent.experiments.safety import release_motion, with_scenario
-from phri.intent.plant.person import RealisticTrace, realistic_force
+from phri.intent.plant.person import RealisticTrace, contact_on_path
 
 __all__ = ["DELAYS_S", "FRAGILE_N", "OFF_GRID", "RELEASE_M", "SENSORS", "brake_travel_m", "ceilings", "contact_on_intention",
            "delay_budget_s", "drift_ceiling", "figure", "force_only_delay", "fragile_bounds", "fragile_ceiling",
@@ -130,18 +129,12 @@ def off_grid_force(config: IntentConfig, tune_seeds, pairs=OFF_GRID) -> dict:
     return out
 
 
-@numba.njit(cache=True)
 def contact_on_intention(tr):
     """The contact force (N, (n,)) of person ``tr`` (a :data:`~phri.intent.plant.person.RealisticTrace`) when the
     handle moves exactly on the person's intention (at tick ``k`` the handle where the intention is at ``k``), the
-    limb starting on it: what the contact needs (tremor, reflex, and the limb's own integration of the intention)."""
-    n = tr.x_hd.shape[0]
-    st = np.array([tr.x_hd[0], tr.v_hd[0]])
-    hist = np.zeros(max(tr.delay, 1))
-    out = np.empty(n)
-    for k in range(n):
-        out[k] = realistic_force(k, tr.x_hd[k], tr.v_hd[k], tr, st, hist)
-    return out
+    limb starting on it: what the contact needs (tremor, reflex, and the limb's own integration of the intention);
+    :func:`~phri.intent.plant.person.contact_on_path` on ``tr.x_hd``."""
+    return contact_on_path(tr, tr.x_hd, tr.v_hd)
 
 
 def fragile_bounds(trace: RealisticTrace, handle_mass_kg: float, *, given_back_kg: float = 0.0,

@@ -131,6 +131,11 @@ def _episode_rng(seed: int, family: str, i: int) -> np.random.Generator:
     return np.random.default_rng([seed, FAMILIES.index(family), 7000 + i])
 
 
+def seed_motions(family: str, config: IntentConfig, seed: int, n_episodes: int) -> list[IntendedMotion]:
+    """The ``n_episodes`` intended motions of ``family`` that seed ``seed`` scores (the evaluation's own draws)."""
+    return family_motions(family, config, np.random.default_rng([seed, 11, FAMILIES.index(family)]), n_episodes)
+
+
 def _mean_force(config: IntentConfig, mode: int, seeds, families, n_episodes: int) -> float:
     forces = []
     for seed in seeds:
@@ -267,7 +272,7 @@ def evaluate_methods(config: IntentConfig, methods: list[Method], seeds, n_episo
     for fam in families:
         progress(f"family {fam!r}: {len(methods)} methods x {len(seeds)} seeds x {n_episodes} episodes")
         for seed in seeds:
-            motions = family_motions(fam, config, np.random.default_rng([seed, 11, FAMILIES.index(fam)]), n_episodes)
+            motions = seed_motions(fam, config, seed, n_episodes)
             for m in methods:
                 for i, motion in enumerate(motions):
                     try:
@@ -337,6 +342,22 @@ def families_json(summary: dict, population: str = "nominal") -> dict:
 ARM_FAMILY = "2-D arm, random smooth"
 
 
+def arm_motions(config: IntentConfig, seed: int, n_episodes: int) -> list[IntendedMotion]:
+    """The ``n_episodes`` random smooth 2-D motions that seed ``seed`` scores on the arm."""
+    from phri.intent.experiments.motions import random_smooth_2d
+
+    c, arm = config.collection, config.arm
+    rng = np.random.default_rng([seed, 12])
+    return [random_smooth_2d(c.test_s, rng, centre_m=arm.centre_m, rms_speed_m_per_s=0.6 * c.test_speed_m_per_s,
+                             amplitude_m=arm.amplitude_m, rate_hz=config.control_rate_hz,
+                             peak_speed_m_per_s=0.7 * max(c.speeds_m_per_s)) for _ in range(n_episodes)]
+
+
+def arm_episode_rng(seed: int, i: int) -> np.random.Generator:
+    """The random stream of the arm's episode ``i`` of seed ``seed`` (its people and sensors)."""
+    return np.random.default_rng([seed, 99, 7000 + i])
+
+
 def evaluate_arm(config: IntentConfig, seeds, n_episodes: int, progress: Progress = lambda s: None,
                  tuned: IntentConfig | None = None, *, names=None) -> dict:
     """The planar two-link arm on random smooth 2-D motions: both adaptive impedance readings, the tuned
@@ -344,9 +365,7 @@ def evaluate_arm(config: IntentConfig, seeds, n_episodes: int, progress: Progres
     the recommended one per Cartesian axis (through the Jacobian); rows[method] as in :func:`evaluate_methods`.
     ``names``: only these methods (default every one)."""
     from phri.intent.experiments.arm_experiment import run_arm_episode
-    from phri.intent.experiments.motions import random_smooth_2d
 
-    c, arm = config.collection, config.arm
     leaky = dc.replace(config, admittance=dc.replace(config.admittance, omega_leak_s=OMEGA_LEAK_S))
     methods = (("adaptive impedance (paper's Eq. 7, per cm)", config, False), (BASELINE, leaky, False),
                *(((TUNED, tuned, False),) if tuned is not None else ()),
@@ -360,14 +379,11 @@ def evaluate_arm(config: IntentConfig, seeds, n_episodes: int, progress: Progres
     rows: dict = {name: [] for name, _, _ in methods}
     progress(f"{ARM_FAMILY}: {len(methods)} methods x {len(seeds)} seeds x {n_episodes} episodes")
     for seed in seeds:
-        rng = np.random.default_rng([seed, 12])
-        motions = [random_smooth_2d(c.test_s, rng, centre_m=arm.centre_m, rms_speed_m_per_s=0.6 * c.test_speed_m_per_s,
-                                    amplitude_m=arm.amplitude_m, rate_hz=config.control_rate_hz,
-                                    peak_speed_m_per_s=0.7 * max(c.speeds_m_per_s)) for _ in range(n_episodes)]
+        motions = arm_motions(config, seed, n_episodes)
         for name, cfg, kalman in methods:
             for i, m in enumerate(motions):
                 try:
-                    ep = run_arm_episode(cfg, m, np.random.default_rng([seed, 99, 7000 + i]), kalman=kalman)
+                    ep = run_arm_episode(cfg, m, arm_episode_rng(seed, i), kalman=kalman)
                 except PhriInputError:
                     rows[name].append({"seed": seed, "episode": i, "diverged": True})
                     continue

@@ -37,8 +37,8 @@ import numpy as np
 from phri.config import bounds
 from phri.human import fluctuating, tremor
 
-__all__ = ["Person", "RealisticDraw", "RealisticTrace", "RealisticPerson", "realistic_force", "draw_realistic",
-           "free_space_stable", "realistic_people"]
+__all__ = ["Person", "RealisticDraw", "RealisticTrace", "RealisticPerson", "realistic_force", "contact_on_path",
+           "draw_realistic", "free_space_stable", "realistic_people"]
 
 
 @runtime_checkable
@@ -74,6 +74,22 @@ def realistic_force(k, x, v, tr, st, hist):
     vl += tr.dt * a_l
     st[0], st[1] = xl + tr.dt * vl, vl
     return fc
+
+
+@numba.njit(cache=True)
+def contact_on_path(tr, x_m, v_m_per_s):
+    """The contact force (N, (n,)) of person ``tr`` when the handle is driven along ``x_m``, ``v_m_per_s`` (each (n,))
+    whatever the person does (an infinitely stiff robot), the limb starting at rest on its intention: at tick ``k``
+    :func:`realistic_force` with the handle at ``x_m[k]``. On the intention itself (``tr.x_hd``, ``tr.v_hd``) the
+    limb's muscle cancels its own inertia and the contact carries only what the intention does not explain
+    (tremor, and the reflex acting on the error that tremor makes)."""
+    n = tr.x_hd.shape[0]
+    st = np.array([tr.x_hd[0], tr.v_hd[0]])
+    hist = np.zeros(max(tr.delay, 1))
+    out = np.empty(n)
+    for k in range(n):
+        out[k] = realistic_force(k, x_m[k], v_m_per_s[k], tr, st, hist)
+    return out
 
 
 class RealisticPerson:
@@ -128,6 +144,9 @@ class RealisticDraw:
     co_contraction_hz: float = field(default=1.0, metadata=bounds(0.01, 50.0, "bandwidth of the co-contraction level"))
     grip_hz: float = field(default=0.5, metadata=bounds(0.01, 50.0, "bandwidth of the grip level"))
     max_redraws: int = field(default=1000, metadata=bounds(1, 10**6, "redraws of an unstable person before giving up"))
+    #: measurement hook (``phri.intent.experiments.follower_bound``): the same people, their tremor scaled
+    tremor_scale: float = field(default=1.0, metadata=bounds(0.0, 1.0, "the drawn tremor force times this (0: no "
+                                                                      "tremor, every draw unchanged)"))
 
 
 def _u(rng: np.random.Generator, r: tuple[float, float]) -> float:
@@ -151,6 +170,8 @@ def _draw_once(draw: RealisticDraw, x_hd, v_hd, a_hd, dt: float, rng: np.random.
     co = _level(n, dt, rng, draw.co_contraction_hz)           # co-contraction raises stiffness and damping together
     grip = _level(n, dt, rng, draw.grip_hz)                    # grip raises the contact's stiffness and damping
     trem = tremor(n, dt, rng, band_hz=draw.tremor_hz, amplitude_n=_u(rng, draw.tremor_amplitude_n))
+    if draw.tremor_scale != 1.0:
+        trem = trem * draw.tremor_scale
     return RealisticTrace(np.ascontiguousarray(x_hd, dtype=float), np.ascontiguousarray(v_hd, dtype=float),
                           np.ascontiguousarray(a_hd, dtype=float), g_lo + (g_hi - g_lo) * co, c_lo + (c_hi - c_lo) * co,
                           kc_lo + (kc_hi - kc_lo) * grip, cc_lo + (cc_hi - cc_lo) * grip, trem, mass, e0, rho,

@@ -46,11 +46,16 @@ class SensorDraw:
     bias_drift_n: tuple[float, float] = field(default=(0.0, 1.0), metadata=bounds(0.0, 100.0, "bias at the episode's end (either sign)"))
     quantum_m: tuple[float, float] = field(default=(1e-7, 1e-6), metadata=bounds(0.0, 1e-2, "encoder resolution"))
     handle_mass_kg: tuple[float, float] = field(default=(0.2, 0.6), metadata=bounds(0.0, 10.0, "handle beyond the force sensor"))
-    #: measurement hooks (``phri.intent.experiments.ceilings``): the same draws, the drift scaled or the coloured part white
+    #: measurement hooks (``phri.intent.experiments.ceilings``, ``follower_bound``): the same draws, the drift scaled, the
+    #: coloured part white, the noise or the handle scaled
     drift_scale: float = field(default=1.0, metadata=bounds(0.0, 1.0, "the drawn bias drift times this (0: a constant "
                                                                       "zero bias, every other draw unchanged)"))
     coloured_white: bool = field(default=False, metadata={"doc": "the coloured component replaced by white noise of the "
                                                           "same RMS, from the same random draws"})
+    noise_scale: float = field(default=1.0, metadata=bounds(0.0, 1.0, "the drawn white and coloured noise RMS times this "
+                                                                      "(0: none, every draw unchanged)"))
+    handle_scale: float = field(default=1.0, metadata=bounds(0.0, 1.0, "the drawn handle mass times this (0: no handle "
+                                                                       "beyond the sensor, every draw unchanged)"))
 
 
 def force_noise(n: int, dt_s: float, rng: np.random.Generator, *, white_n: float, coloured_n: float, coloured_time_s: float,
@@ -81,9 +86,9 @@ def draw_sensor(draw: SensorDraw, n: int, dt_s: float, rng: np.random.Generator)
     u = lambda r: float(rng.uniform(*r)) if r[1] > r[0] else float(r[0])    # noqa: E731
     white, coloured, tc, drift, quantum, handle = (u(draw.white_noise_n), u(draw.coloured_noise_n), u(draw.coloured_time_s),
                                                   u(draw.bias_drift_n), u(draw.quantum_m), u(draw.handle_mass_kg))
-    noise = force_noise(n, dt_s, rng, white_n=white, coloured_n=coloured, coloured_time_s=tc, drift_n=drift * draw.drift_scale,
-                        coloured_white=draw.coloured_white)
-    return SensorTrace(noise, quantum, handle)
+    noise = force_noise(n, dt_s, rng, white_n=white * draw.noise_scale, coloured_n=coloured * draw.noise_scale,
+                        coloured_time_s=tc, drift_n=drift * draw.drift_scale, coloured_white=draw.coloured_white)
+    return SensorTrace(noise, quantum, handle * draw.handle_scale)
 
 
 def ideal_sensor(noise_n: np.ndarray) -> SensorTrace:
