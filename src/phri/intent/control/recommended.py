@@ -230,7 +230,8 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     calm tick (no calm wait). ``passivity-controller``: as ``latch-ramp``, the passivity layer with its controller
     (``PassivityConfig.controller``; the seventh pass). ``release-probe``: as ``passivity-controller``, with the
     release probe of :mod:`~phri.intent.control.release_detector` at :data:`RELEASE_PROBE` (issue 19, release
-    without a grip switch; measured, not taken).
+    without a grip switch; measured, not taken). ``arm-handle-now``: as ``passivity-controller`` (the recommended
+    method), with the arm's handle compensation (``KalmanConfig.arm_handle``; the eleventh pass; measured, not taken).
     """
     g = config.guard
     if variant == "recommended":
@@ -241,6 +242,9 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     if variant == "release-probe":
         config = variant_config(config, "passivity-controller")
         return dc.replace(config, guard=dc.replace(config.guard, **RELEASE_PROBE))
+    if variant == "arm-handle-now":
+        config = variant_config(config, "passivity-controller")
+        return dc.replace(config, kalman=dc.replace(config.kalman, arm_handle=True))
     if variant == "recover":
         return dc.replace(config, guard=dc.replace(g, latch_divergences=0))
     if variant == "recover-calm":
@@ -293,4 +297,4 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
 VARIANT_NAMES = ("recommended", "recover", "recover-calm", "mass-step", "mass-step-short", "handle", "handle-noise", "handle-tare",
                  "handle-up", "safe-medium", "safe-light", "oscillation", "arm-handle", "fallback-tuned", "latch-tuned",
                  "fallback-latch-tuned", "fallback-kind", "latch-kind", "latch-relax", "latch-ramp", "latch-ramp-now",
-                 "passivity-controller", "release-probe")
+                 "passivity-controller", "release-probe", "arm-handle-now")

@@ -26,7 +26,7 @@ import numpy as np
 from phri.intent.config import IntentConfig
 from phri.intent.control.recommended import VARIANT_NAMES, first_recommended_config, variant_config
 from phri.intent.experiments.closed_loop import KALMAN, run_episode
-from phri.intent.experiments.evaluation import FAMILIES, TUNING_SEED_BASE, family_motions
+from phri.intent.experiments.evaluation import FAMILIES, TUNING_SEED_BASE, arm_episode_rng, arm_motions, family_motions
 from phri.intent.experiments.matching import estimate_delay_s
 
 __all__ = ["EXTRA_FAMILIES", "SCREEN_SEED_BASE", "VARIANTS", "screen"]
@@ -47,13 +47,8 @@ def _episodes(cfg: IntentConfig, fam: str, seed: int, n_episodes: int):
     """``(episode, |f| (n,), safe mode (n,), lag (ms))`` of each episode of ``fam`` for ``seed``."""
     if fam == "2-D arm":
         from phri.intent.experiments.arm_experiment import run_arm_episode
-        from phri.intent.experiments.motions import random_smooth_2d
-        c, arm, rng = cfg.collection, cfg.arm, np.random.default_rng([seed, 12])
-        motions = [random_smooth_2d(c.test_s, rng, centre_m=arm.centre_m, rms_speed_m_per_s=0.6 * c.test_speed_m_per_s,
-                                    amplitude_m=arm.amplitude_m, rate_hz=cfg.control_rate_hz,
-                                    peak_speed_m_per_s=0.7 * max(c.speeds_m_per_s)) for _ in range(n_episodes)]
-        for i, m in enumerate(motions):
-            ep = run_arm_episode(cfg, m, np.random.default_rng([seed, 99, 7000 + i]), kalman=True)
+        for i, m in enumerate(arm_motions(cfg, seed, n_episodes)):
+            ep = run_arm_episode(cfg, m, arm_episode_rng(seed, i), kalman=True)
             rate = 1.0 / (ep.time_s[1] - ep.time_s[0])
             lag = np.mean([estimate_delay_s(ep.v_intended_m_per_s[:, j], ep.v_m_per_s[:, j], rate, 0.5) for j in range(2)])
             yield ep, np.linalg.norm(ep.f_n, axis=1), np.any(ep.guard_mode >= 2, axis=1), 1e3 * float(lag)
