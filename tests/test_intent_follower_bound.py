@@ -10,8 +10,8 @@ from phri.intent.control.recommended import RECOMMENDED, recommended_config
 from phri.intent.experiments.closed_loop import ADMITTANCE, KALMAN, draw_episode, run_episode
 from phri.intent.experiments.evaluation import (TUNED, Method, _episode_rng, evaluate_methods, family_summary,
                                                 plain_admittance, seed_motions)
-from phri.intent.experiments.follower_bound import (FOLLOWERS, change_vs, condition_config, episode_followers,
-                                                    follower_bound, position_offset_s)
+from phri.intent.experiments.follower_bound import (FOLLOWERS, change_vs, compliant_on_intention, condition_config,
+                                                    episode_followers, follower_bound, position_offset_s)
 from phri.intent.plant.person import contact_on_path
 
 SHORT = dc.replace(IntentConfig(), population="realistic")
@@ -54,6 +54,18 @@ def test_a_follower_off_the_intention_needs_more_force_the_further_off_and_the_h
     assert off(1e-3) == pytest.approx(behind[2], rel=0.1)          # ahead or behind: about the same force
     f = episode_followers(real, sensor.handle_mass_kg)
     assert np.allclose(f[FOLLOWERS[1]] - f[FOLLOWERS[0]], sensor.handle_mass_kg * motion.a_m_per_s2)
+
+
+def test_a_compliant_robot_on_the_intention_yields_to_the_tremor_and_a_rigid_one_is_the_exact_follower():
+    _, real, sensor = _person(SHORT)
+    mean = lambda f: float(np.mean(np.abs(f)))                      # noqa: E731
+    exact = mean(contact_on_path(real, real.x_hd, real.v_hd))
+    assert mean(compliant_on_intention(real, 1e7, 0.0)) == pytest.approx(exact, rel=1e-3)
+    light, lighter = (mean(compliant_on_intention(real, m + sensor.handle_mass_kg, 0.0625)) for m in (0.5, 0.1))
+    assert lighter < light < 0.7 * exact                             # the lighter it renders, the less tremor it holds
+    still = condition_config(SHORT, "no tremor")
+    _, calm, _ = _person(still)
+    assert mean(compliant_on_intention(calm, 0.5 + sensor.handle_mass_kg, 0.0625)) < 0.01 * exact
 
 
 def test_position_offset_reads_a_lead_and_a_lag():

@@ -13,7 +13,11 @@ recommended method, as the evaluation scores them (:func:`~phri.intent.experimen
   zeroes the force beyond its sensor leaves the hand: :func:`phri.intent.experiments.ceilings.fragile_bounds`);
 * ``exact follower, offset as the method``: the handle on the intention shifted in time by the recommended method's own
   position offset in that episode (:func:`position_offset_s`: the least-squares ``tau`` of ``x - x_hd = tau x_hd'``;
-  positive = the robot runs ahead), so the part of the method's force that a pure lead or lag explains.
+  positive = the robot runs ahead), so the part of the method's force that a pure lead or lag explains;
+* ``the intention with the peer's compliance``: a robot that knows the intention and renders the best fixed
+  admittance's apparent inertia and damping (``M_d + m_handle``, ``C_d``) for the handle's deviation from it, with an
+  ideal force sensor and no loop delay (:func:`compliant_on_intention`): what knowing the intention gives a robot
+  that also yields to what the intention does not explain (the tremor), as the peer does.
 
 Each under :data:`CONDITIONS`: the sensor as drawn, with no drift and white noise (the ninth pass's
 :func:`~phri.intent.experiments.ceilings.sensor_config`), with no noise at all, or with no handle beyond it; the same
@@ -39,6 +43,7 @@ import dataclasses as dc
 import json
 import sys
 
+import numba
 import numpy as np
 
 from phri.errors import PhriInputError
@@ -49,9 +54,10 @@ from phri.intent.experiments.closed_loop import ADMITTANCE, KALMAN, draw_episode
 from phri.intent.experiments.evaluation import (ARM_FAMILY, FAMILIES, TUNED, TUNING_SEED_BASE, Method, _episode_rng,
                                                 _per_seed, arm_episode_rng, arm_motions, evaluate_arm, evaluate_methods,
                                                 plain_admittance, retune_admittance, seed_motions)
-from phri.intent.plant.person import contact_on_path
+from phri.intent.plant.person import contact_on_path, realistic_force
 
-__all__ = ["CHANGES", "CONDITIONS", "FOLLOWERS", "TARGET", "change_vs", "condition_config", "episode_followers", "follower_bound",
+__all__ = ["CHANGES", "CONDITIONS", "FOLLOWERS", "TARGET", "change_vs", "compliant_on_intention", "condition_config",
+           "episode_followers", "follower_bound",
            "figure", "main", "position_offset_s", "summary_lines"]
 
 #: the conditions, each a list of the changes of :data:`CHANGES` (", "-joined) to the people and the sensor, every draw kept
@@ -65,7 +71,8 @@ CONDITIONS = ("as drawn", "drift 0, coloured noise white", "no tremor", "no trem
 CHANGES = {"drift 0": {"drift_scale": 0.0}, "coloured noise white": {"coloured_white": True},
            "no sensor noise": {"noise_scale": 0.0, "drift_scale": 0.0}, "no handle": {"handle_scale": 0.0},
            "no tremor": {"tremor_scale": 0.0}}
-FOLLOWERS = ("exact follower", "exact follower, the hand carries the handle", "exact follower, offset as the method")
+FOLLOWERS = ("exact follower", "exact follower, the hand carries the handle", "exact follower, offset as the method",
+             "the intention with the peer's compliance")
 #: the target: this much below the best fixed admittance
 TARGET = -0.5
 
@@ -94,12 +101,33 @@ def position_offset_s(x_m: np.ndarray, x_intended_m: np.ndarray, v_intended_m_pe
     return float(np.dot(np.asarray(x_m) - x_intended_m, v) / max(float(np.dot(v, v)), 1e-300))
 
 
-def episode_followers(trace, handle_mass_kg: float, offset_s: float = 0.0) -> dict[str, np.ndarray]:
+@numba.njit(cache=True)
+def compliant_on_intention(tr, mass_kg, damping_ns_per_m):
+    """The contact force (N, (n,)) of person ``tr`` on a handle that moves on the intention plus a deviation ``d``
+    rendered as ``mass_kg d'' + damping_ns_per_m d' = f`` (an ideal admittance around the intention: exact force,
+    no delay), the limb and the handle starting on the intention. ``mass_kg`` to infinity: the exact follower."""
+    n = tr.x_hd.shape[0]
+    st = np.array([tr.x_hd[0], tr.v_hd[0]])
+    hist = np.zeros(max(tr.delay, 1))
+    out = np.empty(n)
+    d, dv = 0.0, 0.0
+    for k in range(n):
+        f = realistic_force(k, tr.x_hd[k] + d, tr.v_hd[k] + dv, tr, st, hist)
+        dv += tr.dt * (f - damping_ns_per_m * dv) / mass_kg
+        d += tr.dt * dv
+        out[k] = f
+    return out
+
+
+def episode_followers(trace, handle_mass_kg: float, offset_s: float = 0.0, *,
+                      peer: tuple[float, float] = (0.5, 0.0625)) -> dict[str, np.ndarray]:
     """The force on the hand (N, each (n,)) of :data:`FOLLOWERS` for one person ``trace`` on one axis; the offset
-    follower's handle ``offset_s`` ahead of the intention (to first order: ``x_hd + tau x_hd'``, ``x_hd' + tau x_hd''``)."""
+    follower's handle ``offset_s`` ahead of the intention (to first order: ``x_hd + tau x_hd'``, ``x_hd' + tau x_hd''``);
+    the compliant one renders ``peer`` = ``(M_d kg, C_d N*s/m)`` with the handle's mass added to ``M_d``."""
     exact = contact_on_path(trace, trace.x_hd, trace.v_hd)
     offset = contact_on_path(trace, trace.x_hd + offset_s * trace.v_hd, trace.v_hd + offset_s * trace.a_hd)
-    return dict(zip(FOLLOWERS, (exact, exact + handle_mass_kg * trace.a_hd, offset)))
+    compliant = compliant_on_intention(trace, peer[0] + handle_mass_kg, peer[1])
+    return dict(zip(FOLLOWERS, (exact, exact + handle_mass_kg * trace.a_hd, offset, compliant)))
 
 
 def change_vs(per: dict[int, float], peer: dict[int, float]) -> tuple[float, float]:
@@ -122,7 +150,7 @@ def _method_offsets_s(cfg: IntentConfig, motion, arm: bool, rng: np.random.Gener
         return [0.0, 0.0]
 
 
-def _follower_rows(cfg: IntentConfig, seeds, n_episodes: int, family: str) -> dict[str, list[dict]]:
+def _follower_rows(cfg: IntentConfig, seeds, n_episodes: int, family: str, peer: tuple[float, float]) -> dict[str, list[dict]]:
     """Per oracle, one row per scored episode (seed, episode, mean and peak |f|, the method's offset in ms) of
     ``family`` (or the arm)."""
     rows: dict[str, list[dict]] = {f: [] for f in FOLLOWERS}
@@ -135,11 +163,11 @@ def _follower_rows(cfg: IntentConfig, seeds, n_episodes: int, family: str) -> di
             offsets = _method_offsets_s(cfg, motion, arm, rng())
             if arm:                                  # one person per Cartesian axis; the arm's handle on both
                 _, _, reals, _, sensor = _arm_people(cfg, motion, rng(), "realistic", dt)
-                axes = [episode_followers(r, sensor.handle_mass_kg, o) for r, o in zip(reals, offsets)]
+                axes = [episode_followers(r, sensor.handle_mass_kg, o, peer=peer) for r, o in zip(reals, offsets)]
                 forces = {f: np.hypot(axes[0][f], axes[1][f]) for f in FOLLOWERS}
             else:
                 _, _, real, sensor, _ = draw_episode(cfg, motion, rng(), "realistic")
-                forces = episode_followers(real, sensor.handle_mass_kg, offsets[0])
+                forces = episode_followers(real, sensor.handle_mass_kg, offsets[0], peer=peer)
             for f, force in forces.items():
                 rows[f].append({"seed": seed, "episode": i, "mean_abs_force_n": float(np.mean(np.abs(force))),
                                 "peak_force_n": float(np.max(np.abs(force))), "offset_ms": 1e3 * float(np.mean(offsets))})
@@ -171,7 +199,7 @@ def follower_bound(config: IntentConfig, seeds, n_episodes: int = 2, *, families
             rows[ARM_FAMILY] = evaluate_arm(cfg, seeds, n_episodes, progress, tuned=peer_cfg, names=(TUNED, RECOMMENDED))
         out["conditions"][cond] = {}
         for fam, r_fam in rows.items():
-            followers = _follower_rows(cfg, seeds, n_episodes, fam)
+            followers = _follower_rows(cfg, seeds, n_episodes, fam, (info["mass_kg"], info["damping_ns_per_m"]))
             r_fam = {**r_fam, **followers}
             base = _per_seed(r_fam[TUNED], "mean_abs_force_n")
             entry = {}
@@ -233,12 +261,12 @@ def figure(path, result: dict) -> None:
                       rotation=30, fontsize=7)
         ax.set_title(cond, fontsize=9)
     axes[0][0].set_ylabel("change vs the best fixed admittance (%)")
-    axes[0][0].legend(fontsize=6, loc="upper left")
+    fig.legend(*axes[0][0].get_legend_handles_labels(), loc="lower center", ncol=len(names), fontsize=7)
     p = result["peer"]
     fig.suptitle(f"a robot on the exact intention against the best fixed admittance ({p['mass_kg']} kg, "
                  f"{p['damping_ns_per_m']} N*s/m), {result['population']} population, scored seeds "
                  f"{result['seeds'][0]}-{result['seeds'][-1]}; dashed: the target", fontsize=9)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, 0.06, 1.0, 1.0))
     save_figure(fig, path)
 
 
