@@ -37,16 +37,24 @@ from phri.intent.experiments.tuning import SCREEN_SEED_BASE  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
+#: the best fixed admittance on the realistic population (``phri.intent.experiments.admittance_search``, tenth pass:
+#: the refinement from the grid's best until no neighbour needs less force; docs/intent.md), the peer the issue asks for
+BEST_FIXED = (0.5, 0.0625)
+
 
 def methods(config: IntentConfig, variants=()) -> list[tuple[str, int, IntentConfig]]:
     """(name, kernel mode, config) of every peer and estimator, plus the named variants of the recommended method."""
     adm = config.admittance
-    m_d, c_d = TUNED_FALLBACK                      # what the evaluation's retuning chooses on both populations
+    m_d, c_d = TUNED_FALLBACK                      # the guard's latched fallback, the ninth pass's grid corner
     light = dc.replace(config, admittance=dc.replace(adm, mass_kg=m_d, damping_ns_per_m=c_d, update_rate=0.0,
                                                      update_damping_ns_per_m=c_d))
+    b_m, b_c = BEST_FIXED
+    best = dc.replace(config, admittance=dc.replace(adm, mass_kg=b_m, damping_ns_per_m=b_c, update_rate=0.0,
+                                                    update_damping_ns_per_m=b_c))
     rows = [("adaptive impedance (paper's Eq. 7, per cm)", ADMITTANCE, config),
             (BASELINE, ADMITTANCE, dc.replace(config, admittance=dc.replace(adm, omega_leak_s=OMEGA_LEAK_S))),
             (f"{TUNED} ({m_d} kg, {c_d} N*s/m)", ADMITTANCE, light),
+            (f"best fixed admittance ({b_m} kg, {b_c} N*s/m)", ADMITTANCE, best),
             (f"{VARIABLE_NAME} ({m_d} kg, {c_d} N*s/m)", VARIABLE, light),
             ("Kalman filter", KALMAN, config),
             (FOURTH_RECOMMENDED, KALMAN, fourth_recommended_config(config)),
