@@ -64,6 +64,7 @@ import numpy as np
 
 from phri.models.contact_detector_config import _N, _R, ContactDetectorConfig
 from phri.models.contact_detector_step import run_block
+from phri.models.contact_fz_comb import comb_lags, new_comb
 from phri.models.contact_growth import growth_shape, new_ring
 from phri.models.contact_snapshot import new_snapshot
 
@@ -89,7 +90,8 @@ def _new_state() -> dict[str, np.ndarray]:
             "scal": np.zeros(17),
             "d": np.zeros(_N), "R": np.zeros((_N, _N)),    # scratch of the compiled step: nothing allocated per block
             "lp": np.zeros(12),  # two first-order stages of the six channels (the ratios' regression)
-            "snap": new_snapshot()}   # the statistics of before a gate spell (phri.models.contact_snapshot)
+            "snap": new_snapshot(),   # the statistics of before a gate spell (phri.models.contact_snapshot)
+            "comb": new_comb()}       # fz's ring and the onset's reading from it (phri.models.contact_fz_comb)
 
 
 #: The order of :func:`~phri.models.contact_detector_step.run_block`'s ``const`` array.
@@ -97,7 +99,7 @@ _CONSTANTS = ("a_slow", "a_fast", "a_z", "a_n", "a_b", "drift", "threshold", "re
               "tail_drift", "release_ratio", "a_lp", "a_ratio", "settle_n", "min_var", "reset_n",
               "onset_f2", "release_f2", "q_fx", "q_fy", "q_tx", "q_ty", "q_tz", "noise_ref_f2", "threshold_min",
               "lift_n", "fz_share", "fz_scale_min_n", "lift_leak", "snapshot_n", "growth_h", "release_floor",
-              "learn_hold", "learn_hold_n")
+              "learn_hold", "learn_hold_n", "comb_share", "comb_onset_f2", "comb_lo", "comb_hi", "comb_span")
 
 
 class ContactDetector:
@@ -145,7 +147,8 @@ class ContactDetector:
                                 c.fz_share if len(c.force_weights) == _N else 0.0, c.fz_scale_min_n,
                                 np.inf if c.lift_share >= 1.0 else c.lift_share / (1.0 - c.lift_share),
                                 max(1.0, round(c.noise_s * r)) if c.gate_snapshot else 0.0, c.growth_threshold,
-                                float(bool(c.release_floor)), c.learn_hold, max(1.0, round(c.learn_hold_s * r))],
+                                float(bool(c.release_floor)), c.learn_hold, max(1.0, round(c.learn_hold_s * r)),
+                                c.comb_share, c.comb_onset_n ** 2, *comb_lags(r)],
                                dtype=np.float64)
         self._no_sq = np.zeros((0, _N + 1))
         self.reset()
@@ -156,7 +159,7 @@ class ContactDetector:
         c = self.config
         w = max(1, round(c.growth_window_ms * 1e-3 * c.sample_rate_hz))
         self._state = (s["reg"], s["z"], s["m"], s["C"], s["Ci"], s["scal"], s["d"], s["R"], s["lp"], s["snap"],
-                       new_ring(w), growth_shape(w), np.zeros(_N))
+                       new_ring(w), growth_shape(w), np.zeros(_N), s["comb"])
         self._buf_c = np.zeros(64, np.bool_)
         self._buf_d = np.zeros(64)
         self._buf_f = np.zeros(64, np.bool_)

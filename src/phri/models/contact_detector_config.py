@@ -87,6 +87,14 @@ class ContactDetectorConfig:
     CUSUM's largest value on the training stream's robot-only grinding far from a push (0.477 of 10,000 on the 240
     training passes) with ``learn_hold_s`` 0.4 s; a file without it loads with it off, the rule it was measured with.
 
+    ``comb_share`` (0: off) and ``comb_onset_n``: the force gate at the entry reads the push's force from ``fz``'s
+    shift against the wheel's last revolution before the CUSUM's change point (:mod:`phri.models.contact_fz_comb`:
+    the unbalance and the blades' ripple are periodic in the revolution and cancel), in newtons: the shift over
+    ``comb_share`` (the shift per newton of push at the labels' onsets of the calibration passes, their median), and
+    contact is entered once the CUSUM has fired and that reading is at least ``comb_onset_n``; where the comb cannot
+    read (the stream's first second, a change point further back than its ring) the force map's gate decides as
+    before. The release is unchanged. A file without it loads with it off.
+
     Examples
     --------
     >>> cfg = ContactDetectorConfig(force_weights=(0.3, 16.6, 372.0, 0.0, 0.0), onset_force_n=0.7, release_force_n=0.6)
@@ -126,6 +134,8 @@ class ContactDetectorConfig:
     release_floor: bool = False
     learn_hold: float = 0.0
     learn_hold_s: float = 0.3
+    comb_share: float = 0.0
+    comb_onset_n: float = 0.0
 
     @classmethod
     def from_dict(cls, data: Any) -> ContactDetectorConfig:
@@ -179,7 +189,8 @@ class ContactDetectorConfig:
                 and self.growth_threshold >= 0):
             raise PhriInputError("contact_detector.growth_threshold", self.growth_threshold,
                                  "0 (off) or a positive finite GLR threshold")
-        for name in ("onset_force_n", "release_force_n", "noise_ref_n2", "threshold_min", "fz_share"):
+        for name in ("onset_force_n", "release_force_n", "noise_ref_n2", "threshold_min", "fz_share", "comb_share",
+                     "comb_onset_n"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
                 raise PhriInputError(f"contact_detector.{name}", v, "0 (off) or a force in N")
@@ -188,3 +199,6 @@ class ContactDetectorConfig:
             raise PhriInputError("contact_detector.force_weights", w, f"empty or {_N} non-negative finite numbers")
         if (self.onset_force_n > 0 or self.release_force_n > 0) and len(w) != _N:
             raise PhriInputError("contact_detector.force_weights", w, "the force map's 5 weights (a force gate is set)")
+        if self.comb_share > 0 and not self.comb_onset_n > 0:
+            raise PhriInputError("contact_detector.comb_onset_n", self.comb_onset_n,
+                                 "a positive force in N (the comb's gate: comb_share is set)")

@@ -11,6 +11,7 @@ from numba import njit
 
 from phri._linalg import invert_into, quadratic_form, weighted_trace
 from phri.models.contact_detector_config import _N, _R
+from phri.models.contact_fz_comb import mark, reading, write
 from phri.models.contact_growth import clear, statistic
 from phri.models.contact_hold import hold as learning_held
 from phri.models.contact_snapshot import age, line, restore, step
@@ -32,15 +33,16 @@ def _accumulate(reg, o, a, u, y, yo):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shape, gs,  # pragma: no cover - compiled
-         out_contact, out_d2, out_sq):
+def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shape, gs, comb,  # pragma: no cover
+              out_contact, out_d2, out_sq):
     """x (n, 6) in DETECTOR_CHANNELS order; fast (n,) bool; state arrays updated in place.
 
     ``const``: the detector's constants in :data:`_CONSTANTS` order (one array: a call with few arguments
     is one the dispatcher boxes little for). ``reg``: the weighted sums of the regression of ``y`` on
     ``fz``: weight, ``fz``, ``fz^2``, ``y`` (5), ``fz y`` (5). ``d`` (5,) and ``R`` (5, 5): scratch.
     ``out_sq`` (rows, 6 or 11), where it has a row: each ``d_j^2``, the push's scale (NaN where not measured), with 11
-    columns the CUSUM, its threshold, the force estimate and its release reading (N^2), the hold-off.
+    columns the CUSUM, its threshold, the force estimate and its release reading (N^2), the hold-off, with 12 also the
+    comb's reading of ``fz``'s shift (N; NaN where not read: read in contact and wherever ``S > 0``).
     """
     a_slow, a_fast, a_z, a_n, a_b = const[0], const[1], const[2], const[3], const[4]
     drift, threshold, release_level, release_n, holdoff_n = const[5], const[6], const[7], const[8], const[9]
@@ -49,6 +51,9 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
     onset_f2, release_f2, noise_ref, threshold_min, lift_n = const[17], const[18], const[24], const[25], const[26]
     fz_share, fz_min, lift_leak, snapshot_n, growth_h = const[27], const[28], const[29], const[30], const[31]
     floor_on, hold_share, hold_n = const[32] > 0.5, const[33], const[34]
+    comb_share, comb_f2, comb_lo, comb_hi, comb_span = const[35], const[36], const[37], const[38], const[39]
+    comb_on = comb_share > 0.0
+    comb_diag = out_sq.shape[1] > _N + 6
     n_sq = out_sq.shape[0]
     n = x.shape[0]
     S, contact, quiet, since, warm, hold = scal[0], scal[1] > 0.5, scal[2], scal[3], scal[4], scal[5]
@@ -56,6 +61,9 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
     lf1, lf2, base_f, base_z, lift, held = scal[11], scal[12], scal[13], scal[14], scal[15], scal[16]
     for k in range(n):
         u = x[k, 0]
+        if comb_on or comb_diag:
+            write(comb, u)
+        fzr = np.nan            # the comb's reading of fz's shift since the CUSUM's change point (N), where read
         if a_lp > 0.0:          # the regression's copy of the channels, below the unbalance's band
             for j in range(6):
                 lp[j] += a_lp * (x[k, j] - lp[j])
@@ -116,7 +124,12 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
             if growth_h > 0.0 and not tail and warm >= 0.5:
                 glr = statistic(ring, shape, d, Ci, gs)
             pending = S > h or (growth_h > 0.0 and glr > growth_h * h / threshold)   # of a newton, not robot-only
-            if pending and f2 >= onset_f2:  # a lasting change, and (with a force gate) the labels' onset force
+            if (comb_on and pending) or (comb_diag and S > 0.0):
+                fzr = reading(comb, a_z, comb_lo, comb_hi, comb_span)
+            gate_ok = f2 >= onset_f2        # the force map's gate, or the comb's where it reads (contact_fz_comb)
+            if comb_on and not np.isnan(fzr):
+                gate_ok = (fzr / comb_share) ** 2 >= comb_f2
+            if pending and gate_ok:  # a lasting change, and (with a force gate) the labels' onset force
                 contact = True
                 quiet = 0.0
                 lift = 0.0
@@ -124,6 +137,8 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
                 level = max(release_level, release_ratio * d2)   # relative to this push's own statistic at onset
         else:
             fc2 = f2
+            if comb_diag:       # the diagnosis reads on from the change point of before the entry
+                fzr = reading(comb, a_z, comb_lo, comb_hi, comb_span)
             if fz_share > 0.0 and not np.isnan(ratio):      # in this push's newtons: its scale was measured on the
                 if floor_on:                                # estimate's shift since the onset, free of the floor
                     fc2 = max(f2 - weighted_trace(const, 19, C), 0.0)
@@ -138,6 +153,8 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
             restore(snap, reg, z, m, C, Ci)     # learnt was the person's wrench; no contact
             contact = pending = tail = False
             S = 0.0
+        if comb_on or comb_diag:
+            mark(comb, S)           # the CUSUM's change point: its statistic's last zero
         if a_lp > 0.0 and gated == reset_n:     # idle or cutting in for ratio_reset_s (a new pass, not a flicker of
             for j in range(_R, 2 * _R):         # the state model's): the slow band's ratios are learnt afresh
                 reg[j] = 0.0
@@ -184,6 +201,8 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
             if out_sq.shape[1] > _N + 1:
                 out_sq[k, _N + 1], out_sq[k, _N + 2], out_sq[k, _N + 3], out_sq[k, _N + 4] = S, h, f2, fc2
                 out_sq[k, _N + 5] = 1.0 if quick else 0.0
+            if comb_diag:
+                out_sq[k, _N + 6] = fzr
     scal[0], scal[1], scal[2], scal[3], scal[4], scal[5] = S, 1.0 if contact else 0.0, quiet, since, warm, hold
     scal[6], scal[7], scal[8], scal[9], scal[10] = 1.0 if tail else 0.0, tail_left, level, settle, gated
     scal[11], scal[12], scal[13], scal[14], scal[15], scal[16] = lf1, lf2, base_f, base_z, lift, held

@@ -1,0 +1,186 @@
+"""The push's onset force from ``fz``'s shift against the wheel's last revolution (a per-revolution comb).
+
+Physics (``phri.grinding.process``). The person's push loads ``fz`` with a steady share of its force (0.79-0.93 of
+``|F_h|`` at its peak; at the labels' 1 N onset the shift is about 0.75 of it, the wheel's own force giving way a
+little), while the residual's force map reads a push through its geometry (the handle's lever arm, the push's
+angle), which no map of the residual resolves: at the labels' 1 N it reads 0.4-1.5 N (p10-p90). What hides the push
+in ``fz`` at its onset is periodic: the wheel's unbalance (one per revolution, 26-43 Hz) and the blades' ripple
+(``b``, ``2b``, ``3b`` per revolution, with once- and twice-per-revolution content from the blades' irregularity),
+all harmonics of the wheel's revolution. So ``fz`` one revolution earlier, at the same angle, holds all of them and
+none of the push: ``fz[k] - fz[k - q N]`` (``N`` the revolution in samples, fractional, linearly interpolated) is the
+push's share of ``fz`` plus the non-periodic part (the arm's structural vibration, the sensor's noise, the
+grinding's own drift over ``q`` revolutions), smoothed over ``smooth_ms`` like the residual.
+
+* The reference is frozen at the CUSUM's change-point estimate (Page 1954: the last sample at which its statistic
+  ``S`` was zero): every ``fz[k - q N]`` read lies before it (``q`` the fewest whole revolutions that reach back past
+  it), so the push's first fraction, which the statistic was already summing, is not in the reference.
+* ``N`` is measured when a reading is first asked for (the CUSUM has fired), from ``fz`` over ``SPAN_S`` before the
+  change point (:func:`period`: the normalised squared difference's least value in the wheel's band ``COMB_HZ``,
+  which spans under an octave, so it is the revolution, not two of them; refined at ``MULT`` revolutions, a few
+  hundredths of a sample). The cost (about a million multiply-adds) is paid once per CUSUM alarm, not per sample;
+  where ``fz`` is not periodic enough there (``MAX_DIP``) there is no reading and the force map's gate decides.
+
+The state ``comb`` (:func:`new_comb`): a ring of the last ``RING`` samples of ``fz`` and, after it, the samples
+written, the change point, ``N`` (0 before it is measured, -1 where it could not be), the reading and the last sample
+it holds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["COMB_HZ", "MAX_DIP", "MULT", "RING", "SPAN_S", "comb_lags", "mark", "new_comb", "period", "reading", "write"]
+
+RING = 16384        # samples of fz kept (2.3 s at 7 kHz: the period's window, MULT revolutions and the push's run-up)
+COMB_HZ = (24.0, 47.0)  # the wheel's revolution: 30-43 Hz in the scenarios (1,800-2,600 rpm), under an octave
+SPAN_S = 0.5        # fz before the change point that the period is measured on
+MULT = 8            # revolutions the period is refined over
+MAX_DIP = 0.2       # the normalised squared difference at the period above which fz is not periodic enough to read
+_K, _TAU, _PERIOD, _READ, _LAST = RING, RING + 1, RING + 2, RING + 3, RING + 4
+
+
+def new_comb() -> np.ndarray:
+    """An empty comb state (no sample written, no change point, no period)."""
+    c = np.zeros(RING + 5)
+    c[_TAU] = -1.0
+    return c
+
+
+def comb_lags(sample_rate_hz: float) -> tuple[float, float, float]:
+    """``(lo, hi, span)`` in samples: the revolution's lag band and the period's window at ``sample_rate_hz``.
+
+    >>> comb_lags(7000.0)
+    (149.0, 292.0, 3500.0)
+    """
+    return (float(np.floor(sample_rate_hz / COMB_HZ[1])), float(np.ceil(sample_rate_hz / COMB_HZ[0])),
+            float(round(SPAN_S * sample_rate_hz)))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def write(comb, u):  # pragma: no cover - compiled
+    """One sample of ``fz`` (N) into the ring."""
+    k = int(comb[_K])
+    comb[k & (RING - 1)] = u
+    comb[_K] = k + 1.0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def mark(comb, S):  # pragma: no cover - compiled
+    """The CUSUM's statistic ``S`` after this sample: at zero, this sample is the change point and the reading
+    (and its period) are of no push."""
+    if S <= 0.0:
+        comb[_TAU] = comb[_K] - 1.0
+        comb[_PERIOD] = 0.0
+        comb[_READ] = 0.0
+        comb[_LAST] = comb[_K] - 2.0     # the reading starts at the change point itself
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _at(comb, t):  # pragma: no cover - compiled
+    i = int(np.floor(t))
+    f = t - i
+    return comb[i & (RING - 1)] * (1.0 - f) + comb[(i + 1) & (RING - 1)] * f
+
+
+@njit(cache=True, nogil=True)
+def _sd(comb, end, span, lag):  # pragma: no cover - compiled
+    """The squared difference of ``fz`` and itself ``lag`` samples earlier over the ``span`` samples before ``end``."""
+    acc = 0.0
+    for i in range(end - span, end):
+        e = comb[i & (RING - 1)] - comb[(i - lag) & (RING - 1)]
+        acc += e * e
+    return acc
+
+
+@njit(cache=True, nogil=True)
+def period(comb, end, lo, hi, span):  # pragma: no cover - compiled
+    """The revolution in samples (fractional) from ``fz`` before sample ``end`` (exclusive); -1 where the ring does not
+    hold the window (``span`` samples and ``MULT`` revolutions before them) or ``fz`` is not periodic enough there.
+
+    The squared difference ``d(L)`` normalised by its mean over the lags up to ``L`` (de Cheveigne & Kawahara 2002,
+    YIN: a slow non-periodic part, the grinding's decay or a person's earlier push, makes ``d`` grow with the lag and
+    would otherwise pick the band's shortest lag), its least value in the band, refined at ``MULT`` revolutions by a
+    parabola; refused above ``MAX_DIP`` (the periodic part cancels to less than that share)."""
+    s, lo_n, hi_n = int(span), int(lo), int(hi)
+    if end - s - MULT * hi_n - MULT - 2 < max(int(comb[_K]) - RING, 0):
+        return -1.0
+    total, best, n0 = 0.0, np.inf, lo_n
+    for lag in range(1, hi_n + 1):
+        r = _sd(comb, end, s, lag)
+        total += r
+        if lag >= lo_n and total > 0.0:
+            y = r * lag / total
+            if y < best:
+                best, n0 = y, lag
+    if not best <= MAX_DIP:
+        return -1.0
+    r1, top = np.inf, MULT * n0
+    for lag in range(MULT * n0 - MULT, MULT * n0 + MULT + 1):
+        r = _sd(comb, end, s, lag)
+        if r < r1:
+            r1, top = r, lag
+    r0, r2 = _sd(comb, end, s, top - 1), _sd(comb, end, s, top + 1)
+    den = r0 - 2.0 * r1 + r2
+    off = 0.5 * (r0 - r2) / den if den > 0.0 else 0.0
+    return (top + max(-0.5, min(0.5, off))) / MULT
+
+
+@njit(cache=True, nogil=True)
+def reading(comb, a_z, lo, hi, span):  # pragma: no cover - compiled
+    """``fz``'s shift (N) since the change point against the revolutions before it, smoothed with weight ``a_z``
+    per sample, up to the newest sample; NaN where it cannot be read (no change point, the ring too short, the
+    reference further back than the ring)."""
+    tau = int(comb[_TAU])
+    k = int(comb[_K]) - 1
+    if tau < 0 or comb[_PERIOD] < 0.0:
+        return np.nan
+    if comb[_PERIOD] == 0.0:
+        comb[_PERIOD] = period(comb, tau, lo, hi, span)
+        if comb[_PERIOD] < 0.0:
+            return np.nan
+    n = comb[_PERIOD]
+    if k - tau + n + 2.0 >= RING:
+        comb[_PERIOD] = -1.0        # the reference lies further back than the ring: no reading of this push
+        return np.nan
+    d = comb[_READ]
+    for j in range(int(comb[_LAST]) + 1, k + 1):
+        q = np.floor((j - tau) / n) + 1.0
+        d += a_z * (comb[j & (RING - 1)] - _at(comb, j - q * n) - d)
+    comb[_READ], comb[_LAST] = d, float(k)
+    return d
+
+
+def comb_readings(config, x: np.ndarray, fast: np.ndarray) -> np.ndarray:
+    """The comb's reading of ``fz``'s shift (N) per sample of ``x`` ``(n, 6)`` under a fresh detector of ``config``
+    with the gate ``fast`` (NaN where the CUSUM is at zero out of contact, or the comb cannot read)."""
+    from phri.models.contact_detector import ContactDetector
+
+    det = ContactDetector(config)
+    det.reset()
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    n = x.shape[0]
+    out_c, out_d, sq = np.zeros(n, np.bool_), np.zeros(n), np.zeros((n, 12))
+    det._step(x, np.ascontiguousarray(fast, dtype=np.bool_), out_c, out_d, sq)
+    return sq[:, 11]
+
+
+def fit_comb(readings: np.ndarray, labels: np.ndarray, human: int, *, onset_n: float = 1.0) -> tuple[float, float, int]:
+    """``(comb_share, comb_onset_n, pushes)`` from :func:`comb_readings` on a labelled stream, no force truth needed
+    (the labels' onset is the force rule's ``onset_n``): ``comb_share`` the median of ``|reading| / onset_n`` at the
+    labelled onsets where the comb reads, ``comb_onset_n`` the p10 of those readings in newtons (so that nine pushes in
+    ten are let through by their labelled onset); ``(0, 0, 0)`` where no onset is read.
+
+    >>> lab = np.tile(np.r_[np.zeros(10), np.full(10, 4)], 10).astype(int)
+    >>> r = np.full(lab.size, np.nan); r[10::20] = 0.7 + 0.01 * np.arange(10)
+    >>> share, gate, n = fit_comb(r, lab, 4); round(share, 3), round(gate, 3), n
+    (0.745, 0.951, 10)
+    """
+    touch = np.asarray(labels) == human
+    on = np.flatnonzero(np.diff(np.r_[0, touch.astype(np.int8)]) == 1)
+    at = np.abs(np.asarray(readings, dtype=np.float64)[on])
+    at = at[np.isfinite(at)] / onset_n
+    if at.size == 0:
+        return 0.0, 0.0, 0
+    share = float(np.median(at))
+    return share, float(np.percentile(at / share, 10) * onset_n), int(at.size)
