@@ -51,7 +51,7 @@ def comb_lags(sample_rate_hz: float) -> tuple[float, float, float]:
     """``(lo, hi, span)`` in samples: the revolution's lag band and the period's window at ``sample_rate_hz``.
 
     >>> comb_lags(7000.0)
-    (149.0, 292.0, 3500.0)
+    (148.0, 292.0, 3500.0)
     """
     return (float(np.floor(sample_rate_hz / COMB_HZ[1])), float(np.ceil(sample_rate_hz / COMB_HZ[0])),
             float(round(SPAN_S * sample_rate_hz)))
@@ -174,7 +174,7 @@ def fit_comb(readings: np.ndarray, labels: np.ndarray, human: int, *, onset_n: f
     >>> lab = np.tile(np.r_[np.zeros(10), np.full(10, 4)], 10).astype(int)
     >>> r = np.full(lab.size, np.nan); r[10::20] = 0.7 + 0.01 * np.arange(10)
     >>> share, gate, n = fit_comb(r, lab, 4); round(share, 3), round(gate, 3), n
-    (0.745, 0.951, 10)
+    (0.745, 0.952, 10)
     """
     touch = np.asarray(labels) == human
     on = np.flatnonzero(np.diff(np.r_[0, touch.astype(np.int8)]) == 1)

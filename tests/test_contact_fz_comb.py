@@ -1,0 +1,135 @@
+"""The onset's force from fz's per-revolution comb (phri.models.contact_fz_comb) and its gate in the detector."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from phri.errors import PhriInputError
+from phri.models.contact_detector import ContactDetector, ContactDetectorConfig
+from phri.models.contact_fz_comb import comb_lags, mark, new_comb, period, reading, write
+
+RATE = 7000.0
+REV_HZ = 34.7           # 2,082 rpm: a revolution of 201.7 samples, not a whole number
+BLADES = 9
+
+
+def _grinding_fz(n, rng, level=20.0):
+    """fz of robot-only grinding: the unbalance once per revolution, the blades' ripple (b, 2b, 3b) with their
+    irregularity once and twice per revolution, and white noise (N)."""
+    t = np.arange(n) / RATE
+    fz = np.full(n, level)
+    for order, amp in ((1, 0.6), (2, 0.1), (BLADES, 1.5), (2 * BLADES, 0.75), (3 * BLADES, 0.5)):
+        fz += amp * np.sin(2 * np.pi * order * REV_HZ * t + order)
+    return fz + rng.normal(0, 0.05, n)
+
+
+def _push(n, start, rise_n, peak_n):
+    """A minimum-jerk rise from ``start`` over ``rise_n`` samples to ``peak_n`` (N), then held."""
+    s = np.clip((np.arange(n) - start) / rise_n, 0.0, 1.0)
+    return peak_n * (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5)
+
+
+def test_the_period_is_the_revolution_to_hundredths_of_a_sample():
+    rng = np.random.default_rng(0)
+    fz = _grinding_fz(9000, rng)
+    comb = new_comb()
+    for u in fz:
+        write(comb, u)
+    lo, hi, span = comb_lags(RATE)
+    assert period(comb, 9000, lo, hi, span) == pytest.approx(RATE / REV_HZ, abs=0.05)
+    # too little of the stream for the window: no period
+    short = new_comb()
+    for u in fz[:3000]:
+        write(short, u)
+    assert period(short, 3000, lo, hi, span) == -1.0
+
+
+def test_a_step_under_the_ripple_is_read_as_the_step_within_two_ms():
+    """The periodic part cancels against the revolution before the change point; a plain 1 ms low-pass of fz's shift
+    would read the 1.5 N blade ripple instead."""
+    rng = np.random.default_rng(1)
+    n, at = 9000, 8000
+    fz = _grinding_fz(n, rng)
+    fz[at:] += 0.8                          # a push's share of fz, as a step
+    comb = new_comb()
+    lo, hi, span = comb_lags(RATE)
+    a_z = 1.0 - np.exp(-1.0 / 7.0)          # the detector's 1 ms smoothing
+    got = np.full(n, np.nan)
+    for k in range(n):
+        write(comb, fz[k])
+        if k >= at:
+            got[k] = reading(comb, a_z, lo, hi, span)
+        mark(comb, 0.0 if k < at else 1.0)  # the CUSUM at zero until the step, summing after it
+    after = got[at + 14: at + 400]          # from 2 ms on, for the next 55 ms (q = 1 and 2 revolutions back)
+    assert np.all(np.abs(after - 0.8) < 0.12)
+    assert abs(np.median(after) - 0.8) < 0.03
+    raw = fz[at + 14: at + 400] - fz[at - 200: at].mean()
+    assert np.abs(raw - 0.8).max() > 1.0      # what the comb removed
+
+
+def test_the_change_point_moves_with_the_statistics_zero():
+    rng = np.random.default_rng(2)
+    fz = _grinding_fz(8000, rng)
+    comb = new_comb()
+    lo, hi, span = comb_lags(RATE)
+    for u in fz:
+        write(comb, u)
+        mark(comb, 0.0)
+    # S at zero on the newest sample: the reading starts there and reads nothing of a push
+    r = reading(comb, 0.13, lo, hi, span)
+    assert abs(r) < 0.5
+    assert np.isnan(reading(new_comb(), 0.13, lo, hi, span))     # no change point yet
+
+
+def _stream(rng, n=21000, start=16000, rise_n=700, peak_n=3.0):
+    """Robot-only grinding, then a push that loads fz with 0.8 of its force and tx with its 5 cm lever arm."""
+    fz = _grinding_fz(n, rng)
+    f = _push(n, start, rise_n, peak_n)
+    y = np.stack([0.4 * fz, 0.05 * fz, -0.006 * fz, 0.05 * fz, 0 * fz], 1)
+    y += rng.normal(0, [0.05, 0.05, 1e-3, 1e-3, 1e-3], y.shape)
+    fz = fz + 0.8 * f
+    y[:, 2] += 0.05 * f
+    return np.column_stack([fz, y]), f
+
+
+def _cfg(**kw):
+    # the map reads the push at half its force (q_tx = 100: 100 (0.05 F)^2 = (0.5 F)^2), a pass whose geometry it misreads
+    return ContactDetectorConfig(threshold=60.0, force_weights=(0.0, 0.0, 100.0, 0.0, 0.0), onset_force_n=0.7,
+                                 release_force_n=0.3, ratio_lowpass_hz=0.0, **kw)
+
+
+def test_the_combs_gate_enters_a_push_the_map_reads_low_at_its_own_force():
+    x, f = _stream(np.random.default_rng(3))
+    off = ContactDetector(_cfg()).run(x)
+    on = ContactDetector(_cfg(comb_share=0.8, comb_onset_n=0.9)).run(x)
+    assert not off[:16000].any() and not on[:16000].any()
+    k_off, k_on = int(np.argmax(off)), int(np.argmax(on))
+    assert f[k_off] > 1.3                   # the map's 0.7 N is a true 1.4 N
+    assert 0.75 < f[k_on] < 1.15            # the comb's 0.9 N is the push's own newtons
+    assert k_on < k_off
+
+
+def test_off_decides_as_before_and_a_file_without_it_loads_off():
+    x, _ = _stream(np.random.default_rng(4))
+    base = _cfg()
+    assert base.comb_share == 0.0
+    a = ContactDetector(base).run(x)
+    d = dataclasses.asdict(base)
+    for k in ("comb_share", "comb_onset_n"):
+        d.pop(k)
+    b = ContactDetector.from_dict(d).run(x)
+    np.testing.assert_array_equal(a, b)
+    # the diagnosis (which runs the comb without using it) decides the same too
+    det = ContactDetector(base)
+    out_c, out_d, sq = np.zeros(len(x), np.bool_), np.zeros(len(x)), np.zeros((len(x), 12))
+    det._step(np.ascontiguousarray(x), np.zeros(len(x), np.bool_), out_c, out_d, sq)
+    np.testing.assert_array_equal(out_c, a)
+    assert np.isfinite(sq[:, 11]).any()
+
+
+def test_bad_values_are_refused_by_name():
+    with pytest.raises(PhriInputError, match="comb_onset_n"):
+        _cfg(comb_share=0.8).check()
+    with pytest.raises(PhriInputError, match="comb_share"):
+        _cfg(comb_share=-1.0, comb_onset_n=0.9).check()
