@@ -1,0 +1,130 @@
+"""The onset's force read from ``fz``'s per-revolution comb against the force map's, at the labels' 1 N onsets
+(docs/models.md, "the onset's force from fz's per-revolution comb").
+
+Each stream is simulated with its truth and replayed through a model's detector on the labels' gate (idle or cutting
+in; the online classifier's gate differs from it by the state model's errors, which neither reading uses): at each
+labelled onset (``|F_h|`` reaching 1 N) the comb's reading (:func:`~phri.models.contact_fz_comb.comb_readings`, N of
+``fz``) and the map's estimate (N), each over the person's true force there. Run on validation seeds only::
+
+    python -m phri.experiments.contact_comb MODEL OUT.json [SEED[:SCENARIO] ...]
+    python -m phri.experiments.contact_comb figure OUT.png RUN.json
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+
+__all__ = ["onset_readings", "plot_onset_readings"]
+
+
+def onset_readings(config, recording) -> dict:
+    """Per labelled onset of ``recording`` (simulated with ``truth``): the true force, the comb's reading and the map's
+    estimate (N), and one push's trace for the figure (fz's shift, the comb's reading, the true force, 60 ms either
+    side of the first onset the comb reads after 2 s)."""
+    from phri.experiments.contact_decomposition import diagnose
+    from phri.models.contact_detector import DETECTOR_CHANNELS
+    from phri.models.contact_fz_comb import comb_readings
+
+    x = recording.select(list(DETECTOR_CHANNELS)).samples
+    labels, names = np.asarray(recording.labels), list(recording.label_names)
+    gate = np.isin(labels, [names.index("idle"), names.index("cutting_in")])
+    force = np.abs(recording.select(["f_human_n"]).samples[:, 0])
+    comb = comb_readings(config, x, gate)
+    est = np.sqrt(diagnose(config, x, gate)["force_n2"])
+    touch = labels == names.index("collaborative")
+    on = np.flatnonzero(np.diff(np.r_[0, touch.astype(np.int8)]) == 1)
+    out = {"force_n": force[on].tolist(), "comb_n": np.abs(comb[on]).tolist(), "map_n": est[on].tolist()}
+    w = int(0.06 * recording.sample_rate_hz)
+    for a in on:
+        if a > 2 * recording.sample_rate_hz and np.isfinite(comb[a]) and a + w < labels.size:
+            seg = slice(a - w, a + w)
+            out["trace"] = {"fz_shift_n": (x[seg, 0] - x[a - 3 * w:a - w, 0].mean()).tolist(),
+                            "comb_n": comb[seg].tolist(), "force_n": force[seg].tolist(),
+                            "rate_hz": float(recording.sample_rate_hz)}
+            break
+    return out
+
+
+def plot_onset_readings(rows: dict, path, share: float) -> object:
+    """A PNG: one push's ``fz`` and the comb's reading against its true share of ``fz`` (left), and per set the
+    readings at the labels' onsets per newton of true force, the map's against the comb's (right; the comb's over
+    ``share``, the calibrated median)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from phri.experiments.contact_edges import _save
+
+    fig, (a0, a1) = plt.subplots(1, 2, figsize=(11, 3.8))
+    tr = next((r["trace"] for r in rows.values() if "trace" in r), None)
+    if tr is not None:
+        t = (np.arange(len(tr["comb_n"])) - len(tr["comb_n"]) // 2) / tr["rate_hz"] * 1e3
+        a0.plot(t, tr["fz_shift_n"], color="#bbbbbb", lw=0.7, label="fz less its mean before (N)")
+        a0.plot(t, tr["comb_n"], color="#1f78b4", lw=1.4, label="the comb's reading (N)")
+        a0.plot(t, share * np.asarray(tr["force_n"]), "k--", lw=1, label=f"{share:.2f} x the true |F_h|")
+        a0.axvline(0, color="k", ls=":", lw=0.8)
+        a0.set_xlabel("ms from the labels' 1 N onset")
+        a0.legend(fontsize=7, frameon=False)
+    names = list(rows)
+    pos = np.arange(len(names))
+    for off, key, col, lab in ((-0.18, "map_n", "#e31a1c", "force map"), (0.18, "comb_n", "#1f78b4", "fz comb")):
+        data = []
+        for n in names:
+            f, v = np.asarray(rows[n]["force_n"]), np.asarray(rows[n][key], dtype=float)
+            v = v / (share if key == "comb_n" else 1.0) / f
+            data.append(v[np.isfinite(v)])
+        b = a1.boxplot(data, positions=pos + off, widths=0.3, whis=(10, 90), showfliers=False, patch_artist=True)
+        for p in b["boxes"]:
+            p.set_facecolor(col)
+            p.set_alpha(0.5)
+        a1.plot([], [], color=col, lw=6, alpha=0.5, label=lab)
+    a1.axhline(1.0, color="k", ls=":", lw=0.8)
+    a1.set_xticks(pos, names, fontsize=7, rotation=15)
+    a1.set_ylabel("reading at the 1 N onset per true N (p10-p90)")
+    a1.legend(fontsize=7, frameon=False)
+    for ax in (a0, a1):
+        ax.grid(alpha=0.3)
+    return _save(fig, path, True)
+
+
+def main(argv: list[str] | None = None) -> dict:
+    """The module docstring's two commands."""
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["figure"] and len(argv) == 3:
+        with open(argv[2], encoding="utf-8") as fh:
+            run = json.load(fh)
+        plot_onset_readings(run["sets"], argv[1], run["comb_share"])
+        return run
+    from phri.cli.grinding import load_grinding_config
+    from phri.grinding.simulate import simulate
+    from phri.models import load_state_model
+    from phri.models.contact_detector import ContactDetector
+
+    model_path, out_path, specs = argv[0], argv[1], argv[2:] or ["3000"]
+    cfg = ContactDetector.from_dict(load_state_model(model_path).contact_detector_["config"]).config
+    sets = {}
+    for spec in specs:
+        seed, _, scenario = spec.partition(":")
+        rec = simulate(load_grinding_config(scenario or "varied"), n_episodes=20, seed=int(seed), truth=True)
+        sets[f"{(scenario or 'varied').rsplit('/', 1)[-1].removesuffix('.toml')} {seed}"] = onset_readings(cfg, rec)
+    for name, r in sets.items():
+        f = np.asarray(r["force_n"])
+        for key in ("map_n", "comb_n"):
+            v = np.asarray(r[key], dtype=float) / f
+            p = np.nanpercentile(v, [10, 50, 90])
+            r[f"{key}_per_n_p10_p50_p90"] = p.round(3).tolist()
+            r[f"{key}_spread"] = round(float((p[2] - p[0]) / p[1]), 3)
+        print(name, len(f), "map", r["map_n_per_n_p10_p50_p90"], r["map_n_spread"], "comb", r["comb_n_per_n_p10_p50_p90"],
+              r["comb_n_spread"])
+    run = {"model": model_path, "comb_share": cfg.comb_share, "sets": sets}
+    with open(out_path, "w", encoding="utf-8") as fh:
+        json.dump(run, fh)
+    return run
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main(sys.argv[1:])
