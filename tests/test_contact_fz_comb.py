@@ -1,11 +1,14 @@
-"""The onset's force from fz's per-revolution comb (phri.models.contact_fz_comb) and its gate in the detector."""
+"""The onset's force from fz's per-revolution comb (phri.models.contact_fz_comb), its gate in the detector, and its
+measurement at the labels' onsets (phri.experiments.contact_comb)."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
 
 from phri.errors import PhriInputError
+from phri.experiments.contact_comb import main, onset_readings, plot_onset_readings
 from phri.models.contact_detector import ContactDetector, ContactDetectorConfig
 from phri.models.contact_fz_comb import comb_lags, mark, new_comb, period, reading, write
 
@@ -133,3 +136,41 @@ def test_bad_values_are_refused_by_name():
         _cfg(comb_share=0.8).check()
     with pytest.raises(PhriInputError, match="comb_share"):
         _cfg(comb_share=-1.0, comb_onset_n=0.9).check()
+
+
+class _Recording:
+    """The two selections ``onset_readings`` makes of a simulated recording, on a synthetic one."""
+
+    def __init__(self, x, force, labels):
+        self.samples, self.force, self.labels = x, force, labels
+        self.label_names = ("idle", "cutting_in", "deformation_release", "stable_cutting", "collaborative")
+        self.sample_rate_hz = 7000.0
+
+    def select(self, channels):
+        class _S:
+            pass
+        s = _S()
+        s.samples = self.force[:, None] if channels == ["f_human_n"] else self.samples
+        return s
+
+
+def test_a_push_under_the_ripple_is_read_by_the_comb_at_its_share_and_the_figure_is_drawn(tmp_path):
+    x, f = _stream(np.random.default_rng(5))
+    labels = np.full(len(f), 3)
+    on = False
+    for k in range(len(f)):
+        on = f[k] > 1.0 or (on and f[k] >= 0.5)
+        labels[k] = 4 if on else 3
+    cfg = ContactDetectorConfig(threshold=60.0, force_weights=(0.0, 0.0, 100.0, 0.0, 0.0), onset_force_n=0.7,
+                                release_force_n=0.3, ratio_lowpass_hz=0.0)
+    r = onset_readings(cfg, _Recording(x, f, labels))
+    assert len(r["force_n"]) == len(r["comb_n"]) == len(r["map_n"]) == 1
+    assert abs(r["comb_n"][0] / r["force_n"][0] - 0.8) < 0.12     # the push's 0.8 share of fz
+    assert abs(r["map_n"][0] / r["force_n"][0] - 0.5) < 0.15      # the map reads this push at half
+    assert "trace" in r
+    path = tmp_path / "run.json"
+    path.write_text(json.dumps({"comb_share": 0.8, "sets": {"synthetic": r}}))
+    png = tmp_path / "fig.png"
+    main(["figure", str(png), str(path)])
+    assert png.stat().st_size > 10_000
+    plot_onset_readings({"synthetic": r}, tmp_path / "fig2.png", 0.8)
