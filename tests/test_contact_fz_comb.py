@@ -174,3 +174,20 @@ def test_a_push_under_the_ripple_is_read_by_the_comb_at_its_share_and_the_figure
     main(["figure", str(png), str(path)])
     assert png.stat().st_size > 10_000
     plot_onset_readings({"synthetic": r}, tmp_path / "fig2.png", 0.8)
+
+
+def test_after_a_release_within_a_push_the_entry_is_the_maps_again():
+    """A push held at 1.5 N that the map reads at 0.75 N, under a release at 0.8 N: each contact is released within
+    ms while the person still pushes. The next change point lies inside the push, where fz has not moved, so the
+    comb's reading is near zero there; re-entries are the force map's, as without the comb."""
+    x, f = _stream(np.random.default_rng(6), peak_n=1.5)
+    cfg = dataclasses.replace(_cfg(), release_force_n=0.8)
+    off = ContactDetector(cfg).run(x)
+    on = ContactDetector(dataclasses.replace(cfg, comb_share=0.8, comb_onset_n=0.9)).run(x)
+    first_release = lambda c: int(np.flatnonzero(c[:-1] & ~c[1:])[0]) + 1
+    assert off[16000:].any() and on[16000:].any()
+    k_off, k_on = first_release(off), first_release(on)
+    assert f[k_on] > 0.9 and f[-1] > 1.4                  # released while the person pushes on
+    later_off, later_on = off[k_off + 70:].sum(), on[k_on + 70:].sum()
+    assert later_off > 0
+    assert later_on > 0.5 * later_off                     # re-entered as the map's gate does

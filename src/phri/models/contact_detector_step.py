@@ -11,7 +11,7 @@ from numba import njit
 
 from phri._linalg import invert_into, quadratic_form, weighted_trace
 from phri.models.contact_detector_config import _N, _R
-from phri.models.contact_fz_comb import mark, reading, write
+from phri.models.contact_fz_comb import calm as comb_calm, fresh, mark, reading, released, write
 from phri.models.contact_growth import clear, statistic
 from phri.models.contact_hold import hold as learning_held
 from phri.models.contact_snapshot import age, line, restore, step
@@ -127,7 +127,7 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
             if (comb_on and pending) or (comb_diag and S > 0.0):
                 fzr = reading(comb, a_z, comb_lo, comb_hi, comb_span)
             gate_ok = f2 >= onset_f2        # the force map's gate, or the comb's where it reads (contact_fz_comb)
-            if comb_on and not np.isnan(fzr):
+            if comb_on and fresh(comb) and not np.isnan(fzr):
                 gate_ok = (fzr / comb_share) ** 2 >= comb_f2
             if pending and gate_ok:  # a lasting change, and (with a force gate) the labels' onset force
                 contact = True
@@ -147,6 +147,7 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
             if quiet >= release_n:
                 contact = False
                 S = 0.0
+                released(comb)
                 tail = tail_drift
                 tail_left = holdoff_n
         if calm and (contact or pending):   # robot-only by the statistics of before the spell: what the spell
@@ -155,6 +156,8 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
             S = 0.0
         if comb_on or comb_diag:
             mark(comb, S)           # the CUSUM's change point: its statistic's last zero
+            if quick or (not contact and d2 < drift):
+                comb_calm(comb)     # robot-only again: the next change point is a fresh push's
         if a_lp > 0.0 and gated == reset_n:     # idle or cutting in for ratio_reset_s (a new pass, not a flicker of
             for j in range(_R, 2 * _R):         # the state model's): the slow band's ratios are learnt afresh
                 reg[j] = 0.0

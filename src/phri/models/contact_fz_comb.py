@@ -22,7 +22,12 @@ grinding's own drift over ``q`` revolutions), smoothed over ``smooth_ms`` like t
 
 The state ``comb`` (:func:`new_comb`): a ring of the last ``RING`` samples of ``fz`` and, after it, the samples
 written, the change point, ``N`` (0 before it is measured, -1 where it could not be), the reading and the last sample
-it holds.
+it holds, and whether a contact has been released since the wrench was last robot-only.
+
+* A reading is of a fresh push only: after a release the person may still push (the release read the push low, or
+  the hand eases and presses again), the CUSUM's next change point then lies inside the push, and its ``fz`` is no
+  reference; until the statistic is back at robot-only grinding (``d2`` below the drift, or the gate: a new pass)
+  the entry is the force map's (:func:`released`, :func:`calm`, :func:`fresh`).
 """
 
 from __future__ import annotations
@@ -30,19 +35,20 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["COMB_HZ", "MAX_DIP", "MULT", "RING", "SPAN_S", "comb_lags", "mark", "new_comb", "period", "reading", "write"]
+__all__ = ["COMB_HZ", "MAX_DIP", "MULT", "RING", "SPAN_S", "calm", "comb_lags", "fresh", "mark", "new_comb", "period",
+           "reading", "released", "write"]
 
 RING = 16384        # samples of fz kept (2.3 s at 7 kHz: the period's window, MULT revolutions and the push's run-up)
 COMB_HZ = (24.0, 47.0)  # the wheel's revolution: 30-43 Hz in the scenarios (1,800-2,600 rpm), under an octave
 SPAN_S = 0.5        # fz before the change point that the period is measured on
 MULT = 8            # revolutions the period is refined over
 MAX_DIP = 0.2       # the normalised squared difference at the period above which fz is not periodic enough to read
-_K, _TAU, _PERIOD, _READ, _LAST = RING, RING + 1, RING + 2, RING + 3, RING + 4
+_K, _TAU, _PERIOD, _READ, _LAST, _STALE = RING, RING + 1, RING + 2, RING + 3, RING + 4, RING + 5
 
 
 def new_comb() -> np.ndarray:
     """An empty comb state (no sample written, no change point, no period)."""
-    c = np.zeros(RING + 5)
+    c = np.zeros(RING + 6)
     c[_TAU] = -1.0
     return c
 
@@ -74,6 +80,24 @@ def mark(comb, S):  # pragma: no cover - compiled
         comb[_PERIOD] = 0.0
         comb[_READ] = 0.0
         comb[_LAST] = comb[_K] - 2.0     # the reading starts at the change point itself
+
+
+@njit(cache=True, nogil=True, inline="always")
+def released(comb):  # pragma: no cover - compiled
+    """A contact has been released: until :func:`calm`, no reading is of a fresh push."""
+    comb[_STALE] = 1.0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def calm(comb):  # pragma: no cover - compiled
+    """The wrench is robot-only again (or a new pass): the next change point is a fresh push's."""
+    comb[_STALE] = 0.0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def fresh(comb):  # pragma: no cover - compiled
+    """Whether no contact has been released since the wrench was last robot-only."""
+    return comb[_STALE] < 0.5
 
 
 @njit(cache=True, nogil=True, inline="always")
