@@ -10,7 +10,8 @@ import pytest
 from phri.errors import PhriInputError
 from phri.experiments.contact_comb import main, onset_readings, plot_onset_readings
 from phri.models.contact_detector import ContactDetector, ContactDetectorConfig
-from phri.models.contact_fz_comb import comb_lags, mark, new_comb, period, reading, write
+from phri.models.contact_fz_comb import (calm, comb_lags, entered, fresh, mark, new_comb, period, reading, released,
+                                         scale, write)
 
 RATE = 7000.0
 REV_HZ = 34.7           # 2,082 rpm: a revolution of 201.7 samples, not a whole number
@@ -176,18 +177,28 @@ def test_a_push_under_the_ripple_is_read_by_the_comb_at_its_share_and_the_figure
     plot_onset_readings({"synthetic": r}, tmp_path / "fig2.png", 0.8)
 
 
-def test_after_a_release_within_a_push_the_entry_is_the_maps_again():
-    """A push held at 1.5 N that the map reads at 0.75 N, under a release at 0.8 N: each contact is released within
-    ms while the person still pushes. The next change point lies inside the push, where fz has not moved, so the
-    comb's reading is near zero there; re-entries are the force map's, as without the comb."""
+def test_a_push_the_map_reads_low_is_held_in_the_combs_newtons():
+    """A push held at 1.5 N that the map reads at 0.75 N, under a release at 0.8 N: by the map alone each contact is
+    let go within ms while the person pushes on; entered on the comb, the release reads the map over this push's
+    scale from the entry (the map's newtons per comb newton) and holds it."""
     x, f = _stream(np.random.default_rng(6), peak_n=1.5)
     cfg = dataclasses.replace(_cfg(), release_force_n=0.8)
     off = ContactDetector(cfg).run(x)
     on = ContactDetector(dataclasses.replace(cfg, comb_share=0.8, comb_onset_n=0.9)).run(x)
-    first_release = lambda c: int(np.flatnonzero(c[:-1] & ~c[1:])[0]) + 1
-    assert off[16000:].any() and on[16000:].any()
-    k_off, k_on = first_release(off), first_release(on)
-    assert f[k_on] > 0.9 and f[-1] > 1.4                  # released while the person pushes on
-    later_off, later_on = off[k_off + 70:].sum(), on[k_on + 70:].sum()
-    assert later_off > 0
-    assert later_on > 0.5 * later_off                     # re-entered as the map's gate does
+    entries = lambda c: int((c[1:] & ~c[:-1]).sum())
+    held = f > 1.2
+    releases = lambda c: int((c[:-1] & ~c[1:]).sum())
+    assert entries(off) >= 3 and releases(off) >= 2       # entered at 1.3 N, let go within 3 ms, again and again
+    assert entries(on) == 1 and releases(on) == 0 and on[held].all()
+    assert f[int(np.argmax(on))] < 1.0                    # entered near the labels' 1 N
+
+
+def test_a_release_spends_the_push_and_robot_only_grinding_makes_the_next_one_fresh():
+    comb = new_comb()
+    assert fresh(comb) and scale(comb) == 0.0
+    entered(comb, 0.5, 1.0)
+    assert scale(comb) == 0.5
+    released(comb)
+    assert not fresh(comb) and scale(comb) == 0.0
+    calm(comb)
+    assert fresh(comb)

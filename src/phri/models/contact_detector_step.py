@@ -11,7 +11,8 @@ from numba import njit
 
 from phri._linalg import invert_into, quadratic_form, weighted_trace
 from phri.models.contact_detector_config import _N, _R
-from phri.models.contact_fz_comb import calm as comb_calm, fresh, mark, reading, released, write
+from phri.models.contact_fz_comb import calm as comb_calm
+from phri.models.contact_fz_comb import entered, fresh, mark, reading, released, scale, write
 from phri.models.contact_growth import clear, statistic
 from phri.models.contact_hold import hold as learning_held
 from phri.models.contact_snapshot import age, line, restore, step
@@ -127,7 +128,8 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
             if (comb_on and pending) or (comb_diag and S > 0.0):
                 fzr = reading(comb, a_z, comb_lo, comb_hi, comb_span)
             gate_ok = f2 >= onset_f2        # the force map's gate, or the comb's where it reads (contact_fz_comb)
-            if comb_on and fresh(comb) and not np.isnan(fzr):
+            by_comb = comb_on and fresh(comb) and not np.isnan(fzr)
+            if by_comb:
                 gate_ok = (fzr / comb_share) ** 2 >= comb_f2
             if pending and gate_ok:  # a lasting change, and (with a force gate) the labels' onset force
                 contact = True
@@ -135,6 +137,8 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
                 lift = 0.0
                 base_f, base_z = lf2, lp[6]
                 level = max(release_level, release_ratio * d2)   # relative to this push's own statistic at onset
+                # the push's scale (0 where the map's gate entered): the release reads it in the comb's newtons
+                entered(comb, np.sqrt(f2), abs(fzr) / comb_share if by_comb else 0.0)     # until fz_share's is measured
         else:
             fc2 = f2
             if comb_diag:       # the diagnosis reads on from the change point of before the entry
@@ -143,6 +147,8 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
                 if floor_on:                                # estimate's shift since the onset, free of the floor
                     fc2 = max(f2 - weighted_trace(const, 19, C), 0.0)
                 fc2 *= (fz_share / ratio) ** 2
+            elif comb_on and scale(comb) > 0.0:
+                fc2 = f2 / scale(comb) ** 2
             quiet = quiet + 1.0 if (d2 < level or fc2 < release_f2) else 0.0
             if quiet >= release_n:
                 contact = False

@@ -28,6 +28,10 @@ it holds, and whether a contact has been released since the wrench was last robo
   the hand eases and presses again), the CUSUM's next change point then lies inside the push, and its ``fz`` is no
   reference; until the statistic is back at robot-only grinding (``d2`` below the drift, or the gate: a new pass)
   the entry is the force map's (:func:`released`, :func:`calm`, :func:`fresh`).
+* A push entered on the comb's reading is released in the same newtons: the map's estimate over the comb's reading at
+  the entry is this push's scale (:func:`entered`), and until the slow band measures its own (``fz_share``) the
+  release reads the map's estimate over it (:func:`scale`); without it the release read the map alone, and a push the
+  map reads low was let go at once after the comb had entered it.
 """
 
 from __future__ import annotations
@@ -35,20 +39,20 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["COMB_HZ", "MAX_DIP", "MULT", "RING", "SPAN_S", "calm", "comb_lags", "fresh", "mark", "new_comb", "period",
-           "reading", "released", "write"]
+__all__ = ["COMB_HZ", "MAX_DIP", "MULT", "RING", "SPAN_S", "calm", "comb_lags", "entered", "fresh", "mark", "new_comb",
+           "period", "reading", "released", "scale", "write"]
 
 RING = 16384        # samples of fz kept (2.3 s at 7 kHz: the period's window, MULT revolutions and the push's run-up)
 COMB_HZ = (24.0, 47.0)  # the wheel's revolution: 30-43 Hz in the scenarios (1,800-2,600 rpm), under an octave
 SPAN_S = 0.5        # fz before the change point that the period is measured on
 MULT = 8            # revolutions the period is refined over
 MAX_DIP = 0.2       # the normalised squared difference at the period above which fz is not periodic enough to read
-_K, _TAU, _PERIOD, _READ, _LAST, _STALE = RING, RING + 1, RING + 2, RING + 3, RING + 4, RING + 5
+_K, _TAU, _PERIOD, _READ, _LAST, _STALE, _SCALE = RING, RING + 1, RING + 2, RING + 3, RING + 4, RING + 5, RING + 6
 
 
 def new_comb() -> np.ndarray:
     """An empty comb state (no sample written, no change point, no period)."""
-    c = np.zeros(RING + 6)
+    c = np.zeros(RING + 7)
     c[_TAU] = -1.0
     return c
 
@@ -84,8 +88,22 @@ def mark(comb, S):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True, inline="always")
 def released(comb):  # pragma: no cover - compiled
-    """A contact has been released: until :func:`calm`, no reading is of a fresh push."""
+    """A contact has been released: until :func:`calm`, no reading is of a fresh push; its scale is spent."""
     comb[_STALE] = 1.0
+    comb[_SCALE] = 0.0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def entered(comb, f_map_n, f_comb_n):  # pragma: no cover - compiled
+    """A contact entered on the comb's reading ``f_comb_n`` (N of push) with the map's estimate ``f_map_n``: the push's
+    scale, the map's newtons per newton of push."""
+    comb[_SCALE] = f_map_n / f_comb_n if f_comb_n > 0.0 and f_map_n > 0.0 else 0.0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def scale(comb):  # pragma: no cover - compiled
+    """The held push's scale from its entry (0: none)."""
+    return comb[_SCALE]
 
 
 @njit(cache=True, nogil=True, inline="always")
