@@ -37,8 +37,9 @@ FORCE_GATE_N = (0.7, 0.6)
 LEARN_HOLD_S = 0.4
 
 #: Whether new files are calibrated with the entry's gate from ``fz``'s per-revolution comb
-#: (:mod:`phri.models.contact_fz_comb`; docs/models.md, "the onset's force from fz").
-COMB_GATE = True
+#: (:mod:`phri.models.contact_fz_comb`): measured on validation passes in three designs and not adopted by the rule set
+#: before the runs (docs/models.md, "the onset's force from fz's per-revolution comb"), so off.
+COMB_GATE = False
 
 #: The ground truth's contact hysteresis (``phri.grinding.labels``): collaborative from ``|F_h| > 1 N`` until ``< 0.5 N``.
 LABEL_ONSET_N, LABEL_OFFSET_N = 1.0, 0.5
