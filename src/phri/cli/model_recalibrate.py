@@ -1,8 +1,10 @@
 """``phri model recalibrate-detector``: a model file's contact detector calibrated afresh by this version's code.
 
 The network, its features and the start-up model are kept as they are; only the detector's settings (plain JSON,
-:func:`phri.models.contact_calibration.detector_for_recording`) are replaced, from the training recording, exactly as
-``phri train`` calibrates them. This is how a shipped model takes up a detector change without training its network
+:func:`phri.models.contact_calibration.detector_for_recording`) are replaced, from the training recording, by the code
+``phri train`` calibrates them with: on the first passes of the recording given, where ``train`` uses the first passes
+of its training part (the episode protocol holds a quarter out), so the two differ on the same file (docs/models.md,
+"Rebuilding a shipped model's detector"). This is how a shipped model takes up a detector change without training its network
 again (docs/models.md, "The shipped models").
 """
 
