@@ -103,7 +103,8 @@ def test_the_classifier_takes_the_margin_from_the_model_file(tiny_context, tmp_p
     from phri.online import OnlineClassifier
     from phri.online.evaluate import stream_recording
 
-    rec, m = tiny_context["rec"], load_state_model(tiny_context["path"])
+    m = load_state_model(tiny_context["path"])
+    rec = tiny_context["rec"].episode_recording(0)    # one pass (10 s): its releases and stable cutting
     assert m.contact_detector_["release_arbiter"] == {"margin": DEFAULT_MARGIN}    # what a new file gets
     traces = {}
     for margin in (0.0, 1.0):
