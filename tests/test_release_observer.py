@@ -131,7 +131,8 @@ def test_new_files_carry_it_and_it_changes_only_release_and_stable(tiny_context,
     from phri.online import OnlineClassifier
     from phri.online.evaluate import stream_recording
 
-    rec, m = tiny_context["rec"], load_state_model(tiny_context["path"])
+    m = load_state_model(tiny_context["path"])
+    rec = tiny_context["rec"].episode_recording(0)    # one pass (10 s): its releases and stable cutting
     assert m.contact_detector_["release_observer"] == ReleaseObserverConfig().to_dict()
     traces = {}
     for on in (True, False):
