@@ -76,7 +76,7 @@ def test_an_installed_plugin_adds_a_model_kind_and_a_scheme(installed_plugin):
 def _train(name, recording, ws):
     kind = model_kind(name)
     params = kind.estimator_params(SMALL)
-    if kind.fit_recording is not None:            # the context kind trains from the stream itself
+    if kind.fit_recording is not None:            # the context kind trains from the stream itself (here one pass)
         return kind.fit_recording(recording, model_params=params, n_per_class=300, seed=0)
     return StateModel(model=name, model_params=params).fit_windows(ws)
 
@@ -89,7 +89,7 @@ def test_every_registered_kind_trains_saves_loads_and_streams(installed_plugin, 
         kind = model_kind(name)
         if not kind.available:
             continue                               # an optional extra not installed here (aeon: minirocket)
-        model = _train(name, recording, ws)
+        model = _train(name, episode if kind.fit_recording is not None else recording, ws)
         X = ws.X[:20] if model.n_timesteps_in_ == ws.n_timesteps else None
         if kind.savable:
             path = model.save(tmp_path / f"{name}.pt")
@@ -101,8 +101,10 @@ def test_every_registered_kind_trains_saves_loads_and_streams(installed_plugin, 
                 np.testing.assert_allclose(loaded.predict_proba(X), model.predict_proba(X), rtol=0, atol=1e-6)
             model = path
         clf = OnlineClassifier(model)
-        trace = stream_recording(clf, _prefix(episode, 16_100), block_size=7)     # 2.3 s: past the 2 s context
-        assert trace.n_decisions > 10, name
+        # 2.3 s: past the 2 s context of a context kind; a window kind's 5 ms windows decide from 0.3 s of it
+        n = 16_100 if kind.fit_recording is not None else 2_100
+        trace = stream_recording(clf, _prefix(episode, n), block_size=7)
+        assert np.count_nonzero(~trace.fault) > 10, name          # decisions, not only fault decisions
         walked.append(name)
     built_in = {"lstm", "lstm-fcn", "raw-lstm", "context"} | ({"minirocket"} if model_kind("minirocket").available else set())
     assert "logreg" in walked and built_in <= set(walked)   # minirocket where aeon is installed (its own test
