@@ -137,7 +137,9 @@ def test_names_and_rate_come_from_the_data():
 @pytest.fixture(scope="module")
 def fitted():
     rec = simulate(n_episodes=3, seed=0)
-    model = fit_context_model(rec, context_ms=300.0, n_per_class=300,
+    # the network alone: no test here reads the detector or the start-up model (tiny_context's tests do), and the
+    # detector's calibration replays the passes dozens of times
+    model = fit_context_model(rec, context_ms=300.0, n_per_class=300, contact_detector=False, start_up_ms=None,
                               model_params={"n_iterations": 80, "hidden_sizes": (16,), "n_threads": 1})
     return rec, model
 
