@@ -119,6 +119,65 @@ def arm_table(config: IntentConfig, n_seeds: int = 2, test_s: float = 10.0, vari
     return out
 
 
+def _episodes(config: IntentConfig, n_seeds: int, test_s: float):
+    """(person label, config, motion, rng, person, skip) of every episode of both people, as the tables run them."""
+    from test_intent_arm_person import draw_arm
+    from test_intent_person import SpringHand, _motion_of
+    yield "SpringHand", config, _motion_of(SpringHand(), 4000), np.random.default_rng(0), SpringHand(), 1000
+    cfg0 = dc.replace(config, collection=dc.replace(config.collection, test_s=test_s))
+    for i in range(n_seeds):
+        seed = SCREEN_SEED_BASE + i
+        for fam in ("random smooth", "back-and-forth"):
+            m = family_motions(fam, cfg0, np.random.default_rng([seed, 11]), 1)[0]
+            yield "TwoSegmentArm", cfg0, m, np.random.default_rng([seed, 5]), draw_arm(m, np.random.default_rng([seed, 6]))[0], 0
+
+
+def phase_table(config: IntentConfig, n_seeds: int = 2, test_s: float = 10.0, variants=()) -> dict:
+    """Per person, for the recommended method (and ``variants``): time and |f| integral split by the guard's phase
+    (:mod:`phri.intent.experiments.fallback_phases`), summed over episodes, and per episode the latch time and the
+    retries before it."""
+    from phri.intent.control.guard import guard_args
+    from phri.intent.experiments.fallback_phases import PHASES, PhaseRecorder
+    out = {}
+    named = [(RECOMMENDED, recommended_config)] + [(f"variant {v}", lambda c, v=v: variant_config(first_recommended_config(c), v))
+                                                    for v in variants]
+    for name, make in named:
+        acc = {}
+        for who, cfg0, m, rng, person, skip in _episodes(config, n_seeds, test_s):
+            cfg = make(cfg0)
+            rec = PhaseRecorder(m.n_steps, 1.0 / cfg.control_rate_hz, guard_args(cfg.guard, 1.0 / cfg.control_rate_hz))
+            ep = run_episode(cfg, m, rng, mode=KALMAN, person=person, on_tick=rec)
+            summ = rec.summary(ep.f_n, ep.passivity_active, skip)
+            a = acc.setdefault(who, {"time_s": dict.fromkeys(PHASES, 0.0), "integral_ns": dict.fromkeys(PHASES, 0.0),
+                                     "active_s": dict.fromkeys(PHASES, 0.0), "episodes": []})
+            for ph, r in summ["phases"].items():
+                a["time_s"][ph] += r["time_s"]
+                a["integral_ns"][ph] += r["force_integral_ns"]
+                a["active_s"][ph] += r["time_s"] * r["passivity_active_fraction"]
+            a["episodes"].append({"latch_s": summ["latch_s"], "retries": summ["retries"], "divergence_s": summ["divergence_s"],
+                                  "mean_abs_force_n": summ["mean_abs_force_n"]})
+        out[name] = acc
+    return out
+
+
+def _print_phases(table: dict) -> None:
+    for name, people in table.items():
+        for who, a in people.items():
+            t_all, i_all = sum(a["time_s"].values()), sum(a["integral_ns"].values())
+            eps = a["episodes"]
+            print(f"\n{who}, {name}: mean |f| {i_all / t_all:.3f} N over {len(eps)} episode(s)\n"
+                  "| phase | time | share of time | |f| integral (N*s) | share of the integral | mean |f| (N) | passivity acting |\n"
+                  "|---|---|---|---|---|---|---|")
+            for ph, t in a["time_s"].items():
+                if t > 0:
+                    i = a["integral_ns"][ph]
+                    print(f"| {ph} | {t:.2f} s | {100 * t / t_all:.1f} % | {i:.2f} | {100 * i / i_all:.1f} % | {i / t:.3f} | "
+                          f"{100 * a['active_s'][ph] / t:.1f} % |")
+            print("episodes (latch s, retries before it, divergences at s, mean |f| N): " + "; ".join(
+                f"{e['latch_s']:.3f}, {e['retries']}, [{', '.join(f'{d:.3f}' for d in e['divergence_s'])}], "
+                f"{e['mean_abs_force_n']:.3f}" for e in eps))
+
+
 def _print(title: str, table: dict) -> None:
     print(f"\n{title}\n| method | mean |f| (N) | peak |f| (N) | fallback | latched | passivity acting (longest) | lowest tank (J) | "
           "diverged |\n|---|---|---|---|---|---|---|---|")
@@ -161,8 +220,13 @@ def main(argv=None) -> None:
     p.add_argument("--seeds", type=int, default=2)
     p.add_argument("--test-s", type=float, default=10.0)
     p.add_argument("--figure", default="", help="also write the mean forces as a PNG here")
+    p.add_argument("--phases", action="store_true", help="instead: time and force of the recommended method (and "
+                   "--variants) split by the guard's phase, per person")
     a = p.parse_args(argv)
     config = IntentConfig()
+    if a.phases:
+        _print_phases(phase_table(config, a.seeds, a.test_s, a.variants))
+        return
     tables = {}
     if "spring" in a.people:
         title = "SpringHand (tests/test_intent_person.py), 4 s, mean |f| after the first second"

@@ -22,7 +22,8 @@
   limb is far from the model, or the loop oscillates) the reference comes from a heavily damped
   admittance (``safe_mass_kg``, ``safe_damping_ns_per_m``) for ``safe_s``; then the filter restarts at
   the robot's state. The ``latch_divergences``-th divergence (default the second) latches the fallback for the
-  rest of the run; with 0 it never latches. With ``restart_calm_n`` the restart also waits until the 20 Hz force
+  rest of the run; with 0 it never latches (with ``latch_repeat_divergences``, that many divergences latch already
+  when none of them alternated from tick to tick). With ``restart_calm_n`` the restart also waits until the 20 Hz force
   is within that of the offset (and, with the full memory, the 20 Hz RMS of its tick-to-tick change below it: a
   force alternating from tick to tick averages to nothing in the 20 Hz mean). With ``divergence_mass_factor`` < 1 each divergence restarts the filter with a
   smaller limb mass (times the factor per divergence): the filter's ``M x''`` term stands for the mass that moves
@@ -125,7 +126,8 @@ A_LIGHT_RING_TICKS = 25       #: :data:`LIGHT_RING_S` in ticks
 A_LIGHT_LATCHED_ONLY = 26     #: light_latched_only (1: the safe mode between retries stays heavy)
 A_LIGHT_RELAX_TICKS = 27      #: light_relax_s in ticks (0: the latched fallback light at once)
 A_LIGHT_RAMP_TICKS = 28       #: light_ramp_s in ticks (0: a step to the light admittance)
-N_ARGS = 29
+A_LATCH_REPEAT = 29       #: latch_repeat_divergences (0: off)
+N_ARGS = 30
 assert N_ARGS == rd.FIRST_ARG          # the release probe's parameters follow (release_detector.A_*)
 
 # The guard memory ``g``, by index.
@@ -170,7 +172,7 @@ def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
     ga[A_LIGHT_MASS], ga[A_LIGHT_DAMPING], ga[A_LIGHT_OSCILLATION_SQ] = c.light_mass_kg, c.light_damping_ns_per_m, c.light_oscillation_rms_n**2
     ga[A_LIGHT_SETTLE_TICKS], ga[A_LIGHT_RING_TICKS] = round(LIGHT_SETTLE_S / dt_s), round(LIGHT_RING_S / dt_s)
     ga[A_LIGHT_LATCHED_ONLY], ga[A_LIGHT_RELAX_TICKS] = float(c.light_latched_only), round(c.light_relax_s / dt_s)
-    ga[A_LIGHT_RAMP_TICKS] = round(c.light_ramp_s / dt_s)
+    ga[A_LIGHT_RAMP_TICKS], ga[A_LATCH_REPEAT] = round(c.light_ramp_s / dt_s), float(c.latch_repeat_divergences)
     ga[N_ARGS:] = probe_args(c, dt_s)
     return ga
 
@@ -293,12 +295,11 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
 
 @numba.njit(cache=True, inline="always")
 def _diverged(g, v, ga, full):
-    """A divergence: the safe mode (the ``latch_divergences``-th: the latched fallback), the filter's mass stepped."""
+    """A divergence: the safe mode (the ``latch_divergences``-th: the latched fallback; with
+    ``latch_repeat_divergences``, that many already when none alternated), the filter's mass stepped."""
     g[M_MODE], g[M_TICKS], g[M_VELOCITY] = SAFE, 0.0, v
     g[M_NIS_MEAN] = 0.0
     g[M_DIVERGENCES] += 1.0
-    if ga[A_LATCH_AFTER] > 0.0 and g[M_DIVERGENCES] >= ga[A_LATCH_AFTER]:   # latch_divergences: the fallback for good
-        g[M_MODE] = LATCHED
     if full:
         # a force alternating tick to tick (two-tick differences far below one-tick ones) says the mass term is too
         # small for what moves rigidly with the handle; a slower oscillation, too large
@@ -309,6 +310,11 @@ def _diverged(g, v, ga, full):
             g[M_LOG_MASS] += np.log(ga[A_STEP_UP])
         elif ga[A_MASS_FACTOR] < 1.0:
             g[M_LOG_MASS] += np.log(max(ga[A_MASS_FACTOR], 1e-12))
+    if ga[A_LATCH_AFTER] > 0.0 and g[M_DIVERGENCES] >= ga[A_LATCH_AFTER]:   # latch_divergences: the fallback for good
+        g[M_MODE] = LATCHED
+    # the same kind again (no alternation so far): the mass step down did not help, the filter cannot hold this person
+    if full and ga[A_LATCH_REPEAT] > 0.0 and g[M_DIVERGENCES] >= ga[A_LATCH_REPEAT] and g[M_LIGHT] != LIGHT_FAILED:
+        g[M_MODE] = LATCHED
 
 
 @numba.njit(cache=True, inline="always")

@@ -106,7 +106,7 @@ import dataclasses as dc
 
 from phri.intent.config import IntentConfig
 
-__all__ = ["FIFTH_RECOMMENDED", "FIFTH_VARIANT", "LIGHT_RAMP_S", "LIGHT_RELAX_S", "SEVENTH_VARIANT", "SIXTH_RECOMMENDED", "SIXTH_VARIANT", "FIRST_RECOMMENDED", "FOURTH_RECOMMENDED", "TUNED_FALLBACK", "OSCILLATION_RMS_N", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "RELEASE_PROBE", "SECOND_RECOMMENDED", "THIRD_RECOMMENDED",
+__all__ = ["FIFTH_RECOMMENDED", "FIFTH_VARIANT", "LATCH_REPEAT_DIVERGENCES", "LIGHT_RAMP_S", "LIGHT_RELAX_S", "SEVENTH_VARIANT", "SIXTH_RECOMMENDED", "SIXTH_VARIANT", "FIRST_RECOMMENDED", "FOURTH_RECOMMENDED", "TUNED_FALLBACK", "OSCILLATION_RMS_N", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "RELEASE_PROBE", "SECOND_RECOMMENDED", "THIRD_RECOMMENDED",
            "fifth_recommended_config", "first_recommended_config", "sixth_recommended_config", "fourth_recommended_config", "recommended_config", "second_recommended_config", "third_recommended_config",
            "variant_config"]
 
@@ -150,6 +150,10 @@ LIGHT_RAMP_S = 0.5
 #: 0.3 N of compensated answer says held, no new probe for 20 ms after one a hand answered
 RELEASE_PROBE = {"probe_speed_m_per_s": 0.05, "probe_band_n": 0.3, "probe_dwell_s": 0.01, "probe_s": 0.025,
                  "probe_engage_n": 0.3, "probe_jerk_m_per_s3": 200.0, "probe_refractory_s": 0.02}
+#: with variant ``latch-repeat`` this many divergences latch when none alternated (the third otherwise): after a
+#: first divergence the filter restarts with half the mass; a second one of the same kind says the mass was not the
+#: cause (the twelfth pass, docs/intent.md: the people written outside phri spend their force before the latch)
+LATCH_REPEAT_DIVERGENCES = 2
 #: the filter's nominal limb mass: the lower edge of the literature range (1-3 kg)
 RECOMMENDED_LIMB_MASS_KG = 1.0
 
@@ -232,6 +236,8 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     release probe of :mod:`~phri.intent.control.release_detector` at :data:`RELEASE_PROBE` (issue 19, release
     without a grip switch; measured, not taken). ``arm-handle-now``: as ``passivity-controller`` (the recommended
     method), with the arm's handle compensation (``KalmanConfig.arm_handle``; the eleventh pass; measured, not taken).
+    ``latch-repeat``: as ``passivity-controller``, the :data:`LATCH_REPEAT_DIVERGENCES`-th divergence latches already
+    when none alternated from tick to tick (``GuardConfig.latch_repeat_divergences``; the twelfth pass).
     """
     g = config.guard
     if variant == "recommended":
@@ -239,6 +245,9 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     if variant == "passivity-controller":
         config = variant_config(config, "latch-ramp")
         return dc.replace(config, passivity=dc.replace(config.passivity, controller=True))
+    if variant == "latch-repeat":
+        config = variant_config(config, "passivity-controller")
+        return dc.replace(config, guard=dc.replace(config.guard, latch_repeat_divergences=LATCH_REPEAT_DIVERGENCES))
     if variant == "release-probe":
         config = variant_config(config, "passivity-controller")
         return dc.replace(config, guard=dc.replace(config.guard, **RELEASE_PROBE))
@@ -297,4 +306,4 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
 VARIANT_NAMES = ("recommended", "recover", "recover-calm", "mass-step", "mass-step-short", "handle", "handle-noise", "handle-tare",
                  "handle-up", "safe-medium", "safe-light", "oscillation", "arm-handle", "fallback-tuned", "latch-tuned",
                  "fallback-latch-tuned", "fallback-kind", "latch-kind", "latch-relax", "latch-ramp", "latch-ramp-now",
-                 "passivity-controller", "release-probe", "arm-handle-now")
+                 "passivity-controller", "release-probe", "arm-handle-now", "latch-repeat")

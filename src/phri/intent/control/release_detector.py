@@ -55,7 +55,7 @@ __all__ = ["FIRST_ARG", "FIRST_MEMORY", "N_PROBE_ARGS", "N_PROBE_MEMORY", "PROBE
            "probe_resume", "probe_start", "with_handle_mass", "without_probe"]
 
 #: the probe's parameters come after the guard's own 29 (``guard.N_ARGS`` checks it)
-FIRST_ARG = 29
+FIRST_ARG = 30
 A_SPEED = FIRST_ARG + 0          #: probe_speed_m_per_s (0: no probe)
 A_BAND = FIRST_ARG + 1           #: probe_band_n
 A_DWELL_TICKS = FIRST_ARG + 2    #: probe_dwell_s in ticks

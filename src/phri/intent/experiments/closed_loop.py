@@ -307,7 +307,7 @@ POPULATIONS = ("nominal", "realistic")
 
 def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Generator,
                 network: RBFNetworkRegressor | None = None, *, mode: int | None = None, person: Person | None = None,
-                population: str | None = None) -> EpisodeResult:
+                population: str | None = None, on_tick=None) -> EpisodeResult:
     """Simulate one intended motion under one outer loop.
 
     ``mode`` None: adaptive impedance (``network=None``) or the network; :data:`KALMAN` the intention
@@ -318,7 +318,9 @@ def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
     The person: ``person`` (any :class:`~phri.intent.plant.person.Person`; the loop then runs tick by tick in
     Python around the compiled step, with ``config.sensor``'s white noise) or one drawn from ``population``
     (default ``config.population``: ``"nominal"`` or ``"realistic"``). ``motion`` is the intention the episode
-    scores against (and, for a drawn person, what that person intends).
+    scores against (and, for a drawn person, what that person intends). ``on_tick(k, state)``, with ``person``
+    only: called after each tick ``k`` with the loop's :data:`LoopState` (read it, do not change it: the guard memory
+    ``state.g`` says what the guard renders, for measurements such as :mod:`~phri.intent.experiments.fallback_phases`).
     """
     if mode is None:
         mode = ADMITTANCE if network is None else NETWORK
@@ -326,6 +328,8 @@ def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
         raise PhriInputError("network", None, f"a fitted network for mode {MODE_NAMES[mode]!r}")
     dt = 1.0 / config.control_rate_hz
     n = motion.n_steps
+    if on_tick is not None and person is None:
+        raise PhriInputError("on_tick", "a callback without a person", "person= as well (the loop runs tick by tick then)")
     if person is not None:
         if not callable(getattr(person, "force_n", None)):
             raise PhriInputError("person", type(person).__name__, "an object with force_n(time_s, x_m, v_m_per_s, a_m_per_s2)")
@@ -356,6 +360,8 @@ def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
         for k in range(n):
             f_ext[k] = float(person.force_n(k * dt, st[0], st[1], st[15]))
             simulate_kernel(k, k + 1, mode, kind, dt, rigid, real, sensor, plant, loop, ctl, net, scen, state, f_ext)
+            if on_tick is not None:
+                on_tick(k, state)
     else:
         simulate_kernel(0, n, mode, kind, dt, rigid, real, sensor, plant, loop, ctl, net, scen, state, f_ext)
     out = state.out
