@@ -79,6 +79,15 @@ scenario with the actuator limits on fast operation); it now ends in a passivity
 (``PassivityConfig.controller``; variant :data:`SEVENTH_VARIANT`). The earlier passes' rows keep the layer
 without it; :func:`sixth_recommended_config` is the sixth pass's method, kept as a row.
 
+Twelfth pass (issue 19, where the force goes on a person the filter cannot hold): on ``SpringHand`` and
+``TwoSegmentArm`` the force is spent before the light admittance is reached: in the safe mode between the filter's
+retries and in the latched fallback's heavy window and ramp (:mod:`~phri.intent.experiments.fallback_phases`).
+Both diverge at once, and again after the retry with half the mass, neither time alternating from tick to tick:
+the mass was not the cause, so a second divergence of that kind now latches (``GuardConfig.latch_repeat_divergences
+= 2``, variant :data:`TWELFTH_VARIANT`); a heavy rigid limb (an alternating divergence) keeps the third. No
+screening episode of the realistic families or the arm changes. :func:`seventh_recommended_config` is the seventh
+pass's method, kept as a row.
+
 The passivity layer (:mod:`~phri.intent.control.passivity`) bounds the energy the loop can give the person,
 whatever the person; the guard (:mod:`~phri.intent.control.guard`) handles release and divergence.
 
@@ -98,6 +107,8 @@ Examples
 (True, 0.3, 0.5)
 >>> cfg.passivity.controller, sixth_recommended_config(IntentConfig()).passivity.controller
 (True, False)
+>>> cfg.guard.latch_repeat_divergences, seventh_recommended_config(IntentConfig()).guard.latch_repeat_divergences
+(2, 0)
 """
 
 from __future__ import annotations
@@ -106,13 +117,16 @@ import dataclasses as dc
 
 from phri.intent.config import IntentConfig
 
-__all__ = ["FIFTH_RECOMMENDED", "FIFTH_VARIANT", "LATCH_REPEAT_DIVERGENCES", "LIGHT_RAMP_S", "LIGHT_RELAX_S", "SEVENTH_VARIANT", "SIXTH_RECOMMENDED", "SIXTH_VARIANT", "FIRST_RECOMMENDED", "FOURTH_RECOMMENDED", "TUNED_FALLBACK", "OSCILLATION_RMS_N", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "RELEASE_PROBE", "SECOND_RECOMMENDED", "THIRD_RECOMMENDED",
-           "fifth_recommended_config", "first_recommended_config", "sixth_recommended_config", "fourth_recommended_config", "recommended_config", "second_recommended_config", "third_recommended_config",
+__all__ = ["FIFTH_RECOMMENDED", "FIFTH_VARIANT", "LATCH_REPEAT_DIVERGENCES", "LIGHT_RAMP_S", "LIGHT_RELAX_S", "SEVENTH_VARIANT", "SIXTH_RECOMMENDED", "SIXTH_VARIANT", "FIRST_RECOMMENDED", "FOURTH_RECOMMENDED", "TUNED_FALLBACK", "OSCILLATION_RMS_N", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "RELEASE_PROBE", "SECOND_RECOMMENDED", "SEVENTH_RECOMMENDED", "THIRD_RECOMMENDED", "TWELFTH_VARIANT",
+           "fifth_recommended_config", "first_recommended_config", "sixth_recommended_config", "fourth_recommended_config", "recommended_config", "second_recommended_config", "seventh_recommended_config", "third_recommended_config",
            "variant_config"]
 
 #: its row name in every table
 RECOMMENDED = ("intention filter, recommended (1 kg limb, handle identified, mass step up or down on divergence, latched "
-               "fallback heavy then ramped light once calm, guard, passivity layer and controller)")
+               "at a repeated divergence, fallback heavy then ramped light once calm, guard, passivity layer and controller)")
+#: the seventh pass's recommended method (latched at the third divergence whatever its kind), kept as a row
+SEVENTH_RECOMMENDED = ("intention filter, seventh pass (1 kg limb, handle identified, mass step up or down on divergence, latched "
+                       "fallback heavy then ramped light once calm, guard, passivity layer and controller)")
 #: the sixth pass's recommended method (the passivity layer without its controller), kept as a row
 SIXTH_RECOMMENDED = ("intention filter, sixth pass (1 kg limb, handle identified, mass step up or down on divergence, "
                      "latched fallback heavy then ramped light once calm, guard, passivity layer)")
@@ -126,8 +140,10 @@ FIFTH_RECOMMENDED = ("intention filter, fifth pass (1 kg limb, handle identified
 FIFTH_VARIANT = "latch-kind"
 #: the variant that is the sixth pass's method
 SIXTH_VARIANT = "latch-ramp"
-#: the variant that is the seventh pass's (the recommended) method
+#: the variant that is the seventh pass's method
 SEVENTH_VARIANT = "passivity-controller"
+#: the variant that is the twelfth pass's (the recommended) method
+TWELFTH_VARIANT = "latch-repeat"
 #: the third pass's recommended method (the safe mode's heavy admittance), kept as a row
 THIRD_RECOMMENDED = "intention filter, third pass (1 kg limb, handle identified, mass step up or down on divergence, guard, passivity layer)"
 #: the second pass's recommended method (the handle's inertia left to the hand), kept as a row
@@ -195,10 +211,16 @@ def sixth_recommended_config(config: IntentConfig) -> IntentConfig:
     return variant_config(first_recommended_config(config), SIXTH_VARIANT)
 
 
-def recommended_config(config: IntentConfig) -> IntentConfig:
+def seventh_recommended_config(config: IntentConfig) -> IntentConfig:
     """The seventh pass: :func:`sixth_recommended_config` with the passivity layer's controller
     (:mod:`~phri.intent.control.passivity`; variant :data:`SEVENTH_VARIANT`)."""
     return variant_config(first_recommended_config(config), SEVENTH_VARIANT)
+
+
+def recommended_config(config: IntentConfig) -> IntentConfig:
+    """The twelfth pass: :func:`seventh_recommended_config` whose guard latches at the second divergence when
+    neither alternated from tick to tick (``GuardConfig.latch_repeat_divergences``; variant :data:`TWELFTH_VARIANT`)."""
+    return variant_config(first_recommended_config(config), TWELFTH_VARIANT)
 
 
 def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
