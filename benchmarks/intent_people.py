@@ -27,8 +27,8 @@ import numpy as np  # noqa: E402
 from phri.errors import PhriInputError  # noqa: E402
 from phri.intent.config import IntentConfig  # noqa: E402
 from phri.intent.control.recommended import (FIFTH_RECOMMENDED, FOURTH_RECOMMENDED, RECOMMENDED,  # noqa: E402
-                                             SEVENTH_RECOMMENDED, SIXTH_RECOMMENDED, TUNED_FALLBACK,
-                                             fifth_recommended_config, seventh_recommended_config, sixth_recommended_config,
+                                             SIXTH_RECOMMENDED, TUNED_FALLBACK, fifth_recommended_config,
+                                             sixth_recommended_config,
                                              first_recommended_config, fourth_recommended_config,
                                              recommended_config, variant_config)
 from phri.intent.experiments.closed_loop import ADMITTANCE, KALMAN, VARIABLE, run_episode  # noqa: E402
@@ -60,7 +60,6 @@ def methods(config: IntentConfig, variants=()) -> list[tuple[str, int, IntentCon
             (FOURTH_RECOMMENDED, KALMAN, fourth_recommended_config(config)),
             (FIFTH_RECOMMENDED, KALMAN, fifth_recommended_config(config)),
             (SIXTH_RECOMMENDED, KALMAN, sixth_recommended_config(config)),
-            (SEVENTH_RECOMMENDED, KALMAN, seventh_recommended_config(config)),
             (RECOMMENDED, KALMAN, recommended_config(config))]
     rows += [(f"variant {v}", KALMAN, variant_config(first_recommended_config(config), v)) for v in variants]
     return rows
@@ -140,7 +139,7 @@ def phase_table(config: IntentConfig, n_seeds: int = 2, test_s: float = 10.0, va
     from phri.intent.control.guard import guard_args
     from phri.intent.experiments.fallback_phases import PHASES, PhaseRecorder
     out = {}
-    named = [(SEVENTH_RECOMMENDED, seventh_recommended_config), (RECOMMENDED, recommended_config)] + [(f"variant {v}", lambda c, v=v: variant_config(first_recommended_config(c), v))
+    named = [(RECOMMENDED, recommended_config)] + [(f"variant {v}", lambda c, v=v: variant_config(first_recommended_config(c), v))
                                                     for v in variants]
     for name, make in named:
         acc = {}

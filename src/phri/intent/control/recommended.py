@@ -79,14 +79,16 @@ scenario with the actuator limits on fast operation); it now ends in a passivity
 (``PassivityConfig.controller``; variant :data:`SEVENTH_VARIANT`). The earlier passes' rows keep the layer
 without it; :func:`sixth_recommended_config` is the sixth pass's method, kept as a row.
 
-Twelfth pass (issue 19, where the force goes on a person the filter cannot hold): on ``SpringHand`` and
-``TwoSegmentArm`` the force is spent before the light admittance is reached: in the safe mode between the filter's
-retries and in the latched fallback's heavy window and ramp (:mod:`~phri.intent.experiments.fallback_phases`).
-Both diverge at once, and again after the retry with half the mass, neither time alternating from tick to tick:
-the mass was not the cause, so a second divergence of that kind now latches (``GuardConfig.latch_repeat_divergences
-= 2``, variant :data:`TWELFTH_VARIANT`); a heavy rigid limb (an alternating divergence) keeps the third. No
-screening episode of the realistic families or the arm changes. :func:`seventh_recommended_config` is the seventh
-pass's method, kept as a row.
+Twelfth pass (issue 19, where the force goes on a person the filter cannot hold; measured, not taken): on
+``SpringHand`` and ``TwoSegmentArm`` the force is spent before the light admittance is reached, in the safe mode
+between the filter's retries and in the latched fallback's heavy window and ramp
+(:mod:`~phri.intent.experiments.fallback_phases`); both diverge twice without alternating before the third
+divergence latches. Variant ``latch-repeat`` latches at the second such divergence
+(``GuardConfig.latch_repeat_divergences``): it passed the screen (no screening episode changed; the two people
+1.816 -> 0.548 N and 1.275 -> 0.884 N), but on its score one stiff-grip fast-operation episode (a 0.25 kg handle)
+that the third try at a quarter of the mass holds latched instead (fallback 6.1 %, worst lag 10.7 ms: two
+targets missed). So the repeated divergence's kind does not tell "the mass is still too large" from "the filter
+cannot hold this person"; ``docs/intent.md``, "Twelfth pass".
 
 The passivity layer (:mod:`~phri.intent.control.passivity`) bounds the energy the loop can give the person,
 whatever the person; the guard (:mod:`~phri.intent.control.guard`) handles release and divergence.
@@ -107,8 +109,6 @@ Examples
 (True, 0.3, 0.5)
 >>> cfg.passivity.controller, sixth_recommended_config(IntentConfig()).passivity.controller
 (True, False)
->>> cfg.guard.latch_repeat_divergences, seventh_recommended_config(IntentConfig()).guard.latch_repeat_divergences
-(2, 0)
 """
 
 from __future__ import annotations
@@ -117,16 +117,13 @@ import dataclasses as dc
 
 from phri.intent.config import IntentConfig
 
-__all__ = ["FIFTH_RECOMMENDED", "FIFTH_VARIANT", "LATCH_REPEAT_DIVERGENCES", "LIGHT_RAMP_S", "LIGHT_RELAX_S", "SEVENTH_VARIANT", "SIXTH_RECOMMENDED", "SIXTH_VARIANT", "FIRST_RECOMMENDED", "FOURTH_RECOMMENDED", "TUNED_FALLBACK", "OSCILLATION_RMS_N", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "RELEASE_PROBE", "SECOND_RECOMMENDED", "SEVENTH_RECOMMENDED", "THIRD_RECOMMENDED", "TWELFTH_VARIANT",
-           "fifth_recommended_config", "first_recommended_config", "sixth_recommended_config", "fourth_recommended_config", "recommended_config", "second_recommended_config", "seventh_recommended_config", "third_recommended_config",
+__all__ = ["FIFTH_RECOMMENDED", "FIFTH_VARIANT", "LATCH_REPEAT_DIVERGENCES", "LIGHT_RAMP_S", "LIGHT_RELAX_S", "SEVENTH_VARIANT", "SIXTH_RECOMMENDED", "SIXTH_VARIANT", "FIRST_RECOMMENDED", "FOURTH_RECOMMENDED", "TUNED_FALLBACK", "OSCILLATION_RMS_N", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "RELEASE_PROBE", "SECOND_RECOMMENDED", "THIRD_RECOMMENDED",
+           "fifth_recommended_config", "first_recommended_config", "sixth_recommended_config", "fourth_recommended_config", "recommended_config", "second_recommended_config", "third_recommended_config",
            "variant_config"]
 
 #: its row name in every table
 RECOMMENDED = ("intention filter, recommended (1 kg limb, handle identified, mass step up or down on divergence, latched "
-               "at a repeated divergence, fallback heavy then ramped light once calm, guard, passivity layer and controller)")
-#: the seventh pass's recommended method (latched at the third divergence whatever its kind), kept as a row
-SEVENTH_RECOMMENDED = ("intention filter, seventh pass (1 kg limb, handle identified, mass step up or down on divergence, latched "
-                       "fallback heavy then ramped light once calm, guard, passivity layer and controller)")
+               "fallback heavy then ramped light once calm, guard, passivity layer and controller)")
 #: the sixth pass's recommended method (the passivity layer without its controller), kept as a row
 SIXTH_RECOMMENDED = ("intention filter, sixth pass (1 kg limb, handle identified, mass step up or down on divergence, "
                      "latched fallback heavy then ramped light once calm, guard, passivity layer)")
@@ -140,10 +137,8 @@ FIFTH_RECOMMENDED = ("intention filter, fifth pass (1 kg limb, handle identified
 FIFTH_VARIANT = "latch-kind"
 #: the variant that is the sixth pass's method
 SIXTH_VARIANT = "latch-ramp"
-#: the variant that is the seventh pass's method
+#: the variant that is the seventh pass's (the recommended) method
 SEVENTH_VARIANT = "passivity-controller"
-#: the variant that is the twelfth pass's (the recommended) method
-TWELFTH_VARIANT = "latch-repeat"
 #: the third pass's recommended method (the safe mode's heavy admittance), kept as a row
 THIRD_RECOMMENDED = "intention filter, third pass (1 kg limb, handle identified, mass step up or down on divergence, guard, passivity layer)"
 #: the second pass's recommended method (the handle's inertia left to the hand), kept as a row
@@ -211,16 +206,10 @@ def sixth_recommended_config(config: IntentConfig) -> IntentConfig:
     return variant_config(first_recommended_config(config), SIXTH_VARIANT)
 
 
-def seventh_recommended_config(config: IntentConfig) -> IntentConfig:
+def recommended_config(config: IntentConfig) -> IntentConfig:
     """The seventh pass: :func:`sixth_recommended_config` with the passivity layer's controller
     (:mod:`~phri.intent.control.passivity`; variant :data:`SEVENTH_VARIANT`)."""
     return variant_config(first_recommended_config(config), SEVENTH_VARIANT)
-
-
-def recommended_config(config: IntentConfig) -> IntentConfig:
-    """The twelfth pass: :func:`seventh_recommended_config` whose guard latches at the second divergence when
-    neither alternated from tick to tick (``GuardConfig.latch_repeat_divergences``; variant :data:`TWELFTH_VARIANT`)."""
-    return variant_config(first_recommended_config(config), TWELFTH_VARIANT)
 
 
 def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
@@ -259,7 +248,8 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     without a grip switch; measured, not taken). ``arm-handle-now``: as ``passivity-controller`` (the recommended
     method), with the arm's handle compensation (``KalmanConfig.arm_handle``; the eleventh pass; measured, not taken).
     ``latch-repeat``: as ``passivity-controller``, the :data:`LATCH_REPEAT_DIVERGENCES`-th divergence latches already
-    when none alternated from tick to tick (``GuardConfig.latch_repeat_divergences``; the twelfth pass).
+    when none alternated from tick to tick (``GuardConfig.latch_repeat_divergences``; the twelfth pass; screened,
+    scored once, not taken).
     """
     g = config.guard
     if variant == "recommended":

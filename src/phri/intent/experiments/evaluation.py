@@ -35,7 +35,6 @@ from phri.intent.control.recommended import (
     RECOMMENDED,
     SECOND_RECOMMENDED,
     SIXTH_RECOMMENDED,
-    SEVENTH_RECOMMENDED,
     THIRD_RECOMMENDED,
     fifth_recommended_config,
     first_recommended_config,
@@ -43,7 +42,6 @@ from phri.intent.control.recommended import (
     recommended_config,
     second_recommended_config,
     sixth_recommended_config,
-    seventh_recommended_config,
     third_recommended_config,
 )
 from phri.intent.experiments.admittance_search import RETUNE_GRID, search_admittance
@@ -223,7 +221,6 @@ def build_methods(config: IntentConfig, n_tuning_seeds: int = 2, progress: Progr
                Method(FOURTH_RECOMMENDED, KALMAN, fourth_recommended_config(config)),
                Method(FIFTH_RECOMMENDED, KALMAN, fifth_recommended_config(config)),
                Method(SIXTH_RECOMMENDED, KALMAN, sixth_recommended_config(config)),
-               Method(SEVENTH_RECOMMENDED, KALMAN, seventh_recommended_config(config)),
                Method(RECOMMENDED, KALMAN, recommended_config(config))]
     info = {"tuning_seeds": tune, "retuned_admittance": retune_info, "variable_admittance": variable_info,
             "omega_leak_s": OMEGA_LEAK_S,
@@ -377,8 +374,7 @@ def evaluate_arm(config: IntentConfig, seeds, n_episodes: int, progress: Progres
                (THIRD_RECOMMENDED, third_recommended_config(config), True),
                (FOURTH_RECOMMENDED, fourth_recommended_config(config), True),
                (FIFTH_RECOMMENDED, fifth_recommended_config(config), True),
-               (SIXTH_RECOMMENDED, sixth_recommended_config(config), True),
-               (SEVENTH_RECOMMENDED, seventh_recommended_config(config), True), (RECOMMENDED, recommended_config(config), True))
+               (SIXTH_RECOMMENDED, sixth_recommended_config(config), True), (RECOMMENDED, recommended_config(config), True))
     methods = tuple(m for m in methods if names is None or m[0] in names)
     rows: dict = {name: [] for name, _, _ in methods}
     progress(f"{ARM_FAMILY}: {len(methods)} methods x {len(seeds)} seeds x {n_episodes} episodes")

@@ -25,8 +25,8 @@ import dataclasses as dc
 import numpy as np
 
 from phri.errors import PhriInputError
-from phri.intent.control.recommended import (FIFTH_RECOMMENDED, FOURTH_RECOMMENDED, RECOMMENDED, SEVENTH_RECOMMENDED, SIXTH_RECOMMENDED,
-                                             fifth_recommended_config, seventh_recommended_config, sixth_recommended_config,
+from phri.intent.control.recommended import (FIFTH_RECOMMENDED, FOURTH_RECOMMENDED, RECOMMENDED, SIXTH_RECOMMENDED,
+                                             fifth_recommended_config, sixth_recommended_config,
                                              fourth_recommended_config, recommended_config)
 from phri.intent.experiments.closed_loop import ADMITTANCE, KALMAN, run_episode
 from phri.intent.config import IntentConfig
@@ -120,7 +120,6 @@ def _compare(config: IntentConfig, seeds, family: str, n_episodes: int, recommen
                             (FOURTH_RECOMMENDED, KALMAN, fourth_recommended_config(config)),
                             (FIFTH_RECOMMENDED, KALMAN, fifth_recommended_config(config)),
                             (SIXTH_RECOMMENDED, KALMAN, sixth_recommended_config(config)),
-                            (SEVENTH_RECOMMENDED, KALMAN, seventh_recommended_config(config)),
                             (BASELINE, ADMITTANCE, _leaky(config))):
         if only is not None and name not in only:
             continue
