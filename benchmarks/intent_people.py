@@ -3,7 +3,9 @@
 
 Run: ``python benchmarks/intent_people.py`` (both people), ``--people spring`` or ``--people arm``, and
 ``--variants fallback-tuned latch-tuned ...`` to add screened variants of the recommended method
-(:func:`phri.intent.control.recommended.variant_config`), ``--figure PATH`` for a PNG of the mean forces. The people are defined in the test files on purpose, away
+(:func:`phri.intent.control.recommended.variant_config`), ``--figure PATH`` for a PNG of the mean forces;
+``--phases`` instead splits the recommended method's (and the variants') time and force by the guard's phase
+(:mod:`phri.intent.experiments.fallback_phases`), ``--figure`` then drawing that split. The people are defined in the test files on purpose, away
 from :mod:`phri.human` and :mod:`phri.intent.plant.person`; this script imports them from there.
 
 ``SpringHand``: the test's own 4 s episode, mean |f| after the first second (as in the test). ``TwoSegmentArm``:
@@ -178,6 +180,35 @@ def _print_phases(table: dict) -> None:
                 f"{e['mean_abs_force_n']:.3f}" for e in eps))
 
 
+def phase_figure(path, table: dict) -> None:
+    """Per person and method a bar of the mean |f| (N), split by the guard's phase (its share of the integral) -> PNG."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from phri._atomic import atomic_path
+    from phri.intent.experiments.fallback_phases import PHASES
+
+    bars = [(f"{who}\n{name if len(name) < 40 else name[:37] + '...'}", a) for name, people in table.items() for who, a in people.items()]
+    bars.sort(key=lambda b: b[0])
+    fig, ax = plt.subplots(figsize=(8, 0.6 * len(bars) + 1.6))
+    colours = plt.get_cmap("tab10").colors
+    for i, (_, a) in enumerate(bars):
+        t_all, left = sum(a["time_s"].values()), 0.0
+        for j, ph in enumerate(PHASES):
+            w = a["integral_ns"][ph] / t_all
+            ax.barh(i, w, left=left, color=colours[j], label=ph if i == 0 else None)
+            left += w
+    ax.set_yticks(range(len(bars)), [b[0] for b in bars], fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xlabel("mean |force| (N), by what the guard renders")
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    with atomic_path(path, overwrite=True) as tmp:
+        fig.savefig(tmp, dpi=100, format="png")
+    plt.close(fig)
+
+
 def _print(title: str, table: dict) -> None:
     print(f"\n{title}\n| method | mean |f| (N) | peak |f| (N) | fallback | latched | passivity acting (longest) | lowest tank (J) | "
           "diverged |\n|---|---|---|---|---|---|---|---|")
@@ -225,7 +256,10 @@ def main(argv=None) -> None:
     a = p.parse_args(argv)
     config = IntentConfig()
     if a.phases:
-        _print_phases(phase_table(config, a.seeds, a.test_s, a.variants))
+        table = phase_table(config, a.seeds, a.test_s, a.variants)
+        _print_phases(table)
+        if a.figure:
+            phase_figure(a.figure, table)
         return
     tables = {}
     if "spring" in a.people:
