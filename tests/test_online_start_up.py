@@ -88,11 +88,19 @@ def test_evaluate_online_scores_the_start_up_and_reports_its_share(evaluated):
 
 def test_a_contact_never_outlives_the_pass(model_file, recording):
     """The detector is gated by the model's process phase (idle resets a contact), not by the fused decision: a contact it would
-    hold for ever (here: a release level nothing reaches) is still let go once the tool is off the part. The first
-    pass (a push at 6.4-7.3 s) and the idle start of the second: 11 s, ~1,900 idle decisions."""
+    hold for ever (no release rule can fire: a release level nothing reaches, no share of the onset's statistic, no force
+    release) is still let go once the tool is off the part, within the gate's ``lift_s`` (and a margin for the state
+    model's own idle to follow the truth). The first pass (a push at 6.4-7.3 s) and the idle start of the second: 11 s,
+    ~1,900 idle decisions."""
     m = load_state_model(model_file)
-    m.contact_detector_ = {**m.contact_detector_, "config": {**m.contact_detector_["config"], "release_level": 1e-12}}
+    cfg = {**m.contact_detector_["config"], "release_level": 1e-12, "release_ratio": 0.0, "release_force_n": 0.0}
+    m.contact_detector_ = {**m.contact_detector_, "config": cfg}
     trace = stream_recording(OnlineClassifier(m), _prefix(recording, 77_000))
     idle = trace.true_label == 0
     assert idle.sum() > 1000
-    assert np.mean(trace.label[idle] == 4) < 0.02
+    starts = np.flatnonzero(idle & ~np.r_[False, idle[:-1]])             # each idle spell's first decision
+    since = trace.index - trace.index[starts[np.searchsorted(starts, np.arange(idle.size), side="right") - 1]]
+    held = idle & (trace.label == 4)
+    assert held.any()                    # the held contact reached the idle (else this test shows nothing)
+    limit_s = cfg["lift_s"] + 0.1
+    assert since[held].max() <= limit_s * recording.sample_rate_hz, since[held].max() / recording.sample_rate_hz
