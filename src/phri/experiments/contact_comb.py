@@ -3,7 +3,7 @@
 
 Each stream is simulated with its truth and replayed through a model's detector on the labels' gate (idle or cutting
 in; the online classifier's gate differs from it by the state model's errors, which neither reading uses): at each
-labelled onset (``|F_h|`` reaching 1 N) the comb's reading (:func:`~phri.models.contact_fz_comb.comb_readings`, N of
+labelled onset (``|F_h|`` reaching 1 N) the comb's reading (:func:`~phri.models.contact_calibration.comb_readings`, N of
 ``fz``) and the map's estimate (N), each over the person's true force there. Run on validation seeds only::
 
     python -m phri.experiments.contact_comb MODEL OUT.json [SEED[:SCENARIO] ...]
@@ -26,7 +26,7 @@ def onset_readings(config, recording) -> dict:
     side of the first onset the comb reads after 2 s)."""
     from phri.experiments.contact_decomposition import diagnose
     from phri.models.contact_detector import DETECTOR_CHANNELS
-    from phri.models.contact_fz_comb import comb_readings
+    from phri.models.contact_calibration import comb_readings
 
     x = recording.select(list(DETECTOR_CHANNELS)).samples
     labels, names = np.asarray(recording.labels), list(recording.label_names)

@@ -38,12 +38,7 @@ def diagnose(config, x: np.ndarray, fast: np.ndarray) -> dict:
     of contact), ``hold_off``)."""
     from phri.models.contact_detector import ContactDetector
 
-    det = ContactDetector(config)
-    det.reset()
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    n = x.shape[0]
-    out_c, out_d, sq = np.zeros(n, np.bool_), np.zeros(n), np.zeros((n, 11))
-    det._step(x, np.ascontiguousarray(fast, dtype=np.bool_), out_c, out_d, sq)
+    out_c, out_d, sq = ContactDetector(config).diagnose(x, fast)
     return {"contact": out_c, "d2": out_d, **{name: sq[:, 6 + i] for i, name in enumerate(_COLUMNS)}}
 
 

@@ -18,7 +18,7 @@ from phri.models.release_arbiter import DEFAULT_MARGIN, ReleaseArbiterConfig
 from phri.models.release_observer import observer_settings
 
 __all__ = ["CALIBRATION_PASSES", "LABEL_OFFSET_N", "LABEL_ONSET_N", "calibrate_detector", "calibrate_growth",
-           "detector_for_recording", "fit_force_map", "fit_fz_share"]
+           "comb_readings", "detector_for_recording", "fit_force_map", "fit_fz_share"]
 
 #: Training passes the calibration runs on (the first ones; each candidate pair streams them once).
 CALIBRATION_PASSES = 30
@@ -99,14 +99,17 @@ def fit_fz_share(scale: np.ndarray, labels: np.ndarray, human: int) -> float:
     return float(np.median(last)) if last else 0.0
 
 
+def comb_readings(config, x: np.ndarray, fast: np.ndarray) -> np.ndarray:
+    """The comb's reading of ``fz``'s shift (N) per sample of ``x`` ``(n, 6)`` under a fresh detector of ``config``
+    with the gate ``fast`` (NaN where the CUSUM is at zero out of contact, or the comb cannot read)."""
+    return ContactDetector(config).diagnose(x, fast, comb=True)[2][:, 11]
+
+
 def _learn_hold(x, fast, cfg, quiet, hold_s, score, rate_max):
     """``(config, report)``: ``cfg`` with ``learn_hold`` at the CUSUM's largest value over the ``quiet`` samples
     (robot-only grinding far from a push, outside contact) as a share of its threshold, if its false alarms stay
     within ``rate_max`` (else ``cfg``)."""
-    det = ContactDetector(cfg)
-    n = x.shape[0]
-    out_c, out_d, sq = np.zeros(n, np.bool_), np.zeros(n), np.zeros((n, 11))
-    det._step(x, np.ascontiguousarray(fast, dtype=np.bool_), out_c, out_d, sq)
+    out_c, _, sq = ContactDetector(cfg).diagnose(x, fast)
     sel = quiet & ~out_c
     level = float(sq[sel, 6].max()) if sel.any() else 0.0
     share = min(max(level, cfg.drift) / cfg.threshold, 0.5)
@@ -120,7 +123,7 @@ def _learn_hold(x, fast, cfg, quiet, hold_s, score, rate_max):
 def _comb_gate(x, fast, cfg, labels, human, score, rate_max):
     """``(config, report)``: ``cfg`` with the comb's gate at the entry (:func:`~phri.models.contact_fz_comb.fit_comb`
     on the comb's readings at the labels' onsets), if its false alarms stay within ``rate_max`` (else ``cfg``)."""
-    from phri.models.contact_fz_comb import comb_readings, fit_comb
+    from phri.models.contact_fz_comb import fit_comb
 
     share, gate_n, pushes = fit_comb(comb_readings(cfg, x, fast), labels, human)
     if share <= 0:

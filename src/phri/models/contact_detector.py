@@ -197,18 +197,33 @@ class ContactDetector:
         with ``return_d2`` also the statistic ``d2``, with ``return_residual`` also ``(d_j^2)`` ``(n, 5)``: the
         squared shift of each person-sensitive component from its robot-only mean (what the force map weighs), with
         ``return_scale`` also the held push's scale ``(n,)`` (NaN where none is measured; the config's ``fz_share``)."""
-        self.reset()
-        x = np.ascontiguousarray(samples, dtype=np.float64)
-        n = x.shape[0]
-        f = np.zeros(n, np.bool_)
-        if fast is not None:
-            f[:] = fast                                  # writable, whatever the caller's array is
-        out_c, out_d = np.zeros(n, np.bool_), np.zeros(n)
-        sq = np.zeros((n, _N + 1)) if return_residual or return_scale else None
+        x, f, out_c, out_d = self._fresh(samples, fast)
+        sq = np.zeros((x.shape[0], _N + 1)) if return_residual or return_scale else None
         self._step(x, f, out_c, out_d, sq)
         out = (out_c,) + ((out_d,) if return_d2 else ()) + ((sq[:, :_N],) if return_residual else ())
         out += (sq[:, _N],) if return_scale else ()
         return out if len(out) > 1 else out_c
+
+    def diagnose(self, samples: np.ndarray, fast: np.ndarray | None = None, *, comb: bool = False):
+        """``(contact, d2, columns)`` of every sample of a whole stream (from a fresh state; the state stays): the
+        contact estimate and the statistic ``(n,)``, and the compiled step's diagnosis ``(n, 11)``, with ``comb``
+        ``(n, 12)``: each ``d_j^2`` (5), the push's scale, the CUSUM ``S``, its threshold, the force estimate and its
+        release reading (N^2; NaN out of contact), the hold-off, and with ``comb`` the comb's reading of ``fz``'s shift
+        (N; :mod:`phri.models.contact_fz_comb`, which costs its period estimate at each alarm: off unless asked)."""
+        x, f, out_c, out_d = self._fresh(samples, fast)
+        sq = np.zeros((x.shape[0], _N + 7 if comb else _N + 6))
+        self._step(x, f, out_c, out_d, sq)
+        return out_c, out_d, sq
+
+    def _fresh(self, samples, fast):
+        """A whole stream's step from a fresh state: ``(x, gate, contact, d2)``, the gate writable whatever the
+        caller's array is (a read-only one is another signature of the compiled step)."""
+        self.reset()
+        x = np.ascontiguousarray(samples, dtype=np.float64)
+        f = np.zeros(x.shape[0], np.bool_)
+        if fast is not None:
+            f[:] = fast
+        return x, f, np.zeros(x.shape[0], np.bool_), np.zeros(x.shape[0])
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self.config)

@@ -193,22 +193,8 @@ def reading(comb, a_z, lo, hi, span):  # pragma: no cover - compiled
     return d
 
 
-def comb_readings(config, x: np.ndarray, fast: np.ndarray) -> np.ndarray:
-    """The comb's reading of ``fz``'s shift (N) per sample of ``x`` ``(n, 6)`` under a fresh detector of ``config``
-    with the gate ``fast`` (NaN where the CUSUM is at zero out of contact, or the comb cannot read)."""
-    from phri.models.contact_detector import ContactDetector
-
-    det = ContactDetector(config)
-    det.reset()
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    n = x.shape[0]
-    out_c, out_d, sq = np.zeros(n, np.bool_), np.zeros(n), np.zeros((n, 12))
-    det._step(x, np.ascontiguousarray(fast, dtype=np.bool_), out_c, out_d, sq)
-    return sq[:, 11]
-
-
 def fit_comb(readings: np.ndarray, labels: np.ndarray, human: int, *, onset_n: float = 1.0) -> tuple[float, float, int]:
-    """``(comb_share, comb_onset_n, pushes)`` from :func:`comb_readings` on a labelled stream, no force truth needed
+    """``(comb_share, comb_onset_n, pushes)`` from :func:`~phri.models.contact_calibration.comb_readings` on a labelled stream, no force truth needed
     (the labels' onset is the force rule's ``onset_n``): ``comb_share`` the median of ``|reading| / onset_n`` at the
     labelled onsets where the comb reads, ``comb_onset_n`` the p10 of those readings in newtons (so that nine pushes in
     ten are let through by their labelled onset); ``(0, 0, 0)`` where no onset is read.
