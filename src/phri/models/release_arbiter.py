@@ -56,7 +56,7 @@ class ReleaseArbiterConfig:
     @classmethod
     def from_dict(cls, data: Any) -> ReleaseArbiterConfig:
         known = {f.name for f in dataclasses.fields(cls)}
-        if not isinstance(data, dict) or (unknown := sorted(set(data) - known)):
+        if not isinstance(data, dict) or set(data) - known:
             raise PhriInputError("release_arbiter", data, f"a mapping of {sorted(known)}")
         try:
             cfg = cls(**{k: float(v) for k, v in data.items()})

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from phri.config import _check_value, bounds, validate_config
+from phri.config import _check_value, bounds
 from phri.errors import PhriInputError
 
 __all__ = [
