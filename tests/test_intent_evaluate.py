@@ -72,7 +72,7 @@ def test_summary_reports_the_worst_seed_and_episode():
 def test_train_without_data_reads_what_collect_wrote_in_the_same_out_dir(tmp_path):
     missing = CliRunner().invoke(app, ["intent", "train", "--out-dir", str(tmp_path)])
     assert missing.exit_code == 2 and "collected.h5" in missing.output
-    from phri.intent.experiments.closed_loop import collect
+    from phri.intent.experiments.collection import collect
     from phri.intent.config import IntentConfig
     from phri.intent.experiments.motions import sine_profile
     from phri.io import write_recording

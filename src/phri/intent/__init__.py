@@ -40,7 +40,8 @@ from pathlib import Path
 import numpy as np
 
 from phri.intent.control.admittance import AdaptiveImpedance
-from phri.intent.experiments.closed_loop import EpisodeResult, collect, run_episode
+from phri.intent.experiments.closed_loop import EpisodeResult, run_episode
+from phri.intent.experiments.collection import collect
 from phri.intent.config import (AdmittanceConfig, ArmConfig, CollectionConfig, GuardConfig, IntentConfig, KalmanConfig,
                                 LimbModel, NetworkConfig, PassivityConfig, ScenarioConfig, SensorConfig, SlideConfig)
 from phri.intent.experiments.evaluation_report import run_evaluate

@@ -19,8 +19,9 @@ from phri.human import human_profile
 from phri.intent.plant.arm2dof import ArmParams, ArmPeople, arm_kernel, inverse_kinematics
 from phri.intent.control.commissioning import commission
 from phri.intent.control.release_detector import without_probe
-from phri.intent.experiments.closed_loop import (POPULATIONS, Network, _cutoff_alpha, _unused_realistic, logged_recording,
-                                                 loop_args, network_args)
+from phri.intent.experiments.closed_loop import (POPULATIONS, Network, _cutoff_alpha, _unused_realistic, loop_args,
+                                                 network_args)
+from phri.intent.experiments.collection import logged_recording
 from phri.intent.plant.person import draw_realistic
 from phri.intent.plant.sensor import draw_sensor
 from phri.intent.experiments.experiment import FALLBACK_SUFFIX, OOD_SUPPORT, method_config

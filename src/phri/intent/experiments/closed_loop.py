@@ -1,4 +1,4 @@
-"""The 1 kHz closed loop of person, handle, slide and controller; data collection at 50 Hz.
+"""The 1 kHz closed loop of person, handle, slide and controller.
 
 Per 1 ms tick (:func:`simulate_kernel`, compiled):
 
@@ -11,9 +11,9 @@ Per 1 ms tick (:func:`simulate_kernel`, compiled):
 3. the inner loop (Eq. 3-4) computes the actuator force;
 4. slide and limb advance together (Eq. 1 + Eq. 5).
 
-:func:`run_episode` wraps one intended motion; :func:`collect` runs several and
-returns the 50 Hz :class:`~phri.recording.Recording` with channels
-``f_n x_m v_m_per_s v_intended_m_per_s x_intended_m v_ref_m_per_s``.
+:func:`run_episode` wraps one intended motion; :func:`~phri.intent.experiments.collection.collect` runs several
+and returns the 50 Hz :class:`~phri.recording.Recording` with channels :data:`CHANNELS`
+(``f_n x_m v_m_per_s v_intended_m_per_s x_intended_m v_ref_m_per_s``).
 """
 
 from __future__ import annotations
@@ -39,10 +39,9 @@ from phri.intent.plant.sensor import draw_sensor, ideal_sensor
 from phri.intent.experiments.motions import IntendedMotion
 from phri.intent.control.rbf_network import RBFNetworkRegressor, rbf_predict_one
 from phri.intent.plant.robot import inner_loop_force, plant_args, slide_step
-from phri.recording import Recording
 
 __all__ = ["EpisodeResult", "network_trust", "network_reference_step", "simulate_kernel", "scenario_args", "run_episode",
-           "collect", "logged_recording", "to_recording", "CHANNELS", "ADMITTANCE", "NETWORK", "KALMAN", "RESIDUAL", "VARIABLE",
+           "CHANNELS", "ADMITTANCE", "NETWORK", "KALMAN", "RESIDUAL", "VARIABLE",
            "MODE_NAMES", "Plant", "Loop", "Controllers", "Network", "Scenario", "RigidTrace", "LoopState",
            "RIGID", "REALISTIC", "EXTERNAL", "POPULATIONS", "loop_args", "initial_state", "draw_episode", "network_args"]
 
@@ -372,34 +371,3 @@ def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
     return EpisodeResult(np.arange(n) * dt, out[:, _X], out[:, _V], out[:, _F], out[:, _FM], out[:, _VREF],
                          motion.x_m, motion.v_m_per_s, out[:, 6], MODE_NAMES[mode], motion.name, out[:, 7], out[:, 8],
                          out[:, 9], int(rejected))
-
-
-def logged_recording(episodes: list[tuple[np.ndarray, np.ndarray]], step: int, sample_rate_hz: float,
-                     channels: tuple[str, ...], metadata: dict) -> Recording:
-    """Every ``step``-th tick of each episode's ``(time_s (n,), samples (n, n_channels))``, as a logger at
-    ``sample_rate_hz`` records it, into one Recording with one episode id per episode."""
-    parts, times, ids = [], [], []
-    sl = slice(step - 1, None, step)
-    for i, (time_s, samples) in enumerate(episodes):
-        parts.append(samples[sl])
-        times.append(time_s[sl])
-        ids.append(np.full(parts[-1].shape[0], i))
-    return Recording(np.concatenate(parts), sample_rate_hz, channels, time_s=np.concatenate(times),
-                     episode=np.concatenate(ids), metadata=metadata)
-
-
-def to_recording(episodes: list[EpisodeResult], sample_rate_hz: float, metadata: dict) -> Recording:
-    """Sample episodes at ``sample_rate_hz`` (every k-th tick, as a 50 Hz logger) into one Recording."""
-    step = int(round(episodes[0].rate_hz / sample_rate_hz)) if episodes else 1
-    columns = [(ep.time_s, np.column_stack([ep.f_measured_n, ep.x_m, ep.v_m_per_s, ep.v_intended_m_per_s, ep.x_intended_m,
-                                            ep.v_ref_m_per_s])) for ep in episodes]
-    return logged_recording(columns, step, sample_rate_hz, CHANNELS, metadata)
-
-
-def collect(config: IntentConfig, motions: list[IntendedMotion], rng: np.random.Generator,
-            network: RBFNetworkRegressor | None = None, metadata: dict | None = None) -> tuple[Recording, list[EpisodeResult]]:
-    """Run each motion once; the 50 Hz Recording and the 1 kHz episodes."""
-    episodes = [run_episode(config, m, rng, network) for m in motions]
-    meta = {"source": "phri.intent.experiments.closed_loop", "method": episodes[0].method if episodes else "",
-            "motions": [m.name for m in motions], **(metadata or {})}
-    return to_recording(episodes, config.collection.sample_rate_hz, meta), episodes

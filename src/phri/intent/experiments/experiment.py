@@ -16,7 +16,8 @@ from collections.abc import Callable
 import numpy as np
 
 from phri.config import config_to_dict
-from phri.intent.experiments.closed_loop import EpisodeResult, collect, run_episode
+from phri.intent.experiments.closed_loop import EpisodeResult, run_episode
+from phri.intent.experiments.collection import collect
 from phri.intent.config import IntentConfig
 from phri.intent.experiments.matching import dominant_frequency_hz, estimate_delay_s, match, model_delay_s
 from phri.intent.experiments.motions import IntendedMotion, fast_random, random_smooth, sine_profile
