@@ -34,10 +34,7 @@ Examples
 
 from __future__ import annotations
 
-import argparse
 import dataclasses as dc
-import json
-import sys
 
 import numpy as np
 
@@ -51,6 +48,7 @@ from phri.intent.experiments.evaluation import (ARM_FAMILY, FAMILIES, TUNED, TUN
                                                 _mean_force, evaluate_arm, evaluate_methods, family_motions,
                                                 family_summary, plain_admittance, retune_admittance)
 from phri.intent.experiments.fragile_mechanism import _low_pass
+from phri.intent.experiments.oracle_cli import oracle_parser, peer_of, print_progress, report
 from phri.intent.experiments.release_llr import (compensated_force, cusum_alarms, false_release_level, fit_ar,
                                                  llr_per_tick)
 from phri.intent.experiments.release_screen import release_travel
@@ -367,21 +365,12 @@ def figure(path, result: dict) -> None:
 
 
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--seeds", type=int, default=8, help="the scored seeds 0..n-1")
-    p.add_argument("--episodes", type=int, default=2)
+    p = oracle_parser(__doc__.split("\n\n")[0], "write the three ceilings as a PNG here")
     p.add_argument("--population", choices=("realistic", "nominal"), default="realistic")
-    p.add_argument("--json", action="store_true", help="print the result as JSON instead of tables")
-    p.add_argument("--figure", default=None, help="write the three ceilings as a PNG here")
-    p.add_argument("--peer", nargs=2, type=float, default=None, metavar=("M_D_KG", "C_D_NS_PER_M"),
-                   help="compare against this fixed admittance instead of the evaluation's retuned one")
     a = p.parse_args(argv)
     config = dc.replace(IntentConfig(), population=a.population)
-    res = ceilings(config, list(range(a.seeds)), a.episodes, peer=tuple(a.peer) if a.peer else None,
-                   progress=lambda s: print(s, file=sys.stderr, flush=True))
-    if a.figure:
-        figure(a.figure, res)
-    print(json.dumps(res, indent=1) if a.json else "\n".join(summary_lines(res)))
+    res = ceilings(config, list(range(a.seeds)), a.episodes, peer=peer_of(a), progress=print_progress)
+    report(a, res, figure, summary_lines)
 
 
 if __name__ == "__main__":

@@ -38,10 +38,7 @@ Examples
 
 from __future__ import annotations
 
-import argparse
 import dataclasses as dc
-import json
-import sys
 
 import numba
 import numpy as np
@@ -54,6 +51,7 @@ from phri.intent.experiments.closed_loop import ADMITTANCE, KALMAN, draw_episode
 from phri.intent.experiments.evaluation import (ARM_FAMILY, FAMILIES, TUNED, TUNING_SEED_BASE, Method, _episode_rng,
                                                 _per_seed, arm_episode_rng, arm_motions, evaluate_arm, evaluate_methods,
                                                 plain_admittance, retune_admittance, seed_motions)
+from phri.intent.experiments.oracle_cli import oracle_parser, peer_of, print_progress, report
 from phri.intent.plant.person import contact_on_path, realistic_force
 
 __all__ = ["CHANGES", "CONDITIONS", "FOLLOWERS", "TARGET", "change_vs", "compliant_on_intention", "condition_config",
@@ -271,13 +269,7 @@ def figure(path, result: dict) -> None:
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seeds", type=int, default=8, help="the scored seeds 0..n-1")
-    ap.add_argument("--episodes", type=int, default=2)
-    ap.add_argument("--json", action="store_true", help="print the result as JSON instead of tables")
-    ap.add_argument("--figure", default=None, help="write the bound as a PNG here")
-    ap.add_argument("--peer", nargs=2, type=float, default=None, metavar=("M_D_KG", "C_D_NS_PER_M"),
-                    help="compare against this fixed admittance instead of the evaluation's retuned one")
+    ap = oracle_parser(__doc__.split("\n\n")[0], "write the bound as a PNG here")
     ap.add_argument("--condition", action="append", default=None, metavar="CONDITION",
                     help=f"measure this condition (repeatable; default every one of {CONDITIONS})")
     ap.add_argument("--family", action="append", default=None, choices=FAMILIES,
@@ -286,11 +278,8 @@ def main(argv=None) -> None:
     a = ap.parse_args(argv)
     config = dc.replace(IntentConfig(), population="realistic")
     res = follower_bound(config, list(range(a.seeds)), a.episodes, families=tuple(a.family or FAMILIES), arm=not a.no_arm,
-                         conditions=tuple(a.condition or CONDITIONS), peer=tuple(a.peer) if a.peer else None,
-                         progress=lambda s: print(s, file=sys.stderr, flush=True))
-    if a.figure:
-        figure(a.figure, res)
-    print(json.dumps(res, indent=1) if a.json else "\n".join(summary_lines(res)))
+                         conditions=tuple(a.condition or CONDITIONS), peer=peer_of(a), progress=print_progress)
+    report(a, res, figure, summary_lines)
 
 
 if __name__ == "__main__":
