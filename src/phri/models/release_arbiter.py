@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from phri.config import config_from_mapping
 from phri.errors import PhriInputError
 
 __all__ = ["DEFAULT_MARGIN", "ReleaseArbiterConfig", "arbitrate", "release_arbiter_spec"]
@@ -55,15 +56,8 @@ class ReleaseArbiterConfig:
 
     @classmethod
     def from_dict(cls, data: Any) -> ReleaseArbiterConfig:
-        known = {f.name for f in dataclasses.fields(cls)}
-        if not isinstance(data, dict) or set(data) - known:
-            raise PhriInputError("release_arbiter", data, f"a mapping of {sorted(known)}")
-        try:
-            cfg = cls(**{k: float(v) for k, v in data.items()})
-        except (TypeError, ValueError):
-            raise PhriInputError("release_arbiter", data, "numbers") from None
-        cfg.check()
-        return cfg
+        """A model file's ``release_arbiter`` mapping, each setting refused by name (:func:`~phri.config.config_from_mapping`)."""
+        return config_from_mapping(cls, data, where="release_arbiter")
 
 
 def release_arbiter_spec(spec: dict[str, Any] | None) -> ReleaseArbiterConfig:

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from phri.config import config_from_mapping
 from phri.errors import PhriInputError
 
 __all__ = ["OBSERVED_STATES", "ReleaseObserverConfig", "fault", "judge", "kernel_settings", "observe", "observer_settings",
@@ -117,26 +118,8 @@ class ReleaseObserverConfig:
 
     @classmethod
     def from_dict(cls, data: Any) -> ReleaseObserverConfig:
-        known = {f.name for f in dataclasses.fields(cls)}
-        if not isinstance(data, dict) or set(data) - known:
-            raise PhriInputError("release_observer", data, f"a mapping of {sorted(known)}")
-        kw = {}
-        for k, v in data.items():
-            if k == "tau_range_s":
-                if not (isinstance(v, (list, tuple)) and len(v) == 2 and all(_is_number(x) for x in v)):
-                    raise PhriInputError("release_observer.tau_range_s", v, "two numbers [low, high] in seconds")
-                kw[k] = (float(v[0]), float(v[1]))
-            elif k == "min_steps":
-                if not (_is_number(v) and float(v).is_integer()):
-                    raise PhriInputError("release_observer.min_steps", v, "a whole number")
-                kw[k] = int(v)
-            elif not _is_number(v):
-                raise PhriInputError(f"release_observer.{k}", v, "a number")
-            else:
-                kw[k] = float(v)
-        cfg = cls(**kw)
-        cfg.check()
-        return cfg
+        """A model file's ``release_observer`` mapping, each setting refused by name (:func:`~phri.config.config_from_mapping`)."""
+        return config_from_mapping(cls, data, where="release_observer")
 
     def arrays(self, *, sample_rate_hz: float, classes) -> np.ndarray:
         """The compiled kernel's ``cfg`` at ``sample_rate_hz``; ``classes`` the class indices of (idle, cutting in,
