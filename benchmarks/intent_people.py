@@ -5,7 +5,8 @@ Run: ``python benchmarks/intent_people.py`` (both people), ``--people spring`` o
 ``--variants fallback-tuned latch-tuned ...`` to add screened variants of the recommended method
 (:func:`phri.intent.control.recommended.variant_config`), ``--figure PATH`` for a PNG of the mean forces;
 ``--phases`` instead splits the recommended method's (and the variants') time and force by the guard's phase
-(:mod:`phri.intent.experiments.fallback_phases`), ``--figure`` then drawing that split. The people are defined in the test files on purpose, away
+(:mod:`phri.intent.experiments.fallback_phases`), ``--figure`` then drawing that split; ``--innovations`` prints the
+filter's NIS per stint (:mod:`phri.intent.experiments.innovation_evidence`). The people are defined in the test files on purpose, away
 from :mod:`phri.human` and :mod:`phri.intent.plant.person`; this script imports them from there.
 
 ``SpringHand``: the test's own 4 s episode, mean |f| after the first second (as in the test). ``TwoSegmentArm``:
@@ -253,8 +254,19 @@ def main(argv=None) -> None:
     p.add_argument("--figure", default="", help="also write the mean forces as a PNG here")
     p.add_argument("--phases", action="store_true", help="instead: time and force of the recommended method (and "
                    "--variants) split by the guard's phase, per person")
+    p.add_argument("--innovations", action="store_true", help="instead: the filter's NIS per stint (engaged from a "
+                   "(re)start to a divergence) of the recommended method (and --variants), per episode")
     a = p.parse_args(argv)
     config = IntentConfig()
+    if a.innovations:
+        from phri.intent.experiments.innovation_evidence import print_stints, record
+        named = [(RECOMMENDED, recommended_config)] + [(f"variant {v}", lambda c, v=v: variant_config(first_recommended_config(c), v))
+                                                        for v in a.variants]
+        for name, make in named:
+            eps = [(f"{who} {i}", record(make(cfg0), m, rng, person))
+                   for i, (who, cfg0, m, rng, person, _) in enumerate(_episodes(config, a.seeds, a.test_s))]
+            print_stints(f"{name}: the two people written outside phri", eps)
+        return
     if a.phases:
         table = phase_table(config, a.seeds, a.test_s, a.variants)
         _print_phases(table)

@@ -6,9 +6,7 @@ from __future__ import annotations
 import dataclasses as dc
 
 import numpy as np
-import pytest
 
-from phri.errors import PhriInputError
 from phri.intent.config import GuardConfig, IntentConfig
 from phri.intent.control import guard as gd
 from phri.intent.control.recommended import first_recommended_config, recommended_config, variant_config
@@ -40,8 +38,6 @@ def test_the_phase_recorder_reads_the_guard_and_leaves_the_loop_as_it_was():
     assert len(s["divergence_s"]) == cfg.guard.latch_divergences and s["retries"] == cfg.guard.latch_divergences - 1
     assert abs(sum(r["force_fraction"] for r in s["phases"].values()) - 1.0) < 1e-9
     assert abs(s["mean_abs_force_n"] - float(np.mean(np.abs(ep.f_n)))) < 1e-9
-    with pytest.raises(PhriInputError, match="on_tick"):         # the hook needs the tick-by-tick loop of a person
-        run_episode(cfg, _motion_of(SpringHand(), 100), np.random.default_rng(0), mode=KALMAN, on_tick=rec)
 
 
 def test_a_person_the_filter_cannot_hold_twice_is_in_the_light_admittance_a_retry_sooner():

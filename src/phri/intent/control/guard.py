@@ -23,7 +23,8 @@
   admittance (``safe_mass_kg``, ``safe_damping_ns_per_m``) for ``safe_s``; then the filter restarts at
   the robot's state. The ``latch_divergences``-th divergence (default the second) latches the fallback for the
   rest of the run; with 0 it never latches (with ``latch_repeat_divergences``, that many divergences latch already
-  when none of them alternated from tick to tick). With ``restart_calm_n`` the restart also waits until the 20 Hz force
+  when none of them alternated from tick to tick; with ``misfit_nis``, a divergence after a retry latches already
+  when none alternated and the retry's mean NIS, since its restart, exceeded ``misfit_nis``). With ``restart_calm_n`` the restart also waits until the 20 Hz force
   is within that of the offset (and, with the full memory, the 20 Hz RMS of its tick-to-tick change below it: a
   force alternating from tick to tick averages to nothing in the 20 Hz mean). With ``divergence_mass_factor`` < 1 each divergence restarts the filter with a
   smaller limb mass (times the factor per divergence): the filter's ``M x''`` term stands for the mass that moves
@@ -56,7 +57,8 @@ far, the last two forces and the 20 Hz means of the squared one- and two-tick fo
 force alternates from tick to tick steps the mass up by ``divergence_step_up``, any other one down by
 ``divergence_mass_factor``; and what the light fallback knows, :data:`LIGHT_OPEN`, :data:`LIGHT_FAILED` once a heavy
 limb was seen or the light loop failed, :data:`LIGHT_RELAXED` once the latched fallback relaxed to the light
-admittance). The parameters (:func:`guard_args`) are indexed by the ``A_*`` constants. The tick is
+admittance; after the probe's entries, the NIS summed over the filter's present stint and its ticks). The
+parameters (:func:`guard_args`) are indexed by the ``A_*`` constants. The tick is
 :func:`guarded_estimate`; the hold, a divergence and the fallback are its small compiled parts (``_hold_step``,
 ``_diverged``, ``_fallback_step`` with ``_fallback_admittance``, the heavy or light choice), inlined into it.
 
@@ -83,7 +85,7 @@ from phri.intent.control.kalman import filter_step
 from phri.intent.control import release_detector as rd
 from phri.intent.control.release_detector import probe_args, probe_due, probe_hold_step, probe_resume, probe_start
 
-__all__ = ["ENGAGED", "HOLD", "LATCHED", "LIGHT_RING_S", "LIGHT_SETTLE_S", "N_MEMORY", "SAFE", "GuardConfig", "guard_args", "guarded_estimate"]
+__all__ = ["ENGAGED", "HOLD", "LATCHED", "LIGHT_RING_S", "LIGHT_SETTLE_S", "N_ALL_ARGS", "N_MEMORY", "SAFE", "GuardConfig", "guard_args", "guarded_estimate"]
 
 ENGAGED, HOLD, SAFE, LATCHED = 0, 1, 2, 3
 #: the light fallback judges whether its own loop alternates only this long after a divergence (s): six time
@@ -93,8 +95,9 @@ LIGHT_SETTLE_S = 0.05
 #: decays over 0.1-0.3 s (``TwoSegmentArm``'s grasp; measured) and is no failure of the light loop
 LIGHT_RING_S = 0.3
 #: the full guard memory: with it the mass steps by the divergence's kind (``divergence_step_up``), the light
-#: fallback knows a heavy limb, and the release probe (:mod:`~phri.intent.control.release_detector`) has its entries
-N_MEMORY = rd.FIRST_MEMORY + rd.N_PROBE_MEMORY
+#: fallback knows a heavy limb, the release probe (:mod:`~phri.intent.control.release_detector`) has its entries,
+#: and the filter's present stint its NIS sum (``misfit_nis``)
+N_MEMORY = rd.FIRST_MEMORY + rd.N_PROBE_MEMORY + 2
 
 # The guard's parameters (:func:`guard_args`), by index in the array the compiled loops take.
 A_STILL_BAND = 0          #: still_band_n
@@ -129,6 +132,8 @@ A_LIGHT_RAMP_TICKS = 28       #: light_ramp_s in ticks (0: a step to the light a
 A_LATCH_REPEAT = 29       #: latch_repeat_divergences (0: off)
 N_ARGS = 30
 assert N_ARGS == rd.FIRST_ARG          # the release probe's parameters follow (release_detector.A_*)
+A_MISFIT_NIS = N_ARGS + rd.N_PROBE_ARGS   #: misfit_nis (0: off), after the probe's parameters
+N_ALL_ARGS = A_MISFIT_NIS + 1
 
 # The guard memory ``g``, by index.
 M_MODE = 0                #: ENGAGED, HOLD, SAFE or LATCHED
@@ -147,6 +152,8 @@ M_FORCE_2 = 12            #: the force before it
 M_D1_SQ = 13              #: the 20 Hz mean of the squared one-tick force difference
 M_D2_SQ = 14              #: ... of the squared two-tick difference
 M_LIGHT = 15              #: what the light fallback knows: :data:`LIGHT_OPEN`, :data:`LIGHT_FAILED` or :data:`LIGHT_RELAXED`
+M_STINT_NIS = rd.FIRST_MEMORY + rd.N_PROBE_MEMORY   #: the NIS summed over the filter's present stint (since its (re)start)
+M_STINT_TICKS = M_STINT_NIS + 1                   #: ... and its ticks
 #: values of ``g[M_LIGHT]``: no sign yet (the latched fallback's heavy window first, where it has one) ...
 LIGHT_OPEN = 0.0
 #: ... a heavy limb was seen or the light loop alternated or oscillated: the heavy admittance for good ...
@@ -158,7 +165,7 @@ LIGHT_RELAXED = -1.0
 def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
     """The guard's parameters as the compiled loops take them (indexed by the ``A_*`` constants)."""
     c = config
-    ga = np.empty(N_ARGS + rd.N_PROBE_ARGS)
+    ga = np.empty(N_ALL_ARGS)
     ga[A_STILL_BAND], ga[A_DWELL_TICKS], ga[A_HOLD_DECEL], ga[A_ENGAGE] = c.still_band_n, round(c.dwell_s / dt_s), c.hold_decel_m_per_s2, c.engage_n
     ga[A_TARE_ALPHA], ga[A_NIS_ALPHA] = 1.0 - np.exp(-dt_s / c.tare_s), 1.0 - np.exp(-dt_s / c.nis_window_s)
     ga[A_NIS_LIMIT], ga[A_SAFE_MASS], ga[A_SAFE_DAMPING] = c.nis_limit, c.safe_mass_kg, c.safe_damping_ns_per_m
@@ -173,7 +180,8 @@ def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
     ga[A_LIGHT_SETTLE_TICKS], ga[A_LIGHT_RING_TICKS] = round(LIGHT_SETTLE_S / dt_s), round(LIGHT_RING_S / dt_s)
     ga[A_LIGHT_LATCHED_ONLY], ga[A_LIGHT_RELAX_TICKS] = float(c.light_latched_only), round(c.light_relax_s / dt_s)
     ga[A_LIGHT_RAMP_TICKS], ga[A_LATCH_REPEAT] = round(c.light_ramp_s / dt_s), float(c.latch_repeat_divergences)
-    ga[N_ARGS:] = probe_args(c, dt_s)
+    ga[N_ARGS:A_MISFIT_NIS] = probe_args(c, dt_s)
+    ga[A_MISFIT_NIS] = c.misfit_nis
     return ga
 
 
@@ -239,6 +247,8 @@ def _fallback_step(s, P, g, f, x, v, dt, kf, ga):
     if not latched and g[M_TICKS] >= ga[A_SAFE_TICKS] and calm:
         g[M_MODE], g[M_STILL_TICKS] = ENGAGED, 0.0
         _restart(s, P, x, vs, kf)
+        if g.shape[0] >= N_MEMORY:                  # a new stint of the filter
+            g[M_STINT_NIS], g[M_STINT_TICKS] = 0.0, 0.0
     return s[0], vs, acc
 
 
@@ -267,6 +277,9 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
         g[M_NIS_MEAN] += ga[A_NIS_ALPHA] * (nis - g[M_NIS_MEAN])
         if g.shape[0] > M_NIS:
             g[M_NIS] = nis
+        if full:
+            g[M_STINT_NIS] += nis
+            g[M_STINT_TICKS] += 1.0
         if abs(g[M_FORCE_LP] - g[M_FORCE_REF]) < ga[A_STILL_BAND]:   # still: within the band of where this run began
             g[M_STILL_TICKS] += 1.0
         else:
@@ -296,7 +309,8 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
 @numba.njit(cache=True, inline="always")
 def _diverged(g, v, ga, full):
     """A divergence: the safe mode (the ``latch_divergences``-th: the latched fallback; with
-    ``latch_repeat_divergences``, that many already when none alternated), the filter's mass stepped."""
+    ``latch_repeat_divergences``, that many already when none alternated; with ``misfit_nis``, a retry's divergence
+    when none alternated and the retry's mean NIS exceeded it), the filter's mass stepped."""
     g[M_MODE], g[M_TICKS], g[M_VELOCITY] = SAFE, 0.0, v
     g[M_NIS_MEAN] = 0.0
     g[M_DIVERGENCES] += 1.0
@@ -314,6 +328,12 @@ def _diverged(g, v, ga, full):
         g[M_MODE] = LATCHED
     # the same kind again (no alternation so far): the mass step down did not help, the filter cannot hold this person
     if full and ga[A_LATCH_REPEAT] > 0.0 and g[M_DIVERGENCES] >= ga[A_LATCH_REPEAT] and g[M_LIGHT] != LIGHT_FAILED:
+        g[M_MODE] = LATCHED
+    # a retry (the mass stepped) whose innovations stayed far above what the model predicts, none alternating: the
+    # model does not explain this person's force (a mass still too large is explained until its oscillation grows)
+    if (full and ga.shape[0] > A_MISFIT_NIS and ga[A_MISFIT_NIS] > 0.0 and g[M_DIVERGENCES] >= 2.0
+            and g[M_LIGHT] != LIGHT_FAILED and g[M_STINT_TICKS] > 0.0
+            and g[M_STINT_NIS] > ga[A_MISFIT_NIS] * g[M_STINT_TICKS]):
         g[M_MODE] = LATCHED
 
 

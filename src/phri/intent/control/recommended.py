@@ -117,7 +117,7 @@ import dataclasses as dc
 
 from phri.intent.config import IntentConfig
 
-__all__ = ["FIFTH_RECOMMENDED", "FIFTH_VARIANT", "LATCH_REPEAT_DIVERGENCES", "LIGHT_RAMP_S", "LIGHT_RELAX_S", "SEVENTH_VARIANT", "SIXTH_RECOMMENDED", "SIXTH_VARIANT", "FIRST_RECOMMENDED", "FOURTH_RECOMMENDED", "TUNED_FALLBACK", "OSCILLATION_RMS_N", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "RELEASE_PROBE", "SECOND_RECOMMENDED", "THIRD_RECOMMENDED",
+__all__ = ["FIFTH_RECOMMENDED", "FIFTH_VARIANT", "LATCH_MISFIT_NIS", "LATCH_REPEAT_DIVERGENCES", "LIGHT_RAMP_S", "LIGHT_RELAX_S", "SEVENTH_VARIANT", "SIXTH_RECOMMENDED", "SIXTH_VARIANT", "FIRST_RECOMMENDED", "FOURTH_RECOMMENDED", "TUNED_FALLBACK", "OSCILLATION_RMS_N", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "RELEASE_PROBE", "SECOND_RECOMMENDED", "THIRD_RECOMMENDED",
            "fifth_recommended_config", "first_recommended_config", "sixth_recommended_config", "fourth_recommended_config", "recommended_config", "second_recommended_config", "third_recommended_config",
            "variant_config"]
 
@@ -165,6 +165,11 @@ RELEASE_PROBE = {"probe_speed_m_per_s": 0.05, "probe_band_n": 0.3, "probe_dwell_
 #: first divergence the filter restarts with half the mass; a second one of the same kind says the mass was not the
 #: cause (the twelfth pass, docs/intent.md: the people written outside phri spend their force before the latch)
 LATCH_REPEAT_DIVERGENCES = 2
+#: with variant ``latch-misfit`` a divergence after a retry latches when the retry's mean NIS exceeded this (and none
+#: alternated): measured on the screening seeds (docs/intent.md, "Thirteenth pass"), a retry at half the mass that
+#: diverges has a mean NIS of 0.01-2.35 on the realistic population (the drive limits bind; the third try then
+#: holds) and 8.6-63 on the people written outside phri; 5 lies between (a consistent filter's NIS averages 1)
+LATCH_MISFIT_NIS = 5.0
 #: the filter's nominal limb mass: the lower edge of the literature range (1-3 kg)
 RECOMMENDED_LIMB_MASS_KG = 1.0
 
@@ -249,7 +254,9 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     method), with the arm's handle compensation (``KalmanConfig.arm_handle``; the eleventh pass; measured, not taken).
     ``latch-repeat``: as ``passivity-controller``, the :data:`LATCH_REPEAT_DIVERGENCES`-th divergence latches already
     when none alternated from tick to tick (``GuardConfig.latch_repeat_divergences``; the twelfth pass; screened,
-    scored once, not taken).
+    scored once, not taken). ``latch-misfit``: as ``passivity-controller``, a divergence after a retry latches
+    already when none alternated and the retry's mean NIS since its restart exceeded :data:`LATCH_MISFIT_NIS`
+    (``GuardConfig.misfit_nis``; the thirteenth pass).
     """
     g = config.guard
     if variant == "recommended":
@@ -260,6 +267,9 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     if variant == "latch-repeat":
         config = variant_config(config, "passivity-controller")
         return dc.replace(config, guard=dc.replace(config.guard, latch_repeat_divergences=LATCH_REPEAT_DIVERGENCES))
+    if variant == "latch-misfit":
+        config = variant_config(config, "passivity-controller")
+        return dc.replace(config, guard=dc.replace(config.guard, misfit_nis=LATCH_MISFIT_NIS))
     if variant == "release-probe":
         config = variant_config(config, "passivity-controller")
         return dc.replace(config, guard=dc.replace(config.guard, **RELEASE_PROBE))
@@ -318,4 +328,4 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
 VARIANT_NAMES = ("recommended", "recover", "recover-calm", "mass-step", "mass-step-short", "handle", "handle-noise", "handle-tare",
                  "handle-up", "safe-medium", "safe-light", "oscillation", "arm-handle", "fallback-tuned", "latch-tuned",
                  "fallback-latch-tuned", "fallback-kind", "latch-kind", "latch-relax", "latch-ramp", "latch-ramp-now",
-                 "passivity-controller", "release-probe", "arm-handle-now", "latch-repeat")
+                 "passivity-controller", "release-probe", "arm-handle-now", "latch-repeat", "latch-misfit")

@@ -317,8 +317,9 @@ def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
     The person: ``person`` (any :class:`~phri.intent.plant.person.Person`; the loop then runs tick by tick in
     Python around the compiled step, with ``config.sensor``'s white noise) or one drawn from ``population``
     (default ``config.population``: ``"nominal"`` or ``"realistic"``). ``motion`` is the intention the episode
-    scores against (and, for a drawn person, what that person intends). ``on_tick(k, state)``, with ``person``
-    only: called after each tick ``k`` with the loop's :data:`LoopState` (read it, do not change it: the guard memory
+    scores against (and, for a drawn person, what that person intends). ``on_tick(k, state)``: called after
+    each tick ``k`` (the loop then runs tick by tick, a drawn person too) with the loop's :data:`LoopState` (read
+    it, do not change it: the guard memory
     ``state.g`` says what the guard renders, for measurements such as :mod:`~phri.intent.experiments.fallback_phases`).
     """
     if mode is None:
@@ -327,8 +328,6 @@ def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
         raise PhriInputError("network", None, f"a fitted network for mode {MODE_NAMES[mode]!r}")
     dt = 1.0 / config.control_rate_hz
     n = motion.n_steps
-    if on_tick is not None and person is None:
-        raise PhriInputError("on_tick", "a callback without a person", "person= as well (the loop runs tick by tick then)")
     if person is not None:
         if not callable(getattr(person, "force_n", None)):
             raise PhriInputError("person", type(person).__name__, "an object with force_n(time_s, x_m, v_m_per_s, a_m_per_s2)")
@@ -361,6 +360,10 @@ def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
             simulate_kernel(k, k + 1, mode, kind, dt, rigid, real, sensor, plant, loop, ctl, net, scen, state, f_ext)
             if on_tick is not None:
                 on_tick(k, state)
+    elif on_tick is not None:                        # a drawn person, tick by tick for the hook (the same ticks)
+        for k in range(n):
+            simulate_kernel(k, k + 1, mode, kind, dt, rigid, real, sensor, plant, loop, ctl, net, scen, state, f_ext)
+            on_tick(k, state)
     else:
         simulate_kernel(0, n, mode, kind, dt, rigid, real, sensor, plant, loop, ctl, net, scen, state, f_ext)
     out = state.out

@@ -29,7 +29,7 @@ from phri.intent.experiments.closed_loop import KALMAN, run_episode
 from phri.intent.experiments.evaluation import FAMILIES, TUNING_SEED_BASE, arm_episode_rng, arm_motions, family_motions
 from phri.intent.experiments.matching import estimate_delay_s
 
-__all__ = ["EXTRA_FAMILIES", "SCREEN_SEED_BASE", "VARIANTS", "screen"]
+__all__ = ["EXTRA_FAMILIES", "SCREEN_SEED_BASE", "VARIANTS", "episode_inputs", "screen"]
 
 #: the screening seeds: SCREEN_SEED_BASE + i, disjoint from the scored seeds and the evaluation's tuning seeds
 SCREEN_SEED_BASE = TUNING_SEED_BASE + 100
@@ -43,6 +43,16 @@ VARIANTS = (*VARIANT_NAMES, "today")
 EXTRA_FAMILIES = ("2-D arm", "far person")
 
 
+def episode_inputs(cfg: IntentConfig, fam: str, seed: int, n_episodes: int):
+    """``(config, motions, rng seeds)`` of the slide's episodes of ``fam`` (not the arm) for ``seed``, as screened."""
+    if fam == "far person":
+        from phri.intent.experiments.safety import FAR_PERSON
+        cfg = dc.replace(cfg, human=dc.replace(cfg.human, **FAR_PERSON), population="nominal")
+        return cfg, family_motions("random smooth", cfg, np.random.default_rng([seed, 43]), n_episodes), [[seed, 44, i] for i in range(n_episodes)]
+    motions = family_motions(fam, cfg, np.random.default_rng([seed, 11, FAMILIES.index(fam)]), n_episodes)
+    return cfg, motions, [[seed, FAMILIES.index(fam), 7000 + i] for i in range(n_episodes)]
+
+
 def _episodes(cfg: IntentConfig, fam: str, seed: int, n_episodes: int):
     """``(episode, |f| (n,), safe mode (n,), lag (ms))`` of each episode of ``fam`` for ``seed``."""
     if fam == "2-D arm":
@@ -53,13 +63,7 @@ def _episodes(cfg: IntentConfig, fam: str, seed: int, n_episodes: int):
             lag = np.mean([estimate_delay_s(ep.v_intended_m_per_s[:, j], ep.v_m_per_s[:, j], rate, 0.5) for j in range(2)])
             yield ep, np.linalg.norm(ep.f_n, axis=1), np.any(ep.guard_mode >= 2, axis=1), 1e3 * float(lag)
         return
-    if fam == "far person":
-        from phri.intent.experiments.safety import FAR_PERSON
-        cfg = dc.replace(cfg, human=dc.replace(cfg.human, **FAR_PERSON), population="nominal")
-        motions, rngs = family_motions("random smooth", cfg, np.random.default_rng([seed, 43]), n_episodes), [[seed, 44, i] for i in range(n_episodes)]
-    else:
-        motions = family_motions(fam, cfg, np.random.default_rng([seed, 11, FAMILIES.index(fam)]), n_episodes)
-        rngs = [[seed, FAMILIES.index(fam), 7000 + i] for i in range(n_episodes)]
+    cfg, motions, rngs = episode_inputs(cfg, fam, seed, n_episodes)
     for m, r in zip(motions, rngs):
         ep = run_episode(cfg, m, np.random.default_rng(r), mode=KALMAN)
         yield ep, np.abs(ep.f_n), ep.guard_mode >= 2, 1e3 * estimate_delay_s(ep.v_intended_m_per_s, ep.v_m_per_s, ep.rate_hz, 0.5)
