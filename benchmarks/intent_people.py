@@ -254,6 +254,7 @@ def main(argv=None) -> None:
     p.add_argument("--figure", default="", help="also write the mean forces as a PNG here")
     p.add_argument("--phases", action="store_true", help="instead: time and force of the recommended method (and "
                    "--variants) split by the guard's phase, per person")
+    p.add_argument("--json", default="", help="with --innovations: also write every stint here, per person")
     p.add_argument("--innovations", action="store_true", help="instead: the filter's NIS per stint (engaged from a "
                    "(re)start to a divergence) of the recommended method (and --variants), per episode")
     a = p.parse_args(argv)
@@ -262,10 +263,17 @@ def main(argv=None) -> None:
         from phri.intent.experiments.innovation_evidence import print_stints, record
         named = [(RECOMMENDED, recommended_config)] + [(f"variant {v}", lambda c, v=v: variant_config(first_recommended_config(c), v))
                                                         for v in a.variants]
+        saved = {}
         for name, make in named:
-            eps = [(f"{who} {i}", record(make(cfg0), m, rng, person))
+            eps = [(who, f"{who} {i}", record(make(cfg0), m, rng, person))
                    for i, (who, cfg0, m, rng, person, _) in enumerate(_episodes(config, a.seeds, a.test_s))]
-            print_stints(f"{name}: the two people written outside phri", eps)
+            print_stints(f"{name}: the two people written outside phri", [e[1:] for e in eps])
+            for who, label, rows in eps:
+                saved.setdefault(f"{who}" if name == RECOMMENDED else f"{who}, {name}", []).append((label, rows))
+        if a.json:
+            import json
+            with open(a.json, "w") as fh:
+                json.dump(saved, fh, indent=1)
         return
     if a.phases:
         table = phase_table(config, a.seeds, a.test_s, a.variants)

@@ -13,9 +13,9 @@ from phri.intent.control.recommended import first_recommended_config, recommende
 from phri.intent.experiments.closed_loop import KALMAN, run_episode
 from phri.intent.experiments.fallback_phases import PHASES, PhaseRecorder
 from phri.intent.experiments.innovation_evidence import InnovationRecorder, SCENARIOS, record
-from phri.intent.experiments.safety import FAR_PERSON, with_scenario
+from phri.intent.experiments.safety import with_scenario
 from phri.intent.experiments.evaluation import family_motions
-from phri.intent.experiments.tuning import SCREEN_SEED_BASE
+from phri.intent.experiments.tuning import SCREEN_SEED_BASE, episode_inputs
 
 from test_intent_person import SpringHand, _motion_of
 
@@ -57,7 +57,8 @@ def test_the_model_explains_a_retry_on_the_realistic_population_and_not_on_a_han
 
 def test_a_hand_the_model_cannot_explain_is_in_the_light_admittance_a_retry_sooner():
     """SpringHand's retry at half the mass diverges with its innovations unexplained: the misfit latch gives up on
-    the filter at the second divergence, the hand in the light admittance within 1.5 s, for less force."""
+    the filter at the second divergence (the recommended method: at the third), the hand in the light admittance
+    within 1.5 s, for less force."""
     motion = _motion_of(SpringHand(), 4000)
     recs, eps = [], []
     for cfg in (MISFIT, recommended_config(IntentConfig())):
@@ -86,19 +87,19 @@ def test_a_retry_the_model_explains_keeps_its_third_try():
 
 
 def test_a_heavy_rigid_limb_still_gets_the_heavy_fallback():
-    """The heavy rigid person of the safety scenarios: its first divergence alternates (the mass steps up); its
-    retry's innovations are large too, but a heavy limb seen keeps the third try and the heavy latched fallback."""
-    base = dc.replace(MISFIT, human=dc.replace(MISFIT.human, **FAR_PERSON), population="nominal",
-                      collection=dc.replace(MISFIT.collection, test_s=4.0))
-    seed = SCREEN_SEED_BASE + 2
-    m = family_motions("random smooth", base, np.random.default_rng([seed, 43]), 1)[0]
-    rec = PhaseRecorder(m.n_steps, 1e-3, gd.guard_args(base.guard))
-    ep = run_episode(base, m, np.random.default_rng([seed, 44, 0]), mode=KALMAN, on_tick=rec)
-    ref = run_episode(dc.replace(base, guard=dc.replace(base.guard, misfit_nis=0.0)), m,
-                      np.random.default_rng([seed, 44, 0]), mode=KALMAN)
-    assert np.array_equal(ep.f_n, ref.f_n)                                           # the same episode, off or on
-    if np.any(ep.guard_mode == gd.LATCHED):
-        assert len(rec.divergence_s) == 3 and rec.phase[-1] == PHASES.index("latched heavy (for good)")
+    """The heavy rigid person of the safety scenarios (screening seed 10102, as tuning's "far person" draws it): its
+    first divergence alternates (the mass steps up), its retry at twice the mass is unexplained too (mean NIS above
+    5), but a heavy limb seen keeps the third try and the latched fallback heavy for good: the episode as without
+    the misfit latch."""
+    base = dc.replace(MISFIT, collection=dc.replace(MISFIT.collection, test_s=20.0))
+    cfg, (m,), (r,) = episode_inputs(base, "far person", SCREEN_SEED_BASE + 2, 1)
+    rec = PhaseRecorder(m.n_steps, 1e-3, gd.guard_args(cfg.guard))
+    ep = run_episode(cfg, m, np.random.default_rng(r), mode=KALMAN, on_tick=rec)
+    off = dc.replace(cfg, guard=dc.replace(cfg.guard, misfit_nis=0.0))
+    assert np.array_equal(ep.f_n, run_episode(off, m, np.random.default_rng(r), mode=KALMAN).f_n)
+    stints = record(cfg, m, np.random.default_rng(r))
+    assert stints[1]["mass_kg"] == 2.0 and stints[1]["diverged"] and stints[1]["nis_mean"] > 5.0
+    assert len(rec.divergence_s) == 3 and rec.phase[-1] == PHASES.index("latched heavy (for good)")
 
 
 def _diverge(g, ga, d1_sq, d2_sq, stint_nis):
@@ -110,6 +111,7 @@ def _diverge(g, ga, d1_sq, d2_sq, stint_nis):
 
 def test_the_misfit_latch_needs_a_retry_unexplained_and_no_heavy_limb_and_is_off_by_default():
     assert GuardConfig().misfit_nis == 0.0 and recommended_config(IntentConfig()).guard.misfit_nis == 0.0
+    assert MISFIT.guard.misfit_nis == 5.0
     cfg = dc.replace(GuardConfig(), latch_divergences=3, divergence_mass_factor=0.5, divergence_step_up=2.0)
     slow, alternating = 150.0, 10.0                          # the squared two-tick change, the one-tick one 100
     for misfit, first, nis, second in ((5.0, slow, 8.0, gd.LATCHED), (5.0, slow, 2.0, gd.SAFE),

@@ -90,6 +90,17 @@ that the third try at a quarter of the mass holds latched instead (fallback 6.1 
 targets missed). So the repeated divergence's kind does not tell "the mass is still too large" from "the filter
 cannot hold this person"; ``docs/intent.md``, "Twelfth pass".
 
+Thirteenth pass (issue 19, what the innovations say; measured, screened, scored once, not taken): before the first
+divergence the filter explains the force of a person it cannot hold as well as a realistic one's (mean NIS 0.2-1.9
+on both, per stint, :mod:`~phri.intent.experiments.innovation_evidence`), so nothing warns of it; restarted at half
+the mass, the people written outside phri are not explained (mean NIS 8.6-63 until the next divergence) where the
+realistic screening retries that diverge again are (0.01-2.35). Variant ``latch-misfit`` latches at a retry's
+divergence when its mean NIS exceeded :data:`LATCH_MISFIT_NIS` and none alternated (``GuardConfig.misfit_nis``): it
+passed the screen (the two people 1.816 -> 0.548 N and 1.275 -> 0.884 N, no screening episode changed), but on its
+score the stiff-grip fast-operation episode that the twelfth pass's ``latch-repeat`` lost is lost again: its retry
+diverged 6 ms after the restart, with a mean NIS of 8.3 over those six ticks (the restart's own transient, not
+evidence about the model); ``docs/intent.md``, "Thirteenth pass".
+
 The passivity layer (:mod:`~phri.intent.control.passivity`) bounds the energy the loop can give the person,
 whatever the person; the guard (:mod:`~phri.intent.control.guard`) handles release and divergence.
 

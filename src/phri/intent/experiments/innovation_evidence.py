@@ -136,6 +136,36 @@ def print_stints(title: str, episodes: list[tuple[str, list[dict]]]) -> None:
                   f"{r['nis_mean_first_100ms']:.2f} | {above} | {div} |")
 
 
+def stint_figure(path, groups: dict) -> None:
+    """The mean NIS of each stint by its number (1: the first try at 1 kg, 2: the retry, 3: the third try), one
+    column of points per group (``{name: [(label, stints), ...]}``, as :func:`main`'s ``--json`` writes it); filled
+    where the stint ended in a divergence, open where it held -> PNG."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from phri._atomic import atomic_path
+
+    fig, axes = plt.subplots(1, 3, figsize=(10, 3.8), sharey=True)
+    names = list(groups)
+    for i, ax in enumerate(axes):
+        for j, name in enumerate(names):
+            pts = [(r["nis_mean"], r["diverged"]) for _, rows in groups[name] if len(rows) > i for r in rows[i:i + 1]]
+            jitter = np.linspace(-0.25, 0.25, len(pts)) if len(pts) > 1 else np.zeros(len(pts))
+            for (y, div), dx in zip(pts, jitter):
+                c = plt.get_cmap("tab20")(j % 20)
+                ax.scatter(j + dx, max(y, 1e-3), s=14, color=c, facecolors=c if div else "none")
+        ax.axhline(5.0, color="k", lw=0.8, ls="--")
+        ax.set_yscale("log")
+        ax.set_xticks(range(len(names)), names, rotation=60, ha="right", fontsize=7)
+        ax.set_title(("first try (1 kg)", "retry (half the mass; the heavy person: twice)", "third try")[i], fontsize=9)
+    axes[0].set_ylabel("mean NIS over the stint")
+    fig.tight_layout()
+    with atomic_path(path, overwrite=True) as tmp:
+        fig.savefig(tmp, dpi=90, format="png")
+    plt.close(fig)
+
+
 def main(argv=None) -> None:
     """The realistic population's families on the screening seeds (:mod:`~phri.intent.experiments.tuning`)."""
     import argparse
@@ -159,7 +189,20 @@ def main(argv=None) -> None:
                    help="instead of the families' own episodes: this safety scenario on each family (its motions and seeds)")
     p.add_argument("--only-diverging", action="store_true", help="print only the episodes with a divergence")
     p.add_argument("--json", default="", help="also write every stint here")
+    p.add_argument("--figure", default="", help="instead: draw the stints of the --from JSON files (this module's "
+                   "--json, or intent_people.py --innovations --json) into this PNG")
+    p.add_argument("--from", dest="sources", nargs="*", default=[], metavar="NAME=FILE",
+                   help="with --figure: a group name and a JSON file, each group of that file drawn as NAME: group")
     a = p.parse_args(argv)
+    if a.figure:
+        groups = {}
+        for item in a.sources:
+            label, _, path = item.partition("=")
+            with open(path) as fh:
+                for fam, eps in json.load(fh).items():
+                    groups[f"{label}: {fam}" if label else fam] = eps
+        stint_figure(a.figure, groups)
+        return
     base = IntentConfig()
     base = dc.replace(base, population="realistic", collection=dc.replace(base.collection, test_s=a.test_s))
     cfg = variant_config(first_recommended_config(base), a.variant)
