@@ -90,6 +90,17 @@ that the third try at a quarter of the mass holds latched instead (fallback 6.1 
 targets missed). So the repeated divergence's kind does not tell "the mass is still too large" from "the filter
 cannot hold this person"; ``docs/intent.md``, "Twelfth pass".
 
+Thirteenth pass (issue 19, what the innovations say; measured, screened, scored once, not taken): before the first
+divergence the filter explains the force of a person it cannot hold as well as a realistic one's (mean NIS 0.2-1.9
+on both, per stint, :mod:`~phri.intent.experiments.innovation_evidence`), so nothing warns of it; restarted at half
+the mass, the people written outside phri are not explained (mean NIS 8.6-63 until the next divergence) where the
+realistic screening retries that diverge again are (0.01-2.35). Variant ``latch-misfit`` latches at a retry's
+divergence when its mean NIS exceeded :data:`LATCH_MISFIT_NIS` and none alternated (``GuardConfig.misfit_nis``): it
+passed the screen (the two people 1.816 -> 0.548 N and 1.275 -> 0.884 N, no screening episode changed), but on its
+score the stiff-grip fast-operation episode that the twelfth pass's ``latch-repeat`` lost is lost again: its retry
+diverged 6 ms after the restart, with a mean NIS of 8.3 over those six ticks (the restart's own transient, not
+evidence about the model); ``docs/intent.md``, "Thirteenth pass".
+
 The passivity layer (:mod:`~phri.intent.control.passivity`) bounds the energy the loop can give the person,
 whatever the person; the guard (:mod:`~phri.intent.control.guard`) handles release and divergence.
 
@@ -117,7 +128,7 @@ import dataclasses as dc
 
 from phri.intent.config import IntentConfig
 
-__all__ = ["FIFTH_RECOMMENDED", "FIFTH_VARIANT", "LATCH_REPEAT_DIVERGENCES", "LIGHT_RAMP_S", "LIGHT_RELAX_S", "SEVENTH_VARIANT", "SIXTH_RECOMMENDED", "SIXTH_VARIANT", "FIRST_RECOMMENDED", "FOURTH_RECOMMENDED", "TUNED_FALLBACK", "OSCILLATION_RMS_N", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "RELEASE_PROBE", "SECOND_RECOMMENDED", "THIRD_RECOMMENDED",
+__all__ = ["FIFTH_RECOMMENDED", "FIFTH_VARIANT", "LATCH_MISFIT_NIS", "LATCH_REPEAT_DIVERGENCES", "LIGHT_RAMP_S", "LIGHT_RELAX_S", "SEVENTH_VARIANT", "SIXTH_RECOMMENDED", "SIXTH_VARIANT", "FIRST_RECOMMENDED", "FOURTH_RECOMMENDED", "TUNED_FALLBACK", "OSCILLATION_RMS_N", "RECOMMENDED", "RECOMMENDED_LIMB_MASS_KG", "RELEASE_PROBE", "SECOND_RECOMMENDED", "THIRD_RECOMMENDED",
            "fifth_recommended_config", "first_recommended_config", "sixth_recommended_config", "fourth_recommended_config", "recommended_config", "second_recommended_config", "third_recommended_config",
            "variant_config"]
 
@@ -165,6 +176,11 @@ RELEASE_PROBE = {"probe_speed_m_per_s": 0.05, "probe_band_n": 0.3, "probe_dwell_
 #: first divergence the filter restarts with half the mass; a second one of the same kind says the mass was not the
 #: cause (the twelfth pass, docs/intent.md: the people written outside phri spend their force before the latch)
 LATCH_REPEAT_DIVERGENCES = 2
+#: with variant ``latch-misfit`` a divergence after a retry latches when the retry's mean NIS exceeded this (and none
+#: alternated): measured on the screening seeds (docs/intent.md, "Thirteenth pass"), a retry at half the mass that
+#: diverges has a mean NIS of 0.01-2.35 on the realistic population (the drive limits bind; the third try then
+#: holds) and 8.6-63 on the people written outside phri; 5 lies between (a consistent filter's NIS averages 1)
+LATCH_MISFIT_NIS = 5.0
 #: the filter's nominal limb mass: the lower edge of the literature range (1-3 kg)
 RECOMMENDED_LIMB_MASS_KG = 1.0
 
@@ -249,7 +265,9 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     method), with the arm's handle compensation (``KalmanConfig.arm_handle``; the eleventh pass; measured, not taken).
     ``latch-repeat``: as ``passivity-controller``, the :data:`LATCH_REPEAT_DIVERGENCES`-th divergence latches already
     when none alternated from tick to tick (``GuardConfig.latch_repeat_divergences``; the twelfth pass; screened,
-    scored once, not taken).
+    scored once, not taken). ``latch-misfit``: as ``passivity-controller``, a divergence after a retry latches
+    already when none alternated and the retry's mean NIS since its restart exceeded :data:`LATCH_MISFIT_NIS`
+    (``GuardConfig.misfit_nis``; the thirteenth pass).
     """
     g = config.guard
     if variant == "recommended":
@@ -260,6 +278,9 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     if variant == "latch-repeat":
         config = variant_config(config, "passivity-controller")
         return dc.replace(config, guard=dc.replace(config.guard, latch_repeat_divergences=LATCH_REPEAT_DIVERGENCES))
+    if variant == "latch-misfit":
+        config = variant_config(config, "passivity-controller")
+        return dc.replace(config, guard=dc.replace(config.guard, misfit_nis=LATCH_MISFIT_NIS))
     if variant == "release-probe":
         config = variant_config(config, "passivity-controller")
         return dc.replace(config, guard=dc.replace(config.guard, **RELEASE_PROBE))
@@ -318,4 +339,4 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
 VARIANT_NAMES = ("recommended", "recover", "recover-calm", "mass-step", "mass-step-short", "handle", "handle-noise", "handle-tare",
                  "handle-up", "safe-medium", "safe-light", "oscillation", "arm-handle", "fallback-tuned", "latch-tuned",
                  "fallback-latch-tuned", "fallback-kind", "latch-kind", "latch-relax", "latch-ramp", "latch-ramp-now",
-                 "passivity-controller", "release-probe", "arm-handle-now", "latch-repeat")
+                 "passivity-controller", "release-probe", "arm-handle-now", "latch-repeat", "latch-misfit")
