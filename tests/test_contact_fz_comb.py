@@ -10,8 +10,8 @@ import pytest
 from phri.errors import PhriInputError
 from phri.experiments.contact_comb import main, onset_readings, plot_onset_readings
 from phri.models.contact_detector import ContactDetector, ContactDetectorConfig
-from phri.models.contact_fz_comb import (calm, comb_lags, entered, fresh, mark, new_comb, period, reading, released,
-                                         scale, write)
+from phri.models.contact_fz_comb import (calm, carried, carry_over, comb_lags, entered, fresh, mark, new_comb, period,
+                                         reading, released, scale, write)
 
 RATE = 7000.0
 REV_HZ = 34.7           # 2,082 rpm: a revolution of 201.7 samples, not a whole number
@@ -198,7 +198,68 @@ def test_a_release_spends_the_push_and_robot_only_grinding_makes_the_next_one_fr
     assert fresh(comb) and scale(comb) == 0.0
     entered(comb, 0.5, 1.0)
     assert scale(comb) == 0.5
-    released(comb)
-    assert not fresh(comb) and scale(comb) == 0.0
+    released(comb, False)
+    assert not fresh(comb) and scale(comb) == 0.0 and carried(comb) == 0.0
     calm(comb)
     assert fresh(comb)
+
+
+def test_with_the_carry_a_release_keeps_the_scale_until_robot_only_grinding():
+    comb = new_comb()
+    entered(comb, 0.5, 1.0)
+    released(comb, True)
+    assert not fresh(comb) and scale(comb) == 0.0 and carried(comb) == 0.5
+    carry_over(comb)                    # re-entered on it: the held push's scale again, and kept on its release
+    assert scale(comb) == 0.5
+    released(comb, True)
+    assert carried(comb) == 0.5
+    calm(comb)                          # robot-only (or a new pass): a fresh push, nothing carried
+    assert fresh(comb) and carried(comb) == 0.0
+
+
+def _repress(n=24000, start=16000):
+    """A push (true force, N) to 1.3 N, eased to 0.2 N while the hand stays on (100 ms), pressed again to 1.2 N."""
+    f = _push(n, start, 700, 1.3)
+    ease = start + 1700
+    f -= _push(n, ease, 300, 1.1)
+    return f + _push(n, ease + 1000, 700, 1.0)
+
+
+def test_a_re_press_after_a_release_is_entered_by_the_carried_scale_where_the_maps_gate_stays_shut():
+    """The map reads this push at half its force (0.65 N at 1.3 N, 0.6 N at 1.2 N: never its 0.7 N). The comb enters
+    it near the labels' 1 N; eased to 0.2 N it is released while the wrench stays off robot-only grinding, so the re-press
+    is not fresh. Without the carry its entry is the map's raw gate, shut; with it, the map over the first entry's
+    scale opens near 1 N of the person's force, and the re-press is held in those newtons."""
+    rng = np.random.default_rng(7)
+    f = _repress()
+    x, _ = _stream(rng, n=f.size, peak_n=0.0)
+    x[:, 0] += 0.8 * f
+    x[:, 3] += 0.05 * f
+    cfg = dataclasses.replace(_cfg(), comb_share=0.8, comb_onset_n=0.9)
+    off = ContactDetector(cfg).run(x)
+    on = ContactDetector(dataclasses.replace(cfg, comb_carry_scale=True)).run(x)
+    first = slice(0, 17700 + 300)                         # up to the end of the easing
+    np.testing.assert_array_equal(off[first], on[first])  # the first push: both decide alike
+    assert off[16000:17700].any() and not off[17700 + 300:18700].any()     # entered, then released while eased
+    again = 18700                                         # the re-press starts here
+    assert not off[again:].any()                          # the map's raw gate never opens on it
+    k = again + int(np.argmax(on[again:]))
+    assert on[again:].any() and 0.75 < f[k] < 1.15        # the carried scale: near the labels' 1 N
+    assert (k - again) / RATE < 0.1                       # within 100 ms of the re-press's start (700 samples' rise)
+    assert on[k:].all()                                   # and held on, in the same newtons
+
+
+def test_the_carry_off_decides_as_before_and_without_the_comb_is_refused():
+    rng = np.random.default_rng(8)
+    f = _repress()
+    x, _ = _stream(rng, n=f.size, peak_n=0.0)
+    x[:, 0] += 0.8 * f
+    x[:, 3] += 0.05 * f
+    cfg = dataclasses.replace(_cfg(), comb_share=0.8, comb_onset_n=0.9)
+    d = dataclasses.asdict(cfg)
+    d.pop("comb_carry_scale")           # a file saved before the setting
+    np.testing.assert_array_equal(ContactDetector(cfg).run(x), ContactDetector.from_dict(d).run(x))
+    with pytest.raises(PhriInputError, match="comb_carry_scale"):
+        _cfg(comb_carry_scale=True).check()
+    with pytest.raises(PhriInputError, match="comb_carry_scale"):
+        ContactDetectorConfig.from_dict({**d, "comb_carry_scale": 1})

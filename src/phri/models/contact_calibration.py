@@ -41,6 +41,10 @@ LEARN_HOLD_S = 0.4
 #: before the runs (docs/models.md, "the onset's force from fz's per-revolution comb"), so off.
 COMB_GATE = False
 
+#: Whether the comb's gate, where calibrated, carries the push's scale across a release to a re-press
+#: (``ContactDetectorConfig.comb_carry_scale``; docs/models.md, "the push's scale carried across a release").
+COMB_CARRY = False
+
 #: The ground truth's contact hysteresis (``phri.grinding.labels``): collaborative from ``|F_h| > 1 N`` until ``< 0.5 N``.
 LABEL_ONSET_N, LABEL_OFFSET_N = 1.0, 0.5
 
@@ -120,17 +124,19 @@ def _learn_hold(x, fast, cfg, quiet, hold_s, score, rate_max):
     return (held if rate <= rate_max else cfg), report
 
 
-def _comb_gate(x, fast, cfg, labels, human, score, rate_max):
+def _comb_gate(x, fast, cfg, labels, human, score, rate_max, carry=False):
     """``(config, report)``: ``cfg`` with the comb's gate at the entry (:func:`~phri.models.contact_fz_comb.fit_comb`
-    on the comb's readings at the labels' onsets), if its false alarms stay within ``rate_max`` (else ``cfg``)."""
+    on the comb's readings at the labels' onsets; with ``carry`` the push's scale carried across a release), if its
+    false alarms stay within ``rate_max`` (else ``cfg``)."""
     from phri.models.contact_fz_comb import fit_comb
 
     share, gate_n, pushes = fit_comb(comb_readings(cfg, x, fast), labels, human)
     if share <= 0:
         return cfg, {"pushes_read": 0, "kept": False}
-    combed = dataclasses.replace(cfg, comb_share=share, comb_onset_n=gate_n)
+    combed = dataclasses.replace(cfg, comb_share=share, comb_onset_n=gate_n, comb_carry_scale=bool(carry))
     rate, agree = score(combed)
-    report = {"comb_share": share, "comb_onset_n": gate_n, "pushes_read": pushes, "false_alarms_per_min_elsewhere": rate,
+    report = {"comb_share": share, "comb_onset_n": gate_n, "comb_carry_scale": bool(carry), "pushes_read": pushes,
+              "false_alarms_per_min_elsewhere": rate,
               "agreement_near_contact": agree, "kept": rate <= rate_max}
     return (combed if rate <= rate_max else cfg), report
 
@@ -195,8 +201,8 @@ def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sam
                        release_levels=(10.0, 40.0, 150.0, 600.0, 2500.0),
                        base: ContactDetectorConfig | None = None,
                        force_gate_n: tuple[float, float] | None = FORCE_GATE_N,
-                       fz_scale: bool = True, learn_hold_s: float = 0.0, comb_gate: bool = False
-                       ) -> tuple[ContactDetectorConfig, dict[str, Any]]:
+                       fz_scale: bool = True, learn_hold_s: float = 0.0, comb_gate: bool = False,
+                       comb_carry: bool = False) -> tuple[ContactDetectorConfig, dict[str, Any]]:
     """The detector's threshold and release level from a labelled training stream; returns ``(config, report)``.
 
     ``samples`` ``(n, 6)`` in :data:`DETECTOR_CHANNELS` order, ``labels`` per sample. The gate the online
@@ -220,8 +226,8 @@ def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sam
     largest value it reaches on the robot-only grinding far from any push (``learn_hold``, that value as a share of the
     threshold: :mod:`phri.models.contact_hold`), for at most ``learn_hold_s``; kept only if the false alarms stay
     within the rate with it. Last, with the gate and ``comb_gate``, the entry's gate from ``fz``'s per-revolution comb
-    (:func:`~phri.models.contact_fz_comb.fit_comb`: its share and gate at the labels' onsets), kept only if the false
-    alarms stay within the rate with it.
+    (:func:`~phri.models.contact_fz_comb.fit_comb`: its share and gate at the labels' onsets; with ``comb_carry`` the
+    push's scale carried across a release), kept only if the false alarms stay within the rate with it.
     """
     names = list(label_names)
     labels = np.asarray(labels)
@@ -281,7 +287,8 @@ def calibrate_detector(samples: np.ndarray, labels: np.ndarray, label_names, sam
         best, extra["learn_hold"] = _learn_hold(x, fast, best, grinding & ~near & ~fast, learn_hold_s, score,
                                                 false_alarms_per_min)
     if comb_gate and extra:
-        best, extra["comb"] = _comb_gate(x, fast, best, labels, names.index("collaborative"), score, false_alarms_per_min)
+        best, extra["comb"] = _comb_gate(x, fast, best, labels, names.index("collaborative"), score, false_alarms_per_min,
+                                         comb_carry)
     chosen.update(extra)
     return best, {"candidates": rows, "chosen": chosen,
                   "robot_only_minutes_elsewhere": float(minutes), "false_alarms_per_min_target": float(false_alarms_per_min)}
@@ -303,7 +310,7 @@ def detector_for_recording(recording, *, n_passes: int = CALIBRATION_PASSES) -> 
             stop = int(edges[n_passes - 1])
     x, labels = sel.samples[:stop], recording.labels[:stop]
     config, report = calibrate_detector(x, labels, names, float(recording.sample_rate_hz), learn_hold_s=LEARN_HOLD_S,
-                                         comb_gate=COMB_GATE)
+                                         comb_gate=COMB_GATE, comb_carry=COMB_CARRY)
     # the release/stable arbiter and the release observer are fused beside the detector (neither is calibrated: the
     # arbiter's margin is the network's jitter, the observer fits each pass's decay online)
     return {"config": dataclasses.asdict(config), "channels": list(DETECTOR_CHANNELS), "calibration": report,

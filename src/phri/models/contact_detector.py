@@ -99,7 +99,8 @@ _CONSTANTS = ("a_slow", "a_fast", "a_z", "a_n", "a_b", "drift", "threshold", "re
               "tail_drift", "release_ratio", "a_lp", "a_ratio", "settle_n", "min_var", "reset_n",
               "onset_f2", "release_f2", "q_fx", "q_fy", "q_tx", "q_ty", "q_tz", "noise_ref_f2", "threshold_min",
               "lift_n", "fz_share", "fz_scale_min_n", "lift_leak", "snapshot_n", "growth_h", "release_floor",
-              "learn_hold", "learn_hold_n", "comb_share", "comb_onset_f2", "comb_lo", "comb_hi", "comb_span")
+              "learn_hold", "learn_hold_n", "comb_share", "comb_onset_f2", "comb_lo", "comb_hi", "comb_span",
+              "comb_carry")
 
 
 class ContactDetector:
@@ -148,7 +149,7 @@ class ContactDetector:
                                 np.inf if c.lift_share >= 1.0 else c.lift_share / (1.0 - c.lift_share),
                                 max(1.0, round(c.noise_s * r)) if c.gate_snapshot else 0.0, c.growth_threshold,
                                 float(bool(c.release_floor)), c.learn_hold, max(1.0, round(c.learn_hold_s * r)),
-                                c.comb_share, c.comb_onset_n ** 2, *comb_lags(r)],
+                                c.comb_share, c.comb_onset_n ** 2, *comb_lags(r), float(bool(c.comb_carry_scale))],
                                dtype=np.float64)
         self._no_sq = np.zeros((0, _N + 1))
         self.reset()

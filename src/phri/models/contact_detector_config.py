@@ -95,6 +95,12 @@ class ContactDetectorConfig:
     read (the stream's first second, a change point further back than its ring) the force map's gate decides as
     before. The release is unchanged. A file without it loads with it off.
 
+    ``comb_carry_scale`` (with the comb's gate; False: off, the rule before): the push's scale measured at a comb entry
+    (the map's newtons per comb newton) is kept across its release while the wrench has not returned to robot-only
+    grinding (nor a new pass begun), and a re-entry then (not fresh: the comb's reference would lie inside the push)
+    is gated on the map's estimate over that scale at ``comb_onset_n``, in the same newtons as the first entry, in
+    place of the map's raw ``onset_force_n``, and released in them. A file without it loads with it off.
+
     Examples
     --------
     >>> cfg = ContactDetectorConfig(force_weights=(0.3, 16.6, 372.0, 0.0, 0.0), onset_force_n=0.7, release_force_n=0.6)
@@ -136,6 +142,7 @@ class ContactDetectorConfig:
     learn_hold_s: float = 0.3
     comb_share: float = 0.0
     comb_onset_n: float = 0.0
+    comb_carry_scale: bool = False
 
     @classmethod
     def from_dict(cls, data: Any) -> ContactDetectorConfig:
@@ -151,7 +158,7 @@ class ContactDetectorConfig:
             return float(v)
 
         def value(k, v):
-            if k in ("tail_drift", "gate_snapshot", "release_floor"):
+            if k in ("tail_drift", "gate_snapshot", "release_floor", "comb_carry_scale"):
                 if not isinstance(v, bool):
                     raise PhriInputError(f"contact_detector.{k}", v, "true or false")
                 return v
@@ -199,6 +206,9 @@ class ContactDetectorConfig:
             raise PhriInputError("contact_detector.force_weights", w, f"empty or {_N} non-negative finite numbers")
         if (self.onset_force_n > 0 or self.release_force_n > 0) and len(w) != _N:
             raise PhriInputError("contact_detector.force_weights", w, "the force map's 5 weights (a force gate is set)")
+        if self.comb_carry_scale and not self.comb_share > 0:
+            raise PhriInputError("contact_detector.comb_carry_scale", self.comb_carry_scale,
+                                 "false without the comb's gate (comb_share is 0)")
         if self.comb_share > 0 and not self.comb_onset_n > 0:
             raise PhriInputError("contact_detector.comb_onset_n", self.comb_onset_n,
                                  "a positive force in N (the comb's gate: comb_share is set)")

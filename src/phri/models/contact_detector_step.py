@@ -12,7 +12,7 @@ from numba import njit
 from phri._linalg import invert_into, quadratic_form, weighted_trace
 from phri.models.contact_detector_config import _N, _R
 from phri.models.contact_fz_comb import calm as comb_calm
-from phri.models.contact_fz_comb import entered, fresh, mark, reading, released, scale, write
+from phri.models.contact_fz_comb import carried, carry_over, entered, fresh, mark, reading, released, scale, write
 from phri.models.contact_growth import clear, statistic
 from phri.models.contact_hold import hold as learning_held
 from phri.models.contact_snapshot import age, line, restore, step
@@ -54,6 +54,7 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
     floor_on, hold_share, hold_n = const[32] > 0.5, const[33], const[34]
     comb_share, comb_f2, comb_lo, comb_hi, comb_span = const[35], const[36], const[37], const[38], const[39]
     comb_on = comb_share > 0.0
+    carry = comb_on and const[40] > 0.5     # the push's scale carried across a release (contact_fz_comb)
     comb_diag = out_sq.shape[1] > _N + 6
     n_sq = out_sq.shape[0]
     n = x.shape[0]
@@ -129,8 +130,11 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
                 fzr = reading(comb, a_z, comb_lo, comb_hi, comb_span)
             gate_ok = f2 >= onset_f2        # the force map's gate, or the comb's where it reads (contact_fz_comb)
             by_comb = comb_on and fresh(comb) and not np.isnan(fzr)
+            by_carry = carry and not fresh(comb) and carried(comb) > 0.0     # a re-press of the released push
             if by_comb:
                 gate_ok = (fzr / comb_share) ** 2 >= comb_f2
+            elif by_carry:                  # the map over the push's scale from its first entry: the same newtons
+                gate_ok = f2 >= comb_f2 * carried(comb) ** 2
             if pending and gate_ok:  # a lasting change, and (with a force gate) the labels' onset force
                 contact = True
                 quiet = 0.0
@@ -139,6 +143,8 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
                 level = max(release_level, release_ratio * d2)   # relative to this push's own statistic at onset
                 # the push's scale (0 where the map's gate entered): the release reads it in the comb's newtons
                 entered(comb, np.sqrt(f2), abs(fzr) / comb_share if by_comb else 0.0)     # until fz_share's is measured
+                if by_carry:
+                    carry_over(comb)
         else:
             fc2 = f2
             if comb_diag:       # the diagnosis reads on from the change point of before the entry
@@ -153,7 +159,7 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
             if quiet >= release_n:
                 contact = False
                 S = 0.0
-                released(comb)
+                released(comb, carry)
                 tail = tail_drift
                 tail_left = holdoff_n
         if calm and (contact or pending):   # robot-only by the statistics of before the spell: what the spell

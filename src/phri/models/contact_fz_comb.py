@@ -32,6 +32,11 @@ it holds, and whether a contact has been released since the wrench was last robo
   the entry is this push's scale (:func:`entered`), and until the slow band measures its own (``fz_share``) the
   release reads the map's estimate over it (:func:`scale`); without it the release read the map alone, and a push the
   map reads low was let go at once after the comb had entered it.
+* With the carry (``ContactDetectorConfig.comb_carry_scale``; off: the rule before), a release keeps that scale
+  (:func:`released`) until :func:`calm` (robot-only again, or a new pass) clears it: the person who eased and presses
+  again is the same push through the same handle, so a re-entry that is not fresh is gated on the map's estimate over
+  the carried scale (:func:`carried`), in the same newtons as the first entry, and released in them
+  (:func:`carry_over`), where the map's raw gate reads such a push low (0.32-0.67 N while the person pushes 1.15 N).
 """
 
 from __future__ import annotations
@@ -39,8 +44,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["COMB_HZ", "MAX_DIP", "MULT", "RING", "SPAN_S", "calm", "comb_lags", "entered", "fresh", "mark", "new_comb",
-           "period", "reading", "released", "scale", "write"]
+__all__ = ["COMB_HZ", "MAX_DIP", "MULT", "RING", "SPAN_S", "calm", "carried", "carry_over", "comb_lags", "entered",
+           "fresh", "mark", "new_comb", "period", "reading", "released", "scale", "write"]
 
 RING = 16384        # samples of fz kept (2.3 s at 7 kHz: the period's window, MULT revolutions and the push's run-up)
 COMB_HZ = (24.0, 47.0)  # the wheel's revolution: 30-43 Hz in the scenarios (1,800-2,600 rpm), under an octave
@@ -48,11 +53,12 @@ SPAN_S = 0.5        # fz before the change point that the period is measured on
 MULT = 8            # revolutions the period is refined over
 MAX_DIP = 0.2       # the normalised squared difference at the period above which fz is not periodic enough to read
 _K, _TAU, _PERIOD, _READ, _LAST, _STALE, _SCALE = RING, RING + 1, RING + 2, RING + 3, RING + 4, RING + 5, RING + 6
+_CARRY = RING + 7   # the released push's scale, kept until calm (the carry; 0: none)
 
 
 def new_comb() -> np.ndarray:
     """An empty comb state (no sample written, no change point, no period)."""
-    c = np.zeros(RING + 7)
+    c = np.zeros(RING + 8)
     c[_TAU] = -1.0
     return c
 
@@ -87,9 +93,12 @@ def mark(comb, S):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, inline="always")
-def released(comb):  # pragma: no cover - compiled
-    """A contact has been released: until :func:`calm`, no reading is of a fresh push; its scale is spent."""
+def released(comb, carry):  # pragma: no cover - compiled
+    """A contact has been released: until :func:`calm`, no reading is of a fresh push; its scale is spent, or with
+    ``carry`` kept for the re-entry (:func:`carried`)."""
     comb[_STALE] = 1.0
+    if carry:
+        comb[_CARRY] = comb[_SCALE]
     comb[_SCALE] = 0.0
 
 
@@ -108,8 +117,21 @@ def scale(comb):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True, inline="always")
 def calm(comb):  # pragma: no cover - compiled
-    """The wrench is robot-only again (or a new pass): the next change point is a fresh push's."""
+    """The wrench is robot-only again (or a new pass): the next change point is a fresh push's; no scale is carried."""
     comb[_STALE] = 0.0
+    comb[_CARRY] = 0.0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def carried(comb):  # pragma: no cover - compiled
+    """The scale carried across the last release (the map's newtons per newton of push; 0: none)."""
+    return comb[_CARRY]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def carry_over(comb):  # pragma: no cover - compiled
+    """A contact re-entered on the carried scale: the held push's scale is that one (the release reads in it)."""
+    comb[_SCALE] = comb[_CARRY]
 
 
 @njit(cache=True, nogil=True, inline="always")
