@@ -10,8 +10,8 @@ import pytest
 from phri.errors import PhriInputError
 from phri.experiments.contact_comb import main, onset_readings, plot_onset_readings
 from phri.models.contact_detector import ContactDetector, ContactDetectorConfig
-from phri.models.contact_fz_comb import (calm, carried, carry_over, comb_lags, entered, fresh, mark, new_comb, period,
-                                         reading, released, scale, write)
+from phri.models.contact_fz_comb import (_PASS, MULT, background, calm, carried, carry_over, comb_lags, entered, fresh,
+                                         mark, new_comb, new_pass, period, reading, released, scale, write)
 
 RATE = 7000.0
 REV_HZ = 34.7           # 2,082 rpm: a revolution of 201.7 samples, not a whole number
@@ -40,7 +40,7 @@ def test_the_period_is_the_revolution_to_hundredths_of_a_sample():
     comb = new_comb()
     for u in fz:
         write(comb, u)
-    lo, hi, span = comb_lags(RATE)
+    lo, hi, span, _ = comb_lags(RATE)
     assert period(comb, 9000, lo, hi, span) == pytest.approx(RATE / REV_HZ, abs=0.05)
     # too little of the stream for the window: no period
     short = new_comb()
@@ -53,18 +53,20 @@ def test_a_step_under_the_ripple_is_read_as_the_step_within_two_ms():
     """The periodic part cancels against the revolution before the change point; a plain 1 ms low-pass of fz's shift
     would read the 1.5 N blade ripple instead."""
     rng = np.random.default_rng(1)
-    n, at = 9000, 8000
+    n, at = 12000, 11000
     fz = _grinding_fz(n, rng)
     fz[at:] += 0.8                          # a push's share of fz, as a step
     comb = new_comb()
-    lo, hi, span = comb_lags(RATE)
+    lo, hi, span, every = comb_lags(RATE)
     a_z = 1.0 - np.exp(-1.0 / 7.0)          # the detector's 1 ms smoothing
     got = np.full(n, np.nan)
     for k in range(n):
         write(comb, fz[k])
         if k >= at:
-            got[k] = reading(comb, a_z, lo, hi, span)
+            got[k] = reading(comb, a_z)
         mark(comb, 0.0 if k < at else 1.0)  # the CUSUM at zero until the step, summing after it
+        if k < at:
+            background(comb, lo, hi, span, every)   # the period, measured while robot-only
     after = got[at + 14: at + 400]          # from 2 ms on, for the next 55 ms (q = 1 and 2 revolutions back)
     assert np.all(np.abs(after - 0.8) < 0.12)
     assert abs(np.median(after) - 0.8) < 0.03
@@ -74,16 +76,46 @@ def test_a_step_under_the_ripple_is_read_as_the_step_within_two_ms():
 
 def test_the_change_point_moves_with_the_statistics_zero():
     rng = np.random.default_rng(2)
-    fz = _grinding_fz(8000, rng)
+    fz = _grinding_fz(9000, rng)
     comb = new_comb()
-    lo, hi, span = comb_lags(RATE)
+    lo, hi, span, every = comb_lags(RATE)
     for u in fz:
         write(comb, u)
         mark(comb, 0.0)
+        background(comb, lo, hi, span, every)
     # S at zero on the newest sample: the reading starts there and reads nothing of a push
-    r = reading(comb, 0.13, lo, hi, span)
+    r = reading(comb, 0.13)
     assert abs(r) < 0.5
-    assert np.isnan(reading(new_comb(), 0.13, lo, hi, span))     # no change point yet
+    assert np.isnan(reading(new_comb(), 0.13))     # no change point yet
+
+
+def test_the_background_measures_the_period_a_lag_per_ms_and_a_new_pass_afresh():
+    """The alarm's sample pays nothing for the period: it is measured while robot-only, one lag per ms (the same steps
+    as period(), the same result), so the first reading waits for the window (0.84 s) and a measure's 311 lags; a
+    new pass (its wheel speed may differ) has no period until its own is measured."""
+    rng = np.random.default_rng(9)
+    fz = _grinding_fz(12000, rng)
+    lo, hi, span, every = comb_lags(RATE)
+    assert every == 7.0
+    comb, first = new_comb(), None
+    for k, u in enumerate(fz):
+        write(comb, u)
+        mark(comb, 0.0)
+        if first is None and np.isfinite(reading(comb, 0.13)):
+            first, at_first = k, comb[_PASS]
+        background(comb, lo, hi, span, every)
+    window = span + MULT * hi + MULT + 2            # 5,846 samples
+    assert window + 300 * every < first < window + 320 * every
+    begun = int(np.ceil(window / every) * every)    # the first step with the window in the ring
+    whole = new_comb()
+    for u in fz[:begun]:
+        write(whole, u)
+    assert at_first == period(whole, begun, lo, hi, span)     # the same steps, spread out
+    assert comb[_PASS] == pytest.approx(RATE / REV_HZ, abs=0.05)
+    assert abs(reading(comb, 0.13)) < 0.5
+    new_pass(comb)
+    mark(comb, 0.0)
+    assert np.isnan(reading(comb, 0.13))
 
 
 def _stream(rng, n=21000, start=16000, rise_n=700, peak_n=3.0):

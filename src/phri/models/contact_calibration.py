@@ -37,13 +37,12 @@ FORCE_GATE_N = (0.7, 0.6)
 LEARN_HOLD_S = 0.4
 
 #: Whether new files are calibrated with the entry's gate from ``fz``'s per-revolution comb
-#: (:mod:`phri.models.contact_fz_comb`): measured on validation passes in three designs and not adopted by the rule set
-#: before the runs (docs/models.md, "the onset's force from fz's per-revolution comb"), so off.
-COMB_GATE = False
-
-#: Whether the comb's gate, where calibrated, carries the push's scale across a release to a re-press
-#: (``ContactDetectorConfig.comb_carry_scale``; docs/models.md, "the push's scale carried across a release").
-COMB_CARRY = False
+#: (:mod:`phri.models.contact_fz_comb`) and with the push's scale carried across a release to a re-press
+#: (``ContactDetectorConfig.comb_carry_scale``): the comb's first three designs were not adopted by the rule set before
+#: the runs (docs/models.md, "the onset's force from fz's per-revolution comb"); the fourth, the carry, was (docs/models.md,
+#: "the push's scale carried across a release"), so both on.
+COMB_GATE = True
+COMB_CARRY = True
 
 #: The ground truth's contact hysteresis (``phri.grinding.labels``): collaborative from ``|F_h| > 1 N`` until ``< 0.5 N``.
 LABEL_ONSET_N, LABEL_OFFSET_N = 1.0, 0.5

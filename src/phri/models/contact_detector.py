@@ -100,7 +100,7 @@ _CONSTANTS = ("a_slow", "a_fast", "a_z", "a_n", "a_b", "drift", "threshold", "re
               "onset_f2", "release_f2", "q_fx", "q_fy", "q_tx", "q_ty", "q_tz", "noise_ref_f2", "threshold_min",
               "lift_n", "fz_share", "fz_scale_min_n", "lift_leak", "snapshot_n", "growth_h", "release_floor",
               "learn_hold", "learn_hold_n", "comb_share", "comb_onset_f2", "comb_lo", "comb_hi", "comb_span",
-              "comb_carry")
+              "comb_every", "comb_carry")
 
 
 class ContactDetector:
@@ -210,7 +210,8 @@ class ContactDetector:
         contact estimate and the statistic ``(n,)``, and the compiled step's diagnosis ``(n, 11)``, with ``comb``
         ``(n, 12)``: each ``d_j^2`` (5), the push's scale, the CUSUM ``S``, its threshold, the force estimate and its
         release reading (N^2; NaN out of contact), the hold-off, and with ``comb`` the comb's reading of ``fz``'s shift
-        (N; :mod:`phri.models.contact_fz_comb`, which costs its period estimate at each alarm: off unless asked)."""
+        (N; :mod:`phri.models.contact_fz_comb`, which then measures the wheel's period in the background: off unless
+        asked)."""
         x, f, out_c, out_d = self._fresh(samples, fast)
         sq = np.zeros((x.shape[0], _N + 7 if comb else _N + 6))
         self._step(x, f, out_c, out_d, sq)

@@ -12,7 +12,8 @@ from numba import njit
 from phri._linalg import invert_into, quadratic_form, weighted_trace
 from phri.models.contact_detector_config import _N, _R
 from phri.models.contact_fz_comb import calm as comb_calm
-from phri.models.contact_fz_comb import carried, carry_over, entered, fresh, mark, reading, released, scale, write
+from phri.models.contact_fz_comb import (background, carried, carry_over, entered, fresh, mark, new_pass, reading,
+                                         released, scale, write)
 from phri.models.contact_growth import clear, statistic
 from phri.models.contact_hold import hold as learning_held
 from phri.models.contact_snapshot import age, line, restore, step
@@ -54,7 +55,8 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
     floor_on, hold_share, hold_n = const[32] > 0.5, const[33], const[34]
     comb_share, comb_f2, comb_lo, comb_hi, comb_span = const[35], const[36], const[37], const[38], const[39]
     comb_on = comb_share > 0.0
-    carry = comb_on and const[40] > 0.5     # the push's scale carried across a release (contact_fz_comb)
+    comb_every = const[40]              # samples between the background's measures of the wheel's period
+    carry = comb_on and const[41] > 0.5     # the push's scale carried across a release (contact_fz_comb)
     comb_diag = out_sq.shape[1] > _N + 6
     n_sq = out_sq.shape[0]
     n = x.shape[0]
@@ -127,7 +129,7 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
                 glr = statistic(ring, shape, d, Ci, gs)
             pending = S > h or (growth_h > 0.0 and glr > growth_h * h / threshold)   # of a newton, not robot-only
             if (comb_on and pending) or (comb_diag and S > 0.0):
-                fzr = reading(comb, a_z, comb_lo, comb_hi, comb_span)
+                fzr = reading(comb, a_z)
             gate_ok = f2 >= onset_f2        # the force map's gate, or the comb's where it reads (contact_fz_comb)
             by_comb = comb_on and fresh(comb) and not np.isnan(fzr)
             by_carry = carry and not fresh(comb) and carried(comb) > 0.0     # a re-press of the released push
@@ -148,7 +150,7 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
         else:
             fc2 = f2
             if comb_diag:       # the diagnosis reads on from the change point of before the entry
-                fzr = reading(comb, a_z, comb_lo, comb_hi, comb_span)
+                fzr = reading(comb, a_z)
             if fz_share > 0.0 and not np.isnan(ratio):      # in this push's newtons: its scale was measured on the
                 if floor_on:                                # estimate's shift since the onset, free of the floor
                     fc2 = max(f2 - weighted_trace(const, 19, C), 0.0)
@@ -170,6 +172,10 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
             mark(comb, S)           # the CUSUM's change point: its statistic's last zero
             if quick or (not contact and d2 < drift):
                 comb_calm(comb)     # robot-only again: the next change point is a fresh push's
+            if gated == reset_n:
+                new_pass(comb)      # a new pass: its wheel speed is measured afresh
+            elif not quick and not contact and not pending and S <= 0.0:    # no alarm waits on this sample: the
+                background(comb, comb_lo, comb_hi, comb_span, comb_every)   # pass's period, now and then
         if a_lp > 0.0 and gated == reset_n:     # idle or cutting in for ratio_reset_s (a new pass, not a flicker of
             for j in range(_R, 2 * _R):         # the state model's): the slow band's ratios are learnt afresh
                 reg[j] = 0.0

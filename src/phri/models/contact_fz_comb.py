@@ -14,11 +14,14 @@ grinding's own drift over ``q`` revolutions), smoothed over ``smooth_ms`` like t
 * The reference is frozen at the CUSUM's change-point estimate (Page 1954: the last sample at which its statistic
   ``S`` was zero): every ``fz[k - q N]`` read lies before it (``q`` the fewest whole revolutions that reach back past
   it), so the push's first fraction, which the statistic was already summing, is not in the reference.
-* ``N`` is measured when a reading is first asked for (the CUSUM has fired), from ``fz`` over ``SPAN_S`` before the
-  change point (:func:`period`: the normalised squared difference's least value in the wheel's band ``COMB_HZ``,
-  which spans under an octave, so it is the revolution, not two of them; refined at ``MULT`` revolutions, a few
-  hundredths of a sample). The cost (about a million multiply-adds) is paid once per CUSUM alarm, not per sample;
-  where ``fz`` is not periodic enough there (``MAX_DIP``) there is no reading and the force map's gate decides.
+* ``N`` is measured in the background (:func:`background`) while the CUSUM is at zero (the wrench robot-only, no
+  alarm pending), from ``fz`` over ``SPAN_S`` before the sample a measure begins at (:func:`period`: the normalised
+  squared difference's least value in the wheel's band ``COMB_HZ``, which spans under an octave, so it is the
+  revolution, not two of them; refined at ``MULT`` revolutions, a few hundredths of a sample), one lag per
+  ``BACKGROUND_MS`` of such samples (about 3,500 multiply-adds: a measure's million, 1.3 ms at once, is spread over
+  0.31 s and paid at no alarm). The wheel's speed is constant within a pass, so the pass's period is its measure with
+  the deepest dip, until a new pass (:func:`new_pass`); until the pass has one (``fz`` periodic enough: ``MAX_DIP``)
+  there is no reading and the force map's gate decides.
 
 The state ``comb`` (:func:`new_comb`): a ring of the last ``RING`` samples of ``fz`` and, after it, the samples
 written, the change point, ``N`` (0 before it is measured, -1 where it could not be), the reading and the last sample
@@ -44,33 +47,39 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["COMB_HZ", "MAX_DIP", "MULT", "RING", "SPAN_S", "calm", "carried", "carry_over", "comb_lags", "entered",
-           "fresh", "mark", "new_comb", "period", "reading", "released", "scale", "write"]
+__all__ = ["BACKGROUND_MS", "COMB_HZ", "MAX_DIP", "MULT", "RING", "SPAN_S", "background", "calm", "carried", "carry_over",
+           "comb_lags", "entered", "fresh", "mark", "new_comb", "new_pass", "period", "reading", "released", "scale",
+           "write"]
 
 RING = 16384        # samples of fz kept (2.3 s at 7 kHz: the period's window, MULT revolutions and the push's run-up)
 COMB_HZ = (24.0, 47.0)  # the wheel's revolution: 30-43 Hz in the scenarios (1,800-2,600 rpm), under an octave
 SPAN_S = 0.5        # fz before the change point that the period is measured on
 MULT = 8            # revolutions the period is refined over
 MAX_DIP = 0.2       # the normalised squared difference at the period above which fz is not periodic enough to read
+BACKGROUND_MS = 1.0  # of robot-only grinding per lag of the background's measure of the period
 _K, _TAU, _PERIOD, _READ, _LAST, _STALE, _SCALE = RING, RING + 1, RING + 2, RING + 3, RING + 4, RING + 5, RING + 6
 _CARRY = RING + 7   # the released push's scale, kept until calm (the carry; 0: none)
+_PASS, _DIP, _AGE = RING + 8, RING + 9, RING + 10   # the pass's period (0: none yet), its dip, samples since a step
+_PS, _PS_N = RING + 11, 8           # the background's measure in progress (phase 0: none; see _advance)
 
 
 def new_comb() -> np.ndarray:
     """An empty comb state (no sample written, no change point, no period)."""
-    c = np.zeros(RING + 8)
+    c = np.zeros(_PS + _PS_N)
     c[_TAU] = -1.0
+    c[_DIP] = np.inf
     return c
 
 
-def comb_lags(sample_rate_hz: float) -> tuple[float, float, float]:
-    """``(lo, hi, span)`` in samples: the revolution's lag band and the period's window at ``sample_rate_hz``.
+def comb_lags(sample_rate_hz: float) -> tuple[float, float, float, float]:
+    """``(lo, hi, span, every)`` in samples: the revolution's lag band, the period's window and the background's
+    interval at ``sample_rate_hz``.
 
     >>> comb_lags(7000.0)
-    (148.0, 292.0, 3500.0)
+    (148.0, 292.0, 3500.0, 7.0)
     """
     return (float(np.floor(sample_rate_hz / COMB_HZ[1])), float(np.ceil(sample_rate_hz / COMB_HZ[0])),
-            float(round(SPAN_S * sample_rate_hz)))
+            float(round(SPAN_S * sample_rate_hz)), float(max(1, round(BACKGROUND_MS * 1e-3 * sample_rate_hz))))
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -158,6 +167,51 @@ def _sd(comb, end, span, lag):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
+def _holds(comb, end, hi, span):  # pragma: no cover - compiled
+    """Whether the ring holds the period's window before ``end`` (``span`` samples and ``MULT`` revolutions before)."""
+    return end - int(span) - MULT * int(hi) - MULT - 2 >= max(int(comb[_K]) - RING, 0)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _begin(ps, end, lo):  # pragma: no cover - compiled
+    """A measure of the period on the window before ``end`` into ``ps``: lag 1 next, no total, no dip yet."""
+    ps[0], ps[1], ps[2], ps[3], ps[4] = 1.0, float(end), 0.0, np.inf, lo
+
+
+@njit(cache=True, nogil=True)
+def _advance(comb, ps, lo, hi, span):  # pragma: no cover - compiled
+    """One lag of the measure in ``ps`` (phase, end, running total, least normalised difference and its lag, least
+    difference at ``MULT`` revolutions and its lag, the one below it): the period once done, -1 refused, 0 not yet."""
+    p, end, s, hi_n = int(ps[0]), int(ps[1]), int(span), int(hi)
+    ps[0] = p + 1.0
+    if p <= hi_n:                       # the band's search: d(L) over its running mean
+        r = _sd(comb, end, s, p)
+        ps[2] += r
+        if p >= int(lo) and ps[2] > 0.0 and r * p / ps[2] < ps[3]:
+            ps[3], ps[4] = r * p / ps[2], p
+        if p == hi_n:
+            if not ps[3] <= MAX_DIP:
+                return -1.0
+            ps[5], ps[6] = np.inf, MULT * ps[4]
+        return 0.0
+    q = p - hi_n - 1
+    if q <= 2 * MULT:                   # refined at MULT revolutions
+        lag = MULT * int(ps[4]) - MULT + q
+        r = _sd(comb, end, s, lag)
+        if r < ps[5]:
+            ps[5], ps[6] = r, lag
+        return 0.0
+    top = int(ps[6])
+    if q == 2 * MULT + 1:
+        ps[7] = _sd(comb, end, s, top - 1)
+        return 0.0
+    r0, r1, r2 = ps[7], ps[5], _sd(comb, end, s, top + 1)      # the parabola through the least and its neighbours
+    den = r0 - 2.0 * r1 + r2
+    off = 0.5 * (r0 - r2) / den if den > 0.0 else 0.0
+    return (top + max(-0.5, min(0.5, off))) / MULT
+
+
+@njit(cache=True, nogil=True)
 def period(comb, end, lo, hi, span):  # pragma: no cover - compiled
     """The revolution in samples (fractional) from ``fz`` before sample ``end`` (exclusive); -1 where the ring does not
     hold the window (``span`` samples and ``MULT`` revolutions before them) or ``fz`` is not periodic enough there.
@@ -165,42 +219,58 @@ def period(comb, end, lo, hi, span):  # pragma: no cover - compiled
     The squared difference ``d(L)`` normalised by its mean over the lags up to ``L`` (de Cheveigne & Kawahara 2002,
     YIN: a slow non-periodic part, the grinding's decay or a person's earlier push, makes ``d`` grow with the lag and
     would otherwise pick the band's shortest lag), its least value in the band, refined at ``MULT`` revolutions by a
-    parabola; refused above ``MAX_DIP`` (the periodic part cancels to less than that share)."""
-    s, lo_n, hi_n = int(span), int(lo), int(hi)
-    if end - s - MULT * hi_n - MULT - 2 < max(int(comb[_K]) - RING, 0):
+    parabola; refused above ``MAX_DIP`` (the periodic part cancels to less than that share). All at once here; the
+    detector takes the same steps one lag at a time (:func:`background`)."""
+    if not _holds(comb, end, hi, span):
         return -1.0
-    total, best, n0 = 0.0, np.inf, lo_n
-    for lag in range(1, hi_n + 1):
-        r = _sd(comb, end, s, lag)
-        total += r
-        if lag >= lo_n and total > 0.0:
-            y = r * lag / total
-            if y < best:
-                best, n0 = y, lag
-    if not best <= MAX_DIP:
-        return -1.0
-    r1, top = np.inf, MULT * n0
-    for lag in range(MULT * n0 - MULT, MULT * n0 + MULT + 1):
-        r = _sd(comb, end, s, lag)
-        if r < r1:
-            r1, top = r, lag
-    r0, r2 = _sd(comb, end, s, top - 1), _sd(comb, end, s, top + 1)
-    den = r0 - 2.0 * r1 + r2
-    off = 0.5 * (r0 - r2) / den if den > 0.0 else 0.0
-    return (top + max(-0.5, min(0.5, off))) / MULT
+    ps = np.zeros(_PS_N)
+    _begin(ps, end, lo)
+    n = 0.0
+    while n == 0.0:
+        n = _advance(comb, ps, lo, hi, span)
+    return n
 
 
 @njit(cache=True, nogil=True)
-def reading(comb, a_z, lo, hi, span):  # pragma: no cover - compiled
+def background(comb, lo, hi, span, every):  # pragma: no cover - compiled
+    """A sample at which the wrench is robot-only and no alarm waits: every ``every`` such samples one lag of the
+    period's measure (:func:`period`'s steps, about 3,500 multiply-adds each), on the window up to the sample the
+    measure began at; a measure done is this pass's period if its dip is the deepest of the pass's."""
+    comb[_AGE] += 1.0
+    if comb[_AGE] < every:
+        return
+    comb[_AGE] = 0.0
+    ps = comb[_PS:_PS + _PS_N]
+    if ps[0] > 0.0 and not _holds(comb, int(ps[1]), hi, span):
+        ps[0] = 0.0                     # paused past the ring (a long push): begin again
+    if ps[0] == 0.0:
+        if not _holds(comb, int(comb[_K]), hi, span):
+            return
+        _begin(ps, comb[_K], lo)
+    n = _advance(comb, ps, lo, hi, span)
+    if n != 0.0:
+        ps[0] = 0.0
+        if n > 0.0 and ps[3] < comb[_DIP]:
+            comb[_PASS], comb[_DIP] = n, ps[3]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def new_pass(comb):  # pragma: no cover - compiled
+    """A new pass (the wheel's speed may differ): no period until the background has measured this one's."""
+    comb[_PASS], comb[_DIP], comb[_PS] = 0.0, np.inf, 0.0
+
+
+@njit(cache=True, nogil=True)
+def reading(comb, a_z):  # pragma: no cover - compiled
     """``fz``'s shift (N) since the change point against the revolutions before it, smoothed with weight ``a_z``
-    per sample, up to the newest sample; NaN where it cannot be read (no change point, the ring too short, the
-    reference further back than the ring)."""
+    per sample, up to the newest sample; NaN where it cannot be read (no change point, no period of this pass yet,
+    the reference further back than the ring)."""
     tau = int(comb[_TAU])
     k = int(comb[_K]) - 1
     if tau < 0 or comb[_PERIOD] < 0.0:
         return np.nan
-    if comb[_PERIOD] == 0.0:
-        comb[_PERIOD] = period(comb, tau, lo, hi, span)
+    if comb[_PERIOD] == 0.0:        # this change point's period: the pass's from the background, or none
+        comb[_PERIOD] = comb[_PASS] if comb[_PASS] > 0.0 else -1.0
         if comb[_PERIOD] < 0.0:
             return np.nan
     n = comb[_PERIOD]
