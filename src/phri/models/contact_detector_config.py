@@ -92,8 +92,8 @@ class ContactDetectorConfig:
     the unbalance and the blades' ripple are periodic in the revolution and cancel), in newtons: the shift over
     ``comb_share`` (the shift per newton of push at the labels' onsets of the calibration passes, their median), and
     contact is entered once the CUSUM has fired and that reading is at least ``comb_onset_n``; where the comb cannot
-    read (before the pass's wheel period is measured, a change point further back than its ring) the force map's gate decides as
-    before. The release is unchanged. A file without it loads with it off.
+    read (before the pass's wheel period is measured, a change point further back than its ring) the force map's gate
+    decides as before. The release is unchanged. A file without it loads with it off.
 
     ``comb_carry_scale`` (with the comb's gate; False: off, the rule before): the push's scale measured at a comb entry
     (the map's newtons per comb newton) is kept across its release while the wrench has not returned to robot-only

@@ -47,9 +47,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["BACKGROUND_MS", "COMB_HZ", "MAX_DIP", "MULT", "RING", "SPAN_S", "background", "calm", "carried", "carry_over",
-           "comb_lags", "entered", "fresh", "mark", "new_comb", "new_pass", "period", "reading", "released", "scale",
-           "write"]
+__all__ = ["BACKGROUND_MS", "COMB_HZ", "MAX_DIP", "MULT", "RING", "SPAN_S", "background", "calm", "carried",
+           "carry_over", "comb_lags", "entered", "fresh", "mark", "new_comb", "new_pass", "period", "reading", "released",
+           "scale", "write"]
 
 RING = 16384        # samples of fz kept (2.3 s at 7 kHz: the period's window, MULT revolutions and the push's run-up)
 COMB_HZ = (24.0, 47.0)  # the wheel's revolution: 30-43 Hz in the scenarios (1,800-2,600 rpm), under an octave
