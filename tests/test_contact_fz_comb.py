@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from phri.errors import PhriInputError
-from phri.experiments.contact_comb import main, onset_readings, plot_onset_readings
+from phri.experiments.contact_comb import contact_latencies_ms, main, onset_readings, plot_onset_readings
 from phri.models.contact_detector import ContactDetector, ContactDetectorConfig
 from phri.models.contact_fz_comb import (_PASS, MULT, background, calm, carried, carry_over, comb_lags, entered, fresh,
                                          mark, new_comb, new_pass, period, reading, released, scale, write)
@@ -295,3 +295,15 @@ def test_the_carry_off_decides_as_before_and_without_the_comb_is_refused():
         _cfg(comb_carry_scale=True).check()
     with pytest.raises(PhriInputError, match="comb_carry_scale"):
         ContactDetectorConfig.from_dict({**d, "comb_carry_scale": 1})
+
+
+def test_the_latency_figure_reads_every_join_into_contact(tmp_path):
+    res = {"reaction_time": {"stable_cutting->collaborative": {"times_ms": [3.0, 40.0]},
+                             "deformation_release->collaborative": {"times_ms": [1.0]},
+                             "collaborative->stable_cutting": {"times_ms": [500.0]}}}
+    np.testing.assert_array_equal(contact_latencies_ms(res), [1.0, 3.0, 40.0])     # the release is not a join
+    path = tmp_path / "results.json"
+    path.write_text(json.dumps(res))
+    png = tmp_path / "lat.png"
+    main(["latencies", str(png), f"a={path}", f"b={path}"])
+    assert png.stat().st_size > 10_000

@@ -8,6 +8,10 @@ labelled onset (``|F_h|`` reaching 1 N) the comb's reading (:func:`~phri.models.
 
     python -m phri.experiments.contact_comb MODEL OUT.json [SEED[:SCENARIO] ...]
     python -m phri.experiments.contact_comb figure OUT.png RUN.json
+    python -m phri.experiments.contact_comb latencies OUT.png NAME=RESULTS.json ...
+
+The last draws each run's contact latency per push (``evaluate-online``'s ``results.json``: every join into
+``collaborative``), sorted (docs/models.md, "the push's scale carried across a release").
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ import sys
 
 import numpy as np
 
-__all__ = ["onset_readings", "plot_onset_readings"]
+__all__ = ["contact_latencies_ms", "onset_readings", "plot_contact_latencies", "plot_onset_readings"]
 
 
 def onset_readings(config, recording) -> dict:
@@ -91,9 +95,49 @@ def plot_onset_readings(rows: dict, path, share: float) -> object:
     return _save(fig, path, True)
 
 
+def contact_latencies_ms(results: dict) -> np.ndarray:
+    """Every join into ``collaborative``'s latency (ms) in an ``evaluate-online`` ``results.json``, sorted."""
+    rt = results["reaction_time"]
+    t = [v["times_ms"] for k, v in rt.items() if k.endswith("->collaborative")]
+    return np.sort(np.concatenate(t)) if t else np.zeros(0)
+
+
+def plot_contact_latencies(runs: dict, path) -> object:
+    """A PNG: per run (name -> ``results.json`` dict) its pushes' contact latencies sorted, against the 10 and 20 ms
+    targets (log scale)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from phri.experiments.contact_edges import _save
+
+    fig, ax = plt.subplots(figsize=(6.4, 3.4))
+    for name, res in runs.items():
+        t = contact_latencies_ms(res)
+        ax.plot(np.arange(1, t.size + 1), t, marker="o", ms=3, lw=1,
+                label=f"{name} (p95 {np.percentile(t, 95):.1f} ms)" if t.size else name)
+    for y in (10.0, 20.0):
+        ax.axhline(y, color="k", ls=":", lw=0.8)
+    ax.set_yscale("log")
+    ax.set_xlabel("push, by its latency")
+    ax.set_ylabel("contact latency (ms)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, frameon=False)
+    return _save(fig, path, True)
+
+
 def main(argv: list[str] | None = None) -> dict:
-    """The module docstring's two commands."""
+    """The module docstring's three commands."""
     argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["latencies"] and len(argv) >= 3:
+        runs = {}
+        for spec in argv[2:]:
+            name, _, path = spec.partition("=")
+            with open(path, encoding="utf-8") as fh:
+                runs[name] = json.load(fh)
+        plot_contact_latencies(runs, argv[1])
+        return runs
     if argv[:1] == ["figure"] and len(argv) == 3:
         with open(argv[2], encoding="utf-8") as fh:
             run = json.load(fh)
