@@ -10,6 +10,7 @@ import pytest
 from phri.errors import PhriInputError
 from phri.experiments.contact_comb import contact_latencies_ms, main, onset_readings, plot_onset_readings
 from phri.models.contact_detector import ContactDetector, ContactDetectorConfig
+from phri.models.contact_detector_step import ROUTE_NAMES
 from phri.models.contact_fz_comb import (_PASS, MULT, background, calm, carried, carry_over, comb_lags, entered, fresh,
                                          mark, new_comb, new_pass, period, reading, released, scale, write)
 
@@ -279,6 +280,28 @@ def test_a_re_press_after_a_release_is_entered_by_the_carried_scale_where_the_ma
     assert on[again:].any() and 0.75 < f[k] < 1.15        # the carried scale: near the labels' 1 N
     assert (k - again) / RATE < 0.1                       # within 100 ms of the re-press's start (700 samples' rise)
     assert on[k:].all()                                   # and held on, in the same newtons
+
+
+def test_the_diagnosis_names_each_entrys_route_and_decides_as_the_run():
+    """The re-press stream: the first push entered by the comb's gate, the re-press by the carried scale (with the
+    carry) or never (without it); the comb off and a map reading the push at its force, both by the map's gate ("map,
+    fresh": without the comb nothing tracks a release). The diagnosis decides as the run."""
+    rng = np.random.default_rng(7)
+    f = _repress()
+    x, _ = _stream(rng, n=f.size, peak_n=0.0)
+    x[:, 0] += 0.8 * f
+    x[:, 3] += 0.05 * f
+    cfg = dataclasses.replace(_cfg(), comb_share=0.8, comb_onset_n=0.9, comb_carry_scale=True)
+    for c, want in ((cfg, ["comb", "carried"]),
+                    (dataclasses.replace(cfg, comb_carry_scale=False), ["comb"]),
+                    (dataclasses.replace(cfg, comb_share=0.0, comb_carry_scale=False, force_weights=(
+                        0.0, 0.0, 1 / 0.05 ** 2, 0.0, 0.0), onset_force_n=0.7), ["map, fresh", "map, fresh"])):
+        det = ContactDetector(c)
+        contact, _, sq = det.diagnose(x, comb=True)
+        np.testing.assert_array_equal(contact, ContactDetector(c).run(x))
+        starts = np.flatnonzero(np.diff(np.r_[False, contact].astype(np.int8)) == 1)
+        assert [ROUTE_NAMES[int(sq[k, 12]) - 1] for k in starts] == want
+        assert np.count_nonzero(sq[:, 12]) == len(starts)    # 0 wherever contact is not entered
 
 
 def test_the_carry_off_decides_as_before_and_without_the_comb_is_refused():

@@ -59,4 +59,10 @@ def test_a_quick_detector_is_on_time_and_its_early_entry_is_counted_before_the_o
     assert p["onset_ms"] == 0.0 and p["cause"] is None and p["entry_force_n"] < 1.0   # the statistic sees < 1 N
     assert r["near_before_onset"] > 0.0 and r["near_other"] == 0.0
     assert np.array_equal(diag["contact"], diag["contact"].astype(bool))
-    assert set(diag) >= {"S", "threshold", "force_n2", "release_force_n2", "hold_off", "d2"}
+    assert set(diag) >= {"S", "threshold", "force_n2", "release_force_n2", "hold_off", "d2", "route"}
+    # by route: no comb, so the map's gate on a fresh push entered it, below the labels' 1 N; the split adds up
+    (name,) = r["near_by_route"]
+    row = r["near_by_route"][name]
+    assert name == "map, fresh" and row["runs"] == 1 and p["route"] == 3
+    assert row["before_onset"] + row["after_end"] + row["other"] == pytest.approx(r["near"])
+    assert row["before_onset"] == pytest.approx(r["near_before_onset"]) and row["entry_force_n_p10_p50_p90"][1] < 1.0

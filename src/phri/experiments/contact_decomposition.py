@@ -29,17 +29,44 @@ import numpy as np
 
 __all__ = ["decompose", "diagnose", "plot_decomposition"]
 
-_COLUMNS = ("S", "threshold", "force_n2", "release_force_n2", "hold_off")
+_COLUMNS = ("S", "threshold", "force_n2", "release_force_n2", "hold_off", "comb_n", "route")
 
 
 def diagnose(config, x: np.ndarray, fast: np.ndarray) -> dict:
     """The detector of ``config`` run over ``x`` (n, 6) with the gate ``fast`` (n,) from a fresh state: per sample
     ``contact``, ``d2`` and the kernel's diagnosis (``S``, ``threshold``, ``force_n2``, ``release_force_n2`` (NaN out
-    of contact), ``hold_off``)."""
+    of contact), ``hold_off``, the comb's reading ``comb_n`` (N; NaN where not read) and the entry's ``route`` (1-4,
+    :data:`~phri.models.contact_detector_step.ROUTE_NAMES`, on the sample contact is entered; 0 elsewhere)). The
+    comb's diagnosis reads on wherever the CUSUM is above zero; the decisions are those of the detector's own run."""
     from phri.models.contact_detector import ContactDetector
 
-    out_c, out_d, sq = ContactDetector(config).diagnose(x, fast)
+    out_c, out_d, sq = ContactDetector(config).diagnose(x, fast, comb=True)
     return {"contact": out_c, "d2": out_d, **{name: sq[:, 6 + i] for i, name in enumerate(_COLUMNS)}}
+
+
+def _by_route(diag: dict, false: np.ndarray, where: np.ndarray, force: np.ndarray, r_start, r_end, ms: float,
+              minutes: float) -> dict:
+    """The near false contact (ms per minute) of :func:`decompose` by the route its contact run was entered by, and
+    where it lies, with the true ``|F_h|`` (N) at those runs' entries and over their false samples (p10/50/90)."""
+    from phri.models.contact_detector_step import ROUTE_NAMES
+
+    code = np.zeros(where.size, np.int8)
+    route = np.asarray(diag["route"])
+    for a, b in zip(r_start, r_end):
+        code[a:b] = int(round(route[a]))
+    out = {}
+    for i, name in enumerate(("none", *ROUTE_NAMES)):
+        sel = false & (code == i)
+        if not sel.any():
+            continue
+        runs = [a for a, b in zip(r_start, r_end) if code[a] == i and sel[a:b].any()]
+        row = {key: float((sel & (where == w)).sum() * ms / minutes)
+               for w, key in ((1, "before_onset"), (2, "after_end"), (3, "other"))}
+        row["runs"] = len(runs)
+        row["entry_force_n_p10_p50_p90"] = np.percentile(force[runs], [10, 50, 90]).round(2).tolist()
+        row["false_force_n_p10_p50_p90"] = np.percentile(force[sel], [10, 50, 90]).round(2).tolist()
+        out[name] = row
+    return out
 
 
 def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -105,6 +132,8 @@ def decompose(diag: dict, labels: np.ndarray, label_names, f_human_n: np.ndarray
         if code < 3 and sel.any():
             out[f"{name}_force_n_p10_p50_p90"] = np.percentile(force[sel], [10, 50, 90]).round(2).tolist()
     out["near"] = out["near_before_onset"] + out["near_after_end"] + out["near_other"]
+    if "route" in diag:
+        out["near_by_route"] = _by_route(diag, false, where, force, r_start, r_end, ms, minutes)
     gate2 = onset_force_n ** 2
     late = int(round(late_ms * 1e-3 * sample_rate_hz))
     pushes = []
@@ -118,6 +147,8 @@ def decompose(diag: dict, labels: np.ndarray, label_names, f_human_n: np.ndarray
             e0 = int(r_start[i])
             row["onset_ms"] = round(max(k - a, 0) * ms, 2) if e0 >= a else 0.0
             row["entry_force_n"] = round(float(force[e0]), 3)
+            if "route" in diag:
+                row["route"] = int(round(float(diag["route"][e0])))
             last = np.flatnonzero(c[a:b])[-1] + a
             j = int(np.searchsorted(r_start, last, side="right")) - 1
             row["release_force_n"] = round(float(force[min(int(r_end[j]), labels.size - 1)]), 3)

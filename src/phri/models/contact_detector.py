@@ -208,12 +208,13 @@ class ContactDetector:
     def diagnose(self, samples: np.ndarray, fast: np.ndarray | None = None, *, comb: bool = False):
         """``(contact, d2, columns)`` of every sample of a whole stream (from a fresh state; the state stays): the
         contact estimate and the statistic ``(n,)``, and the compiled step's diagnosis ``(n, 11)``, with ``comb``
-        ``(n, 12)``: each ``d_j^2`` (5), the push's scale, the CUSUM ``S``, its threshold, the force estimate and its
+        ``(n, 13)``: each ``d_j^2`` (5), the push's scale, the CUSUM ``S``, its threshold, the force estimate and its
         release reading (N^2; NaN out of contact), the hold-off, and with ``comb`` the comb's reading of ``fz``'s shift
         (N; :mod:`phri.models.contact_fz_comb`, which then measures the wheel's period in the background: off unless
-        asked)."""
+        asked) and each entry's route (on the entry sample, 1-4:
+        :data:`~phri.models.contact_detector_step.ROUTE_NAMES`; 0 elsewhere)."""
         x, f, out_c, out_d = self._fresh(samples, fast)
-        sq = np.zeros((x.shape[0], _N + 7 if comb else _N + 6))
+        sq = np.zeros((x.shape[0], _N + 8 if comb else _N + 6))
         self._step(x, f, out_c, out_d, sq)
         return out_c, out_d, sq
 

@@ -18,9 +18,14 @@ from phri.models.contact_growth import clear, statistic
 from phri.models.contact_hold import hold as learning_held
 from phri.models.contact_snapshot import age, line, restore, step
 
-__all__ = ["run_block"]
+__all__ = ["ROUTE_NAMES", "run_block"]
 
 _REFRESH = 7  # samples between inversions of C
+#: An entry's route (the diagnosis' last column, on the entry sample; 0 elsewhere): the comb's gate on a fresh push, the
+#: map over the scale carried across a release, the map's raw gate on a fresh push (the comb could not read, or is off),
+#: the map's raw gate on a push that is not fresh (released since the wrench was last robot-only, nothing carried).
+ROUTE_NAMES = ("comb", "carried", "map, fresh", "map, not fresh")
+_ROUTE_COMB, _ROUTE_CARRY, _ROUTE_MAP_FRESH, _ROUTE_MAP_STALE = 1.0, 2.0, 3.0, 4.0
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -44,7 +49,8 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
     ``fz``: weight, ``fz``, ``fz^2``, ``y`` (5), ``fz y`` (5). ``d`` (5,) and ``R`` (5, 5): scratch.
     ``out_sq`` (rows, 6 or 11), where it has a row: each ``d_j^2``, the push's scale (NaN where not measured), with 11
     columns the CUSUM, its threshold, the force estimate and its release reading (N^2), the hold-off, with 12 also the
-    comb's reading of ``fz``'s shift (N; NaN where not read: read in contact and wherever ``S > 0``).
+    comb's reading of ``fz``'s shift (N; NaN where not read: read in contact and wherever ``S > 0``), with 13 also the
+    entry's route (1-4: :data:`ROUTE_NAMES`, on the sample contact is entered; 0 elsewhere).
     """
     a_slow, a_fast, a_z, a_n, a_b = const[0], const[1], const[2], const[3], const[4]
     drift, threshold, release_level, release_n, holdoff_n = const[5], const[6], const[7], const[8], const[9]
@@ -58,6 +64,7 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
     comb_every = const[40]              # samples between the background's measures of the wheel's period
     carry = comb_on and const[41] > 0.5     # the push's scale carried across a release (contact_fz_comb)
     comb_diag = out_sq.shape[1] > _N + 6
+    route_diag = out_sq.shape[1] > _N + 7   # the diagnosis of each entry's route (_ROUTE_* at the entry sample)
     n_sq = out_sq.shape[0]
     n = x.shape[0]
     S, contact, quiet, since, warm, hold = scal[0], scal[1] > 0.5, scal[2], scal[3], scal[4], scal[5]
@@ -68,6 +75,7 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
         if comb_on or comb_diag:
             write(comb, u)
         fzr = np.nan            # the comb's reading of fz's shift since the CUSUM's change point (N), where read
+        route = 0.0             # the entry's route on the sample contact is entered (diagnosis only)
         if a_lp > 0.0:          # the regression's copy of the channels, below the unbalance's band
             for j in range(6):
                 lp[j] += a_lp * (x[k, j] - lp[j])
@@ -147,6 +155,9 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
                 entered(comb, np.sqrt(f2), abs(fzr) / comb_share if by_comb else 0.0)     # until fz_share's is measured
                 if by_carry:
                     carry_over(comb)
+                if route_diag:
+                    route = (_ROUTE_COMB if by_comb else _ROUTE_CARRY if by_carry else
+                             _ROUTE_MAP_STALE if comb_on and not fresh(comb) else _ROUTE_MAP_FRESH)
         else:
             fc2 = f2
             if comb_diag:       # the diagnosis reads on from the change point of before the entry
@@ -224,6 +235,8 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
                 out_sq[k, _N + 5] = 1.0 if quick else 0.0
             if comb_diag:
                 out_sq[k, _N + 6] = fzr
+            if route_diag:
+                out_sq[k, _N + 7] = route
     scal[0], scal[1], scal[2], scal[3], scal[4], scal[5] = S, 1.0 if contact else 0.0, quiet, since, warm, hold
     scal[6], scal[7], scal[8], scal[9], scal[10] = 1.0 if tail else 0.0, tail_left, level, settle, gated
     scal[11], scal[12], scal[13], scal[14], scal[15], scal[16] = lf1, lf2, base_f, base_z, lift, held
