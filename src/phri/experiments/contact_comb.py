@@ -9,9 +9,12 @@ labelled onset (``|F_h|`` reaching 1 N) the comb's reading (:func:`~phri.models.
     python -m phri.experiments.contact_comb MODEL OUT.json [SEED[:SCENARIO] ...]
     python -m phri.experiments.contact_comb figure OUT.png RUN.json
     python -m phri.experiments.contact_comb latencies OUT.png NAME=RESULTS.json ...
+    python -m phri.experiments.contact_comb rule NAME=BASE.json,NEW.json ...
 
-The last draws each run's contact latency per push (``evaluate-online``'s ``results.json``: every join into
-``collaborative``), sorted (docs/models.md, "the push's scale carried across a release").
+``latencies`` draws each run's contact latency per push (``evaluate-online``'s ``results.json``: every join into
+``collaborative``), sorted (docs/models.md, "the push's scale carried across a release"). ``rule`` applies the
+comb's adoption rule (:func:`adoption_verdict`) to ``evaluate-online --json`` summaries, one pair per set (a name
+beginning ``varied`` is a ``varied`` set), and prints the doc's table rows and ADOPTED / NOT ADOPTED with the reasons.
 """
 
 from __future__ import annotations
@@ -21,7 +24,21 @@ import sys
 
 import numpy as np
 
-__all__ = ["contact_latencies_ms", "onset_readings", "plot_contact_latencies", "plot_onset_readings"]
+__all__ = ["ELSEWHERE_MAX_PER_MIN", "NEAR_LOWER_MIN_SETS", "PER_DECISION_DROP_MAX_POINTS", "SHIFT_P95_MAX_MS",
+           "VARIED_P95_WORSE_MAX_MS", "VARIED_SETS", "adoption_verdict", "contact_latencies_ms", "onset_readings",
+           "plot_contact_latencies", "plot_onset_readings", "summary_row"]
+
+# The adoption rule (docs/models.md, "the onset's force from fz's per-revolution comb", copied in "the push's scale
+# carried across a release"): "Adopted for new files iff: the false collaborative near a push is lower on at least
+# two of the three `varied` sets and not higher in their sum; the contact p95 is not worse by more than 1 ms on any
+# `varied` set and stays <= 20 ms on the weaker and the stronger pushes; no set misses more joins; elsewhere stays
+# <= 1/min on every set; per decision is not lower by more than 0.05 points on any set."
+VARIED_SETS = 3                       #: the `varied` seeds the rule is stated on (3000 / 3100 / 3200)
+NEAR_LOWER_MIN_SETS = 2               #: near a push lower on at least this many of them (and not higher in their sum)
+VARIED_P95_WORSE_MAX_MS = 1.0         #: the contact p95 on a `varied` set not worse than the base's by more (ms)
+SHIFT_P95_MAX_MS = 20.0               #: the contact p95 on the weaker / stronger pushes at most this (ms)
+ELSEWHERE_MAX_PER_MIN = 1.0           #: the false collaborative away from a push at most this on every set (/min)
+PER_DECISION_DROP_MAX_POINTS = 0.05   #: per decision not lower than the base's by more (percentage points)
 
 
 def onset_readings(config, recording) -> dict:
@@ -127,9 +144,79 @@ def plot_contact_latencies(runs: dict, path) -> object:
     return _save(fig, path, True)
 
 
+def adoption_verdict(sets: dict) -> dict:
+    """The adoption rule (the constants above) on ``sets``: name -> (base, new) ``evaluate-online --json`` summaries,
+    a name beginning ``varied`` a ``varied`` set (there must be :data:`VARIED_SETS` of them), any other a shift set
+    (the weaker / stronger pushes). Returns ``adopted`` (bool), ``reasons`` (each failed clause, naming the set and the
+    two figures), ``near_lower`` (the `varied` sets near a push is lower on) and ``near_sum`` (base, new; /min)."""
+    varied = [k for k in sets if k.startswith("varied")]
+    if len(varied) != VARIED_SETS:
+        raise ValueError(f"sets: {len(varied)} named varied* ({varied}); expected {VARIED_SETS}")
+    why, lower, near = [], 0, [0.0, 0.0]
+    for name, (a, b) in sets.items():
+        if name in varied:
+            near[0] += a["false_collaborative_per_min_near"]
+            near[1] += b["false_collaborative_per_min_near"]
+            lower += b["false_collaborative_per_min_near"] < a["false_collaborative_per_min_near"]
+            if b["human_reaction_ms_p95"] > a["human_reaction_ms_p95"] + VARIED_P95_WORSE_MAX_MS:
+                why.append(f"{name}: p95 {a['human_reaction_ms_p95']:.2f} -> {b['human_reaction_ms_p95']:.2f} ms")
+        elif b["human_reaction_ms_p95"] > SHIFT_P95_MAX_MS:
+            why.append(f"{name}: p95 {b['human_reaction_ms_p95']:.2f} > {SHIFT_P95_MAX_MS:g} ms")
+        if b["joins_missed"] > a["joins_missed"]:
+            why.append(f"{name}: joins missed {a['joins_missed']} -> {b['joins_missed']}")
+        if b["false_collaborative_per_min_elsewhere"] > ELSEWHERE_MAX_PER_MIN:
+            why.append(f"{name}: elsewhere {b['false_collaborative_per_min_elsewhere']:.1f} /min")
+        dp = (b["per_decision_accuracy"] - a["per_decision_accuracy"]) * 100
+        if dp < -PER_DECISION_DROP_MAX_POINTS:
+            why.append(f"{name}: per decision {dp:+.2f} points")
+    if lower < NEAR_LOWER_MIN_SETS or near[1] > near[0]:
+        why.append(f"near lower on {lower} of {VARIED_SETS}, sum {near[0]:.1f} -> {near[1]:.1f} /min")
+    return {"adopted": not why, "reasons": why, "near_lower": lower, "near_sum": near}
+
+
+def summary_row(d: dict, name: str) -> str:
+    """An ``evaluate-online --json`` summary as a row of the doc's validation tables: per decision, >= 50 ms from a
+    transition, contact p50 / p95 (ms), joins missed, false collaborative per min near / elsewhere, with the 95 %
+    intervals where the summary has them."""
+    def ci(key, fmt="%.1f", scale=1.0):
+        v = d.get(key + "_ci95")
+        return " [" + ", ".join(fmt % (x * scale) for x in v) + "]" if v else ""
+
+    return (f"| {name} | {d['per_decision_accuracy'] * 100:.2f}{ci('per_decision_accuracy', scale=100.0)} % | "
+            f"{d['accuracy_away_from_transitions'] * 100:.1f} % | {d['human_reaction_ms_p50']:.1f} / "
+            f"{d['human_reaction_ms_p95']:.2f}{ci('human_reaction_ms_p95')} | "
+            f"{d['joins_missed']}{ci('joins_missed', '%.0f')} of {d['joins']} | "
+            f"{d['false_collaborative_per_min_near']:.1f}{ci('false_collaborative_per_min_near')} / "
+            f"{d['false_collaborative_per_min_elsewhere']:.1f}{ci('false_collaborative_per_min_elsewhere')} |")
+
+
+def _rule(specs: list[str]) -> dict:
+    """``rule NAME=BASE.json,NEW.json ...``: the rows and the verdict, printed."""
+    sets = {}
+    for spec in specs:
+        name, _, paths = spec.partition("=")
+        pair = paths.split(",")
+        if len(pair) != 2:
+            raise SystemExit(f"rule: {spec!r}; expected NAME=BASE.json,NEW.json")
+        loaded = []
+        for path in pair:
+            with open(path, encoding="utf-8") as fh:
+                loaded.append(json.load(fh))
+        sets[name] = tuple(loaded)
+        print(summary_row(loaded[0], f"base {name}"))
+        print(summary_row(loaded[1], f"new {name}"))
+    v = adoption_verdict(sets)
+    print(f"near lower on {v['near_lower']} of {VARIED_SETS} varied sets, sum {v['near_sum'][0]:.1f} -> "
+          f"{v['near_sum'][1]:.1f}")
+    print("ADOPTED" if v["adopted"] else "NOT ADOPTED", v["reasons"])
+    return v
+
+
 def main(argv: list[str] | None = None) -> dict:
-    """The module docstring's three commands."""
+    """The module docstring's four commands."""
     argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["rule"] and len(argv) >= 2:
+        return _rule(argv[1:])
     if argv[:1] == ["latencies"] and len(argv) >= 3:
         runs = {}
         for spec in argv[2:]:
