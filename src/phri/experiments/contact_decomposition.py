@@ -27,21 +27,31 @@ import sys
 
 import numpy as np
 
-__all__ = ["decompose", "diagnose", "plot_decomposition"]
+__all__ = ["decompose", "diagnose", "load_cache", "plot_decomposition"]
 
 _COLUMNS = ("S", "threshold", "force_n2", "release_force_n2", "hold_off", "comb_n", "route")
 
 
 def diagnose(config, x: np.ndarray, fast: np.ndarray) -> dict:
     """The detector of ``config`` run over ``x`` (n, 6) with the gate ``fast`` (n,) from a fresh state: per sample
-    ``contact``, ``d2`` and the kernel's diagnosis (``S``, ``threshold``, ``force_n2``, ``release_force_n2`` (NaN out
+    ``contact``, ``d2`` and the kernel's diagnosis (the push's measured ``ratio``, its estimate per newton of its share
+    of ``fz``, NaN where not measured; ``S``, ``threshold``, ``force_n2``, ``release_force_n2`` (NaN out
     of contact), ``hold_off``, the comb's reading ``comb_n`` (N; NaN where not read) and the entry's ``route`` (1-4,
     :data:`~phri.models.contact_detector_step.ROUTE_NAMES`, on the sample contact is entered; 0 elsewhere)). The
     comb's diagnosis reads on wherever the CUSUM is above zero; the decisions are those of the detector's own run."""
     from phri.models.contact_detector import ContactDetector
 
     out_c, out_d, sq = ContactDetector(config).diagnose(x, fast, comb=True)
-    return {"contact": out_c, "d2": out_d, **{name: sq[:, 6 + i] for i, name in enumerate(_COLUMNS)}}
+    return {"contact": out_c, "d2": out_d, "ratio": sq[:, 5], **{name: sq[:, 6 + i] for i, name in enumerate(_COLUMNS)}}
+
+
+def load_cache(path) -> dict:
+    """A stream captured by :func:`main`'s ``--cache``: ``x`` (n, 6), ``gate``, ``labels``, ``force`` (the person's
+    true force, N), ``names`` (the label names, list) and ``rate`` (Hz)."""
+    with np.load(path, allow_pickle=False) as z:
+        out = {k: z[k] for k in ("x", "gate", "labels", "force")}
+        out["names"], out["rate"] = [str(s) for s in z["names"]], float(z["rate"])
+    return out
 
 
 def _by_route(diag: dict, false: np.ndarray, where: np.ndarray, force: np.ndarray, r_start, r_end, ms: float,
@@ -238,9 +248,8 @@ def main(argv: list[str] | None = None) -> dict:
     args = ap.parse_args(argv)
     model = load_state_model(args.model)
     if args.cache and os.path.exists(args.cache):
-        with np.load(args.cache, allow_pickle=False) as z:
-            x, gate, labels, force = z["x"], z["gate"], z["labels"], z["force"]
-            names, rate = [str(s) for s in z["names"]], float(z["rate"])
+        z = load_cache(args.cache)
+        x, gate, labels, force, names, rate = (z[k] for k in ("x", "gate", "labels", "force", "names", "rate"))
     else:
         rec = simulate(load_grinding_config(args.config), n_episodes=args.episodes, seed=args.seed, truth=True)
         x, gate, _ = captured_stream(model, rec)
