@@ -125,8 +125,6 @@ def test_per_push_starts_and_ends_agree_with_the_decomposition_on_a_stream():
     minutes = (labels == 3).sum() / FS / 60
     (early,) = push_starts(diag["contact"], labels == 4, push, FS)["early_ms"]
     assert early > 0.0 and early == pytest.approx(r["near_before_onset"] * minutes, abs=1e3 / FS)
-    (end,) = push_ends(diag, labels == 4, push, FS, fz_share=config.fz_share)
-    if end["held"]:
-        assert end["after_ms"] == pytest.approx(r["near_after_end"] * minutes, abs=1e3 / FS)
-    else:
-        assert r["near_after_end"] == 0.0
+    (end,) = push_ends(diag, labels == 4, push, FS, fz_share=config.fz_share)     # held past the labels' 0.5 N
+    assert end["held"] and end["after_ms"] > 0.0
+    assert end["after_ms"] == pytest.approx(r["near_after_end"] * minutes, abs=1e3 / FS)

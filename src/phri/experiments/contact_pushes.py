@@ -40,9 +40,9 @@ def push_starts(contact, touch, force_n, rate_hz: float, offset_n: float = 0.5) 
     early, rise = [], []
     for a in ps:
         j = np.flatnonzero((rs <= a) & (re > a))
-        early.append((a - rs[j[0]]) / rate_hz * 1e3 if j.size else 0.0)
+        early.append(float(a - rs[j[0]]) / rate_hz * 1e3 if j.size else 0.0)
         k = np.flatnonzero(force[:a][::-1] < offset_n)
-        rise.append(k[0] / rate_hz * 1e3 if k.size else np.nan)
+        rise.append(float(k[0]) / rate_hz * 1e3 if k.size else np.nan)
     return {"early_ms": early, "rise_ms": rise}
 
 
@@ -71,7 +71,7 @@ def push_ends(diag: dict, touch, force_n, rate_hz: float, fz_share: float) -> li
             continue
         k = min(b, n - 1)
         ratio = float(diag["ratio"][k])
-        rows.append({"held": True, "after_ms": (run[1] - b) / rate_hz * 1e3,
+        rows.append({"held": True, "after_ms": float(run[1] - b) / rate_hz * 1e3,
                      "read_at_end_n": float(np.sqrt(diag["release_force_n2"][k])),
                      "map_at_end_n": float(np.sqrt(diag["force_n2"][k])),
                      "scale": fz_share / ratio if np.isfinite(ratio) else None, "peak_n": float(force[a:b].max())})
