@@ -9,9 +9,12 @@ one pass over a stream at chosen instants (``_features_at``) and the streaming t
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 
+from phri._kernel_types import any_layout_sigs
 from phri.features.decay import decay_features
+
+_I1, _F1, _F2 = types.int64[::1], types.float64[::1], types.float64[:, ::1]
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -107,9 +110,10 @@ def _push(x_t, start, stop, cidx, buf, sums, N, ist):  # pragma: no cover - comp
         ist[1] = seen + 1
 
 
-@njit(cache=True, nogil=True)
+@njit(any_layout_sigs(3, _I1, _I1, _F1, types.boolean, _I1, _F2, _F1, _F2), cache=True, nogil=True)
 def _window_features(X, cidx, N, hs, trend, group, tables, grid, out):  # pragma: no cover - compiled
-    """Batch: direct double-double sums over the newest ``N_h`` samples of each window ``X`` ``(n, C, T)``."""
+    """Batch: direct double-double sums over the newest ``N_h`` samples of each window ``X`` ``(n, C, T)``, float32
+    or float64 in any layout (one compile per dtype: :mod:`phri._kernel_types`)."""
     T = X.shape[2]
     sums = np.zeros((cidx.size, N.size, 4))
     for w in range(X.shape[0]):
@@ -131,7 +135,7 @@ def _features_at(x_t, cidx, N, hs, trend, group, tables, grid, ends, out):  # pr
     buf = np.zeros((W, cidx.size))
     sums = np.zeros((cidx.size, N.size, 4))
     ist = np.zeros(2, np.int64)
-    done = 0
+    done = np.int64(0)     # not the literal 0: _push would compile once more for it
     for k in range(ends.size):
         e = ends[k] + 1
         _push(x_t, done, e, cidx, buf, sums, N, ist)

@@ -256,7 +256,10 @@ class ContextFeatures(WindowsTransformer):
             raise PhriInputError("X", f"array of shape {X.shape}", f"windows of {self.n_channels_in_} channels and at "
                                  f"least {self.horizons_[-1]} samples, as in fit")
         out = np.empty((X.shape[0], len(self.feature_names_out_)))
-        _window_features(X, self.index_, *self.kernel_args_, out)
+        # float32 or float64 windows in any layout, one compile each (phri._kernel_types); the kernel reads every
+        # value as float64, so another dtype is converted first
+        _window_features(X if X.dtype in (np.float32, np.float64) else X.astype(np.float64), self.index_,
+                         *self.kernel_args_, out)
         if self.short_features_:
             out[:, self.n_context_features_:] = _short_features(X[:, :, X.shape[2] - self.horizons_[0]:], self)
         return out[:, :, None]
@@ -277,7 +280,9 @@ def causal_context(samples: np.ndarray, ends: np.ndarray, cf: ContextFeatures) -
     """
     check_is_fitted(cf, "feature_names_out_")
     ends = np.asarray(ends, dtype=np.int64)
-    x = np.ascontiguousarray(np.asarray(samples, dtype=np.float32).T)          # (C, n), float32 as online
+    # (C, n), float32 and laid out as the online classifier's window (the transpose of (n, C) rows, no copy):
+    # _features_at and _push compile once for both
+    x = np.asfortranarray(np.asarray(samples, dtype=np.float32).T)
     if x.shape[0] != cf.n_channels_in_ or ends.size and (ends.min() < cf.horizons_[-1] - 1 or ends.max() >= x.shape[1]):
         raise PhriInputError("ends", f"instants in [{ends.min() if ends.size else 0}, {ends.max() if ends.size else 0}]",
                              f"instants from {cf.horizons_[-1] - 1} (a full context) to {x.shape[1] - 1}")

@@ -52,8 +52,9 @@ the 13 features and is shared with the streaming form (:mod:`phri.features.strea
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 
+from phri._kernel_types import any_layout_sigs
 from phri.errors import PhriInputError
 
 __all__ = ["TIME_DOMAIN_FEATURES", "time_domain_features", "finish_time_domain"]
@@ -113,8 +114,9 @@ def finish_time_domain(n, mean, m2, m3, m4, sum_abs, sum_sqrt_abs, sum_sq, max_a
         out[12] = 0.0
 
 
-@njit(cache=True, nogil=True)
+@njit(any_layout_sigs(2, types.float64[:, ::1]), cache=True, nogil=True)
 def _time_domain_kernel(X, out):  # pragma: no cover - compiled
+    """``X`` float32 or float64 in any layout (one compile per dtype: :mod:`phri._kernel_types`)."""
     n_windows, n = X.shape
     for w in range(n_windows):
         s = 0.0
@@ -141,7 +143,8 @@ def _time_domain_kernel(X, out):  # pragma: no cover - compiled
             c2 += d2
             c3 += d2 * d
             c4 += d2 * d2
-        finish_time_domain(n, mean, c2 / n, c3 / n, c4 / n, s_abs, s_sqrt, s_sq, mx, out[w])
+        # n as a float, as the streaming kernel passes it: one compile of finish_time_domain (the same values)
+        finish_time_domain(np.float64(n), mean, c2 / n, c3 / n, c4 / n, s_abs, s_sqrt, s_sq, mx, out[w])
 
 
 def time_domain_features(X: np.ndarray) -> np.ndarray:
@@ -170,6 +173,8 @@ def time_domain_features(X: np.ndarray) -> np.ndarray:
     """
     if X.ndim != 2 or X.shape[1] < 1:
         raise PhriInputError("X", f"array of shape {X.shape}", "one channel of windows, (n_windows, n_timesteps >= 1)", where="time_domain_features")
+    if X.dtype not in (np.float32, np.float64):
+        X = X.astype(np.float64)          # the kernel reads every value as float64 anyway
     out = np.empty((X.shape[0], len(TIME_DOMAIN_FEATURES)), dtype=np.float64)
     _time_domain_kernel(X, out)
     return out

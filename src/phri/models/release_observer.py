@@ -305,7 +305,7 @@ def judge(st, cfg, network_side):  # pragma: no cover - compiled
 @njit(cache=True)
 def _run(fz, phases, st, ring, cfg, side, excess, sd, steady):  # pragma: no cover - compiled
     for i in range(fz.shape[0]):
-        observe(fz, 0, i, i + 1, phases[i], st, ring, cfg)
+        observe(fz, np.int64(0), i, i + 1, phases[i], st, ring, cfg)     # not the literal 0: one compile less
         p = phases[i]
         s = judge(st, cfg, p) if (p == cfg[C_RELEASE] or p == cfg[C_STABLE]) else -1    # as choose() asks it
         side[i] = s

@@ -94,7 +94,7 @@ def choose(p, detector, contact, human, quiet, idle, cst, arbiter, observer, obs
         if not np.isfinite(p[k]):
             cst[CHOSEN] = -1
             return
-    best, phase = -1.0, 0
+    best, phase = -1.0, np.int64(0)    # not the literal 0: arbitrate would compile once more for it
     for k in range(p.size):
         if (not detector or k != human) and p[k] > best:  # without a detector: the most probable class
             best, phase = p[k], k
