@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, types
 
-from phri._kernel_types import any_layout_sigs
+from phri._kernel_types import any_layout_kernel
 from phri.features.decay import decay_features
 
 _I1, _F1, _F2 = types.int64[::1], types.float64[::1], types.float64[:, ::1]
@@ -110,8 +110,7 @@ def _push(x_t, start, stop, cidx, buf, sums, N, ist):  # pragma: no cover - comp
         ist[1] = seen + 1
 
 
-@njit(any_layout_sigs(3, _I1, _I1, _F1, types.boolean, _I1, _F2, _F1, _F2), cache=True, nogil=True)
-def _window_features(X, cidx, N, hs, trend, group, tables, grid, out):  # pragma: no cover - compiled
+def _window_features_py(X, cidx, N, hs, trend, group, tables, grid, out):  # pragma: no cover - compiled
     """Batch: direct double-double sums over the newest ``N_h`` samples of each window ``X`` ``(n, C, T)``, float32
     or float64 in any layout (one compile per dtype: :mod:`phri._kernel_types`)."""
     T = X.shape[2]
@@ -127,6 +126,10 @@ def _window_features(X, cidx, N, hs, trend, group, tables, grid, out):  # pragma
                     _add(s, 2, x * x)
         _values(sums, N, hs, trend, group, tables, grid, out[w])
 
+
+
+_window_features = any_layout_kernel(_window_features_py, 3, (_I1, _I1, _F1, types.boolean, _I1, _F2, _F1, _F2),
+                                     nogil=True)
 
 @njit(cache=True, nogil=True)
 def _features_at(x_t, cidx, N, hs, trend, group, tables, grid, ends, out):  # pragma: no cover - compiled

@@ -54,7 +54,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, types
 
-from phri._kernel_types import any_layout_sigs
+from phri._kernel_types import any_layout_kernel
 from phri.errors import PhriInputError
 
 __all__ = ["TIME_DOMAIN_FEATURES", "time_domain_features", "finish_time_domain"]
@@ -114,8 +114,7 @@ def finish_time_domain(n, mean, m2, m3, m4, sum_abs, sum_sqrt_abs, sum_sq, max_a
         out[12] = 0.0
 
 
-@njit(any_layout_sigs(2, types.float64[:, ::1]), cache=True, nogil=True)
-def _time_domain_kernel(X, out):  # pragma: no cover - compiled
+def _time_domain_kernel_py(X, out):  # pragma: no cover - compiled
     """``X`` float32 or float64 in any layout (one compile per dtype: :mod:`phri._kernel_types`)."""
     n_windows, n = X.shape
     for w in range(n_windows):
@@ -145,6 +144,9 @@ def _time_domain_kernel(X, out):  # pragma: no cover - compiled
             c4 += d2 * d2
         # n as a float, as the streaming kernel passes it: one compile of finish_time_domain (the same values)
         finish_time_domain(np.float64(n), mean, c2 / n, c3 / n, c4 / n, s_abs, s_sqrt, s_sq, mx, out[w])
+
+
+_time_domain_kernel = any_layout_kernel(_time_domain_kernel_py, 2, (types.float64[:, ::1],), nogil=True)
 
 
 def time_domain_features(X: np.ndarray) -> np.ndarray:
