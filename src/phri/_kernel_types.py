@@ -36,4 +36,5 @@ def any_layout_kernel(py_func: Callable, ndim: int, rest: tuple, **options) -> C
         return kernel(windows, *args)
 
     call.__name__, call.__doc__, call.py_func = py_func.__name__, py_func.__doc__, py_func
+    call.compiled = compiled          # dtype -> the dispatcher compiled for it (one signature each)
     return call
