@@ -258,17 +258,22 @@ def _repress(n=24000, start=16000):
     return f + _push(n, ease + 1000, 700, 1.0)
 
 
+def _repress_stream(seed):
+    """``(force, samples, config)``: :func:`_repress` in robot-only grinding, ``fz`` loaded with 0.8 of it, ``ty`` 0.05,
+    and a detector whose comb reads ``fz`` at a share of 0.8 with its gate at 0.9 N."""
+    f = _repress()
+    x, _ = _stream(np.random.default_rng(seed), n=f.size, peak_n=0.0)
+    x[:, 0] += 0.8 * f
+    x[:, 3] += 0.05 * f
+    return f, x, dataclasses.replace(_cfg(), comb_share=0.8, comb_onset_n=0.9)
+
+
 def test_a_re_press_after_a_release_is_entered_by_the_carried_scale_where_the_maps_gate_stays_shut():
     """The map reads this push at half its force (0.65 N at 1.3 N, 0.6 N at 1.2 N: never its 0.7 N). The comb enters
     it near the labels' 1 N; eased to 0.2 N it is released while the wrench stays off robot-only grinding, so the re-press
     is not fresh. Without the carry its entry is the map's raw gate, shut; with it, the map over the first entry's
     scale opens near 1 N of the person's force, and the re-press is held in those newtons."""
-    rng = np.random.default_rng(7)
-    f = _repress()
-    x, _ = _stream(rng, n=f.size, peak_n=0.0)
-    x[:, 0] += 0.8 * f
-    x[:, 3] += 0.05 * f
-    cfg = dataclasses.replace(_cfg(), comb_share=0.8, comb_onset_n=0.9)
+    f, x, cfg = _repress_stream(7)
     off = ContactDetector(cfg).run(x)
     on = ContactDetector(dataclasses.replace(cfg, comb_carry_scale=True)).run(x)
     first = slice(0, 17700 + 300)                         # up to the end of the easing
@@ -305,12 +310,7 @@ def test_the_diagnosis_names_each_entrys_route_and_decides_as_the_run():
 
 
 def test_the_carry_off_decides_as_before_and_without_the_comb_is_refused():
-    rng = np.random.default_rng(8)
-    f = _repress()
-    x, _ = _stream(rng, n=f.size, peak_n=0.0)
-    x[:, 0] += 0.8 * f
-    x[:, 3] += 0.05 * f
-    cfg = dataclasses.replace(_cfg(), comb_share=0.8, comb_onset_n=0.9)
+    f, x, cfg = _repress_stream(8)
     d = dataclasses.asdict(cfg)
     d.pop("comb_carry_scale")           # a file saved before the setting
     np.testing.assert_array_equal(ContactDetector(cfg).run(x), ContactDetector.from_dict(d).run(x))

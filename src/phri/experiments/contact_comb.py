@@ -218,11 +218,9 @@ def main(argv: list[str] | None = None) -> dict:
     if argv[:1] == ["rule"] and len(argv) >= 2:
         return _rule(argv[1:])
     if argv[:1] == ["latencies"] and len(argv) >= 3:
-        runs = {}
-        for spec in argv[2:]:
-            name, _, path = spec.partition("=")
-            with open(path, encoding="utf-8") as fh:
-                runs[name] = json.load(fh)
+        from phri.experiments.contact_decomposition import named_jsons
+
+        runs = named_jsons(argv[2:])
         plot_contact_latencies(runs, argv[1])
         return runs
     if argv[:1] == ["figure"] and len(argv) == 3:

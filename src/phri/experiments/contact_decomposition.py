@@ -27,7 +27,7 @@ import sys
 
 import numpy as np
 
-__all__ = ["decompose", "diagnose", "load_cache", "plot_decomposition"]
+__all__ = ["decompose", "diagnose", "load_cache", "named_jsons", "plot_decomposition"]
 
 _COLUMNS = ("S", "threshold", "force_n2", "release_force_n2", "hold_off", "comb_n", "route")
 
@@ -217,6 +217,17 @@ def plot_decomposition(rows: dict, path) -> object:
     return _save(fig, path, True)
 
 
+
+def named_jsons(specs) -> dict:
+    """``{NAME: the JSON in PATH}`` for the command lines' ``NAME=PATH`` arguments, in their order."""
+    out = {}
+    for spec in specs:
+        name, _, path = spec.partition("=")
+        with open(path, encoding="utf-8") as fh:
+            out[name] = json.load(fh)
+    return out
+
+
 def main(argv: list[str] | None = None) -> dict:
     """``python -m phri.experiments.contact_decomposition MODEL [--seed S] [--episodes N] [--config C] [--cache NPZ]``,
     or ``... figure PNG NAME=JSON ...`` (:func:`plot_decomposition` of the JSON lines that runs printed)."""
@@ -225,11 +236,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["figure"] and len(argv) > 2:
-        rows = {}
-        for item in argv[2:]:
-            name, _, path = item.partition("=")
-            with open(path, encoding="utf-8") as fh:
-                rows[name] = json.load(fh)
+        rows = named_jsons(argv[2:])
         plot_decomposition(rows, argv[1])
         return rows
 
