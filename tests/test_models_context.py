@@ -14,6 +14,7 @@ from phri.features.context import (
 from phri.grinding import simulate
 from phri.models import load_state_model, model_kind
 from phri.models.context import (
+    START_UP_RETARE,
     CompiledMLP,
     ContextMLPClassifier,
     NumpyMLP,
@@ -292,3 +293,24 @@ def test_a_context_model_is_always_held_out_by_episode_and_episode_is_the_defaul
     assert any("protocol paper asked, episode used" in s for s in said)
     held = set(np.unique(run.windows.episode[run.test]).tolist())
     assert held and held.isdisjoint(np.unique(run.windows.episode[run.train]).tolist())
+
+
+def test_the_start_up_model_is_trained_on_each_pass_tared_anew(monkeypatch):
+    """A training recording is tared once; the start-up model (100 ms: little but absolute levels) trains on its passes
+    each shifted by its own offset (``retared``, :data:`START_UP_RETARE`), from no instant whose context straddles two
+    passes' tarings; the main model on the recording as it is."""
+    import phri.models.context as context
+
+    rec = simulate(n_episodes=3, seed=0)
+    calls = []
+    real = context.retared
+    monkeypatch.setattr(context, "retared", lambda *a, **k: calls.append((a[1:], k)) or real(*a, **k))
+    model = fit_context_model(rec, context_ms=300.0, n_per_class=300, contact_detector=False, start_up_ms=100.0,
+                              model_params={"n_iterations": 20, "hidden_sizes": (8,), "n_threads": 1})
+    assert calls == [((699, *START_UP_RETARE), {"seed": 0})]         # the start-up model's fit only
+    starts = np.flatnonzero(np.r_[True, np.diff(rec.episode) != 0])
+    since = model.start_up_model_.training_instants_ - starts[np.searchsorted(starts, model.start_up_model_.training_instants_,
+                                                                               side="right") - 1]
+    assert since.min() >= 699 and since.min() < 2099                # each pass's first 100 ms left out, not its 300
+    main = model.training_instants_ - starts[np.searchsorted(starts, model.training_instants_, side="right") - 1]
+    assert main.min() < 699                                         # the main model: as before, across passes

@@ -41,17 +41,27 @@ from phri.models.training import TrainingConfig
 __all__ = [
     "MLP_PATHS",
     "START_UP_MS",
+    "START_UP_RETARE",
     "CompiledMLP",
     "ContextMLP",
     "ContextMLPClassifier",
     "NumpyMLP",
     "draw_instants",
     "fit_context_model",
+    "retared",
 ]
 
 
 #: The start-up model's context, ms: horizons 5, 20 and 100 ms (the ladder below it), blind for 100 ms only.
 START_UP_MS = 100.0
+
+#: The start-up model's training tarings (:func:`retared`): each training pass is shifted by an offset uniform in
+#: +-0.6 N on each force and +-0.01 N m on each torque. A recording is tared once, so every pass of a training
+#: recording shares one residual bias, and a 100 ms context reads little but absolute levels: trained on one taring,
+#: it read an idle tool under another as a person's push (docs/models.md, "The start-up model across tarings"). The
+#: range is twice the residual after one taring that ``phri.grinding`` draws (+-0.3 N, +-5 mN m: the sensor's, not
+#: fitted to any score): two tarings differ by up to twice it.
+START_UP_RETARE = (0.6, 0.01)
 
 
 class ContextMLP(nn.Module):
@@ -242,6 +252,34 @@ MLP_PATHS = {"numba": CompiledMLP, "numpy": NumpyMLP, "torch": _torch}
 
 
 # -- training from a recording -------------------------------------------------------------------------------
+def retared(recording, first: int, force_n: float, torque_nm: float, *, seed: int = 0):
+    """``(samples, labels)``: ``recording``'s samples (float32) with each pass shifted by its own offset, uniform in
+    ``+-force_n`` on each force channel and ``+-torque_nm`` on each torque channel (``unit_of``: other channels
+    unshifted) - as if the sensor had been tared anew before each pass - and its labels with the first ``first``
+    samples of each pass unlabelled (a context there would straddle two tarings).
+
+    >>> import numpy as np
+    >>> from phri.recording import Recording
+    >>> rec = Recording(samples=np.zeros((6, 2)), time_s=np.arange(6) / 1e3, channels=("fz_n", "tz_nm"),
+    ...                 sample_rate_hz=1e3, episode=np.array([0, 0, 0, 1, 1, 1]), labels=np.zeros(6, np.int64),
+    ...                 label_names=("idle",))
+    >>> x, y = retared(rec, 1, 0.6, 0.01)
+    >>> bool(np.all(np.abs(x[:, 0]) <= 0.6) and np.all(np.abs(x[:, 1]) <= 0.01)), bool(x[0, 0] == x[2, 0] != x[3, 0]), y.tolist()
+    (True, True, [-1, 0, 0, -1, 0, 0])
+    """
+    from phri.recording import UNLABELLED, unit_of
+
+    span = np.array([force_n if unit_of(c) == "N" else torque_nm if unit_of(c) == "N*m" else 0.0
+                     for c in recording.channels], dtype=np.float64)
+    rng = np.random.default_rng([seed, 0x7A7E])
+    x = np.array(recording.samples, dtype=np.float32)
+    labels = np.array(recording.labels, copy=True)
+    for _, part in recording.episode_slices():
+        x[part] += rng.uniform(-span, span).astype(np.float32)
+        labels[part.start:min(part.start + first, part.stop)] = UNLABELLED
+    return x, labels
+
+
 def draw_instants(labels: np.ndarray, first: int, n_per_class: int, *, seed: int = 0) -> np.ndarray:
     """Sorted sample indices ``>= first`` with a label, ``n_per_class`` per class (all of a class that has fewer).
 
@@ -264,7 +302,8 @@ def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Se
                       features: Sequence[str] = (), n_per_class: int = 40_000,
                       model_params: dict[str, Any] | None = None, feature_params: dict[str, Any] | None = None,
                       prior: str = "stream", contact_detector: bool = True,
-                      start_up_ms: float | None = START_UP_MS, seed: int = 0):
+                      start_up_ms: float | None = START_UP_MS, retare: tuple[float, float] | None = None,
+                      seed: int = 0):
     """A fitted :class:`~phri.models.StateModel` of kind ``"context"`` trained on ``recording`` (labelled).
 
     The recording is one continuous stream, as the online classifier sees it (its
@@ -286,7 +325,9 @@ def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Se
     the recording's first passes; the online classifier fuses it with the model (saved in the model file).
     ``start_up_ms``: also train the start-up model (``start_up_model_``): the same model on a context of this
     length, which decides until the full context is clean - at start-up and after a fault that damaged the
-    window (:class:`~phri.online.OnlineClassifier`); ``None``: none.
+    window (:class:`~phri.online.OnlineClassifier`), trained with ``retare`` :data:`START_UP_RETARE`; ``None``: none.
+    ``retare`` ``(force_n, torque_nm)``: train on the passes each shifted by its own offset (:func:`retared`: a
+    taring per pass); ``None`` (the main model's default): on the recording as it is.
     """
     from phri.features.context import context_horizons
     from phri.models.pipeline import StateModel
@@ -301,8 +342,11 @@ def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Se
                        sample_rate_hz=float(recording.sample_rate_hz), channel_names=names,
                        model_params={**params, "n_iterations": 1}, feature_params=feature_params, random_state=seed)
     T = int(context_horizons(float(context_ms), float(recording.sample_rate_hz))[-1])
-    ends = draw_instants(recording.labels, T - 1, int(n_per_class), seed=seed)
-    y = recording.labels[ends]
+    samples, labels = recording.samples, recording.labels
+    if retare is not None:
+        samples, labels = retared(recording, T - 1, float(retare[0]), float(retare[1]), seed=seed)
+    ends = draw_instants(labels, T - 1, int(n_per_class), seed=seed)
+    y = labels[ends]
     classes, first = np.unique(y, return_index=True)
     if classes.size < 2:
         raise PhriInputError("recording", f"{recording.n_samples} samples",
@@ -310,15 +354,15 @@ def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Se
     # StateModel.fit on one real window per class sets the pipeline up (channels, feature set, label names,
     # everything its fit records); then the network is refitted on the drawn instants' features, which
     # one causal pass gives without materialising a 2 s window per instant.
-    probe = np.stack([recording.samples[e - T + 1:e + 1].T for e in ends[first]]).astype(np.float32)
+    probe = np.stack([samples[e - T + 1:e + 1].T for e in ends[first]]).astype(np.float32)
     model.fit(probe, classes, label_names=recording.label_names)
-    F = causal_context(recording.samples, ends, model.features_)[:, :, None]          # (n, n_features, 1)
+    F = causal_context(samples, ends, model.features_)[:, :, None]          # (n, n_features, 1)
     if not np.allclose(F[first], model.network_inputs(probe), rtol=1e-9, atol=1e-9):  # the two computations agree
         raise AssertionError("causal_context differs from the model's features on the same windows")
     if prior not in ("stream", "balanced"):
         raise PhriInputError("prior", prior, "'stream' or 'balanced'")
     if prior == "stream" and "class_prior" not in params:
-        seen = recording.labels[T - 1:]
+        seen = recording.labels[T - 1:]     # the stream's frequencies (the retared labels drop each pass's start)
         counts = np.array([np.count_nonzero(seen == k) for k in classes], dtype=np.float64)
         params["class_prior"] = (counts / counts.sum()).tolist()
     model.set_params(model_params=params or None)
@@ -335,5 +379,5 @@ def fit_context_model(recording, *, context_ms: float = CONTEXT_MS, channels: Se
         model.start_up_model_ = fit_context_model(recording, context_ms=float(start_up_ms), channels=channels,
                                                   features=features, n_per_class=n_per_class, model_params=model_params,
                                                   feature_params=feature_params, prior=prior, contact_detector=False,
-                                                  start_up_ms=None, seed=seed)
+                                                  start_up_ms=None, retare=START_UP_RETARE, seed=seed)
     return model
