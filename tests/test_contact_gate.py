@@ -62,7 +62,7 @@ def _gate_loop(x: np.ndarray, p: np.ndarray, config: ContactDetectorConfig, *, q
     out = np.zeros(p.shape[0], bool)
     for k in range(p.shape[0]):
         det.push(x[k * HOP:(k + 1) * HOP], cst[uk.QUIET] == 1)
-        uk.choose(p[k], True, det.contact, HUMAN, QUIET_STATES, IDLE, cst, np.zeros(3), uk.OBSERVER_OFF, uk.OBSERVED_OFF)
+        uk.choose(p[k], True, True, det.contact, HUMAN, QUIET_STATES, IDLE, cst, np.zeros(3), uk.OBSERVER_OFF, uk.OBSERVED_OFF)
         out[k] = det.contact
     return out
 

@@ -42,7 +42,7 @@ def _decided(p: np.ndarray, margin: float) -> np.ndarray:
     arbiter = np.array([RELEASE, STABLE, margin])
     out = np.zeros(p.shape[0], np.int64)
     for k in range(p.shape[0]):
-        uk.choose(p[k], True, False, HUMAN, QUIET_STATES, IDLE, cst, arbiter, uk.OBSERVER_OFF, uk.OBSERVED_OFF)
+        uk.choose(p[k], True, True, False, HUMAN, QUIET_STATES, IDLE, cst, arbiter, uk.OBSERVER_OFF, uk.OBSERVED_OFF)
         out[k] = cst[uk.CHOSEN]
     return out
 

@@ -79,7 +79,7 @@ def test_a_decay_that_is_not_first_order_leaves_the_decision_to_the_network():
 
 def _choose(p, observer, observed):
     cst = np.zeros(uk.N_STATE, dtype=np.int64)
-    uk.choose(p, True, False, HUMAN, QUIET_STATES, IDLE, cst, np.array([RELEASE, STABLE, 0.0]), observer, observed)
+    uk.choose(p, True, True, False, HUMAN, QUIET_STATES, IDLE, cst, np.array([RELEASE, STABLE, 0.0]), observer, observed)
     return int(cst[uk.CHOSEN])
 
 

@@ -44,6 +44,10 @@ LEARN_HOLD_S = 0.4
 COMB_GATE = True
 COMB_CARRY = True
 
+#: Whether new files' detectors wait to be primed (``ContactDetectorConfig.prime_on_gate``: no contact claimed before the
+#: pass's ratios are measured on a plunge; the model decides until then): docs/models.md, "the stream's first pass".
+PRIME_ON_GATE = True
+
 #: The ground truth's contact hysteresis (``phri.grinding.labels``): collaborative from ``|F_h| > 1 N`` until ``< 0.5 N``.
 LABEL_ONSET_N, LABEL_OFFSET_N = 1.0, 0.5
 
@@ -310,6 +314,7 @@ def detector_for_recording(recording, *, n_passes: int = CALIBRATION_PASSES) -> 
     x, labels = sel.samples[:stop], recording.labels[:stop]
     config, report = calibrate_detector(x, labels, names, float(recording.sample_rate_hz), learn_hold_s=LEARN_HOLD_S,
                                          comb_gate=COMB_GATE, comb_carry=COMB_CARRY)
+    config = dataclasses.replace(config, prime_on_gate=PRIME_ON_GATE)   # the stream's start: not calibrated
     # the release/stable arbiter and the release observer are fused beside the detector (neither is calibrated: the
     # arbiter's margin is the network's jitter, the observer fits each pass's decay online)
     return {"config": dataclasses.asdict(config), "channels": list(DETECTOR_CHANNELS), "calibration": report,

@@ -101,6 +101,15 @@ class ContactDetectorConfig:
     is gated on the map's estimate over that scale at ``comb_onset_n``, in the same newtons as the first entry, in
     place of the map's raw ``onset_force_n``, and released in them. A file without it loads with it off.
 
+    ``prime_on_gate`` (False: off, the rule before): no contact is claimed until the detector is primed
+    (:attr:`~phri.models.contact_detector.ContactDetector.primed`): it has measured a pass's ratios on a plunge, the
+    slow band's ``fz`` spread ``ratio_min_spread_n`` since its reset (without the slow band: its gate on for
+    ``ratio_reset_s``, a pass's start), and its low-passed copy starts at the stream's first sample (not at 0: that rise
+    is no plunge). A stream's first wrench is otherwise compared with whatever the detector learnt before it: a model
+    that ranked a person first through the stream's first idle never gated it, and the plunge read as a push that the
+    release never saw end (docs/models.md, "the stream's first pass"). The online classifier lets the model decide
+    until then. A file without it loads with it off.
+
     Examples
     --------
     >>> cfg = ContactDetectorConfig(force_weights=(0.3, 16.6, 372.0, 0.0, 0.0), onset_force_n=0.7, release_force_n=0.6)
@@ -143,6 +152,7 @@ class ContactDetectorConfig:
     comb_share: float = 0.0
     comb_onset_n: float = 0.0
     comb_carry_scale: bool = False
+    prime_on_gate: bool = False
 
     @classmethod
     def from_dict(cls, data: Any) -> ContactDetectorConfig:
@@ -158,7 +168,7 @@ class ContactDetectorConfig:
             return float(v)
 
         def value(k, v):
-            if k in ("tail_drift", "gate_snapshot", "release_floor", "comb_carry_scale"):
+            if k in ("tail_drift", "gate_snapshot", "release_floor", "comb_carry_scale", "prime_on_gate"):
                 if not isinstance(v, bool):
                     raise PhriInputError(f"contact_detector.{k}", v, "true or false")
                 return v

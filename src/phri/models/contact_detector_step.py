@@ -63,19 +63,23 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
     comb_on = comb_share > 0.0
     comb_every = const[40]              # samples between the background's measures of the wheel's period
     carry = comb_on and const[41] > 0.5     # the push's scale carried across a release (contact_fz_comb)
+    prime = const[42] > 0.5     # no contact claimed before the ratios have been measured on a plunge (prime_on_gate)
     comb_diag = out_sq.shape[1] > _N + 6
     route_diag = out_sq.shape[1] > _N + 7   # the diagnosis of each entry's route (_ROUTE_* at the entry sample)
     n_sq = out_sq.shape[0]
     n = x.shape[0]
     S, contact, quiet, since, warm, hold = scal[0], scal[1] > 0.5, scal[2], scal[3], scal[4], scal[5]
     tail, tail_left, level, settle, gated = scal[6] > 0.5, scal[7], scal[8], scal[9], scal[10]
-    lf1, lf2, base_f, base_z, lift, held = scal[11], scal[12], scal[13], scal[14], scal[15], scal[16]
+    lf1, lf2, base_f, base_z, lift, held, primed = scal[11], scal[12], scal[13], scal[14], scal[15], scal[16], scal[17]
     for k in range(n):
         u = x[k, 0]
         if comb_on or comb_diag:
             write(comb, u)
         fzr = np.nan            # the comb's reading of fz's shift since the CUSUM's change point (N), where read
         route = 0.0             # the entry's route on the sample contact is entered (diagnosis only)
+        if prime and warm == 0.0 and k == 0 and S == 0.0:   # a fresh detector's first sample: its low-passed copy
+            for j in range(6):                              # starts there, not at 0 (a rise from 0 to the stream's
+                lp[j] = lp[6 + j] = x[k, j]                 # level is no plunge: it would prime it)
         if a_lp > 0.0:          # the regression's copy of the channels, below the unbalance's band
             for j in range(6):
                 lp[j] += a_lp * (x[k, j] - lp[j])
@@ -103,6 +107,8 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
         if contact and a_lp > 0.0 and abs(lp[6] - base_z) >= fz_min and lf2 > base_f:
             ratio = (lf2 - base_f) / abs(lp[6] - base_z)
         gated = gated + 1.0 if fast[k] else 0.0
+        if o == _R or (a_lp <= 0.0 and gated >= reset_n):   # the pass's ratios measured on a plunge's spread of fz
+            primed = 1.0        # (without the slow band: a pass's start gated for ratio_reset_s): prime_on_gate
         if fast[k]:             # the held contact's lift-off count: each gated sample adds one, each other takes
             lift += 1.0         # lift_leak (0: the gate's total time in the contact; inf: its unbroken spell)
         else:
@@ -118,8 +124,8 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
                                          release_level, release_n)     # robot-only by the statistics of before a spell
         pending = False         # the CUSUM has fired but the force gate is still shut: the person's first fraction
         h, fc2 = threshold, np.nan     # the threshold in force and the release's reading (diagnosis)
-        if quick:               # idle, cutting in, or just after: the pass's ratios are being learnt; no contact claimed
-            S = 0.0
+        if quick or (prime and primed < 0.5):   # idle, cutting in, or just after: the pass's ratios are being learnt;
+            S = 0.0                             # or never measured yet (nothing robot-only to compare with)
             contact = False
             tail = False
         elif not contact:
@@ -239,4 +245,4 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
                 out_sq[k, _N + 7] = route
     scal[0], scal[1], scal[2], scal[3], scal[4], scal[5] = S, 1.0 if contact else 0.0, quiet, since, warm, hold
     scal[6], scal[7], scal[8], scal[9], scal[10] = 1.0 if tail else 0.0, tail_left, level, settle, gated
-    scal[11], scal[12], scal[13], scal[14], scal[15], scal[16] = lf1, lf2, base_f, base_z, lift, held
+    scal[11], scal[12], scal[13], scal[14], scal[15], scal[16], scal[17] = lf1, lf2, base_f, base_z, lift, held, primed

@@ -76,7 +76,7 @@ def decision_points(healthy, n, hop, cst, points, since):  # pragma: no cover - 
 
 
 @njit(cache=True, nogil=True)
-def choose(p, detector, contact, human, quiet, idle, cst, arbiter, observer, observed):  # pragma: no cover - compiled
+def choose(p, detector, primed, contact, human, quiet, idle, cst, arbiter, observer, observed):  # pragma: no cover
     """The class of a decision with probabilities ``p`` into ``cst[CHOSEN]`` (-1: ``p`` not finite); with the
     contact ``detector``: collaborative (``human``) exactly while it says ``contact``, otherwise the model's
     most probable other class (:func:`phri.models.contact_detector.fused_label`), and its gate into
@@ -89,7 +89,10 @@ def choose(p, detector, contact, human, quiet, idle, cst, arbiter, observer, obs
     (:class:`~phri.models.contact_detector_config.ContactDetectorConfig`). ``arbiter`` (release, stable, margin):
     the release/stable arbiter on the model's phase (:func:`phri.models.release_arbiter.arbitrate`; margin 0: off);
     then, where that phase is release or stable, the release observer's side where it is confident (``observer``
-    its settings, ``observed`` its state: :func:`phri.models.release_observer.judge`; ``observer[C_WINDOW]`` 0: off)."""
+    its settings, ``observed`` its state: :func:`phri.models.release_observer.judge`; ``observer[C_WINDOW]`` 0: off).
+    A detector not ``primed`` yet (it has not seen a pass's start: ``ContactDetectorConfig.prime_on_gate``) claims
+    nothing: the model's own most probable class decides, and the gate is the runner-up phase's alone (the person
+    first or not), so that the detector sees the pass's start it waits for."""
     for k in range(p.size):
         if not np.isfinite(p[k]):
             cst[CHOSEN] = -1
@@ -98,6 +101,10 @@ def choose(p, detector, contact, human, quiet, idle, cst, arbiter, observer, obs
     for k in range(p.size):
         if (not detector or k != human) and p[k] > best:  # without a detector: the most probable class
             best, phase = p[k], k
+    if detector and not primed:     # the model decides, the person among its classes; the gate its phase's
+        cst[QUIET] = 1 if quiet[phase] else 0
+        cst[CHOSEN] = human if human >= 0 and p[human] > best else phase
+        return
     if arbiter[2] > 0.0:
         phase = arbitrate(p, cst[CHOSEN], phase, int(arbiter[0]), int(arbiter[1]), arbiter[2])
     if observer[C_WINDOW] > 0.0 and (phase == arbiter[0] or phase == arbiter[1]):

@@ -144,6 +144,8 @@ class OnlineClassifier(StreamCounters):
                                                       self.state_names_, self.channels_, self.sample_rate_hz)
         if self.contact_detector_ is None:
             self._detector_columns = np.zeros(0, dtype=np.int64)
+        # a detector that waits for a pass's start before it claims contact; until then the model decides
+        self._prime = self.contact_detector_ is not None and bool(self.contact_detector_.config.prime_on_gate)
         # the codes of DecisionBuffer: each class's label, each source, each fault reason
         self._labels = np.array([int(c) if isinstance(c, (int, np.integer)) else k for k, c in enumerate(self.classes_)],
                                 dtype=np.int64)
@@ -310,13 +312,14 @@ class OnlineClassifier(StreamCounters):
                 path, source = short, _START_UP
             if healthy[i]:
                 path.proba_into(p_buf)
-                _uk.choose(p_buf, detector is not None, detector is not None and detector.contact, self._human,
+                _uk.choose(p_buf, detector is not None, detector is None or detector.primed or not self._prime,
+                           detector is not None and detector.contact, self._human,
                            self._quiet, self._idle, cst, self._arbiter, self._observer, self._observed)
                 k = cst[_uk.CHOSEN]
             else:
                 k = -1
             if k >= 0:
-                if detector is not None and k == self._human:
+                if detector is not None and k == self._human and detector.contact:
                     source = _CONTACT
                 write_decision(out.values, out.codes, out.probabilities, out.count, block.time_s[i], start + i,
                                block.sequence[i], k, self._labels[k], p_buf, stop_latched, -1, source,
