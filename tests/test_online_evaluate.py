@@ -33,8 +33,11 @@ def test_continuous_scores_of_a_hand_built_sequence():
     decided[900] = -1           # one fault: counted wrong per decision
     index = np.arange(1000)
     s = continuous_scores(trace_of(decided.tolist(), index.tolist(), true, latency_s=np.arange(1000) * 1e-6),
-                          true, FS)
+                          true, FS, episode=np.repeat([0, 1], 500))
     assert s["per_decision_accuracy"] == pytest.approx(928 / 1000)
+    # where they lie: the near ones in the second pass's first 40 ms, the far ones in its 300th ms
+    assert [(r["pass"], r["decisions_near"], r["decisions_elsewhere"]) for r in s["false_collaborative"]["by_pass"]] \
+        == [(1, 40, 10)]
     # far (>= 50 samples from 200, 400, 500): 0-150, 250-350, 450, 550-999 = 703 decisions, 12 of them wrong
     assert s["n_decisions_away_from_transitions"] == 703
     assert s["accuracy_away_from_transitions"] == pytest.approx(691 / 703)
@@ -125,6 +128,7 @@ def test_evaluate_online_on_a_continuous_episode(classifier, episode):
     fc = summary["false_collaborative"]
     grinding = np.isin(trace.true_label, [1, 2, 3])
     assert fc["decisions"] == int(np.sum(grinding & (trace.label == 4)))
+    assert sum(r["decisions_near"] + r["decisions_elsewhere"] for r in fc["by_pass"]) == fc["decisions"]
     assert fc["robot_only_minutes"] == pytest.approx(grinding.sum() * 1e-3 / 60)
     for row in summary["reaction_time"].values():
         assert row["n"] == row["detected"] + row["missed"]

@@ -202,6 +202,12 @@ def _online_scores_table(summary: dict, title: str):
     table.add_row("false collaborative / min of robot-only grinding: near a contact / elsewhere",
                   f"{num(summary['false_collaborative_per_min_near'])} / "
                   f"{num(summary['false_collaborative_per_min_elsewhere'])}")
+    by_pass = sorted(summary.get("false_collaborative", {}).get("by_pass", []), key=lambda r: -r["decisions_elsewhere"])
+    if by_pass and by_pass[0]["decisions_elsewhere"]:   # where the false contact far from a person lies
+        w = by_pass[0]
+        table.add_row("  elsewhere: the most in one pass (results.json: false_collaborative.by_pass)",
+                      f"pass {w['pass']}: {w['decisions_elsewhere']} of "
+                      f"{summary['false_collaborative']['decisions_elsewhere']} decisions, {w['first_s']:g}-{w['last_s']:g} s")
     table.add_row("recall per state", ", ".join(f"{k} {pct(v)}" for k, v in summary["per_class_recall"].items()))
     table.add_row("decision latency p50 / p99 (whole update, this host)",
                   f"{num(summary['decision_latency_us_p50'])} / {num(summary['decision_latency_us_p99'], ' us')}")

@@ -136,8 +136,23 @@ def change_points(labels: np.ndarray, episode: np.ndarray | None = None) -> np.n
     return np.flatnonzero(new) + 1
 
 
-def false_collaborative(trace, labels: np.ndarray, sample_rate_hz: float, *, near_ms: float = 100.0) -> dict:
-    """``collaborative`` decided on robot-only grinding: counts, episodes, and per minute near a contact / elsewhere."""
+def false_collaborative(trace, labels: np.ndarray, sample_rate_hz: float, *, near_ms: float = 100.0,
+                        episode: np.ndarray | None = None) -> dict:
+    """``collaborative`` decided on robot-only grinding: counts, episodes, and per minute near a contact / elsewhere;
+    with ``episode`` (per sample) also ``by_pass``: each pass that has any, in stream order, with its decisions near
+    and elsewhere and the stream times of its first and last (where in the stream a false contact lies: one held
+    through a pass, or a few ms at many pushes' edges).
+
+    >>> from phri.online import Decision
+    >>> from phri.online.evaluate import DecisionTrace
+    >>> names = ("idle", "cutting_in", "deformation_release", "stable_cutting", "collaborative")
+    >>> labels, decided = np.repeat([3, 3], 100), [3] * 150 + [4] * 20 + [3] * 30
+    >>> ds = [Decision(i / 1e3, i, i, names[k], k, None, False, False, None, 0.0) for i, k in enumerate(decided)]
+    >>> out = false_collaborative(DecisionTrace.from_decisions(ds, labels, names, 1e-3, 5), labels, 1000.0,
+    ...                           episode=np.repeat([0, 1], 100))
+    >>> out["decisions_elsewhere"], out["by_pass"]
+    (20, [{'pass': 1, 'decisions_near': 0, 'decisions_elsewhere': 20, 'first_s': 0.15, 'last_s': 0.169}])
+    """
     names = trace.label_names
     labels = np.asarray(labels)
     grinding = np.isin(trace.true_label, [names.index(n) for n in GRINDING_ONLY if n in names])
@@ -152,10 +167,18 @@ def false_collaborative(trace, labels: np.ndarray, sample_rate_hz: float, *, nea
 
     n_near = int(np.count_nonzero(false & near))
     n_else = int(np.count_nonzero(false & ~near))
-    return {"decisions": int(false.sum()), "episodes": onsets, "robot_only_minutes": float(minutes),
-            "per_minute": per_minute(int(false.sum())), "episodes_per_minute": per_minute(onsets),
-            "near_contact_ms": float(near_ms), "decisions_near": n_near, "decisions_elsewhere": n_else,
-            "per_minute_near": per_minute(n_near), "per_minute_elsewhere": per_minute(n_else)}
+    out = {"decisions": int(false.sum()), "episodes": onsets, "robot_only_minutes": float(minutes),
+           "per_minute": per_minute(int(false.sum())), "episodes_per_minute": per_minute(onsets),
+           "near_contact_ms": float(near_ms), "decisions_near": n_near, "decisions_elsewhere": n_else,
+           "per_minute_near": per_minute(n_near), "per_minute_elsewhere": per_minute(n_else)}
+    if episode is not None:
+        passes = np.asarray(episode)[trace.index]
+        out["by_pass"] = [{"pass": int(e), "decisions_near": int(np.count_nonzero(false & near & (passes == e))),
+                           "decisions_elsewhere": int(np.count_nonzero(false & ~near & (passes == e))),
+                           "first_s": round(float(trace.time_s[false & (passes == e)][0]), 3),
+                           "last_s": round(float(trace.time_s[false & (passes == e)][-1]), 3)}
+                          for e in dict.fromkeys(passes[false].tolist())]
+    return out
 
 
 def continuous_scores(trace, labels: np.ndarray, sample_rate_hz: float, *, episode: np.ndarray | None = None,
@@ -185,7 +208,7 @@ def continuous_scores(trace, labels: np.ndarray, sample_rate_hz: float, *, episo
     far = distance_to(trace.index, change_points(labels, episode)) >= away_ms * 1e-3 * sample_rate_hz
     reaction = reaction_times(trace, labels, sample_rate_hz, stable_decisions=stable_decisions)
     human = human_contact_summary(reaction)
-    false = false_collaborative(trace, labels, sample_rate_hz, near_ms=near_ms)
+    false = false_collaborative(trace, labels, sample_rate_hz, near_ms=near_ms, episode=episode)
     recall = {name: (float(right[true == k].mean()) if np.any(true == k) else None)
               for k, name in enumerate(trace.label_names)}
     latency_us = 1e6 * trace.latency_s[np.isfinite(trace.latency_s)]
