@@ -47,9 +47,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["BACKGROUND_MS", "COMB_HZ", "MAX_DIP", "MULT", "RING", "SPAN_S", "background", "calm", "carried",
+__all__ = ["BACKGROUND_MS", "COMB_GATE_QUANTILE", "COMB_HZ", "MAX_DIP", "MULT", "RING", "SPAN_S", "background", "calm", "carried",
            "carry_over", "comb_lags", "entered", "fresh", "mark", "new_comb", "new_pass", "period", "reading", "released",
            "scale", "write"]
+
+#: The comb's entry gate as a quantile (per cent) of the calibration pushes' readings at their labelled onsets: 25,
+#: three pushes in four let through by their labelled onset (10 before 21 Dec 2026, 22 UTC: nine in ten, which entered
+#: 35 of 58 validation pushes before the labels' 1 N). Chosen on validation by a rule written before its runs
+#: (docs/models.md, "the comb's gate at the p25"): the near-push false contact fell on every varied set, every other
+#: figure within its bounds.
+COMB_GATE_QUANTILE = 25.0
 
 RING = 16384        # samples of fz kept (2.3 s at 7 kHz: the period's window, MULT revolutions and the push's run-up)
 COMB_HZ = (24.0, 47.0)  # the wheel's revolution: 30-43 Hz in the scenarios (1,800-2,600 rpm), under an octave
@@ -285,16 +292,20 @@ def reading(comb, a_z):  # pragma: no cover - compiled
     return d
 
 
-def fit_comb(readings: np.ndarray, labels: np.ndarray, human: int, *, onset_n: float = 1.0) -> tuple[float, float, int]:
+def fit_comb(readings: np.ndarray, labels: np.ndarray, human: int, *, onset_n: float = 1.0,
+             quantile: float = COMB_GATE_QUANTILE) -> tuple[float, float, int]:
     """``(comb_share, comb_onset_n, pushes)`` from :func:`~phri.models.contact_calibration.comb_readings` on a labelled stream, no force truth needed
     (the labels' onset is the force rule's ``onset_n``): ``comb_share`` the median of ``|reading| / onset_n`` at the
-    labelled onsets where the comb reads, ``comb_onset_n`` the p10 of those readings in newtons (so that nine pushes in
-    ten are let through by their labelled onset); ``(0, 0, 0)`` where no onset is read.
+    labelled onsets where the comb reads, ``comb_onset_n`` the ``quantile`` (per cent, :data:`COMB_GATE_QUANTILE`) of
+    those readings in newtons (at 25, three pushes in four are let through by their labelled onset); ``(0, 0, 0)``
+    where no onset is read.
 
     >>> lab = np.tile(np.r_[np.zeros(10), np.full(10, 4)], 10).astype(int)
     >>> r = np.full(lab.size, np.nan); r[10::20] = 0.7 + 0.01 * np.arange(10)
-    >>> share, gate, n = fit_comb(r, lab, 4); round(share, 3), round(gate, 3), n
+    >>> share, gate, n = fit_comb(r, lab, 4, quantile=10); round(share, 3), round(gate, 3), n
     (0.745, 0.952, 10)
+    >>> round(fit_comb(r, lab, 4)[1], 3)
+    0.970
     """
     touch = np.asarray(labels) == human
     on = np.flatnonzero(np.diff(np.r_[0, touch.astype(np.int8)]) == 1)
@@ -303,4 +314,4 @@ def fit_comb(readings: np.ndarray, labels: np.ndarray, human: int, *, onset_n: f
     if at.size == 0:
         return 0.0, 0.0, 0
     share = float(np.median(at))
-    return share, float(np.percentile(at / share, 10) * onset_n), int(at.size)
+    return share, float(np.percentile(at / share, quantile) * onset_n), int(at.size)
