@@ -90,9 +90,10 @@ def choose(p, detector, primed, contact, human, quiet, idle, cst, arbiter, obser
     the release/stable arbiter on the model's phase (:func:`phri.models.release_arbiter.arbitrate`; margin 0: off);
     then, where that phase is release or stable, the release observer's side where it is confident (``observer``
     its settings, ``observed`` its state: :func:`phri.models.release_observer.judge`; ``observer[C_WINDOW]`` 0: off).
-    A detector not ``primed`` yet (it has not seen a pass's start: ``ContactDetectorConfig.prime_on_gate``) claims
-    nothing: the model's own most probable class decides, and the gate is the runner-up phase's alone (the person
-    first or not), so that the detector sees the pass's start it waits for."""
+    A detector not ``primed`` yet (it has not measured a pass's ratios: ``ContactDetectorConfig.prime_on_gate``)
+    claims nothing: the person where the model ranks them above its phase (after the arbiter and the observer),
+    else that phase, and the gate is the phase's alone (the person first or not), so that the detector learns the
+    pass's start it waits for."""
     for k in range(p.size):
         if not np.isfinite(p[k]):
             cst[CHOSEN] = -1
@@ -101,10 +102,6 @@ def choose(p, detector, primed, contact, human, quiet, idle, cst, arbiter, obser
     for k in range(p.size):
         if (not detector or k != human) and p[k] > best:  # without a detector: the most probable class
             best, phase = p[k], k
-    if detector and not primed:     # the model decides, the person among its classes; the gate its phase's
-        cst[QUIET] = 1 if quiet[phase] else 0
-        cst[CHOSEN] = human if human >= 0 and p[human] > best else phase
-        return
     if arbiter[2] > 0.0:
         phase = arbitrate(p, cst[CHOSEN], phase, int(arbiter[0]), int(arbiter[1]), arbiter[2])
     if observer[C_WINDOW] > 0.0 and (phase == arbiter[0] or phase == arbiter[1]):
@@ -113,6 +110,10 @@ def choose(p, detector, primed, contact, human, quiet, idle, cst, arbiter, obser
             phase = side
     if not detector:
         cst[CHOSEN] = phase
+        return
+    if not primed:      # the model decides, the person among its classes; the gate its phase's alone
+        cst[QUIET] = 1 if quiet[phase] else 0
+        cst[CHOSEN] = human if human >= 0 and p[human] > p[phase] else phase
         return
     cst[CHOSEN] = human if contact else phase
     if contact:
