@@ -41,6 +41,7 @@ from phri.models.training import TrainingConfig
 __all__ = [
     "MLP_PATHS",
     "START_UP_MS",
+    "RETARE_PIECE_S",
     "START_UP_RETARE",
     "CompiledMLP",
     "ContextMLP",
@@ -62,6 +63,10 @@ START_UP_MS = 100.0
 #: range is twice the residual after one taring that ``phri.grinding`` draws (+-0.3 N, +-5 mN m: the sensor's, not
 #: fitted to any score): two tarings differ by up to twice it.
 START_UP_RETARE = (0.6, 0.01)
+
+#: The longest stretch :func:`retared` gives one taring, s: a pass longer than it (or a recording of one long episode)
+#: is cut into pieces no longer than it. Above every simulated pass (5.7-12.9 s in the 240-pass files).
+RETARE_PIECE_S = 30.0
 
 
 class ContextMLP(nn.Module):
@@ -252,11 +257,13 @@ MLP_PATHS = {"numba": CompiledMLP, "numpy": NumpyMLP, "torch": _torch}
 
 
 # -- training from a recording -------------------------------------------------------------------------------
-def retared(recording, first: int, force_n: float, torque_nm: float, *, seed: int = 0):
+def retared(recording, first: int, force_n: float, torque_nm: float, *, seed: int = 0, piece_s: float = RETARE_PIECE_S):
     """``(samples, labels)``: ``recording``'s samples (float32) with each pass shifted by its own offset, uniform in
     ``+-force_n`` on each force channel and ``+-torque_nm`` on each torque channel (``unit_of``: other channels
     unshifted) - as if the sensor had been tared anew before each pass - and its labels with the first ``first``
-    samples of each pass unlabelled (a context there would straddle two tarings).
+    samples of each piece unlabelled (a context there would straddle two tarings). A pass longer than ``piece_s`` is
+    cut into equal pieces no longer than it, each with its own offset: one long recording (a single episode) is then
+    many tarings, not one shifted.
 
     >>> import numpy as np
     >>> from phri.recording import Recording
@@ -266,6 +273,9 @@ def retared(recording, first: int, force_n: float, torque_nm: float, *, seed: in
     >>> x, y = retared(rec, 1, 0.6, 0.01)
     >>> bool(np.all(np.abs(x[:, 0]) <= 0.6) and np.all(np.abs(x[:, 1]) <= 0.01)), bool(x[0, 0] == x[2, 0] != x[3, 0]), y.tolist()
     (True, True, [-1, 0, 0, -1, 0, 0])
+    >>> x, y = retared(rec, 1, 0.6, 0.01, piece_s=0.002)   # pieces of 2 samples at most: 3 samples in two pieces
+    >>> len(set(x[:, 0].tolist())), y.tolist()
+    (4, [-1, 0, -1, -1, 0, -1])
     """
     from phri.recording import UNLABELLED, unit_of
 
@@ -274,9 +284,12 @@ def retared(recording, first: int, force_n: float, torque_nm: float, *, seed: in
     rng = np.random.default_rng([seed, 0x7A7E])
     x = np.array(recording.samples, dtype=np.float32)
     labels = np.array(recording.labels, copy=True)
+    most = max(1, int(round(piece_s * float(recording.sample_rate_hz))))
     for _, part in recording.episode_slices():
-        x[part] += rng.uniform(-span, span).astype(np.float32)
-        labels[part.start:min(part.start + first, part.stop)] = UNLABELLED
+        n_pieces = -(-(part.stop - part.start) // most)
+        for piece in np.array_split(np.arange(part.start, part.stop), n_pieces):
+            x[piece[0]:piece[-1] + 1] += rng.uniform(-span, span).astype(np.float32)
+            labels[piece[0]:min(piece[0] + first, piece[-1] + 1)] = UNLABELLED
     return x, labels
 
 
