@@ -88,8 +88,10 @@ def test_without_the_slow_band_a_detector_waits_for_a_pass_start_gated():
 
 
 def test_a_detector_primes_on_the_ratios_a_plunge_gives():
-    """With the slow band, primed once the pass's ratios are measured (``fz`` spread by a plunge), gated or not; a
-    stream begun mid-pass that the gate never marks is no pass start."""
+    """With the slow band, primed once the pass's ratios are measured (``fz`` spread by a plunge), gated or not. A
+    stream begun mid-pass is no pass start: nothing is claimed before a spread, and a push there, its force in ``fz``,
+    is learnt as the grinding it primes on (off, the rule before, it is entered): until the next pass the model
+    decides (the trade documented in docs/models.md)."""
     n = 21000
     primed = dataclasses.replace(CFG, prime_on_gate=True)
     x = _pass(1400, 700, n)
@@ -99,7 +101,10 @@ def test_a_detector_primes_on_the_ratios_a_plunge_gives():
     got = det.run(x)
     assert det.primed and got[14100:].all() and not got[:14000].any()
     det = ContactDetector(primed)
-    assert not det.run(_pushed(n, 14000)[:13000]).any() and not det.primed
+    assert not det.run(_pushed(n, 14000)[:13000]).any() and not det.primed      # stable grinding only: never primed
+    det = ContactDetector(primed)
+    assert not det.run(_pushed(n, 14000)).any() and det.primed                  # primed by the push itself
+    assert ContactDetector(CFG).run(_pushed(n, 14000))[14100:].all()
 
 
 def test_a_model_that_ranks_a_person_first_through_the_idle_no_longer_holds_the_first_pass():
