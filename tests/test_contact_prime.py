@@ -88,10 +88,10 @@ def test_without_the_slow_band_a_detector_waits_for_a_pass_start_gated():
 
 
 def test_a_detector_primes_on_the_ratios_a_plunge_gives():
-    """With the slow band, primed once the pass's ratios are measured (``fz`` spread by a plunge), gated or not. A
-    stream begun mid-pass is no pass start: nothing is claimed before a spread, and a push there, its force in ``fz``,
-    is learnt as the grinding it primes on (off, the rule before, it is entered): until the next pass the model
-    decides (the trade documented in docs/models.md)."""
+    """With the slow band, primed once the pass's ratios are measured (``fz`` spread by a plunge), gated or not, or
+    ``prime_s`` (3 s) after the reset. A stream begun mid-pass is no pass start: nothing is claimed before either, and
+    a push in its first 3 s, its force in ``fz``, is learnt as the grinding it primes on (off, the rule before, it is
+    entered): the model decides there (the trade documented in docs/models.md). A push after 3 s is entered."""
     n = 21000
     primed = dataclasses.replace(CFG, prime_on_gate=True)
     x = _pass(1400, 700, n)
@@ -105,6 +105,9 @@ def test_a_detector_primes_on_the_ratios_a_plunge_gives():
     det = ContactDetector(primed)
     assert not det.run(_pushed(n, 14000)).any() and det.primed                  # primed by the push itself
     assert ContactDetector(CFG).run(_pushed(n, 14000))[14100:].all()
+    det = ContactDetector(primed)
+    got = det.run(_pushed(35000, 28000))                                        # a push 4 s in: primed at 3 s
+    assert det.primed and got[28100:].all() and not got[:28000].any()
 
 
 def test_a_model_that_ranks_a_person_first_through_the_idle_no_longer_holds_the_first_pass():

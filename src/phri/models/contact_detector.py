@@ -87,8 +87,9 @@ def _new_state() -> dict[str, np.ndarray]:
             # the two low-pass stages of the force estimate, and their and fz's low-passed values at the onset,
             # the held contact's lift-off count (the gate's time in it, less the time off it weighted by ``lift_share``)
             # and the samples the robot-only learning has been held for (phri.models.contact_hold), and whether a
-            # pass's ratios have been measured (primed: ContactDetectorConfig.prime_on_gate)
-            "scal": np.zeros(18),
+            # pass's ratios have been measured (primed: ContactDetectorConfig.prime_on_gate), and the samples since the
+            # reset while not primed
+            "scal": np.zeros(19),
             "d": np.zeros(_N), "R": np.zeros((_N, _N)),    # scratch of the compiled step: nothing allocated per block
             "lp": np.zeros(12),  # two first-order stages of the six channels (the ratios' regression)
             "snap": new_snapshot(),   # the statistics of before a gate spell (phri.models.contact_snapshot)
@@ -101,7 +102,7 @@ _CONSTANTS = ("a_slow", "a_fast", "a_z", "a_n", "a_b", "drift", "threshold", "re
               "onset_f2", "release_f2", "q_fx", "q_fy", "q_tx", "q_ty", "q_tz", "noise_ref_f2", "threshold_min",
               "lift_n", "fz_share", "fz_scale_min_n", "lift_leak", "snapshot_n", "growth_h", "release_floor",
               "learn_hold", "learn_hold_n", "comb_share", "comb_onset_f2", "comb_lo", "comb_hi", "comb_span",
-              "comb_every", "comb_carry", "prime_on_gate")
+              "comb_every", "comb_carry", "prime_on_gate", "prime_n")
 
 
 class ContactDetector:
@@ -151,7 +152,7 @@ class ContactDetector:
                                 max(1.0, round(c.noise_s * r)) if c.gate_snapshot else 0.0, c.growth_threshold,
                                 float(bool(c.release_floor)), c.learn_hold, max(1.0, round(c.learn_hold_s * r)),
                                 c.comb_share, c.comb_onset_n ** 2, *comb_lags(r), float(bool(c.comb_carry_scale)),
-                                float(bool(c.prime_on_gate))],
+                                float(bool(c.prime_on_gate)), max(1.0, round(c.prime_s * r))],
                                dtype=np.float64)
         self._no_sq = np.zeros((0, _N + 1))
         self.reset()
@@ -175,8 +176,9 @@ class ContactDetector:
     @property
     def primed(self) -> bool:
         """Whether the detector has measured a pass's ratios since its reset (the slow band's ``fz`` spread by a plunge;
-        without the slow band, its gate on for ``ratio_reset_s``). With ``prime_on_gate`` it claims no contact before:
-        a wrench it has never seen without a person is no evidence of one."""
+        without the slow band, its gate on for ``ratio_reset_s``), or ``prime_s`` has passed since it. With
+        ``prime_on_gate`` it claims no contact before: a wrench it has never seen without a person is no evidence of
+        one."""
         return bool(self._s["scal"][17] > 0.5)
 
     def push(self, samples: np.ndarray, fast=False) -> None:

@@ -104,11 +104,13 @@ class ContactDetectorConfig:
     ``prime_on_gate`` (False: off, the rule before): no contact is claimed until the detector is primed
     (:attr:`~phri.models.contact_detector.ContactDetector.primed`): it has measured a pass's ratios on a plunge, the
     slow band's ``fz`` spread ``ratio_min_spread_n`` since its reset (without the slow band: its gate on for
-    ``ratio_reset_s``, a pass's start), and its low-passed copy starts at the stream's first sample (not at 0: that rise
-    is no plunge). A stream's first wrench is otherwise compared with whatever the detector learnt before it: a model
-    that ranked a person first through the stream's first idle never gated it, and the plunge read as a push that the
-    release never saw end (docs/models.md, "the stream's first pass"). The online classifier lets the model decide
-    until then. A file without it loads with it off.
+    ``ratio_reset_s``, a pass's start), or ``prime_s`` has passed since the reset (3 s: the start-up model decides at
+    most the context's first 2 s, after which the main model's phase gates each pass's start; a stream begun mid-pass
+    is then primed on what it learnt, as before the rule); its low-passed copy starts at the stream's first sample (not
+    at 0: that rise is no plunge). A stream's first wrench is otherwise compared with whatever the detector learnt
+    before it: a model that ranked a person first through the stream's first idle never gated it, and the plunge read
+    as a push that the release never saw end (docs/models.md, "the stream's first pass"). The online classifier lets
+    the model decide until then. A file without it loads with it off.
 
     Examples
     --------
@@ -153,6 +155,7 @@ class ContactDetectorConfig:
     comb_onset_n: float = 0.0
     comb_carry_scale: bool = False
     prime_on_gate: bool = False
+    prime_s: float = 3.0
 
     @classmethod
     def from_dict(cls, data: Any) -> ContactDetectorConfig:
@@ -186,7 +189,7 @@ class ContactDetectorConfig:
         for name in ("sample_rate_hz", "adapt_s", "fast_adapt_s", "smooth_ms", "noise_s", "baseline_s", "drift", "threshold",
                      "release_level", "release_ms", "holdoff_s",
                      "ratio_adapt_s", "ratio_min_spread_n", "ratio_reset_s", "lift_s", "growth_window_ms",
-                     "fz_scale_min_n", "learn_hold_s"):
+                     "fz_scale_min_n", "learn_hold_s", "prime_s"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
                 raise PhriInputError(f"contact_detector.{name}", v, "a positive finite number")

@@ -64,6 +64,7 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
     comb_every = const[40]              # samples between the background's measures of the wheel's period
     carry = comb_on and const[41] > 0.5     # the push's scale carried across a release (contact_fz_comb)
     prime = const[42] > 0.5     # no contact claimed before the ratios have been measured on a plunge (prime_on_gate)
+    prime_n = const[43]         # or before prime_s since the reset
     comb_diag = out_sq.shape[1] > _N + 6
     route_diag = out_sq.shape[1] > _N + 7   # the diagnosis of each entry's route (_ROUTE_* at the entry sample)
     n_sq = out_sq.shape[0]
@@ -71,6 +72,7 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
     S, contact, quiet, since, warm, hold = scal[0], scal[1] > 0.5, scal[2], scal[3], scal[4], scal[5]
     tail, tail_left, level, settle, gated = scal[6] > 0.5, scal[7], scal[8], scal[9], scal[10]
     lf1, lf2, base_f, base_z, lift, held, primed = scal[11], scal[12], scal[13], scal[14], scal[15], scal[16], scal[17]
+    age_n = scal[18]            # samples since the reset while not primed
     for k in range(n):
         u = x[k, 0]
         if comb_on or comb_diag:
@@ -107,8 +109,10 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
         if contact and a_lp > 0.0 and abs(lp[6] - base_z) >= fz_min and lf2 > base_f:
             ratio = (lf2 - base_f) / abs(lp[6] - base_z)
         gated = gated + 1.0 if fast[k] else 0.0
-        if o == _R or (a_lp <= 0.0 and gated >= reset_n):   # the pass's ratios measured on a plunge's spread of fz
-            primed = 1.0        # (without the slow band: a pass's start gated for ratio_reset_s): prime_on_gate
+        if primed < 0.5:        # prime_on_gate: the pass's ratios measured on a plunge's spread of fz (without the
+            age_n += 1.0        # slow band: a pass's start gated for ratio_reset_s), or prime_s since the reset (a
+            if o == _R or (a_lp <= 0.0 and gated >= reset_n) or age_n >= prime_n:  # stream begun mid-pass)
+                primed = 1.0
         if fast[k]:             # the held contact's lift-off count: each gated sample adds one, each other takes
             lift += 1.0         # lift_leak (0: the gate's total time in the contact; inf: its unbroken spell)
         else:
@@ -246,3 +250,4 @@ def run_block(x, fast, const, reg, z, m, C, Ci, scal, d, R, lp, snap, ring, shap
     scal[0], scal[1], scal[2], scal[3], scal[4], scal[5] = S, 1.0 if contact else 0.0, quiet, since, warm, hold
     scal[6], scal[7], scal[8], scal[9], scal[10] = 1.0 if tail else 0.0, tail_left, level, settle, gated
     scal[11], scal[12], scal[13], scal[14], scal[15], scal[16], scal[17] = lf1, lf2, base_f, base_z, lift, held, primed
+    scal[18] = age_n
