@@ -187,7 +187,7 @@ def phase_figure(path, table: dict) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from phri._atomic import atomic_path
+    from phri.plots import save_figure
     from phri.intent.experiments.fallback_phases import PHASES
 
     bars = [(f"{who}\n{name if len(name) < 40 else name[:37] + '...'}", a) for name, people in table.items() for who, a in people.items()]
@@ -205,9 +205,7 @@ def phase_figure(path, table: dict) -> None:
     ax.set_xlabel("mean |force| (N), by what the guard renders")
     ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
-    with atomic_path(path, overwrite=True) as tmp:
-        fig.savefig(tmp, dpi=100, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=100)
 
 
 def _print(title: str, table: dict) -> None:
@@ -227,7 +225,7 @@ def figure(path, tables: dict) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from phri._atomic import atomic_path
+    from phri.plots import save_figure
 
     fig, axes = plt.subplots(1, len(tables), figsize=(6 * len(tables), 4.5), squeeze=False)
     for ax, (title, table) in zip(axes[0], tables.items()):
@@ -240,9 +238,7 @@ def figure(path, tables: dict) -> None:
         ax.set_xlabel("mean |force| (N)")
         ax.set_title(title.replace(" (", "\n(", 1), fontsize=8)
     fig.tight_layout()
-    with atomic_path(path, overwrite=True) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def main(argv=None) -> None:

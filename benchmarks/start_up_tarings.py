@@ -72,6 +72,8 @@ def main(argv=None) -> None:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
+        from phri.plots import save_figure
+
         fig, ax = plt.subplots(figsize=(6.4, 3.6))
         for row in rows:
             ax.plot(row["shift_n"], 100 * np.asarray(row["idle_share"]), marker="o", label=row["model"])
@@ -82,7 +84,7 @@ def main(argv=None) -> None:
         ax.set_title(f"start-up model (100 ms) on {args.config} seed {args.seed}, {len(ends)} idle windows")
         ax.legend(loc="center right", fontsize=8)
         fig.tight_layout()
-        fig.savefig(args.figure, dpi=120)
+        save_figure(fig, args.figure, dpi=120)
 
 
 if __name__ == "__main__":

@@ -5,8 +5,10 @@ from __future__ import annotations
 import copy
 import json
 
+import numpy as np
 import pytest
 
+import phri.experiments.contact_comb as cc
 from phri.experiments.contact_comb import adoption_verdict, main, summary_row
 
 
@@ -88,3 +90,29 @@ def test_the_command_prints_the_rows_and_the_verdict(tmp_path, capsys):
     assert "| new varied 3000 | 97.50 [97.0, 98.0] % | 98.7 % | 2.7 / 9.60 [4.3, 10.4] | 0 of 20 | 25.0 / 0.0 |" in out
     assert "near lower on 3 of 3 varied sets, sum 220.0 -> 110.0" in out
     assert summary_row(_summary(1.0, 2.0), "x").count("|") == 7
+
+
+def test_a_variant_replaces_detector_settings_and_keeps_the_rest(tiny_context, tmp_path, capsys):
+    """``variant`` writes the candidate a validation run scores: the detector's settings replaced, each checked by name,
+    the network, the start-up model and the other settings as they were; an existing OUT is refused."""
+    from phri.errors import PhriInputError
+    from phri.models import load_state_model
+
+    out = tmp_path / "variant.pt"
+    cc.main(["variant", str(tiny_context["path"]), str(out), "prime_on_gate=false", "release_ms=2"])
+    assert json.loads(capsys.readouterr().out) == {"prime_on_gate": False, "release_ms": 2.0}
+    base, new = load_state_model(tiny_context["path"]), load_state_model(out)
+    assert base.contact_detector_["config"]["prime_on_gate"] is True     # new files: on
+    changed = {k for k, v in new.contact_detector_["config"].items() if base.contact_detector_["config"].get(k) != v}
+    assert changed == {"prime_on_gate", "release_ms"}
+    assert new.contact_detector_["calibration"] == base.contact_detector_["calibration"]
+    for a, b in ((base, new), (base.start_up_model_, new.start_up_model_)):
+        wa, wb = a.classifier_.network_.state_dict(), b.classifier_.network_.state_dict()
+        assert all(np.array_equal(wa[k].numpy(), wb[k].numpy()) for k in wa)
+    with pytest.raises(PhriInputError, match="prime_on_gate"):
+        cc.detector_variant(tiny_context["path"], tmp_path / "bad.pt", {"prime_on_gate": 1.0})
+    with pytest.raises(PhriInputError, match="release_ms"):
+        cc.detector_variant(tiny_context["path"], tmp_path / "bad.pt", {"release_ms": 0.0})
+    assert not (tmp_path / "bad.pt").exists()
+    with pytest.raises(Exception):
+        cc.detector_variant(tiny_context["path"], out, {"release_ms": 1.0})   # OUT exists

@@ -10,22 +10,27 @@ labelled onset (``|F_h|`` reaching 1 N) the comb's reading (:func:`~phri.models.
     python -m phri.experiments.contact_comb figure OUT.png RUN.json
     python -m phri.experiments.contact_comb latencies OUT.png NAME=RESULTS.json ...
     python -m phri.experiments.contact_comb rule NAME=BASE.json,NEW.json ...
+    python -m phri.experiments.contact_comb variant MODEL OUT KEY=VALUE ...
 
 ``latencies`` draws each run's contact latency per push (``evaluate-online``'s ``results.json``: every join into
 ``collaborative``), sorted (docs/models.md, "the push's scale carried across a release"). ``rule`` applies the
 comb's adoption rule (:func:`adoption_verdict`) to ``evaluate-online --json`` summaries, one pair per set (a name
 beginning ``varied`` is a ``varied`` set), and prints the doc's table rows and ADOPTED / NOT ADOPTED with the reasons.
+``variant`` writes MODEL to OUT with settings of its detector replaced (:func:`detector_variant`: the network, the
+start-up model and the calibration kept), the candidate a validation run scores against MODEL.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 
 import numpy as np
 
 __all__ = ["ELSEWHERE_MAX_PER_MIN", "NEAR_LOWER_MIN_SETS", "PER_DECISION_DROP_MAX_POINTS", "SHIFT_P95_MAX_MS",
-           "VARIED_P95_WORSE_MAX_MS", "VARIED_SETS", "adoption_verdict", "contact_latencies_ms", "onset_readings",
+           "VARIED_P95_WORSE_MAX_MS", "VARIED_SETS", "adoption_verdict", "contact_latencies_ms", "detector_variant",
+           "onset_readings",
            "plot_contact_latencies", "plot_onset_readings", "summary_row"]
 
 # The adoption rule (docs/models.md, "the onset's force from fz's per-revolution comb", copied in "the push's scale
@@ -212,11 +217,47 @@ def _rule(specs: list[str]) -> dict:
     return v
 
 
+def detector_variant(model_path, out_path, settings: dict) -> dict:
+    """Write ``model_path`` to ``out_path`` (refused if it exists) with its contact detector's ``settings`` replaced
+    (``ContactDetectorConfig`` field names; each value checked there, by name); returns the new settings."""
+    from phri.models import load_state_model
+    from phri.models.contact_detector import ContactDetectorConfig
+
+    model = load_state_model(model_path)
+    spec = getattr(model, "contact_detector_", None)
+    if not spec:
+        from phri.errors import PhriInputError
+
+        raise PhriInputError("model", str(model_path), "a context model file with a contact detector")
+    config = ContactDetectorConfig.from_dict({**spec["config"], **settings})
+    config.check()
+    model.contact_detector_ = {**spec, "config": dataclasses.asdict(config)}
+    model.save(out_path)
+    return model.contact_detector_["config"]
+
+
+def _setting(text: str) -> tuple[str, object]:
+    key, sep, value = text.partition("=")
+    if not sep:
+        raise SystemExit(f"variant: {text!r}; expected KEY=VALUE")
+    if value.lower() in ("true", "false"):
+        return key, value.lower() == "true"
+    try:
+        return key, float(value)
+    except ValueError:
+        raise SystemExit(f"variant: {text!r}; expected a number, true or false") from None
+
+
 def main(argv: list[str] | None = None) -> dict:
-    """The module docstring's four commands."""
+    """The module docstring's five commands."""
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["rule"] and len(argv) >= 2:
         return _rule(argv[1:])
+    if argv[:1] == ["variant"] and len(argv) >= 4:
+        settings = dict(_setting(a) for a in argv[3:])
+        config = detector_variant(argv[1], argv[2], settings)
+        print(json.dumps({k: config[k] for k in settings}))
+        return config
     if argv[:1] == ["latencies"] and len(argv) >= 3:
         from phri.experiments.contact_decomposition import named_jsons
 

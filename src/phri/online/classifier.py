@@ -312,7 +312,7 @@ class OnlineClassifier(StreamCounters):
                 path, source = short, _START_UP
             if healthy[i]:
                 path.proba_into(p_buf)
-                _uk.choose(p_buf, detector is not None, detector is None or detector.primed or not self._prime,
+                _uk.choose(p_buf, detector is not None, not self._prime or detector.primed,
                            detector is not None and detector.contact, self._human,
                            self._quiet, self._idle, cst, self._arbiter, self._observer, self._observed)
                 k = cst[_uk.CHOSEN]

@@ -172,12 +172,15 @@ def false_collaborative(trace, labels: np.ndarray, sample_rate_hz: float, *, nea
            "near_contact_ms": float(near_ms), "decisions_near": n_near, "decisions_elsewhere": n_else,
            "per_minute_near": per_minute(n_near), "per_minute_elsewhere": per_minute(n_else)}
     if episode is not None:
-        passes = np.asarray(episode)[trace.index]
-        out["by_pass"] = [{"pass": int(e), "decisions_near": int(np.count_nonzero(false & near & (passes == e))),
-                           "decisions_elsewhere": int(np.count_nonzero(false & ~near & (passes == e))),
-                           "first_s": round(float(trace.time_s[false & (passes == e)][0]), 3),
-                           "last_s": round(float(trace.time_s[false & (passes == e)][-1]), 3)}
-                          for e in dict.fromkeys(passes[false].tolist())]
+        passes = np.asarray(episode)[trace.index][false]
+        times, by_near = trace.time_s[false], near[false]
+        out["by_pass"] = []
+        for e in dict.fromkeys(passes.tolist()):     # stream order
+            mine = passes == e
+            out["by_pass"].append({"pass": int(e), "decisions_near": int(np.count_nonzero(by_near[mine])),
+                                   "decisions_elsewhere": int(np.count_nonzero(~by_near[mine])),
+                                   "first_s": round(float(times[mine][0]), 3),
+                                   "last_s": round(float(times[mine][-1]), 3)})
     return out
 
 

@@ -144,7 +144,7 @@ def stint_figure(path, groups: dict) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from phri._atomic import atomic_path
+    from phri.plots import save_figure
 
     fig, axes = plt.subplots(1, 3, figsize=(10, 3.8), sharey=True)
     names = list(groups)
@@ -161,9 +161,7 @@ def stint_figure(path, groups: dict) -> None:
         ax.set_title(("first try (1 kg)", "retry (half the mass; the heavy person: twice)", "third try")[i], fontsize=9)
     axes[0].set_ylabel("mean NIS over the stint")
     fig.tight_layout()
-    with atomic_path(path, overwrite=True) as tmp:
-        fig.savefig(tmp, dpi=90, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
 
 
 def main(argv=None) -> None:
