@@ -147,3 +147,59 @@ def test_the_fragile_items_peak_is_the_handles_inertia_the_1_hz_compensation_doe
     assert r["peak_force_n"] == pytest.approx(r["handle_inertia_n"] - r["given_back_1hz_n"], abs=1.0)
     assert abs(r["given_back_1hz_n"]) < 0.2 * abs(r["handle_inertia_n"])
     assert r["robot_speed_peak_m_per_s"] > 1.15 * r["intended_speed_peak_m_per_s"]
+
+
+def _with_handle(cfg, handle_kg):
+    """``cfg`` on the realistic population with every drawn handle ``handle_kg`` beyond the sensor."""
+    cfg = dc.replace(cfg, population="realistic")
+    return dc.replace(cfg, realistic_sensor=dc.replace(cfg.realistic_sensor, handle_mass_kg=(handle_kg, handle_kg)))
+
+
+def _excess(cfg, **kalman):
+    return dc.replace(cfg, kalman=dc.replace(cfg.kalman, handle_keep_kg=0.3, **kalman))
+
+
+def _run(cfg, motion, seed):
+    return run_episode(cfg, motion, np.random.default_rng([10200, 2, seed]), mode=KALMAN)
+
+
+def test_a_handle_no_heavier_than_the_kept_mass_leaves_the_episode_bit_identical():
+    from phri.intent.experiments.motions import fast_random
+
+    cfg = _with_handle(recommended_config(IntentConfig()), 0.25)
+    motion = fast_random(4.0, np.random.default_rng([10200, 3]))
+    today, kept = _run(cfg, motion, 0), _run(_excess(cfg, handle_excess_soft=True), motion, 0)
+    np.testing.assert_array_equal(today.f_n, kept.f_n)
+    np.testing.assert_array_equal(today.v_m_per_s, kept.v_m_per_s)
+
+
+def test_the_handles_excess_over_the_kept_mass_is_taken_off_the_hand_in_phase():
+    """A 0.55 kg handle on fast motion: the hand's force regressed on the robot's acceleration in the motion's band
+    (below 5 Hz) is the mass the hand carries; giving back the 0.25 kg above the kept 0.3 kg in phase takes most
+    of that excess off it, where the 1 Hz compensation alone leaves it (the fourth pass's mechanism)."""
+    from phri.intent.experiments.motions import fast_random
+
+    base = _with_handle(recommended_config(IntentConfig()), 0.55)
+    lp = lambda s: _low_pass(s, 1.0 - np.exp(-2 * np.pi * 5.0 * 1e-3))
+    carried = {}
+    for name, cfg in (("today", base), ("excess", _excess(base))):
+        masses = []
+        for i in range(3):
+            ep = _run(cfg, fast_random(6.0, np.random.default_rng([10200, 4, i])), i)
+            masses.append(np.polyfit(lp(np.gradient(ep.v_m_per_s, 1e-3)), lp(ep.f_n), 1)[0])
+        carried[name] = np.array(masses)
+    assert np.all(carried["excess"] < carried["today"] - 0.6 * 0.25)
+    assert np.all(carried["excess"] > -0.1)                   # not more than the excess: the hand is not pulled
+
+
+def test_the_soft_dead_zone_gives_a_term_below_the_noise_back_only_in_proportion():
+    from phri.intent.control.handle import soft_dead_zone
+
+    r = 0.3
+    c = np.linspace(-3.0, 3.0, 601)
+    out = np.array([soft_dead_zone(x, r) for x in c])
+    np.testing.assert_allclose(out[np.abs(c) >= r], c[np.abs(c) >= r])                  # whole above the noise
+    small = np.abs(c) < r
+    np.testing.assert_allclose(out[small], c[small] * np.abs(c[small]) / r)               # quadratic below it
+    np.testing.assert_allclose(out, -out[::-1])                                           # odd, continuous at r
+    assert soft_dead_zone(0.03, r) == pytest.approx(0.003) and soft_dead_zone(0.5, 0.0) == 0.5

@@ -161,6 +161,10 @@ class KalmanConfig:
     arm_handle: bool = field(default=False, metadata={"doc": "on the 2-D arm too, add the identified handle's inertia (low-passed as on the slide) back to each axis's measured force"})
     handle_off_limb: bool = field(default=False, metadata={"doc": "the filter's limb mass less the identified handle mass (the compensated handle's inertia no longer loads the sensor)"})
     handle_filter_order: int = field(default=1, metadata=bounds(1, 2, "first-order stages (each at handle_cutoff_hz) of the handle's acceleration low-pass"))
+    handle_keep_kg: float = field(default=0.0, metadata=bounds(0.0, 100.0, "with > 0, the identified handle mass above this is given back in phase: that excess times the robot's last commanded acceleration low-passed at handle_excess_cutoff_hz, added to the measured force, and the filter's limb mass less it; the handle's first handle_keep_kg as handle_acceleration says (the fourteenth pass, variant handle-excess); 0 = off, the whole handle one way"))
+    handle_excess_cutoff_hz: float = field(default=10.0, metadata=bounds(1e-3, 1e4, "first-order low-pass on the commanded acceleration that multiplies the handle's excess over handle_keep_kg"))
+    handle_excess_order: int = field(default=1, metadata=bounds(1, 2, "first-order stages (each at handle_excess_cutoff_hz) of the excess's commanded-acceleration low-pass"))
+    handle_excess_soft: bool = field(default=False, metadata={"doc": "give the excess's inertia term c back as c * min(|c| / force_noise_n, 1): below the force noise the filter assumes, only in proportion (a soft dead zone), so that a small ring at the contact's resonance is not fed back while a hard acceleration is (variant handle-excess-soft)"})
     acceleration_cutoff_hz: float = field(default=0.0, metadata=bounds(0.0, 1e4, "first-order low-pass on the differenced robot acceleration the filter uses; 0 = off"))
 
 
@@ -185,6 +189,10 @@ class GuardConfig:
     latch_divergences: int = field(default=2, metadata=bounds(0, 10**6, "this many divergences latch the fallback for the rest of the run (guard mode LATCHED); 0 = never (the filter restarts after every safe_s)"))
     latch_repeat_divergences: int = field(default=0, metadata=bounds(0, 10**6, "this many divergences latch the fallback already when none of them alternated from tick to tick (the mass step down did not help: a person the filter cannot hold, not a stiff grip on a light handle nor a heavy rigid limb); 0 = off (latch_divergences alone)"))
     misfit_nis: float = field(default=0.0, metadata=bounds(0.0, 1e9, "a divergence after a retry (the filter restarted with its mass stepped) latches already when no divergence alternated from tick to tick and the retry's mean NIS since its restart exceeded this: its innovations stayed far above what the model predicts, so the model does not explain this person's force (a mass still too large for a stiff grip is explained until its oscillation grows); 0 = off"))
+    band_oscillation_rms_n: float = field(default=0.0, metadata=bounds(0.0, 1e6, "a divergence also when the measured force's contact band (band_low_hz-band_high_hz: the difference of two first-order low-passes), its RMS over band_window_s, passes this: a stiff grip's contact oscillation (20-45 Hz) seen before the 20 Hz force trigger, which it may pass late or never (the fifteenth pass, variant band-trigger); 0 = off"))
+    band_low_hz: float = field(default=15.0, metadata=bounds(0.1, 1e3, "the contact band's lower edge (Hz): above the tremor's 8-12 Hz and the intention's < 5 Hz"))
+    band_high_hz: float = field(default=60.0, metadata=bounds(0.1, 1e3, "the contact band's upper edge (Hz): below a heavy rigid limb's tick-to-tick alternation"))
+    band_window_s: float = field(default=0.05, metadata=bounds(1e-3, 10.0, "the first-order window of the band's mean square (s)"))
     latched_mass_kg: float = field(default=0.0, metadata=bounds(0.0, 1e4, "the latched fallback's admittance mass; 0 = safe_mass_kg"))
     latched_damping_ns_per_m: float = field(default=0.0, metadata=bounds(0.0, 1e5, "the latched fallback's admittance damping; 0 = safe_damping_ns_per_m"))
     light_mass_kg: float = field(default=0.0, metadata=bounds(0.0, 1e4, "the fallbacks' admittance mass while no divergence has stepped the filter's mass up (no heavy limb rigidly on the handle); 0 = off"))

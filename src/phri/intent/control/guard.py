@@ -24,7 +24,11 @@
   the robot's state. The ``latch_divergences``-th divergence (default the second) latches the fallback for the
   rest of the run; with 0 it never latches (with ``latch_repeat_divergences``, that many divergences latch already
   when none of them alternated from tick to tick; with ``misfit_nis``, a divergence after a retry latches already
-  when none alternated and the retry's mean NIS, since its restart, exceeded ``misfit_nis``). With ``restart_calm_n`` the restart also waits until the 20 Hz force
+  when none alternated and the retry's mean NIS, since its restart, exceeded ``misfit_nis``). With
+  ``band_oscillation_rms_n`` a divergence also when the force's contact band (``band_low_hz``-``band_high_hz``, the
+  difference of two first-order low-passes), its RMS over ``band_window_s``, passes it: a stiff grip's contact
+  oscillation, which the 20 Hz force may show late or never (measured, off: a heavy rigid limb's held loop passes
+  it too). With ``restart_calm_n`` the restart also waits until the 20 Hz force
   is within that of the offset (and, with the full memory, the 20 Hz RMS of its tick-to-tick change below it: a
   force alternating from tick to tick averages to nothing in the 20 Hz mean). With ``divergence_mass_factor`` < 1 each divergence restarts the filter with a
   smaller limb mass (times the factor per divergence): the filter's ``M x''`` term stands for the mass that moves
@@ -57,7 +61,8 @@ far, the last two forces and the 20 Hz means of the squared one- and two-tick fo
 force alternates from tick to tick steps the mass up by ``divergence_step_up``, any other one down by
 ``divergence_mass_factor``; and what the light fallback knows, :data:`LIGHT_OPEN`, :data:`LIGHT_FAILED` once a heavy
 limb was seen or the light loop failed, :data:`LIGHT_RELAXED` once the latched fallback relaxed to the light
-admittance; after the probe's entries, the NIS summed over the filter's present stint and its ticks). The
+admittance; after the probe's entries, the NIS summed over the filter's present stint and its ticks, then the
+contact band's two low-passes and its mean square). The
 parameters (:func:`guard_args`) are indexed by the ``A_*`` constants. The tick is
 :func:`guarded_estimate`; the hold, a divergence and the fallback are its small compiled parts (``_hold_step``,
 ``_diverged``, ``_fallback_step`` with ``_fallback_admittance``, the heavy or light choice), inlined into it.
@@ -97,7 +102,7 @@ LIGHT_RING_S = 0.3
 #: the full guard memory: with it the mass steps by the divergence's kind (``divergence_step_up``), the light
 #: fallback knows a heavy limb, the release probe (:mod:`~phri.intent.control.release_detector`) has its entries,
 #: and the filter's present stint its NIS sum (``misfit_nis``)
-N_MEMORY = rd.FIRST_MEMORY + rd.N_PROBE_MEMORY + 2
+N_MEMORY = rd.FIRST_MEMORY + rd.N_PROBE_MEMORY + 5
 
 # The guard's parameters (:func:`guard_args`), by index in the array the compiled loops take.
 A_STILL_BAND = 0          #: still_band_n
@@ -133,7 +138,11 @@ A_LATCH_REPEAT = 29       #: latch_repeat_divergences (0: off)
 N_ARGS = 30
 assert N_ARGS == rd.FIRST_ARG          # the release probe's parameters follow (release_detector.A_*)
 A_MISFIT_NIS = N_ARGS + rd.N_PROBE_ARGS   #: misfit_nis (0: off), after the probe's parameters
-N_ALL_ARGS = A_MISFIT_NIS + 1
+A_BAND_SQ = A_MISFIT_NIS + 1       #: band_oscillation_rms_n squared (0: no contact-band trigger)
+A_BAND_LO_ALPHA = A_BAND_SQ + 1    #: the band's lower low-pass step (band_low_hz)
+A_BAND_HI_ALPHA = A_BAND_SQ + 2    #: ... its upper one (band_high_hz)
+A_BAND_MS_ALPHA = A_BAND_SQ + 3    #: ... and its mean square's (band_window_s)
+N_ALL_ARGS = A_BAND_SQ + 4
 
 # The guard memory ``g``, by index.
 M_MODE = 0                #: ENGAGED, HOLD, SAFE or LATCHED
@@ -154,6 +163,9 @@ M_D2_SQ = 14              #: ... of the squared two-tick difference
 M_LIGHT = 15              #: what the light fallback knows: :data:`LIGHT_OPEN`, :data:`LIGHT_FAILED` or :data:`LIGHT_RELAXED`
 M_STINT_NIS = rd.FIRST_MEMORY + rd.N_PROBE_MEMORY   #: the NIS summed over the filter's present stint (since its (re)start)
 M_STINT_TICKS = M_STINT_NIS + 1                   #: ... and its ticks
+M_BAND_LO = M_STINT_NIS + 2       #: the force low-passed at band_low_hz (``band_oscillation_rms_n``)
+M_BAND_HI = M_STINT_NIS + 3       #: ... at band_high_hz
+M_BAND_MS = M_STINT_NIS + 4       #: the mean square of their difference, the contact band
 #: values of ``g[M_LIGHT]``: no sign yet (the latched fallback's heavy window first, where it has one) ...
 LIGHT_OPEN = 0.0
 #: ... a heavy limb was seen or the light loop alternated or oscillated: the heavy admittance for good ...
@@ -182,6 +194,9 @@ def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
     ga[A_LIGHT_RAMP_TICKS], ga[A_LATCH_REPEAT] = round(c.light_ramp_s / dt_s), float(c.latch_repeat_divergences)
     ga[N_ARGS:A_MISFIT_NIS] = probe_args(c, dt_s)
     ga[A_MISFIT_NIS] = c.misfit_nis
+    ga[A_BAND_SQ] = c.band_oscillation_rms_n**2
+    ga[A_BAND_LO_ALPHA], ga[A_BAND_HI_ALPHA] = (1.0 - np.exp(-2 * np.pi * hz * dt_s) for hz in (c.band_low_hz, c.band_high_hz))
+    ga[A_BAND_MS_ALPHA] = 1.0 - np.exp(-dt_s / c.band_window_s)
     return ga
 
 
@@ -266,6 +281,11 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
         g[M_D1_SQ] += ga[A_LP20_ALPHA] * ((f - g[M_FORCE_1]) ** 2 - g[M_D1_SQ])
         g[M_D2_SQ] += ga[A_LP20_ALPHA] * ((f - g[M_FORCE_2]) ** 2 - g[M_D2_SQ])
         g[M_FORCE_2], g[M_FORCE_1] = g[M_FORCE_1], f
+    band = full and ga.shape[0] > A_BAND_SQ and ga[A_BAND_SQ] > 0.0
+    if band:                                        # the contact band: a stiff grip's 20-45 Hz oscillation
+        g[M_BAND_LO] += ga[A_BAND_LO_ALPHA] * (f - g[M_BAND_LO])
+        g[M_BAND_HI] += ga[A_BAND_HI_ALPHA] * (f - g[M_BAND_HI])
+        g[M_BAND_MS] += ga[A_BAND_MS_ALPHA] * ((g[M_BAND_HI] - g[M_BAND_LO]) ** 2 - g[M_BAND_MS])
     if g[M_MODE] == ENGAGED:
         if ga[A_RUNNING_TARE] > 0.0:                # the running tare: a steady force is the sensor's drift
             g[M_OFFSET] += ga[A_RUNNING_TARE] * (f - g[M_OFFSET])
@@ -294,7 +314,8 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
             elif probe:
                 probe_start(s, g, g[M_FORCE_LP], ga)
         elif (g[M_NIS_MEAN] > ga[A_NIS_LIMIT] or abs(g[M_FORCE_LP] - g[M_OFFSET]) > ga[A_DIVERGENCE_FORCE]
-              or (ga[A_OSCILLATION_SQ] > 0.0 and full and g[M_D1_SQ] > ga[A_OSCILLATION_SQ])):
+              or (ga[A_OSCILLATION_SQ] > 0.0 and full and g[M_D1_SQ] > ga[A_OSCILLATION_SQ])
+              or (band and g[M_BAND_MS] > ga[A_BAND_SQ])):
             _diverged(g, v, ga, full)
         else:
             return s[0], s[1], s[2]

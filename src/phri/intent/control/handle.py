@@ -28,11 +28,22 @@ Examples
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from phri.errors import PhriInputError
 
-__all__ = ["identify_handle_mass"]
+__all__ = ["identify_handle_mass", "soft_dead_zone"]
+
+
+@numba.njit(cache=True, inline="always")
+def soft_dead_zone(c: float, noise_n: float) -> float:
+    """``c min(|c| / noise_n, 1)``: a compensation term ``c`` (N) given back whole above ``noise_n``, below it only in
+    proportion (quadratic in ``c``; slope ``2 |c| / noise_n``), so that what is smaller than the force noise the
+    filter assumes is hardly fed back (``KalmanConfig.handle_excess_soft``); ``noise_n <= 0``: ``c``."""
+    if noise_n <= 0.0:
+        return c
+    return c * min(abs(c) / noise_n, 1.0)
 
 
 def _low_pass(signal: np.ndarray, alpha: float) -> np.ndarray:

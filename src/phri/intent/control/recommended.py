@@ -181,6 +181,17 @@ LATCH_REPEAT_DIVERGENCES = 2
 #: diverges has a mean NIS of 0.01-2.35 on the realistic population (the drive limits bind; the third try then
 #: holds) and 8.6-63 on the people written outside phri; 5 lies between (a consistent filter's NIS averages 1)
 LATCH_MISFIT_NIS = 5.0
+#: with variant ``handle-excess`` the handle's mass above this is given back in phase (``KalmanConfig.handle_keep_kg``):
+#: above the heaviest handle (0.25 kg) on which a stiff grip was seen to make the loop oscillate (second and fourth
+#: passes), so no person's apparent rigid mass is made lighter than a handle the guard already meets
+HANDLE_KEEP_KG = 0.3
+#: ... at the robot's commanded acceleration low-passed at this (Hz): the one of the fourth pass's ten compensations
+#: that removed fragile breaks (there given the whole handle)
+HANDLE_EXCESS_CUTOFF_HZ = 10.0
+#: with variant ``band-trigger`` a divergence also when the force's 15-60 Hz contact band passes this RMS (N;
+#: ``GuardConfig.band_oscillation_rms_n``): 1.7 times the largest of the screening episodes without a contact
+#: oscillation (0.89 N), where the oscillations the 20 Hz trigger trips on reach 4-6 N first (the fifteenth pass)
+BAND_OSCILLATION_RMS_N = 1.5
 #: the filter's nominal limb mass: the lower edge of the literature range (1-3 kg)
 RECOMMENDED_LIMB_MASS_KG = 1.0
 
@@ -267,7 +278,15 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     when none alternated from tick to tick (``GuardConfig.latch_repeat_divergences``; the twelfth pass; screened,
     scored once, not taken). ``latch-misfit``: as ``passivity-controller``, a divergence after a retry latches
     already when none alternated and the retry's mean NIS since its restart exceeded :data:`LATCH_MISFIT_NIS`
-    (``GuardConfig.misfit_nis``; the thirteenth pass).
+    (``GuardConfig.misfit_nis``; the thirteenth pass). ``handle-excess``: as ``passivity-controller``, the handle's
+    mass above :data:`HANDLE_KEEP_KG` given back in phase, at the commanded acceleration low-passed at
+    :data:`HANDLE_EXCESS_CUTOFF_HZ`, and the filter's limb mass less it (``KalmanConfig.handle_keep_kg``; the
+    fourteenth pass). ``handle-excess-soft``: the same, the excess's inertia term ``c`` given back as
+    ``c min(|c| / r, 1)``, ``r`` the filter's force noise (``KalmanConfig.handle_excess_soft``);
+    ``handle-excess-2``: that, its low-pass two stages at 10 Hz (``handle_excess_order``); ``handle-excess-5``: one
+    stage at 5 Hz (the fourteenth pass's third round). ``band-trigger``: as ``passivity-controller``, a divergence
+    also when the force's contact band (15-60 Hz) passes :data:`BAND_OSCILLATION_RMS_N` RMS
+    (``GuardConfig.band_oscillation_rms_n``; the fifteenth pass); ``band-excess``: that and ``handle-excess-5``.
     """
     g = config.guard
     if variant == "recommended":
@@ -281,6 +300,16 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     if variant == "latch-misfit":
         config = variant_config(config, "passivity-controller")
         return dc.replace(config, guard=dc.replace(config.guard, misfit_nis=LATCH_MISFIT_NIS))
+    if variant in ("band-trigger", "band-excess"):
+        config = variant_config(config, "passivity-controller" if variant == "band-trigger" else "handle-excess-5")
+        return dc.replace(config, guard=dc.replace(config.guard, band_oscillation_rms_n=BAND_OSCILLATION_RMS_N))
+    if variant in ("handle-excess", "handle-excess-soft", "handle-excess-2", "handle-excess-5", "band-trigger",
+                 "band-excess"):
+        config = variant_config(config, "passivity-controller")
+        return dc.replace(config, kalman=dc.replace(config.kalman, handle_keep_kg=HANDLE_KEEP_KG,
+                                                    handle_excess_cutoff_hz=5.0 if variant == "handle-excess-5" else HANDLE_EXCESS_CUTOFF_HZ,
+                                                    handle_excess_order=2 if variant == "handle-excess-2" else 1,
+                                                    handle_excess_soft=variant != "handle-excess"))
     if variant == "release-probe":
         config = variant_config(config, "passivity-controller")
         return dc.replace(config, guard=dc.replace(config.guard, **RELEASE_PROBE))
@@ -339,4 +368,6 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
 VARIANT_NAMES = ("recommended", "recover", "recover-calm", "mass-step", "mass-step-short", "handle", "handle-noise", "handle-tare",
                  "handle-up", "safe-medium", "safe-light", "oscillation", "arm-handle", "fallback-tuned", "latch-tuned",
                  "fallback-latch-tuned", "fallback-kind", "latch-kind", "latch-relax", "latch-ramp", "latch-ramp-now",
-                 "passivity-controller", "release-probe", "arm-handle-now", "latch-repeat", "latch-misfit")
+                 "passivity-controller", "release-probe", "arm-handle-now", "latch-repeat", "latch-misfit",
+                 "handle-excess", "handle-excess-soft", "handle-excess-2", "handle-excess-5", "band-trigger",
+                 "band-excess")

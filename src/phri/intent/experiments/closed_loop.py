@@ -31,6 +31,7 @@ from phri.intent.config import IntentConfig, ScenarioConfig
 from phri.intent.control.guard import LATCHED, M_MODE, M_OFFSET, guard_args
 from phri.intent.control.release_detector import probe_episode_args
 from phri.intent.control.commissioning import commission
+from phri.intent.control.handle import soft_dead_zone
 from phri.intent.control.multiple_model import bank_estimate, bank_state, kalman_bank
 from phri.intent.control.network_reference import network_reference_step, network_trust
 from phri.intent.control.passivity import passivity_args, passivity_restart, passivity_state, passivity_step
@@ -59,7 +60,8 @@ Plant = namedtuple("Plant", ["mass", "viscous", "coulomb", "stiction", "stribeck
 #: (0/1), its 3 ms command smoothing, the force low-pass (alpha, 1 = off), the network fallback support and the
 #: low-pass (alpha, 1 = off) on the acceleration the filter sees
 Loop = namedtuple("Loop", ["gain", "gamma", "adapt", "model_error", "accel_ff", "ref_tc", "f_alpha", "fallback", "a_alpha",
-                           "handle_mass", "handle_alpha", "handle_commanded", "handle_order"])
+                           "handle_mass", "handle_alpha", "handle_commanded", "handle_order", "handle_excess",
+                           "handle_excess_alpha", "handle_excess_soft", "handle_excess_order"])
 #: the outer loops' parameter arrays: adaptive impedance (:func:`~phri.intent.control.admittance.admittance_args`),
 #: the filter bank (:func:`~phri.intent.control.multiple_model.kalman_bank`, its NIS averaging and switch ratio), the guard
 #: (:func:`~phri.intent.control.guard.guard_args`) and the passivity layer
@@ -78,8 +80,9 @@ LoopState = namedtuple("LoopState", ["st", "s", "P", "g", "mm", "theta", "f_hist
 #: person kinds: the nominal rigid limb (solved with the slide), a compiled realistic person, a force from outside
 RIGID, REALISTIC, EXTERNAL = 0, 1, 2
 # scalar state st: x, v, x_d, v_d, a_d, omega, v_adm, support, f_filt, u_act, v_prev, x_res, x_meas, v_meas,
-# a_filter, a (true), the handle's acceleration low-passed (first stage, output)
-_N_ST = 18
+# a_filter, a (true), the handle's acceleration low-passed (first stage, output), the commanded acceleration
+# low-passed for the handle's excess mass (first stage, output)
+_N_ST = 20
 N_OUT = 10
 
 
@@ -127,6 +130,10 @@ def simulate_kernel(k0, k1, mode, kind, dt, rigid, real, sensor, plant, loop, ct
             st[16] += loop.handle_alpha * (a_h - st[16])             # acceleration, low-passed (1 or 2 stages)
             st[17] = st[16] if loop.handle_order < 2 else st[17] + loop.handle_alpha * (st[16] - st[17])
             f_hand = f_filt + loop.handle_mass * st[17]
+        if loop.handle_excess > 0.0:                  # the handle's mass above handle_keep_kg, given back in phase
+            st[18] += loop.handle_excess_alpha * (a_d - st[18])
+            st[19] = st[18] if loop.handle_excess_order < 2 else st[19] + loop.handle_excess_alpha * (st[18] - st[19])
+            f_hand = f_hand + soft_dead_zone(loop.handle_excess * st[19], loop.handle_excess_soft)
         if mode == 0:
             v_d, a_d, omega = admittance_step(v_d, omega, f_filt, dt, adm[0], adm[1], adm[2], adm[3], adm[4], adm[5])
             x_d = x_d + dt * v_d
@@ -251,7 +258,9 @@ def loop_args(config: IntentConfig, dt: float) -> tuple[Plant, Loop, Controllers
                 _cutoff_alpha(config.sensor.force_cutoff_hz, dt), float(config.network.fallback_support),
                 _cutoff_alpha(config.kalman.acceleration_cutoff_hz, dt), float(config.kalman.handle_mass_kg),
                 _cutoff_alpha(config.kalman.handle_cutoff_hz, dt), float(config.kalman.handle_acceleration == "commanded"),
-                float(config.kalman.handle_filter_order))
+                float(config.kalman.handle_filter_order), 0.0, _cutoff_alpha(config.kalman.handle_excess_cutoff_hz, dt),
+                float(config.kalman.force_noise_n) if config.kalman.handle_excess_soft else 0.0,
+                float(config.kalman.handle_excess_order))
     k = config.kalman
     ctl = Controllers(admittance_args(config.admittance, dt), kalman_bank(k, dt), guard_args(config.guard, dt),
                       passivity_args(config.passivity), float(1.0 - np.exp(-dt / k.model_nis_time_s)), float(k.model_switch_ratio))
@@ -339,13 +348,17 @@ def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
     plant, loop, ctl = loop_args(config, dt)
     found = commission(config.kalman, sensor, dt)     # the commissioning run, before the person takes the handle
     in_model = config.kalman.handle_acceleration == "model"
-    loop = loop._replace(handle_mass=0.0 if in_model else found.handle_mass_kg)
-    if found.coloured_rms_n > 0.0 or in_model or config.kalman.handle_off_limb:
+    keep = config.kalman.handle_keep_kg
+    excess = max(found.handle_mass_kg - keep, 0.0) if keep > 0.0 and not in_model else 0.0
+    loop = loop._replace(handle_mass=0.0 if in_model else found.handle_mass_kg - excess, handle_excess=excess)
+    if found.coloured_rms_n > 0.0 or in_model or config.kalman.handle_off_limb or excess > 0.0:
         ctl = ctl._replace(kf=kalman_bank(config.kalman, dt, coloured_rms_n=found.coloured_rms_n,
                                           coloured_time_s=found.coloured_time_s,
                                           handle_mass_kg=found.handle_mass_kg if in_model else 0.0))
         if config.kalman.handle_off_limb:            # the compensated handle no longer loads the sensor
             ctl.kf[:, 0] = np.maximum(ctl.kf[:, 0] - found.handle_mass_kg, 0.0)
+        elif excess > 0.0:                           # ... and so does the excess given back in phase
+            ctl.kf[:, 0] = np.maximum(ctl.kf[:, 0] - excess, 0.0)
     if config.guard.probe_speed_m_per_s > 0.0:       # the release probe takes the handle's inertia off its braking
         ctl = ctl._replace(guard=probe_episode_args(config.guard, ctl.guard, sensor, found.handle_mass_kg,
                                                     loop.handle_alpha if loop.handle_mass > 0.0 else 0.0, dt))

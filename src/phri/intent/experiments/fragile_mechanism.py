@@ -34,12 +34,13 @@ import numpy as np
 
 from phri.intent.config import IntentConfig
 from phri.intent.control.commissioning import commission
-from phri.intent.control.recommended import third_recommended_config
+from phri.intent.control.recommended import (VARIANT_NAMES, first_recommended_config, third_recommended_config,
+                                             variant_config)
 from phri.intent.experiments.closed_loop import KALMAN, draw_episode, run_episode
 from phri.intent.experiments.evaluation import FAMILIES, _episode_rng, family_motions
 from phri.intent.experiments.tuning import SCREEN_SEED_BASE
 
-__all__ = ["ALTERNATIVES", "alternative_config", "decompose", "main", "screen"]
+__all__ = ["ALTERNATIVES", "alternative_config", "decompose", "main", "screen", "screen_configs"]
 
 #: the handle compensations measured, as changes of the recommended method's ``KalmanConfig``
 ALTERNATIVES = {
@@ -77,7 +78,12 @@ def _low_pass(signal: np.ndarray, cutoff_hz: float, dt: float) -> np.ndarray:
 
 def decompose(config: IntentConfig, family: str, seed: int, episode: int) -> dict:
     """One realistic episode under ``config``: at the peak force on the hand, that force, the handle's inertia
-    ``m_handle x''``, what a 1 Hz compensation gives back of it, and the robot's and the intention's velocity peaks."""
+    ``m_handle x''``, what a 1 Hz compensation gives back of it, and the robot's and the intention's velocity peaks.
+
+    The peak split (``split_n``): the handle's inertia at the *intended* acceleration (what a robot exactly on the
+    intention leaves to the hand), the robot's acceleration beyond the intention times the handle (its overshoot),
+    the 1 Hz compensation's term with its sign as felt by the hand (``-given``), and what is left (the contact:
+    tremor, reflex, the limb's own lag; with ``KalmanConfig.handle_keep_kg``, the excess's own term as well)."""
     motion = family_motions(family, config, np.random.default_rng([seed, 11, FAMILIES.index(family)]), episode + 1)[episode]
     _, _, real, sensor, _ = draw_episode(config, motion, _episode_rng(seed, family, episode), "realistic")
     ep = run_episode(config, motion, _episode_rng(seed, family, episode), mode=KALMAN)
@@ -87,35 +93,47 @@ def decompose(config: IntentConfig, family: str, seed: int, episode: int) -> dic
     inertia, given = sensor.handle_mass_kg * a, m_found * _low_pass(a, 1.0, dt)
     k = int(np.argmax(np.abs(ep.f_n)))
     w = slice(max(k - 300, 0), k + 1)
+    m_h, a_int = float(sensor.handle_mass_kg), float(motion.a_m_per_s2[k])
+    split = {"inertia_on_intention_n": m_h * a_int, "robot_beyond_intention_n": m_h * (float(a[k]) - a_int),
+             "compensation_n": -float(given[k])}
+    split["rest_n"] = float(ep.f_n[k]) - sum(split.values())
     return {"peak_force_n": float(ep.f_n[k]), "peak_time_s": k * dt, "handle_mass_kg": float(sensor.handle_mass_kg),
             "handle_identified_kg": float(m_found), "robot_acceleration_m_per_s2": float(a[k]),
             "intended_acceleration_m_per_s2": float(motion.a_m_per_s2[k]), "handle_inertia_n": float(inertia[k]),
             "given_back_1hz_n": float(given[k]), "contact_stiffness_n_per_m": float(real.contact_k[k]),
             "robot_speed_peak_m_per_s": float(np.max(np.abs(ep.v_m_per_s[w]))),
             "intended_speed_peak_m_per_s": float(np.max(np.abs(motion.v_m_per_s[w]))),
-            "negative_damping_ns_per_m": float(m_found * 2 * np.pi * 1.0), "episode": ep, "inertia": inertia, "given": given}
+            "negative_damping_ns_per_m": float(m_found * 2 * np.pi * 1.0), "split_n": split,
+            "episode": ep, "inertia": inertia, "given": given}
 
 
 def screen(base: IntentConfig, names, seeds, families=("fast operation", "back-and-forth"), n_episodes: int = 2) -> dict:
     """Per alternative and family over ``seeds`` x ``n_episodes``: mean |f|, episodes above 10 N, peak, guard fallback."""
+    return screen_configs({name: alternative_config(base, name) for name in names}, seeds, families, n_episodes)
+
+
+def screen_configs(configs: dict, seeds, families=("fast operation",), n_episodes: int = 2) -> dict:
+    """:func:`screen` for named configs (the evaluation's episodes of ``seeds``: its motions and people), with the
+    episodes above 10 N listed as ``(seed, episode, peak)``."""
     out = {}
-    for name in names:
-        cfg = alternative_config(base, name)
+    for name, cfg in configs.items():
         out[name] = {}
         for fam in families:
             rows = []
             for seed in seeds:
                 for i, m in enumerate(family_motions(fam, cfg, np.random.default_rng([seed, 11, FAMILIES.index(fam)]), n_episodes)):
                     ep = run_episode(cfg, m, _episode_rng(seed, fam, i), mode=KALMAN)
-                    rows.append((float(np.mean(np.abs(ep.f_n))), float(np.max(np.abs(ep.f_n))), float(np.mean(ep.guard_mode >= 2))))
-            r = np.array(rows)
+                    rows.append((float(np.mean(np.abs(ep.f_n))), float(np.max(np.abs(ep.f_n))), float(np.mean(ep.guard_mode >= 2)),
+                                 seed, i))
+            r = np.array([row[:3] for row in rows])
             out[name][fam] = {"mean_abs_force_n": float(r[:, 0].mean()), "over_10_n": int(np.sum(r[:, 1] > 10.0)),
                               "n_episodes": len(rows), "peak_force_n": float(r[:, 1].max()),
-                              "fallback_mean": float(r[:, 2].mean())}
+                              "fallback_mean": float(r[:, 2].mean()),
+                              "breaks": [(seed, i, round(peak, 2)) for _, peak, _, seed, i in rows if peak > 10.0]}
     return out
 
 
-def _figure(path: Path, rows: dict) -> None:
+def _figure(path: Path, rows: dict, title: str = "worst fast-operation screening episode") -> None:
     from phri.intent.experiments.report import _finish, _pyplot
     plt = _pyplot()
     fig, ax = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
@@ -135,7 +153,7 @@ def _figure(path: Path, rows: dict) -> None:
     ax[0].set_ylabel("velocity (m/s)")
     ax[1].set_ylabel("force (N)")
     ax[1].set_xlabel("time (s)")
-    ax[0].set_title(f"worst fast-operation screening episode: handle {first['handle_mass_kg']:.2f} kg, robot "
+    ax[0].set_title(f"{title}: handle {first['handle_mass_kg']:.2f} kg, robot "
                     f"{first['robot_acceleration_m_per_s2']:.0f} m/s^2 at the peak (intended "
                     f"{first['intended_acceleration_m_per_s2']:.0f})", fontsize=9)
     _finish(fig, ax, path, "upper left")
@@ -148,18 +166,34 @@ def main(argv=None) -> None:
     p.add_argument("--out", type=Path, default=None, help="PNG of the episode (the recommended method and the 10 Hz alternative)")
     p.add_argument("--screen", action="store_true", help="also run every alternative on the screening seeds")
     p.add_argument("--seeds", type=int, default=8)
+    p.add_argument("--scored", action="store_true", help="with --variant: also run those variants on the evaluation's "
+                   "scored fast-operation episodes (seeds 0..--seeds-1; for information, never to choose)")
+    p.add_argument("--variant", action="append", choices=VARIANT_NAMES, default=None,
+                   help="decompose under these variants of phri.intent.control.recommended instead (as the screening "
+                        "builds them; passivity-controller is the recommended method), e.g. a scored episode's break")
     a = p.parse_args(argv)
     base = IntentConfig()
-    shown = ("third pass (measured acceleration, 1 Hz)", "commanded acceleration, 10 Hz, limb mass less the handle")
-    rows = {name: decompose(alternative_config(base, name), "fast operation", a.seed, a.episode) for name in shown}
+    if a.variant:
+        realistic = dc.replace(base, population="realistic")
+        label = lambda v: "recommended (passivity-controller)" if v == "passivity-controller" else v
+        rows = {label(v): decompose(variant_config(first_recommended_config(realistic), v), "fast operation", a.seed, a.episode)
+                for v in a.variant}
+    else:
+        shown = ("third pass (measured acceleration, 1 Hz)", "commanded acceleration, 10 Hz, limb mass less the handle")
+        rows = {name: decompose(alternative_config(base, name), "fast operation", a.seed, a.episode) for name in shown}
     skip = ("episode", "inertia", "given")
     result = {"seed": a.seed, "episode": a.episode, "decomposition": {n: {k: v for k, v in r.items() if k not in skip}
                                                                       for n, r in rows.items()}}
     if a.screen:
         result["screen"] = screen(base, ALTERNATIVES, [SCREEN_SEED_BASE + i for i in range(a.seeds)])
+    if a.scored and a.variant:
+        realistic = dc.replace(base, population="realistic")
+        result["scored"] = screen_configs({v: variant_config(first_recommended_config(realistic), v) for v in a.variant},
+                                          range(a.seeds))
     print(json.dumps(result, indent=1))
     if a.out is not None:
-        _figure(a.out, rows)
+        _figure(a.out, rows, f"fast operation, seed {a.seed}, episode {a.episode}" if a.variant else
+                "worst fast-operation screening episode")
 
 
 if __name__ == "__main__":

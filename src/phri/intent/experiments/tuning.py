@@ -101,6 +101,9 @@ def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--variant", choices=VARIANTS, default="recommended")
     p.add_argument("--seeds", type=int, default=24)
+    p.add_argument("--seed-base", type=int, default=SCREEN_SEED_BASE,
+                   help=f"the first screening seed (default {SCREEN_SEED_BASE}; a fresh block for a candidate made after "
+                        "seeing the default block; must lie at or above it: never the scored or the evaluation's tuning seeds)")
     p.add_argument("--episodes", type=int, default=2)
     p.add_argument("--test-s", type=float, default=20.0)
     p.add_argument("--population", choices=("realistic", "nominal"), default="realistic")
@@ -108,7 +111,10 @@ def main(argv=None) -> None:
                    "with the variant as the recommended method, on the screening seeds (realistic population)")
     p.add_argument("--families", nargs="+", default=["fast operation", "back-and-forth"], choices=(*FAMILIES, *EXTRA_FAMILIES))
     a = p.parse_args(argv)
-    seeds = [SCREEN_SEED_BASE + i for i in range(a.seeds)]
+    if a.seed_base < SCREEN_SEED_BASE:
+        p.error(f"--seed-base: got {a.seed_base}, expected {SCREEN_SEED_BASE} or more (below are the scored and the "
+                "evaluation's tuning seeds)")
+    seeds = [a.seed_base + i for i in range(a.seeds)]
     if a.safety:
         from phri.intent.experiments.safety import run_safety
         base = dc.replace(IntentConfig(), population=a.population)
@@ -119,7 +125,7 @@ def main(argv=None) -> None:
         return
     res = screen(a.variant, seeds, tuple(a.families), a.episodes, a.test_s,
                  a.population)
-    print(json.dumps({"variant": a.variant, "population": a.population, "families": res}, indent=1))
+    print(json.dumps({"variant": a.variant, "population": a.population, "seeds": seeds, "families": res}, indent=1))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,41 @@
+"""The contact-band oscillation trigger (``GuardConfig.band_oscillation_rms_n``; the fifteenth pass, measured, not
+taken): it catches a stiff grip's contact oscillation that the 20 Hz force trigger misses, and a heavy rigid limb's
+held loop trips it too (why it is off)."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+
+from phri.intent.config import IntentConfig
+from phri.intent.control.recommended import first_recommended_config, variant_config
+from phri.intent.experiments.tuning import _episodes
+
+
+def _episode(variant, family, seed):
+    base = IntentConfig()
+    base = dc.replace(base, population="realistic", collection=dc.replace(base.collection, test_s=20.0))
+    return next(_episodes(variant_config(first_recommended_config(base), variant), family, seed, 1))[0]
+
+
+def _trips(mode):
+    return np.flatnonzero((mode[1:] >= 2) & (mode[:-1] < 2)) + 1
+
+
+def test_the_band_trigger_catches_a_contact_oscillation_the_20_hz_trigger_misses_and_its_safe_mode_costs_the_peak():
+    # screening seed 10208, beyond training, episode 0: a 12.4 kN/m grip on a 0.43 kg handle oscillates from 0.3 s;
+    # tripped early, the 4 kg, 40 N*s/m safe mode and the restart load the moving hand more than the oscillation did
+    today, band = _episode("passivity-controller", "beyond training", 10208), _episode("band-trigger", "beyond training", 10208)
+    assert not np.any(today.guard_mode[:2000] >= 2)                 # the 20 Hz trigger never trips ...
+    assert np.max(np.abs(today.f_n[:2000])) > 15.0                  # ... while the hand takes more than 15 N
+    first = _trips(band.guard_mode)[0]
+    assert first < 1000 and np.max(np.abs(band.f_n[:first])) < 10.0   # the band trips before 10 N, within 1 s
+    assert np.max(np.abs(band.f_n[:2000])) > np.max(np.abs(today.f_n[:2000]))     # 33.0 N against 18.4 N
+
+
+def test_a_heavy_rigid_limb_trips_the_band_again_after_its_mass_steps_up():
+    # the heavy rigid person (safety.far_person's limb), screening seed 10201: one alternating trip today
+    today, band = _episode("passivity-controller", "far person", 10201), _episode("band-trigger", "far person", 10201)
+    assert len(_trips(today.guard_mode)) == 1 and np.mean(today.guard_mode >= 2) < 0.05
+    assert len(_trips(band.guard_mode)) >= 3 and np.mean(band.guard_mode == 3) > 0.9    # re-tripped, latched
