@@ -102,7 +102,7 @@ LIGHT_RING_S = 0.3
 #: the full guard memory: with it the mass steps by the divergence's kind (``divergence_step_up``), the light
 #: fallback knows a heavy limb, the release probe (:mod:`~phri.intent.control.release_detector`) has its entries,
 #: and the filter's present stint its NIS sum (``misfit_nis``)
-N_MEMORY = rd.FIRST_MEMORY + rd.N_PROBE_MEMORY + 5
+N_MEMORY = rd.FIRST_MEMORY + rd.N_PROBE_MEMORY + 6
 
 # The guard's parameters (:func:`guard_args`), by index in the array the compiled loops take.
 A_STILL_BAND = 0          #: still_band_n
@@ -142,7 +142,9 @@ A_BAND_SQ = A_MISFIT_NIS + 1       #: band_oscillation_rms_n squared (0: no cont
 A_BAND_LO_ALPHA = A_BAND_SQ + 1    #: the band's lower low-pass step (band_low_hz)
 A_BAND_HI_ALPHA = A_BAND_SQ + 2    #: ... its upper one (band_high_hz)
 A_BAND_MS_ALPHA = A_BAND_SQ + 3    #: ... and its mean square's (band_window_s)
-N_ALL_ARGS = A_BAND_SQ + 4
+A_SAFE_REL_ALPHA = A_BAND_SQ + 4   #: safe_relative_hz's low-pass step (0: the safe mode damps against the ground)
+A_SAFE_FLOOR = A_BAND_SQ + 5       #: safe_floor_damping_ns_per_m
+N_ALL_ARGS = A_BAND_SQ + 6
 
 # The guard memory ``g``, by index.
 M_MODE = 0                #: ENGAGED, HOLD, SAFE or LATCHED
@@ -166,6 +168,7 @@ M_STINT_TICKS = M_STINT_NIS + 1                   #: ... and its ticks
 M_BAND_LO = M_STINT_NIS + 2       #: the force low-passed at band_low_hz (``band_oscillation_rms_n``)
 M_BAND_HI = M_STINT_NIS + 3       #: ... at band_high_hz
 M_BAND_MS = M_STINT_NIS + 4       #: the mean square of their difference, the contact band
+M_SAFE_VREF = M_STINT_NIS + 5     #: the safe mode's velocity low-passed at safe_relative_hz (what its damping is relative to)
 #: values of ``g[M_LIGHT]``: no sign yet (the latched fallback's heavy window first, where it has one) ...
 LIGHT_OPEN = 0.0
 #: ... a heavy limb was seen or the light loop alternated or oscillated: the heavy admittance for good ...
@@ -197,6 +200,8 @@ def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
     ga[A_BAND_SQ] = c.band_oscillation_rms_n**2
     ga[A_BAND_LO_ALPHA], ga[A_BAND_HI_ALPHA] = (1.0 - np.exp(-2 * np.pi * hz * dt_s) for hz in (c.band_low_hz, c.band_high_hz))
     ga[A_BAND_MS_ALPHA] = 1.0 - np.exp(-dt_s / c.band_window_s)
+    ga[A_SAFE_REL_ALPHA] = 1.0 - np.exp(-2 * np.pi * c.safe_relative_hz * dt_s) if c.safe_relative_hz > 0 else 0.0
+    ga[A_SAFE_FLOOR] = c.safe_floor_damping_ns_per_m
     return ga
 
 
@@ -252,7 +257,13 @@ def _fallback_step(s, P, g, f, x, v, dt, kf, ga):
     safe mode restarts the filter after ``safe_s`` once calm, the latched one never."""
     latched = g[M_MODE] == LATCHED
     m_s, c_s = _fallback_admittance(g, ga, latched)
-    vs, acc, _ = admittance_step(g[M_VELOCITY], 0.0, f - g[M_OFFSET], dt, m_s, c_s, 0.0, 0.0, 1.0, 0.0)
+    if not latched and ga.shape[0] > A_SAFE_FLOOR and ga[A_SAFE_REL_ALPHA] > 0.0 and g.shape[0] >= N_MEMORY:
+        # a Maxwell element: the damping relative to the velocity's own low-pass, a little against the ground
+        g[M_SAFE_VREF] += ga[A_SAFE_REL_ALPHA] * (g[M_VELOCITY] - g[M_SAFE_VREF])
+        vs, acc, _ = admittance_step(g[M_VELOCITY], g[M_SAFE_VREF], f - g[M_OFFSET], dt, m_s, c_s,
+                                     ga[A_SAFE_FLOOR] * g[M_VELOCITY], 0.0, 1.0, 0.0)
+    else:
+        vs, acc, _ = admittance_step(g[M_VELOCITY], 0.0, f - g[M_OFFSET], dt, m_s, c_s, 0.0, 0.0, 1.0, 0.0)
     g[M_VELOCITY] = vs
     s[0] = x + dt * vs
     g[M_TICKS] += 1.0
@@ -334,6 +345,8 @@ def _diverged(g, v, ga, full):
     when none alternated and the retry's mean NIS exceeded it), the filter's mass stepped."""
     g[M_MODE], g[M_TICKS], g[M_VELOCITY] = SAFE, 0.0, v
     g[M_NIS_MEAN] = 0.0
+    if full:
+        g[M_SAFE_VREF] = v                                   # the safe mode's relative damping starts at the motion
     g[M_DIVERGENCES] += 1.0
     if full:
         # a force alternating tick to tick (two-tick differences far below one-tick ones) says the mass term is too

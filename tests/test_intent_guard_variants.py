@@ -1,6 +1,8 @@
-"""The contact-band oscillation trigger (``GuardConfig.band_oscillation_rms_n``; the fifteenth pass, measured, not
-taken): it catches a stiff grip's contact oscillation that the 20 Hz force trigger misses, and a heavy rigid limb's
-held loop trips it too (why it is off)."""
+"""Guard variants measured and not taken, pinned by their mechanisms: the contact-band oscillation trigger
+(``GuardConfig.band_oscillation_rms_n``; the fifteenth pass) catches a stiff grip's contact oscillation that the
+20 Hz force trigger misses, and a heavy rigid limb's held loop trips it too; the safe mode damping relative to the
+motion (``GuardConfig.safe_relative_hz``; the sixteenth pass) does not bring a heavy rigid limb to rest before the
+retry, which then diverges again (why both are off)."""
 
 from __future__ import annotations
 
@@ -39,3 +41,11 @@ def test_a_heavy_rigid_limb_trips_the_band_again_after_its_mass_steps_up():
     today, band = _episode("passivity-controller", "far person", 10201), _episode("band-trigger", "far person", 10201)
     assert len(_trips(today.guard_mode)) == 1 and np.mean(today.guard_mode >= 2) < 0.05
     assert len(_trips(band.guard_mode)) >= 3 and np.mean(band.guard_mode == 3) > 0.9    # re-tripped, latched
+
+
+def test_a_safe_mode_damping_only_the_oscillation_leaves_a_heavy_rigid_limb_unsettled_for_its_retry():
+    today, maxwell = _episode("passivity-controller", "far person", 10201), _episode("safe-maxwell", "far person", 10201)
+    assert len(_trips(today.guard_mode)) == 1 and not np.any(today.guard_mode == 3)
+    trips = _trips(maxwell.guard_mode)
+    assert trips[0] == _trips(today.guard_mode)[0]           # the same first, alternating divergence ...
+    assert len(trips) >= 3 and np.mean(maxwell.guard_mode == 3) > 0.9   # ... then its retries diverge: latched
