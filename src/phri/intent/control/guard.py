@@ -144,7 +144,8 @@ A_BAND_HI_ALPHA = A_BAND_SQ + 2    #: ... its upper one (band_high_hz)
 A_BAND_MS_ALPHA = A_BAND_SQ + 3    #: ... and its mean square's (band_window_s)
 A_SAFE_REL_ALPHA = A_BAND_SQ + 4   #: safe_relative_hz's low-pass step (0: the safe mode damps against the ground)
 A_SAFE_FLOOR = A_BAND_SQ + 5       #: safe_floor_damping_ns_per_m
-N_ALL_ARGS = A_BAND_SQ + 6
+A_SAFE_REL_KIND = A_BAND_SQ + 6    #: safe_relative_kind (1: the relative damping only until a divergence alternated)
+N_ALL_ARGS = A_BAND_SQ + 7
 
 # The guard memory ``g``, by index.
 M_MODE = 0                #: ENGAGED, HOLD, SAFE or LATCHED
@@ -201,7 +202,7 @@ def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
     ga[A_BAND_LO_ALPHA], ga[A_BAND_HI_ALPHA] = (1.0 - np.exp(-2 * np.pi * hz * dt_s) for hz in (c.band_low_hz, c.band_high_hz))
     ga[A_BAND_MS_ALPHA] = 1.0 - np.exp(-dt_s / c.band_window_s)
     ga[A_SAFE_REL_ALPHA] = 1.0 - np.exp(-2 * np.pi * c.safe_relative_hz * dt_s) if c.safe_relative_hz > 0 else 0.0
-    ga[A_SAFE_FLOOR] = c.safe_floor_damping_ns_per_m
+    ga[A_SAFE_FLOOR], ga[A_SAFE_REL_KIND] = c.safe_floor_damping_ns_per_m, float(c.safe_relative_kind)
     return ga
 
 
@@ -257,7 +258,8 @@ def _fallback_step(s, P, g, f, x, v, dt, kf, ga):
     safe mode restarts the filter after ``safe_s`` once calm, the latched one never."""
     latched = g[M_MODE] == LATCHED
     m_s, c_s = _fallback_admittance(g, ga, latched)
-    if not latched and ga.shape[0] > A_SAFE_FLOOR and ga[A_SAFE_REL_ALPHA] > 0.0 and g.shape[0] >= N_MEMORY:
+    if (not latched and ga.shape[0] > A_SAFE_REL_KIND and ga[A_SAFE_REL_ALPHA] > 0.0 and g.shape[0] >= N_MEMORY
+            and (ga[A_SAFE_REL_KIND] <= 0.0 or g[M_LIGHT] != LIGHT_FAILED)):
         # a Maxwell element: the damping relative to the velocity's own low-pass, a little against the ground
         g[M_SAFE_VREF] += ga[A_SAFE_REL_ALPHA] * (g[M_VELOCITY] - g[M_SAFE_VREF])
         vs, acc, _ = admittance_step(g[M_VELOCITY], g[M_SAFE_VREF], f - g[M_OFFSET], dt, m_s, c_s,

@@ -288,7 +288,8 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     also when the force's contact band (15-60 Hz) passes :data:`BAND_OSCILLATION_RMS_N` RMS
     (``GuardConfig.band_oscillation_rms_n``; the fifteenth pass); ``band-excess``: that and ``handle-excess-5``.
     ``safe-maxwell``: as ``passivity-controller``, the safe mode's damping relative to the velocity's own 2 Hz
-    low-pass, a tenth of it against the ground (``GuardConfig.safe_relative_hz``; the sixteenth pass).
+    low-pass, a tenth of it against the ground (``GuardConfig.safe_relative_hz``; the sixteenth pass);
+    ``safe-maxwell-kind``: the same only until a divergence alternated (``GuardConfig.safe_relative_kind``).
     """
     g = config.guard
     if variant == "recommended":
@@ -302,15 +303,16 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     if variant == "latch-misfit":
         config = variant_config(config, "passivity-controller")
         return dc.replace(config, guard=dc.replace(config.guard, misfit_nis=LATCH_MISFIT_NIS))
-    if variant == "safe-maxwell":
+    if variant in ("safe-maxwell", "safe-maxwell-kind"):
         config = variant_config(config, "passivity-controller")
         return dc.replace(config, guard=dc.replace(config.guard, safe_relative_hz=2.0,
-                                                   safe_floor_damping_ns_per_m=0.1 * config.guard.safe_damping_ns_per_m))
+                                                   safe_floor_damping_ns_per_m=0.1 * config.guard.safe_damping_ns_per_m,
+                                                   safe_relative_kind=variant == "safe-maxwell-kind"))
     if variant in ("band-trigger", "band-excess"):
         config = variant_config(config, "passivity-controller" if variant == "band-trigger" else "handle-excess-5")
         return dc.replace(config, guard=dc.replace(config.guard, band_oscillation_rms_n=BAND_OSCILLATION_RMS_N))
     if variant in ("handle-excess", "handle-excess-soft", "handle-excess-2", "handle-excess-5", "band-trigger",
-                 "band-excess", "safe-maxwell"):
+                 "band-excess", "safe-maxwell", "safe-maxwell-kind"):
         config = variant_config(config, "passivity-controller")
         return dc.replace(config, kalman=dc.replace(config.kalman, handle_keep_kg=HANDLE_KEEP_KG,
                                                     handle_excess_cutoff_hz=5.0 if variant == "handle-excess-5" else HANDLE_EXCESS_CUTOFF_HZ,
@@ -376,4 +378,4 @@ VARIANT_NAMES = ("recommended", "recover", "recover-calm", "mass-step", "mass-st
                  "fallback-latch-tuned", "fallback-kind", "latch-kind", "latch-relax", "latch-ramp", "latch-ramp-now",
                  "passivity-controller", "release-probe", "arm-handle-now", "latch-repeat", "latch-misfit",
                  "handle-excess", "handle-excess-soft", "handle-excess-2", "handle-excess-5", "band-trigger",
-                 "band-excess", "safe-maxwell")
+                 "band-excess", "safe-maxwell", "safe-maxwell-kind")
