@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from phri.cli import app
@@ -94,3 +95,13 @@ def test_the_screening_covers_the_arm_and_the_heavy_rigid_person():
     for fam in out.values():
         assert fam["n_episodes"] == 1 and 0.0 < fam["mean_abs_force_n"] < fam["peak_force_n"] < 1e3
         assert 0.0 <= fam["fallback_mean"] <= 1.0
+
+
+def test_a_screening_block_below_the_screening_seeds_is_refused_by_name(capsys):
+    from phri.intent.experiments.tuning import SCREEN_SEED_BASE, main
+
+    with pytest.raises(SystemExit) as stop:
+        main(["--seed-base", "3", "--seeds", "1"])           # the scored seeds: never screened
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "--seed-base" in err and "got 3" in err and str(SCREEN_SEED_BASE) in err

@@ -62,7 +62,7 @@ force alternates from tick to tick steps the mass up by ``divergence_step_up``, 
 ``divergence_mass_factor``; and what the light fallback knows, :data:`LIGHT_OPEN`, :data:`LIGHT_FAILED` once a heavy
 limb was seen or the light loop failed, :data:`LIGHT_RELAXED` once the latched fallback relaxed to the light
 admittance; after the probe's entries, the NIS summed over the filter's present stint and its ticks, then the
-contact band's two low-passes and its mean square). The
+contact band's two low-passes and its mean square, and the safe mode's low-passed velocity). The
 parameters (:func:`guard_args`) are indexed by the ``A_*`` constants. The tick is
 :func:`guarded_estimate`; the hold, a divergence and the fallback are its small compiled parts (``_hold_step``,
 ``_diverged``, ``_fallback_step`` with ``_fallback_admittance``, the heavy or light choice), inlined into it.
@@ -101,7 +101,8 @@ LIGHT_SETTLE_S = 0.05
 LIGHT_RING_S = 0.3
 #: the full guard memory: with it the mass steps by the divergence's kind (``divergence_step_up``), the light
 #: fallback knows a heavy limb, the release probe (:mod:`~phri.intent.control.release_detector`) has its entries,
-#: and the filter's present stint its NIS sum (``misfit_nis``)
+#: the filter's present stint its NIS sum (``misfit_nis``), the contact band its filters (``band_oscillation_rms_n``)
+#: and the safe mode its relative damping's reference (``safe_relative_hz``)
 N_MEMORY = rd.FIRST_MEMORY + rd.N_PROBE_MEMORY + 6
 
 # The guard's parameters (:func:`guard_args`), by index in the array the compiled loops take.

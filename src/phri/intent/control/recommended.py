@@ -311,8 +311,7 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     if variant in ("band-trigger", "band-excess"):
         config = variant_config(config, "passivity-controller" if variant == "band-trigger" else "handle-excess-5")
         return dc.replace(config, guard=dc.replace(config.guard, band_oscillation_rms_n=BAND_OSCILLATION_RMS_N))
-    if variant in ("handle-excess", "handle-excess-soft", "handle-excess-2", "handle-excess-5", "band-trigger",
-                 "band-excess", "safe-maxwell", "safe-maxwell-kind"):
+    if variant in ("handle-excess", "handle-excess-soft", "handle-excess-2", "handle-excess-5"):
         config = variant_config(config, "passivity-controller")
         return dc.replace(config, kalman=dc.replace(config.kalman, handle_keep_kg=HANDLE_KEEP_KG,
                                                     handle_excess_cutoff_hz=5.0 if variant == "handle-excess-5" else HANDLE_EXCESS_CUTOFF_HZ,

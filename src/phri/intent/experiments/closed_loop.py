@@ -58,7 +58,9 @@ _X, _V, _F, _FM, _VREF, _OMEGA = range(6)
 Plant = namedtuple("Plant", ["mass", "viscous", "coulomb", "stiction", "stribeck", "smoothing", "stroke"])
 #: the inner loop (Eq. 3-4) and the reference shaping: gains, adaptation, the network's acceleration feed-forward
 #: (0/1), its 3 ms command smoothing, the force low-pass (alpha, 1 = off), the network fallback support and the
-#: low-pass (alpha, 1 = off) on the acceleration the filter sees
+#: low-pass (alpha, 1 = off) on the acceleration the filter sees; the handle's mass given back, its low-pass (alpha),
+#: commanded (0/1) and stages; the handle's excess over ``KalmanConfig.handle_keep_kg`` given back in phase, its
+#: low-pass (alpha), soft dead zone (the filter's force noise, 0 = linear) and stages
 Loop = namedtuple("Loop", ["gain", "gamma", "adapt", "model_error", "accel_ff", "ref_tc", "f_alpha", "fallback", "a_alpha",
                            "handle_mass", "handle_alpha", "handle_commanded", "handle_order", "handle_excess",
                            "handle_excess_alpha", "handle_excess_soft", "handle_excess_order"])
