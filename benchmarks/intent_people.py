@@ -2,6 +2,8 @@
 ``tests/test_intent_arm_person.py``: ``TwoSegmentArm``): mean and peak |force|, guard fallback, divergences.
 
 Run: ``python benchmarks/intent_people.py`` (both people), ``--people spring`` or ``--people arm``, and
+``--sensor realistic`` to give the people the realistic population's sensor (drift, coloured noise, a quantised
+encoder, a handle beyond the sensor; default: white noise only, as in their tests),
 ``--variants fallback-tuned latch-tuned ...`` to add screened variants of the recommended method
 (:func:`phri.intent.control.recommended.variant_config`), ``--figure PATH`` for a PNG of the mean forces;
 ``--phases`` instead splits the recommended method's (and the variants') time and force by the guard's phase
@@ -37,6 +39,7 @@ from phri.intent.control.recommended import (FIFTH_RECOMMENDED, FOURTH_RECOMMEND
 from phri.intent.experiments.closed_loop import ADMITTANCE, KALMAN, VARIABLE, run_episode  # noqa: E402
 from phri.intent.experiments.evaluation import BASELINE, OMEGA_LEAK_S, TUNED, VARIABLE_NAME, family_motions, safety_fields  # noqa: E402
 from phri.intent.experiments.tuning import SCREEN_SEED_BASE  # noqa: E402
+from phri.intent.plant.sensor import draw_sensor  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
@@ -74,9 +77,18 @@ def _row(ep, skip: int) -> dict:
             "mean_abs_force_n": float(np.mean(f)), "peak_force_n": float(np.max(np.abs(ep.f_n))), "diverged": 0}
 
 
-def _run(name, mode, cfg, motion, rng, person, skip) -> dict:
+def _sensor(config: IntentConfig, motion, seed: int, kind: str):
+    """The episode's sensor: None (the white noise of ``config.sensor``) or, with ``kind`` "realistic", one drawn as
+    the realistic population's (drift, coloured noise, encoder quantisation, a handle beyond the sensor), from
+    ``[seed, 7]``: the same for every method."""
+    if kind != "realistic":
+        return None
+    return draw_sensor(config.realistic_sensor, motion.n_steps, 1.0 / config.control_rate_hz, np.random.default_rng([seed, 7]))
+
+
+def _run(name, mode, cfg, motion, rng, person, skip, sensor=None) -> dict:
     try:
-        ep = run_episode(cfg, motion, rng, mode=mode, person=person)
+        ep = run_episode(cfg, motion, rng, mode=mode, person=person, sensor=sensor)
     except PhriInputError:
         return {"mean_abs_force_n": float("inf"), "peak_force_n": float("inf"), "fallback_fraction": float("nan"),
                 "latched_fraction": float("nan"), "passivity_active_fraction": float("nan"), "passivity_longest_ms": float("nan"),
@@ -86,15 +98,35 @@ def _run(name, mode, cfg, motion, rng, person, skip) -> dict:
     return r
 
 
-def spring_table(config: IntentConfig, variants=()) -> dict:
-    """The test's SpringHand episode (4 s, mean |f| after 1 s) under every method."""
+def spring_table(config: IntentConfig, variants=(), sensor: str = "ideal", n_seeds: int = 1) -> dict:
+    """The test's SpringHand episode (4 s, mean |f| after 1 s) under every method; with ``sensor`` "realistic"
+    (:func:`_sensor`) on ``n_seeds`` drawn sensors, per method the mean over them (as :func:`arm_table`)."""
     from test_intent_person import SpringHand, _motion_of
     motion = _motion_of(SpringHand(), 4000)
-    return {name: _run(name, mode, cfg, motion, np.random.default_rng(0), SpringHand(), 1000)
+    if sensor != "realistic":
+        return {name: _run(name, mode, cfg, motion, np.random.default_rng(0), SpringHand(), 1000)
+                for name, mode, cfg in methods(config, variants)}
+    traces = [_sensor(config, motion, SCREEN_SEED_BASE + i, sensor) for i in range(n_seeds)]
+    return {name: _aggregate([_run(name, mode, cfg, motion, np.random.default_rng(0), SpringHand(), 1000, t) for t in traces])
             for name, mode, cfg in methods(config, variants)}
 
 
-def arm_table(config: IntentConfig, n_seeds: int = 2, test_s: float = 10.0, variants=()) -> dict:
+def _aggregate(rows: list[dict]) -> dict:
+    """One method's episodes: the mean of the means (and the worst episode's), the worst peak, the mean fallback
+    and passivity fractions, the longest passivity action, the lowest tank, the divergences summed."""
+    ok = [r for r in rows if not r["diverged"]]
+    return {"mean_abs_force_n": float(np.mean([r["mean_abs_force_n"] for r in ok])) if ok else float("inf"),
+            "worst_episode_mean_abs_force_n": max((r["mean_abs_force_n"] for r in ok), default=float("inf")),
+            "peak_force_n": max((r["peak_force_n"] for r in ok), default=float("inf")),
+            "fallback_fraction": float(np.mean([r["fallback_fraction"] for r in ok])) if ok else float("nan"),
+            "latched_fraction": float(np.mean([r["latched_fraction"] for r in ok])) if ok else float("nan"),
+            "passivity_active_fraction": float(np.mean([r["passivity_active_fraction"] for r in ok])) if ok else float("nan"),
+            "passivity_longest_ms": max((r["passivity_longest_ms"] for r in ok), default=0.0),
+            "tank_min_j": min((r["tank_min_j"] for r in ok if r["tank_min_j"] is not None), default=None),
+            "diverged": sum(r["diverged"] for r in rows), "n_episodes": len(rows)}
+
+
+def arm_table(config: IntentConfig, n_seeds: int = 2, test_s: float = 10.0, variants=(), sensor: str = "ideal") -> dict:
     """TwoSegmentArm people on random smooth and back-and-forth motions; per method the mean over episodes
     (mean and peak |f| the worst), and the divergences summed."""
     from test_intent_arm_person import draw_arm
@@ -107,18 +139,10 @@ def arm_table(config: IntentConfig, n_seeds: int = 2, test_s: float = 10.0, vari
             episodes.append((seed, m))
     out = {}
     for name, mode, cfg in methods(cfg0, variants):
-        rows = [_run(name, mode, cfg, m, np.random.default_rng([seed, 5]), draw_arm(m, np.random.default_rng([seed, 6]))[0], 0)
+        rows = [_run(name, mode, cfg, m, np.random.default_rng([seed, 5]), draw_arm(m, np.random.default_rng([seed, 6]))[0], 0,
+                     _sensor(cfg0, m, seed, sensor))
                 for seed, m in episodes]
-        ok = [r for r in rows if not r["diverged"]]
-        out[name] = {"mean_abs_force_n": float(np.mean([r["mean_abs_force_n"] for r in ok])) if ok else float("inf"),
-                     "worst_episode_mean_abs_force_n": max((r["mean_abs_force_n"] for r in ok), default=float("inf")),
-                     "peak_force_n": max((r["peak_force_n"] for r in ok), default=float("inf")),
-                     "fallback_fraction": float(np.mean([r["fallback_fraction"] for r in ok])) if ok else float("nan"),
-                     "latched_fraction": float(np.mean([r["latched_fraction"] for r in ok])) if ok else float("nan"),
-                     "passivity_active_fraction": float(np.mean([r["passivity_active_fraction"] for r in ok])) if ok else float("nan"),
-                     "passivity_longest_ms": max((r["passivity_longest_ms"] for r in ok), default=0.0),
-                     "tank_min_j": min((r["tank_min_j"] for r in ok if r["tank_min_j"] is not None), default=None),
-                     "diverged": sum(r["diverged"] for r in rows), "n_episodes": len(rows)}
+        out[name] = _aggregate(rows)
     return out
 
 
@@ -248,6 +272,10 @@ def main(argv=None) -> None:
     p.add_argument("--seeds", type=int, default=2)
     p.add_argument("--test-s", type=float, default=10.0)
     p.add_argument("--figure", default="", help="also write the mean forces as a PNG here")
+    p.add_argument("--sensor", choices=("ideal", "realistic"), default="ideal",
+                   help="the people's force sensor: white noise only (as their tests), or one drawn as the realistic "
+                        "population's (drift, coloured noise, a quantised encoder, a handle beyond the sensor), the same "
+                        "for every method")
     p.add_argument("--phases", action="store_true", help="instead: time and force of the recommended method (and "
                    "--variants) split by the guard's phase, per person")
     p.add_argument("--json", default="", help="with --innovations: also write every stint here, per person")
@@ -279,12 +307,13 @@ def main(argv=None) -> None:
         return
     tables = {}
     if "spring" in a.people:
-        title = "SpringHand (tests/test_intent_person.py), 4 s, mean |f| after the first second"
-        tables[title] = spring_table(config, a.variants)
+        title = ("SpringHand (tests/test_intent_person.py), 4 s, mean |f| after the first second, "
+                 + (f"{a.seeds} realistic sensors" if a.sensor == "realistic" else "ideal sensor"))
+        tables[title] = spring_table(config, a.variants, a.sensor, a.seeds)
         _print(title, tables[title])
     if "arm" in a.people:
-        title = f"TwoSegmentArm (tests/test_intent_arm_person.py), {a.seeds} people x 2 motions of {a.test_s:g} s"
-        tables[title] = arm_table(config, a.seeds, a.test_s, a.variants)
+        title = f"TwoSegmentArm (tests/test_intent_arm_person.py), {a.seeds} people x 2 motions of {a.test_s:g} s, {a.sensor} sensor"
+        tables[title] = arm_table(config, a.seeds, a.test_s, a.variants, a.sensor)
         _print(title, tables[title])
     if a.figure:
         figure(a.figure, tables)

@@ -62,6 +62,27 @@ def test_a_person_defined_here_drives_every_outer_loop():
     assert late["recommended filter"] < 2.0 * late["light admittance"] < 0.2 * late["adaptive impedance"]
 
 
+def test_a_person_defined_here_runs_on_the_realistic_sensor_of_choice():
+    from phri.intent.plant.sensor import SensorDraw, draw_sensor
+
+    motion = _motion_of(SpringHand(), 3000)
+    cfg = IntentConfig()
+    draw = dc.replace(cfg.realistic_sensor, handle_mass_kg=(0.4, 0.4))
+    sensor = draw_sensor(draw, motion.n_steps, 1e-3, np.random.default_rng(7))
+    light = dc.replace(cfg, admittance=dc.replace(cfg.admittance, mass_kg=0.5, damping_ns_per_m=2.0, update_rate=0.0))
+    ideal = run_episode(light, motion, np.random.default_rng(0), mode=ADMITTANCE, person=SpringHand())
+    real = run_episode(light, motion, np.random.default_rng(0), mode=ADMITTANCE, person=SpringHand(), sensor=sensor)
+    # the handle beyond the sensor: what it reads lags the hand's force by the handle's inertia
+    a = np.gradient(real.v_m_per_s, 1e-3)
+    residual = real.f_n - real.f_measured_n
+    assert np.corrcoef(residual[100:], a[100:])[0, 1] > 0.5 and not np.allclose(ideal.f_measured_n, real.f_measured_n)
+    with pytest.raises(PhriInputError, match="sensor"):          # too short for the motion
+        run_episode(light, motion, np.random.default_rng(0), mode=ADMITTANCE, person=SpringHand(),
+                    sensor=draw_sensor(SensorDraw(), 100, 1e-3, np.random.default_rng(7)))
+    with pytest.raises(PhriInputError, match="sensor"):          # a drawn person draws its own
+        run_episode(light, motion, np.random.default_rng(0), mode=ADMITTANCE, sensor=sensor)
+
+
 def test_a_bad_person_is_one_error_naming_person():
     with pytest.raises(PhriInputError, match="person"):
         run_episode(IntentConfig(), random_smooth(1.0, np.random.default_rng(0)), np.random.default_rng(0), person=object())
@@ -197,3 +218,31 @@ def test_a_stiff_grip_on_a_light_handle_does_not_oscillate_in_the_light_admittan
         ripple = float(np.sqrt(np.mean(np.diff(ep.f_n[-3000:]) ** 2)))
         assert np.all(np.isfinite(ep.f_n)) and ripple < rec.guard.light_oscillation_rms_n
     assert np.any(ep.guard_mode >= 2)                    # the filter's loop did oscillate: the guard fell back
+
+
+def test_the_passivity_controller_through_a_heavy_handle_is_capped_and_the_loop_stays_bounded(monkeypatch):
+    """SpringHand on a realistic sensor with a 0.445 kg handle (screening seed 10102's draw): uncapped, the
+    controller's dissipation closes a loop of gain 2.2 through the handle's inertia at the tick rate, and the safe
+    mode's velocity alternates to 1e141 m/s within 0.15 s; capped at half of dt / m_h the loop stays bounded."""
+    import phri.intent.experiments.closed_loop as cl
+    from phri.intent.control.passivity import HANDLE_LOOP_GAIN, passivity_args, with_handle
+    from phri.intent.plant.sensor import draw_sensor
+    from phri.intent.experiments.tuning import SCREEN_SEED_BASE
+
+    pa = passivity_args(IntentConfig().passivity)
+    assert with_handle(pa, 0.0, 1e-3) is pa
+    capped_g = with_handle(pa, 0.445, 1e-3)[6]
+    assert capped_g == pytest.approx(HANDLE_LOOP_GAIN * 1e-3 / 0.445) and capped_g < pa[6]
+    assert with_handle(pa, 1e-6, 1e-3)[6] == pa[6]                  # never above the configured conductance
+
+    cfg = IntentConfig()
+    motion = _motion_of(SpringHand(), 4000)
+    sensor = draw_sensor(cfg.realistic_sensor, motion.n_steps, 1e-3, np.random.default_rng([SCREEN_SEED_BASE + 2, 7]))
+    assert sensor.handle_mass_kg == pytest.approx(0.445, abs=0.001)
+    run = lambda: run_episode(recommended_config(cfg), motion, np.random.default_rng(0), mode=KALMAN, person=SpringHand(),
+                              sensor=sensor)
+    capped = run()
+    assert np.all(np.isfinite(capped.x_m)) and np.max(np.abs(capped.x_m)) < cfg.slide.stroke_m
+    monkeypatch.setattr(cl, "with_handle", lambda pa, m, dt: pa)
+    uncapped = run()
+    assert not np.max(np.abs(uncapped.x_m)) < cfg.slide.stroke_m     # the former controller: out of the stroke

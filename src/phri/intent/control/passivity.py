@@ -74,6 +74,26 @@ def passivity_args(config: PassivityConfig) -> np.ndarray:
                      1.0 / c.controller_damping_ns_per_m, float(c.controller)])
 
 
+#: the largest loop gain the passivity controller's dissipation may close through the handle's inertia at the tick
+#: rate (:func:`with_handle`)
+HANDLE_LOOP_GAIN = 0.5
+
+
+def with_handle(pa: np.ndarray, handle_mass_kg: float, dt_s: float) -> np.ndarray:
+    """``pa`` with the controller's conductance capped for a handle of ``handle_mass_kg`` beyond the force sensor.
+
+    The dissipation adds ``dv = G f`` to the velocity command; the sensor reads the handle's inertia reaction
+    ``-m_h x''`` of the robot's own acceleration, about ``dv / dt`` from one tick to the next (what a low-passed
+    compensation gives back passes nothing at that rate), so the dissipation closes a loop of gain ``G m_h / dt`` at
+    the tick rate, which alternates and grows above 1 (measured: 2.2 at 0.445 kg with ``G`` = 1/200, a safe mode's
+    loop to 1e141 m in 0.15 s). ``G`` is capped at :data:`HANDLE_LOOP_GAIN` ``dt / m_h``; no handle: ``pa`` as it is."""
+    if handle_mass_kg <= 0.0:
+        return pa
+    out = pa.copy()
+    out[6] = min(out[6], HANDLE_LOOP_GAIN * dt_s / handle_mass_kg)
+    return out
+
+
 def passivity_state(pa: np.ndarray) -> np.ndarray:
     """A full tank at ``initial_j``, nothing active."""
     return np.array([pa[1], 0.0, 0.0, 0.0])

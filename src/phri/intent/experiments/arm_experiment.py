@@ -19,6 +19,7 @@ from phri.human import human_profile
 from phri.intent.plant.arm2dof import ArmParams, ArmPeople, arm_kernel, inverse_kinematics
 from phri.intent.control.commissioning import commission
 from phri.intent.control.release_detector import without_probe
+from phri.intent.control.passivity import with_handle
 from phri.intent.experiments.closed_loop import (POPULATIONS, Network, _cutoff_alpha, _unused_realistic, loop_args,
                                                  network_args)
 from phri.intent.experiments.collection import logged_recording
@@ -96,6 +97,7 @@ def run_arm_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random
                        float(arm.joint_coulomb_nm), float(arm.joint_gain_nms_per_rad), float(config.slide.position_gain_per_s),
                        float(config.slide.model_error), float(arm.dls_damping_m), float(arm.dls_threshold))
     _, _, ctl = loop_args(config, dt)
+    ctl = ctl._replace(passivity=with_handle(ctl.passivity, found, dt))   # the controller's loop through the handle
     if config.guard.probe_speed_m_per_s > 0.0:      # the release probe is the slide's; the arm's axes are not probed
         ctl = ctl._replace(guard=without_probe(ctl.guard))
     q0 = inverse_kinematics(arm, motion.x_m[0])

@@ -34,9 +34,9 @@ from phri.intent.control.commissioning import commission
 from phri.intent.control.handle import soft_dead_zone
 from phri.intent.control.multiple_model import bank_estimate, bank_state, kalman_bank
 from phri.intent.control.network_reference import network_reference_step, network_trust
-from phri.intent.control.passivity import passivity_args, passivity_restart, passivity_state, passivity_step
+from phri.intent.control.passivity import passivity_args, passivity_restart, passivity_state, passivity_step, with_handle
 from phri.intent.plant.person import Person, RealisticTrace, draw_realistic, realistic_force
-from phri.intent.plant.sensor import draw_sensor, ideal_sensor
+from phri.intent.plant.sensor import SensorTrace, draw_sensor, ideal_sensor
 from phri.intent.experiments.motions import IntendedMotion
 from phri.intent.control.rbf_network import RBFNetworkRegressor, rbf_predict_one
 from phri.intent.plant.robot import inner_loop_force, plant_args, slide_step
@@ -317,7 +317,7 @@ POPULATIONS = ("nominal", "realistic")
 
 def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Generator,
                 network: RBFNetworkRegressor | None = None, *, mode: int | None = None, person: Person | None = None,
-                population: str | None = None, on_tick=None) -> EpisodeResult:
+                population: str | None = None, on_tick=None, sensor: SensorTrace | None = None) -> EpisodeResult:
     """Simulate one intended motion under one outer loop.
 
     ``mode`` None: adaptive impedance (``network=None``) or the network; :data:`KALMAN` the intention
@@ -326,7 +326,9 @@ def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
     ``config.passivity`` the passivity layer.
 
     The person: ``person`` (any :class:`~phri.intent.plant.person.Person`; the loop then runs tick by tick in
-    Python around the compiled step, with ``config.sensor``'s white noise) or one drawn from ``population``
+    Python around the compiled step, with ``config.sensor``'s white noise, or with ``sensor``: the force sensor,
+    encoder and handle of your choice, e.g. the realistic population's, ``draw_sensor(config.realistic_sensor, n,
+    dt, rng)`` of :mod:`phri.intent.plant.sensor`, its noise at least the motion's length) or one drawn from ``population``
     (default ``config.population``: ``"nominal"`` or ``"realistic"``). ``motion`` is the intention the episode
     scores against (and, for a drawn person, what that person intends). ``on_tick(k, state)``: called after
     each tick ``k`` (the loop then runs tick by tick, a drawn person too) with the loop's :data:`LoopState` (read
@@ -343,12 +345,20 @@ def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
         if not callable(getattr(person, "force_n", None)):
             raise PhriInputError("person", type(person).__name__, "an object with force_n(time_s, x_m, v_m_per_s, a_m_per_s2)")
         kind, rigid, real = EXTERNAL, _unused_rigid(), _unused_realistic(dt)
-        sensor = ideal_sensor(rng.normal(0.0, config.sensor.force_noise_n, n))
+        if sensor is None:
+            sensor = ideal_sensor(rng.normal(0.0, config.sensor.force_noise_n, n))
+        elif not isinstance(sensor, SensorTrace) or np.shape(sensor.noise_n)[0] < n:
+            raise PhriInputError("sensor", type(sensor).__name__ if not isinstance(sensor, SensorTrace) else
+                                 f"noise of {np.shape(sensor.noise_n)[0]} samples",
+                                 f"a SensorTrace whose noise covers the motion's {n} samples")
         rejected = 0
     else:
+        if sensor is not None:
+            raise PhriInputError("sensor", "given without a person", "a sensor only with person= (a drawn person draws its own)")
         kind, rigid, real, sensor, rejected = draw_episode(config, motion, rng, population or config.population)
     plant, loop, ctl = loop_args(config, dt)
     found = commission(config.kalman, sensor, dt)     # the commissioning run, before the person takes the handle
+    ctl = ctl._replace(passivity=with_handle(ctl.passivity, found.handle_mass_kg, dt))
     in_model = config.kalman.handle_acceleration == "model"
     keep = config.kalman.handle_keep_kg
     excess = max(found.handle_mass_kg - keep, 0.0) if keep > 0.0 and not in_model else 0.0
