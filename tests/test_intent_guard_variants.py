@@ -49,3 +49,22 @@ def test_a_safe_mode_damping_only_the_oscillation_leaves_a_heavy_rigid_limb_unse
     trips = _trips(maxwell.guard_mode)
     assert trips[0] == _trips(today.guard_mode)[0]           # the same first, alternating divergence ...
     assert len(trips) >= 3 and np.mean(maxwell.guard_mode == 3) > 0.9   # ... then its retries diverge: latched
+
+
+def _second_episode(variant, family, seed):
+    base = IntentConfig()
+    base = dc.replace(base, population="realistic", collection=dc.replace(base.collection, test_s=20.0))
+    episodes = _episodes(variant_config(first_recommended_config(base), variant), family, seed, 2)
+    next(episodes)
+    return next(episodes)[0]
+
+
+def test_the_hand_force_trigger_trips_on_a_hard_deceleration_and_its_safe_mode_costs_more():
+    """The eighteenth pass (``GuardConfig.hand_force_n``, off): screening seed 10204, fast operation, episode 1, a
+    0.54 kg handle at an intended -29 m/s^2 puts 20 N on the hand while nothing oscillates; the trigger trips there
+    and its safe mode, on a hand moving at 2 m/s, costs far more than the deceleration did; today's guard never trips."""
+    today = _second_episode("passivity-controller", "fast operation", 10204)
+    hand = _second_episode("hand-trigger", "fast operation", 10204)
+    assert not np.any(today.guard_mode >= 2)
+    first = _trips(hand.guard_mode)[0]
+    assert abs(hand.v_m_per_s[first]) > 1.5 and np.max(np.abs(hand.f_n)) > 3 * np.max(np.abs(today.f_n))

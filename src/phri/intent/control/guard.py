@@ -28,7 +28,9 @@
   ``band_oscillation_rms_n`` a divergence also when the force's contact band (``band_low_hz``-``band_high_hz``, the
   difference of two first-order low-passes), its RMS over ``band_window_s``, passes it: a stiff grip's contact
   oscillation, which the 20 Hz force may show late or never (measured, off: a heavy rigid limb's held loop passes
-  it too). With ``restart_calm_n`` the restart also waits until the 20 Hz force
+  it too); with ``hand_force_n`` (and the handle given per episode, :func:`with_hand_monitor`) also when the hand's
+  force, the sensor's with the handle's whole inertia added back, passes it at 20 Hz (measured, off: a hard
+  deceleration with a heavy handle trips it). With ``restart_calm_n`` the restart also waits until the 20 Hz force
   is within that of the offset (and, with the full memory, the 20 Hz RMS of its tick-to-tick change below it: a
   force alternating from tick to tick averages to nothing in the 20 Hz mean). With ``divergence_mass_factor`` < 1 each divergence restarts the filter with a
   smaller limb mass (times the factor per divergence): the filter's ``M x''`` term stands for the mass that moves
@@ -62,7 +64,8 @@ force alternates from tick to tick steps the mass up by ``divergence_step_up``, 
 ``divergence_mass_factor``; and what the light fallback knows, :data:`LIGHT_OPEN`, :data:`LIGHT_FAILED` once a heavy
 limb was seen or the light loop failed, :data:`LIGHT_RELAXED` once the latched fallback relaxed to the light
 admittance; after the probe's entries, the NIS summed over the filter's present stint and its ticks, then the
-contact band's two low-passes and its mean square, and the safe mode's low-passed velocity). The
+contact band's two low-passes and its mean square, the safe mode's low-passed velocity, and the hand-force
+trigger's acceleration low-pass and 20 Hz hand force). The
 parameters (:func:`guard_args`) are indexed by the ``A_*`` constants. The tick is
 :func:`guarded_estimate`; the hold, a divergence and the fallback are its small compiled parts (``_hold_step``,
 ``_diverged``, ``_fallback_step`` with ``_fallback_admittance``, the heavy or light choice), inlined into it.
@@ -90,7 +93,8 @@ from phri.intent.control.kalman import filter_step
 from phri.intent.control import release_detector as rd
 from phri.intent.control.release_detector import probe_args, probe_due, probe_hold_step, probe_resume, probe_start
 
-__all__ = ["ENGAGED", "HOLD", "LATCHED", "LIGHT_RING_S", "LIGHT_SETTLE_S", "N_ALL_ARGS", "N_MEMORY", "SAFE", "GuardConfig", "guard_args", "guarded_estimate"]
+__all__ = ["ENGAGED", "HOLD", "LATCHED", "LIGHT_RING_S", "LIGHT_SETTLE_S", "N_ALL_ARGS", "N_MEMORY", "SAFE", "GuardConfig", "guard_args",
+           "guarded_estimate", "with_hand_monitor"]
 
 ENGAGED, HOLD, SAFE, LATCHED = 0, 1, 2, 3
 #: the light fallback judges whether its own loop alternates only this long after a divergence (s): six time
@@ -102,8 +106,8 @@ LIGHT_RING_S = 0.3
 #: the full guard memory: with it the mass steps by the divergence's kind (``divergence_step_up``), the light
 #: fallback knows a heavy limb, the release probe (:mod:`~phri.intent.control.release_detector`) has its entries,
 #: the filter's present stint its NIS sum (``misfit_nis``), the contact band its filters (``band_oscillation_rms_n``)
-#: and the safe mode its relative damping's reference (``safe_relative_hz``)
-N_MEMORY = rd.FIRST_MEMORY + rd.N_PROBE_MEMORY + 6
+#: the safe mode its relative damping's reference (``safe_relative_hz``) and the hand-force trigger its filters
+N_MEMORY = rd.FIRST_MEMORY + rd.N_PROBE_MEMORY + 8
 
 # The guard's parameters (:func:`guard_args`), by index in the array the compiled loops take.
 A_STILL_BAND = 0          #: still_band_n
@@ -146,7 +150,10 @@ A_BAND_MS_ALPHA = A_BAND_SQ + 3    #: ... and its mean square's (band_window_s)
 A_SAFE_REL_ALPHA = A_BAND_SQ + 4   #: safe_relative_hz's low-pass step (0: the safe mode damps against the ground)
 A_SAFE_FLOOR = A_BAND_SQ + 5       #: safe_floor_damping_ns_per_m
 A_SAFE_REL_KIND = A_BAND_SQ + 6    #: safe_relative_kind (1: the relative damping only until a divergence alternated)
-N_ALL_ARGS = A_BAND_SQ + 7
+A_HAND_FORCE = A_BAND_SQ + 7       #: hand_force_n (0: off)
+A_HAND_MASS = A_BAND_SQ + 8        #: the identified handle mass the hand-force trigger adds back (set per episode)
+A_HAND_ALPHA = A_BAND_SQ + 9       #: the loop's own handle low-pass step, whose part of the inertia ``f`` already carries
+N_ALL_ARGS = A_BAND_SQ + 10
 
 # The guard memory ``g``, by index.
 M_MODE = 0                #: ENGAGED, HOLD, SAFE or LATCHED
@@ -171,6 +178,8 @@ M_BAND_LO = M_STINT_NIS + 2       #: the force low-passed at band_low_hz (``band
 M_BAND_HI = M_STINT_NIS + 3       #: ... at band_high_hz
 M_BAND_MS = M_STINT_NIS + 4       #: the mean square of their difference, the contact band
 M_SAFE_VREF = M_STINT_NIS + 5     #: the safe mode's velocity low-passed at safe_relative_hz (what its damping is relative to)
+M_HAND_ALP = M_STINT_NIS + 6      #: the measured acceleration low-passed as the loop's handle compensation (hand_force_n)
+M_HAND_LP = M_STINT_NIS + 7       #: the hand's force, low-passed at 20 Hz
 #: values of ``g[M_LIGHT]``: no sign yet (the latched fallback's heavy window first, where it has one) ...
 LIGHT_OPEN = 0.0
 #: ... a heavy limb was seen or the light loop alternated or oscillated: the heavy admittance for good ...
@@ -204,7 +213,18 @@ def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
     ga[A_BAND_MS_ALPHA] = 1.0 - np.exp(-dt_s / c.band_window_s)
     ga[A_SAFE_REL_ALPHA] = 1.0 - np.exp(-2 * np.pi * c.safe_relative_hz * dt_s) if c.safe_relative_hz > 0 else 0.0
     ga[A_SAFE_FLOOR], ga[A_SAFE_REL_KIND] = c.safe_floor_damping_ns_per_m, float(c.safe_relative_kind)
+    ga[A_HAND_FORCE], ga[A_HAND_MASS], ga[A_HAND_ALPHA] = c.hand_force_n, 0.0, 0.0     # the handle: per episode
     return ga
+
+
+def with_hand_monitor(ga: np.ndarray, handle_mass_kg: float, handle_alpha: float) -> np.ndarray:
+    """``ga`` with the hand-force trigger (``hand_force_n``) given the identified handle and the loop's own handle
+    low-pass step (``0``: the force the guard reads carries none of the handle's inertia); off or no handle: ``ga``."""
+    if ga[A_HAND_FORCE] <= 0.0 or handle_mass_kg <= 0.0:
+        return ga
+    out = ga.copy()
+    out[A_HAND_MASS], out[A_HAND_ALPHA] = handle_mass_kg, handle_alpha
+    return out
 
 
 @numba.njit(cache=True, inline="always")
@@ -295,6 +315,10 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
         g[M_D1_SQ] += ga[A_LP20_ALPHA] * ((f - g[M_FORCE_1]) ** 2 - g[M_D1_SQ])
         g[M_D2_SQ] += ga[A_LP20_ALPHA] * ((f - g[M_FORCE_2]) ** 2 - g[M_D2_SQ])
         g[M_FORCE_2], g[M_FORCE_1] = g[M_FORCE_1], f
+    hand = full and ga.shape[0] > A_HAND_ALPHA and ga[A_HAND_FORCE] > 0.0 and ga[A_HAND_MASS] > 0.0
+    if hand:                                        # the hand's force: the handle's whole inertia added back
+        g[M_HAND_ALP] += ga[A_HAND_ALPHA] * (a - g[M_HAND_ALP])
+        g[M_HAND_LP] += ga[A_LP20_ALPHA] * (f + ga[A_HAND_MASS] * (a - g[M_HAND_ALP]) - g[M_HAND_LP])
     band = full and ga.shape[0] > A_BAND_SQ and ga[A_BAND_SQ] > 0.0
     if band:                                        # the contact band: a stiff grip's 20-45 Hz oscillation
         g[M_BAND_LO] += ga[A_BAND_LO_ALPHA] * (f - g[M_BAND_LO])
@@ -329,7 +353,8 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
                 probe_start(s, g, g[M_FORCE_LP], ga)
         elif (g[M_NIS_MEAN] > ga[A_NIS_LIMIT] or abs(g[M_FORCE_LP] - g[M_OFFSET]) > ga[A_DIVERGENCE_FORCE]
               or (ga[A_OSCILLATION_SQ] > 0.0 and full and g[M_D1_SQ] > ga[A_OSCILLATION_SQ])
-              or (band and g[M_BAND_MS] > ga[A_BAND_SQ])):
+              or (band and g[M_BAND_MS] > ga[A_BAND_SQ])
+              or (hand and abs(g[M_HAND_LP] - g[M_OFFSET]) > ga[A_HAND_FORCE])):
             _diverged(g, v, ga, full)
         else:
             return s[0], s[1], s[2]

@@ -192,6 +192,11 @@ HANDLE_EXCESS_CUTOFF_HZ = 10.0
 #: ``GuardConfig.band_oscillation_rms_n``): 1.7 times the largest of the screening episodes without a contact
 #: oscillation (0.89 N), where the oscillations the 20 Hz trigger trips on reach 4-6 N first (the fifteenth pass)
 BAND_OSCILLATION_RMS_N = 1.5
+#: with variant ``hand-trigger`` a divergence also when the hand's force (the handle's whole inertia added back)
+#: passes this at 20 Hz (N; ``GuardConfig.hand_force_n``): twice the fragile item's 10 N, above the hand forces of the
+#: screening episodes that break it through the handle's inertia (10-15 N), below the stiff grips' untripped
+#: oscillations (18-26 N) and SpringHand's on a heavy handle (45 N; the eighteenth pass)
+HAND_FORCE_N = 20.0
 #: the filter's nominal limb mass: the lower edge of the literature range (1-3 kg)
 RECOMMENDED_LIMB_MASS_KG = 1.0
 
@@ -290,6 +295,8 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     ``safe-maxwell``: as ``passivity-controller``, the safe mode's damping relative to the velocity's own 2 Hz
     low-pass, a tenth of it against the ground (``GuardConfig.safe_relative_hz``; the sixteenth pass);
     ``safe-maxwell-kind``: the same only until a divergence alternated (``GuardConfig.safe_relative_kind``).
+    ``hand-trigger``: as ``passivity-controller``, a divergence also when the hand's force passes
+    :data:`HAND_FORCE_N` (``GuardConfig.hand_force_n``; the eighteenth pass).
     """
     g = config.guard
     if variant == "recommended":
@@ -303,6 +310,9 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     if variant == "latch-misfit":
         config = variant_config(config, "passivity-controller")
         return dc.replace(config, guard=dc.replace(config.guard, misfit_nis=LATCH_MISFIT_NIS))
+    if variant == "hand-trigger":
+        config = variant_config(config, "passivity-controller")
+        return dc.replace(config, guard=dc.replace(config.guard, hand_force_n=HAND_FORCE_N))
     if variant in ("safe-maxwell", "safe-maxwell-kind"):
         config = variant_config(config, "passivity-controller")
         return dc.replace(config, guard=dc.replace(config.guard, safe_relative_hz=2.0,
@@ -377,4 +387,4 @@ VARIANT_NAMES = ("recommended", "recover", "recover-calm", "mass-step", "mass-st
                  "fallback-latch-tuned", "fallback-kind", "latch-kind", "latch-relax", "latch-ramp", "latch-ramp-now",
                  "passivity-controller", "release-probe", "arm-handle-now", "latch-repeat", "latch-misfit",
                  "handle-excess", "handle-excess-soft", "handle-excess-2", "handle-excess-5", "band-trigger",
-                 "band-excess", "safe-maxwell", "safe-maxwell-kind")
+                 "band-excess", "safe-maxwell", "safe-maxwell-kind", "hand-trigger")

@@ -28,7 +28,7 @@ from phri.errors import PhriInputError
 from phri.human import human_profile
 from phri.intent.control.admittance import admittance_args, admittance_step, variable_admittance_step
 from phri.intent.config import IntentConfig, ScenarioConfig
-from phri.intent.control.guard import LATCHED, M_MODE, M_OFFSET, guard_args
+from phri.intent.control.guard import LATCHED, M_MODE, M_OFFSET, guard_args, with_hand_monitor
 from phri.intent.control.release_detector import probe_episode_args
 from phri.intent.control.commissioning import commission
 from phri.intent.control.handle import soft_dead_zone
@@ -371,6 +371,9 @@ def run_episode(config: IntentConfig, motion: IntendedMotion, rng: np.random.Gen
             ctl.kf[:, 0] = np.maximum(ctl.kf[:, 0] - found.handle_mass_kg, 0.0)
         elif excess > 0.0:                           # ... and so does the excess given back in phase
             ctl.kf[:, 0] = np.maximum(ctl.kf[:, 0] - excess, 0.0)
+    # the hand-force trigger adds the whole handle back (the loop's one-stage compensation, measured acceleration)
+    ctl = ctl._replace(guard=with_hand_monitor(ctl.guard, found.handle_mass_kg,
+                                               loop.handle_alpha if loop.handle_mass > 0.0 else 0.0))
     if config.guard.probe_speed_m_per_s > 0.0:       # the release probe takes the handle's inertia off its braking
         ctl = ctl._replace(guard=probe_episode_args(config.guard, ctl.guard, sensor, found.handle_mass_kg,
                                                     loop.handle_alpha if loop.handle_mass > 0.0 else 0.0, dt))
