@@ -68,3 +68,14 @@ def test_the_hand_force_trigger_trips_on_a_hard_deceleration_and_its_safe_mode_c
     assert not np.any(today.guard_mode >= 2)
     first = _trips(hand.guard_mode)[0]
     assert abs(hand.v_m_per_s[first]) > 1.5 and np.max(np.abs(hand.f_n)) > 3 * np.max(np.abs(today.f_n))
+
+
+def test_the_acceleration_trigger_trips_a_stiff_grips_oscillation_while_the_hand_moves_fast():
+    """The nineteenth pass (``GuardConfig.acceleration_limit_m_per_s2``, off): screening seed 10108, fast operation,
+    episode 0, a stiff grip's contact oscillation today's guard never trips passes 50 m/s^2 at about 0.67 s with the
+    hand at 1.5 m/s; the heavy safe mode then loads the hand far more than the oscillation did."""
+    today, accel = _episode("passivity-controller", "fast operation", 10108), _episode("accel-trigger", "fast operation", 10108)
+    assert not np.any(today.guard_mode >= 2)
+    first = _trips(accel.guard_mode)[0]
+    assert first < 1000 and abs(accel.v_m_per_s[first]) > 1.0
+    assert np.max(np.abs(accel.f_n)) > 2 * np.max(np.abs(today.f_n))

@@ -107,7 +107,7 @@ LIGHT_RING_S = 0.3
 #: fallback knows a heavy limb, the release probe (:mod:`~phri.intent.control.release_detector`) has its entries,
 #: the filter's present stint its NIS sum (``misfit_nis``), the contact band its filters (``band_oscillation_rms_n``)
 #: the safe mode its relative damping's reference (``safe_relative_hz``) and the hand-force trigger its filters
-N_MEMORY = rd.FIRST_MEMORY + rd.N_PROBE_MEMORY + 8
+N_MEMORY = rd.FIRST_MEMORY + rd.N_PROBE_MEMORY + 9
 
 # The guard's parameters (:func:`guard_args`), by index in the array the compiled loops take.
 A_STILL_BAND = 0          #: still_band_n
@@ -153,7 +153,8 @@ A_SAFE_REL_KIND = A_BAND_SQ + 6    #: safe_relative_kind (1: the relative dampin
 A_HAND_FORCE = A_BAND_SQ + 7       #: hand_force_n (0: off)
 A_HAND_MASS = A_BAND_SQ + 8        #: the identified handle mass the hand-force trigger adds back (set per episode)
 A_HAND_ALPHA = A_BAND_SQ + 9       #: the loop's own handle low-pass step, whose part of the inertia ``f`` already carries
-N_ALL_ARGS = A_BAND_SQ + 10
+A_ACC_LIMIT = A_BAND_SQ + 10       #: acceleration_limit_m_per_s2 (0: off)
+N_ALL_ARGS = A_BAND_SQ + 11
 
 # The guard memory ``g``, by index.
 M_MODE = 0                #: ENGAGED, HOLD, SAFE or LATCHED
@@ -180,6 +181,7 @@ M_BAND_MS = M_STINT_NIS + 4       #: the mean square of their difference, the co
 M_SAFE_VREF = M_STINT_NIS + 5     #: the safe mode's velocity low-passed at safe_relative_hz (what its damping is relative to)
 M_HAND_ALP = M_STINT_NIS + 6      #: the measured acceleration low-passed as the loop's handle compensation (hand_force_n)
 M_HAND_LP = M_STINT_NIS + 7       #: the hand's force, low-passed at 20 Hz
+M_ACC_LP = M_STINT_NIS + 8        #: the robot's measured acceleration, low-passed at 20 Hz (acceleration_limit_m_per_s2)
 #: values of ``g[M_LIGHT]``: no sign yet (the latched fallback's heavy window first, where it has one) ...
 LIGHT_OPEN = 0.0
 #: ... a heavy limb was seen or the light loop alternated or oscillated: the heavy admittance for good ...
@@ -214,6 +216,7 @@ def guard_args(config: GuardConfig, dt_s: float = 1e-3) -> np.ndarray:
     ga[A_SAFE_REL_ALPHA] = 1.0 - np.exp(-2 * np.pi * c.safe_relative_hz * dt_s) if c.safe_relative_hz > 0 else 0.0
     ga[A_SAFE_FLOOR], ga[A_SAFE_REL_KIND] = c.safe_floor_damping_ns_per_m, float(c.safe_relative_kind)
     ga[A_HAND_FORCE], ga[A_HAND_MASS], ga[A_HAND_ALPHA] = c.hand_force_n, 0.0, 0.0     # the handle: per episode
+    ga[A_ACC_LIMIT] = c.acceleration_limit_m_per_s2
     return ga
 
 
@@ -319,6 +322,9 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
     if hand:                                        # the hand's force: the handle's whole inertia added back
         g[M_HAND_ALP] += ga[A_HAND_ALPHA] * (a - g[M_HAND_ALP])
         g[M_HAND_LP] += ga[A_LP20_ALPHA] * (f + ga[A_HAND_MASS] * (a - g[M_HAND_ALP]) - g[M_HAND_LP])
+    accel = full and ga.shape[0] > A_ACC_LIMIT and ga[A_ACC_LIMIT] > 0.0
+    if accel:                                       # an acceleration no hand intends
+        g[M_ACC_LP] += ga[A_LP20_ALPHA] * (a - g[M_ACC_LP])
     band = full and ga.shape[0] > A_BAND_SQ and ga[A_BAND_SQ] > 0.0
     if band:                                        # the contact band: a stiff grip's 20-45 Hz oscillation
         g[M_BAND_LO] += ga[A_BAND_LO_ALPHA] * (f - g[M_BAND_LO])
@@ -354,7 +360,8 @@ def guarded_estimate(s, P, g, f, x, v, a, grip, dt, kf, ga):
         elif (g[M_NIS_MEAN] > ga[A_NIS_LIMIT] or abs(g[M_FORCE_LP] - g[M_OFFSET]) > ga[A_DIVERGENCE_FORCE]
               or (ga[A_OSCILLATION_SQ] > 0.0 and full and g[M_D1_SQ] > ga[A_OSCILLATION_SQ])
               or (band and g[M_BAND_MS] > ga[A_BAND_SQ])
-              or (hand and abs(g[M_HAND_LP] - g[M_OFFSET]) > ga[A_HAND_FORCE])):
+              or (hand and abs(g[M_HAND_LP] - g[M_OFFSET]) > ga[A_HAND_FORCE])
+              or (accel and abs(g[M_ACC_LP]) > ga[A_ACC_LIMIT])):
             _diverged(g, v, ga, full)
         else:
             return s[0], s[1], s[2]

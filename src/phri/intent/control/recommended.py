@@ -197,6 +197,10 @@ BAND_OSCILLATION_RMS_N = 1.5
 #: screening episodes that break it through the handle's inertia (10-15 N), below the stiff grips' untripped
 #: oscillations (18-26 N) and SpringHand's on a heavy handle (45 N; the eighteenth pass)
 HAND_FORCE_N = 20.0
+#: with variant ``accel-trigger`` a divergence also when the robot's acceleration passes this at 20 Hz (m/s^2;
+#: ``GuardConfig.acceleration_limit_m_per_s2``): above the hardest intended accelerations of the population (20-29
+#: m/s^2) and voluntary arm movements (10-30 m/s^2), below SpringHand's loop oscillation (~90 m/s^2; the nineteenth pass)
+ACCELERATION_LIMIT_M_PER_S2 = 50.0
 #: the filter's nominal limb mass: the lower edge of the literature range (1-3 kg)
 RECOMMENDED_LIMB_MASS_KG = 1.0
 
@@ -296,7 +300,9 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     low-pass, a tenth of it against the ground (``GuardConfig.safe_relative_hz``; the sixteenth pass);
     ``safe-maxwell-kind``: the same only until a divergence alternated (``GuardConfig.safe_relative_kind``).
     ``hand-trigger``: as ``passivity-controller``, a divergence also when the hand's force passes
-    :data:`HAND_FORCE_N` (``GuardConfig.hand_force_n``; the eighteenth pass).
+    :data:`HAND_FORCE_N` (``GuardConfig.hand_force_n``; the eighteenth pass). ``accel-trigger``: as
+    ``passivity-controller``, a divergence also when the robot's acceleration passes
+    :data:`ACCELERATION_LIMIT_M_PER_S2` (``GuardConfig.acceleration_limit_m_per_s2``; the nineteenth pass).
     """
     g = config.guard
     if variant == "recommended":
@@ -310,6 +316,9 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     if variant == "latch-misfit":
         config = variant_config(config, "passivity-controller")
         return dc.replace(config, guard=dc.replace(config.guard, misfit_nis=LATCH_MISFIT_NIS))
+    if variant == "accel-trigger":
+        config = variant_config(config, "passivity-controller")
+        return dc.replace(config, guard=dc.replace(config.guard, acceleration_limit_m_per_s2=ACCELERATION_LIMIT_M_PER_S2))
     if variant == "hand-trigger":
         config = variant_config(config, "passivity-controller")
         return dc.replace(config, guard=dc.replace(config.guard, hand_force_n=HAND_FORCE_N))
@@ -387,4 +396,4 @@ VARIANT_NAMES = ("recommended", "recover", "recover-calm", "mass-step", "mass-st
                  "fallback-latch-tuned", "fallback-kind", "latch-kind", "latch-relax", "latch-ramp", "latch-ramp-now",
                  "passivity-controller", "release-probe", "arm-handle-now", "latch-repeat", "latch-misfit",
                  "handle-excess", "handle-excess-soft", "handle-excess-2", "handle-excess-5", "band-trigger",
-                 "band-excess", "safe-maxwell", "safe-maxwell-kind", "hand-trigger")
+                 "band-excess", "safe-maxwell", "safe-maxwell-kind", "hand-trigger", "accel-trigger")
