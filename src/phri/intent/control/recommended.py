@@ -248,6 +248,29 @@ def recommended_config(config: IntentConfig) -> IntentConfig:
     return variant_config(first_recommended_config(config), SEVENTH_VARIANT)
 
 
+def _excess(cutoff_hz: float = HANDLE_EXCESS_CUTOFF_HZ, order: int = 1, soft: bool = True) -> dict:
+    return {"handle_keep_kg": HANDLE_KEEP_KG, "handle_excess_cutoff_hz": cutoff_hz, "handle_excess_order": order,
+            "handle_excess_soft": soft}
+
+
+#: the variants that are another variant with the settings of one config section changed:
+#: name -> (that variant, the section, its settings)
+_SETTINGS = {
+    "latch-repeat": ("passivity-controller", "guard", {"latch_repeat_divergences": LATCH_REPEAT_DIVERGENCES}),
+    "latch-misfit": ("passivity-controller", "guard", {"misfit_nis": LATCH_MISFIT_NIS}),
+    "release-probe": ("passivity-controller", "guard", RELEASE_PROBE),
+    "arm-handle-now": ("passivity-controller", "kalman", {"arm_handle": True}),
+    "handle-excess": ("passivity-controller", "kalman", _excess(soft=False)),
+    "handle-excess-soft": ("passivity-controller", "kalman", _excess()),
+    "handle-excess-2": ("passivity-controller", "kalman", _excess(order=2)),
+    "handle-excess-5": ("passivity-controller", "kalman", _excess(cutoff_hz=5.0)),
+    "band-trigger": ("passivity-controller", "guard", {"band_oscillation_rms_n": BAND_OSCILLATION_RMS_N}),
+    "band-excess": ("handle-excess-5", "guard", {"band_oscillation_rms_n": BAND_OSCILLATION_RMS_N}),
+    "hand-trigger": ("passivity-controller", "guard", {"hand_force_n": HAND_FORCE_N}),
+    "accel-trigger": ("passivity-controller", "guard", {"acceleration_limit_m_per_s2": ACCELERATION_LIMIT_M_PER_S2}),
+}
+
+
 def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     """``config`` (the first recommended one) changed as one screened alternative (``phri.intent.experiments.tuning``).
 
@@ -310,38 +333,15 @@ def variant_config(config: IntentConfig, variant: str) -> IntentConfig:
     if variant == "passivity-controller":
         config = variant_config(config, "latch-ramp")
         return dc.replace(config, passivity=dc.replace(config.passivity, controller=True))
-    if variant == "latch-repeat":
-        config = variant_config(config, "passivity-controller")
-        return dc.replace(config, guard=dc.replace(config.guard, latch_repeat_divergences=LATCH_REPEAT_DIVERGENCES))
-    if variant == "latch-misfit":
-        config = variant_config(config, "passivity-controller")
-        return dc.replace(config, guard=dc.replace(config.guard, misfit_nis=LATCH_MISFIT_NIS))
-    if variant == "accel-trigger":
-        config = variant_config(config, "passivity-controller")
-        return dc.replace(config, guard=dc.replace(config.guard, acceleration_limit_m_per_s2=ACCELERATION_LIMIT_M_PER_S2))
-    if variant == "hand-trigger":
-        config = variant_config(config, "passivity-controller")
-        return dc.replace(config, guard=dc.replace(config.guard, hand_force_n=HAND_FORCE_N))
+    if variant in _SETTINGS:                         # another variant with settings of one section changed
+        base, section, settings = _SETTINGS[variant]
+        config = variant_config(config, base)
+        return dc.replace(config, **{section: dc.replace(getattr(config, section), **settings)})
     if variant in ("safe-maxwell", "safe-maxwell-kind"):
         config = variant_config(config, "passivity-controller")
         return dc.replace(config, guard=dc.replace(config.guard, safe_relative_hz=2.0,
                                                    safe_floor_damping_ns_per_m=0.1 * config.guard.safe_damping_ns_per_m,
                                                    safe_relative_kind=variant == "safe-maxwell-kind"))
-    if variant in ("band-trigger", "band-excess"):
-        config = variant_config(config, "passivity-controller" if variant == "band-trigger" else "handle-excess-5")
-        return dc.replace(config, guard=dc.replace(config.guard, band_oscillation_rms_n=BAND_OSCILLATION_RMS_N))
-    if variant in ("handle-excess", "handle-excess-soft", "handle-excess-2", "handle-excess-5"):
-        config = variant_config(config, "passivity-controller")
-        return dc.replace(config, kalman=dc.replace(config.kalman, handle_keep_kg=HANDLE_KEEP_KG,
-                                                    handle_excess_cutoff_hz=5.0 if variant == "handle-excess-5" else HANDLE_EXCESS_CUTOFF_HZ,
-                                                    handle_excess_order=2 if variant == "handle-excess-2" else 1,
-                                                    handle_excess_soft=variant != "handle-excess"))
-    if variant == "release-probe":
-        config = variant_config(config, "passivity-controller")
-        return dc.replace(config, guard=dc.replace(config.guard, **RELEASE_PROBE))
-    if variant == "arm-handle-now":
-        config = variant_config(config, "passivity-controller")
-        return dc.replace(config, kalman=dc.replace(config.kalman, arm_handle=True))
     if variant == "recover":
         return dc.replace(config, guard=dc.replace(g, latch_divergences=0))
     if variant == "recover-calm":
