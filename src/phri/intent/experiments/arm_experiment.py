@@ -20,8 +20,8 @@ from phri.intent.plant.arm2dof import ArmParams, ArmPeople, arm_kernel, inverse_
 from phri.intent.control.commissioning import commission
 from phri.intent.control.release_detector import without_probe
 from phri.intent.control.passivity import with_handle
-from phri.intent.experiments.closed_loop import (POPULATIONS, Network, _cutoff_alpha, _unused_realistic, loop_args,
-                                                 network_args)
+from phri.intent.experiments.closed_loop import POPULATIONS
+from phri.intent.experiments.loop_args import Network, _cutoff_alpha, _unused_realistic, loop_args, network_args
 from phri.intent.experiments.collection import logged_recording
 from phri.intent.plant.person import draw_realistic
 from phri.intent.plant.sensor import draw_sensor
